@@ -1,0 +1,361 @@
+//! The run configuration (`assets/quadvtc.toml`): parsed with serde + toml, unknown fields
+//! refused, every value range-checked.
+//!
+//! The file speaks the paper's units (mm, degrees) because people write it; [`Config`] holds SI.
+//! Every error names the file, the field, the bad value and the allowed range.
+
+use crate::trajectory::QuinticGait;
+use serde::Deserialize;
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// A configuration problem, naming where it is.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError {
+    pub file: PathBuf,
+    /// Dotted path of the field, e.g. `gait.step_length_mm` (empty when the file as a whole is bad).
+    pub field: String,
+    pub problem: String,
+}
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.field.is_empty() {
+            write!(f, "{}: {}", self.file.display(), self.problem)
+        } else {
+            write!(f, "{}: field `{}`: {}", self.file.display(), self.field, self.problem)
+        }
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// The file as written (paper units). Private: use [`Config::load`].
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawConfig {
+    robot: RawRobot,
+    gait: RawGait,
+    stance: RawStance,
+    control: RawControl,
+    sensors: RawSensors,
+    workspace: RawWorkspace,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRobot {
+    urdf: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGait {
+    step_length_mm: f64,
+    step_height_mm: f64,
+    period_s: f64,
+    duty: f64,
+    duration_s: f64,
+    startup_s: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawStance {
+    body_height_mm: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGains {
+    kp: [f64; 3],
+    kd: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawControl {
+    rate_hz: f64,
+    vtc: RawGains,
+    olc: RawGains,
+    safe_kd: [f64; 3],
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSensors {
+    seed: u64,
+    encoder_counts_per_rev: u32,
+    encoder_noise_deg: f64,
+    gyro_noise_dps: f64,
+    gyro_bias_dps: f64,
+    accel_noise_mps2: f64,
+    contact_force_threshold_n: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawWorkspace {
+    samples: usize,
+    seed: u64,
+    feasibility_samples: usize,
+}
+
+/// PD gains per joint kind (side swing, hip, knee).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointGains {
+    /// N·m/rad.
+    pub kp: [f64; 3],
+    /// N·m·s/rad.
+    pub kd: [f64; 3],
+}
+
+/// Sensor model settings, SI.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensorConfig {
+    pub seed: u64,
+    pub encoder_counts_per_rev: u32,
+    /// rad (1σ).
+    pub encoder_noise: f64,
+    /// rad/s (1σ).
+    pub gyro_noise: f64,
+    /// rad/s, bias magnitude per axis.
+    pub gyro_bias: f64,
+    /// m/s² (1σ).
+    pub accel_noise: f64,
+    /// N: a foot is in contact above this normal force.
+    pub contact_force_threshold: f64,
+}
+
+/// Monte Carlo workspace settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorkspaceConfig {
+    pub samples: usize,
+    pub seed: u64,
+    /// Points per gait cycle in the feasibility check.
+    pub feasibility_samples: usize,
+}
+
+/// The validated configuration, SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Config {
+    /// Where it was loaded from.
+    pub file: PathBuf,
+    /// The URDF, resolved relative to the config file.
+    pub urdf: PathBuf,
+    pub gait: QuinticGait,
+    /// Length of a run, s.
+    pub duration: f64,
+    /// Start-up phase before walking (the paper's first 0.5 s), s.
+    pub startup: f64,
+    /// Nominal body height above the foot-sphere centres, m.
+    pub body_height: f64,
+    /// Control rate, Hz.
+    pub control_rate: f64,
+    pub vtc: JointGains,
+    pub olc: JointGains,
+    /// Damping of the safe mode, N·m·s/rad.
+    pub safe_kd: [f64; 3],
+    pub sensors: SensorConfig,
+    pub workspace: WorkspaceConfig,
+}
+
+struct Checker<'a> {
+    file: &'a Path,
+}
+
+impl Checker<'_> {
+    fn error(&self, field: &str, problem: String) -> ConfigError {
+        ConfigError { file: self.file.to_path_buf(), field: field.to_string(), problem }
+    }
+
+    /// `value` must be finite and within `[lo, hi]`.
+    fn range(&self, field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ConfigError> {
+        if value.is_finite() && value >= lo && value <= hi {
+            Ok(value)
+        } else {
+            Err(self.error(field, format!("value {value} is outside the allowed range [{lo}, {hi}] {unit}")))
+        }
+    }
+
+    fn range3(&self, field: &str, values: [f64; 3], lo: f64, hi: f64, unit: &str) -> Result<[f64; 3], ConfigError> {
+        for (k, v) in values.iter().enumerate() {
+            self.range(&format!("{field}[{k}]"), *v, lo, hi, unit)?;
+        }
+        Ok(values)
+    }
+
+    fn count(&self, field: &str, value: usize, lo: usize, hi: usize) -> Result<usize, ConfigError> {
+        if (lo..=hi).contains(&value) {
+            Ok(value)
+        } else {
+            Err(self.error(field, format!("value {value} is outside the allowed range [{lo}, {hi}]")))
+        }
+    }
+
+    fn gains(&self, field: &str, raw: &RawGains) -> Result<JointGains, ConfigError> {
+        Ok(JointGains {
+            kp: self.range3(&format!("{field}.kp"), raw.kp, 0.0, 1000.0, "N·m/rad")?,
+            kd: self.range3(&format!("{field}.kd"), raw.kd, 0.0, 100.0, "N·m·s/rad")?,
+        })
+    }
+}
+
+impl Config {
+    /// Read, parse and validate a configuration file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: path.to_path_buf(),
+            field: String::new(),
+            problem: format!("cannot read the configuration: {e}"),
+        })?;
+        Self::parse(&text, path)
+    }
+
+    /// Parse and validate configuration text; `file` names it in errors and anchors relative paths.
+    pub fn parse(text: &str, file: &Path) -> Result<Config, ConfigError> {
+        let raw: RawConfig = toml::from_str(text).map_err(|e| ConfigError {
+            file: file.to_path_buf(),
+            field: String::new(),
+            // toml's message names the key, the line and the offending value.
+            problem: e.to_string().trim_end().replace('\n', " | "),
+        })?;
+        let c = Checker { file };
+        let step_length = c.range("gait.step_length_mm", raw.gait.step_length_mm, 0.0, 500.0, "mm")? * 1e-3;
+        let step_height = c.range("gait.step_height_mm", raw.gait.step_height_mm, 0.0, 200.0, "mm")? * 1e-3;
+        let period = c.range("gait.period_s", raw.gait.period_s, 0.1, 10.0, "s")?;
+        let duty = c.range("gait.duty", raw.gait.duty, 0.5, 0.9, "(fraction of the period in stance; a trot needs >= 0.5)")?;
+        let duration = c.range("gait.duration_s", raw.gait.duration_s, 0.001, 3600.0, "s")?;
+        let startup = c.range("gait.startup_s", raw.gait.startup_s, 0.0, 60.0, "s")?;
+        if startup >= duration {
+            return Err(c.error("gait.startup_s", format!("value {startup} must be less than gait.duration_s = {duration} s")));
+        }
+        let body_height = c.range("stance.body_height_mm", raw.stance.body_height_mm, 10.0, 2000.0, "mm")? * 1e-3;
+        let control_rate = c.range("control.rate_hz", raw.control.rate_hz, 100.0, 10_000.0, "Hz")?;
+        let vtc = c.gains("control.vtc", &raw.control.vtc)?;
+        let olc = c.gains("control.olc", &raw.control.olc)?;
+        let safe_kd = c.range3("control.safe_kd", raw.control.safe_kd, 0.0, 100.0, "N·m·s/rad")?;
+        let s = &raw.sensors;
+        let encoder_counts_per_rev = s.encoder_counts_per_rev;
+        if !(16..=1 << 24).contains(&encoder_counts_per_rev) {
+            return Err(c.error(
+                "sensors.encoder_counts_per_rev",
+                format!("value {encoder_counts_per_rev} is outside the allowed range [16, 16777216]"),
+            ));
+        }
+        let sensors = SensorConfig {
+            seed: s.seed,
+            encoder_counts_per_rev,
+            encoder_noise: c.range("sensors.encoder_noise_deg", s.encoder_noise_deg, 0.0, 10.0, "deg")?.to_radians(),
+            gyro_noise: c.range("sensors.gyro_noise_dps", s.gyro_noise_dps, 0.0, 100.0, "deg/s")?.to_radians(),
+            gyro_bias: c.range("sensors.gyro_bias_dps", s.gyro_bias_dps, 0.0, 100.0, "deg/s")?.to_radians(),
+            accel_noise: c.range("sensors.accel_noise_mps2", s.accel_noise_mps2, 0.0, 100.0, "m/s²")?,
+            contact_force_threshold: c.range("sensors.contact_force_threshold_n", s.contact_force_threshold_n, 0.0, 1000.0, "N")?,
+        };
+        let workspace = WorkspaceConfig {
+            samples: c.count("workspace.samples", raw.workspace.samples, 1, 100_000_000)?,
+            seed: raw.workspace.seed,
+            feasibility_samples: c.count("workspace.feasibility_samples", raw.workspace.feasibility_samples, 1, 10_000_000)?,
+        };
+        if raw.robot.urdf.trim().is_empty() {
+            return Err(c.error("robot.urdf", "must name a URDF file".into()));
+        }
+        let base = file.parent().unwrap_or(Path::new("."));
+        let urdf = base.join(&raw.robot.urdf);
+        Ok(Config {
+            file: file.to_path_buf(),
+            urdf,
+            gait: QuinticGait { step_length, step_height, period, duty },
+            duration,
+            startup,
+            body_height,
+            control_rate,
+            vtc,
+            olc,
+            safe_kd,
+            sensors,
+            workspace,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped_path() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.toml")
+    }
+
+    fn shipped_text() -> String {
+        std::fs::read_to_string(shipped_path()).unwrap()
+    }
+
+    fn parse_modified(from: &str, to: &str) -> Result<Config, ConfigError> {
+        let text = shipped_text();
+        assert!(text.contains(from), "the shipped config has no `{from}`");
+        Config::parse(&text.replacen(from, to, 1), Path::new("/tmp/test.toml"))
+    }
+
+    #[test]
+    fn shipped_config_loads_in_si() {
+        let c = Config::load(&shipped_path()).unwrap();
+        assert_eq!(c.gait.step_length, 0.030);
+        assert_eq!(c.gait.step_height, 0.010);
+        assert_eq!((c.gait.period, c.gait.duty, c.duration, c.startup), (1.0, 0.5, 10.0, 0.5));
+        assert!(c.urdf.ends_with("quadvtc.urdf") && c.urdf.exists(), "{:?}", c.urdf);
+    }
+
+    #[test]
+    fn out_of_range_values_name_file_field_value_and_range() {
+        let e = parse_modified("step_length_mm = 30.0", "step_length_mm = -5.0").unwrap_err();
+        let text = e.to_string();
+        assert_eq!(e.field, "gait.step_length_mm");
+        assert!(text.contains("/tmp/test.toml") && text.contains("-5") && text.contains("[0, 500] mm"), "{text}");
+
+        let e = parse_modified("duty = 0.5", "duty = 0.2").unwrap_err();
+        assert_eq!(e.field, "gait.duty");
+        let e = parse_modified("period_s = 1.0", "period_s = nan").unwrap_err();
+        assert_eq!(e.field, "gait.period_s");
+        assert!(e.to_string().contains("NaN"), "{e}");
+        let e = parse_modified("body_height_mm = 190.5256", "body_height_mm = 1e300").unwrap_err();
+        assert_eq!(e.field, "stance.body_height_mm");
+        let e = parse_modified("startup_s = 0.5", "startup_s = 20.0").unwrap_err();
+        assert_eq!(e.field, "gait.startup_s");
+        let e = parse_modified("samples = 100000", "samples = 0").unwrap_err();
+        assert_eq!(e.field, "workspace.samples");
+        let e = parse_modified("encoder_counts_per_rev = 4096", "encoder_counts_per_rev = 3").unwrap_err();
+        assert_eq!(e.field, "sensors.encoder_counts_per_rev");
+        let e = parse_modified("urdf = \"quadvtc.urdf\"", "urdf = \"\"").unwrap_err();
+        assert_eq!(e.field, "robot.urdf");
+    }
+
+    #[test]
+    fn per_joint_gain_errors_name_the_index() {
+        let text = shipped_text();
+        let start = text.find("[control.vtc]").unwrap();
+        let kp_at = start + text[start..].find("kp = [").unwrap();
+        let end = kp_at + text[kp_at..].find(']').unwrap() + 1;
+        let modified = format!("{}kp = [10.0, -1.0, 10.0]{}", &text[..kp_at], &text[end..]);
+        let e = Config::parse(&modified, Path::new("x.toml")).unwrap_err();
+        assert_eq!(e.field, "control.vtc.kp[1]");
+    }
+
+    #[test]
+    fn wrong_types_unknown_and_missing_fields_are_parse_errors_naming_the_key() {
+        let e = parse_modified("period_s = 1.0", "period_s = \"one\"").unwrap_err();
+        assert!(e.to_string().contains("period_s"), "{e}");
+        let e = parse_modified("[gait]", "[gait]\nstep_lenght_mm = 3.0").unwrap_err();
+        assert!(e.to_string().contains("unknown field") && e.to_string().contains("step_lenght_mm"), "{e}");
+        let e = parse_modified("duty = 0.5\n", "").unwrap_err();
+        assert!(e.to_string().contains("missing field") && e.to_string().contains("duty"), "{e}");
+        let e = Config::parse("this is = = not toml", Path::new("bad.toml")).unwrap_err();
+        assert!(e.to_string().starts_with("bad.toml: "), "{e}");
+    }
+
+    #[test]
+    fn missing_file_is_named() {
+        let e = Config::load(Path::new("/nonexistent/quadvtc.toml")).unwrap_err();
+        assert!(e.to_string().contains("/nonexistent/quadvtc.toml") && e.to_string().contains("cannot read"), "{e}");
+    }
+}

@@ -1,0 +1,32 @@
+//! quadvtc-shared: the robotics of quadvtc as plain, testable Rust.
+//!
+//! Everything here is pure computation with no IPC: the services in `services/` and the `quadvtc`
+//! CLI are thin loops over these modules.
+//!
+//! Units are SI throughout (m, rad, s, N·m, kg); the paper's millimetres and degrees appear only
+//! at the edges (CLI, config files), converted by [`units`]. Frames are named in every doc comment;
+//! see `docs/frames.md` for drawings.
+//!
+//! Modules, in the order one tick of data meets them:
+//! - [`robot`]: the robot model loaded from a URDF (leg frames, link lengths, limits, masses);
+//! - [`kinematics`]: the paper's modified D-H forward kinematics (eq. 1–8), geometric inverse
+//!   kinematics (eq. 9–19) and the analytic foot Jacobian;
+//! - [`trajectory`]: quintic foot trajectories (eq. 20–27) and the trot schedule;
+//! - [`workspace`]: the Monte Carlo leg workspace (section 3.3) and gait feasibility;
+//! - [`posture`]: posture control from the leg-vector loop (eq. 28–31);
+//! - [`vtc`]: virtual torque control, the per-joint PD law (eq. 32–34);
+//! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
+//! - [`rng`]: a small seedable generator so every random thing is reproducible.
+
+pub mod config;
+pub mod kinematics;
+pub mod posture;
+pub mod rng;
+pub mod robot;
+pub mod trajectory;
+pub mod units;
+pub mod vtc;
+pub mod workspace;
+
+pub use kinematics::{JointAngles, LegLengths};
+pub use robot::{LegId, RobotModel};
