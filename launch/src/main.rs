@@ -1,1 +1,366 @@
-fn main(){}
+//! `quadvtc`: the command line of the quadvtc stack.
+//!
+//! Paper units at this edge: millimetres and degrees in, millimetres and degrees out. Inside, SI.
+
+mod plot;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use nalgebra::Vector3;
+use quadvtc_shared::config::Config;
+use quadvtc_shared::kinematics::{foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, JointAngles};
+use quadvtc_shared::posture::NominalStance;
+use quadvtc_shared::robot::{LegId, LegModel, RobotModel};
+use quadvtc_shared::trajectory::TrotSchedule;
+use quadvtc_shared::workspace::{gait_feasibility, planned_foot_in_body, sample_workspace, BoundingBox};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "quadvtc", version, about = "Quadruped trot with virtual torque control: leg kinematics, workspace and the control stack")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+/// Which frame positions are given in.
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum Frame {
+    /// The paper's leg base frame {0}: origin on the side-swing axis, x0 along the straight leg
+    /// (down), y0 outward along the hip axis, z0 along the side-swing axis.
+    Leg,
+    /// The frame of the URDF's root link (body): x forward, y left, z up.
+    Body,
+}
+
+/// Which convention joint angles are given in.
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum Angles {
+    /// The paper's θ1 (side swing, + outward), θ2 (hip, + foot backward), θ3 (knee, ≤ 0 bent).
+    Paper,
+    /// The URDF's joint angles (about each joint's own axis); equal to the paper's for the shipped robot.
+    Urdf,
+}
+
+#[derive(clap::Args)]
+struct RobotArgs {
+    /// The robot's URDF [default: assets/quadvtc.urdf]
+    #[arg(long, value_name = "PATH")]
+    urdf: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct LegArgs {
+    /// Which leg: lf, rf, lh or rh
+    #[arg(long, default_value = "lf", value_parser = parse_leg)]
+    leg: LegId,
+    /// Frame of the foot position
+    #[arg(long, value_enum, default_value_t = Frame::Leg)]
+    frame: Frame,
+    /// Convention of the joint angles
+    #[arg(long, value_enum, default_value_t = Angles::Paper)]
+    angles: Angles,
+    /// Print one JSON object instead of text
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Forward kinematics: joint angles (degrees) to the foot position (mm), paper eq. 8.
+    ///
+    /// Example: `quadvtc fk --deg 0 30 -60` prints (190.5256, 43.9000, 0.0000) mm, the paper's check value.
+    Fk {
+        /// Side-swing, hip and knee angles in degrees
+        #[arg(long, num_args = 3, allow_negative_numbers = true, value_names = ["SIDE", "HIP", "KNEE"], required = true)]
+        deg: Vec<f64>,
+        #[command(flatten)]
+        leg: LegArgs,
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+    /// Inverse kinematics: a foot position (mm) to joint angles (degrees), paper eq. 9–19.
+    ///
+    /// The knee branch is the paper's (θ3 ≤ 0, knee behind the foot). An unreachable target, or one
+    /// outside the joint limits, exits with code 2 and a one-line reason.
+    Ik {
+        /// Foot position x, y, z in millimetres
+        #[arg(long, num_args = 3, allow_negative_numbers = true, value_names = ["X", "Y", "Z"], required = true)]
+        mm: Vec<f64>,
+        #[command(flatten)]
+        leg: LegArgs,
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+    /// Monte Carlo leg workspace (paper section 3.3, Fig. 11) and the feasibility of the configured gait.
+    ///
+    /// Writes DIR/workspace.csv (joint angles in degrees, foot position in mm, leg frame {0}) and
+    /// DIR/workspace.png (3D projection, XY, XZ, YZ), and prints the bounding box (mm) and the
+    /// smallest joint-limit margin (degrees) of the configured step over a whole trot cycle.
+    Workspace {
+        /// Number of random joint configurations [default: the config's workspace.samples]
+        #[arg(long)]
+        samples: Option<usize>,
+        /// Seed of the sampler [default: the config's workspace.seed]
+        #[arg(long)]
+        seed: Option<u64>,
+        /// Output directory
+        #[arg(long, default_value = "runs/workspace", value_name = "DIR")]
+        out: PathBuf,
+        /// Which leg to sample (the paper shows the right front)
+        #[arg(long, default_value = "rf", value_parser = parse_leg)]
+        leg: LegId,
+        /// Run configuration (gait, stance) [default: assets/quadvtc.toml]
+        #[arg(long, value_name = "PATH")]
+        config: Option<PathBuf>,
+        /// Robot URDF [default: the config's robot.urdf]
+        #[arg(long, value_name = "PATH")]
+        urdf: Option<PathBuf>,
+    },
+    /// Print the model derived from a URDF: legs, leg frames, lengths (mm), joint signs and limits (deg), masses.
+    Robot {
+        #[command(flatten)]
+        robot: RobotArgs,
+    },
+}
+
+fn parse_leg(text: &str) -> Result<LegId, String> {
+    LegId::parse(text).ok_or_else(|| format!("unknown leg '{text}'; expected lf, rf, lh or rh"))
+}
+
+/// An asset by its repository path: from the working directory if it is there (a checkout),
+/// otherwise from the source tree this binary was built from.
+fn default_asset(relative: &str) -> PathBuf {
+    let local = PathBuf::from(relative);
+    if local.exists() {
+        return local;
+    }
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(relative)
+}
+
+fn load_robot(path: Option<&Path>) -> Result<RobotModel> {
+    let path = path.map(Path::to_path_buf).unwrap_or_else(|| default_asset("assets/quadvtc.urdf"));
+    let robot = RobotModel::from_urdf_file(&path)?;
+    for warning in &robot.warnings {
+        eprintln!("warning: {warning}");
+    }
+    Ok(robot)
+}
+
+/// An error the user caused with a reachable-or-not question: exit code 2, one line.
+struct Unreachable(String);
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            if let Some(Unreachable(reason)) = e.downcast_ref::<Unreachable>() {
+                eprintln!("unreachable: {reason}");
+                return ExitCode::from(2);
+            }
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+impl std::fmt::Debug for Unreachable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::fmt::Display for Unreachable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for Unreachable {}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Fk { deg, leg, robot } => fk(&deg, &leg, robot.urdf.as_deref()),
+        Command::Ik { mm, leg, robot } => ik(&mm, &leg, robot.urdf.as_deref()),
+        Command::Workspace { samples, seed, out, leg, config, urdf } => workspace(samples, seed, &out, leg, config, urdf),
+        Command::Robot { robot } => describe_robot(robot.urdf.as_deref()),
+    }
+}
+
+fn finite3(values: &[f64], what: &str) -> Result<Vector3<f64>> {
+    let v = Vector3::new(values[0], values[1], values[2]);
+    if let Some(bad) = v.iter().find(|c| !c.is_finite()) {
+        anyhow::bail!("{what} must be finite numbers, got {bad}");
+    }
+    Ok(v)
+}
+
+fn paper_angles(leg: &LegModel, q: JointAngles, angles: Angles) -> JointAngles {
+    match angles {
+        Angles::Paper => q,
+        Angles::Urdf => leg.paper_from_urdf(&q),
+    }
+}
+
+fn fk(deg: &[f64], args: &LegArgs, urdf: Option<&Path>) -> Result<()> {
+    let robot = load_robot(urdf)?;
+    let leg = robot.leg(args.leg);
+    let q = paper_angles(leg, finite3(deg, "--deg")?.map(f64::to_radians), args.angles);
+    let p_leg = foot_position_in_leg_frame(&leg.lengths, &q);
+    let p = match args.frame {
+        Frame::Leg => p_leg,
+        Frame::Body => leg.frame.point_to_body(&p_leg),
+    } * 1e3;
+    if args.json {
+        println!("{}", serde_json::json!({ "foot_mm": [p.x, p.y, p.z] }));
+    } else {
+        println!(
+            "foot of leg {} in the {} frame: ({:.4}, {:.4}, {:.4}) mm",
+            args.leg,
+            frame_name(args.frame),
+            p.x,
+            p.y,
+            p.z
+        );
+    }
+    Ok(())
+}
+
+fn frame_name(frame: Frame) -> &'static str {
+    match frame {
+        Frame::Leg => "leg {0}",
+        Frame::Body => "body",
+    }
+}
+
+fn ik(mm: &[f64], args: &LegArgs, urdf: Option<&Path>) -> Result<()> {
+    let robot = load_robot(urdf)?;
+    let leg = robot.leg(args.leg);
+    let target = finite3(mm, "--mm")? * 1e-3;
+    let target_leg = match args.frame {
+        Frame::Leg => target,
+        Frame::Body => leg.frame.point_to_leg(&target),
+    };
+    let q = inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &target_leg)
+        .map_err(|e| anyhow::Error::new(Unreachable(format!("leg {}: {e}", args.leg))))?;
+    let q = match args.angles {
+        Angles::Paper => q,
+        Angles::Urdf => leg.urdf_from_paper(&q),
+    }
+    .map(f64::to_degrees);
+    if args.json {
+        println!("{}", serde_json::json!({ "joints_deg": [q.x, q.y, q.z] }));
+    } else {
+        println!("joints of leg {}: side swing {:.4} deg, hip {:.4} deg, knee {:.4} deg", args.leg, q.x, q.y, q.z);
+    }
+    Ok(())
+}
+
+fn workspace(
+    samples: Option<usize>,
+    seed: Option<u64>,
+    out: &Path,
+    leg_id: LegId,
+    config: Option<PathBuf>,
+    urdf: Option<PathBuf>,
+) -> Result<()> {
+    let config_path = config.unwrap_or_else(|| default_asset("assets/quadvtc.toml"));
+    let config = Config::load(&config_path)?;
+    let robot = load_robot(Some(urdf.as_deref().unwrap_or(&config.urdf)))?;
+    let samples = samples.unwrap_or(config.workspace.samples);
+    if samples == 0 {
+        anyhow::bail!("--samples must be at least 1");
+    }
+    let seed = seed.unwrap_or(config.workspace.seed);
+    let leg = robot.leg(leg_id);
+
+    let points = sample_workspace(&leg.lengths, &leg.limits, samples, seed);
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create the output directory {}", out.display()))?;
+    let csv_path = out.join("workspace.csv");
+    write_workspace_csv(&csv_path, &points, leg, seed)?;
+
+    // The configured gait's foot path, in the same leg frame, drawn over the cloud.
+    let stance = NominalStance::below_hips(&robot, config.body_height);
+    let trot = TrotSchedule { gait: config.gait };
+    let path: Vec<Vector3<f64>> = (0..200)
+        .map(|k| {
+            let t = config.gait.period * k as f64 / 200.0 - TrotSchedule::phase_offset(leg_id) * config.gait.period;
+            leg.frame.point_to_leg(&planned_foot_in_body(&stance, &trot, leg_id, t))
+        })
+        .collect();
+    let png_path = out.join("workspace.png");
+    plot::workspace_figure(&png_path, &points, &path, leg_id)?;
+
+    let bounds = BoundingBox::of(&points).expect("at least one sample");
+    println!("workspace of leg {leg_id}: {samples} samples, seed {seed}, leg frame {{0}}");
+    for (axis, k) in [("x0", 0), ("y0", 1), ("z0", 2)] {
+        println!("  {axis}: [{:9.4}, {:9.4}] mm", bounds.min[k] * 1e3, bounds.max[k] * 1e3);
+    }
+    let gait = config.gait;
+    print!(
+        "gait S = {:.1} mm, H = {:.1} mm, T = {} s, duty {}: ",
+        gait.step_length * 1e3,
+        gait.step_height * 1e3,
+        gait.period,
+        gait.duty
+    );
+    match gait_feasibility(&robot, &stance, &trot, config.workspace.feasibility_samples) {
+        Ok(m) => println!(
+            "feasible on all legs; smallest joint-limit margin {:.3} deg ({} joint of leg {} at {:.3} s into its cycle)",
+            m.margin.to_degrees(),
+            m.joint,
+            m.leg,
+            m.cycle_time
+        ),
+        Err(e) => println!("INFEASIBLE: {e}"),
+    }
+    println!("wrote {} and {}", csv_path.display(), png_path.display());
+    Ok(())
+}
+
+fn write_workspace_csv(path: &Path, points: &[Vector3<f64>], leg: &LegModel, seed: u64) -> Result<()> {
+    let file = std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
+    let mut w = std::io::BufWriter::new(file);
+    // Regenerate the angles with the same seed so each row carries its joint configuration.
+    let mut rng = quadvtc_shared::rng::SplitMix64::new(seed);
+    writeln!(w, "side_swing_deg,hip_deg,knee_deg,x_mm,y_mm,z_mm")?;
+    for p in points {
+        let q = JointAngles::from_fn(|i, _| rng.uniform(leg.limits.lower[i], leg.limits.upper[i]));
+        debug_assert!((foot_position_in_leg_frame(&leg.lengths, &q) - p).norm() < 1e-12);
+        let (d, m) = (q.map(f64::to_degrees), p * 1e3);
+        writeln!(w, "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", d.x, d.y, d.z, m.x, m.y, m.z)?;
+    }
+    w.flush()?;
+    Ok(())
+}
+
+fn describe_robot(urdf: Option<&Path>) -> Result<()> {
+    let robot = load_robot(urdf)?;
+    println!("robot '{}' from {}", robot.name, robot.source.display());
+    println!("  body link '{}': {:.3} kg; total {:.3} kg", robot.root_link, robot.body_mass, robot.total_mass);
+    for leg in &robot.legs {
+        let o = leg.frame.origin * 1e3;
+        println!(
+            "  leg {}: joints {}, {}, {}; L1 {:.2} mm, L2 {:.2} mm, L3 {:.2} mm; leg frame origin ({:.1}, {:.1}, {:.1}) mm, {}",
+            leg.id,
+            leg.joint_names[0],
+            leg.joint_names[1],
+            leg.joint_names[2],
+            leg.lengths.l1 * 1e3,
+            leg.lengths.l2 * 1e3,
+            leg.lengths.l3 * 1e3,
+            o.x,
+            o.y,
+            o.z,
+            if leg.frame.handedness() > 0.0 { "right-handed" } else { "mirrored" }
+        );
+        let (lo, hi) = (leg.limits.lower.map(f64::to_degrees), leg.limits.upper.map(f64::to_degrees));
+        println!(
+            "         paper = sign x urdf angle, signs {:?}; limits (paper) side [{:.1}, {:.1}], hip [{:.1}, {:.1}], knee [{:.1}, {:.1}] deg; effort {:?} N·m; foot radius {:.1} mm",
+            leg.joint_sign, lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, leg.effort_limit, leg.foot_radius * 1e3
+        );
+    }
+    Ok(())
+}
