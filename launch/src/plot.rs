@@ -78,7 +78,9 @@ pub fn workspace_figure(path: &Path, points_m: &[Vector3<f64>], foot_path_m: &[V
     }
 
     // (b)–(d): planar views.
-    let views: [(&str, &str, &str, fn(&(f64, f64, f64)) -> (f64, f64), (f64, f64), (f64, f64)); 3] = [
+    type Projection = fn(&(f64, f64, f64)) -> (f64, f64);
+    type View<'a> = (&'a str, &'a str, &'a str, Projection, (f64, f64), (f64, f64));
+    let views: [View; 3] = [
         ("(b) XY plane", "x0 (mm)", "y0 (mm)", |p| (p.0, p.1), xr, yr),
         ("(c) XZ plane", "x0 (mm)", "z0 (mm)", |p| (p.0, p.2), xr, zr),
         ("(d) YZ plane", "y0 (mm)", "z0 (mm)", |p| (p.1, p.2), yr, zr),

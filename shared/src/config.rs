@@ -201,6 +201,22 @@ impl Checker<'_> {
     }
 }
 
+/// One line: where (line, column, the line's text) and what toml found wrong (which names the
+/// unknown or missing key, or the type it expected).
+fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
+    let message = e.message().trim_end().replace('\n', " ");
+    match e.span() {
+        Some(span) => {
+            let start = span.start.min(text.len());
+            let line_number = text[..start].matches('\n').count() + 1;
+            let line_start = text[..start].rfind('\n').map_or(0, |p| p + 1);
+            let line_text = text[line_start..].lines().next().unwrap_or("").trim();
+            format!("line {line_number}, column {}: {message} (at `{line_text}`)", start - line_start + 1)
+        }
+        None => message,
+    }
+}
+
 impl Config {
     /// Read, parse and validate a configuration file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
@@ -217,8 +233,7 @@ impl Config {
         let raw: RawConfig = toml::from_str(text).map_err(|e| ConfigError {
             file: file.to_path_buf(),
             field: String::new(),
-            // toml's message names the key, the line and the offending value.
-            problem: e.to_string().trim_end().replace('\n', " | "),
+            problem: describe_toml_error(text, &e),
         })?;
         let c = Checker { file };
         let step_length = c.range("gait.step_length_mm", raw.gait.step_length_mm, 0.0, 500.0, "mm")? * 1e-3;

@@ -381,7 +381,7 @@ impl RobotModel {
             if links.insert(link.name.as_str(), link).is_some() {
                 return Err(err(format!("link '{}'", link.name), "is defined twice".into()));
             }
-            if !(link.inertial.mass.value >= 0.0) {
+            if link.inertial.mass.value.is_nan() || link.inertial.mass.value < 0.0 {
                 return Err(err(
                     format!("link '{}' <mass>", link.name),
                     format!("value {} must be >= 0 kg", link.inertial.mass.value),
@@ -508,17 +508,17 @@ impl RobotModel {
                 }
             }
             let axis = Vector3::from(*joint.axis.xyz);
-            if !(axis.norm() > 1e-9) {
+            if axis.norm().is_nan() || axis.norm() <= 1e-9 {
                 return Err(err(element, format!("axis {:?} has zero length", *joint.axis.xyz)));
             }
             let limit = &joint.limit;
-            if !(limit.lower < limit.upper) {
+            if limit.lower.partial_cmp(&limit.upper) != Some(std::cmp::Ordering::Less) {
                 return Err(err(
                     format!("{element} <limit>"),
                     format!("lower {} must be less than upper {} (rad)", limit.lower, limit.upper),
                 ));
             }
-            if !(limit.effort > 0.0) {
+            if limit.effort.is_nan() || limit.effort <= 0.0 {
                 return Err(err(format!("{element} <limit>"), format!("effort {} must be > 0 N·m", limit.effort)));
             }
             let joint_pose = parent_pose * pose_to_isometry(&joint.origin);
@@ -690,17 +690,17 @@ impl RobotModel {
         // axial vectors do under reflection. Compare with each URDF axis for the sign.
         let paper_axes = [z0 * handedness, y0 * handedness, y0 * handedness];
         let mut joint_sign = [1.0; 3];
-        for k in 0..3 {
+        for (k, sign) in joint_sign.iter_mut().enumerate() {
             let d = chain.axes[k].dot(&paper_axes[k]);
             if d.abs() < 1.0 - FIT_TOLERANCE {
                 return Err(err(chain.joints[k], format!("axis does not fit the paper's chain (cosine {d:.6} with the expected axis)")));
             }
-            joint_sign[k] = d.signum();
+            *sign = d.signum();
         }
         let mut limits = JointLimits { lower: Vector3::zeros(), upper: Vector3::zeros() };
-        for k in 0..3 {
-            let (lo, hi) = (chain.joints[k].limit.lower, chain.joints[k].limit.upper);
-            let (lo, hi) = if joint_sign[k] > 0.0 { (lo, hi) } else { (-hi, -lo) };
+        for (k, (joint, sign)) in chain.joints.iter().zip(joint_sign).enumerate() {
+            let (lo, hi) = (joint.limit.lower, joint.limit.upper);
+            let (lo, hi) = if sign > 0.0 { (lo, hi) } else { (-hi, -lo) };
             limits.lower[k] = lo;
             limits.upper[k] = hi;
         }

@@ -125,9 +125,9 @@ mod tests {
         let q = [0.0; JOINT_COUNT];
         let rate = [0.25; JOINT_COUNT];
         let tau = virtual_torque(&g, &q_d, &rate_d, &q, &rate).unwrap();
-        for i in 0..JOINT_COUNT {
+        for (i, t) in tau.iter().enumerate() {
             let expected = g.kp[i] * 0.01 * i as f64 + g.kd[i] * 0.25;
-            assert!((tau[i] - expected.min(2.4)).abs() < 1e-15, "joint {i}: {} vs {expected}", tau[i]);
+            assert!((t - expected.min(2.4)).abs() < 1e-15, "joint {i}: {t} vs {expected}");
         }
         // Gains differ by joint kind: hip twice side swing, knee three times.
         assert!((tau[4] - (20.0 * 0.04 + 0.2 * 0.25)).abs() < 1e-15);
