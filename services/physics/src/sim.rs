@@ -1,0 +1,435 @@
+//! The robot in rapier3d: a multibody built from the URDF, on a ground plane, stepped at a fixed dt.
+//!
+//! Frames: the world {W} is z up with the ground at z = 0; each rigid body is a URDF link group (a
+//! link plus every link fixed below it), posed in its root link's frame. Joint angles and rates
+//! are the URDF's (rad, rad/s); torques N·m about each joint's URDF axis.
+//!
+//! Choices that matter for the dynamics (see `../shared/field-notes.md`):
+//! - reduced-coordinate multibody joints, self-contacts off (the joints hold the legs together);
+//! - the multibody's default joint damping is set to zero, or it silently eats torque;
+//! - sleeping off: a sleeping, motor-driven multibody would freeze;
+//! - torques are applied as equal and opposite body torques about the joint axis, and clamped to
+//!   the URDF effort limit here (rapier ignores URDF efforts).
+//! rapier3d computes in f32; values cross to f64 at this module's edge.
+
+use nalgebra::{UnitQuaternion, Vector3};
+use quadvtc_shared::robot::{LegId, RobotModel};
+use quadvtc_shared::vtc::JOINT_COUNT;
+use rapier3d::prelude::*;
+use std::collections::BTreeMap;
+
+/// Physical settings of the simulated world.
+#[derive(Debug, Clone, Copy)]
+pub struct WorldSettings {
+    /// Step, s.
+    pub dt: f64,
+    /// Coulomb friction coefficient of feet on ground.
+    pub friction: f64,
+    /// Solver iterations per step.
+    pub solver_iterations: usize,
+}
+
+impl Default for WorldSettings {
+    fn default() -> Self {
+        WorldSettings { dt: 0.001, friction: 0.9, solver_iterations: 4 }
+    }
+}
+
+/// Ground truth of one instant (world frame {W}, SI, URDF joint convention).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TruthState {
+    /// Simulated time, s.
+    pub time: f64,
+    pub body_position: Vector3<f64>,
+    /// Body attitude, body → world.
+    pub body_attitude: UnitQuaternion<f64>,
+    pub body_linear_velocity: Vector3<f64>,
+    /// World frame, rad/s.
+    pub body_angular_velocity: Vector3<f64>,
+    /// Body linear acceleration (finite difference over the last step), m/s².
+    pub body_linear_acceleration: Vector3<f64>,
+    pub joint_angles: [f64; JOINT_COUNT],
+    pub joint_rates: [f64; JOINT_COUNT],
+    /// Foot-sphere centres, m.
+    pub foot_positions: [Vector3<f64>; 4],
+    /// Ground normal force on each foot, N.
+    pub foot_normal_forces: [f64; 4],
+    /// Torques applied in the last step after clamping, N·m.
+    pub applied_torques: [f64; JOINT_COUNT],
+}
+
+/// Why a world could not be built.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuildError(pub String);
+
+impl std::fmt::Display for BuildError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for BuildError {}
+
+struct ActuatedJoint {
+    parent: RigidBodyHandle,
+    child: RigidBodyHandle,
+    /// Joint axis in the child body's frame (unit).
+    axis_in_child: Vector,
+    link_id: usize,
+    effort_limit: f64,
+}
+
+/// The simulated robot and its world.
+pub struct Simulation {
+    pipeline: PhysicsPipeline,
+    params: IntegrationParameters,
+    gravity: Vector,
+    islands: IslandManager,
+    broad_phase: DefaultBroadPhase,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+    soft_bodies: SoftBodySet,
+    ccd: CCDSolver,
+    body: RigidBodyHandle,
+    /// Any joint of the multibody, to reach it.
+    multibody_handle: MultibodyJointHandle,
+    joints: Vec<ActuatedJoint>,
+    feet: [ColliderHandle; 4],
+    time: f64,
+    previous_linear_velocity: Vector3<f64>,
+    linear_acceleration: Vector3<f64>,
+    applied_torques: [f64; JOINT_COUNT],
+}
+
+fn to_na(v: Vector) -> Vector3<f64> {
+    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+}
+
+fn pose_of(origin: &urdf_rs::Pose) -> Pose {
+    let [x, y, z] = *origin.xyz;
+    let [roll, pitch, yaw] = *origin.rpy;
+    let q = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+    let c = q.coords;
+    Pose::from_parts(Vector::new(x as Real, y as Real, z as Real), Rotation::from_xyzw(c.x as Real, c.y as Real, c.z as Real, c.w as Real))
+}
+
+impl Simulation {
+    /// Build the world: the robot from its URDF model standing at `joint_angles` (URDF
+    /// convention, leg-major) with its body origin at `body_height` above the ground plus the
+    /// foot radius, level.
+    pub fn new(robot: &RobotModel, settings: WorldSettings, body_height: f64, joint_angles: &[f64; JOINT_COUNT]) -> Result<Self, BuildError> {
+        let urdf = &robot.urdf;
+        let mut bodies = RigidBodySet::new();
+        let mut colliders = ColliderSet::new();
+        let mut multibody_joints = MultibodyJointSet::new();
+
+        // Group links: each movable joint's child (and the root) starts a rigid body.
+        let by_child: BTreeMap<&str, &urdf_rs::Joint> = urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        let group_of = |link: &str| -> (String, Pose) {
+            let mut pose = Pose::IDENTITY;
+            let mut current = link;
+            while let Some(joint) = by_child.get(current) {
+                if joint.joint_type != urdf_rs::JointType::Fixed {
+                    break;
+                }
+                pose = pose_of(&joint.origin) * pose;
+                current = joint.parent.link.as_str();
+            }
+            (current.to_string(), pose)
+        };
+        let mut group_mass: BTreeMap<String, MassProperties> = BTreeMap::new();
+        let mut group_colliders: BTreeMap<String, Vec<(Pose, &urdf_rs::Geometry)>> = BTreeMap::new();
+        for link in &urdf.links {
+            let (group, pose) = group_of(&link.name);
+            let inertial = &link.inertial;
+            let i = &inertial.inertia;
+            let frame = pose * pose_of(&inertial.origin);
+            let local = Matrix::from_cols_array(&[
+                i.ixx as Real, i.ixy as Real, i.ixz as Real, i.ixy as Real, i.iyy as Real, i.iyz as Real, i.ixz as Real, i.iyz as Real,
+                i.izz as Real,
+            ]);
+            let r = Matrix::from_quat(frame.rotation);
+            let mp = MassProperties::with_inertia_matrix(frame.translation, inertial.mass.value as Real, r * local * r.transpose());
+            let entry = group_mass.entry(group.clone()).or_insert_with(MassProperties::default);
+            *entry += mp;
+            for collision in &link.collision {
+                group_colliders.entry(group.clone()).or_default().push((pose * pose_of(&collision.origin), &collision.geometry));
+            }
+        }
+
+        // Initial link poses from the URDF chain at the given joint angles.
+        let mut joint_angle_of: BTreeMap<&str, f64> = BTreeMap::new();
+        for id in LegId::ALL {
+            for k in 0..3 {
+                joint_angle_of.insert(robot.leg(id).joint_names[k].as_str(), joint_angles[id as usize * 3 + k]);
+            }
+        }
+        let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
+        let base_pose = Pose::from_translation(Vector::new(0.0, 0.0, (body_height + foot_radius) as Real));
+
+        let make_body = |bodies: &mut RigidBodySet, name: &str, pose: Pose| -> RigidBodyHandle {
+            let mass = group_mass.get(name).copied().unwrap_or_default();
+            bodies.insert(RigidBodyBuilder::dynamic().pose(pose).additional_mass_properties(mass).can_sleep(false))
+        };
+        let root = robot.root_link.as_str();
+        let body = make_body(&mut bodies, root, base_pose);
+        let mut handles: BTreeMap<String, (RigidBodyHandle, Pose)> = BTreeMap::new();
+        handles.insert(root.to_string(), (body, base_pose));
+
+        // Insert joints parent-first: repeat over the joints until every movable one is placed.
+        let movable: Vec<&urdf_rs::Joint> = urdf.joints.iter().filter(|j| j.joint_type != urdf_rs::JointType::Fixed).collect();
+        let mut pending = movable.clone();
+        let mut joints_by_name: BTreeMap<String, (RigidBodyHandle, RigidBodyHandle, Vector, f64)> = BTreeMap::new();
+        let mut multibody_handle = None;
+        while !pending.is_empty() {
+            let before = pending.len();
+            pending.retain(|joint| {
+                let (parent_group, parent_offset) = group_of(&joint.parent.link);
+                let Some(&(parent_handle, parent_pose)) = handles.get(&parent_group) else { return true };
+                let angle = joint_angle_of.get(joint.name.as_str()).copied().unwrap_or(0.0);
+                let axis = Vector::new(joint.axis.xyz[0] as Real, joint.axis.xyz[1] as Real, joint.axis.xyz[2] as Real).normalize();
+                let origin_in_parent = parent_offset * pose_of(&joint.origin);
+                let motion = Pose::from_rotation(Rotation::from_axis_angle(axis, angle as Real));
+                let child_pose = parent_pose * origin_in_parent * motion;
+                let child = make_body(&mut bodies, &joint.child.link, child_pose);
+                handles.insert(joint.child.link.clone(), (child, child_pose));
+                // Joint frames: X along the axis in both bodies, so the joint's rotation is the angle.
+                let align = Rotation::from_rotation_arc(Vector::X, axis);
+                let mut data: GenericJoint = RevoluteJointBuilder::new(Vector::X).into();
+                data.set_local_frame1(origin_in_parent * Pose::from_rotation(align));
+                data.set_local_frame2(Pose::from_rotation(align));
+                data.set_contacts_enabled(false);
+                let handle = multibody_joints.insert(parent_handle, child, data, true);
+                if let Some(h) = handle {
+                    multibody_handle.get_or_insert(h);
+                }
+                joints_by_name.insert(joint.name.clone(), (parent_handle, child, axis, joint.limit.effort));
+                false
+            });
+            if pending.len() == before {
+                return Err(BuildError("the URDF's movable joints do not form a tree below the root link".into()));
+            }
+        }
+        let multibody_handle = multibody_handle.ok_or_else(|| BuildError("the robot has no movable joints".into()))?;
+
+        // Colliders: geometry of each group on its body, mass from the URDF inertials (density 0).
+        let mut feet = [ColliderHandle::invalid(); 4];
+        for (group, list) in &group_colliders {
+            let Some(&(handle, _)) = handles.get(group) else { continue };
+            for (pose, geometry) in list {
+                let builder = match geometry {
+                    urdf_rs::Geometry::Box { size } => ColliderBuilder::cuboid(size[0] as Real / 2.0, size[1] as Real / 2.0, size[2] as Real / 2.0).position(*pose),
+                    // rapier's cylinder runs along y, the URDF's along z.
+                    urdf_rs::Geometry::Cylinder { radius, length } => ColliderBuilder::cylinder(*length as Real / 2.0, *radius as Real)
+                        .position(*pose * Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2 as Real))),
+                    urdf_rs::Geometry::Capsule { radius, length } => ColliderBuilder::capsule_z(*length as Real / 2.0, *radius as Real).position(*pose),
+                    urdf_rs::Geometry::Sphere { radius } => ColliderBuilder::ball(*radius as Real).position(*pose),
+                    urdf_rs::Geometry::Mesh { .. } => continue, // dynamics do not need meshes
+                };
+                let collider = colliders.insert_with_parent(builder.density(0.0).friction(settings.friction as Real), handle, &mut bodies);
+                // The foot: a sphere on the shank's body (the shank or a link fixed below it).
+                if let urdf_rs::Geometry::Sphere { .. } = geometry {
+                    if let Some(leg) = robot.legs.iter().find(|l| &l.link_names[2] == group) {
+                        feet[leg.id as usize] = collider;
+                    }
+                }
+            }
+        }
+        if let Some(id) = LegId::ALL.into_iter().find(|&id| feet[id as usize] == ColliderHandle::invalid()) {
+            return Err(BuildError(format!(
+                "leg {id} has no sphere collision below its knee: the physics needs a foot sphere to touch the ground"
+            )));
+        }
+        colliders.insert(ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z)).friction(settings.friction as Real));
+
+        let mut joints = Vec::with_capacity(JOINT_COUNT);
+        for id in LegId::ALL {
+            for k in 0..3 {
+                let name = &robot.leg(id).joint_names[k];
+                let &(parent, child, axis, effort) = joints_by_name
+                    .get(name)
+                    .ok_or_else(|| BuildError(format!("joint '{name}' of leg {id} was not built")))?;
+                let link_id = multibody_joints.rigid_body_link(child).map(|l| l.id).ok_or_else(|| BuildError(format!("joint '{name}' is not in the multibody")))?;
+                joints.push(ActuatedJoint { parent, child, axis_in_child: axis, link_id, effort_limit: effort });
+            }
+        }
+
+        let mut params = IntegrationParameters::default();
+        params.dt = settings.dt as Real;
+        params.num_solver_iterations = settings.solver_iterations;
+
+        let mut sim = Simulation {
+            pipeline: PhysicsPipeline::new(),
+            params,
+            gravity: Vector::new(0.0, 0.0, -9.81),
+            islands: IslandManager::new(),
+            broad_phase: DefaultBroadPhase::new(),
+            narrow_phase: NarrowPhase::new(),
+            bodies,
+            colliders,
+            impulse_joints: ImpulseJointSet::new(),
+            multibody_joints,
+            soft_bodies: SoftBodySet::new(),
+            ccd: CCDSolver::new(),
+            body,
+            multibody_handle,
+            joints,
+            feet,
+            time: 0.0,
+            previous_linear_velocity: Vector3::zeros(),
+            linear_acceleration: Vector3::zeros(),
+            applied_torques: [0.0; JOINT_COUNT],
+        };
+        sim.set_joint_coordinates(joint_angles);
+        Ok(sim)
+    }
+
+    /// Set the multibody's joint coordinates to `angles` (the bodies were placed there already;
+    /// the multibody itself starts at zero coordinates) and zero its damping.
+    fn set_joint_coordinates(&mut self, angles: &[f64; JOINT_COUNT]) {
+        let (mb, _) = self.multibody_joints.get_mut(self.multibody_handle).expect("the multibody exists");
+        mb.forward_kinematics(&self.bodies, true);
+        let mut displacement = vec![0.0 as Real; mb.ndofs()];
+        for (k, joint) in self.joints.iter().enumerate() {
+            let link = mb.link(joint.link_id).expect("link of an actuated joint");
+            displacement[link.assembly_id()] = angles[k] as Real;
+        }
+        mb.apply_displacements(&displacement);
+        mb.damping_mut().fill(0.0);
+        mb.forward_kinematics(&self.bodies, true);
+        mb.update_rigid_bodies(&mut self.bodies, true);
+    }
+
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Apply `torques` (N·m, URDF convention, clamped to the effort limits; a non-finite value
+    /// counts as 0) for one step and advance the world by dt.
+    pub fn step(&mut self, torques: &[f64; JOINT_COUNT]) {
+        for handle in [self.body].into_iter().chain(self.joints.iter().map(|j| j.child)) {
+            self.bodies[handle].reset_torques(false);
+        }
+        for (k, joint) in self.joints.iter().enumerate() {
+            let tau = if torques[k].is_finite() { torques[k].clamp(-joint.effort_limit, joint.effort_limit) } else { 0.0 };
+            self.applied_torques[k] = tau;
+            let axis_world = *self.bodies[joint.child].rotation() * joint.axis_in_child;
+            self.bodies[joint.child].add_torque(axis_world * tau as Real, true);
+            self.bodies[joint.parent].add_torque(axis_world * -(tau as Real), true);
+        }
+        self.pipeline.step(
+            self.gravity,
+            &self.params,
+            &mut self.islands,
+            &mut self.broad_phase,
+            &mut self.narrow_phase,
+            &mut self.bodies,
+            &mut self.colliders,
+            &mut self.impulse_joints,
+            &mut self.multibody_joints,
+            &mut self.soft_bodies,
+            &mut self.ccd,
+            &(),
+            &(),
+        );
+        self.time += self.params.dt as f64;
+        let v = to_na(self.bodies[self.body].linvel());
+        self.linear_acceleration = (v - self.previous_linear_velocity) / self.params.dt as f64;
+        self.previous_linear_velocity = v;
+    }
+
+    /// The current ground truth.
+    pub fn truth(&self) -> TruthState {
+        let body = &self.bodies[self.body];
+        let pose = body.position();
+        let r = pose.rotation;
+        let attitude = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w as f64, r.x as f64, r.y as f64, r.z as f64));
+        let (mb, _) = self.multibody_joints.get(self.multibody_handle).expect("the multibody exists");
+        let mut joint_angles = [0.0; JOINT_COUNT];
+        let mut joint_rates = [0.0; JOINT_COUNT];
+        for (k, joint) in self.joints.iter().enumerate() {
+            let link = mb.link(joint.link_id).expect("link of an actuated joint");
+            // A revolute joint's one free coordinate is its rotation about the frame's X axis.
+            joint_angles[k] = link.joint().coords()[3] as f64;
+            joint_rates[k] = mb.joint_velocity(link)[0] as f64;
+        }
+        let mut foot_positions = [Vector3::zeros(); 4];
+        let mut foot_normal_forces = [0.0; 4];
+        for (i, &foot) in self.feet.iter().enumerate() {
+            foot_positions[i] = to_na(self.colliders[foot].position().translation);
+            let impulse: f64 = self.narrow_phase.contact_pairs_with(foot).map(|pair| pair.total_impulse().z.abs() as f64).sum();
+            foot_normal_forces[i] = impulse / self.params.dt as f64;
+        }
+        TruthState {
+            time: self.time,
+            body_position: to_na(pose.translation),
+            body_attitude: attitude,
+            body_linear_velocity: to_na(body.linvel()),
+            body_angular_velocity: to_na(body.angvel()),
+            body_linear_acceleration: self.linear_acceleration,
+            joint_angles,
+            joint_rates,
+            foot_positions,
+            foot_normal_forces,
+            applied_torques: self.applied_torques,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use quadvtc_shared::vtc::{virtual_torque, VtcGains};
+    use std::path::Path;
+
+    fn robot() -> RobotModel {
+        RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/quadvtc.urdf")).unwrap()
+    }
+
+    fn nominal() -> [f64; JOINT_COUNT] {
+        std::array::from_fn(|i| [0.0, 30f64.to_radians(), -60f64.to_radians()][i % 3])
+    }
+
+    #[test]
+    fn built_at_the_requested_pose_with_the_urdf_mass() {
+        let robot = robot();
+        let sim = Simulation::new(&robot, WorldSettings::default(), 0.1905256, &nominal()).unwrap();
+        let truth = sim.truth();
+        for k in 0..JOINT_COUNT {
+            assert!((truth.joint_angles[k] - nominal()[k]).abs() < 1e-5, "joint {k}: {}", truth.joint_angles[k]);
+        }
+        // Feet where the leg model puts them: body height below the body, on the ground.
+        for id in LegId::ALL {
+            let expected = robot.leg(id).foot_position_in_body(&nalgebra::Vector3::new(0.0, 30f64.to_radians(), -60f64.to_radians()));
+            let got = truth.foot_positions[id as usize] - truth.body_position;
+            assert!((got - expected).norm() < 1e-5, "{id}: {got:?} vs {expected:?}");
+            assert!((truth.foot_positions[id as usize].z - robot.leg(id).foot_radius).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn stands_under_pd_control_and_carries_its_weight() {
+        let robot = robot();
+        let q0 = nominal();
+        let mut sim = Simulation::new(&robot, WorldSettings::default(), 0.1905256, &q0).unwrap();
+        let gains = VtcGains::per_joint_kind([20.0; 3], [0.3; 3], [2.4; JOINT_COUNT]);
+        for _ in 0..2000 {
+            let t = sim.truth();
+            let tau = virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates).unwrap();
+            sim.step(&tau);
+        }
+        let t = sim.truth();
+        let (roll, pitch, _) = t.body_attitude.euler_angles();
+        assert!(roll.abs() < 0.5f64.to_radians() && pitch.abs() < 1.0f64.to_radians(), "roll {roll} pitch {pitch}");
+        // The stance sags under PD by a few mm at most.
+        assert!((t.body_position.z - (0.1905256 + 0.012)).abs() < 0.01, "height {}", t.body_position.z);
+        // The ground carries the weight: sum of normal forces = m·g within 3%.
+        let weight = robot.total_mass * 9.81;
+        let carried: f64 = t.foot_normal_forces.iter().sum();
+        assert!((carried - weight).abs() < 0.03 * weight, "carried {carried} N of {weight} N");
+    }
+}
