@@ -19,7 +19,10 @@
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
 
 pub mod config;
+pub mod controller;
+pub mod estimator;
 pub mod kinematics;
+pub mod planner;
 pub mod posture;
 pub mod rng;
 pub mod robot;

@@ -10,6 +10,7 @@
 //! - sleeping off: a sleeping, motor-driven multibody would freeze;
 //! - torques are applied as equal and opposite body torques about the joint axis, and clamped to
 //!   the URDF effort limit here (rapier ignores URDF efforts).
+//!
 //! rapier3d computes in f32; values cross to f64 at this module's edge.
 
 use nalgebra::{UnitQuaternion, Vector3};
@@ -153,7 +154,7 @@ impl Simulation {
             ]);
             let r = Matrix::from_quat(frame.rotation);
             let mp = MassProperties::with_inertia_matrix(frame.translation, inertial.mass.value as Real, r * local * r.transpose());
-            let entry = group_mass.entry(group.clone()).or_insert_with(MassProperties::default);
+            let entry = group_mass.entry(group.clone()).or_default();
             *entry += mp;
             for collision in &link.collision {
                 group_colliders.entry(group.clone()).or_default().push((pose * pose_of(&collision.origin), &collision.geometry));
@@ -224,7 +225,7 @@ impl Simulation {
                     urdf_rs::Geometry::Box { size } => ColliderBuilder::cuboid(size[0] as Real / 2.0, size[1] as Real / 2.0, size[2] as Real / 2.0).position(*pose),
                     // rapier's cylinder runs along y, the URDF's along z.
                     urdf_rs::Geometry::Cylinder { radius, length } => ColliderBuilder::cylinder(*length as Real / 2.0, *radius as Real)
-                        .position(*pose * Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2 as Real))),
+                        .position(*pose * Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2))),
                     urdf_rs::Geometry::Capsule { radius, length } => ColliderBuilder::capsule_z(*length as Real / 2.0, *radius as Real).position(*pose),
                     urdf_rs::Geometry::Sphere { radius } => ColliderBuilder::ball(*radius as Real).position(*pose),
                     urdf_rs::Geometry::Mesh { .. } => continue, // dynamics do not need meshes
@@ -257,9 +258,11 @@ impl Simulation {
             }
         }
 
-        let mut params = IntegrationParameters::default();
-        params.dt = settings.dt as Real;
-        params.num_solver_iterations = settings.solver_iterations;
+        let params = IntegrationParameters {
+            dt: settings.dt as Real,
+            num_solver_iterations: settings.solver_iterations,
+            ..IntegrationParameters::default()
+        };
 
         let mut sim = Simulation {
             pipeline: PhysicsPipeline::new(),
@@ -292,7 +295,7 @@ impl Simulation {
     fn set_joint_coordinates(&mut self, angles: &[f64; JOINT_COUNT]) {
         let (mb, _) = self.multibody_joints.get_mut(self.multibody_handle).expect("the multibody exists");
         mb.forward_kinematics(&self.bodies, true);
-        let mut displacement = vec![0.0 as Real; mb.ndofs()];
+        let mut displacement = vec![0.0; mb.ndofs()];
         for (k, joint) in self.joints.iter().enumerate() {
             let link = mb.link(joint.link_id).expect("link of an actuated joint");
             displacement[link.assembly_id()] = angles[k] as Real;

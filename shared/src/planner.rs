@@ -1,0 +1,158 @@
+//! The gait planner: trot schedule, start-up phase, quintic foot trajectories and posture
+//! control, turned into joint set-points by inverse kinematics.
+//!
+//! Time `t` (s) is simulation time since the start of the run. During the start-up phase
+//! (`[0, startup)`, the paper's first 0.5 s) the robot holds the nominal stance; then the trot
+//! runs with gait time `t − startup`.
+//!
+//! Posture control (VTC mode): the body is to be level. With positional joint control the body
+//! takes the attitude that the leg-vector loop (eq. 31) is given, plus a disturbance from the
+//! gait. So the planner feeds the loop a corrective attitude `R_c = Rx(c_roll)·Ry(c_pitch)`, a PI
+//! law on the *estimated* roll and pitch: `c = −(kp·θ + ki·∫θ dt)`, clamped to ±`max_correction`.
+//! The open-loop baseline (OLC) uses the nominal attitude (`R = I`) and no velocity feed-forward.
+
+use crate::estimator::StateEstimate;
+use crate::kinematics::{IkError, JointAngles};
+use crate::posture::{foot_targets_in_leg_frames, NominalStance};
+use crate::robot::{LegId, RobotModel};
+use crate::trajectory::TrotSchedule;
+use nalgebra::{Rotation3, Vector3};
+
+/// Which controller the set-points are for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ControlMode {
+    /// Virtual torque control with posture feedback and q̇_d feed-forward.
+    Vtc,
+    /// Open-loop: nominal posture, no feed-forward.
+    Olc,
+}
+
+/// Posture PI gains.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PostureGains {
+    /// rad of correction per rad of attitude error.
+    pub kp: f64,
+    /// rad of correction per rad·s of integrated error.
+    pub ki: f64,
+    /// Largest correction, rad.
+    pub max_correction: f64,
+}
+
+impl Default for PostureGains {
+    fn default() -> Self {
+        PostureGains { kp: 0.5, ki: 4.0, max_correction: 8f64.to_radians() }
+    }
+}
+
+/// One tick's plan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plan {
+    /// Joint angle set-points, URDF convention, rad, leg-major.
+    pub q_desired: [f64; 12],
+    /// Joint rate set-points, URDF convention, rad/s.
+    pub rate_desired: [f64; 12],
+    /// Foot targets in the body frame, m.
+    pub foot_targets: [Vector3<f64>; 4],
+    /// Gait phase of the lf leg in [0, 1); 0 during start-up.
+    pub phase: f64,
+    pub swing: [bool; 4],
+    pub walking: bool,
+    /// Posture correction (roll, pitch), rad.
+    pub correction: [f64; 2],
+}
+
+/// The planner's state; call [`Planner::step`] once per tick.
+#[derive(Debug, Clone)]
+pub struct Planner {
+    mode: ControlMode,
+    trot: TrotSchedule,
+    stance: NominalStance,
+    startup: f64,
+    gains: PostureGains,
+    integral: [f64; 2],
+    last_plan: Option<Plan>,
+}
+
+impl Planner {
+    pub fn new(mode: ControlMode, trot: TrotSchedule, stance: NominalStance, startup: f64, gains: PostureGains) -> Self {
+        Planner { mode, trot, stance, startup, gains, integral: [0.0; 2], last_plan: None }
+    }
+
+    /// The plan at time `t` (s) given the latest estimate, `dt` after the previous call. An IK
+    /// failure (a target the posture made unreachable) returns the error; the caller keeps the
+    /// previous plan.
+    pub fn step(&mut self, robot: &RobotModel, t: f64, estimate: &StateEstimate, dt: f64) -> Result<Plan, IkError> {
+        let walking = t >= self.startup;
+        let gait_time = t - self.startup;
+        let correction = match self.mode {
+            ControlMode::Olc => [0.0, 0.0],
+            ControlMode::Vtc => {
+                let (roll, pitch, _) = estimate.attitude.euler_angles();
+                let error = [roll, pitch];
+                let mut c = [0.0; 2];
+                for k in 0..2 {
+                    let unclamped = -(self.gains.kp * error[k] + self.gains.ki * (self.integral[k] + error[k] * dt));
+                    // Anti-windup: integrate only while the correction is not saturated.
+                    if unclamped.abs() < self.gains.max_correction {
+                        self.integral[k] += error[k] * dt;
+                    }
+                    c[k] = (-(self.gains.kp * error[k] + self.gains.ki * self.integral[k])).clamp(-self.gains.max_correction, self.gains.max_correction);
+                }
+                c
+            }
+        };
+        let attitude = Rotation3::from_euler_angles(correction[0], correction[1], 0.0);
+
+        // Foot points in the ground frame: nominal plus the trajectory (centred on nominal).
+        let mut feet = self.stance.feet;
+        let mut feet_velocity = [Vector3::zeros(); 4];
+        let mut swing = [false; 4];
+        if walking {
+            for id in LegId::ALL {
+                let s = self.trot.sample(id, gait_time);
+                feet[id as usize] += Vector3::new(s.x.pos - self.trot.gait.step_length / 2.0, 0.0, s.z.pos);
+                feet_velocity[id as usize] = Vector3::new(s.x.vel, 0.0, s.z.vel);
+                swing[id as usize] = s.swing;
+            }
+        }
+        let targets = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &feet);
+        let mut q_desired = [0.0; 12];
+        let mut rate_desired = [0.0; 12];
+        let mut foot_targets = [Vector3::zeros(); 4];
+        for id in LegId::ALL {
+            let leg = robot.leg(id);
+            let target = targets[id as usize];
+            let q: JointAngles = crate::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &target)?;
+            let q_urdf = leg.urdf_from_paper(&q);
+            // q̇_d = J⁻¹·ṗ_d: the foot's planned velocity relative to the hip, in the leg frame.
+            let rate = if self.mode == ControlMode::Vtc {
+                let v_leg = leg.frame.vector_to_leg(&(attitude.inverse() * feet_velocity[id as usize]));
+                let j = crate::kinematics::foot_jacobian_in_leg_frame(&leg.lengths, &q);
+                j.try_inverse().map(|ji| leg.urdf_from_paper(&(ji * v_leg))).unwrap_or_else(JointAngles::zeros)
+            } else {
+                JointAngles::zeros()
+            };
+            for k in 0..3 {
+                q_desired[id as usize * 3 + k] = q_urdf[k];
+                rate_desired[id as usize * 3 + k] = rate[k];
+            }
+            foot_targets[id as usize] = leg.frame.point_to_body(&target);
+        }
+        let plan = Plan {
+            q_desired,
+            rate_desired,
+            foot_targets,
+            phase: if walking { self.trot.leg_phase(LegId::Lf, gait_time) } else { 0.0 },
+            swing,
+            walking,
+            correction,
+        };
+        self.last_plan = Some(plan);
+        Ok(plan)
+    }
+
+    /// The most recent successful plan.
+    pub fn last_plan(&self) -> Option<&Plan> {
+        self.last_plan.as_ref()
+    }
+}
