@@ -15,6 +15,11 @@
 //! - [`workspace`]: the Monte Carlo leg workspace (section 3.3) and gait feasibility;
 //! - [`posture`]: posture control from the leg-vector loop (eq. 28–31);
 //! - [`vtc`]: virtual torque control, the per-joint PD law (eq. 32–34);
+//! - [`estimator`]: attitude (Mahony) and leg-odometry height/velocity from sensors only;
+//! - [`planner`]: trot schedule, start-up, posture control, IK to joint set-points;
+//! - [`controller`]: the VTC step with the safe damping fallback;
+//! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
+//!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
 
@@ -22,6 +27,7 @@ pub mod config;
 pub mod controller;
 pub mod estimator;
 pub mod kinematics;
+pub mod messages;
 pub mod planner;
 pub mod posture;
 pub mod rng;

@@ -1,0 +1,353 @@
+//! The samples the processes exchange over iceoryx2, each defined once, here.
+//!
+//! Every type is fixed-size `#[repr(C)]` with iceoryx2's `ZeroCopySend` and an explicit, stable
+//! type name, so a publisher and a subscriber built separately agree on it. Every sample begins
+//! with a [`Header`]: sequence number, simulation tick and time, and a monotonic send time.
+//! Units SI, frames as named per field; joint arrays are leg-major in `LegId` order (lf, rf, lh,
+//! rh) × (side swing, hip, knee), URDF joint convention. Booleans travel as `u8` (0/1) so that any
+//! byte pattern a peer writes is a valid value.
+
+use crate::estimator::{SensorReading, StateEstimate};
+use crate::planner::Plan;
+use iceoryx2::prelude::*;
+use nalgebra::{UnitQuaternion, Vector3};
+
+/// Service names and their iceoryx2 settings, in one place.
+pub mod services {
+    /// Topic names (each also has an event service of the same name for wake-ups).
+    pub const SENSORS: &str = "quadvtc/sensors";
+    pub const TRUTH: &str = "quadvtc/truth";
+    pub const ESTIMATE: &str = "quadvtc/estimate";
+    pub const SETPOINT: &str = "quadvtc/setpoint";
+    pub const COMMAND: &str = "quadvtc/command";
+    pub const TELEMETRY: &str = "quadvtc/telemetry";
+
+    /// Samples a late-joining subscriber receives on connect: none — control data is only
+    /// meaningful for the tick it belongs to.
+    pub const HISTORY_SIZE: usize = 0;
+    /// Samples a subscriber may hold unread. Control subscribers read every tick; the viewer
+    /// may fall behind, and then loses the oldest (safe overflow) instead of blocking anyone.
+    pub const SUBSCRIBER_MAX_BUFFER_SIZE: usize = 16;
+    /// One publisher per topic, except telemetry (one per service).
+    pub const MAX_PUBLISHERS: usize = 1;
+    pub const MAX_TELEMETRY_PUBLISHERS: usize = 8;
+    /// Subscribers per topic: the control consumers, the viewer, the launcher.
+    pub const MAX_SUBSCRIBERS: usize = 8;
+    /// Processes in one run: five services and the launcher, with room for tools.
+    pub const MAX_NODES: usize = 16;
+}
+
+/// Leading fields of every sample.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::Header")]
+pub struct Header {
+    /// Per-publisher sequence number, from 0, +1 per sample.
+    pub seq: u64,
+    /// Simulation tick the sample belongs to.
+    pub tick: u64,
+    /// Simulation time of that tick, s.
+    pub sim_time: f64,
+    /// Monotonic clock at send (CLOCK_MONOTONIC), ns.
+    pub send_time_ns: u64,
+}
+
+/// physics → estimator, controller: what the robot's sensors report.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::Sensors")]
+pub struct Sensors {
+    pub header: Header,
+    /// Encoder angles, rad.
+    pub joint_angles: [f64; 12],
+    /// Joint rates, rad/s.
+    pub joint_rates: [f64; 12],
+    /// IMU angular rate, body frame, rad/s.
+    pub gyro: [f64; 3],
+    /// IMU specific force, body frame, m/s².
+    pub accel: [f64; 3],
+    /// Foot contact switches (0/1), lf, rf, lh, rh.
+    pub contacts: [u8; 4],
+}
+
+/// physics → evaluation and viewer only (never a control service): the simulator's truth.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::Truth")]
+pub struct Truth {
+    pub header: Header,
+    /// Body origin in the world, m.
+    pub body_position: [f64; 3],
+    /// Body → world, quaternion (x, y, z, w).
+    pub body_attitude_xyzw: [f64; 4],
+    /// World frame, m/s.
+    pub body_linear_velocity: [f64; 3],
+    /// World frame, rad/s.
+    pub body_angular_velocity: [f64; 3],
+    pub joint_angles: [f64; 12],
+    pub joint_rates: [f64; 12],
+    /// Foot-sphere centres in the world, m, lf, rf, lh, rh.
+    pub foot_positions: [[f64; 3]; 4],
+    /// Ground normal force on each foot, N.
+    pub foot_normal_forces: [f64; 4],
+    /// Torques applied in the last step after clamping, N·m.
+    pub applied_torques: [f64; 12],
+}
+
+/// estimator → planner, controller.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::Estimate")]
+pub struct Estimate {
+    pub header: Header,
+    /// Body → world, quaternion (x, y, z, w).
+    pub attitude_xyzw: [f64; 4],
+    /// Roll, pitch, yaw of the same attitude, rad.
+    pub roll_pitch_yaw: [f64; 3],
+    /// Bias-corrected body rate, body frame, rad/s.
+    pub angular_rate: [f64; 3],
+    /// World frame, m/s.
+    pub body_velocity: [f64; 3],
+    /// Body origin above the ground, m.
+    pub body_height: f64,
+    /// Contacts the estimate used (0/1).
+    pub contacts: [u8; 4],
+}
+
+/// Planner modes carried in [`Setpoint::mode`] and [`Command::mode`].
+pub mod mode {
+    /// Start-up stance.
+    pub const STAND: u32 = 0;
+    /// Trotting.
+    pub const WALK: u32 = 1;
+    /// Controller: safe damping torque.
+    pub const SAFE: u32 = 2;
+}
+
+/// planner → controller.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::Setpoint")]
+pub struct Setpoint {
+    pub header: Header,
+    /// Joint angle set-points, rad.
+    pub q_desired: [f64; 12],
+    /// Joint rate set-points, rad/s.
+    pub rate_desired: [f64; 12],
+    /// Gait phase of the lf leg in [0, 1).
+    pub phase: f64,
+    /// Foot targets in the body frame, m.
+    pub foot_targets: [[f64; 3]; 4],
+    /// Posture correction (roll, pitch), rad.
+    pub posture_correction: [f64; 2],
+    /// [`mode`] constant.
+    pub mode: u32,
+}
+
+/// controller → physics.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::Command")]
+pub struct Command {
+    pub header: Header,
+    /// Joint torques, N·m.
+    pub torques: [f64; 12],
+    /// [`mode`] constant.
+    pub mode: u32,
+    /// `header.seq` of the Sensors sample this command answers.
+    pub answers_sensors_seq: u64,
+}
+
+/// every service → launcher, viewer: how the service is keeping up.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::Telemetry")]
+pub struct Telemetry {
+    pub header: Header,
+    /// Which service, as ASCII, zero-padded.
+    pub service: [u8; 16],
+    /// Compute time of the last tick, ns.
+    pub compute_ns: u64,
+    /// Samples received since start.
+    pub samples_received: u64,
+    /// Ticks whose input came late, or never.
+    pub late_ticks: u64,
+    pub missed_ticks: u64,
+    /// Gaps in the input sequence numbers.
+    pub seq_gaps: u64,
+    /// Ticks answered in safe mode.
+    pub safe_ticks: u64,
+}
+
+/// A field of a received sample that cannot be used.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InvalidSample {
+    pub topic: &'static str,
+    pub field: &'static str,
+    pub index: usize,
+    pub value: f64,
+}
+
+impl std::fmt::Display for InvalidSample {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} sample: {}[{}] = {} is not finite", self.topic, self.field, self.index, self.value)
+    }
+}
+
+impl std::error::Error for InvalidSample {}
+
+fn finite(topic: &'static str, field: &'static str, values: &[f64]) -> Result<(), InvalidSample> {
+    match values.iter().position(|v| !v.is_finite()) {
+        Some(index) => Err(InvalidSample { topic, field, index, value: values[index] }),
+        None => Ok(()),
+    }
+}
+
+fn flag(b: bool) -> u8 {
+    u8::from(b)
+}
+
+impl Sensors {
+    pub fn from_reading(header: Header, r: &SensorReading) -> Self {
+        Sensors {
+            header,
+            joint_angles: r.joint_angles,
+            joint_rates: r.joint_rates,
+            gyro: r.gyro.into(),
+            accel: r.accel.into(),
+            contacts: r.contacts.map(flag),
+        }
+    }
+
+    /// The reading, if every number in it is finite.
+    pub fn to_reading(&self) -> Result<SensorReading, InvalidSample> {
+        finite("Sensors", "joint_angles", &self.joint_angles)?;
+        finite("Sensors", "joint_rates", &self.joint_rates)?;
+        finite("Sensors", "gyro", &self.gyro)?;
+        finite("Sensors", "accel", &self.accel)?;
+        Ok(SensorReading {
+            joint_angles: self.joint_angles,
+            joint_rates: self.joint_rates,
+            gyro: Vector3::from(self.gyro),
+            accel: Vector3::from(self.accel),
+            contacts: self.contacts.map(|c| c != 0),
+        })
+    }
+}
+
+impl Estimate {
+    pub fn from_state(header: Header, s: &StateEstimate) -> Self {
+        let q = s.attitude.coords;
+        let (roll, pitch, yaw) = s.attitude.euler_angles();
+        Estimate {
+            header,
+            attitude_xyzw: [q.x, q.y, q.z, q.w],
+            roll_pitch_yaw: [roll, pitch, yaw],
+            angular_rate: s.angular_rate.into(),
+            body_velocity: s.velocity.into(),
+            body_height: s.height,
+            contacts: s.contacts.map(flag),
+        }
+    }
+
+    /// The state, if every number is finite and the quaternion is not degenerate.
+    pub fn to_state(&self) -> Result<StateEstimate, InvalidSample> {
+        finite("Estimate", "attitude_xyzw", &self.attitude_xyzw)?;
+        finite("Estimate", "angular_rate", &self.angular_rate)?;
+        finite("Estimate", "body_velocity", &self.body_velocity)?;
+        finite("Estimate", "body_height", &[self.body_height])?;
+        let [x, y, z, w] = self.attitude_xyzw;
+        let q = nalgebra::Quaternion::new(w, x, y, z);
+        if q.norm() < 1e-6 {
+            return Err(InvalidSample { topic: "Estimate", field: "attitude_xyzw", index: 0, value: q.norm() });
+        }
+        Ok(StateEstimate {
+            attitude: UnitQuaternion::from_quaternion(q),
+            angular_rate: Vector3::from(self.angular_rate),
+            velocity: Vector3::from(self.body_velocity),
+            height: self.body_height,
+            contacts: self.contacts.map(|c| c != 0),
+        })
+    }
+}
+
+impl Setpoint {
+    pub fn from_plan(header: Header, p: &Plan) -> Self {
+        Setpoint {
+            header,
+            q_desired: p.q_desired,
+            rate_desired: p.rate_desired,
+            phase: p.phase,
+            foot_targets: p.foot_targets.map(|v| v.into()),
+            posture_correction: p.correction,
+            mode: if p.walking { mode::WALK } else { mode::STAND },
+        }
+    }
+}
+
+impl Telemetry {
+    /// The service name field from text (truncated to 16 bytes).
+    pub fn service_name(name: &str) -> [u8; 16] {
+        let mut out = [0u8; 16];
+        for (o, b) in out.iter_mut().zip(name.bytes()) {
+            *o = b;
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn type_names_are_explicit_and_distinct() {
+        let names = unsafe {
+            [Sensors::type_name(), Truth::type_name(), Estimate::type_name(), Setpoint::type_name(), Command::type_name(), Telemetry::type_name()]
+        };
+        assert_eq!(names[0], "quadvtc::Sensors");
+        let unique: std::collections::BTreeSet<_> = names.iter().collect();
+        assert_eq!(unique.len(), names.len());
+    }
+
+    #[test]
+    fn sizes_are_fixed_and_small() {
+        // A 1 kHz topic's sample must fit comfortably in one shared-memory chunk.
+        for (name, size) in [
+            ("Sensors", std::mem::size_of::<Sensors>()),
+            ("Truth", std::mem::size_of::<Truth>()),
+            ("Estimate", std::mem::size_of::<Estimate>()),
+            ("Setpoint", std::mem::size_of::<Setpoint>()),
+            ("Command", std::mem::size_of::<Command>()),
+            ("Telemetry", std::mem::size_of::<Telemetry>()),
+        ] {
+            assert!(size <= 1024, "{name} is {size} bytes");
+        }
+        assert_eq!(std::mem::size_of::<Header>(), 32);
+    }
+
+    #[test]
+    fn non_finite_fields_are_named() {
+        let mut s = Sensors::default();
+        s.joint_rates[5] = f64::NAN;
+        let e = s.to_reading().unwrap_err();
+        assert_eq!((e.field, e.index), ("joint_rates", 5));
+        assert!(e.to_string().contains("Sensors sample: joint_rates[5] = NaN"));
+        let zero_quaternion = Estimate::default();
+        assert_eq!(zero_quaternion.to_state().unwrap_err().field, "attitude_xyzw");
+    }
+
+    #[test]
+    fn estimate_round_trips() {
+        let state = StateEstimate {
+            attitude: UnitQuaternion::from_euler_angles(0.01, -0.02, 0.3),
+            angular_rate: Vector3::new(0.1, 0.2, 0.3),
+            velocity: Vector3::new(0.06, 0.0, 0.0),
+            height: 0.2,
+            contacts: [true, false, false, true],
+        };
+        let back = Estimate::from_state(Header::default(), &state).to_state().unwrap();
+        assert!((back.attitude.angle_to(&state.attitude)) < 1e-12);
+        assert_eq!(back.contacts, state.contacts);
+    }
+}
