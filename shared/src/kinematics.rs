@@ -366,6 +366,7 @@ mod tests {
             worst_p = worst_p.max((p_back - p).norm());
             worst_q = worst_q.max((q_back - q).abs().max());
         }
+        println!("round trip over 100000 configurations: FK(IK(p)) worst {worst_p:.3e} m, IK(FK(q)) worst {worst_q:.3e} rad");
         assert!(worst_p <= 1e-9, "FK(IK(p)) worst error {worst_p} m");
         assert!(worst_q <= 1e-7, "IK(FK(q)) worst error {worst_q} rad");
     }
