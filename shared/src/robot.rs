@@ -112,14 +112,6 @@ impl LegFrame {
     }
 }
 
-/// Mass properties of one URDF link (with its fixed-attached children merged), in the link frame.
-#[derive(Debug, Clone, PartialEq)]
-pub struct LinkMass {
-    pub link: String,
-    /// kg.
-    pub mass: f64,
-}
-
 /// One leg of the robot as the paper models it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LegModel {
@@ -783,11 +775,6 @@ impl RobotModel {
             link = joint.parent.link.as_str();
         }
         (pose * nalgebra::Point3::from(leg.foot_in_shank)).coords
-    }
-
-    /// Foot position in {B} at zero joint angles, m.
-    pub fn foot_position_at_zero(&self, id: LegId) -> Vector3<f64> {
-        self.leg(id).foot_position_in_body(&JointAngles::zeros())
     }
 }
 
