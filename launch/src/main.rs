@@ -3,6 +3,7 @@
 //! Paper units at this edge: millimetres and degrees in, millimetres and degrees out. Inside, SI.
 
 mod plot;
+mod run;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -118,6 +119,30 @@ enum Command {
         #[arg(long, value_name = "PATH")]
         urdf: Option<PathBuf>,
     },
+    /// Run the full stack: physics, estimator, planner and controller as separate processes over iceoryx2.
+    ///
+    /// Writes DIR/summary.json, truth.csv, estimate.csv and each service's log and stats, and
+    /// prints the summary. Exits non-zero, naming the process, if any service failed.
+    Run {
+        /// Launch file: processes, config, clock, duration
+        #[arg(long, value_name = "PATH")]
+        launch: Option<PathBuf>,
+        /// Controller [default: the launch file's]
+        #[arg(long, value_enum)]
+        controller: Option<quadvtc_ipc::ControllerKind>,
+        /// Clock [default: the launch file's]
+        #[arg(long, value_enum)]
+        clock: Option<quadvtc_ipc::Clock>,
+        /// Run length, s [default: the launch file's, else the config's]
+        #[arg(long)]
+        duration: Option<f64>,
+        /// Run directory [default: runs/<timestamp>-<controller>]
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Run vtc and olc on the same settings into DIR/vtc and DIR/olc, and write DIR/comparison.json
+        #[arg(long)]
+        compare: bool,
+    },
     /// Print the model derived from a URDF: legs, leg frames, lengths (mm), joint signs and limits (deg), masses.
     Robot {
         #[command(flatten)]
@@ -186,6 +211,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ik { mm, leg, robot } => ik(&mm, &leg, robot.urdf.as_deref()),
         Command::Workspace { samples, seed, out, leg, config, urdf } => workspace(samples, seed, &out, leg, config, urdf),
         Command::Robot { robot } => describe_robot(robot.urdf.as_deref()),
+        Command::Run { launch, controller, clock, duration, out, compare } => {
+            let request = run::RunRequest { launch: launch.unwrap_or_else(|| default_asset("launch/trot.toml")), controller, clock, duration, out };
+            run_stack(&request, compare)
+        }
     }
 }
 
@@ -362,5 +391,47 @@ fn describe_robot(urdf: Option<&Path>) -> Result<()> {
             leg.joint_sign, lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, leg.effort_limit, leg.foot_radius * 1e3
         );
     }
+    Ok(())
+}
+
+fn print_summary(summary: &serde_json::Value) {
+    println!("{}", serde_json::to_string_pretty(summary).unwrap_or_default());
+}
+
+fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
+    if !compare {
+        let result = run::run_once(request, None, None)?;
+        print_summary(&result.summary);
+        eprintln!("quadvtc run: wrote {}", result.dir.join("summary.json").display());
+        if !result.failures.is_empty() {
+            anyhow::bail!("the run failed: {}", result.failures.join("; "));
+        }
+        return Ok(());
+    }
+    let dir = request.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{}", std::process::id())));
+    let mut summaries = Vec::new();
+    for kind in [quadvtc_ipc::ControllerKind::Vtc, quadvtc_ipc::ControllerKind::Olc] {
+        let result = run::run_once(request, Some(kind), Some(dir.join(run::controller_name(kind))))?;
+        if !result.failures.is_empty() {
+            anyhow::bail!("the {} run failed: {}", run::controller_name(kind), result.failures.join("; "));
+        }
+        summaries.push(result.summary);
+    }
+    let ratio = |key: &str| {
+        let (v, o) = (summaries[0][key].as_f64().unwrap_or(f64::NAN), summaries[1][key].as_f64().unwrap_or(f64::NAN));
+        serde_json::json!(v.abs() / o.abs())
+    };
+    let comparison = serde_json::json!({
+        "vtc": summaries[0],
+        "olc": summaries[1],
+        "vtc_over_olc": {
+            "pitch_p2p": ratio("pitch_p2p_deg"),
+            "roll_p2p": ratio("roll_p2p_deg"),
+            "yaw_drift_abs": ratio("yaw_drift_deg"),
+        },
+    });
+    std::fs::write(dir.join("comparison.json"), serde_json::to_string_pretty(&comparison)? + "\n")?;
+    print_summary(&comparison);
+    eprintln!("quadvtc run: wrote {}", dir.join("comparison.json").display());
     Ok(())
 }

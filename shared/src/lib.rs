@@ -20,6 +20,7 @@
 //! - [`controller`]: the VTC step with the safe damping fallback;
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
+//! - [`metrics`]: the summary figures of a run, from ground truth;
 //! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
 
@@ -28,6 +29,7 @@ pub mod controller;
 pub mod estimator;
 pub mod kinematics;
 pub mod messages;
+pub mod metrics;
 pub mod planner;
 pub mod posture;
 pub mod rng;

@@ -179,6 +179,37 @@ pub struct Telemetry {
     pub safe_ticks: u64,
 }
 
+/// Every sample type: access to its [`Header`].
+pub trait Stamped: Copy + Default + std::fmt::Debug + ZeroCopySend + 'static {
+    /// Topic (service) name.
+    const TOPIC: &'static str;
+    fn header(&self) -> &Header;
+    fn header_mut(&mut self) -> &mut Header;
+}
+
+macro_rules! stamped {
+    ($($t:ty => $topic:expr),* $(,)?) => {$(
+        impl Stamped for $t {
+            const TOPIC: &'static str = $topic;
+            fn header(&self) -> &Header {
+                &self.header
+            }
+            fn header_mut(&mut self) -> &mut Header {
+                &mut self.header
+            }
+        }
+    )*};
+}
+
+stamped!(
+    Sensors => services::SENSORS,
+    Truth => services::TRUTH,
+    Estimate => services::ESTIMATE,
+    Setpoint => services::SETPOINT,
+    Command => services::COMMAND,
+    Telemetry => services::TELEMETRY,
+);
+
 /// A field of a received sample that cannot be used.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InvalidSample {

@@ -1,1 +1,181 @@
-fn main() {}
+//! quadvtc-physics: steps the rapier3d robot; publishes Sensors and Truth each tick, takes Command.
+//!
+//! Lockstep: publish Sensors k, wait for the Command answering k, step. Realtime: step on absolute
+//! 1 ms deadlines with the newest Command, counting late and missed ones.
+
+use anyhow::{anyhow, Context, Result};
+use clap::Parser;
+use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_once, wait_until, write_json, Clock, Inbox, Outbox, ServiceArgs, Wake};
+use quadvtc_physics::sensors::SensorModel;
+use quadvtc_physics::sim::{Simulation, WorldSettings};
+use quadvtc_physics::truth_log::TruthLog;
+use quadvtc_shared::config::Config;
+use quadvtc_shared::messages::{Command, Sensors, Telemetry, Truth};
+use quadvtc_shared::robot::RobotModel;
+use std::time::{Duration, Instant};
+
+#[derive(Parser)]
+#[command(name = "quadvtc-physics", about = "quadvtc's physics process (started by `quadvtc run`)")]
+struct Args {
+    #[command(flatten)]
+    service: ServiceArgs,
+}
+
+fn main() {
+    if let Err(e) = run(Args::parse().service) {
+        eprintln!("quadvtc-physics: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: ServiceArgs) -> Result<()> {
+    let config = Config::load(&args.config)?;
+    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let dt = 1.0 / config.control_rate;
+    let duration = args.duration.unwrap_or(config.duration);
+    let q0 = quadvtc_physics::nominal_joint_angles(&robot, config.body_height)?;
+    let mut sim = Simulation::new(&robot, WorldSettings { dt, ..WorldSettings::default() }, config.body_height, &q0)?;
+    let mut sensor_model = SensorModel::new(config.sensors, dt);
+    let mut truth_log = TruthLog::create(&args.run_dir.join("truth.csv"))?;
+
+    let node = open_node(&args.run_id, "physics")?;
+    let command_in = Inbox::<Command>::open(&node)?;
+    let mut sensors_out = Outbox::<Sensors>::open(&node)?;
+    let mut truth_out = Outbox::<Truth>::open(&node)?;
+    let mut telemetry_out = Outbox::<Telemetry>::open(&node)?;
+    let waitset = new_waitset()?;
+    let _guard = waitset.attach_notification(command_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
+    // The estimator and the controller subscribe to Sensors last, after their own downstream
+    // peers are connected: two Sensors subscribers mean the whole loop is listening.
+    wait_until(&args.run_id, "the estimator and the controller to subscribe to Sensors", peer_timeout, || sensors_out.subscribers() >= 2)?;
+    eprintln!("quadvtc-physics: ready, {} clock, {duration} s", if args.clock == Clock::Lockstep { "lockstep" } else { "realtime" });
+
+    let ticks = (duration / dt).round() as u64;
+    let mut commands = Vec::with_capacity(16);
+    let mut torques = [0.0; 12];
+    let mut latencies_ns: Vec<u64> = Vec::with_capacity(ticks as usize);
+    let (mut late, mut missed, mut stale_commands) = (0u64, 0u64, 0u64);
+    let mut step_ns_total = 0u64;
+    let wall_start = Instant::now();
+    let mut terminated = false;
+    let mut last_answered: Option<u64> = None;
+    for tick in 0..ticks {
+        let deadline = wall_start + Duration::from_secs_f64((tick + 1) as f64 * dt);
+        let truth = sim.truth();
+        let reading = sensor_model.read(&truth);
+        truth_log.write(tick, &truth)?;
+        truth_out.send(quadvtc_physics::truth_message(&truth), tick, truth.time)?;
+        sensors_out.send(Sensors::from_reading(Default::default(), &reading), tick, truth.time)?;
+        let sent_ns = monotonic_ns();
+
+        // Wait for the Command that answers this tick.
+        let wait_start = Instant::now();
+        let mut answered = false;
+        loop {
+            commands.clear();
+            command_in.receive_all(&mut commands)?;
+            for c in &commands {
+                if c.header.tick == tick {
+                    answered = true;
+                    latencies_ns.push(monotonic_ns().saturating_sub(sent_ns));
+                } else if c.header.tick < tick {
+                    stale_commands += 1;
+                }
+                if c.torques.iter().all(|t| t.is_finite()) {
+                    torques = c.torques;
+                }
+                last_answered = Some(c.header.tick);
+            }
+            if answered {
+                break;
+            }
+            let timeout = match args.clock {
+                Clock::Lockstep => Duration::from_millis(200),
+                Clock::Realtime => deadline.saturating_duration_since(Instant::now()),
+            };
+            if args.clock == Clock::Realtime && timeout.is_zero() {
+                break;
+            }
+            match wait_once(&waitset, timeout)? {
+                Wake::Terminate => {
+                    terminated = true;
+                    break;
+                }
+                Wake::Notified => {}
+                Wake::Timeout if args.clock == Clock::Lockstep => {
+                    let dead = dead_peers(&args.run_id)?;
+                    if !dead.is_empty() {
+                        return Err(anyhow!("tick {tick}: no command; peer(s) died: {}", dead.join(", ")));
+                    }
+                    if wait_start.elapsed() > peer_timeout {
+                        return Err(anyhow!(
+                            "tick {tick}: no command for {:.1} s (last answered tick: {last_answered:?}); the controller is stuck",
+                            peer_timeout.as_secs_f64()
+                        ));
+                    }
+                }
+                Wake::Timeout => {}
+            }
+        }
+        if terminated {
+            break;
+        }
+        if !answered {
+            missed += 1;
+        } else if args.clock == Clock::Realtime && Instant::now() > deadline {
+            late += 1;
+        }
+        let step_start = monotonic_ns();
+        sim.step(&torques);
+        step_ns_total += monotonic_ns() - step_start;
+        if args.clock == Clock::Realtime {
+            let now = Instant::now();
+            if deadline > now {
+                std::thread::sleep(deadline - now);
+            }
+        }
+        if tick % 100 == 99 {
+            let telemetry = Telemetry {
+                service: Telemetry::service_name("physics"),
+                compute_ns: step_ns_total / (tick + 1),
+                samples_received: command_in.received(),
+                late_ticks: late,
+                missed_ticks: missed,
+                seq_gaps: command_in.seq_gaps(),
+                ..Default::default()
+            };
+            telemetry_out.send(telemetry, tick, sim.time())?;
+        }
+    }
+    truth_log.finish()?;
+    let wall = wall_start.elapsed().as_secs_f64();
+    latencies_ns.sort_unstable();
+    let percentile = |p: f64| -> f64 {
+        if latencies_ns.is_empty() {
+            return 0.0;
+        }
+        let i = ((latencies_ns.len() - 1) as f64 * p).round() as usize;
+        latencies_ns[i] as f64 / 1e3
+    };
+    let stats = serde_json::json!({
+        "service": "physics",
+        "ticks": sim_ticks(&sim, dt),
+        "terminated_early": terminated,
+        "wall_s": wall,
+        "latency_us": { "p50": percentile(0.5), "p99": percentile(0.99), "p999": percentile(0.999), "max": percentile(1.0) },
+        "late_ticks": late,
+        "missed_ticks": missed,
+        "stale_commands": stale_commands,
+        "command_seq_gaps": command_in.seq_gaps(),
+        "commands_received": command_in.received(),
+        "mean_step_us": step_ns_total as f64 / 1e3 / sim_ticks(&sim, dt).max(1) as f64,
+    });
+    write_json(&args.run_dir, "physics.stats.json", &stats).context("physics stats")?;
+    eprintln!("quadvtc-physics: done, {} ticks in {wall:.3} s", sim_ticks(&sim, dt));
+    Ok(())
+}
+
+fn sim_ticks(sim: &Simulation, dt: f64) -> u64 {
+    (sim.time() / dt).round() as u64
+}

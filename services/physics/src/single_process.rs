@@ -28,9 +28,7 @@ pub fn run(robot: &RobotModel, config: &Config, mode: ControlMode) -> Result<Run
 pub fn run_with(robot: &RobotModel, config: &Config, mode: ControlMode, posture: PostureGains) -> Result<RunRecord, BuildError> {
     let dt = 1.0 / config.control_rate;
     let stance = NominalStance::below_hips(robot, config.body_height);
-    let nominal = quadvtc_shared::posture::joint_targets(robot, stance.body_height, &nalgebra::Rotation3::identity(), &stance.feet)
-        .map_err(|e| BuildError(format!("the nominal stance is unreachable: {e}")))?;
-    let q0: [f64; 12] = std::array::from_fn(|i| robot.legs[i / 3].urdf_from_paper(&nominal[i / 3])[i % 3]);
+    let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
     let mut sim = Simulation::new(robot, WorldSettings { dt, ..WorldSettings::default() }, config.body_height, &q0)?;
     let mut sensors = SensorModel::new(config.sensors, dt);
     let mut estimator = Estimator::new(EstimatorGains::default(), config.body_height);

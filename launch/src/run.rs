@@ -1,0 +1,518 @@
+//! `quadvtc run`: the launcher of the multiprocess stack.
+//!
+//! It reads a launch file (`launch/trot.toml`), gives the run its own iceoryx2 isolation (root
+//! directory and file prefix from a fresh run id), starts every service as a child process,
+//! waits until each one's iceoryx2 node is up, lets physics run the clock, then stops the rest,
+//! removes the run's iceoryx2 files and writes `summary.json` from the run's ground truth.
+
+use anyhow::{anyhow, bail, Context, Result};
+use quadvtc_ipc::{iceoryx_config, run_prefix, run_root, Clock, ControllerKind, Ipc};
+use quadvtc_shared::config::Config;
+use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
+use quadvtc_shared::robot::RobotModel;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+/// A launch file: which processes, with which settings.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchFile {
+    /// Run configuration, relative to the launch file.
+    pub config: String,
+    pub clock: String,
+    pub controller: String,
+    pub duration_s: Option<f64>,
+    /// How long a service waits for a missing peer, s.
+    pub peer_timeout_s: f64,
+    /// How long the launcher waits for every service to come up, s.
+    pub ready_timeout_s: f64,
+    pub process: Vec<ProcessSpec>,
+}
+
+/// One process of the stack.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessSpec {
+    /// Its iceoryx2 node name (`physics`, `estimator`, `planner`, `controller`).
+    pub name: String,
+    /// Executable: a name found beside `quadvtc` or on PATH, or a path.
+    pub binary: String,
+    /// Extra arguments after the common ones.
+    #[serde(default)]
+    pub args: Vec<String>,
+}
+
+/// What the user asked for on the command line (overrides the launch file).
+pub struct RunRequest {
+    pub launch: PathBuf,
+    pub controller: Option<ControllerKind>,
+    pub clock: Option<Clock>,
+    pub duration: Option<f64>,
+    pub out: Option<PathBuf>,
+}
+
+/// How one process ended.
+#[derive(Debug, Clone)]
+pub struct ProcessOutcome {
+    pub name: String,
+    pub pid: u32,
+    pub exit_code: Option<i32>,
+    /// What ended it, when not a normal exit (signal).
+    pub signal: Option<i32>,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_stop_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+fn install_signal_handlers() {
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGINT, on_stop_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_stop_signal as *const () as libc::sighandler_t);
+    }
+}
+
+pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the launch file {}", path.display()))?;
+    let launch: LaunchFile = toml::from_str(&text).map_err(|e| anyhow!("{}: {}", path.display(), e.message().trim()))?;
+    if launch.process.is_empty() {
+        bail!("{}: field `process`: no processes to start", path.display());
+    }
+    for name in ["physics", "estimator", "planner", "controller"] {
+        if !launch.process.iter().any(|p| p.name == name) {
+            bail!("{}: field `process`: no process named '{name}'; the stack needs physics, estimator, planner and controller", path.display());
+        }
+    }
+    for field in [("peer_timeout_s", launch.peer_timeout_s), ("ready_timeout_s", launch.ready_timeout_s)] {
+        if !(field.1.is_finite() && field.1 > 0.0 && field.1 <= 600.0) {
+            bail!("{}: field `{}`: value {} is outside the allowed range (0, 600] s", path.display(), field.0, field.1);
+        }
+    }
+    Ok(launch)
+}
+
+fn parse_clock(text: &str, file: &Path) -> Result<Clock> {
+    match text {
+        "lockstep" => Ok(Clock::Lockstep),
+        "realtime" => Ok(Clock::Realtime),
+        other => bail!("{}: field `clock`: '{other}' is not one of lockstep, realtime", file.display()),
+    }
+}
+
+fn parse_controller(text: &str, file: &Path) -> Result<ControllerKind> {
+    match text {
+        "vtc" => Ok(ControllerKind::Vtc),
+        "olc" => Ok(ControllerKind::Olc),
+        other => bail!("{}: field `controller`: '{other}' is not one of vtc, olc", file.display()),
+    }
+}
+
+fn clock_name(c: Clock) -> &'static str {
+    match c {
+        Clock::Lockstep => "lockstep",
+        Clock::Realtime => "realtime",
+    }
+}
+
+pub fn controller_name(c: ControllerKind) -> &'static str {
+    match c {
+        ControllerKind::Vtc => "vtc",
+        ControllerKind::Olc => "olc",
+    }
+}
+
+/// An executable: beside this one (a cargo build puts all binaries in one folder), else as given.
+fn resolve_binary(binary: &str) -> PathBuf {
+    if binary.contains('/') {
+        return PathBuf::from(binary);
+    }
+    if let Some(dir) = std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)) {
+        let candidate = dir.join(binary);
+        if candidate.exists() {
+            return candidate;
+        }
+    }
+    PathBuf::from(binary)
+}
+
+/// `YYYYmmdd-HHMMSS` in UTC.
+fn timestamp() -> String {
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
+    let (days, rem) = (secs / 86_400, secs % 86_400);
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days as i64 + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!("{year:04}{month:02}{day:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+}
+
+fn new_run_id() -> String {
+    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    format!("{:04x}{:04x}", std::process::id() & 0xffff, (nanos >> 8) & 0xffff)
+}
+
+/// Remove every iceoryx2 file of the run (its root directory and its /dev/shm segments);
+/// returns how many remained to be removed.
+pub fn remove_run_resources(run_id: &str) -> usize {
+    let mut removed = 0;
+    let root = run_root(run_id);
+    if root.exists() {
+        removed += count_files(&root);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+    let prefix = run_prefix(run_id);
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for entry in entries.flatten() {
+            if entry.file_name().to_string_lossy().starts_with(&prefix) {
+                removed += 1;
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+    removed
+}
+
+fn count_files(dir: &Path) -> usize {
+    std::fs::read_dir(dir)
+        .map(|entries| entries.flatten().map(|e| if e.path().is_dir() { count_files(&e.path()) } else { 1 }).sum())
+        .unwrap_or(0)
+}
+
+/// Every iceoryx2 file of the run still present (for tests and the summary).
+pub fn run_resources_left(run_id: &str) -> Vec<String> {
+    let mut left = Vec::new();
+    let root = run_root(run_id);
+    if root.exists() {
+        left.push(root.display().to_string());
+    }
+    let prefix = run_prefix(run_id);
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) {
+                left.push(format!("/dev/shm/{name}"));
+            }
+        }
+    }
+    left
+}
+
+fn alive_node_names(run_id: &str) -> Result<Vec<String>> {
+    use iceoryx2::node::NodeView;
+    use iceoryx2::prelude::*;
+    let config = iceoryx_config(run_id)?;
+    let mut names = Vec::new();
+    Node::<Ipc>::list(&config, |state| {
+        if let NodeState::Alive(view) = state {
+            if let Some(d) = view.details() {
+                names.push(d.name().as_str().to_string());
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
+    Ok(names)
+}
+
+struct Running {
+    spec: ProcessSpec,
+    child: Child,
+    outcome: Option<ProcessOutcome>,
+}
+
+impl Running {
+    fn poll(&mut self) -> Option<&ProcessOutcome> {
+        if self.outcome.is_none() {
+            if let Ok(Some(status)) = self.child.try_wait() {
+                use std::os::unix::process::ExitStatusExt;
+                self.outcome = Some(ProcessOutcome { name: self.spec.name.clone(), pid: self.child.id(), exit_code: status.code(), signal: status.signal() });
+            }
+        }
+        self.outcome.as_ref()
+    }
+
+    fn signal(&self, sig: libc::c_int) {
+        if self.outcome.is_none() {
+            // SAFETY: kill with a pid we own (our child, not yet reaped).
+            unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
+        }
+    }
+}
+
+fn describe(outcome: &ProcessOutcome) -> String {
+    match (outcome.exit_code, outcome.signal) {
+        (Some(code), _) => format!("{} (pid {}) exited with code {code}", outcome.name, outcome.pid),
+        (None, Some(sig)) => format!("{} (pid {}) was killed by signal {sig}", outcome.name, outcome.pid),
+        _ => format!("{} (pid {}) ended", outcome.name, outcome.pid),
+    }
+}
+
+/// Stop every process still running: SIGTERM, then SIGKILL after `grace`.
+fn stop_all(processes: &mut [Running], grace: Duration) {
+    for p in processes.iter() {
+        p.signal(libc::SIGTERM);
+    }
+    let start = Instant::now();
+    while processes.iter_mut().any(|p| p.poll().is_none()) {
+        if start.elapsed() > grace {
+            for p in processes.iter() {
+                p.signal(libc::SIGKILL);
+            }
+            for p in processes.iter_mut() {
+                let _ = p.child.wait();
+                p.poll();
+            }
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// The result of one run.
+pub struct RunResult {
+    pub dir: PathBuf,
+    pub summary: serde_json::Value,
+    pub failures: Vec<String>,
+}
+
+/// One run of the stack; `dir` receives its outputs.
+pub fn run_once(request: &RunRequest, controller_override: Option<ControllerKind>, dir_override: Option<PathBuf>) -> Result<RunResult> {
+    install_signal_handlers();
+    let launch = load_launch_file(&request.launch)?;
+    let base = request.launch.parent().unwrap_or(Path::new("."));
+    let config_path = base.join(&launch.config);
+    // Validate everything before anything starts: a bad config or URDF leaves no child behind.
+    let config = Config::load(&config_path)?;
+    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let clock = match request.clock {
+        Some(c) => c,
+        None => parse_clock(&launch.clock, &request.launch)?,
+    };
+    let controller = match controller_override.or(request.controller) {
+        Some(c) => c,
+        None => parse_controller(&launch.controller, &request.launch)?,
+    };
+    let duration = request.duration.or(launch.duration_s).unwrap_or(config.duration);
+    if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
+        bail!("--duration {duration} is outside the allowed range (0, 3600] s");
+    }
+    let dir = match dir_override.or_else(|| request.out.clone()) {
+        Some(d) => d,
+        None => PathBuf::from("runs").join(format!("{}-{}", timestamp(), controller_name(controller))),
+    };
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
+    let run_id = new_run_id();
+    remove_run_resources(&run_id);
+
+    let common: Vec<String> = vec![
+        "--config".into(),
+        config_path.display().to_string(),
+        "--run-id".into(),
+        run_id.clone(),
+        "--run-dir".into(),
+        dir.display().to_string(),
+        "--clock".into(),
+        clock_name(clock).into(),
+        "--controller".into(),
+        controller_name(controller).into(),
+        "--duration".into(),
+        duration.to_string(),
+        "--peer-timeout".into(),
+        launch.peer_timeout_s.to_string(),
+    ];
+    let wall_start = Instant::now();
+    let mut processes: Vec<Running> = Vec::new();
+    for spec in &launch.process {
+        let log_path = dir.join(format!("{}.log", spec.name));
+        let log = std::fs::File::create(&log_path).with_context(|| format!("cannot create {}", log_path.display()))?;
+        let binary = resolve_binary(&spec.binary);
+        let spawned = Command::new(&binary)
+            .args(&common)
+            .args(&spec.args)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone()?)
+            .stderr(log)
+            .spawn();
+        match spawned {
+            Ok(child) => processes.push(Running { spec: spec.clone(), child, outcome: None }),
+            Err(e) => {
+                stop_all(&mut processes, Duration::from_secs(2));
+                remove_run_resources(&run_id);
+                bail!("cannot start process '{}' ({}): {e}", spec.name, binary.display());
+            }
+        }
+    }
+    eprintln!(
+        "quadvtc run: {} processes started (run id {run_id}, {} clock, {} controller, {duration} s) -> {}",
+        processes.len(),
+        clock_name(clock),
+        controller_name(controller),
+        dir.display()
+    );
+
+    // Ready: every service's node is alive.
+    let ready_start = Instant::now();
+    let mut failures = Vec::new();
+    loop {
+        let names = alive_node_names(&run_id).unwrap_or_default();
+        if launch.process.iter().all(|p| names.contains(&p.name)) {
+            eprintln!("quadvtc run: all services ready after {:.0} ms", ready_start.elapsed().as_secs_f64() * 1e3);
+            break;
+        }
+        if let Some(dead) = processes.iter_mut().find_map(|p| p.poll().cloned()) {
+            failures.push(format!("{} before the stack was ready", describe(&dead)));
+            break;
+        }
+        if ready_start.elapsed().as_secs_f64() > launch.ready_timeout_s || STOP.load(Ordering::SeqCst) {
+            failures.push(format!("not every service came up within {} s", launch.ready_timeout_s));
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+
+    // Run: physics owns the clock; the others end when their upstream leaves.
+    if failures.is_empty() {
+        loop {
+            if STOP.load(Ordering::SeqCst) {
+                eprintln!("quadvtc run: stop requested; stopping every service");
+                failures.push("stopped by a signal before the end of the run".into());
+                break;
+            }
+            let mut physics_done = false;
+            for p in processes.iter_mut() {
+                if let Some(outcome) = p.poll().cloned() {
+                    if outcome.exit_code != Some(0) {
+                        failures.push(describe(&outcome));
+                    } else if outcome.name == "physics" {
+                        physics_done = true;
+                    }
+                }
+            }
+            if !failures.is_empty() || physics_done {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+    }
+    // Let the downstream services see physics leave and finish by themselves, then stop the rest.
+    let grace_start = Instant::now();
+    while failures.is_empty() && processes.iter_mut().any(|p| p.poll().is_none()) && grace_start.elapsed() < Duration::from_secs(3) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    stop_all(&mut processes, Duration::from_secs(2));
+    let wall_s = wall_start.elapsed().as_secs_f64();
+    let outcomes: Vec<ProcessOutcome> = processes.iter_mut().map(|p| p.poll().cloned().expect("every process has ended")).collect();
+    for o in &outcomes {
+        if o.exit_code != Some(0) && !failures.iter().any(|f| f.starts_with(&o.name)) {
+            failures.push(describe(o));
+        }
+    }
+    // Nodes clean up after themselves; what a node leaves by design (the global management
+    // segment) or a killed process leaves behind is removed here.
+    let leftover = remove_run_resources(&run_id);
+    eprintln!("quadvtc run: removed {leftover} iceoryx2 file(s) of run {run_id}; {} left", run_resources_left(&run_id).len());
+
+    let summary = match summarise(&dir, &config, &robot, controller, clock, duration, wall_s, &outcomes) {
+        Ok(s) => s,
+        Err(e) if !failures.is_empty() => bail!("{}; and no summary: {e:#}", failures.join("; ")),
+        Err(e) => return Err(e),
+    };
+    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
+    Ok(RunResult { dir, summary, failures })
+}
+
+fn read_csv(path: &Path) -> Result<Vec<Vec<f64>>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    text.lines()
+        .skip(1)
+        .enumerate()
+        .map(|(i, line)| {
+            line.split(',')
+                .map(|v| v.parse::<f64>().map_err(|e| anyhow!("{} line {}: '{v}': {e}", path.display(), i + 2)))
+                .collect()
+        })
+        .collect()
+}
+
+fn read_stats(dir: &Path, name: &str) -> serde_json::Value {
+    std::fs::read_to_string(dir.join(format!("{name}.stats.json")))
+        .ok()
+        .and_then(|t| serde_json::from_str(&t).ok())
+        .unwrap_or(serde_json::Value::Null)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn summarise(
+    dir: &Path,
+    config: &Config,
+    robot: &RobotModel,
+    controller: ControllerKind,
+    clock: Clock,
+    duration: f64,
+    wall_s: f64,
+    outcomes: &[ProcessOutcome],
+) -> Result<serde_json::Value> {
+    let truth: Vec<TruthRow> = read_csv(&dir.join("truth.csv"))?
+        .iter()
+        .map(|r| TruthRow { time: r[1], position: [r[2], r[3], r[4]], roll_deg: r[5], pitch_deg: r[6], yaw_deg: r[7] })
+        .collect();
+    let estimate: Vec<EstimateRow> = read_csv(&dir.join("estimate.csv"))
+        .unwrap_or_default()
+        .iter()
+        .map(|r| EstimateRow { time: r[1], roll_deg: r[2], pitch_deg: r[3] })
+        .collect();
+    let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
+    let fall = FallCriteria { min_height: 0.5 * (config.body_height + foot_radius), max_tilt_deg: 30.0 };
+    let f: RunFigures = run_figures(&truth, &estimate, config.startup, config.gait.ideal_speed(), fall);
+    let physics = read_stats(dir, "physics");
+    let sim_ticks = physics["ticks"].as_u64().unwrap_or(truth.len() as u64);
+    let seq_gaps: u64 = [
+        physics["command_seq_gaps"].as_u64(),
+        read_stats(dir, "estimator")["sensors_seq_gaps"].as_u64(),
+        read_stats(dir, "planner")["estimate_seq_gaps"].as_u64(),
+        read_stats(dir, "controller")["sensors_seq_gaps"].as_u64(),
+        read_stats(dir, "controller")["setpoint_seq_gaps"].as_u64(),
+    ]
+    .iter()
+    .map(|v| v.unwrap_or(0))
+    .sum();
+    let sim_seconds = sim_ticks as f64 / config.control_rate;
+    Ok(serde_json::json!({
+        "controller": controller_name(controller),
+        "clock": clock_name(clock),
+        "duration_s": duration,
+        "sim_ticks": sim_ticks,
+        "fell": f.fell,
+        "pitch_p2p_deg": f.pitch_p2p_deg,
+        "roll_p2p_deg": f.roll_p2p_deg,
+        "yaw_drift_deg": f.yaw_drift_deg,
+        "pitch_max_abs_deg": f.pitch_max_abs_deg,
+        "roll_max_abs_deg": f.roll_max_abs_deg,
+        "travel_m": f.travel_m,
+        "ideal_travel_m": f.ideal_travel_m,
+        "estimator_attitude_rmse_deg": f.estimator_attitude_rmse_deg,
+        "latency_us": {
+            "p50": physics["latency_us"]["p50"],
+            "p99": physics["latency_us"]["p99"],
+            "max": physics["latency_us"]["max"],
+        },
+        "missed_ticks": physics["missed_ticks"].as_u64().unwrap_or(0),
+        "seq_gaps": seq_gaps,
+        "wall_s": wall_s,
+        "realtime_factor": if wall_s > 0.0 { sim_seconds / wall_s } else { 0.0 },
+        "processes": outcomes.iter().map(|o| serde_json::json!({ "name": o.name, "pid": o.pid, "exit_code": o.exit_code })).collect::<Vec<_>>(),
+    }))
+}

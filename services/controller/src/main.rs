@@ -1,0 +1,120 @@
+//! quadvtc-controller: Sensors and Setpoint in, Command out: one Command answering each Sensors
+//! sample, by the VTC law (eq. 32–34), or the safe damping torque.
+
+use anyhow::{anyhow, Result};
+use clap::Parser;
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_json, Clock, ControllerKind, Inbox, Outbox, ServiceArgs};
+use quadvtc_shared::config::Config;
+use quadvtc_shared::controller::{Controller, ControllerMode};
+use quadvtc_shared::messages::{mode, Command, Sensors, Setpoint};
+use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::vtc::VtcGains;
+use std::collections::VecDeque;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(name = "quadvtc-controller", about = "quadvtc's VTC controller process (started by `quadvtc run`)")]
+struct Args {
+    #[command(flatten)]
+    service: ServiceArgs,
+}
+
+fn main() {
+    if let Err(e) = run(Args::parse().service) {
+        eprintln!("quadvtc-controller: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+/// In real time, a Sensors sample older than this is answered with the newest set-point.
+const REALTIME_SETPOINT_WAIT_NS: u64 = 300_000;
+
+fn run(args: ServiceArgs) -> Result<()> {
+    let config = Config::load(&args.config)?;
+    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let gains = match args.controller {
+        ControllerKind::Vtc => config.vtc,
+        ControllerKind::Olc => config.olc,
+    };
+    let effort: [f64; 12] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
+    let mut controller = Controller::new(VtcGains::per_joint_kind(gains.kp, gains.kd, effort), std::array::from_fn(|i| config.safe_kd[i % 3]));
+
+    let node = open_node(&args.run_id, "controller")?;
+    let mut command_out = Outbox::<Command>::open(&node)?;
+    let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
+    wait_until(&args.run_id, "physics to subscribe to Command", peer_timeout, || command_out.subscribers() >= 1)?;
+    let setpoint_in = Inbox::<Setpoint>::open(&node)?;
+    let sensors_in = Inbox::<Sensors>::open(&node)?;
+    let waitset = new_waitset()?;
+    let _g1 = waitset.attach_notification(sensors_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let _g2 = waitset.attach_notification(setpoint_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+
+    let poll = match args.clock {
+        Clock::Lockstep => Duration::from_millis(100),
+        Clock::Realtime => Duration::from_micros(100),
+    };
+    let mut sensors_buf = Vec::with_capacity(16);
+    let mut setpoint_buf = Vec::with_capacity(16);
+    let mut pending: VecDeque<Sensors> = VecDeque::with_capacity(16);
+    let mut setpoints: VecDeque<Setpoint> = VecDeque::with_capacity(16);
+    let (mut answered, mut stale_setpoints, mut safe_ticks) = (0u64, 0u64, 0u64);
+    let ended = serve(&args.run_id, &waitset, poll, peer_timeout, || sensors_in.publishers() > 0, || {
+        sensors_buf.clear();
+        setpoint_buf.clear();
+        sensors_in.receive_all(&mut sensors_buf)?;
+        setpoint_in.receive_all(&mut setpoint_buf)?;
+        pending.extend(sensors_buf.iter().copied());
+        for s in &setpoint_buf {
+            if setpoints.len() == 16 {
+                setpoints.pop_front();
+            }
+            setpoints.push_back(*s);
+        }
+        let mut progressed = !sensors_buf.is_empty() || !setpoint_buf.is_empty();
+        while let Some(sensors) = pending.front().copied() {
+            let tick = sensors.header.tick;
+            let matching = setpoints.iter().rev().find(|p| p.header.tick == tick).copied();
+            let setpoint = match (matching, args.clock) {
+                (Some(p), _) => Some(p),
+                (None, Clock::Realtime) if monotonic_ns().saturating_sub(sensors.header.send_time_ns) > REALTIME_SETPOINT_WAIT_NS => {
+                    stale_setpoints += 1;
+                    setpoints.back().copied()
+                }
+                _ => None,
+            };
+            let Some(setpoint) = setpoint else { break };
+            pending.pop_front();
+            let (torques, m) = controller.step(&setpoint.q_desired, &setpoint.rate_desired, &sensors.joint_angles, &sensors.joint_rates);
+            if m == ControllerMode::SafeDamping {
+                safe_ticks += 1;
+            }
+            let command = Command {
+                torques,
+                mode: if m == ControllerMode::SafeDamping { mode::SAFE } else { setpoint.mode },
+                answers_sensors_seq: sensors.header.seq,
+                ..Default::default()
+            };
+            command_out.send(command, tick, sensors.header.sim_time)?;
+            answered += 1;
+            progressed = true;
+        }
+        Ok(progressed)
+    })?;
+    write_json(
+        &args.run_dir,
+        "controller.stats.json",
+        &serde_json::json!({
+            "service": "controller",
+            "ended": format!("{ended:?}"),
+            "commands_sent": answered,
+            "sensors_received": sensors_in.received(),
+            "sensors_seq_gaps": sensors_in.seq_gaps(),
+            "setpoints_received": setpoint_in.received(),
+            "setpoint_seq_gaps": setpoint_in.seq_gaps(),
+            "stale_setpoints": stale_setpoints,
+            "safe_ticks": safe_ticks,
+            "non_finite_ticks": controller.non_finite_ticks,
+        }),
+    )?;
+    Ok(())
+}

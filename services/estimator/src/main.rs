@@ -1,0 +1,100 @@
+//! quadvtc-estimator: Sensors in, Estimate out, every tick. Never reads Truth.
+
+use anyhow::{anyhow, Context, Result};
+use clap::Parser;
+use quadvtc_ipc::{new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs};
+use quadvtc_shared::config::Config;
+use quadvtc_shared::estimator::{Estimator, EstimatorGains, SensorReading};
+use quadvtc_shared::messages::{Estimate, Sensors};
+use quadvtc_shared::robot::RobotModel;
+use std::io::Write;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(name = "quadvtc-estimator", about = "quadvtc's state estimator process (started by `quadvtc run`)")]
+struct Args {
+    #[command(flatten)]
+    service: ServiceArgs,
+}
+
+fn main() {
+    if let Err(e) = run(Args::parse().service) {
+        eprintln!("quadvtc-estimator: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: ServiceArgs) -> Result<()> {
+    let config = Config::load(&args.config)?;
+    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let dt = 1.0 / config.control_rate;
+    let mut estimator = Estimator::new(EstimatorGains::default(), config.body_height);
+    let log_path = args.run_dir.join("estimate.csv");
+    let mut log = std::io::BufWriter::new(std::fs::File::create(&log_path).with_context(|| format!("cannot create {}", log_path.display()))?);
+    writeln!(log, "tick,time_s,roll_deg,pitch_deg,yaw_deg,vx_mps,vy_mps,vz_mps,height_m")?;
+
+    let node = open_node(&args.run_id, "estimator")?;
+    let mut estimate_out = Outbox::<Estimate>::open(&node)?;
+    let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
+    wait_until(&args.run_id, "the planner to subscribe to Estimate", peer_timeout, || estimate_out.subscribers() >= 1)?;
+    let sensors_in = Inbox::<Sensors>::open(&node)?;
+    let waitset = new_waitset()?;
+    let _guard = waitset.attach_notification(sensors_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+
+    let mut samples = Vec::with_capacity(16);
+    let mut last_reading: Option<SensorReading> = None;
+    let mut invalid = 0u64;
+    let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || sensors_in.publishers() > 0, || {
+        samples.clear();
+        sensors_in.receive_all(&mut samples)?;
+        for s in &samples {
+            // An invalid sample (NaN from a broken sensor) is counted and the last good one reused.
+            let reading = match s.to_reading() {
+                Ok(r) => r,
+                Err(e) => {
+                    invalid += 1;
+                    if invalid <= 3 {
+                        eprintln!("quadvtc-estimator: {e}");
+                    }
+                    match last_reading {
+                        Some(r) => r,
+                        None => continue,
+                    }
+                }
+            };
+            last_reading = Some(reading);
+            let state = estimator.step(&robot, &reading, dt);
+            let msg = Estimate::from_state(Default::default(), &state);
+            estimate_out.send(msg, s.header.tick, s.header.sim_time)?;
+            let [r, p, y] = msg.roll_pitch_yaw;
+            let v = msg.body_velocity;
+            writeln!(
+                log,
+                "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+                s.header.tick,
+                s.header.sim_time,
+                r.to_degrees(),
+                p.to_degrees(),
+                y.to_degrees(),
+                v[0],
+                v[1],
+                v[2],
+                msg.body_height
+            )?;
+        }
+        Ok(!samples.is_empty())
+    })?;
+    log.flush()?;
+    write_json(
+        &args.run_dir,
+        "estimator.stats.json",
+        &serde_json::json!({
+            "service": "estimator",
+            "ended": format!("{ended:?}"),
+            "sensors_received": sensors_in.received(),
+            "sensors_seq_gaps": sensors_in.seq_gaps(),
+            "invalid_samples": invalid,
+        }),
+    )?;
+    Ok(())
+}

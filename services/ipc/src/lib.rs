@@ -1,0 +1,362 @@
+//! What every quadvtc service shares, once: the command line the launcher passes, the run's
+//! isolated iceoryx2 configuration, topics (a publish-subscribe service plus an event service of
+//! the same name that wakes the subscribers), and watching peers.
+//!
+//! A service's `main` reads: parse [`ServiceArgs`], [`open_node`], open its [`Outbox`]es and
+//! [`Inbox`]es, then loop: wait on a WaitSet over its inboxes' listeners, take the inputs of the
+//! tick, step the library code, send.
+
+use anyhow::{anyhow, Context, Result};
+use iceoryx2::node::NodeView;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use quadvtc_shared::messages::{services, Stamped};
+use std::cell::Cell;
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// The iceoryx2 service kind: inter-process, shared memory.
+pub type Ipc = ipc::Service;
+
+/// Which clock drives a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Clock {
+    /// Physics waits for the command answering each tick: deterministic, as fast as it goes.
+    Lockstep,
+    /// Physics steps on 1 ms wall-clock deadlines with the newest command.
+    Realtime,
+}
+
+/// Which controller a run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ControllerKind {
+    Vtc,
+    Olc,
+}
+
+impl ControllerKind {
+    pub fn mode(self) -> quadvtc_shared::planner::ControlMode {
+        match self {
+            ControllerKind::Vtc => quadvtc_shared::planner::ControlMode::Vtc,
+            ControllerKind::Olc => quadvtc_shared::planner::ControlMode::Olc,
+        }
+    }
+}
+
+/// The command line every service takes from the launcher.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServiceArgs {
+    /// Run configuration (assets/quadvtc.toml)
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Run identifier: isolates this run's iceoryx2 resources from every other run
+    #[arg(long)]
+    pub run_id: String,
+    /// Directory for this service's outputs (CSV, stats)
+    #[arg(long)]
+    pub run_dir: PathBuf,
+    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
+    pub clock: Clock,
+    #[arg(long, value_enum, default_value_t = ControllerKind::Vtc)]
+    pub controller: ControllerKind,
+    /// Run length, s [default: the config's gait.duration_s]
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// How long a service waits for a missing peer before giving up, s
+    #[arg(long, default_value_t = 10.0)]
+    pub peer_timeout: f64,
+}
+
+/// Where a run's iceoryx2 files live: short, as iceoryx2 wants (< ~64 characters).
+pub fn run_root(run_id: &str) -> PathBuf {
+    PathBuf::from(format!("/tmp/quadvtc-iox2/{run_id}"))
+}
+
+/// The prefix of a run's shared-memory files in /dev/shm.
+pub fn run_prefix(run_id: &str) -> String {
+    format!("qv{run_id}_")
+}
+
+/// The iceoryx2 configuration of one run: its own root directory and file prefix, so that two
+/// stacks on one machine never see each other's samples.
+pub fn iceoryx_config(run_id: &str) -> Result<Config> {
+    if run_id.is_empty() || run_id.len() > 24 || !run_id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
+        return Err(anyhow!("run id '{run_id}' must be 1 to 24 characters of [A-Za-z0-9-]"));
+    }
+    let mut config = Config::default();
+    let root = run_root(run_id);
+    let root_text = format!("{}/", root.display());
+    config
+        .global
+        .set_root_path(&Path::new(root_text.as_bytes()).map_err(|e| anyhow!("iceoryx2 root path {root_text}: {e:?}"))?);
+    let prefix = run_prefix(run_id);
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("iceoryx2 prefix {prefix}: {e:?}"))?;
+    Ok(config)
+}
+
+/// This process's node in the run.
+pub fn open_node(run_id: &str, name: &str) -> Result<Node<Ipc>> {
+    let config = iceoryx_config(run_id)?;
+    let node_name = NodeName::new(name).map_err(|e| anyhow!("node name {name}: {e:?}"))?;
+    NodeBuilder::new()
+        .name(&node_name)
+        .config(&config)
+        .create::<Ipc>()
+        .map_err(|e| anyhow!("cannot create the iceoryx2 node '{name}' of run {run_id}: {e:?}"))
+}
+
+fn service_name(topic: &str) -> Result<ServiceName> {
+    ServiceName::new(topic).map_err(|e| anyhow!("service name {topic}: {e:?}"))
+}
+
+fn event_service(node: &Node<Ipc>, topic: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>> {
+    node.service_builder(&service_name(topic)?)
+        .event()
+        .max_notifiers(services::MAX_TELEMETRY_PUBLISHERS)
+        .max_listeners(services::MAX_SUBSCRIBERS)
+        .max_nodes(services::MAX_NODES)
+        .open_or_create()
+        .map_err(|e| anyhow!("cannot open the event service {topic}: {e:?}"))
+}
+
+fn pubsub_service<T: Stamped>(node: &Node<Ipc>) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
+    let max_publishers = if T::TOPIC == services::TELEMETRY { services::MAX_TELEMETRY_PUBLISHERS } else { services::MAX_PUBLISHERS };
+    node.service_builder(&service_name(T::TOPIC)?)
+        .publish_subscribe::<T>()
+        .history_size(services::HISTORY_SIZE)
+        .subscriber_max_buffer_size(services::SUBSCRIBER_MAX_BUFFER_SIZE)
+        .enable_safe_overflow(true)
+        .max_publishers(max_publishers)
+        .max_subscribers(services::MAX_SUBSCRIBERS)
+        .max_nodes(services::MAX_NODES)
+        .open_or_create()
+        .map_err(|e| anyhow!("cannot open the publish-subscribe service {}: {e:?}", T::TOPIC))
+}
+
+/// Monotonic clock (CLOCK_MONOTONIC), ns: comparable across processes on one machine.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec { tv_sec: 0, tv_nsec: 0 };
+    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// The sending end of a topic: publisher plus the notifier that wakes its subscribers.
+pub struct Outbox<T: Stamped> {
+    publisher: Publisher<Ipc, T, ()>,
+    notifier: Notifier<Ipc>,
+    pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+    next_seq: u64,
+}
+
+impl<T: Stamped> Outbox<T> {
+    pub fn open(node: &Node<Ipc>) -> Result<Self> {
+        let pubsub = pubsub_service::<T>(node)?;
+        let publisher = pubsub.publisher_builder().create().map_err(|e| anyhow!("publisher on {}: {e:?}", T::TOPIC))?;
+        let notifier = event_service(node, T::TOPIC)?.notifier_builder().create().map_err(|e| anyhow!("notifier on {}: {e:?}", T::TOPIC))?;
+        Ok(Outbox { publisher, notifier, pubsub, next_seq: 0 })
+    }
+
+    /// Stamp `value` (sequence number, tick, sim time, send time), publish it and wake the subscribers.
+    pub fn send(&mut self, mut value: T, tick: u64, sim_time: f64) -> Result<()> {
+        let header = value.header_mut();
+        header.seq = self.next_seq;
+        header.tick = tick;
+        header.sim_time = sim_time;
+        header.send_time_ns = monotonic_ns();
+        self.next_seq += 1;
+        let sample = self.publisher.loan_uninit().map_err(|e| anyhow!("loan on {}: {e:?}", T::TOPIC))?;
+        sample.write_payload(value).send().map_err(|e| anyhow!("send on {}: {e:?}", T::TOPIC))?;
+        self.notifier.notify().map_err(|e| anyhow!("notify on {}: {e:?}", T::TOPIC))?;
+        Ok(())
+    }
+
+    /// Subscribers currently connected to this topic.
+    pub fn subscribers(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_subscribers()
+    }
+}
+
+/// The receiving end of a topic: subscriber plus the listener a WaitSet waits on; counts what
+/// arrives and the gaps in the sequence numbers.
+pub struct Inbox<T: Stamped> {
+    // The listener is created before the subscriber: once a publisher sees the subscriber,
+    // its notifications reach the listener too.
+    listener: Listener<Ipc>,
+    subscriber: Subscriber<Ipc, T, ()>,
+    pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+    // Cells: a WaitSet guard holds `&self.listener` for the whole loop, so receiving works on `&self`.
+    last_seq: Cell<Option<u64>>,
+    received: Cell<u64>,
+    seq_gaps: Cell<u64>,
+}
+
+impl<T: Stamped> Inbox<T> {
+    pub fn open(node: &Node<Ipc>) -> Result<Self> {
+        let listener = event_service(node, T::TOPIC)?.listener_builder().create().map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        let pubsub = pubsub_service::<T>(node)?;
+        let subscriber = pubsub.subscriber_builder().create().map_err(|e| anyhow!("subscriber on {}: {e:?}", T::TOPIC))?;
+        Ok(Inbox { listener, subscriber, pubsub, last_seq: Cell::new(None), received: Cell::new(0), seq_gaps: Cell::new(0) })
+    }
+
+    pub fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    /// Consume the wake-ups and every waiting sample; return them in order.
+    pub fn receive_all(&self, out: &mut Vec<T>) -> Result<()> {
+        self.listener.try_wait(|_| {}).map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| anyhow!("receive on {}: {e:?}", T::TOPIC))? {
+            let value = *sample;
+            let seq = value.header().seq;
+            if let Some(last) = self.last_seq.get() {
+                if seq > last + 1 {
+                    self.seq_gaps.set(self.seq_gaps.get() + seq - last - 1);
+                }
+            }
+            self.last_seq.set(Some(seq));
+            self.received.set(self.received.get() + 1);
+            out.push(value);
+        }
+        Ok(())
+    }
+
+    /// Samples received so far.
+    pub fn received(&self) -> u64 {
+        self.received.get()
+    }
+
+    /// Samples missing from the sequence so far.
+    pub fn seq_gaps(&self) -> u64 {
+        self.seq_gaps.get()
+    }
+
+    /// Publishers currently connected to this topic.
+    pub fn publishers(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_publishers()
+    }
+}
+
+/// Names of the run's nodes that have died (their process is gone without cleaning up).
+pub fn dead_peers(run_id: &str) -> Result<Vec<String>> {
+    let config = iceoryx_config(run_id)?;
+    let mut dead = Vec::new();
+    Node::<Ipc>::list(&config, |state| {
+        if let NodeState::Dead(view) = state {
+            let name = view.details().as_ref().map(|d| d.name().as_str().to_string()).unwrap_or_else(|| "unnamed".into());
+            dead.push(name);
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
+    Ok(dead)
+}
+
+/// Wait (in steps of `poll`) until `ready()` holds, at most `timeout`; a dead peer or the
+/// timeout is an error naming what was awaited.
+pub fn wait_until(run_id: &str, what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) -> Result<()> {
+    let start = std::time::Instant::now();
+    while !ready() {
+        if start.elapsed() > timeout {
+            return Err(anyhow!("gave up after {:.1} s waiting for {what}", timeout.as_secs_f64()));
+        }
+        let dead = dead_peers(run_id)?;
+        if !dead.is_empty() {
+            return Err(anyhow!("while waiting for {what}: peer(s) died: {}", dead.join(", ")));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(())
+}
+
+/// Write `value` as pretty JSON to `dir/name`.
+pub fn write_json(dir: &std::path::Path, name: &str, value: &serde_json::Value) -> Result<()> {
+    let path = dir.join(name);
+    std::fs::write(&path, serde_json::to_string_pretty(value)? + "\n").with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// How a wait ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// A notification arrived (inputs may be waiting).
+    Notified,
+    /// Nothing arrived within the timeout.
+    Timeout,
+    /// SIGINT or SIGTERM: finish up and exit.
+    Terminate,
+}
+
+/// One wait on `waitset`, at most `timeout`.
+pub fn wait_once(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake> {
+    let mut notified = false;
+    let result = waitset
+        .wait_and_process_once_with_timeout(
+            |_| {
+                notified = true;
+                CallbackProgression::Continue
+            },
+            timeout,
+        )
+        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    Ok(match result {
+        iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt => Wake::Terminate,
+        _ if notified => Wake::Notified,
+        _ => Wake::Timeout,
+    })
+}
+
+/// A WaitSet for this process (termination requests end a wait).
+pub fn new_waitset() -> Result<WaitSet<Ipc>> {
+    WaitSetBuilder::new().create::<Ipc>().map_err(|e| anyhow!("cannot create a waitset: {e:?}"))
+}
+
+/// Why a service's loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ended {
+    /// Its upstream publisher left after sending: the run is over.
+    UpstreamDone,
+    /// SIGINT or SIGTERM.
+    Terminated,
+}
+
+/// The loop of a downstream service: wait on `waitset` (never busy), call `on_wake` after each
+/// wake-up (it takes what arrived and returns whether it got anything), and end when the
+/// upstream publisher has gone after sending (`upstream_connected` false), on a termination
+/// request, or with an error when a peer died or nothing came for `peer_timeout`.
+pub fn serve(
+    run_id: &str,
+    waitset: &WaitSet<Ipc>,
+    poll: Duration,
+    peer_timeout: Duration,
+    upstream_connected: impl Fn() -> bool,
+    mut on_wake: impl FnMut() -> Result<bool>,
+) -> Result<Ended> {
+    let mut seen_input = false;
+    let mut last_input = std::time::Instant::now();
+    loop {
+        let wake = wait_once(waitset, poll)?;
+        if wake == Wake::Terminate {
+            return Ok(Ended::Terminated);
+        }
+        if on_wake()? {
+            seen_input = true;
+            last_input = std::time::Instant::now();
+            continue;
+        }
+        if wake == Wake::Timeout {
+            if seen_input && !upstream_connected() {
+                return Ok(Ended::UpstreamDone);
+            }
+            if last_input.elapsed() > peer_timeout {
+                let dead = dead_peers(run_id)?;
+                if !dead.is_empty() {
+                    return Err(anyhow!("no input for {:.1} s; peer(s) died: {}", peer_timeout.as_secs_f64(), dead.join(", ")));
+                }
+                return Err(anyhow!("no input for {:.1} s from a live upstream", peer_timeout.as_secs_f64()));
+            }
+        }
+    }
+}

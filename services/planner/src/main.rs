@@ -1,0 +1,91 @@
+//! quadvtc-planner: Estimate in, Setpoint out, every tick: trot schedule, quintic feet,
+//! posture control on the estimated attitude, IK.
+
+use anyhow::{anyhow, Result};
+use clap::Parser;
+use quadvtc_ipc::{new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs};
+use quadvtc_shared::config::Config;
+use quadvtc_shared::messages::{Estimate, Setpoint};
+use quadvtc_shared::planner::{Planner, PostureGains};
+use quadvtc_shared::posture::NominalStance;
+use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::trajectory::TrotSchedule;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(name = "quadvtc-planner", about = "quadvtc's gait planner process (started by `quadvtc run`)")]
+struct Args {
+    #[command(flatten)]
+    service: ServiceArgs,
+}
+
+fn main() {
+    if let Err(e) = run(Args::parse().service) {
+        eprintln!("quadvtc-planner: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: ServiceArgs) -> Result<()> {
+    let config = Config::load(&args.config)?;
+    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let dt = 1.0 / config.control_rate;
+    let stance = NominalStance::below_hips(&robot, config.body_height);
+    let mut planner = Planner::new(args.controller.mode(), TrotSchedule { gait: config.gait }, stance, config.startup, PostureGains::default());
+
+    let node = open_node(&args.run_id, "planner")?;
+    let mut setpoint_out = Outbox::<Setpoint>::open(&node)?;
+    let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
+    wait_until(&args.run_id, "the controller to subscribe to Setpoint", peer_timeout, || setpoint_out.subscribers() >= 1)?;
+    let estimate_in = Inbox::<Estimate>::open(&node)?;
+    let waitset = new_waitset()?;
+    let _guard = waitset.attach_notification(estimate_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+
+    let mut samples = Vec::with_capacity(16);
+    let (mut ik_failures, mut invalid) = (0u64, 0u64);
+    let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || estimate_in.publishers() > 0, || {
+        samples.clear();
+        estimate_in.receive_all(&mut samples)?;
+        for e in &samples {
+            let state = match e.to_state() {
+                Ok(s) => s,
+                Err(err) => {
+                    invalid += 1;
+                    if invalid <= 3 {
+                        eprintln!("quadvtc-planner: {err}");
+                    }
+                    continue;
+                }
+            };
+            // A target the posture made unreachable keeps the previous plan (counted).
+            let plan = match planner.step(&robot, e.header.sim_time, &state, dt) {
+                Ok(plan) => plan,
+                Err(err) => {
+                    ik_failures += 1;
+                    if ik_failures <= 3 {
+                        eprintln!("quadvtc-planner: tick {}: {err}", e.header.tick);
+                    }
+                    match planner.last_plan() {
+                        Some(p) => *p,
+                        None => return Err(anyhow!("the first plan is unreachable: {err}")),
+                    }
+                }
+            };
+            setpoint_out.send(Setpoint::from_plan(Default::default(), &plan), e.header.tick, e.header.sim_time)?;
+        }
+        Ok(!samples.is_empty())
+    })?;
+    write_json(
+        &args.run_dir,
+        "planner.stats.json",
+        &serde_json::json!({
+            "service": "planner",
+            "ended": format!("{ended:?}"),
+            "estimates_received": estimate_in.received(),
+            "estimate_seq_gaps": estimate_in.seq_gaps(),
+            "invalid_samples": invalid,
+            "ik_failures": ik_failures,
+        }),
+    )?;
+    Ok(())
+}

@@ -1,0 +1,151 @@
+//! The figures of a run's summary, computed from ground truth (and the estimate for its error).
+//!
+//! Attitude figures are taken over the walking phase (time ≥ start-up), in degrees; travel along
+//! the world x axis in metres.
+
+/// One row of ground truth: time (s), body position (m) and attitude (deg).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TruthRow {
+    pub time: f64,
+    pub position: [f64; 3],
+    pub roll_deg: f64,
+    pub pitch_deg: f64,
+    pub yaw_deg: f64,
+}
+
+/// One row of the estimate: time (s) and attitude (deg).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimateRow {
+    pub time: f64,
+    pub roll_deg: f64,
+    pub pitch_deg: f64,
+}
+
+/// The attitude and travel figures of a run.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunFigures {
+    pub fell: bool,
+    pub pitch_p2p_deg: f64,
+    pub roll_p2p_deg: f64,
+    /// Yaw at the end of walking minus yaw at its start.
+    pub yaw_drift_deg: f64,
+    pub pitch_max_abs_deg: f64,
+    pub roll_max_abs_deg: f64,
+    pub travel_m: f64,
+    pub ideal_travel_m: f64,
+    /// RMS of the roll and pitch estimate errors together, over the walking phase.
+    pub estimator_attitude_rmse_deg: f64,
+}
+
+/// When a run counts as a fall.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FallCriteria {
+    /// Body height below this is a fall, m (we use half the nominal height).
+    pub min_height: f64,
+    /// |roll| or |pitch| above this is a fall, deg.
+    pub max_tilt_deg: f64,
+}
+
+/// Figures over `truth` rows with time ≥ `startup` (s); `ideal_speed` in m/s.
+pub fn run_figures(truth: &[TruthRow], estimate: &[EstimateRow], startup: f64, ideal_speed: f64, fall: FallCriteria) -> RunFigures {
+    let fell = truth.iter().any(|r| r.position[2] < fall.min_height || r.roll_deg.abs() > fall.max_tilt_deg || r.pitch_deg.abs() > fall.max_tilt_deg);
+    let walking: Vec<&TruthRow> = truth.iter().filter(|r| r.time >= startup).collect();
+    let (Some(first), Some(last)) = (walking.first(), walking.last()) else {
+        return RunFigures { fell, ..Default::default() };
+    };
+    let p2p = |f: fn(&TruthRow) -> f64| {
+        let (lo, hi) = walking.iter().map(|r| f(r)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        hi - lo
+    };
+    let max_abs = |f: fn(&TruthRow) -> f64| walking.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
+    // Estimate rows are matched to truth rows by time (both one per tick).
+    let mut squared = 0.0;
+    let mut n = 0usize;
+    let mut j = 0usize;
+    for r in &walking {
+        while j < estimate.len() && estimate[j].time < r.time - 1e-9 {
+            j += 1;
+        }
+        if let Some(e) = estimate.get(j) {
+            if (e.time - r.time).abs() < 1e-9 {
+                squared += (e.roll_deg - r.roll_deg).powi(2) + (e.pitch_deg - r.pitch_deg).powi(2);
+                n += 2;
+            }
+        }
+    }
+    RunFigures {
+        fell,
+        pitch_p2p_deg: p2p(|r| r.pitch_deg),
+        roll_p2p_deg: p2p(|r| r.roll_deg),
+        yaw_drift_deg: last.yaw_deg - first.yaw_deg,
+        pitch_max_abs_deg: max_abs(|r| r.pitch_deg),
+        roll_max_abs_deg: max_abs(|r| r.roll_deg),
+        travel_m: last.position[0] - first.position[0],
+        ideal_travel_m: ideal_speed * (last.time - first.time),
+        estimator_attitude_rmse_deg: if n > 0 { (squared / n as f64).sqrt() } else { f64::NAN },
+    }
+}
+
+/// Percentile `p` in [0, 1] of sorted values (nearest rank); 0 for none.
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return 0.0;
+    }
+    sorted[((sorted.len() - 1) as f64 * p.clamp(0.0, 1.0)).round() as usize]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rows() -> Vec<TruthRow> {
+        (0..=1000)
+            .map(|k| {
+                let t = k as f64 * 0.01;
+                TruthRow {
+                    time: t,
+                    position: [0.05 * t, 0.0, 0.2],
+                    roll_deg: 0.5 * (t * 6.0).sin(),
+                    pitch_deg: 2.0 * (t * 3.0).cos(),
+                    yaw_deg: 0.1 * t,
+                }
+            })
+            .collect()
+    }
+
+    const FALL: FallCriteria = FallCriteria { min_height: 0.1, max_tilt_deg: 30.0 };
+
+    #[test]
+    fn figures_of_known_signals() {
+        let truth = rows();
+        let estimate: Vec<EstimateRow> = truth.iter().map(|r| EstimateRow { time: r.time, roll_deg: r.roll_deg + 0.3, pitch_deg: r.pitch_deg - 0.4 }).collect();
+        let f = run_figures(&truth, &estimate, 0.5, 0.06, FALL);
+        assert!(!f.fell);
+        assert!((f.roll_p2p_deg - 1.0).abs() < 1e-3, "{f:?}");
+        assert!((f.pitch_p2p_deg - 4.0).abs() < 1e-3);
+        assert!((f.pitch_max_abs_deg - 2.0).abs() < 1e-3);
+        assert!((f.yaw_drift_deg - 0.95).abs() < 1e-9);
+        assert!((f.travel_m - 0.05 * 9.5).abs() < 1e-9);
+        assert!((f.ideal_travel_m - 0.06 * 9.5).abs() < 1e-9);
+        // sqrt((0.3² + 0.4²) / 2)
+        assert!((f.estimator_attitude_rmse_deg - (0.125f64).sqrt()).abs() < 1e-9);
+    }
+
+    #[test]
+    fn falls_are_detected() {
+        let mut truth = rows();
+        truth[700].position[2] = 0.05;
+        assert!(run_figures(&truth, &[], 0.5, 0.06, FALL).fell);
+        let mut truth = rows();
+        truth[10].roll_deg = -31.0;
+        assert!(run_figures(&truth, &[], 0.5, 0.06, FALL).fell);
+    }
+
+    #[test]
+    fn percentiles() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 0.5), 51.0);
+        assert_eq!(percentile(&v, 1.0), 100.0);
+        assert_eq!(percentile(&[], 0.5), 0.0);
+    }
+}
