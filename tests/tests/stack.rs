@@ -1,0 +1,172 @@
+//! The multiprocess stack end to end: `quadvtc run` starting the four real service binaries.
+
+use quadvtc_tests::{bin, repo_file, temp_dir};
+use std::path::Path;
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn run(args: &[&str]) -> Output {
+    Command::new(bin("quadvtc")).arg("run").args(args).current_dir(quadvtc_tests::repo_root()).output().expect("quadvtc starts")
+}
+
+fn summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("summary.json")).expect("summary.json written");
+    serde_json::from_str(&text).expect("summary.json is JSON")
+}
+
+/// The run id the launcher printed, to look for its iceoryx2 files.
+fn run_id(stderr: &str) -> String {
+    let at = stderr.find("run id ").expect("the launcher names the run id") + "run id ".len();
+    stderr[at..].split(|c: char| !c.is_ascii_alphanumeric()).next().unwrap().to_string()
+}
+
+fn iceoryx_files_of(run_id: &str) -> Vec<String> {
+    let mut left = Vec::new();
+    if Path::new(&format!("/tmp/quadvtc-iox2/{run_id}")).exists() {
+        left.push(format!("/tmp/quadvtc-iox2/{run_id}"));
+    }
+    for entry in std::fs::read_dir("/dev/shm").unwrap().flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        if name.starts_with(&format!("qv{run_id}_")) {
+            left.push(name);
+        }
+    }
+    left
+}
+
+fn process_alive(pid: u64) -> bool {
+    Path::new(&format!("/proc/{pid}")).exists()
+        && std::fs::read_to_string(format!("/proc/{pid}/stat")).map(|s| !s.contains(") Z ")).unwrap_or(false)
+}
+
+const KEYS: [&str; 19] = [
+    "controller", "clock", "duration_s", "sim_ticks", "fell", "pitch_p2p_deg", "roll_p2p_deg", "yaw_drift_deg", "pitch_max_abs_deg",
+    "roll_max_abs_deg", "travel_m", "ideal_travel_m", "estimator_attitude_rmse_deg", "latency_us", "missed_ticks", "seq_gaps", "wall_s",
+    "realtime_factor", "processes",
+];
+
+#[test]
+fn four_processes_lockstep_deterministic_and_clean() {
+    let (a, b) = (temp_dir("stack-a"), temp_dir("stack-b"));
+    let out_a = run(&["--duration", "2", "--out", a.to_str().unwrap()]);
+    let err_a = String::from_utf8_lossy(&out_a.stderr).into_owned();
+    assert!(out_a.status.success(), "{err_a}");
+    let out_b = run(&["--duration", "2", "--out", b.to_str().unwrap()]);
+    assert!(out_b.status.success(), "{}", String::from_utf8_lossy(&out_b.stderr));
+
+    let s = summary(&a);
+    let object = s.as_object().unwrap();
+    for key in KEYS {
+        assert!(object.contains_key(key), "summary.json lacks `{key}`: {s}");
+    }
+    assert_eq!(object.len(), KEYS.len(), "summary.json has exactly the documented keys: {s}");
+    assert_eq!(s["sim_ticks"], 2000);
+    assert_eq!(s["seq_gaps"], 0);
+    assert_eq!(s["missed_ticks"], 0);
+    // Four distinct OS processes, four binaries, all exited cleanly.
+    let processes = s["processes"].as_array().unwrap();
+    let names: Vec<&str> = processes.iter().map(|p| p["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["physics", "estimator", "planner", "controller"]);
+    let mut pids: Vec<u64> = processes.iter().map(|p| p["pid"].as_u64().unwrap()).collect();
+    pids.sort_unstable();
+    pids.dedup();
+    assert_eq!(pids.len(), 4, "{processes:?}");
+    assert!(processes.iter().all(|p| p["exit_code"] == 0), "{processes:?}");
+    // Every sample crossed iceoryx2: the controller answered every tick's Sensors.
+    let controller: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(a.join("controller.stats.json")).unwrap()).unwrap();
+    assert_eq!(controller["commands_sent"], 2000);
+    assert_eq!(controller["setpoints_received"], 2000);
+
+    // Determinism: byte-identical ground truth.
+    let truth_a = std::fs::read(a.join("truth.csv")).unwrap();
+    assert_eq!(truth_a.iter().filter(|&&c| c == b'\n').count(), 2001);
+    assert!(truth_a == std::fs::read(b.join("truth.csv")).unwrap(), "two lockstep runs differ");
+    // Nothing of either run is left in iceoryx2's directories.
+    assert_eq!(iceoryx_files_of(&run_id(&err_a)), Vec::<String>::new());
+    assert_eq!(iceoryx_files_of(&run_id(&String::from_utf8_lossy(&out_b.stderr))), Vec::<String>::new());
+}
+
+#[test]
+fn ctrl_c_stops_every_process_and_cleans_up() {
+    let dir = temp_dir("stack-sigint");
+    let mut child = Command::new(bin("quadvtc"))
+        .args(["run", "--duration", "60", "--out", dir.to_str().unwrap()])
+        .current_dir(quadvtc_tests::repo_root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Let it run a little, then Ctrl-C the launcher.
+    std::thread::sleep(Duration::from_millis(1500));
+    unsafe { libc_kill(child.id() as i32, 2) };
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(start.elapsed() < Duration::from_secs(10), "the launcher did not stop within 10 s of SIGINT");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(!status.success(), "a stopped run is not a success: {stderr}");
+    assert!(stderr.contains("stopped by a signal"), "{stderr}");
+    let s = summary(&dir);
+    for p in s["processes"].as_array().unwrap() {
+        assert!(!process_alive(p["pid"].as_u64().unwrap()), "{p} still runs");
+    }
+    assert!(s["sim_ticks"].as_u64().unwrap() > 0);
+    assert_eq!(iceoryx_files_of(&run_id(&stderr)), Vec::<String>::new());
+}
+
+extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+#[test]
+fn bad_config_or_missing_urdf_fails_before_any_process_starts() {
+    let dir = temp_dir("stack-bad");
+    let launch_text = std::fs::read_to_string(repo_file("launch/trot.toml")).unwrap();
+    // A config with a bad value.
+    let config_text = std::fs::read_to_string(repo_file("assets/quadvtc.toml")).unwrap();
+    let bad_config = dir.join("bad.toml");
+    std::fs::write(&bad_config, config_text.replace("duty = 0.5", "duty = 2.0").replace("urdf = \"quadvtc.urdf\"", &format!("urdf = \"{}\"", repo_file("assets/quadvtc.urdf").display()))).unwrap();
+    let launch = dir.join("launch.toml");
+    std::fs::write(&launch, launch_text.replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", bad_config.display()))).unwrap();
+    let out = run(&["--launch", launch.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("bad.toml") && err.contains("gait.duty") && err.contains("2"), "{err}");
+    assert!(!err.contains("processes started"), "no process may start: {err}");
+    // A config whose URDF is missing.
+    let missing = dir.join("missing.toml");
+    std::fs::write(&missing, config_text.replace("urdf = \"quadvtc.urdf\"", "urdf = \"/nonexistent/robot.urdf\"")).unwrap();
+    std::fs::write(&launch, launch_text.replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", missing.display()))).unwrap();
+    let out = run(&["--launch", launch.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("/nonexistent/robot.urdf") && err.contains("cannot read the URDF"), "{err}");
+    assert!(!err.contains("processes started"), "{err}");
+    // A launch file missing a process.
+    std::fs::write(&launch, launch_text.replace("name = \"planner\"", "name = \"planer\"").replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()))).unwrap();
+    let out = run(&["--launch", launch.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no process named 'planner'"), "{err}");
+}
+
+#[test]
+fn realtime_clock_runs_and_reports_latency() {
+    let dir = temp_dir("stack-rt");
+    let out = run(&["--clock", "realtime", "--duration", "1", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&dir);
+    assert_eq!(s["clock"], "realtime");
+    assert_eq!(s["sim_ticks"], 1000);
+    // Real time: the run takes about its duration in wall time.
+    let wall = s["wall_s"].as_f64().unwrap();
+    assert!(wall >= 1.0, "wall {wall} s");
+    assert!(s["latency_us"]["p50"].as_f64().unwrap() > 0.0);
+    assert!(s["missed_ticks"].as_u64().unwrap() < 1000);
+}
