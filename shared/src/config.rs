@@ -38,6 +38,7 @@ struct RawConfig {
     gait: RawGait,
     stance: RawStance,
     control: RawControl,
+    estimator: RawEstimator,
     sensors: RawSensors,
     workspace: RawWorkspace,
 }
@@ -79,6 +80,25 @@ struct RawControl {
     vtc: RawGains,
     olc: RawGains,
     safe_kd: [f64; 3],
+    posture: RawPosture,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPosture {
+    kp: f64,
+    ki: f64,
+    max_correction_deg: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEstimator {
+    kp: f64,
+    ki: f64,
+    accel_time_constant_s: f64,
+    accel_gate_mps2: f64,
+    velocity_time_constant_s: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -156,6 +176,9 @@ pub struct Config {
     pub olc: JointGains,
     /// Damping of the safe mode, N·m·s/rad.
     pub safe_kd: [f64; 3],
+    /// Posture control (VTC only).
+    pub posture: crate::planner::PostureGains,
+    pub estimator: crate::estimator::EstimatorGains,
     pub sensors: SensorConfig,
     pub workspace: WorkspaceConfig,
 }
@@ -250,6 +273,20 @@ impl Config {
         let vtc = c.gains("control.vtc", &raw.control.vtc)?;
         let olc = c.gains("control.olc", &raw.control.olc)?;
         let safe_kd = c.range3("control.safe_kd", raw.control.safe_kd, 0.0, 100.0, "N·m·s/rad")?;
+        let rp = &raw.control.posture;
+        let posture = crate::planner::PostureGains {
+            kp: c.range("control.posture.kp", rp.kp, 0.0, 100.0, "rad/rad")?,
+            ki: c.range("control.posture.ki", rp.ki, 0.0, 1000.0, "1/s")?,
+            max_correction: c.range("control.posture.max_correction_deg", rp.max_correction_deg, 0.0, 30.0, "deg")?.to_radians(),
+        };
+        let re = &raw.estimator;
+        let estimator = crate::estimator::EstimatorGains {
+            kp: c.range("estimator.kp", re.kp, 0.0, 100.0, "rad/s")?,
+            ki: c.range("estimator.ki", re.ki, 0.0, 100.0, "rad/s²")?,
+            accel_time_constant: c.range("estimator.accel_time_constant_s", re.accel_time_constant_s, 0.0, 10.0, "s")?,
+            accel_gate: c.range("estimator.accel_gate_mps2", re.accel_gate_mps2, 0.0, 100.0, "m/s²")?,
+            velocity_time_constant: c.range("estimator.velocity_time_constant_s", re.velocity_time_constant_s, 0.0, 10.0, "s")?,
+        };
         let s = &raw.sensors;
         let encoder_counts_per_rev = s.encoder_counts_per_rev;
         if !(16..=1 << 24).contains(&encoder_counts_per_rev) {
@@ -288,6 +325,8 @@ impl Config {
             vtc,
             olc,
             safe_kd,
+            posture,
+            estimator,
             sensors,
             workspace,
         })

@@ -30,7 +30,7 @@ pub struct EstimatorGains {
 
 impl Default for EstimatorGains {
     fn default() -> Self {
-        EstimatorGains { kp: 1.0, ki: 0.05, velocity_time_constant: 0.05, accel_time_constant: 0.1, accel_gate: 0.5 }
+        EstimatorGains { kp: 0.5, ki: 0.05, velocity_time_constant: 0.05, accel_time_constant: 0.2, accel_gate: 0.5 }
     }
 }
 

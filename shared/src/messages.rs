@@ -138,8 +138,8 @@ pub struct Setpoint {
     pub phase: f64,
     /// Foot targets in the body frame, m.
     pub foot_targets: [[f64; 3]; 4],
-    /// Posture correction (roll, pitch), rad.
-    pub posture_correction: [f64; 2],
+    /// Posture correction (roll, pitch, yaw), rad.
+    pub posture_correction: [f64; 3],
     /// [`mode`] constant.
     pub mode: u32,
 }

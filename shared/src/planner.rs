@@ -5,10 +5,12 @@
 //! (`[0, startup)`, the paper's first 0.5 s) the robot holds the nominal stance; then the trot
 //! runs with gait time `t − startup`.
 //!
-//! Posture control (VTC mode): the body is to be level. With positional joint control the body
-//! takes the attitude that the leg-vector loop (eq. 31) is given, plus a disturbance from the
-//! gait. So the planner feeds the loop a corrective attitude `R_c = Rx(c_roll)·Ry(c_pitch)`, a PI
-//! law on the *estimated* roll and pitch: `c = −(kp·θ + ki·∫θ dt)`, clamped to ±`max_correction`.
+//! Posture control (VTC mode): the body is to be level and to keep its heading. With positional
+//! joint control the body takes the attitude that the leg-vector loop (eq. 31) is given, plus a
+//! disturbance from the gait. So the planner feeds the loop a corrective attitude
+//! `R_c = Rz(c_yaw)·Ry(c_pitch)·Rx(c_roll)`, a PI law on the *estimated* attitude error
+//! (roll, pitch, and yaw against the heading at the start of the run):
+//! `c = −(kp·e + ki·∫e dt)`, clamped to ±`max_correction`.
 //! The open-loop baseline (OLC) uses the nominal attitude (`R = I`) and no velocity feed-forward.
 
 use crate::estimator::StateEstimate;
@@ -57,8 +59,8 @@ pub struct Plan {
     pub phase: f64,
     pub swing: [bool; 4],
     pub walking: bool,
-    /// Posture correction (roll, pitch), rad.
-    pub correction: [f64; 2],
+    /// Posture correction (roll, pitch, yaw), rad.
+    pub correction: [f64; 3],
 }
 
 /// The planner's state; call [`Planner::step`] once per tick.
@@ -69,13 +71,15 @@ pub struct Planner {
     stance: NominalStance,
     startup: f64,
     gains: PostureGains,
-    integral: [f64; 2],
+    integral: [f64; 3],
+    /// Estimated heading when the planner first ran, rad: the heading the posture loop holds.
+    heading: Option<f64>,
     last_plan: Option<Plan>,
 }
 
 impl Planner {
     pub fn new(mode: ControlMode, trot: TrotSchedule, stance: NominalStance, startup: f64, gains: PostureGains) -> Self {
-        Planner { mode, trot, stance, startup, gains, integral: [0.0; 2], last_plan: None }
+        Planner { mode, trot, stance, startup, gains, integral: [0.0; 3], heading: None, last_plan: None }
     }
 
     /// The plan at time `t` (s) given the latest estimate, `dt` after the previous call. An IK
@@ -85,12 +89,14 @@ impl Planner {
         let walking = t >= self.startup;
         let gait_time = t - self.startup;
         let correction = match self.mode {
-            ControlMode::Olc => [0.0, 0.0],
+            ControlMode::Olc => [0.0; 3],
             ControlMode::Vtc => {
-                let (roll, pitch, _) = estimate.attitude.euler_angles();
-                let error = [roll, pitch];
-                let mut c = [0.0; 2];
-                for k in 0..2 {
+                let (roll, pitch, yaw) = estimate.attitude.euler_angles();
+                let heading = *self.heading.get_or_insert(yaw);
+                let yaw_error = (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                let error = [roll, pitch, yaw_error];
+                let mut c = [0.0; 3];
+                for k in 0..3 {
                     let unclamped = -(self.gains.kp * error[k] + self.gains.ki * (self.integral[k] + error[k] * dt));
                     // Anti-windup: integrate only while the correction is not saturated.
                     if unclamped.abs() < self.gains.max_correction {
@@ -101,7 +107,7 @@ impl Planner {
                 c
             }
         };
-        let attitude = Rotation3::from_euler_angles(correction[0], correction[1], 0.0);
+        let attitude = Rotation3::from_euler_angles(correction[0], correction[1], correction[2]);
 
         // Foot points in the ground frame: nominal plus the trajectory (centred on nominal).
         let mut feet = self.stance.feet;

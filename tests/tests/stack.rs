@@ -170,3 +170,28 @@ fn realtime_clock_runs_and_reports_latency() {
     assert!(s["latency_us"]["p50"].as_f64().unwrap() > 0.0);
     assert!(s["missed_ticks"].as_u64().unwrap() < 1000);
 }
+
+/// The paper's claim (Fig. 19–21) on the four-process stack: the 10-s lockstep trot under VTC
+/// against the open-loop baseline on the same robot, gait and physics.
+#[test]
+fn paper_trot_vtc_against_olc() {
+    let dir = temp_dir("stack-compare");
+    let out = run(&["--compare", "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let comparison: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("comparison.json")).unwrap()).unwrap();
+    let (vtc, olc) = (&comparison["vtc"], &comparison["olc"]);
+    let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{k} in {s}"));
+    let report = format!("vtc {vtc}\nolc {olc}");
+    assert_eq!(vtc, &summary(&dir.join("vtc")), "comparison.json holds the vtc run's summary");
+    assert_eq!(vtc["fell"], false, "{report}");
+    assert_eq!(olc["fell"], false, "{report}");
+    assert!(f(vtc, "pitch_max_abs_deg") <= 3.0, "pitch within 3° (Fig. 19): {report}");
+    assert!(f(vtc, "roll_max_abs_deg") <= 1.0, "roll within 1° (Fig. 20): {report}");
+    assert!(f(vtc, "yaw_drift_deg").abs() <= 2.0, "{report}");
+    assert!(f(vtc, "travel_m") >= 0.8 * f(vtc, "ideal_travel_m"), "{report}");
+    assert!(f(vtc, "estimator_attitude_rmse_deg") <= 0.5, "{report}");
+    assert!(f(vtc, "pitch_p2p_deg") <= 0.7 * f(olc, "pitch_p2p_deg"), "{report}");
+    assert!(f(vtc, "roll_p2p_deg") <= 0.7 * f(olc, "roll_p2p_deg"), "{report}");
+    assert_eq!(vtc["sim_ticks"], 10000);
+    assert_eq!(vtc["seq_gaps"], 0);
+}

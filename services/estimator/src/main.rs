@@ -4,7 +4,7 @@ use anyhow::{anyhow, Context, Result};
 use clap::Parser;
 use quadvtc_ipc::{new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::estimator::{Estimator, EstimatorGains, SensorReading};
+use quadvtc_shared::estimator::{Estimator, SensorReading};
 use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::robot::RobotModel;
 use std::io::Write;
@@ -28,7 +28,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let config = Config::load(&args.config)?;
     let robot = RobotModel::from_urdf_file(&config.urdf)?;
     let dt = 1.0 / config.control_rate;
-    let mut estimator = Estimator::new(EstimatorGains::default(), config.body_height);
+    let mut estimator = Estimator::new(config.estimator, config.body_height);
     let log_path = args.run_dir.join("estimate.csv");
     let mut log = std::io::BufWriter::new(std::fs::File::create(&log_path).with_context(|| format!("cannot create {}", log_path.display()))?);
     writeln!(log, "tick,time_s,roll_deg,pitch_deg,yaw_deg,vx_mps,vy_mps,vz_mps,height_m")?;

@@ -6,7 +6,7 @@ use crate::sensors::SensorModel;
 use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::controller::Controller;
-use quadvtc_shared::estimator::{Estimator, EstimatorGains, StateEstimate};
+use quadvtc_shared::estimator::{Estimator, StateEstimate};
 use quadvtc_shared::planner::{ControlMode, Planner, PostureGains};
 use quadvtc_shared::posture::NominalStance;
 use quadvtc_shared::robot::RobotModel;
@@ -21,17 +21,22 @@ pub struct RunRecord {
 
 /// Run the configured trot for `config.duration` with the given controller.
 pub fn run(robot: &RobotModel, config: &Config, mode: ControlMode) -> Result<RunRecord, BuildError> {
-    run_with(robot, config, mode, PostureGains::default())
+    run_with(robot, config, mode, config.posture)
 }
 
 /// [`run`] with explicit posture gains.
 pub fn run_with(robot: &RobotModel, config: &Config, mode: ControlMode, posture: PostureGains) -> Result<RunRecord, BuildError> {
+    run_custom(robot, config, mode, posture, WorldSettings { dt: 1.0 / config.control_rate, ..WorldSettings::default() })
+}
+
+/// [`run`] with explicit posture gains and world settings.
+pub fn run_custom(robot: &RobotModel, config: &Config, mode: ControlMode, posture: PostureGains, world: WorldSettings) -> Result<RunRecord, BuildError> {
     let dt = 1.0 / config.control_rate;
     let stance = NominalStance::below_hips(robot, config.body_height);
     let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
-    let mut sim = Simulation::new(robot, WorldSettings { dt, ..WorldSettings::default() }, config.body_height, &q0)?;
+    let mut sim = Simulation::new(robot, world, config.body_height, &q0)?;
     let mut sensors = SensorModel::new(config.sensors, dt);
-    let mut estimator = Estimator::new(EstimatorGains::default(), config.body_height);
+    let mut estimator = Estimator::new(config.estimator, config.body_height);
     let mut planner = Planner::new(mode, TrotSchedule { gait: config.gait }, stance, config.startup, posture);
     let effort: [f64; 12] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
     let gains = match mode {

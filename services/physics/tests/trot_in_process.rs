@@ -57,16 +57,25 @@ fn trot_in_one_process_walks_without_falling() {
 #[test]
 #[ignore]
 fn tune() {
+    use quadvtc_physics::sim::WorldSettings;
     use quadvtc_shared::planner::PostureGains;
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let base = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
     let robot = RobotModel::from_urdf_file(&base.urdf).unwrap();
-    for (kp, kd, pkp, pki) in [(20.0, 0.3, 0.5, 4.0), (20.0, 0.3, 1.0, 10.0), (40.0, 0.5, 0.5, 4.0), (40.0, 0.5, 1.0, 10.0), (60.0, 0.8, 1.0, 10.0), (40.0, 0.5, 2.0, 20.0)] {
+    // QV_TUNE="mode,kp,kd,posture_kp,posture_ki,solver_iterations,friction;..."
+    let spec = std::env::var("QV_TUNE").unwrap_or_else(|_| "vtc,20,0.3,0.5,4,4,0.9;olc,20,0.3,0,0,4,0.9".into());
+    for case in spec.split(';') {
+        let v: Vec<&str> = case.split(',').collect();
+        let f = |i: usize| v[i].parse::<f64>().unwrap();
+        let mode = if v[0] == "olc" { ControlMode::Olc } else { ControlMode::Vtc };
         let mut config = base.clone();
-        config.vtc.kp = [kp; 3];
-        config.vtc.kd = [kd; 3];
-        let record = quadvtc_physics::single_process::run_with(&robot, &config, ControlMode::Vtc, PostureGains { kp: pkp, ki: pki, max_correction: 8f64.to_radians() }).unwrap();
+        let gains = quadvtc_shared::config::JointGains { kp: [f(1); 3], kd: [f(2); 3] };
+        config.vtc = gains;
+        config.olc = gains;
+        let posture = PostureGains { kp: f(3), ki: f(4), max_correction: 8f64.to_radians() };
+        let world = WorldSettings { dt: 0.001, solver_iterations: f(5) as usize, friction: f(6) };
+        let record = quadvtc_physics::single_process::run_custom(&robot, &config, mode, posture, world).unwrap();
         let (pitch_p2p, roll_p2p, pitch_max, roll_max, yaw, travel, rmse) = figures(&record, config.startup);
-        println!("kp {kp} kd {kd} posture {pkp}/{pki}: pitch p2p {pitch_p2p:.3} max {pitch_max:.3}, roll p2p {roll_p2p:.3} max {roll_max:.3}, yaw {yaw:.3}, travel {travel:.4}, rmse {rmse:.3}");
+        println!("{case}: pitch p2p {pitch_p2p:.3} max {pitch_max:.3}, roll p2p {roll_p2p:.3} max {roll_max:.3}, yaw {yaw:.3}, travel {travel:.4}, rmse {rmse:.3}");
     }
 }

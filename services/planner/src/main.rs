@@ -6,7 +6,7 @@ use clap::Parser;
 use quadvtc_ipc::{new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Estimate, Setpoint};
-use quadvtc_shared::planner::{Planner, PostureGains};
+use quadvtc_shared::planner::Planner;
 use quadvtc_shared::posture::NominalStance;
 use quadvtc_shared::robot::RobotModel;
 use quadvtc_shared::trajectory::TrotSchedule;
@@ -31,7 +31,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let robot = RobotModel::from_urdf_file(&config.urdf)?;
     let dt = 1.0 / config.control_rate;
     let stance = NominalStance::below_hips(&robot, config.body_height);
-    let mut planner = Planner::new(args.controller.mode(), TrotSchedule { gait: config.gait }, stance, config.startup, PostureGains::default());
+    let mut planner = Planner::new(args.controller.mode(), TrotSchedule { gait: config.gait }, stance, config.startup, config.posture);
 
     let node = open_node(&args.run_id, "planner")?;
     let mut setpoint_out = Outbox::<Setpoint>::open(&node)?;
