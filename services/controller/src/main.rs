@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_json, Clock, ControllerKind, Inbox, Outbox, ServiceArgs};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_json, Clock, ControllerKind, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::controller::{Controller, ControllerMode};
 use quadvtc_shared::messages::{mode, Command, Sensors, Setpoint};
@@ -41,6 +41,7 @@ fn run(args: ServiceArgs) -> Result<()> {
 
     let node = open_node(&args.run_id, "controller")?;
     let mut command_out = Outbox::<Command>::open(&node)?;
+    let mut telemetry = TelemetryReporter::open(&node, "controller", 100)?;
     let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
     wait_until(&args.run_id, "physics to subscribe to Command", peer_timeout, || command_out.subscribers() >= 1)?;
     let setpoint_in = Inbox::<Setpoint>::open(&node)?;
@@ -84,6 +85,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             };
             let Some(setpoint) = setpoint else { break };
             pending.pop_front();
+            let start = monotonic_ns();
             let (torques, m) = controller.step(&setpoint.q_desired, &setpoint.rate_desired, &sensors.joint_angles, &sensors.joint_rates);
             if m == ControllerMode::SafeDamping {
                 safe_ticks += 1;
@@ -96,6 +98,14 @@ fn run(args: ServiceArgs) -> Result<()> {
             };
             command_out.send(command, tick, sensors.header.sim_time)?;
             answered += 1;
+            let counters = TelemetryCounters {
+                received: sensors_in.received() + setpoint_in.received(),
+                late: stale_setpoints,
+                seq_gaps: sensors_in.seq_gaps() + setpoint_in.seq_gaps(),
+                safe: safe_ticks,
+                ..Default::default()
+            };
+            telemetry.tick(tick, sensors.header.sim_time, monotonic_ns() - start, counters)?;
             progressed = true;
         }
         Ok(progressed)
@@ -114,6 +124,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "stale_setpoints": stale_setpoints,
             "safe_ticks": safe_ticks,
             "non_finite_ticks": controller.non_finite_ticks,
+            "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;
     Ok(())

@@ -2,7 +2,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_ipc::{new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::estimator::{Estimator, SensorReading};
 use quadvtc_shared::messages::{Estimate, Sensors};
@@ -35,6 +35,7 @@ fn run(args: ServiceArgs) -> Result<()> {
 
     let node = open_node(&args.run_id, "estimator")?;
     let mut estimate_out = Outbox::<Estimate>::open(&node)?;
+    let mut telemetry = TelemetryReporter::open(&node, "estimator", 100)?;
     let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
     wait_until(&args.run_id, "the planner to subscribe to Estimate", peer_timeout, || estimate_out.subscribers() >= 1)?;
     let sensors_in = Inbox::<Sensors>::open(&node)?;
@@ -63,9 +64,12 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
             };
             last_reading = Some(reading);
+            let start = monotonic_ns();
             let state = estimator.step(&robot, &reading, dt);
             let msg = Estimate::from_state(Default::default(), &state);
             estimate_out.send(msg, s.header.tick, s.header.sim_time)?;
+            let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
+            telemetry.tick(s.header.tick, s.header.sim_time, monotonic_ns() - start, counters)?;
             let [r, p, y] = msg.roll_pitch_yaw;
             let v = msg.body_velocity;
             writeln!(
@@ -94,6 +98,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "sensors_received": sensors_in.received(),
             "sensors_seq_gaps": sensors_in.seq_gaps(),
             "invalid_samples": invalid,
+            "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;
     Ok(())

@@ -5,12 +5,12 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_once, wait_until, write_json, Clock, Inbox, Outbox, ServiceArgs, Wake};
+use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_once, wait_until, write_json, Clock, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::{Simulation, WorldSettings};
 use quadvtc_physics::truth_log::TruthLog;
 use quadvtc_shared::config::Config;
-use quadvtc_shared::messages::{Command, Sensors, Telemetry, Truth};
+use quadvtc_shared::messages::{Command, Sensors, Truth};
 use quadvtc_shared::robot::RobotModel;
 use std::time::{Duration, Instant};
 
@@ -42,7 +42,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let command_in = Inbox::<Command>::open(&node)?;
     let mut sensors_out = Outbox::<Sensors>::open(&node)?;
     let mut truth_out = Outbox::<Truth>::open(&node)?;
-    let mut telemetry_out = Outbox::<Telemetry>::open(&node)?;
+    let mut telemetry = TelemetryReporter::open(&node, "physics", 100)?;
     let waitset = new_waitset()?;
     let _guard = waitset.attach_notification(command_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
     let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
@@ -128,25 +128,16 @@ fn run(args: ServiceArgs) -> Result<()> {
         }
         let step_start = monotonic_ns();
         sim.step(&torques);
-        step_ns_total += monotonic_ns() - step_start;
+        let step_ns = monotonic_ns() - step_start;
+        step_ns_total += step_ns;
         if args.clock == Clock::Realtime {
             let now = Instant::now();
             if deadline > now {
                 std::thread::sleep(deadline - now);
             }
         }
-        if tick % 100 == 99 {
-            let telemetry = Telemetry {
-                service: Telemetry::service_name("physics"),
-                compute_ns: step_ns_total / (tick + 1),
-                samples_received: command_in.received(),
-                late_ticks: late,
-                missed_ticks: missed,
-                seq_gaps: command_in.seq_gaps(),
-                ..Default::default()
-            };
-            telemetry_out.send(telemetry, tick, sim.time())?;
-        }
+        let counters = TelemetryCounters { received: command_in.received(), late, missed, seq_gaps: command_in.seq_gaps(), safe: 0 };
+        telemetry.tick(tick, sim.time(), step_ns, counters)?;
     }
     truth_log.finish()?;
     let wall = wall_start.elapsed().as_secs_f64();

@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Estimate, Setpoint};
 use quadvtc_shared::planner::Planner;
@@ -35,6 +35,7 @@ fn run(args: ServiceArgs) -> Result<()> {
 
     let node = open_node(&args.run_id, "planner")?;
     let mut setpoint_out = Outbox::<Setpoint>::open(&node)?;
+    let mut telemetry = TelemetryReporter::open(&node, "planner", 100)?;
     let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
     wait_until(&args.run_id, "the controller to subscribe to Setpoint", peer_timeout, || setpoint_out.subscribers() >= 1)?;
     let estimate_in = Inbox::<Estimate>::open(&node)?;
@@ -58,6 +59,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
             };
             // A target the posture made unreachable keeps the previous plan (counted).
+            let start = monotonic_ns();
             let plan = match planner.step(&robot, e.header.sim_time, &state, dt) {
                 Ok(plan) => plan,
                 Err(err) => {
@@ -72,6 +74,8 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
             };
             setpoint_out.send(Setpoint::from_plan(Default::default(), &plan), e.header.tick, e.header.sim_time)?;
+            let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
+            telemetry.tick(e.header.tick, e.header.sim_time, monotonic_ns() - start, counters)?;
         }
         Ok(!samples.is_empty())
     })?;
@@ -85,6 +89,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "estimate_seq_gaps": estimate_in.seq_gaps(),
             "invalid_samples": invalid,
             "ik_failures": ik_failures,
+            "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;
     Ok(())
