@@ -2,7 +2,9 @@
 //!
 //! Paper units at this edge: millimetres and degrees in, millimetres and degrees out. Inside, SI.
 
+mod bench;
 mod plot;
+mod report;
 mod run;
 
 use anyhow::{Context, Result};
@@ -140,8 +142,43 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
         /// Run vtc and olc on the same settings into DIR/vtc and DIR/olc, and write DIR/comparison.json
+        /// (and, with the viewer saving, DIR/compare.rrd holding both runs in one recording)
         #[arg(long)]
         compare: bool,
+        /// Viewer: save (RUN_DIR/run.rrd), spawn, connect=URL or none [default: the launch file's]
+        #[arg(long, value_name = "MODE")]
+        viewer: Option<String>,
+    },
+    /// Reproduce the paper's figures (Fig. 11–15, 18–21) with their CSVs and a claims table (report.md).
+    ///
+    /// Runs the 10-s trot with VTC and with OLC on the full stack (a progress bar each).
+    Report {
+        /// Output directory
+        #[arg(long, default_value = "runs/report", value_name = "DIR")]
+        out: PathBuf,
+        /// Launch file [default: launch/trot.toml]
+        #[arg(long, value_name = "PATH")]
+        launch: Option<PathBuf>,
+    },
+    /// Benchmarks, as ratios measured in the same run: viewer overhead, multiprocess vs single process.
+    ///
+    /// Prints a table and writes DIR/bench.json.
+    Bench {
+        /// Which: viewer, single or all
+        #[arg(long, default_value = "all")]
+        only: String,
+        /// Repetitions of each case (the median is compared)
+        #[arg(long, default_value_t = 3)]
+        repeats: usize,
+        /// Simulated seconds per run
+        #[arg(long, default_value_t = 10.0)]
+        duration: f64,
+        /// Output directory
+        #[arg(long, default_value = "runs/bench", value_name = "DIR")]
+        out: PathBuf,
+        /// Launch file [default: launch/trot.toml]
+        #[arg(long, value_name = "PATH")]
+        launch: Option<PathBuf>,
     },
     /// Print the model derived from a URDF: legs, leg frames, lengths (mm), joint signs and limits (deg), masses.
     Robot {
@@ -211,8 +248,15 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ik { mm, leg, robot } => ik(&mm, &leg, robot.urdf.as_deref()),
         Command::Workspace { samples, seed, out, leg, config, urdf } => workspace(samples, seed, &out, leg, config, urdf),
         Command::Robot { robot } => describe_robot(robot.urdf.as_deref()),
-        Command::Run { launch, controller, clock, duration, out, compare } => {
-            let request = run::RunRequest { launch: launch.unwrap_or_else(|| default_asset("launch/trot.toml")), controller, clock, duration, out };
+        Command::Report { out, launch } => report::report(&out, &launch.unwrap_or_else(|| default_asset("launch/trot.toml"))),
+        Command::Bench { only, repeats, duration, out, launch } => {
+            let launch = launch.unwrap_or_else(|| default_asset("launch/trot.toml"));
+            let config = run::load_launch_file(&launch)?.config;
+            let config_path = launch.parent().unwrap_or(Path::new(".")).join(config);
+            bench::bench(&launch, &config_path, &out, &only, repeats, duration)
+        }
+        Command::Run { launch, controller, clock, duration, out, compare, viewer } => {
+            let request = run::RunRequest { launch: launch.unwrap_or_else(|| default_asset("launch/trot.toml")), controller, clock, duration, out, viewer };
             run_stack(&request, compare)
         }
     }
@@ -400,7 +444,7 @@ fn print_summary(summary: &serde_json::Value) {
 
 fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
     if !compare {
-        let result = run::run_once(request, None, None)?;
+        let result = run::run_once(request, None, None, None)?;
         print_summary(&result.summary);
         eprintln!("quadvtc run: wrote {}", result.dir.join("summary.json").display());
         if !result.failures.is_empty() {
@@ -410,8 +454,10 @@ fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
     }
     let dir = request.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{}", std::process::id())));
     let mut summaries = Vec::new();
+    let recording_id = format!("quadvtc-compare-{}", std::process::id());
     for kind in [quadvtc_ipc::ControllerKind::Vtc, quadvtc_ipc::ControllerKind::Olc] {
-        let result = run::run_once(request, Some(kind), Some(dir.join(run::controller_name(kind))))?;
+        let join = run::ViewerJoin { recording_id: recording_id.clone(), prefix: run::controller_name(kind).to_string() };
+        let result = run::run_once(request, Some(kind), Some(dir.join(run::controller_name(kind))), Some(&join))?;
         if !result.failures.is_empty() {
             anyhow::bail!("the {} run failed: {}", run::controller_name(kind), result.failures.join("; "));
         }
@@ -431,6 +477,15 @@ fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
         },
     });
     std::fs::write(dir.join("comparison.json"), serde_json::to_string_pretty(&comparison)? + "\n")?;
+    // One recording with both runs (same recording id, entity prefixes vtc/ and olc/): rrd
+    // streams concatenate.
+    let (vtc_rrd, olc_rrd) = (dir.join("vtc/run.rrd"), dir.join("olc/run.rrd"));
+    if vtc_rrd.exists() && olc_rrd.exists() {
+        let mut both = std::fs::read(&vtc_rrd)?;
+        both.extend(std::fs::read(&olc_rrd)?);
+        std::fs::write(dir.join("compare.rrd"), both)?;
+        eprintln!("quadvtc run: wrote {} (VTC beside OLC)", dir.join("compare.rrd").display());
+    }
     print_summary(&comparison);
     eprintln!("quadvtc run: wrote {}", dir.join("comparison.json").display());
     Ok(())

@@ -29,7 +29,18 @@ pub struct LaunchFile {
     pub peer_timeout_s: f64,
     /// How long the launcher waits for every service to come up, s.
     pub ready_timeout_s: f64,
+    /// The viewer: `save` (run.rrd in the run directory), `spawn`, `connect=URL` or `none`.
+    #[serde(default = "default_viewer")]
+    pub viewer: String,
     pub process: Vec<ProcessSpec>,
+}
+
+fn default_viewer() -> String {
+    "save".into()
+}
+
+fn default_true() -> bool {
+    true
 }
 
 /// One process of the stack.
@@ -43,6 +54,10 @@ pub struct ProcessSpec {
     /// Extra arguments after the common ones.
     #[serde(default)]
     pub args: Vec<String>,
+    /// Whether the run fails when this process fails. The viewer is not critical: losing it
+    /// must leave the control loop running.
+    #[serde(default = "default_true")]
+    pub critical: bool,
 }
 
 /// What the user asked for on the command line (overrides the launch file).
@@ -52,6 +67,8 @@ pub struct RunRequest {
     pub clock: Option<Clock>,
     pub duration: Option<f64>,
     pub out: Option<PathBuf>,
+    /// Viewer mode, overriding the launch file's.
+    pub viewer: Option<String>,
 }
 
 /// How one process ended.
@@ -89,12 +106,22 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
             bail!("{}: field `process`: no process named '{name}'; the stack needs physics, estimator, planner and controller", path.display());
         }
     }
+    check_viewer_mode(&launch.viewer).map_err(|e| anyhow!("{}: field `viewer`: {e}", path.display()))?;
     for field in [("peer_timeout_s", launch.peer_timeout_s), ("ready_timeout_s", launch.ready_timeout_s)] {
         if !(field.1.is_finite() && field.1 > 0.0 && field.1 <= 600.0) {
             bail!("{}: field `{}`: value {} is outside the allowed range (0, 600] s", path.display(), field.0, field.1);
         }
     }
     Ok(launch)
+}
+
+/// `save`, `spawn`, `connect=URL` or `none`.
+pub fn check_viewer_mode(mode: &str) -> Result<()> {
+    match mode {
+        "save" | "spawn" | "none" => Ok(()),
+        m if m.starts_with("connect=") && m.len() > "connect=".len() => Ok(()),
+        other => bail!("'{other}' is not one of save, spawn, connect=URL, none"),
+    }
 }
 
 fn parse_clock(text: &str, file: &Path) -> Result<Clock> {
@@ -287,8 +314,19 @@ pub struct RunResult {
     pub failures: Vec<String>,
 }
 
+/// How a run's viewer joins a comparison: one recording id, and an entity prefix per run.
+pub struct ViewerJoin {
+    pub recording_id: String,
+    pub prefix: String,
+}
+
 /// One run of the stack; `dir` receives its outputs.
-pub fn run_once(request: &RunRequest, controller_override: Option<ControllerKind>, dir_override: Option<PathBuf>) -> Result<RunResult> {
+pub fn run_once(
+    request: &RunRequest,
+    controller_override: Option<ControllerKind>,
+    dir_override: Option<PathBuf>,
+    join: Option<&ViewerJoin>,
+) -> Result<RunResult> {
     install_signal_handlers();
     let launch = load_launch_file(&request.launch)?;
     let base = request.launch.parent().unwrap_or(Path::new("."));
@@ -313,6 +351,11 @@ pub fn run_once(request: &RunRequest, controller_override: Option<ControllerKind
         None => PathBuf::from("runs").join(format!("{}-{}", timestamp(), controller_name(controller))),
     };
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
+    let viewer_mode = request.viewer.clone().unwrap_or_else(|| launch.viewer.clone());
+    check_viewer_mode(&viewer_mode).map_err(|e| anyhow!("--viewer: {e}"))?;
+    let is_viewer = |p: &ProcessSpec| p.binary.ends_with("quadvtc-viewer") || p.name == "viewer";
+    let specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != "none" || !is_viewer(p)).cloned().collect();
+    let viewers = specs.iter().filter(|p| is_viewer(p)).count();
     let run_id = new_run_id();
     remove_run_resources(&run_id);
 
@@ -331,15 +374,25 @@ pub fn run_once(request: &RunRequest, controller_override: Option<ControllerKind
         duration.to_string(),
         "--peer-timeout".into(),
         launch.peer_timeout_s.to_string(),
+        "--expect-viewers".into(),
+        viewers.to_string(),
     ];
     let wall_start = Instant::now();
     let mut processes: Vec<Running> = Vec::new();
-    for spec in &launch.process {
+    for spec in &specs {
         let log_path = dir.join(format!("{}.log", spec.name));
         let log = std::fs::File::create(&log_path).with_context(|| format!("cannot create {}", log_path.display()))?;
         let binary = resolve_binary(&spec.binary);
+        let mut extra: Vec<String> = Vec::new();
+        if is_viewer(spec) {
+            extra.extend(["--viewer".to_string(), viewer_mode.clone()]);
+            if let Some(j) = join {
+                extra.extend(["--recording-id".to_string(), j.recording_id.clone(), "--prefix".to_string(), j.prefix.clone()]);
+            }
+        }
         let spawned = Command::new(&binary)
             .args(&common)
+            .args(&extra)
             .args(&spec.args)
             .stdin(Stdio::null())
             .stdout(log.try_clone()?)
@@ -367,7 +420,7 @@ pub fn run_once(request: &RunRequest, controller_override: Option<ControllerKind
     let mut failures = Vec::new();
     loop {
         let names = alive_node_names(&run_id).unwrap_or_default();
-        if launch.process.iter().all(|p| names.contains(&p.name)) {
+        if specs.iter().all(|p| names.contains(&p.name)) {
             eprintln!("quadvtc run: all services ready after {:.0} ms", ready_start.elapsed().as_secs_f64() * 1e3);
             break;
         }
@@ -383,6 +436,7 @@ pub fn run_once(request: &RunRequest, controller_override: Option<ControllerKind
     }
 
     // Run: physics owns the clock; the others end when their upstream leaves.
+    let mut warned: Vec<String> = Vec::new();
     if failures.is_empty() {
         loop {
             if STOP.load(Ordering::SeqCst) {
@@ -392,9 +446,13 @@ pub fn run_once(request: &RunRequest, controller_override: Option<ControllerKind
             }
             let mut physics_done = false;
             for p in processes.iter_mut() {
+                let critical = p.spec.critical;
                 if let Some(outcome) = p.poll().cloned() {
-                    if outcome.exit_code != Some(0) {
+                    if outcome.exit_code != Some(0) && critical {
                         failures.push(describe(&outcome));
+                    } else if outcome.exit_code != Some(0) && !warned.contains(&outcome.name) {
+                        eprintln!("quadvtc run: warning: {} (not critical; the run goes on)", describe(&outcome));
+                        warned.push(outcome.name.clone());
                     } else if outcome.name == "physics" {
                         physics_done = true;
                     }
@@ -414,8 +472,8 @@ pub fn run_once(request: &RunRequest, controller_override: Option<ControllerKind
     stop_all(&mut processes, Duration::from_secs(2));
     let wall_s = wall_start.elapsed().as_secs_f64();
     let outcomes: Vec<ProcessOutcome> = processes.iter_mut().map(|p| p.poll().cloned().expect("every process has ended")).collect();
-    for o in &outcomes {
-        if o.exit_code != Some(0) && !failures.iter().any(|f| f.starts_with(&o.name)) {
+    for (o, p) in outcomes.iter().zip(&processes) {
+        if o.exit_code != Some(0) && p.spec.critical && !failures.iter().any(|f| f.starts_with(&o.name)) {
             failures.push(describe(o));
         }
     }

@@ -778,6 +778,59 @@ impl RobotModel {
     }
 }
 
+impl RobotModel {
+    /// Every URDF link's pose in the world for a body pose and the twelve URDF joint angles
+    /// (rad, leg-major), by composing the URDF's joint origins and axis rotations. Joints that are
+    /// not one of the legs' twelve stay at zero. Links come in the URDF's order.
+    pub fn link_poses(&self, body_pose: &Isometry3<f64>, q_urdf: &[f64; 12]) -> Vec<(String, Isometry3<f64>)> {
+        let mut angle_of: BTreeMap<&str, f64> = BTreeMap::new();
+        for (i, leg) in self.legs.iter().enumerate() {
+            for k in 0..3 {
+                angle_of.insert(leg.joint_names[k].as_str(), q_urdf[i * 3 + k]);
+            }
+        }
+        let by_child: BTreeMap<&str, &urdf_rs::Joint> = self.urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        let mut cache: BTreeMap<String, Isometry3<f64>> = BTreeMap::new();
+        fn pose_of<'a>(
+            link: &'a str,
+            by_child: &BTreeMap<&'a str, &'a urdf_rs::Joint>,
+            angle_of: &BTreeMap<&str, f64>,
+            body_pose: &Isometry3<f64>,
+            cache: &mut BTreeMap<String, Isometry3<f64>>,
+        ) -> Isometry3<f64> {
+            if let Some(p) = cache.get(link) {
+                return *p;
+            }
+            let pose = match by_child.get(link) {
+                None => *body_pose,
+                Some(joint) => {
+                    let parent = pose_of(joint.parent.link.as_str(), by_child, angle_of, body_pose, cache);
+                    let angle = angle_of.get(joint.name.as_str()).copied().unwrap_or(0.0);
+                    let motion = if angle != 0.0 {
+                        let axis = nalgebra::Unit::new_normalize(Vector3::from(*joint.axis.xyz));
+                        UnitQuaternion::from_axis_angle(&axis, angle)
+                    } else {
+                        UnitQuaternion::identity()
+                    };
+                    parent * pose_to_isometry(&joint.origin) * Isometry3::from_parts(Translation3::identity(), motion)
+                }
+            };
+            cache.insert(link.to_string(), pose);
+            pose
+        }
+        self.urdf
+            .links
+            .iter()
+            .map(|l| (l.name.clone(), pose_of(l.name.as_str(), &by_child, &angle_of, body_pose, &mut cache)))
+            .collect()
+    }
+}
+
+/// The pose of a URDF `<origin>` as an isometry (translation, fixed-axis rpy).
+pub fn origin_pose(origin: &urdf_rs::Pose) -> Isometry3<f64> {
+    pose_to_isometry(origin)
+}
+
 /// Where a URDF mesh file would be on disk: `package://pkg/path` and `file://` are resolved
 /// against the URDF's folder and its parents; plain paths against the URDF's folder.
 pub fn resolve_mesh_path(filename: &str, urdf_dir: &Path) -> Option<PathBuf> {
@@ -840,6 +893,23 @@ mod tests {
             let p = leg.foot_position_in_body(&Vector3::new(0.0, 0.2, 0.0)) - leg.frame.origin;
             assert!(p.x < 0.0 && p.z < 0.0, "{}: {p:?}", leg.id);
         }
+    }
+
+    #[test]
+    fn link_poses_put_each_foot_where_the_leg_model_does() {
+        let robot = shipped();
+        let body = Isometry3::from_parts(Translation3::new(0.1, -0.2, 0.3), UnitQuaternion::from_euler_angles(0.1, -0.05, 0.7));
+        let q: [f64; 12] = std::array::from_fn(|i| [0.2, 0.6, -1.1][i % 3] * if i < 6 { 1.0 } else { -0.5 });
+        let poses: BTreeMap<String, Isometry3<f64>> = robot.link_poses(&body, &q).into_iter().collect();
+        for leg in &robot.legs {
+            let k = leg.id as usize * 3;
+            let q_leg = leg.paper_from_urdf(&Vector3::new(q[k], q[k + 1], q[k + 2]));
+            let expected = body * nalgebra::Point3::from(leg.foot_position_in_body(&q_leg));
+            let shank = poses[&leg.link_names[2]];
+            let got = shank * nalgebra::Point3::from(leg.foot_in_shank);
+            assert!((got - expected).norm() < 1e-12, "{}", leg.id);
+        }
+        assert_eq!(poses["base_link"], body);
     }
 
     #[test]

@@ -58,7 +58,10 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut setpoint_buf = Vec::with_capacity(16);
     let mut pending: VecDeque<Sensors> = VecDeque::with_capacity(16);
     let mut setpoints: VecDeque<Setpoint> = VecDeque::with_capacity(16);
-    let (mut answered, mut stale_setpoints, mut safe_ticks) = (0u64, 0u64, 0u64);
+    let (mut answered, mut stale_setpoints, mut safe_ticks, mut repeats) = (0u64, 0u64, 0u64, 0u64);
+    // A repeated Sensors sample (physics re-sends when a Command went missing) gets the same
+    // Command again; older ones are dropped.
+    let mut last_answer: Option<(u64, Command)> = None;
     let ended = serve(&args.run_id, &waitset, poll, peer_timeout, || sensors_in.publishers() > 0, || {
         sensors_buf.clear();
         setpoint_buf.clear();
@@ -74,6 +77,17 @@ fn run(args: ServiceArgs) -> Result<()> {
         let mut progressed = !sensors_buf.is_empty() || !setpoint_buf.is_empty();
         while let Some(sensors) = pending.front().copied() {
             let tick = sensors.header.tick;
+            if let Some((last_tick, answer)) = last_answer {
+                if tick <= last_tick {
+                    pending.pop_front();
+                    if tick == last_tick {
+                        repeats += 1;
+                        command_out.send(answer, tick, sensors.header.sim_time)?;
+                    }
+                    progressed = true;
+                    continue;
+                }
+            }
             let matching = setpoints.iter().rev().find(|p| p.header.tick == tick).copied();
             let setpoint = match (matching, args.clock) {
                 (Some(p), _) => Some(p),
@@ -97,6 +111,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 ..Default::default()
             };
             command_out.send(command, tick, sensors.header.sim_time)?;
+            last_answer = Some((tick, command));
             answered += 1;
             let counters = TelemetryCounters {
                 received: sensors_in.received() + setpoint_in.received(),
@@ -124,6 +139,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "stale_setpoints": stale_setpoints,
             "safe_ticks": safe_ticks,
             "non_finite_ticks": controller.non_finite_ticks,
+            "repeated_inputs": repeats,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;

@@ -44,11 +44,25 @@ fn run(args: ServiceArgs) -> Result<()> {
 
     let mut samples = Vec::with_capacity(16);
     let mut last_reading: Option<SensorReading> = None;
+    // The last tick answered and its answer: a repeated Sensors sample (physics re-sends when
+    // an answer went missing) gets the same Estimate again, never a second filter step.
+    let mut last_answer: Option<(u64, Estimate)> = None;
+    let mut repeats = 0u64;
     let mut invalid = 0u64;
     let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || sensors_in.publishers() > 0, || {
         samples.clear();
         sensors_in.receive_all(&mut samples)?;
         for s in &samples {
+            if let Some((tick, answer)) = last_answer {
+                if s.header.tick == tick {
+                    repeats += 1;
+                    estimate_out.send(answer, tick, s.header.sim_time)?;
+                    continue;
+                }
+                if s.header.tick < tick {
+                    continue;
+                }
+            }
             // An invalid sample (NaN from a broken sensor) is counted and the last good one reused.
             let reading = match s.to_reading() {
                 Ok(r) => r,
@@ -68,6 +82,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             let state = estimator.step(&robot, &reading, dt);
             let msg = Estimate::from_state(Default::default(), &state);
             estimate_out.send(msg, s.header.tick, s.header.sim_time)?;
+            last_answer = Some((s.header.tick, msg));
             let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
             telemetry.tick(s.header.tick, s.header.sim_time, monotonic_ns() - start, counters)?;
             let [r, p, y] = msg.roll_pitch_yaw;
@@ -98,6 +113,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "sensors_received": sensors_in.received(),
             "sensors_seq_gaps": sensors_in.seq_gaps(),
             "invalid_samples": invalid,
+            "repeated_inputs": repeats,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;

@@ -68,6 +68,9 @@ pub struct ServiceArgs {
     /// How long a service waits for a missing peer before giving up, s
     #[arg(long, default_value_t = 10.0)]
     pub peer_timeout: f64,
+    /// Viewer processes in the run: physics waits for them to subscribe to Truth before tick 0
+    #[arg(long, default_value_t = 0)]
+    pub expect_viewers: usize,
 }
 
 /// Where a run's iceoryx2 files live: short, as iceoryx2 wants (< ~64 characters).

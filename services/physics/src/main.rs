@@ -49,13 +49,14 @@ fn run(args: ServiceArgs) -> Result<()> {
     // The estimator and the controller subscribe to Sensors last, after their own downstream
     // peers are connected: two Sensors subscribers mean the whole loop is listening.
     wait_until(&args.run_id, "the estimator and the controller to subscribe to Sensors", peer_timeout, || sensors_out.subscribers() >= 2)?;
+    wait_until(&args.run_id, "the viewer to subscribe to Truth", peer_timeout, || truth_out.subscribers() >= args.expect_viewers)?;
     eprintln!("quadvtc-physics: ready, {} clock, {duration} s", if args.clock == Clock::Lockstep { "lockstep" } else { "realtime" });
 
     let ticks = (duration / dt).round() as u64;
     let mut commands = Vec::with_capacity(16);
     let mut torques = [0.0; 12];
     let mut latencies_ns: Vec<u64> = Vec::with_capacity(ticks as usize);
-    let (mut late, mut missed, mut stale_commands) = (0u64, 0u64, 0u64);
+    let (mut late, mut missed, mut stale_commands, mut resent) = (0u64, 0u64, 0u64, 0u64);
     let mut step_ns_total = 0u64;
     let wall_start = Instant::now();
     let mut terminated = false;
@@ -66,7 +67,8 @@ fn run(args: ServiceArgs) -> Result<()> {
         let reading = sensor_model.read(&truth);
         truth_log.write(tick, &truth)?;
         truth_out.send(quadvtc_physics::truth_message(&truth), tick, truth.time)?;
-        sensors_out.send(Sensors::from_reading(Default::default(), &reading), tick, truth.time)?;
+        let sensors_msg = Sensors::from_reading(Default::default(), &reading);
+        sensors_out.send(sensors_msg, tick, truth.time)?;
         let sent_ns = monotonic_ns();
 
         // Wait for the Command that answers this tick.
@@ -104,6 +106,11 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
                 Wake::Notified => {}
                 Wake::Timeout if args.clock == Clock::Lockstep => {
+                    // A sample lost on the way (seen once at start-up, a connection not yet
+                    // established): send this tick's Sensors again. Every service answers a
+                    // repeated tick with its cached answer, so the run stays deterministic.
+                    sensors_out.send(sensors_msg, tick, truth.time)?;
+                    resent += 1;
                     let dead = dead_peers(&args.run_id)?;
                     if !dead.is_empty() {
                         return Err(anyhow!("tick {tick}: no command; peer(s) died: {}", dead.join(", ")));
@@ -158,6 +165,7 @@ fn run(args: ServiceArgs) -> Result<()> {
         "late_ticks": late,
         "missed_ticks": missed,
         "stale_commands": stale_commands,
+        "sensors_resent": resent,
         "command_seq_gaps": command_in.seq_gaps(),
         "commands_received": command_in.received(),
         "mean_step_us": step_ns_total as f64 / 1e3 / sim_ticks(&sim, dt).max(1) as f64,

@@ -43,11 +43,23 @@ fn run(args: ServiceArgs) -> Result<()> {
     let _guard = waitset.attach_notification(estimate_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
 
     let mut samples = Vec::with_capacity(16);
-    let (mut ik_failures, mut invalid) = (0u64, 0u64);
+    let (mut ik_failures, mut invalid, mut repeats) = (0u64, 0u64, 0u64);
+    // A repeated Estimate (an answer went missing downstream) gets the same Setpoint again.
+    let mut last_answer: Option<(u64, Setpoint)> = None;
     let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || estimate_in.publishers() > 0, || {
         samples.clear();
         estimate_in.receive_all(&mut samples)?;
         for e in &samples {
+            if let Some((tick, answer)) = last_answer {
+                if e.header.tick == tick {
+                    repeats += 1;
+                    setpoint_out.send(answer, tick, e.header.sim_time)?;
+                    continue;
+                }
+                if e.header.tick < tick {
+                    continue;
+                }
+            }
             let state = match e.to_state() {
                 Ok(s) => s,
                 Err(err) => {
@@ -73,7 +85,9 @@ fn run(args: ServiceArgs) -> Result<()> {
                     }
                 }
             };
-            setpoint_out.send(Setpoint::from_plan(Default::default(), &plan), e.header.tick, e.header.sim_time)?;
+            let setpoint = Setpoint::from_plan(Default::default(), &plan);
+            setpoint_out.send(setpoint, e.header.tick, e.header.sim_time)?;
+            last_answer = Some((e.header.tick, setpoint));
             let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
             telemetry.tick(e.header.tick, e.header.sim_time, monotonic_ns() - start, counters)?;
         }
@@ -89,6 +103,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "estimate_seq_gaps": estimate_in.seq_gaps(),
             "invalid_samples": invalid,
             "ik_failures": ik_failures,
+            "repeated_inputs": repeats,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;

@@ -1,0 +1,214 @@
+//! quadvtc-viewer: subscribes to Truth, Estimate, Setpoint, Command and Telemetry and logs them
+//! with the rerun SDK — to a recording (`save`), a viewer it spawns (`spawn`) or a running viewer
+//! (`connect=URL`).
+//!
+//! It is never on the control path: its subscriptions lose the oldest samples when it falls
+//! behind (safe overflow; the losses are counted), 3D is decimated (every `--frame-every` ticks)
+//! and curves every `--curve-every` ticks. On SIGINT/SIGTERM or when physics leaves it drops its
+//! stream, which writes the recording's footer; if the sink does not let go within 1.5 s (a viewer
+//! that vanished), it exits anyway.
+
+mod scene;
+
+use anyhow::{anyhow, Result};
+use clap::Parser;
+use quadvtc_ipc::{new_waitset, open_node, serve, write_json, Inbox, ServiceArgs};
+use quadvtc_shared::config::Config;
+use quadvtc_shared::messages::{mode, Command, Estimate, Setpoint, Telemetry, Truth};
+use quadvtc_shared::robot::RobotModel;
+use std::path::PathBuf;
+use std::time::Duration;
+
+#[derive(Parser)]
+#[command(name = "quadvtc-viewer", about = "quadvtc's rerun viewer process (started by `quadvtc run`)")]
+struct Args {
+    #[command(flatten)]
+    service: ServiceArgs,
+    /// save | spawn | connect=URL (e.g. connect=rerun+http://127.0.0.1:9876/proxy)
+    #[arg(long, default_value = "save")]
+    viewer: String,
+    /// Recording file for `save` [default: RUN_DIR/run.rrd]
+    #[arg(long)]
+    rrd: Option<PathBuf>,
+    /// Recording id: runs that share one open together in the viewer (used by --compare)
+    #[arg(long)]
+    recording_id: Option<String>,
+    /// Entity path prefix of this run (e.g. `vtc`, `olc`)
+    #[arg(long, default_value = "")]
+    prefix: String,
+    /// Log the 3D scene every N ticks (10 = 100 Hz at 1 kHz)
+    #[arg(long, default_value_t = 10)]
+    frame_every: u64,
+    /// Log the curves every N ticks
+    #[arg(long, default_value_t = 1)]
+    curve_every: u64,
+}
+
+fn main() {
+    let args = Args::parse();
+    match run(args) {
+        Ok(()) => {}
+        Err(e) => {
+            eprintln!("quadvtc-viewer: error: {e:#}");
+            std::process::exit(1);
+        }
+    }
+}
+
+fn open_stream(args: &Args) -> Result<rerun::RecordingStream> {
+    let mut builder = rerun::RecordingStreamBuilder::new("quadvtc");
+    if let Some(id) = &args.recording_id {
+        builder = builder.recording_id(id.clone());
+    }
+    let stream = match args.viewer.as_str() {
+        "save" => {
+            let path = args.rrd.clone().unwrap_or_else(|| args.service.run_dir.join("run.rrd"));
+            builder.save(&path).map_err(|e| anyhow!("cannot write the recording {}: {e}", path.display()))?
+        }
+        "spawn" => builder.spawn().map_err(|e| anyhow!("cannot spawn a rerun viewer (is `rerun` 0.36.3 on PATH? see README): {e}"))?,
+        other => match other.strip_prefix("connect=") {
+            Some(url) => builder.connect_grpc_opts(url.to_string()).map_err(|e| anyhow!("cannot connect to the viewer at {url}: {e}"))?,
+            None => return Err(anyhow!("--viewer '{other}' is not one of save, spawn, connect=URL")),
+        },
+    };
+    Ok(stream)
+}
+
+/// One sample on its way from the IPC thread to the logging thread.
+enum Item {
+    Truth(Truth),
+    Estimate(Estimate),
+    Setpoint(Setpoint),
+    Command(Command),
+    Telemetry(Telemetry),
+}
+
+/// Samples the IPC thread may hand to the logging thread before it starts dropping them.
+const LOG_QUEUE: usize = 8192;
+
+fn run(args: Args) -> Result<()> {
+    let config = Config::load(&args.service.config)?;
+    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let rec = open_stream(&args)?;
+
+    // rerun's log() can block (a slow or vanished viewer): it runs on its own thread, fed by a
+    // bounded queue, so that the IPC side always drains its subscriptions and sees SIGTERM.
+    let (queue, items) = std::sync::mpsc::sync_channel::<Item>(LOG_QUEUE);
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<u64>();
+    let logger = {
+        let rec = rec.clone();
+        let (prefix, frame_every, curve_every) = (args.prefix.clone(), args.frame_every.max(1), args.curve_every.max(1));
+        std::thread::spawn(move || {
+            let mut scene = scene::Scene::new(rec.clone(), &robot, &prefix, frame_every, curve_every);
+            let _ = scene.log_scene_static();
+            let mut last_mode: Option<u32> = None;
+            let mut last_safe = false;
+            for item in items {
+                match item {
+                    Item::Truth(t) => scene.truth(&t),
+                    Item::Estimate(e) => scene.estimate(&e),
+                    Item::Setpoint(s) => {
+                        if last_mode != Some(s.mode) {
+                            let text = if s.mode == mode::WALK { "trot starts" } else { "standing" };
+                            scene.event(s.header.sim_time, text, false);
+                            last_mode = Some(s.mode);
+                        }
+                        scene.setpoint(&s)
+                    }
+                    Item::Command(c) => {
+                        let safe = c.mode == mode::SAFE;
+                        if safe != last_safe {
+                            scene.event(c.header.sim_time, if safe { "controller in safe damping mode" } else { "controller tracking again" }, safe);
+                            last_safe = safe;
+                        }
+                        scene.command(&c)
+                    }
+                    Item::Telemetry(t) => scene.telemetry(&t),
+                }
+            }
+            let calls = scene.log_calls();
+            drop(scene);
+            // Dropping the last handle writes the recording's footer.
+            let _ = rec.flush_with_timeout(Duration::from_millis(1000));
+            drop(rec);
+            let _ = done_tx.send(calls);
+        })
+    };
+    drop(rec);
+
+    let node = open_node(&args.service.run_id, "viewer")?;
+    let truth_in = Inbox::<Truth>::open(&node)?;
+    let estimate_in = Inbox::<Estimate>::open(&node)?;
+    let setpoint_in = Inbox::<Setpoint>::open(&node)?;
+    let command_in = Inbox::<Command>::open(&node)?;
+    let telemetry_in = Inbox::<Telemetry>::open(&node)?;
+    let waitset = new_waitset()?;
+    let _g1 = waitset.attach_notification(truth_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let _g2 = waitset.attach_notification(telemetry_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+
+    let (mut truths, mut estimates, mut setpoints, mut commands, mut telemetry) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut queue_drops = 0u64;
+    let peer_timeout = Duration::from_secs_f64(args.service.peer_timeout);
+    let ended = serve(&args.service.run_id, &waitset, Duration::from_millis(100), peer_timeout, || truth_in.publishers() > 0, || {
+        truths.clear();
+        estimates.clear();
+        setpoints.clear();
+        commands.clear();
+        telemetry.clear();
+        truth_in.receive_all(&mut truths)?;
+        estimate_in.receive_all(&mut estimates)?;
+        setpoint_in.receive_all(&mut setpoints)?;
+        command_in.receive_all(&mut commands)?;
+        telemetry_in.receive_all(&mut telemetry)?;
+        let got = !truths.is_empty() || !telemetry.is_empty();
+        let items = truths
+            .drain(..)
+            .map(Item::Truth)
+            .chain(estimates.drain(..).map(Item::Estimate))
+            .chain(setpoints.drain(..).map(Item::Setpoint))
+            .chain(commands.drain(..).map(Item::Command))
+            .chain(telemetry.drain(..).map(Item::Telemetry));
+        for item in items {
+            if queue.try_send(item).is_err() {
+                queue_drops += 1;
+            }
+        }
+        Ok(got)
+    })?;
+    drop(queue);
+    // Let the logger finish and the stream close; a sink that will not let go is abandoned.
+    let calls = match done_rx.recv_timeout(Duration::from_millis(1500)) {
+        Ok(calls) => {
+            let _ = logger.join();
+            Some(calls)
+        }
+        Err(_) => {
+            eprintln!("quadvtc-viewer: the rerun sink did not close within 1.5 s; exiting without it");
+            None
+        }
+    };
+    let drops = [
+        ("Truth", truth_in.seq_gaps()),
+        ("Estimate", estimate_in.seq_gaps()),
+        ("Setpoint", setpoint_in.seq_gaps()),
+        ("Command", command_in.seq_gaps()),
+        ("Telemetry", telemetry_in.seq_gaps()),
+        ("log_queue", queue_drops),
+    ];
+    write_json(
+        &args.service.run_dir,
+        "viewer.stats.json",
+        &serde_json::json!({
+            "service": "viewer",
+            "ended": format!("{ended:?}"),
+            "mode": args.viewer,
+            "truth_received": truth_in.received(),
+            "dropped": drops.iter().map(|(k, v)| (k.to_string(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
+            "log_calls": calls,
+        }),
+    )?;
+    if calls.is_none() {
+        std::process::exit(0);
+    }
+    Ok(())
+}
