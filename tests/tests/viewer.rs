@@ -1,7 +1,7 @@
 //! The viewer process: a headless run's recording read back with rerun's own decoder, and the
 //! viewer's independence from the control loop.
 
-use quadvtc_tests::rrd::entity_rows;
+use quadvtc_tests::rrd::{entity_rows, verify};
 use quadvtc_tests::{bin, repo_root, temp_dir};
 use std::path::Path;
 use std::process::Command;
@@ -21,6 +21,7 @@ fn headless_run_writes_a_recording_with_every_entity() {
     assert!(processes.iter().any(|p| p["name"] == "viewer" && p["exit_code"] == 0), "the viewer is its own process: {processes:?}");
     let stats = json(&dir.join("viewer.stats.json"));
     let truth_drops = stats["dropped"]["Truth"].as_u64().unwrap() as usize;
+    verify(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
     let (rows, messages) = entity_rows(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
     assert!(messages > 10);
     let get = |e: &str| rows.get(e).copied().unwrap_or_else(|| panic!("no entity {e} in {:?}", rows.keys().collect::<Vec<_>>()));
@@ -113,20 +114,22 @@ fn ctrl_c_leaves_a_complete_recording() {
     let start = Instant::now();
     child.wait().unwrap();
     assert!(start.elapsed() < Duration::from_secs(8));
+    verify(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("after Ctrl-C: {e}"));
     let (rows, _) = entity_rows(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("after Ctrl-C: {e}"));
     assert!(rows.get("/attitude/roll/truth").copied().unwrap_or(0) > 100, "{rows:?}");
 }
 
 /// The read-back check can fail: a recording cut short (as a viewer killed mid-write leaves it)
-/// does not decode.
+/// has no footer, and `rerun rrd verify` refuses it.
 #[test]
 fn a_truncated_recording_is_refused() {
     let dir = temp_dir("viewer-truncated");
     let out = Command::new(bin("quadvtc")).args(["run", "--duration", "1", "--out", dir.to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let bytes = std::fs::read(dir.join("run.rrd")).unwrap();
-    assert!(entity_rows(&dir.join("run.rrd")).is_ok());
+    verify(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
     let cut = dir.join("cut.rrd");
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
-    assert!(entity_rows(&cut).is_err(), "a truncated recording must not pass");
+    let refused = verify(&cut).expect_err("a truncated recording must not pass");
+    assert!(refused.contains("footer"), "{refused}");
 }

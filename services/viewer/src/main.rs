@@ -100,6 +100,9 @@ fn run(args: Args) -> Result<()> {
         let (prefix, frame_every, curve_every) = (args.prefix.clone(), args.frame_every.max(1), args.curve_every.max(1));
         std::thread::spawn(move || {
             let mut scene = scene::Scene::new(rec.clone(), &robot, &prefix, frame_every, curve_every);
+            if let Err(e) = scene.send_blueprint() {
+                eprintln!("quadvtc-viewer: no default layout: {e}");
+            }
             let _ = scene.log_scene_static();
             let mut last_mode: Option<u32> = None;
             let mut last_safe = false;

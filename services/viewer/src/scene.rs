@@ -79,6 +79,37 @@ impl Scene {
         self.rec.set_timestamp_secs_since_epoch("wall_time", now);
     }
 
+    /// The default layout: the 3D scene beside the attitude curves, with joints, torques and
+    /// timing in tabs. In a comparison (prefixes `vtc`/`olc`) each view shows both runs.
+    pub fn send_blueprint(&self) -> anyhow::Result<()> {
+        use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TimePanel, TimeSeriesView, Vertical};
+        let prefixes: Vec<String> = if self.prefix.is_empty() { vec![String::new()] } else { vec!["vtc".into(), "olc".into()] };
+        let under = |sub: &str| -> Vec<String> {
+            prefixes.iter().map(|p| if p.is_empty() { format!("+ /{sub}/**") } else { format!("+ /{p}/{sub}/**") }).collect()
+        };
+        let curves = |title: &str, sub: &str| TimeSeriesView::new(title).with_contents(under(sub));
+        let world = Spatial3DView::new("robot (truth) and foot targets").with_contents(under("world"));
+        let joints = LegId::ALL.map(|leg| curves(&format!("joints {leg}: q and q_d (deg)"), &format!("joints/{leg}")).into());
+        let torques = curves("torques (N·m)", "torques");
+        let timing = curves("timing (µs)", "timing");
+        let mut tabs: Vec<rerun::blueprint::ContainerLike> = joints.into_iter().collect();
+        tabs.push(torques.into());
+        tabs.push(timing.into());
+        let blueprint = Blueprint::new(Horizontal::new([
+            world.into(),
+            Vertical::new([
+                curves("roll (deg): truth, estimate", "attitude/roll").into(),
+                curves("pitch (deg): truth, estimate", "attitude/pitch").into(),
+                curves("yaw (deg): truth, estimate", "attitude/yaw").into(),
+                Tabs::new(tabs).into(),
+            ])
+            .into(),
+        ]))
+        .with_time_panel(TimePanel::new().with_timeline("sim_time"));
+        blueprint.send(&self.rec, BlueprintActivation { make_active: true, make_default: true })?;
+        Ok(())
+    }
+
     /// Ground grid and the robot's visual geometry, once.
     pub fn log_scene_static(&mut self) -> anyhow::Result<()> {
         let mut lines = Vec::new();
