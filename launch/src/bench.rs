@@ -5,6 +5,12 @@
 //! - `single`: the four-process lockstep trot against the same library code stepped in one
 //!   process with no IPC (`quadvtc_physics::single_process`).
 //!
+//! - `ipc`: one hop, publisher → subscriber in another process woken by an event, for 64 B to
+//!   64 KiB: iceoryx2 against a Unix domain socket (see `ipc_bench`);
+//! - `realtime`: the 1 kHz real-time stack, Sensors → Command latency and deadline misses, with
+//!   and without the viewer, every process pinned to the machine's cores;
+//! - with each: physics step and per-service compute time, peak and final RSS per process.
+//!
 //! Each case runs `repeats` times, interleaved, and the median wall time is compared.
 
 use crate::run::{run_once, RunRequest};
@@ -42,13 +48,70 @@ fn stack_wall(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Result<
     Ok((physics["wall_s"].as_f64().unwrap_or(f64::NAN), result.summary["wall_s"].as_f64().unwrap_or(f64::NAN)))
 }
 
-/// Run the benchmarks named in `which` (`viewer`, `single`, or `all`).
-pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats: usize, duration: f64) -> Result<()> {
+fn stats(dir: &Path, service: &str) -> serde_json::Value {
+    std::fs::read_to_string(dir.join(format!("{service}.stats.json"))).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
+}
+
+/// Pin this process (and so every child it starts) to the machine's cores.
+fn pin_to_all_cores() -> usize {
+    let n = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes within it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for cpu in 0..n {
+            libc::CPU_SET(cpu, &mut set);
+        }
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
+    n
+}
+
+fn realtime_run(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Result<serde_json::Value> {
+    let request = RunRequest {
+        launch: launch.to_path_buf(),
+        controller: None,
+        clock: Some(quadvtc_ipc::Clock::Realtime),
+        duration: Some(duration),
+        out: Some(out.to_path_buf()),
+        viewer: Some(viewer.to_string()),
+    };
+    let result = run_once(&request, None, None, None)?;
+    if !result.failures.is_empty() {
+        bail!("real-time run failed: {}", result.failures.join("; "));
+    }
+    Ok(stats(out, "physics"))
+}
+
+/// Run the benchmarks named in `which` (`ipc`, `single`, `viewer`, `realtime`, or `all`).
+pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats: usize, duration: f64, realtime_duration: f64) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let mut report = serde_json::Map::new();
     let mut table: Vec<(String, String)> = Vec::new();
     let repeats = repeats.max(1);
-    if which == "viewer" || which == "all" {
+    let all = which == "all";
+    if which == "ipc" || all {
+        let rows = crate::ipc_bench::bench_ipc(2000)?;
+        for row in rows.as_array().into_iter().flatten() {
+            let bytes = row["bytes"].as_u64().unwrap_or(0);
+            for t in ["iox", "uds"] {
+                let r = &row[t];
+                table.push((
+                    format!("hop {bytes:>6} B, {}", if t == "iox" { "iceoryx2 " } else { "Unix sock" }),
+                    format!(
+                        "p50 {:7.1} µs  p99 {:7.1} µs  p99.9 {:7.1} µs  max {:8.1} µs",
+                        r["p50_us"].as_f64().unwrap_or(f64::NAN),
+                        r["p99_us"].as_f64().unwrap_or(f64::NAN),
+                        r["p999_us"].as_f64().unwrap_or(f64::NAN),
+                        r["max_us"].as_f64().unwrap_or(f64::NAN)
+                    ),
+                ));
+            }
+            let ratio = row["iox"]["p50_us"].as_f64().unwrap_or(f64::NAN) / row["uds"]["p50_us"].as_f64().unwrap_or(f64::NAN);
+            table.push((format!("hop {bytes:>6} B, iceoryx2 / socket p50"), format!("{ratio:.2}")));
+        }
+        report.insert("ipc_hop".into(), rows);
+    }
+    if which == "viewer" || all {
         let (mut with, mut without) = (Vec::new(), Vec::new());
         for r in 0..repeats {
             without.push(stack_wall(launch, &out.join(format!("viewer-none-{r}")), "none", duration)?.0);
@@ -64,7 +127,7 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
                 "median_with_s": w, "median_without_s": wo, "ratio": w / wo }),
         );
     }
-    if which == "single" || which == "all" {
+    if which == "single" || all {
         let mut config = Config::load(config_path)?;
         config.duration = duration;
         let robot = RobotModel::from_urdf_file(&config.urdf)?;
@@ -76,6 +139,21 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
             multi.push(stack_wall(launch, &out.join(format!("multi-{r}")), "none", duration)?.0);
         }
         let (s, m) = (median(single.clone()), median(multi.clone()));
+        // Per-tick compute of each service and memory of each process, from the last run.
+        let last = out.join(format!("multi-{}", repeats - 1));
+        let mut per_service = serde_json::Map::new();
+        for service in ["physics", "estimator", "planner", "controller"] {
+            let st = stats(&last, service);
+            let compute = if service == "physics" { st["mean_step_us"].clone() } else { st["mean_compute_us"].clone() };
+            table.push((format!("{service}: mean compute per tick, peak / final RSS"), format!(
+                "{:.1} µs, {} / {} KiB",
+                compute.as_f64().unwrap_or(f64::NAN),
+                st["rss_peak_kib"],
+                st["rss_final_kib"]
+            )));
+            per_service.insert(service.into(), serde_json::json!({ "compute_us": compute, "rss_peak_kib": st["rss_peak_kib"], "rss_final_kib": st["rss_final_kib"] }));
+        }
+        report.insert("services".into(), serde_json::Value::Object(per_service));
         table.push(("lockstep trot, one process, no IPC (median)".into(), format!("{s:.3} s, {:.1}x real time", duration / s)));
         table.push(("lockstep trot, four processes over iceoryx2 (median)".into(), format!("{m:.3} s, {:.1}x real time", duration / m)));
         table.push(("multiprocess / single process (target <= 1.5)".into(), format!("{:.2}", m / s)));
@@ -85,8 +163,35 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
                 "median_single_s": s, "median_multi_s": m, "ratio": m / s, "single_rtf": duration / s, "multi_rtf": duration / m }),
         );
     }
+    if which == "realtime" || all {
+        let cores = pin_to_all_cores();
+        for viewer in ["none", "save"] {
+            let st = realtime_run(launch, &out.join(format!("realtime-{viewer}")), viewer, realtime_duration)?;
+            let ticks = st["ticks"].as_f64().unwrap_or(0.0);
+            let missed = st["missed_ticks"].as_f64().unwrap_or(0.0);
+            let l = &st["latency_us"];
+            table.push((
+                format!("real time {realtime_duration} s, viewer {viewer}, {cores} cores pinned"),
+                format!(
+                    "Sensors→Command p50 {:.0} µs  p99 {:.0} µs  p99.9 {:.0} µs  max {:.0} µs; missed {} of {} ({:.3} %)",
+                    l["p50"].as_f64().unwrap_or(f64::NAN),
+                    l["p99"].as_f64().unwrap_or(f64::NAN),
+                    l["p999"].as_f64().unwrap_or(f64::NAN),
+                    l["max"].as_f64().unwrap_or(f64::NAN),
+                    missed,
+                    ticks,
+                    100.0 * missed / ticks.max(1.0)
+                ),
+            ));
+            let viewer_stats = stats(&out.join(format!("realtime-{viewer}")), "viewer");
+            if viewer == "save" {
+                table.push(("  viewer process peak / final RSS".into(), format!("{} / {} KiB", viewer_stats["rss_peak_kib"], viewer_stats["rss_final_kib"])));
+            }
+            report.insert(format!("realtime_viewer_{viewer}"), serde_json::json!({ "physics": st, "viewer": viewer_stats }));
+        }
+    }
     if table.is_empty() {
-        bail!("unknown benchmark '{which}'; expected viewer, single or all");
+        bail!("unknown benchmark '{which}'; expected ipc, single, viewer, realtime or all");
     }
     let width = table.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
     println!("quadvtc bench ({} cores)", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0));

@@ -3,6 +3,7 @@
 //! Paper units at this edge: millimetres and degrees in, millimetres and degrees out. Inside, SI.
 
 mod bench;
+mod ipc_bench;
 mod plot;
 mod report;
 mod run;
@@ -164,9 +165,12 @@ enum Command {
     ///
     /// Prints a table and writes DIR/bench.json.
     Bench {
-        /// Which: viewer, single or all
+        /// Which: ipc, single, viewer, realtime or all
         #[arg(long, default_value = "all")]
         only: String,
+        /// Simulated seconds of each real-time run
+        #[arg(long, default_value_t = 60.0)]
+        realtime_duration: f64,
         /// Repetitions of each case (the median is compared)
         #[arg(long, default_value_t = 3)]
         repeats: usize,
@@ -179,6 +183,20 @@ enum Command {
         /// Launch file [default: launch/trot.toml]
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
+    },
+    /// The far end of `quadvtc bench --only ipc` (started by it).
+    #[command(hide = true)]
+    IpcPeer {
+        #[arg(long)]
+        transport: String,
+        #[arg(long)]
+        size: usize,
+        #[arg(long)]
+        count: usize,
+        #[arg(long)]
+        run_id: String,
+        #[arg(long, default_value = "")]
+        socket: String,
     },
     /// Print the model derived from a URDF: legs, leg frames, lengths (mm), joint signs and limits (deg), masses.
     Robot {
@@ -249,11 +267,15 @@ fn run(cli: Cli) -> Result<()> {
         Command::Workspace { samples, seed, out, leg, config, urdf } => workspace(samples, seed, &out, leg, config, urdf),
         Command::Robot { robot } => describe_robot(robot.urdf.as_deref()),
         Command::Report { out, launch } => report::report(&out, &launch.unwrap_or_else(|| default_asset("launch/trot.toml"))),
-        Command::Bench { only, repeats, duration, out, launch } => {
+        Command::Bench { only, realtime_duration, repeats, duration, out, launch } => {
             let launch = launch.unwrap_or_else(|| default_asset("launch/trot.toml"));
             let config = run::load_launch_file(&launch)?.config;
             let config_path = launch.parent().unwrap_or(Path::new(".")).join(config);
-            bench::bench(&launch, &config_path, &out, &only, repeats, duration)
+            bench::bench(&launch, &config_path, &out, &only, repeats, duration, realtime_duration)
+        }
+        Command::IpcPeer { transport, size, count, run_id, socket } => {
+            let socket = if socket.is_empty() { ipc_bench::default_socket().display().to_string() } else { socket };
+            ipc_bench::peer(&transport, size, count, &run_id, &socket)
         }
         Command::Run { launch, controller, clock, duration, out, compare, viewer } => {
             let request = run::RunRequest { launch: launch.unwrap_or_else(|| default_asset("launch/trot.toml")), controller, clock, duration, out, viewer };

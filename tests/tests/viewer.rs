@@ -133,3 +133,23 @@ fn a_truncated_recording_is_refused() {
     let refused = verify(&cut).expect_err("a truncated recording must not pass");
     assert!(refused.contains("footer"), "{refused}");
 }
+
+/// Streaming to a viewer that is not there (nothing listens on the port) neither stalls the run
+/// nor keeps the viewer process alive: it gives up on the sink and exits.
+#[test]
+fn a_missing_remote_viewer_does_not_hang_anything() {
+    let dir = temp_dir("viewer-connect");
+    let start = Instant::now();
+    let out = Command::new(bin("quadvtc"))
+        .args(["run", "--duration", "2", "--viewer", "connect=rerun+http://127.0.0.1:1/proxy", "--out", dir.to_str().unwrap()])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary = json(&dir.join("summary.json"));
+    assert_eq!(summary["sim_ticks"], 2000);
+    let viewer = summary["processes"].as_array().unwrap().iter().find(|p| p["name"] == "viewer").cloned().unwrap();
+    assert_eq!(viewer["exit_code"], 0, "the viewer ends by itself: {viewer}");
+    // Run plus the viewer's 1.5 s limit on closing its sink, well inside the launcher's grace.
+    assert!(start.elapsed() < Duration::from_secs(8), "took {:?}", start.elapsed());
+}

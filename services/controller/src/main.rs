@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_json, Clock, ControllerKind, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Clock, ControllerKind, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::controller::{Controller, ControllerMode};
 use quadvtc_shared::messages::{mode, Command, Sensors, Setpoint};
@@ -125,10 +125,10 @@ fn run(args: ServiceArgs) -> Result<()> {
         }
         Ok(progressed)
     })?;
-    write_json(
+    write_stats(
         &args.run_dir,
         "controller.stats.json",
-        &serde_json::json!({
+        serde_json::json!({
             "service": "controller",
             "ended": format!("{ended:?}"),
             "commands_sent": answered,

@@ -2,7 +2,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::estimator::{Estimator, SensorReading};
 use quadvtc_shared::messages::{Estimate, Sensors};
@@ -104,10 +104,10 @@ fn run(args: ServiceArgs) -> Result<()> {
         Ok(!samples.is_empty())
     })?;
     log.flush()?;
-    write_json(
+    write_stats(
         &args.run_dir,
         "estimator.stats.json",
-        &serde_json::json!({
+        serde_json::json!({
             "service": "estimator",
             "ended": format!("{ended:?}"),
             "sensors_received": sensors_in.received(),

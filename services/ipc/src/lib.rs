@@ -419,3 +419,27 @@ pub struct TelemetryCounters {
     pub seq_gaps: u64,
     pub safe: u64,
 }
+
+/// This process's resident memory from /proc/self/status: (peak VmHWM, current VmRSS), KiB.
+pub fn memory_kib() -> (u64, u64) {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let field = |name: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    };
+    (field("VmHWM:"), field("VmRSS:"))
+}
+
+/// Write `value` (an object) to `dir/name` with this process's memory figures added.
+pub fn write_stats(dir: &std::path::Path, name: &str, mut value: serde_json::Value) -> Result<()> {
+    let (peak, current) = memory_kib();
+    if let Some(object) = value.as_object_mut() {
+        object.insert("rss_peak_kib".into(), serde_json::json!(peak));
+        object.insert("rss_final_kib".into(), serde_json::json!(current));
+    }
+    write_json(dir, name, &value)
+}

@@ -5,7 +5,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_once, wait_until, write_json, Clock, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
+use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_once, wait_until, write_stats, Clock, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::{Simulation, WorldSettings};
 use quadvtc_physics::truth_log::TruthLog;
@@ -170,7 +170,7 @@ fn run(args: ServiceArgs) -> Result<()> {
         "commands_received": command_in.received(),
         "mean_step_us": step_ns_total as f64 / 1e3 / sim_ticks(&sim, dt).max(1) as f64,
     });
-    write_json(&args.run_dir, "physics.stats.json", &stats).context("physics stats")?;
+    write_stats(&args.run_dir, "physics.stats.json", stats).context("physics stats")?;
     eprintln!("quadvtc-physics: done, {} ticks in {wall:.3} s", sim_ticks(&sim, dt));
     Ok(())
 }

@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_json, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Estimate, Setpoint};
 use quadvtc_shared::planner::Planner;
@@ -93,10 +93,10 @@ fn run(args: ServiceArgs) -> Result<()> {
         }
         Ok(!samples.is_empty())
     })?;
-    write_json(
+    write_stats(
         &args.run_dir,
         "planner.stats.json",
-        &serde_json::json!({
+        serde_json::json!({
             "service": "planner",
             "ended": format!("{ended:?}"),
             "estimates_received": estimate_in.received(),

@@ -12,7 +12,7 @@ mod scene;
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{new_waitset, open_node, serve, write_json, Inbox, ServiceArgs};
+use quadvtc_ipc::{new_waitset, open_node, serve, write_stats, Inbox, ServiceArgs};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{mode, Command, Estimate, Setpoint, Telemetry, Truth};
 use quadvtc_shared::robot::RobotModel;
@@ -198,10 +198,10 @@ fn run(args: Args) -> Result<()> {
         ("Telemetry", telemetry_in.seq_gaps()),
         ("log_queue", queue_drops),
     ];
-    write_json(
+    write_stats(
         &args.service.run_dir,
         "viewer.stats.json",
-        &serde_json::json!({
+        serde_json::json!({
             "service": "viewer",
             "ended": format!("{ended:?}"),
             "mode": args.viewer,

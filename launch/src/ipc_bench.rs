@@ -1,0 +1,245 @@
+//! IPC hop latency: iceoryx2 zero-copy publish-subscribe, woken by an event through a WaitSet,
+//! against a Unix domain socket carrying the same bytes, between two processes.
+//!
+//! Ping-pong: this process sends a payload, the peer (`quadvtc ipc-peer`, another OS process)
+//! answers with one of the same size; a hop is half the round trip. Both sides do what a real
+//! producer and consumer would: the socket writes the bytes in and reads them out (two copies
+//! through the kernel); iceoryx2 writes them once into a loaned shared-memory sample and the
+//! receiver reads them in place.
+
+use anyhow::{anyhow, bail, Context, Result};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use quadvtc_ipc::{iceoryx_config, monotonic_ns, Ipc};
+use std::io::{Read, Write};
+use std::os::unix::net::{UnixListener, UnixStream};
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::Duration;
+
+/// A payload of N bytes.
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::BenchBlob")]
+pub struct Blob<const N: usize> {
+    pub data: [u8; N],
+}
+
+pub const SIZES: [usize; 4] = [64, 512, 4096, 65536];
+
+struct IoxEnd<const N: usize> {
+    publisher: Publisher<Ipc, Blob<N>, ()>,
+    notifier: Notifier<Ipc>,
+    subscriber: Subscriber<Ipc, Blob<N>, ()>,
+    listener: Listener<Ipc>,
+}
+
+fn iox_end<const N: usize>(node: &Node<Ipc>, out_topic: &str, in_topic: &str) -> Result<IoxEnd<N>> {
+    let name = |t: &str| ServiceName::new(t).map_err(|e| anyhow!("{t}: {e:?}"));
+    let pubsub = |t: &str| {
+        node.service_builder(&name(t)?)
+            .publish_subscribe::<Blob<N>>()
+            .history_size(0)
+            .subscriber_max_buffer_size(4)
+            .open_or_create()
+            .map_err(|e| anyhow!("{t}: {e:?}"))
+    };
+    let event = |t: &str| node.service_builder(&name(t)?).event().open_or_create().map_err(|e| anyhow!("{t}: {e:?}"));
+    let listener = event(in_topic)?.listener_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let subscriber = pubsub(in_topic)?.subscriber_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let publisher = pubsub(out_topic)?.publisher_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    let notifier = event(out_topic)?.notifier_builder().create().map_err(|e| anyhow!("{e:?}"))?;
+    Ok(IoxEnd { publisher, notifier, subscriber, listener })
+}
+
+impl<const N: usize> IoxEnd<N> {
+    /// Write `bytes` straight into a loaned shared-memory sample (one copy, as a producer
+    /// writing its data in place would) and publish it.
+    fn send(&self, bytes: &[u8; N]) -> Result<()> {
+        let mut sample = self.publisher.loan_uninit().map_err(|e| anyhow!("{e:?}"))?;
+        // SAFETY: Blob<N> is exactly N bytes of u8 (repr(C)); all of them are written before
+        // the sample is marked initialised.
+        let sample = unsafe {
+            std::ptr::copy_nonoverlapping(bytes.as_ptr(), sample.payload_mut().as_mut_ptr() as *mut u8, N);
+            sample.assume_init()
+        };
+        sample.send().map_err(|e| anyhow!("{e:?}"))?;
+        self.notifier.notify().map_err(|e| anyhow!("{e:?}"))?;
+        Ok(())
+    }
+
+    /// Wait (WaitSet on the listener, never spinning) for the next sample, at most `timeout`;
+    /// the payload is read in place (its first byte), not copied out.
+    fn receive(&self, waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Option<u8>> {
+        let start = std::time::Instant::now();
+        loop {
+            self.listener.try_wait(|_| {}).map_err(|e| anyhow!("{e:?}"))?;
+            if let Some(sample) = self.subscriber.receive().map_err(|e| anyhow!("{e:?}"))? {
+                return Ok(Some(sample.payload().data[0]));
+            }
+            if start.elapsed() > timeout {
+                return Ok(None);
+            }
+            waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout).map_err(|e| anyhow!("{e:?}"))?;
+        }
+    }
+}
+
+fn iox_node(run_id: &str, name: &str) -> Result<Node<Ipc>> {
+    let config = iceoryx_config(run_id)?;
+    NodeBuilder::new()
+        .name(&NodeName::new(name).map_err(|e| anyhow!("{e:?}"))?)
+        .config(&config)
+        .create::<Ipc>()
+        .map_err(|e| anyhow!("{e:?}"))
+}
+
+/// The peer: answer every ping with a pong of the same size until `count` are done.
+pub fn peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &str) -> Result<()> {
+    match (transport, size) {
+        ("iox", 64) => iox_peer::<64>(count, run_id),
+        ("iox", 512) => iox_peer::<512>(count, run_id),
+        ("iox", 4096) => iox_peer::<4096>(count, run_id),
+        ("iox", 65536) => iox_peer::<65536>(count, run_id),
+        ("uds", _) => {
+            let mut stream = UnixStream::connect(socket).with_context(|| format!("connect {socket}"))?;
+            let mut buf = vec![0u8; size];
+            for _ in 0..count {
+                stream.read_exact(&mut buf)?;
+                stream.write_all(&buf)?;
+            }
+            Ok(())
+        }
+        _ => bail!("unknown transport {transport} or size {size}"),
+    }
+}
+
+fn iox_peer<const N: usize>(count: usize, run_id: &str) -> Result<()> {
+    let node = iox_node(run_id, "bench-peer")?;
+    let end = iox_end::<N>(&node, &format!("bench/pong/{N}"), &format!("bench/ping/{N}"))?;
+    let waitset = WaitSetBuilder::new().create::<Ipc>().map_err(|e| anyhow!("{e:?}"))?;
+    let _guard = waitset.attach_notification(&end.listener).map_err(|e| anyhow!("{e:?}"))?;
+    let reply = Box::new([5u8; N]);
+    for _ in 0..count {
+        end.receive(&waitset, Duration::from_secs(10))?.ok_or_else(|| anyhow!("no ping within 10 s"))?;
+        end.send(&reply)?;
+    }
+    Ok(())
+}
+
+fn spawn_peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &str) -> Result<Child> {
+    let exe = std::env::current_exe()?;
+    Command::new(exe)
+        .args(["ipc-peer", "--transport", transport, "--size", &size.to_string(), "--count", &count.to_string(), "--run-id", run_id, "--socket", socket])
+        .stdin(Stdio::null())
+        .spawn()
+        .context("cannot start the benchmark peer process")
+}
+
+/// Hop latencies (ns) for one transport and size: half of each round trip.
+fn measure(transport: &str, size: usize, rounds: usize, run_id: &str) -> Result<Vec<f64>> {
+    let warmup = 200;
+    let total = warmup + rounds;
+    let socket = std::env::temp_dir().join(format!("quadvtc-bench-{run_id}-{size}.sock"));
+    let _ = std::fs::remove_file(&socket);
+    let socket_text = socket.display().to_string();
+    let mut hops = Vec::with_capacity(rounds);
+    match transport {
+        "uds" => {
+            let listener = UnixListener::bind(&socket)?;
+            let mut child = spawn_peer("uds", size, total, run_id, &socket_text)?;
+            let (mut stream, _) = listener.accept()?;
+            let mut buf = vec![7u8; size];
+            for i in 0..total {
+                let start = monotonic_ns();
+                stream.write_all(&buf)?;
+                stream.read_exact(&mut buf)?;
+                if i >= warmup {
+                    hops.push((monotonic_ns() - start) as f64 / 2.0);
+                }
+            }
+            child.wait()?;
+            let _ = std::fs::remove_file(&socket);
+        }
+        "iox" => match size {
+            64 => iox_measure::<64>(&mut hops, warmup, total, run_id)?,
+            512 => iox_measure::<512>(&mut hops, warmup, total, run_id)?,
+            4096 => iox_measure::<4096>(&mut hops, warmup, total, run_id)?,
+            65536 => iox_measure::<65536>(&mut hops, warmup, total, run_id)?,
+            _ => bail!("unsupported size {size}"),
+        },
+        _ => bail!("unknown transport {transport}"),
+    }
+    Ok(hops)
+}
+
+fn iox_measure<const N: usize>(hops: &mut Vec<f64>, warmup: usize, total: usize, run_id: &str) -> Result<()> {
+    let node = iox_node(run_id, "bench")?;
+    let end = iox_end::<N>(&node, &format!("bench/ping/{N}"), &format!("bench/pong/{N}"))?;
+    let waitset = WaitSetBuilder::new().create::<Ipc>().map_err(|e| anyhow!("{e:?}"))?;
+    let _guard = waitset.attach_notification(&end.listener).map_err(|e| anyhow!("{e:?}"))?;
+    let mut child = spawn_peer("iox", N, total, run_id, "")?;
+    // Wait until the peer has subscribed to ping (a sample sent before would be lost).
+    let start = std::time::Instant::now();
+    let ping_service = node
+        .service_builder(&ServiceName::new(&format!("bench/ping/{N}")).map_err(|e| anyhow!("{e:?}"))?)
+        .publish_subscribe::<Blob<N>>()
+        .open_or_create()
+        .map_err(|e| anyhow!("{e:?}"))?;
+    while ping_service.dynamic_config().number_of_subscribers() < 1 {
+        if start.elapsed() > Duration::from_secs(10) {
+            bail!("the benchmark peer did not subscribe within 10 s");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(20));
+    let bytes = Box::new([7u8; N]);
+    let mut i = 0;
+    while i < total {
+        let t0 = monotonic_ns();
+        end.send(&bytes)?;
+        match end.receive(&waitset, Duration::from_millis(200))? {
+            Some(_) => {
+                if i >= warmup {
+                    hops.push((monotonic_ns() - t0) as f64 / 2.0);
+                }
+                i += 1;
+            }
+            // A ping lost at start-up (connection not yet made): send it again.
+            None if i == 0 => continue,
+            None => bail!("no pong within 200 ms at round {i}"),
+        }
+    }
+    child.wait()?;
+    Ok(())
+}
+
+/// Percentiles of hop latency (µs) per transport and size.
+pub fn bench_ipc(rounds: usize) -> Result<serde_json::Value> {
+    let run_id = format!("bench{:04x}", std::process::id() & 0xffff);
+    let mut rows = Vec::new();
+    for size in SIZES {
+        let mut entry = serde_json::Map::new();
+        entry.insert("bytes".into(), serde_json::json!(size));
+        for transport in ["iox", "uds"] {
+            let mut hops = measure(transport, size, rounds, &run_id)?;
+            hops.sort_by(|a, b| a.total_cmp(b));
+            let p = |q: f64| quadvtc_shared::metrics::percentile(&hops, q) / 1e3;
+            entry.insert(
+                transport.into(),
+                serde_json::json!({ "p50_us": p(0.5), "p99_us": p(0.99), "p999_us": p(0.999), "max_us": p(1.0), "rounds": hops.len() }),
+            );
+        }
+        rows.push(serde_json::Value::Object(entry));
+    }
+    crate::run::remove_run_resources(&run_id);
+    Ok(serde_json::json!(rows))
+}
+
+/// Where the peer's socket lives, for the `ipc-peer` command line.
+pub fn default_socket() -> PathBuf {
+    std::env::temp_dir().join("quadvtc-bench.sock")
+}
