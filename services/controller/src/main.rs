@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Clock, ControllerKind, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Clock, ControllerKind, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::controller::{Controller, ControllerMode};
 use quadvtc_shared::messages::{mode, Command, Sensors, Setpoint};
@@ -59,9 +59,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut pending: VecDeque<Sensors> = VecDeque::with_capacity(16);
     let mut setpoints: VecDeque<Setpoint> = VecDeque::with_capacity(16);
     let (mut answered, mut stale_setpoints, mut safe_ticks, mut repeats) = (0u64, 0u64, 0u64, 0u64);
-    // A repeated Sensors sample (physics re-sends when a Command went missing) gets the same
-    // Command again; older ones are dropped.
-    let mut last_answer: Option<(u64, Command)> = None;
+    let mut last_answer = LastAnswer::<Command>::default();
     let ended = serve(&args.run_id, &waitset, poll, peer_timeout, || sensors_in.publishers() > 0, || {
         sensors_buf.clear();
         setpoint_buf.clear();
@@ -77,16 +75,20 @@ fn run(args: ServiceArgs) -> Result<()> {
         let mut progressed = !sensors_buf.is_empty() || !setpoint_buf.is_empty();
         while let Some(sensors) = pending.front().copied() {
             let tick = sensors.header.tick;
-            if let Some((last_tick, answer)) = last_answer {
-                if tick <= last_tick {
+            match last_answer.check(tick) {
+                Seen::Repeat(answer) => {
                     pending.pop_front();
-                    if tick == last_tick {
-                        repeats += 1;
-                        command_out.send(answer, tick, sensors.header.sim_time)?;
-                    }
+                    repeats += 1;
+                    command_out.send(answer, tick, sensors.header.sim_time)?;
                     progressed = true;
                     continue;
                 }
+                Seen::Old => {
+                    pending.pop_front();
+                    progressed = true;
+                    continue;
+                }
+                Seen::New => {}
             }
             let matching = setpoints.iter().rev().find(|p| p.header.tick == tick).copied();
             let setpoint = match (matching, args.clock) {
@@ -111,7 +113,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 ..Default::default()
             };
             command_out.send(command, tick, sensors.header.sim_time)?;
-            last_answer = Some((tick, command));
+            last_answer.record(tick, command);
             answered += 1;
             let counters = TelemetryCounters {
                 received: sensors_in.received() + setpoint_in.received(),

@@ -2,7 +2,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::estimator::{Estimator, SensorReading};
 use quadvtc_shared::messages::{Estimate, Sensors};
@@ -44,24 +44,21 @@ fn run(args: ServiceArgs) -> Result<()> {
 
     let mut samples = Vec::with_capacity(16);
     let mut last_reading: Option<SensorReading> = None;
-    // The last tick answered and its answer: a repeated Sensors sample (physics re-sends when
-    // an answer went missing) gets the same Estimate again, never a second filter step.
-    let mut last_answer: Option<(u64, Estimate)> = None;
+    let mut last_answer = LastAnswer::<Estimate>::default();
     let mut repeats = 0u64;
     let mut invalid = 0u64;
     let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || sensors_in.publishers() > 0, || {
         samples.clear();
         sensors_in.receive_all(&mut samples)?;
         for s in &samples {
-            if let Some((tick, answer)) = last_answer {
-                if s.header.tick == tick {
+            match last_answer.check(s.header.tick) {
+                Seen::Repeat(answer) => {
                     repeats += 1;
-                    estimate_out.send(answer, tick, s.header.sim_time)?;
+                    estimate_out.send(answer, s.header.tick, s.header.sim_time)?;
                     continue;
                 }
-                if s.header.tick < tick {
-                    continue;
-                }
+                Seen::Old => continue,
+                Seen::New => {}
             }
             // An invalid sample (NaN from a broken sensor) is counted and the last good one reused.
             let reading = match s.to_reading() {
@@ -82,7 +79,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             let state = estimator.step(&robot, &reading, dt);
             let msg = Estimate::from_state(Default::default(), &state);
             estimate_out.send(msg, s.header.tick, s.header.sim_time)?;
-            last_answer = Some((s.header.tick, msg));
+            last_answer.record(s.header.tick, msg);
             let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
             telemetry.tick(s.header.tick, s.header.sim_time, monotonic_ns() - start, counters)?;
             let [r, p, y] = msg.roll_pitch_yaw;

@@ -443,3 +443,61 @@ pub fn write_stats(dir: &std::path::Path, name: &str, mut value: serde_json::Val
     }
     write_json(dir, name, &value)
 }
+
+/// What a service makes of an input's tick, given the last tick it answered.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Seen<T> {
+    /// Not answered yet: compute.
+    New,
+    /// Answered already (physics re-sent it because an answer went missing): send this again.
+    Repeat(T),
+    /// Older than the last answer: drop.
+    Old,
+}
+
+/// The last tick a service answered and its answer, so that a repeated tick is answered from
+/// the cache — never with a second filter or planner step — and the run stays deterministic.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LastAnswer<T: Copy> {
+    last: Option<(u64, T)>,
+}
+
+impl<T: Copy> LastAnswer<T> {
+    pub fn check(&self, tick: u64) -> Seen<T> {
+        match self.last {
+            Some((last, answer)) if tick == last => Seen::Repeat(answer),
+            Some((last, _)) if tick < last => Seen::Old,
+            _ => Seen::New,
+        }
+    }
+
+    pub fn record(&mut self, tick: u64, answer: T) {
+        self.last = Some((tick, answer));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn repeated_ticks_are_answered_from_the_cache() {
+        let mut cache = LastAnswer::<u32>::default();
+        assert_eq!(cache.check(0), Seen::New);
+        cache.record(0, 10);
+        assert_eq!(cache.check(0), Seen::Repeat(10));
+        assert_eq!(cache.check(1), Seen::New);
+        cache.record(5, 50);
+        assert_eq!(cache.check(4), Seen::Old);
+        assert_eq!(cache.check(5), Seen::Repeat(50));
+    }
+
+    #[test]
+    fn run_ids_are_checked_and_isolate_roots() {
+        assert!(iceoryx_config("abc-123").is_ok());
+        assert!(iceoryx_config("").is_err());
+        assert!(iceoryx_config("../etc").is_err());
+        assert_ne!(run_root("a"), run_root("b"));
+        assert_ne!(run_prefix("a"), run_prefix("b"));
+    }
+}

@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Estimate, Setpoint};
 use quadvtc_shared::planner::Planner;
@@ -44,21 +44,19 @@ fn run(args: ServiceArgs) -> Result<()> {
 
     let mut samples = Vec::with_capacity(16);
     let (mut ik_failures, mut invalid, mut repeats) = (0u64, 0u64, 0u64);
-    // A repeated Estimate (an answer went missing downstream) gets the same Setpoint again.
-    let mut last_answer: Option<(u64, Setpoint)> = None;
+    let mut last_answer = LastAnswer::<Setpoint>::default();
     let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || estimate_in.publishers() > 0, || {
         samples.clear();
         estimate_in.receive_all(&mut samples)?;
         for e in &samples {
-            if let Some((tick, answer)) = last_answer {
-                if e.header.tick == tick {
+            match last_answer.check(e.header.tick) {
+                Seen::Repeat(answer) => {
                     repeats += 1;
-                    setpoint_out.send(answer, tick, e.header.sim_time)?;
+                    setpoint_out.send(answer, e.header.tick, e.header.sim_time)?;
                     continue;
                 }
-                if e.header.tick < tick {
-                    continue;
-                }
+                Seen::Old => continue,
+                Seen::New => {}
             }
             let state = match e.to_state() {
                 Ok(s) => s,
@@ -87,7 +85,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             };
             let setpoint = Setpoint::from_plan(Default::default(), &plan);
             setpoint_out.send(setpoint, e.header.tick, e.header.sim_time)?;
-            last_answer = Some((e.header.tick, setpoint));
+            last_answer.record(e.header.tick, setpoint);
             let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
             telemetry.tick(e.header.tick, e.header.sim_time, monotonic_ns() - start, counters)?;
         }
