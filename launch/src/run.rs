@@ -458,6 +458,12 @@ pub fn run_once(
                     }
                 }
             }
+            if !failures.is_empty() && clock == Clock::Realtime && !physics_done {
+                // The rest keeps running in real time — the controller's watchdog takes it to safe
+                // damping — for a moment, so that the reaction is recorded before the stop.
+                eprintln!("quadvtc run: {}; the rest runs on for 0.5 s, then the run stops", failures.join("; "));
+                std::thread::sleep(Duration::from_millis(500));
+            }
             if !failures.is_empty() || physics_done {
                 break;
             }

@@ -80,6 +80,7 @@ struct RawControl {
     vtc: RawGains,
     olc: RawGains,
     safe_kd: [f64; 3],
+    watchdog_ticks: u32,
     posture: RawPosture,
 }
 
@@ -176,6 +177,8 @@ pub struct Config {
     pub olc: JointGains,
     /// Damping of the safe mode, N·m·s/rad.
     pub safe_kd: [f64; 3],
+    /// A set-point older than this many ticks puts the controller in safe damping mode.
+    pub watchdog_ticks: u32,
     /// Posture control (VTC only).
     pub posture: crate::planner::PostureGains,
     pub estimator: crate::estimator::EstimatorGains,
@@ -273,6 +276,10 @@ impl Config {
         let vtc = c.gains("control.vtc", &raw.control.vtc)?;
         let olc = c.gains("control.olc", &raw.control.olc)?;
         let safe_kd = c.range3("control.safe_kd", raw.control.safe_kd, 0.0, 100.0, "N·m·s/rad")?;
+        let watchdog_ticks = raw.control.watchdog_ticks;
+        if !(1..=10_000).contains(&watchdog_ticks) {
+            return Err(c.error("control.watchdog_ticks", format!("value {watchdog_ticks} is outside the allowed range [1, 10000] ticks")));
+        }
         let rp = &raw.control.posture;
         let posture = crate::planner::PostureGains {
             kp: c.range("control.posture.kp", rp.kp, 0.0, 100.0, "rad/rad")?,
@@ -325,6 +332,7 @@ impl Config {
             vtc,
             olc,
             safe_kd,
+            watchdog_ticks,
             posture,
             estimator,
             sensors,
@@ -376,6 +384,8 @@ mod tests {
         assert_eq!(e.field, "stance.body_height_mm");
         let e = parse_modified("startup_s = 0.5", "startup_s = 20.0").unwrap_err();
         assert_eq!(e.field, "gait.startup_s");
+        let e = parse_modified("watchdog_ticks = 3", "watchdog_ticks = 0").unwrap_err();
+        assert_eq!(e.field, "control.watchdog_ticks");
         let e = parse_modified("samples = 100000", "samples = 0").unwrap_err();
         assert_eq!(e.field, "workspace.samples");
         let e = parse_modified("encoder_counts_per_rev = 4096", "encoder_counts_per_rev = 3").unwrap_err();

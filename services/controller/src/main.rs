@@ -60,6 +60,8 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut setpoints: VecDeque<Setpoint> = VecDeque::with_capacity(16);
     let (mut answered, mut stale_setpoints, mut safe_ticks, mut repeats) = (0u64, 0u64, 0u64, 0u64);
     let mut last_answer = LastAnswer::<Command>::default();
+    let (mut watchdog_ticks, mut mode_changes, mut in_safe_mode) = (0u64, 0u64, false);
+    let mut last_reaction: Option<u64> = None;
     let ended = serve(&args.run_id, &waitset, poll, peer_timeout, || sensors_in.publishers() > 0, || {
         sensors_buf.clear();
         setpoint_buf.clear();
@@ -99,16 +101,52 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
                 _ => None,
             };
-            let Some(setpoint) = setpoint else { break };
+            // Watchdog (real time): no set-point at all, or one older than `watchdog_ticks`,
+            // gets the safe damping torque rather than tracking a stale target.
+            let stale = |p: &Setpoint| tick.saturating_sub(p.header.tick) >= u64::from(config.watchdog_ticks);
+            let setpoint = match setpoint {
+                Some(p) if args.clock == Clock::Realtime && stale(&p) => None,
+                None if args.clock == Clock::Realtime
+                    && monotonic_ns().saturating_sub(sensors.header.send_time_ns) > REALTIME_SETPOINT_WAIT_NS =>
+                {
+                    None
+                }
+                None => break,
+                some => some,
+            };
             pending.pop_front();
             let start = monotonic_ns();
-            let (torques, m) = controller.step(&setpoint.q_desired, &setpoint.rate_desired, &sensors.joint_angles, &sensors.joint_rates);
+            let (torques, m) = match setpoint {
+                Some(p) => controller.step(&p.q_desired, &p.rate_desired, &sensors.joint_angles, &sensors.joint_rates),
+                None => {
+                    watchdog_ticks += 1;
+                    (controller.safe_torque(&sensors.joint_rates), ControllerMode::SafeDamping)
+                }
+            };
+            if (m == ControllerMode::SafeDamping) != in_safe_mode {
+                in_safe_mode = m == ControllerMode::SafeDamping;
+                mode_changes += 1;
+                if in_safe_mode {
+                    // Ticks from the newest set-point to this entry into safe mode (none before the
+                    // first set-point: at start-up there is no plan yet, nothing went stale).
+                    if let Some(newest) = setpoints.back() {
+                        last_reaction = Some(tick.saturating_sub(newest.header.tick));
+                    }
+                }
+                eprintln!(
+                    "quadvtc-controller: tick {tick}: {}",
+                    if in_safe_mode { "safe damping mode (stale or bad inputs)" } else { "tracking again" }
+                );
+            }
             if m == ControllerMode::SafeDamping {
                 safe_ticks += 1;
             }
             let command = Command {
                 torques,
-                mode: if m == ControllerMode::SafeDamping { mode::SAFE } else { setpoint.mode },
+                mode: match (m, setpoint) {
+                    (ControllerMode::Tracking, Some(p)) => p.mode,
+                    _ => mode::SAFE,
+                },
                 answers_sensors_seq: sensors.header.seq,
                 ..Default::default()
             };
@@ -142,6 +180,9 @@ fn run(args: ServiceArgs) -> Result<()> {
             "safe_ticks": safe_ticks,
             "non_finite_ticks": controller.non_finite_ticks,
             "repeated_inputs": repeats,
+            "watchdog_ticks": watchdog_ticks,
+            "mode_changes": mode_changes,
+            "safe_reaction_ticks": last_reaction,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;

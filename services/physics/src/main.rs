@@ -57,6 +57,9 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut torques = [0.0; 12];
     let mut latencies_ns: Vec<u64> = Vec::with_capacity(ticks as usize);
     let (mut late, mut missed, mut stale_commands, mut resent) = (0u64, 0u64, 0u64, 0u64);
+    let (mut ticks_without_command, mut safe_ticks, mut safe_reaction) = (0u64, 0u64, None::<u64>);
+    let safe_kd: [f64; 12] = std::array::from_fn(|i| config.safe_kd[i % 3]);
+    let effort: [f64; 12] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
     let mut step_ns_total = 0u64;
     let wall_start = Instant::now();
     let mut terminated = false;
@@ -130,8 +133,22 @@ fn run(args: ServiceArgs) -> Result<()> {
         }
         if !answered {
             missed += 1;
-        } else if args.clock == Clock::Realtime && Instant::now() > deadline {
-            late += 1;
+            ticks_without_command += 1;
+        } else {
+            ticks_without_command = 0;
+            if args.clock == Clock::Realtime && Instant::now() > deadline {
+                late += 1;
+            }
+        }
+        // Watchdog (real time): no command for `watchdog_ticks` ticks — the controller is gone or
+        // stuck — and physics applies the safe damping torque itself instead of the last command.
+        if ticks_without_command >= u64::from(config.watchdog_ticks) {
+            if safe_ticks == 0 {
+                safe_reaction = Some(ticks_without_command);
+                eprintln!("quadvtc-physics: tick {tick}: no command for {ticks_without_command} ticks; safe damping");
+            }
+            safe_ticks += 1;
+            torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
         }
         let step_start = monotonic_ns();
         sim.step(&torques);
@@ -143,7 +160,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 std::thread::sleep(deadline - now);
             }
         }
-        let counters = TelemetryCounters { received: command_in.received(), late, missed, seq_gaps: command_in.seq_gaps(), safe: 0 };
+        let counters = TelemetryCounters { received: command_in.received(), late, missed, seq_gaps: command_in.seq_gaps(), safe: safe_ticks };
         telemetry.tick(tick, sim.time(), step_ns, counters)?;
     }
     truth_log.finish()?;
@@ -166,6 +183,8 @@ fn run(args: ServiceArgs) -> Result<()> {
         "missed_ticks": missed,
         "stale_commands": stale_commands,
         "sensors_resent": resent,
+        "safe_ticks": safe_ticks,
+        "safe_reaction_ticks": safe_reaction,
         "command_seq_gaps": command_in.seq_gaps(),
         "commands_received": command_in.received(),
         "mean_step_us": step_ns_total as f64 / 1e3 / sim_ticks(&sim, dt).max(1) as f64,
