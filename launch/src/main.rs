@@ -143,7 +143,7 @@ enum Command {
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
         /// Run vtc and olc on the same settings into DIR/vtc and DIR/olc, and write DIR/comparison.json
-        /// (and, with the viewer saving, DIR/compare.rrd holding both runs in one recording)
+        /// (and, with the viewer saving and the rerun CLI installed, DIR/compare.rrd holding both runs)
         #[arg(long)]
         compare: bool,
         /// Viewer: save (RUN_DIR/run.rrd), spawn, connect=URL or none [default: the launch file's]
@@ -499,14 +499,31 @@ fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
         },
     });
     std::fs::write(dir.join("comparison.json"), serde_json::to_string_pretty(&comparison)? + "\n")?;
-    // One recording with both runs (same recording id, entity prefixes vtc/ and olc/): rrd
-    // streams concatenate.
+    // One recording with both runs (same recording id, entity prefixes vtc/ and olc/). Byte
+    // concatenation breaks the files' footers; rerun's own `rrd merge` writes a valid one.
     let (vtc_rrd, olc_rrd) = (dir.join("vtc/run.rrd"), dir.join("olc/run.rrd"));
     if vtc_rrd.exists() && olc_rrd.exists() {
-        let mut both = std::fs::read(&vtc_rrd)?;
-        both.extend(std::fs::read(&olc_rrd)?);
-        std::fs::write(dir.join("compare.rrd"), both)?;
-        eprintln!("quadvtc run: wrote {} (VTC beside OLC)", dir.join("compare.rrd").display());
+        let scratch = std::env::temp_dir().join("quadvtc-rerun-cli");
+        let merged = std::process::Command::new("rerun")
+            .args(["rrd", "merge"])
+            .arg(&vtc_rrd)
+            .arg(&olc_rrd)
+            .arg("-o")
+            .arg(dir.join("compare.rrd"))
+            .env("CI", "1")
+            .env("XDG_CONFIG_HOME", &scratch)
+            .env("XDG_DATA_HOME", &scratch)
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .status();
+        match merged {
+            Ok(status) if status.success() => eprintln!("quadvtc run: wrote {} (VTC beside OLC)", dir.join("compare.rrd").display()),
+            _ => eprintln!(
+                "quadvtc run: no compare.rrd (needs the rerun CLI: scripts/install-rerun-cli.sh); open both runs together with: rerun {} {}",
+                vtc_rrd.display(),
+                olc_rrd.display()
+            ),
+        }
     }
     print_summary(&comparison);
     eprintln!("quadvtc run: wrote {}", dir.join("comparison.json").display());

@@ -195,4 +195,11 @@ fn paper_trot_vtc_against_olc() {
     assert!(f(vtc, "roll_p2p_deg") <= 0.7 * f(olc, "roll_p2p_deg"), "{report}");
     assert_eq!(vtc["sim_ticks"], 10000);
     assert_eq!(vtc["seq_gaps"], 0);
+    // Both runs in one recording, VTC beside OLC.
+    let merged = dir.join("compare.rrd");
+    quadvtc_tests::rrd::verify(&merged).unwrap_or_else(|e| panic!("{e}"));
+    let (rows, _) = quadvtc_tests::rrd::entity_rows(&merged).unwrap();
+    for entity in ["/vtc/attitude/roll/truth", "/olc/attitude/roll/truth", "/vtc/world/robot/base_link", "/olc/world/robot/base_link"] {
+        assert!(rows.get(entity).copied().unwrap_or(0) > 0, "{entity} missing from compare.rrd");
+    }
 }
