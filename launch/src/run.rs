@@ -6,7 +6,8 @@
 //! removes the run's iceoryx2 files and writes `summary.json` from the run's ground truth.
 
 use anyhow::{anyhow, bail, Context, Result};
-use quadvtc_ipc::{iceoryx_config, run_prefix, run_root, Clock, ControllerKind, Ipc};
+pub use quadvtc_ipc::{remove_run_resources, run_resources_left};
+use quadvtc_ipc::{iceoryx_config, Clock, ControllerKind, Ipc};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
 use quadvtc_shared::robot::RobotModel;
@@ -188,52 +189,6 @@ fn timestamp() -> String {
 fn new_run_id() -> String {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     format!("{:04x}{:04x}", std::process::id() & 0xffff, (nanos >> 8) & 0xffff)
-}
-
-/// Remove every iceoryx2 file of the run (its root directory and its /dev/shm segments);
-/// returns how many remained to be removed.
-pub fn remove_run_resources(run_id: &str) -> usize {
-    let mut removed = 0;
-    let root = run_root(run_id);
-    if root.exists() {
-        removed += count_files(&root);
-        let _ = std::fs::remove_dir_all(&root);
-    }
-    let prefix = run_prefix(run_id);
-    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-        for entry in entries.flatten() {
-            if entry.file_name().to_string_lossy().starts_with(&prefix) {
-                removed += 1;
-                let _ = std::fs::remove_file(entry.path());
-            }
-        }
-    }
-    removed
-}
-
-fn count_files(dir: &Path) -> usize {
-    std::fs::read_dir(dir)
-        .map(|entries| entries.flatten().map(|e| if e.path().is_dir() { count_files(&e.path()) } else { 1 }).sum())
-        .unwrap_or(0)
-}
-
-/// Every iceoryx2 file of the run still present (for tests and the summary).
-pub fn run_resources_left(run_id: &str) -> Vec<String> {
-    let mut left = Vec::new();
-    let root = run_root(run_id);
-    if root.exists() {
-        left.push(root.display().to_string());
-    }
-    let prefix = run_prefix(run_id);
-    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
-        for entry in entries.flatten() {
-            let name = entry.file_name().to_string_lossy().into_owned();
-            if name.starts_with(&prefix) {
-                left.push(format!("/dev/shm/{name}"));
-            }
-        }
-    }
-    left
 }
 
 fn alive_node_names(run_id: &str) -> Result<Vec<String>> {

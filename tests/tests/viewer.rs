@@ -21,17 +21,20 @@ fn headless_run_writes_a_recording_with_every_entity() {
     assert!(processes.iter().any(|p| p["name"] == "viewer" && p["exit_code"] == 0), "the viewer is its own process: {processes:?}");
     let stats = json(&dir.join("viewer.stats.json"));
     let truth_drops = stats["dropped"]["Truth"].as_u64().unwrap() as usize;
+    let queue_drops = stats["dropped"]["log_queue"].as_u64().unwrap() as usize;
     verify(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
     let (rows, messages) = entity_rows(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
     assert!(messages > 10);
     let get = |e: &str| rows.get(e).copied().unwrap_or_else(|| panic!("no entity {e} in {:?}", rows.keys().collect::<Vec<_>>()));
     // Curves every tick (less what the viewer was too slow to take), 3D every 10th tick.
     let ticks = 2000;
-    assert_eq!(get("/attitude/roll/truth") + truth_drops, ticks, "{rows:?}");
+    // Every tick is logged or counted as lost (at the subscription, or at the logging queue).
+    let curve_rows = get("/attitude/roll/truth");
+    assert!(curve_rows + truth_drops <= ticks && curve_rows + truth_drops + queue_drops >= ticks, "rows {curve_rows}, drops {truth_drops} + {queue_drops}: {rows:?}");
     assert_eq!(get("/attitude/pitch/truth"), get("/attitude/roll/truth"));
     assert!(get("/attitude/pitch/estimate") > ticks * 9 / 10);
     let frames = get("/world/robot/base_link");
-    assert!(frames <= ticks / 10 && frames >= ticks / 10 - truth_drops.div_ceil(10) - 1, "frames {frames}, drops {truth_drops}");
+    assert!(frames <= ticks / 10 && frames >= ticks / 10 - (truth_drops + queue_drops).div_ceil(10) - 1, "frames {frames}, drops {truth_drops}");
     for leg in ["lf", "rf", "lh", "rh"] {
         assert_eq!(get(&format!("/world/robot/{leg}_shank")), frames);
         assert_eq!(get(&format!("/joints/{leg}/knee/q")), frames);

@@ -83,6 +83,52 @@ pub fn run_prefix(run_id: &str) -> String {
     format!("qv{run_id}_")
 }
 
+/// Remove every iceoryx2 file of the run (its root directory and its /dev/shm segments);
+/// returns how many remained to be removed.
+pub fn remove_run_resources(run_id: &str) -> usize {
+    let mut removed = 0;
+    let root = run_root(run_id);
+    if root.exists() {
+        removed += count_files(&root);
+        let _ = std::fs::remove_dir_all(&root);
+    }
+    let prefix = run_prefix(run_id);
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for entry in entries.flatten() {
+            if entry.file_name().to_string_lossy().starts_with(&prefix) {
+                removed += 1;
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+    removed
+}
+
+fn count_files(dir: &std::path::Path) -> usize {
+    std::fs::read_dir(dir)
+        .map(|entries| entries.flatten().map(|e| if e.path().is_dir() { count_files(&e.path()) } else { 1 }).sum())
+        .unwrap_or(0)
+}
+
+/// Every iceoryx2 file of the run still present (for tests and the summary).
+pub fn run_resources_left(run_id: &str) -> Vec<String> {
+    let mut left = Vec::new();
+    let root = run_root(run_id);
+    if root.exists() {
+        left.push(root.display().to_string());
+    }
+    let prefix = run_prefix(run_id);
+    if let Ok(entries) = std::fs::read_dir("/dev/shm") {
+        for entry in entries.flatten() {
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if name.starts_with(&prefix) {
+                left.push(format!("/dev/shm/{name}"));
+            }
+        }
+    }
+    left
+}
+
 /// The iceoryx2 configuration of one run: its own root directory and file prefix, so that two
 /// stacks on one machine never see each other's samples.
 pub fn iceoryx_config(run_id: &str) -> Result<Config> {
@@ -193,6 +239,7 @@ pub struct Inbox<T: Stamped> {
     pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
     // Cells: a WaitSet guard holds `&self.listener` for the whole loop, so receiving works on `&self`.
     last_seq: Cell<Option<u64>>,
+    first_seq: Cell<Option<u64>>,
     received: Cell<u64>,
     seq_gaps: Cell<u64>,
 }
@@ -202,7 +249,7 @@ impl<T: Stamped> Inbox<T> {
         let listener = event_service(node, T::TOPIC)?.listener_builder().create().map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
         let pubsub = pubsub_service::<T>(node)?;
         let subscriber = pubsub.subscriber_builder().create().map_err(|e| anyhow!("subscriber on {}: {e:?}", T::TOPIC))?;
-        Ok(Inbox { listener, subscriber, pubsub, last_seq: Cell::new(None), received: Cell::new(0), seq_gaps: Cell::new(0) })
+        Ok(Inbox { listener, subscriber, pubsub, last_seq: Cell::new(None), first_seq: Cell::new(None), received: Cell::new(0), seq_gaps: Cell::new(0) })
     }
 
     pub fn listener(&self) -> &Listener<Ipc> {
@@ -220,6 +267,9 @@ impl<T: Stamped> Inbox<T> {
                     self.seq_gaps.set(self.seq_gaps.get() + seq - last - 1);
                 }
             }
+            if self.first_seq.get().is_none() {
+                self.first_seq.set(Some(seq));
+            }
             self.last_seq.set(Some(seq));
             self.received.set(self.received.get() + 1);
             out.push(value);
@@ -232,9 +282,15 @@ impl<T: Stamped> Inbox<T> {
         self.received.get()
     }
 
-    /// Samples missing from the sequence so far.
+    /// Samples missing from the sequence so far (between the first received and the last).
     pub fn seq_gaps(&self) -> u64 {
         self.seq_gaps.get()
+    }
+
+    /// Samples published before the first one this inbox received (sequence numbers start at 0):
+    /// lost to a subscriber that was slow to start reading, or skipped by one that joined late.
+    pub fn missed_before_first(&self) -> u64 {
+        self.first_seq.get().unwrap_or(0)
     }
 
     /// Publishers currently connected to this topic.
@@ -490,6 +546,37 @@ mod tests {
         cache.record(5, 50);
         assert_eq!(cache.check(4), Seen::Old);
         assert_eq!(cache.check(5), Seen::Repeat(50));
+    }
+
+    #[test]
+    fn samples_lost_before_the_first_read_and_between_reads_are_counted() {
+        use quadvtc_shared::messages::Estimate;
+        let run_id = format!("unit{}", std::process::id());
+        {
+            let node = open_node(&run_id, "counting").unwrap();
+            let mut outbox = Outbox::<Estimate>::open(&node).unwrap();
+            let inbox = Inbox::<Estimate>::open(&node).unwrap();
+            let extra = 4;
+            let sent = services::SUBSCRIBER_MAX_BUFFER_SIZE as u64 + extra;
+            for tick in 0..sent {
+                outbox.send(Estimate::default(), tick, tick as f64 * 1e-3).unwrap();
+            }
+            let mut got = Vec::new();
+            inbox.receive_all(&mut got).unwrap();
+            // Safe overflow kept the newest samples: the oldest `extra` never arrived.
+            assert_eq!(got.len() as u64, services::SUBSCRIBER_MAX_BUFFER_SIZE as u64);
+            assert_eq!(inbox.missed_before_first(), extra);
+            assert_eq!(inbox.seq_gaps(), 0);
+            for tick in sent..sent + 20 {
+                outbox.send(Estimate::default(), tick, 0.0).unwrap();
+            }
+            got.clear();
+            inbox.receive_all(&mut got).unwrap();
+            assert_eq!(inbox.seq_gaps(), 4, "20 sent into a buffer of 16");
+            assert_eq!(inbox.missed_before_first() + inbox.seq_gaps() + inbox.received(), sent + 20);
+        }
+        assert!(remove_run_resources(&run_id) > 0);
+        assert_eq!(run_resources_left(&run_id), Vec::<String>::new());
     }
 
     #[test]

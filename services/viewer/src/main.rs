@@ -140,12 +140,14 @@ fn run(args: Args) -> Result<()> {
     drop(rec);
 
     let node = open_node(&args.service.run_id, "viewer")?;
-    let truth_in = Inbox::<Truth>::open(&node)?;
     let estimate_in = Inbox::<Estimate>::open(&node)?;
     let setpoint_in = Inbox::<Setpoint>::open(&node)?;
     let command_in = Inbox::<Command>::open(&node)?;
     let telemetry_in = Inbox::<Telemetry>::open(&node)?;
     let waitset = new_waitset()?;
+    // Truth last: physics starts stepping once it sees this subscriber, so everything else is
+    // ready by then and the first samples are not lost to a viewer still opening its topics.
+    let truth_in = Inbox::<Truth>::open(&node)?;
     let _g1 = waitset.attach_notification(truth_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
     let _g2 = waitset.attach_notification(telemetry_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
 
@@ -190,11 +192,13 @@ fn run(args: Args) -> Result<()> {
             None
         }
     };
+    // Every sample published that the viewer never logged: lost before the first one it read
+    // (a slow start) and between the ones it read (a full buffer).
     let drops = [
-        ("Truth", truth_in.seq_gaps()),
-        ("Estimate", estimate_in.seq_gaps()),
-        ("Setpoint", setpoint_in.seq_gaps()),
-        ("Command", command_in.seq_gaps()),
+        ("Truth", truth_in.missed_before_first() + truth_in.seq_gaps()),
+        ("Estimate", estimate_in.missed_before_first() + estimate_in.seq_gaps()),
+        ("Setpoint", setpoint_in.missed_before_first() + setpoint_in.seq_gaps()),
+        ("Command", command_in.missed_before_first() + command_in.seq_gaps()),
         ("Telemetry", telemetry_in.seq_gaps()),
         ("log_queue", queue_drops),
     ];
