@@ -6,8 +6,8 @@
 //! removes the run's iceoryx2 files and writes `summary.json` from the run's ground truth.
 
 use anyhow::{anyhow, bail, Context, Result};
-pub use quadvtc_ipc::{remove_run_resources, run_resources_left};
-use quadvtc_ipc::{iceoryx_config, Clock, ControllerKind, Ipc};
+pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
+use quadvtc_ipc::{claim_run, sweep_stale_runs, Clock, ControllerKind};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
 use quadvtc_shared::robot::RobotModel;
@@ -59,6 +59,27 @@ pub struct ProcessSpec {
     /// must leave the control loop running.
     #[serde(default = "default_true")]
     pub critical: bool,
+    /// `never` (the default) or `on-failure`: in real time, a process that dies (non-zero exit
+    /// or a signal) is started again, at most `max_restarts` times; it rejoins the running stack
+    /// and the gait resumes from a stand. Only the estimator, planner and controller: physics
+    /// owns the simulated world and the viewer its recording.
+    #[serde(default)]
+    pub restart: Restart,
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+}
+
+fn default_max_restarts() -> u32 {
+    3
+}
+
+/// A process's restart policy.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    #[default]
+    Never,
+    OnFailure,
 }
 
 /// What the user asked for on the command line (overrides the launch file).
@@ -108,6 +129,18 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
         }
     }
     check_viewer_mode(&launch.viewer).map_err(|e| anyhow!("{}: field `viewer`: {e}", path.display()))?;
+    for p in &launch.process {
+        if p.restart == Restart::OnFailure && !["estimator", "planner", "controller"].contains(&p.name.as_str()) {
+            bail!(
+                "{}: process '{}', field `restart`: \"on-failure\" is allowed only for the estimator, planner and controller (physics owns the world, the viewer its recording)",
+                path.display(),
+                p.name
+            );
+        }
+        if p.max_restarts > 100 {
+            bail!("{}: process '{}', field `max_restarts`: value {} is outside the allowed range 0..=100", path.display(), p.name, p.max_restarts);
+        }
+    }
     for field in [("peer_timeout_s", launch.peer_timeout_s), ("ready_timeout_s", launch.ready_timeout_s)] {
         if !(field.1.is_finite() && field.1 > 0.0 && field.1 <= 600.0) {
             bail!("{}: field `{}`: value {} is outside the allowed range (0, 600] s", path.display(), field.0, field.1);
@@ -191,27 +224,32 @@ fn new_run_id() -> String {
     format!("{:04x}{:04x}", std::process::id() & 0xffff, (nanos >> 8) & 0xffff)
 }
 
-fn alive_node_names(run_id: &str) -> Result<Vec<String>> {
-    use iceoryx2::node::NodeView;
-    use iceoryx2::prelude::*;
-    let config = iceoryx_config(run_id)?;
-    let mut names = Vec::new();
-    Node::<Ipc>::list(&config, |state| {
-        if let NodeState::Alive(view) = state {
-            if let Some(d) = view.details() {
-                names.push(d.name().as_str().to_string());
-            }
-        }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
-    Ok(names)
-}
-
 struct Running {
     spec: ProcessSpec,
     child: Child,
     outcome: Option<ProcessOutcome>,
+    /// How many times this process was restarted before this incarnation.
+    restarts: u32,
+}
+
+/// The child gets SIGTERM when the launcher dies, however it dies (even `kill -9`): no service
+/// outlives the launcher. (A launcher that died before the child set this up is caught by the
+/// parent-pid check.)
+fn die_with_launcher(command: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: getpid before the fork; after it, only async-signal-safe calls (prctl, getppid, kill).
+    let launcher = unsafe { libc::getpid() };
+    unsafe {
+        command.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            if libc::getppid() != launcher {
+                libc::kill(libc::getpid(), libc::SIGTERM);
+            }
+            Ok(())
+        });
+    }
 }
 
 impl Running {
@@ -311,8 +349,13 @@ pub fn run_once(
     let is_viewer = |p: &ProcessSpec| p.binary.ends_with("quadvtc-viewer") || p.name == "viewer";
     let specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != "none" || !is_viewer(p)).cloned().collect();
     let viewers = specs.iter().filter(|p| is_viewer(p)).count();
+    // What a killed launcher left behind goes first; then this run is claimed.
+    for stale in sweep_stale_runs() {
+        eprintln!("quadvtc run: removed the resources of run {stale}, whose launcher is gone");
+    }
     let run_id = new_run_id();
     remove_run_resources(&run_id);
+    claim_run(&run_id)?;
 
     let common: Vec<String> = vec![
         "--config".into(),
@@ -333,10 +376,15 @@ pub fn run_once(
         viewers.to_string(),
     ];
     let wall_start = Instant::now();
-    let mut processes: Vec<Running> = Vec::new();
-    for spec in &specs {
+    let spawn = |spec: &ProcessSpec, append_log: bool| -> Result<Running> {
         let log_path = dir.join(format!("{}.log", spec.name));
-        let log = std::fs::File::create(&log_path).with_context(|| format!("cannot create {}", log_path.display()))?;
+        let log = std::fs::OpenOptions::new()
+            .create(true)
+            .write(true)
+            .append(append_log)
+            .truncate(!append_log)
+            .open(&log_path)
+            .with_context(|| format!("cannot create {}", log_path.display()))?;
         let binary = resolve_binary(&spec.binary);
         let mut extra: Vec<String> = Vec::new();
         if is_viewer(spec) {
@@ -345,23 +393,24 @@ pub fn run_once(
                 extra.extend(["--recording-id".to_string(), j.recording_id.clone(), "--prefix".to_string(), j.prefix.clone()]);
             }
         }
-        let spawned = Command::new(&binary)
-            .args(&common)
-            .args(&extra)
-            .args(&spec.args)
-            .stdin(Stdio::null())
-            .stdout(log.try_clone()?)
-            .stderr(log)
-            .spawn();
-        match spawned {
-            Ok(child) => processes.push(Running { spec: spec.clone(), child, outcome: None }),
+        let mut command = Command::new(&binary);
+        command.args(&common).args(&extra).args(&spec.args).stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
+        die_with_launcher(&mut command);
+        let child = command.spawn().with_context(|| format!("cannot start process '{}' ({})", spec.name, binary.display()))?;
+        Ok(Running { spec: spec.clone(), child, outcome: None, restarts: 0 })
+    };
+    let mut processes: Vec<Running> = Vec::new();
+    for spec in &specs {
+        match spawn(spec, false) {
+            Ok(running) => processes.push(running),
             Err(e) => {
                 stop_all(&mut processes, Duration::from_secs(2));
                 remove_run_resources(&run_id);
-                bail!("cannot start process '{}' ({}): {e}", spec.name, binary.display());
+                return Err(e);
             }
         }
     }
+    let mut ended: Vec<ProcessOutcome> = Vec::new();
     eprintln!(
         "quadvtc run: {} processes started (run id {run_id}, {} clock, {} controller, {duration} s) -> {}",
         processes.len(),
@@ -403,6 +452,20 @@ pub fn run_once(
             for p in processes.iter_mut() {
                 let critical = p.spec.critical;
                 if let Some(outcome) = p.poll().cloned() {
+                    let failed = outcome.exit_code != Some(0);
+                    if failed && p.spec.restart == Restart::OnFailure && clock == Clock::Realtime && p.restarts < p.spec.max_restarts {
+                        let restarts = p.restarts + 1;
+                        eprintln!("quadvtc run: {}; restarting it ({restarts} of at most {})", describe(&outcome), p.spec.max_restarts);
+                        match spawn(&p.spec, true) {
+                            Ok(mut fresh) => {
+                                fresh.restarts = restarts;
+                                ended.push(outcome);
+                                *p = fresh;
+                                continue;
+                            }
+                            Err(e) => failures.push(format!("{}; the restart failed: {e:#}", describe(&outcome))),
+                        }
+                    }
                     if outcome.exit_code != Some(0) && critical {
                         failures.push(describe(&outcome));
                     } else if outcome.exit_code != Some(0) && !warned.contains(&outcome.name) {
@@ -432,12 +495,14 @@ pub fn run_once(
     }
     stop_all(&mut processes, Duration::from_secs(2));
     let wall_s = wall_start.elapsed().as_secs_f64();
-    let outcomes: Vec<ProcessOutcome> = processes.iter_mut().map(|p| p.poll().cloned().expect("every process has ended")).collect();
-    for (o, p) in outcomes.iter().zip(&processes) {
+    let last: Vec<ProcessOutcome> = processes.iter_mut().map(|p| p.poll().cloned().expect("every process has ended")).collect();
+    for (o, p) in last.iter().zip(&processes) {
         if o.exit_code != Some(0) && p.spec.critical && !failures.iter().any(|f| f.starts_with(&o.name)) {
             failures.push(describe(o));
         }
     }
+    // Every incarnation of every process, restarted ones first.
+    let outcomes: Vec<ProcessOutcome> = ended.into_iter().chain(last).collect();
     // Nodes clean up after themselves; what a node leaves by design (the global management
     // segment) or a killed process leaves behind is removed here.
     let leftover = remove_run_resources(&run_id);

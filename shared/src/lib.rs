@@ -32,6 +32,7 @@ pub mod messages;
 pub mod metrics;
 pub mod planner;
 pub mod posture;
+pub mod recovery;
 pub mod rng;
 pub mod robot;
 pub mod trajectory;

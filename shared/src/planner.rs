@@ -1,9 +1,10 @@
 //! The gait planner: trot schedule, start-up phase, quintic foot trajectories and posture
 //! control, turned into joint set-points by inverse kinematics.
 //!
-//! Time `t` (s) is simulation time since the start of the run. During the start-up phase
-//! (`[0, startup)`, the paper's first 0.5 s) the robot holds the nominal stance; then the trot
-//! runs with gait time `t − startup`.
+//! Time `t` (s) is simulation time. The gait starts at its origin `t0` (0, the start of the run,
+//! unless [`Planner::restart_from_stand`] moved it): during the start-up phase (`[t0, t0 +
+//! startup)`, the paper's first 0.5 s) the robot holds the nominal stance; then the trot runs with
+//! gait time `t − t0 − startup`.
 //!
 //! Posture control (VTC mode): the body is to be level and to keep its heading. With positional
 //! joint control the body takes the attitude that the leg-vector loop (eq. 31) is given, plus a
@@ -71,6 +72,9 @@ pub struct Planner {
     stance: NominalStance,
     startup: f64,
     gains: PostureGains,
+    /// Simulation time at which the current gait began with its start-up stand, s: the time of
+    /// the first step (0 in a run from the start; later for a planner restarted mid-run).
+    origin: Option<f64>,
     integral: [f64; 3],
     /// Estimated heading when the planner first ran, rad: the heading the posture loop holds.
     heading: Option<f64>,
@@ -79,15 +83,29 @@ pub struct Planner {
 
 impl Planner {
     pub fn new(mode: ControlMode, trot: TrotSchedule, stance: NominalStance, startup: f64, gains: PostureGains) -> Self {
-        Planner { mode, trot, stance, startup, gains, integral: [0.0; 3], heading: None, last_plan: None }
+        Planner { mode, trot, stance, startup, gains, origin: None, integral: [0.0; 3], heading: None, last_plan: None }
+    }
+
+    /// Begin the gait again at time `t` (s): the start-up stand, then the trot from its first
+    /// phase. Used after the stack recovered from safe mode; the posture integral starts afresh
+    /// (what it had learned belongs to a body that has since sagged), the heading is kept.
+    pub fn restart_from_stand(&mut self, t: f64) {
+        self.origin = Some(t);
+        self.integral = [0.0; 3];
+    }
+
+    /// Simulation time at which the current gait began, s.
+    pub fn gait_origin(&self) -> Option<f64> {
+        self.origin
     }
 
     /// The plan at time `t` (s) given the latest estimate, `dt` after the previous call. An IK
     /// failure (a target the posture made unreachable) returns the error; the caller keeps the
     /// previous plan.
     pub fn step(&mut self, robot: &RobotModel, t: f64, estimate: &StateEstimate, dt: f64) -> Result<Plan, IkError> {
-        let walking = t >= self.startup;
-        let gait_time = t - self.startup;
+        let origin = *self.origin.get_or_insert(t);
+        let walking = t - origin >= self.startup;
+        let gait_time = t - origin - self.startup;
         let correction = match self.mode {
             ControlMode::Olc => [0.0; 3],
             ControlMode::Vtc => {

@@ -43,3 +43,52 @@ pub fn temp_dir(tag: &str) -> PathBuf {
 }
 
 pub mod rrd;
+
+/// Write `dir/launch.toml`: the shipped launch file's stack (the repository's config, the five
+/// processes) with `top` added to its top-level settings and `per_process[name]` lines added to
+/// that process's table. Returns its path.
+pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathBuf {
+    let mut text = format!(
+        "config = \"{}\"\nclock = \"realtime\"\ncontroller = \"vtc\"\npeer_timeout_s = 10.0\nready_timeout_s = 20.0\n{top}\n",
+        repo_file("assets/quadvtc.toml").display()
+    );
+    for (name, critical) in [("physics", true), ("estimator", true), ("planner", true), ("controller", true), ("viewer", false)] {
+        text += &format!("\n[[process]]\nname = \"{name}\"\nbinary = \"quadvtc-{name}\"\ncritical = {critical}\n");
+        for (_, lines) in per_process.iter().filter(|(n, _)| *n == name) {
+            text += lines;
+            text += "\n";
+        }
+    }
+    let path = dir.join("launch.toml");
+    std::fs::write(&path, text).expect("launch file");
+    path
+}
+
+/// The pid of a running process whose command line contains both `binary` and `marker`.
+pub fn pid_of(binary: &str, marker: &str) -> Option<i32> {
+    std::fs::read_dir("/proc").ok()?.flatten().find_map(|entry| {
+        let pid = entry.file_name().to_string_lossy().parse::<i32>().ok()?;
+        let cmdline = String::from_utf8_lossy(&std::fs::read(entry.path().join("cmdline")).ok()?).replace('\0', " ");
+        (cmdline.contains(binary) && cmdline.contains(marker)).then_some(pid)
+    })
+}
+
+/// Wait up to `timeout` for a process matching `binary` and `marker` (see [`pid_of`]).
+pub fn wait_for_pid(binary: &str, marker: &str, timeout: std::time::Duration) -> i32 {
+    let start = std::time::Instant::now();
+    loop {
+        if let Some(pid) = pid_of(binary, marker) {
+            return pid;
+        }
+        assert!(start.elapsed() < timeout, "no {binary} process for {marker} within {timeout:?}");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+}
+
+/// Real-time runs in one test binary take turns: on 2 cores, several real-time stacks at once
+/// (the test harness runs tests in parallel) miss deadlines that one alone would not.
+/// Hold the guard for the whole run.
+pub fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
+    static SLOT: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    SLOT.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}

@@ -1,6 +1,7 @@
-//! Reliability (first part): two stacks side by side, and the watchdogs when a process dies.
+//! Reliability: two stacks side by side, the watchdogs when a process dies, restarts, and a
+//! launcher killed outright.
 
-use quadvtc_tests::{bin, repo_root, temp_dir};
+use quadvtc_tests::{bin, launch_file, pid_of, realtime_slot, repo_root, temp_dir, wait_for_pid};
 use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -36,16 +37,9 @@ fn two_stacks_at_once_do_not_see_each_other() {
     assert!(std::fs::read(a.join("truth.csv")).unwrap() == std::fs::read(b.join("truth.csv")).unwrap());
 }
 
-fn pid_of(binary: &str, marker: &str) -> Option<i32> {
-    std::fs::read_dir("/proc").ok()?.flatten().find_map(|entry| {
-        let pid = entry.file_name().to_string_lossy().parse::<i32>().ok()?;
-        let cmdline = String::from_utf8_lossy(&std::fs::read(entry.path().join("cmdline")).ok()?).replace('\0', " ");
-        (cmdline.contains(binary) && cmdline.contains(marker)).then_some(pid)
-    })
-}
-
 /// Start a real-time run, kill -9 `victim` after a second; returns the launcher's stderr.
 fn kill_mid_run(victim: &str, dir: &Path) -> String {
+    let _slot = realtime_slot();
     let mut child = Command::new(bin("quadvtc"))
         .args(["run", "--clock", "realtime", "--duration", "5", "--viewer", "none", "--out", dir.to_str().unwrap()])
         .current_dir(repo_root())
@@ -53,14 +47,7 @@ fn kill_mid_run(victim: &str, dir: &Path) -> String {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let start = Instant::now();
-    let pid = loop {
-        if let Some(pid) = pid_of(victim, dir.to_str().unwrap()) {
-            break pid;
-        }
-        assert!(start.elapsed() < Duration::from_secs(10), "no {victim} process");
-        std::thread::sleep(Duration::from_millis(10));
-    };
+    let pid = wait_for_pid(victim, dir.to_str().unwrap(), Duration::from_secs(10));
     std::thread::sleep(Duration::from_millis(1000));
     let ret = unsafe { libc::kill(pid, libc::SIGKILL) };
     assert_eq!(ret, 0);
@@ -91,4 +78,119 @@ fn controller_killed_physics_reaches_safe_mode_within_3_ticks() {
     let reaction = physics["safe_reaction_ticks"].as_u64().unwrap_or_else(|| panic!("no safe mode: {physics}"));
     assert!(reaction <= 3, "{physics}");
     assert!(physics["safe_ticks"].as_u64().unwrap() > 0);
+}
+
+#[test]
+fn estimator_killed_controller_reaches_safe_mode_within_3_ticks() {
+    let dir = temp_dir("kill-estimator");
+    kill_mid_run("quadvtc-estimator", &dir);
+    let controller = json(&dir.join("controller.stats.json"));
+    let reaction = controller["safe_reaction_ticks"].as_u64().unwrap_or_else(|| panic!("no safe mode: {controller}"));
+    assert!(reaction <= 3, "{controller}");
+}
+
+fn read_stderr(child: &mut std::process::Child) -> String {
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    stderr
+}
+
+/// Truth rows (time, x) of a run.
+fn truth_x(dir: &Path) -> Vec<(f64, f64)> {
+    std::fs::read_to_string(dir.join("truth.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| {
+            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+            (v[1], v[2])
+        })
+        .collect()
+}
+
+#[test]
+fn a_killed_controller_restarts_and_the_gait_resumes_from_a_stand() {
+    let _slot = realtime_slot();
+    let dir = temp_dir("restart-controller");
+    let launch = launch_file(&dir, "duration_s = 6.0\nviewer = \"none\"", &[("controller", "restart = \"on-failure\"")]);
+    let out = dir.join("run");
+    let mut child = Command::new(bin("quadvtc"))
+        .args(["run", "--launch", launch.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .current_dir(repo_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = wait_for_pid("quadvtc-controller", out.to_str().unwrap(), Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(2000));
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
+    let killed_at = Instant::now();
+    let status = child.wait().unwrap();
+    let stderr = read_stderr(&mut child);
+    assert!(status.success(), "a restarted process does not fail the run: {stderr}");
+    assert!(stderr.contains(&format!("controller (pid {pid}) was killed by signal 9; restarting it (1 of at most 3)")), "{stderr}");
+    assert!(killed_at.elapsed() > Duration::from_secs(2), "the run went on after the kill");
+
+    let summary = json(&out.join("summary.json"));
+    let controllers: Vec<&serde_json::Value> = summary["processes"].as_array().unwrap().iter().filter(|p| p["name"] == "controller").collect();
+    assert_eq!(controllers.len(), 2, "both incarnations are listed: {summary}");
+    assert_eq!(controllers[0]["pid"], pid);
+    assert!(controllers[0]["exit_code"].is_null() && controllers[1]["exit_code"] == 0, "{summary}");
+    assert_eq!(summary["fell"], false, "{summary}");
+    let physics = json(&out.join("physics.stats.json"));
+    assert!(physics["safe_reaction_ticks"].as_u64().unwrap() <= 3, "physics damps within 3 ticks: {physics}");
+    let planner = json(&out.join("planner.stats.json"));
+    assert!(planner["gait_restarts"].as_u64().unwrap() >= 1, "the gait began again: {planner}");
+
+    // The gait resumed: over the last 1.5 s (well after the restart and the 0.5-s stand) the body
+    // walks forward at a good part of the planned speed (S / T = 0.06 m/s).
+    let rows = truth_x(&out);
+    let end = rows.last().unwrap();
+    let from = rows.iter().find(|r| r.0 >= end.0 - 1.5).unwrap();
+    let speed = (end.1 - from.1) / (end.0 - from.0);
+    assert!(speed > 0.03, "walking again at {speed:.3} m/s");
+}
+
+#[test]
+fn restart_is_refused_for_physics() {
+    let dir = temp_dir("restart-physics");
+    let launch = launch_file(&dir, "", &[("physics", "restart = \"on-failure\"")]);
+    let out = Command::new(bin("quadvtc")).args(["run", "--launch", launch.to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("process 'physics', field `restart`") && stderr.contains("launch.toml"), "{stderr}");
+}
+
+#[test]
+fn killing_the_launcher_leaves_no_service_running_and_the_next_run_starts_clean() {
+    let _slot = realtime_slot();
+    let dir = temp_dir("kill-launcher");
+    let out = dir.join("run");
+    let mut child = Command::new(bin("quadvtc"))
+        .args(["run", "--clock", "realtime", "--duration", "30", "--out", out.to_str().unwrap()])
+        .current_dir(repo_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let marker = out.to_str().unwrap();
+    wait_for_pid("quadvtc-physics", marker, Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(1000));
+    assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGKILL) }, 0);
+    let killed = Instant::now();
+    child.wait().unwrap();
+    let stderr = read_stderr(&mut child);
+    let run_id = stderr.split("run id ").nth(1).and_then(|t| t.split([',', ' ']).next()).unwrap_or_else(|| panic!("{stderr}")).to_string();
+    while ["physics", "estimator", "planner", "controller", "viewer"].iter().any(|s| pid_of(&format!("quadvtc-{s}"), marker).is_some()) {
+        assert!(killed.elapsed() < Duration::from_secs(1), "a service outlived the launcher by a second");
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    assert!(Path::new(&format!("/tmp/quadvtc-iox2/{run_id}.owner")).exists(), "the dead launcher's claim is still there");
+
+    let next = Command::new(bin("quadvtc")).args(["run", "--duration", "1", "--viewer", "none", "--out", dir.join("next").to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    let next_err = String::from_utf8_lossy(&next.stderr);
+    assert!(next.status.success(), "{next_err}");
+    assert!(next_err.contains(&format!("removed the resources of run {run_id}, whose launcher is gone")), "{next_err}");
+    assert!(!Path::new(&format!("/tmp/quadvtc-iox2/{run_id}")).exists());
+    assert!(std::fs::read_dir("/dev/shm").unwrap().flatten().all(|e| !e.file_name().to_string_lossy().starts_with(&format!("qv{run_id}_"))));
 }

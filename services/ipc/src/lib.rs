@@ -101,6 +101,8 @@ pub fn remove_run_resources(run_id: &str) -> usize {
             }
         }
     }
+    // The launcher's claim on the run goes with it (not counted: it is not iceoryx2's).
+    let _ = std::fs::remove_file(run_owner_file(run_id));
     removed
 }
 
@@ -312,6 +314,98 @@ pub fn dead_peers(run_id: &str) -> Result<Vec<String>> {
     })
     .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
     Ok(dead)
+}
+
+/// The file in which a launcher claims its run: its pid, so that a later launcher can tell a
+/// run whose launcher died from one still going.
+pub fn run_owner_file(run_id: &str) -> PathBuf {
+    PathBuf::from(format!("/tmp/quadvtc-iox2/{run_id}.owner"))
+}
+
+/// Claim a run for this process (see [`run_owner_file`]).
+pub fn claim_run(run_id: &str) -> Result<()> {
+    let path = run_owner_file(run_id);
+    std::fs::create_dir_all("/tmp/quadvtc-iox2").context("cannot create /tmp/quadvtc-iox2")?;
+    std::fs::write(&path, std::process::id().to_string()).with_context(|| format!("cannot write {}", path.display()))
+}
+
+fn process_alive(pid: i32) -> bool {
+    // SAFETY: signal 0 only checks that the process exists.
+    pid > 0 && (unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
+}
+
+/// Remove what runs whose launcher died left behind (a `kill -9` of the launcher): their dead
+/// iceoryx2 nodes are cleaned by iceoryx2 itself, then their root and segments removed. A run
+/// whose owner is alive, or one without an owner file (a tool's) that still has live nodes or
+/// is younger than a minute, is left alone. Returns the run ids cleaned.
+pub fn sweep_stale_runs() -> Vec<String> {
+    let mut cleaned = Vec::new();
+    let Ok(entries) = std::fs::read_dir("/tmp/quadvtc-iox2") else { return cleaned };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let (run_id, is_owner_file) = match name.strip_suffix(".owner") {
+            Some(id) => (id.to_string(), true),
+            None => (name.clone(), false),
+        };
+        if iceoryx_config(&run_id).is_err() || cleaned.contains(&run_id) {
+            continue;
+        }
+        let owner = std::fs::read_to_string(run_owner_file(&run_id)).ok().and_then(|t| t.trim().parse::<i32>().ok());
+        let stale = match owner {
+            Some(pid) => !process_alive(pid),
+            None if is_owner_file => true,
+            None => {
+                let old = entry.metadata().and_then(|m| m.modified()).ok().and_then(|m| m.elapsed().ok()).is_some_and(|age| age > Duration::from_secs(60));
+                old && alive_node_names(&run_id).map(|n| n.is_empty()).unwrap_or(false)
+            }
+        };
+        if !stale {
+            continue;
+        }
+        let _ = remove_dead_nodes(&run_id);
+        remove_run_resources(&run_id);
+        cleaned.push(run_id);
+    }
+    cleaned
+}
+
+/// Let iceoryx2 remove the stale resources of the run's dead nodes; returns their names.
+pub fn remove_dead_nodes(run_id: &str) -> Result<Vec<String>> {
+    let config = iceoryx_config(run_id)?;
+    let mut removed = Vec::new();
+    Node::<Ipc>::list(&config, |state| {
+        if let NodeState::Dead(view) = state {
+            let name = view.details().as_ref().map(|d| d.name().as_str().to_string()).unwrap_or_else(|| "unnamed".into());
+            if view.try_remove_stale_resources().is_ok() {
+                removed.push(name);
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
+    Ok(removed)
+}
+
+/// Names of the run's nodes that are alive.
+pub fn alive_node_names(run_id: &str) -> Result<Vec<String>> {
+    let config = iceoryx_config(run_id)?;
+    let mut names = Vec::new();
+    Node::<Ipc>::list(&config, |state| {
+        if let NodeState::Alive(view) = state {
+            if let Some(d) = view.details() {
+                names.push(d.name().as_str().to_string());
+            }
+        }
+        CallbackProgression::Continue
+    })
+    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
+    Ok(names)
+}
+
+/// Whether physics — the clock of the run — is still running: the run is over when it is not.
+/// (A service whose direct upstream vanished may only be seeing that peer being restarted.)
+pub fn physics_running(run_id: &str) -> bool {
+    alive_node_names(run_id).map(|names| names.iter().any(|n| n == "physics")).unwrap_or(false)
 }
 
 /// Wait (in steps of `poll`) until `ready()` holds, at most `timeout`; a dead peer or the

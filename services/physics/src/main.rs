@@ -58,6 +58,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut latencies_ns: Vec<u64> = Vec::with_capacity(ticks as usize);
     let (mut late, mut missed, mut stale_commands, mut resent) = (0u64, 0u64, 0u64, 0u64);
     let (mut ticks_without_command, mut safe_ticks, mut safe_reaction) = (0u64, 0u64, None::<u64>);
+    let (mut safe_episodes, mut in_safe_mode) = (0u64, false);
     let safe_kd: [f64; 12] = std::array::from_fn(|i| config.safe_kd[i % 3]);
     let effort: [f64; 12] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
     let mut step_ns_total = 0u64;
@@ -136,6 +137,10 @@ fn run(args: ServiceArgs) -> Result<()> {
             ticks_without_command += 1;
         } else {
             ticks_without_command = 0;
+            if in_safe_mode {
+                in_safe_mode = false;
+                eprintln!("quadvtc-physics: tick {tick}: commands again");
+            }
             if args.clock == Clock::Realtime && Instant::now() > deadline {
                 late += 1;
             }
@@ -143,8 +148,11 @@ fn run(args: ServiceArgs) -> Result<()> {
         // Watchdog (real time): no command for `watchdog_ticks` ticks — the controller is gone or
         // stuck — and physics applies the safe damping torque itself instead of the last command.
         if ticks_without_command >= u64::from(config.watchdog_ticks) {
-            if safe_ticks == 0 {
-                safe_reaction = Some(ticks_without_command);
+            if !in_safe_mode {
+                in_safe_mode = true;
+                safe_episodes += 1;
+                // The slowest reaction of the run, in ticks without a command.
+                safe_reaction = Some(safe_reaction.unwrap_or(0).max(ticks_without_command));
                 eprintln!("quadvtc-physics: tick {tick}: no command for {ticks_without_command} ticks; safe damping");
             }
             safe_ticks += 1;
@@ -185,6 +193,7 @@ fn run(args: ServiceArgs) -> Result<()> {
         "sensors_resent": resent,
         "safe_ticks": safe_ticks,
         "safe_reaction_ticks": safe_reaction,
+        "safe_episodes": safe_episodes,
         "command_seq_gaps": command_in.seq_gaps(),
         "commands_received": command_in.received(),
         "mean_step_us": step_ns_total as f64 / 1e3 / sim_ticks(&sim, dt).max(1) as f64,

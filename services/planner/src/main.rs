@@ -1,13 +1,15 @@
 //! quadvtc-planner: Estimate in, Setpoint out, every tick: trot schedule, quintic feet,
-//! posture control on the estimated attitude, IK.
+//! posture control on the estimated attitude, IK. It also reads the controller's Command modes:
+//! after safe mode (or a silent estimator or controller) the gait starts again from a stand.
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, physics_running, new_waitset, open_node, serve, wait_until, write_stats, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::messages::{Estimate, Setpoint};
+use quadvtc_shared::messages::{Command, Estimate, Setpoint};
 use quadvtc_shared::planner::Planner;
 use quadvtc_shared::posture::NominalStance;
+use quadvtc_shared::recovery::{GaitAction, GaitSupervisor};
 use quadvtc_shared::robot::RobotModel;
 use quadvtc_shared::trajectory::TrotSchedule;
 use std::time::Duration;
@@ -38,16 +40,24 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut telemetry = TelemetryReporter::open(&node, "planner", 100)?;
     let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
     wait_until(&args.run_id, "the controller to subscribe to Setpoint", peer_timeout, || setpoint_out.subscribers() >= 1)?;
+    let command_in = Inbox::<Command>::open(&node)?;
     let estimate_in = Inbox::<Estimate>::open(&node)?;
     let waitset = new_waitset()?;
     let _guard = waitset.attach_notification(estimate_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
 
     let mut samples = Vec::with_capacity(16);
+    let mut commands = Vec::with_capacity(16);
+    let mut supervisor = GaitSupervisor::new();
     let (mut ik_failures, mut invalid, mut repeats) = (0u64, 0u64, 0u64);
     let mut last_answer = LastAnswer::<Setpoint>::default();
-    let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || estimate_in.publishers() > 0, || {
+    let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || estimate_in.publishers() > 0 || physics_running(&args.run_id), || {
         samples.clear();
+        commands.clear();
         estimate_in.receive_all(&mut samples)?;
+        command_in.receive_all(&mut commands)?;
+        for c in &commands {
+            supervisor.command(c.header.seq, c.header.tick, c.mode);
+        }
         for e in &samples {
             match last_answer.check(e.header.tick) {
                 Seen::Repeat(answer) => {
@@ -68,8 +78,17 @@ fn run(args: ServiceArgs) -> Result<()> {
                     continue;
                 }
             };
-            // A target the posture made unreachable keeps the previous plan (counted).
             let start = monotonic_ns();
+            let was_holding = supervisor.holding();
+            if supervisor.estimate(e.header.seq, e.header.tick) == GaitAction::HoldStand {
+                if !was_holding {
+                    eprintln!("quadvtc-planner: tick {}: the stack is not tracking; holding the stand", e.header.tick);
+                }
+                planner.restart_from_stand(e.header.sim_time);
+            } else if was_holding {
+                eprintln!("quadvtc-planner: tick {}: tracking again; the gait starts from a stand", e.header.tick);
+            }
+            // A target the posture made unreachable keeps the previous plan (counted).
             let plan = match planner.step(&robot, e.header.sim_time, &state, dt) {
                 Ok(plan) => plan,
                 Err(err) => {
@@ -102,6 +121,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "invalid_samples": invalid,
             "ik_failures": ik_failures,
             "repeated_inputs": repeats,
+            "gait_restarts": supervisor.restarts,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;
