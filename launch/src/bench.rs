@@ -38,6 +38,7 @@ fn stack_wall(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Result<
         duration: Some(duration),
         out: Some(out.to_path_buf()),
         viewer: Some(viewer.to_string()),
+        rss_every: None,
     };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
@@ -52,20 +53,6 @@ fn stats(dir: &Path, service: &str) -> serde_json::Value {
     std::fs::read_to_string(dir.join(format!("{service}.stats.json"))).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
 }
 
-/// Pin this process (and so every child it starts) to the machine's cores.
-fn pin_to_all_cores() -> usize {
-    let n = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes within it.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for cpu in 0..n {
-            libc::CPU_SET(cpu, &mut set);
-        }
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
-    }
-    n
-}
-
 fn realtime_run(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Result<serde_json::Value> {
     let request = RunRequest {
         launch: launch.to_path_buf(),
@@ -74,6 +61,7 @@ fn realtime_run(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Resul
         duration: Some(duration),
         out: Some(out.to_path_buf()),
         viewer: Some(viewer.to_string()),
+        rss_every: None,
     };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
@@ -164,7 +152,7 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
         );
     }
     if which == "realtime" || all {
-        let cores = pin_to_all_cores();
+        let cores = crate::run::pin_to_machine_cores();
         for viewer in ["none", "save"] {
             let st = realtime_run(launch, &out.join(format!("realtime-{viewer}")), viewer, realtime_duration)?;
             let ticks = st["ticks"].as_f64().unwrap_or(0.0);

@@ -7,6 +7,7 @@ mod ipc_bench;
 mod plot;
 mod report;
 mod run;
+mod soak;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -184,6 +185,25 @@ enum Command {
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
     },
+    /// Soak: the real-time stack with the viewer saving, pinned to the machine's cores, for N minutes.
+    ///
+    /// Reports sequence gaps, deadline misses, latency, each process's RSS over time and the
+    /// iceoryx2 files left after exit; writes DIR/soak.json and DIR/soak.md. Exits non-zero when a
+    /// criterion fails (gaps > 0, misses > 0.1 %, RSS growth > 5 %, files left).
+    Soak {
+        /// Minutes of real time
+        #[arg(long, default_value_t = 10.0)]
+        minutes: f64,
+        /// Output directory
+        #[arg(long, default_value = "runs/soak", value_name = "DIR")]
+        out: PathBuf,
+        /// Viewer: save (the default: the soak includes the recording), none, connect=URL
+        #[arg(long, default_value = "save", value_name = "MODE")]
+        viewer: String,
+        /// Launch file [default: launch/trot.toml]
+        #[arg(long, value_name = "PATH")]
+        launch: Option<PathBuf>,
+    },
     /// The far end of `quadvtc bench --only ipc` (started by it).
     #[command(hide = true)]
     IpcPeer {
@@ -273,12 +293,20 @@ fn run(cli: Cli) -> Result<()> {
             let config_path = launch.parent().unwrap_or(Path::new(".")).join(config);
             bench::bench(&launch, &config_path, &out, &only, repeats, duration, realtime_duration)
         }
+        Command::Soak { minutes, out, viewer, launch } => {
+            run::check_viewer_mode(&viewer).map_err(|e| anyhow::anyhow!("--viewer: {e}"))?;
+            if soak::soak(&launch.unwrap_or_else(|| default_asset("launch/trot.toml")), minutes, &out, &viewer)? {
+                Ok(())
+            } else {
+                anyhow::bail!("the soak failed a criterion; see {}", out.join("soak.md").display())
+            }
+        }
         Command::IpcPeer { transport, size, count, run_id, socket } => {
             let socket = if socket.is_empty() { ipc_bench::default_socket().display().to_string() } else { socket };
             ipc_bench::peer(&transport, size, count, &run_id, &socket)
         }
         Command::Run { launch, controller, clock, duration, out, compare, viewer } => {
-            let request = run::RunRequest { launch: launch.unwrap_or_else(|| default_asset("launch/trot.toml")), controller, clock, duration, out, viewer };
+            let request = run::RunRequest { launch: launch.unwrap_or_else(|| default_asset("launch/trot.toml")), controller, clock, duration, out, viewer, rss_every: None };
             run_stack(&request, compare)
         }
     }

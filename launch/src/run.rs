@@ -67,6 +67,14 @@ pub struct ProcessSpec {
     pub restart: Restart,
     #[serde(default = "default_max_restarts")]
     pub max_restarts: u32,
+    /// Real-time scheduling (SCHED_FIFO) priority 1–99 with the real-time clock; 0 (the default)
+    /// keeps the normal scheduler. Needs CAP_SYS_NICE; without it the run goes on under the
+    /// normal scheduler, with a warning.
+    #[serde(default)]
+    pub fifo_priority: u8,
+    /// Nice value, −20..=19 (e.g. 10 for the viewer: best effort, behind the control loop).
+    #[serde(default)]
+    pub nice: i32,
 }
 
 fn default_max_restarts() -> u32 {
@@ -91,6 +99,15 @@ pub struct RunRequest {
     pub out: Option<PathBuf>,
     /// Viewer mode, overriding the launch file's.
     pub viewer: Option<String>,
+    /// Sample every process's resident memory this often into RUN_DIR/rss.csv (the soak).
+    pub rss_every: Option<Duration>,
+}
+
+impl RunRequest {
+    /// A request for `launch` with everything else from the launch file.
+    pub fn new(launch: &Path) -> Self {
+        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None }
+    }
 }
 
 /// How one process ended.
@@ -136,6 +153,12 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
                 path.display(),
                 p.name
             );
+        }
+        if p.fifo_priority > 99 {
+            bail!("{}: process '{}', field `fifo_priority`: value {} is outside the allowed range 0..=99", path.display(), p.name, p.fifo_priority);
+        }
+        if !(-20..=19).contains(&p.nice) {
+            bail!("{}: process '{}', field `nice`: value {} is outside the allowed range -20..=19", path.display(), p.name, p.nice);
         }
         if p.max_restarts > 100 {
             bail!("{}: process '{}', field `max_restarts`: value {} is outside the allowed range 0..=100", path.display(), p.name, p.max_restarts);
@@ -232,6 +255,45 @@ struct Running {
     restarts: u32,
 }
 
+/// The launch file's scheduling for a started process: SCHED_FIFO (real-time clock only) and
+/// nice. Returns a warning when the system refused.
+fn apply_scheduling(pid: u32, spec: &ProcessSpec, clock: Clock) -> Option<String> {
+    let pid = pid as libc::pid_t;
+    let mut refused = Vec::new();
+    if spec.fifo_priority > 0 && clock == Clock::Realtime {
+        let param = libc::sched_param { sched_priority: i32::from(spec.fifo_priority) };
+        // SAFETY: sched_setscheduler on our own child with a valid parameter.
+        if unsafe { libc::sched_setscheduler(pid, libc::SCHED_FIFO, &param) } != 0 {
+            refused.push(format!("SCHED_FIFO priority {} ({})", spec.fifo_priority, std::io::Error::last_os_error()));
+        }
+    }
+    // SAFETY: setpriority on our own child.
+    if spec.nice != 0 && unsafe { libc::setpriority(libc::PRIO_PROCESS, pid as libc::id_t, spec.nice) } != 0 {
+        refused.push(format!("nice {} ({})", spec.nice, std::io::Error::last_os_error()));
+    }
+    (!refused.is_empty()).then(|| format!("{}: {} refused; it runs under the normal scheduler", spec.name, refused.join(", ")))
+}
+
+/// Pin this process (and so every child it starts) to all of the machine's cores; returns how many.
+pub fn pin_to_machine_cores() -> usize {
+    let n = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes within it.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for cpu in 0..n {
+            libc::CPU_SET(cpu, &mut set);
+        }
+        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+    }
+    n
+}
+
+/// Resident memory of a process, KiB (VmRSS), if it is running.
+fn rss_kib(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
 /// The child gets SIGTERM when the launcher dies, however it dies (even `kill -9`): no service
 /// outlives the launcher. (A launcher that died before the child set this up is caught by the
 /// parent-pid check.)
@@ -303,6 +365,10 @@ fn stop_all(processes: &mut [Running], grace: Duration) {
 /// The result of one run.
 pub struct RunResult {
     pub dir: PathBuf,
+    pub run_id: String,
+    /// iceoryx2 files the processes left behind (removed by the launcher), and those still there.
+    pub resources_removed: Vec<String>,
+    pub resources_left: Vec<String>,
     pub summary: serde_json::Value,
     pub failures: Vec<String>,
 }
@@ -397,6 +463,9 @@ pub fn run_once(
         command.args(&common).args(&extra).args(&spec.args).stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
         die_with_launcher(&mut command);
         let child = command.spawn().with_context(|| format!("cannot start process '{}' ({})", spec.name, binary.display()))?;
+        if let Some(warning) = apply_scheduling(child.id(), spec, clock) {
+            eprintln!("quadvtc run: warning: {warning}");
+        }
         Ok(Running { spec: spec.clone(), child, outcome: None, restarts: 0 })
     };
     let mut processes: Vec<Running> = Vec::new();
@@ -411,6 +480,16 @@ pub fn run_once(
         }
     }
     let mut ended: Vec<ProcessOutcome> = Vec::new();
+    let mut rss_log = match request.rss_every {
+        Some(_) => {
+            let path = dir.join("rss.csv");
+            let mut f = std::fs::File::create(&path).with_context(|| format!("cannot create {}", path.display()))?;
+            std::io::Write::write_all(&mut f, b"time_s,name,pid,rss_kib\n")?;
+            Some(f)
+        }
+        None => None,
+    };
+    let mut next_rss = Instant::now();
     eprintln!(
         "quadvtc run: {} processes started (run id {run_id}, {} clock, {} controller, {duration} s) -> {}",
         processes.len(),
@@ -447,6 +526,17 @@ pub fn run_once(
                 eprintln!("quadvtc run: stop requested; stopping every service");
                 failures.push("stopped by a signal before the end of the run".into());
                 break;
+            }
+            if let (Some(log), Some(every)) = (rss_log.as_mut(), request.rss_every) {
+                if Instant::now() >= next_rss {
+                    next_rss += every;
+                    let t = wall_start.elapsed().as_secs_f64();
+                    for p in processes.iter_mut().filter(|p| p.outcome.is_none()) {
+                        if let Some(kib) = rss_kib(p.child.id()) {
+                            std::io::Write::write_all(log, format!("{t:.3},{},{},{kib}\n", p.spec.name, p.child.id()).as_bytes())?;
+                        }
+                    }
+                }
             }
             let mut physics_done = false;
             for p in processes.iter_mut() {
@@ -505,8 +595,10 @@ pub fn run_once(
     let outcomes: Vec<ProcessOutcome> = ended.into_iter().chain(last).collect();
     // Nodes clean up after themselves; what a node leaves by design (the global management
     // segment) or a killed process leaves behind is removed here.
-    let leftover = remove_run_resources(&run_id);
-    eprintln!("quadvtc run: removed {leftover} iceoryx2 file(s) of run {run_id}; {} left", run_resources_left(&run_id).len());
+    let resources_removed = run_resources_left(&run_id);
+    remove_run_resources(&run_id);
+    let resources_left = run_resources_left(&run_id);
+    eprintln!("quadvtc run: removed {} iceoryx2 file(s) of run {run_id}; {} left", resources_removed.len(), resources_left.len());
 
     let summary = match summarise(&dir, &config, &robot, controller, clock, duration, wall_s, &outcomes) {
         Ok(s) => s,
@@ -515,7 +607,7 @@ pub fn run_once(
     };
     std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
-    Ok(RunResult { dir, summary, failures })
+    Ok(RunResult { dir, run_id, resources_removed, resources_left, summary, failures })
 }
 
 fn read_csv(path: &Path) -> Result<Vec<Vec<f64>>> {
@@ -574,6 +666,8 @@ fn summarise(
     .map(|v| v.unwrap_or(0))
     .sum();
     let sim_seconds = sim_ticks as f64 / config.control_rate;
+    let controller_stats = read_stats(dir, "controller");
+    let count = |v: &serde_json::Value, key: &str| v[key].as_u64().unwrap_or(0);
     Ok(serde_json::json!({
         "controller": controller_name(controller),
         "clock": clock_name(clock),
@@ -595,6 +689,17 @@ fn summarise(
         },
         "missed_ticks": physics["missed_ticks"].as_u64().unwrap_or(0),
         "seq_gaps": seq_gaps,
+        // Issue 6: the safe damping mode, as the controller and physics recorded it. Entries are
+        // episodes; reaction is in ticks from the last fresh input to safe damping (the slowest).
+        "safe_mode": {
+            "controller_ticks": count(&controller_stats, "safe_ticks"),
+            "controller_entries": count(&controller_stats, "mode_changes").div_ceil(2),
+            "controller_reaction_ticks": controller_stats["safe_reaction_ticks"],
+            "physics_ticks": count(&physics, "safe_ticks"),
+            "physics_entries": count(&physics, "safe_episodes"),
+            "physics_reaction_ticks": physics["safe_reaction_ticks"],
+            "gait_restarts": count(&read_stats(dir, "planner"), "gait_restarts"),
+        },
         "wall_s": wall_s,
         "realtime_factor": if wall_s > 0.0 { sim_seconds / wall_s } else { 0.0 },
         "processes": outcomes.iter().map(|o| serde_json::json!({ "name": o.name, "pid": o.pid, "exit_code": o.exit_code })).collect::<Vec<_>>(),

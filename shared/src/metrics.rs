@@ -149,3 +149,83 @@ mod tests {
         assert_eq!(percentile(&[], 0.5), 0.0);
     }
 }
+
+/// Latencies in 1-µs bins up to 20 ms (and an overflow bin), with the exact maximum: percentiles
+/// of a run of any length in fixed memory.
+#[derive(Debug, Clone)]
+pub struct LatencyHistogram {
+    bins: Vec<u64>,
+    count: u64,
+    max_ns: u64,
+}
+
+impl Default for LatencyHistogram {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl LatencyHistogram {
+    /// Bins of 1 µs from 0 to 20 ms; later ones fall in the last bin.
+    pub const BINS: usize = 20_000;
+
+    pub fn new() -> Self {
+        LatencyHistogram { bins: vec![0; Self::BINS + 1], count: 0, max_ns: 0 }
+    }
+
+    pub fn record_ns(&mut self, ns: u64) {
+        self.bins[((ns / 1000) as usize).min(Self::BINS)] += 1;
+        self.count += 1;
+        self.max_ns = self.max_ns.max(ns);
+    }
+
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+
+    /// The `p`-quantile (0..=1), µs: the middle of its 1-µs bin (the exact maximum for p = 1,
+    /// and never above it); 0 when empty.
+    pub fn percentile_us(&self, p: f64) -> f64 {
+        if self.count == 0 {
+            return 0.0;
+        }
+        let max_us = self.max_ns as f64 / 1e3;
+        if p >= 1.0 {
+            return max_us;
+        }
+        // The same rank as sorting every sample and taking index round((n − 1)·p).
+        let rank = ((self.count - 1) as f64 * p.max(0.0)).round() as u64;
+        let mut seen = 0;
+        for (i, &n) in self.bins.iter().enumerate() {
+            seen += n;
+            if seen > rank {
+                return (i as f64 + 0.5).min(max_us);
+            }
+        }
+        max_us
+    }
+}
+
+#[cfg(test)]
+mod latency_tests {
+    use super::LatencyHistogram;
+
+    #[test]
+    fn percentiles_agree_with_sorting_to_the_bin() {
+        let mut h = LatencyHistogram::new();
+        let samples: Vec<u64> = (0..10_000u64).map(|i| 50_000 + (i * 7919) % 300_000).collect();
+        for &s in &samples {
+            h.record_ns(s);
+        }
+        let mut sorted = samples.clone();
+        sorted.sort_unstable();
+        for p in [0.0, 0.5, 0.99, 0.999] {
+            let exact = sorted[((sorted.len() - 1) as f64 * p).round() as usize] as f64 / 1e3;
+            assert!((h.percentile_us(p) - exact).abs() <= 0.5 + 1e-9, "p{p}: {} vs {exact}", h.percentile_us(p));
+        }
+        assert_eq!(h.percentile_us(1.0), *sorted.last().unwrap() as f64 / 1e3);
+        h.record_ns(60_000_000);
+        assert_eq!(h.percentile_us(1.0), 60_000.0, "beyond the bins the maximum is still exact");
+        assert_eq!(LatencyHistogram::new().percentile_us(0.5), 0.0);
+    }
+}

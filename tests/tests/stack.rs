@@ -39,10 +39,11 @@ fn process_alive(pid: u64) -> bool {
         && std::fs::read_to_string(format!("/proc/{pid}/stat")).map(|s| !s.contains(") Z ")).unwrap_or(false)
 }
 
-const KEYS: [&str; 19] = [
+/// Issue 3's 19 keys, and issue 6's `safe_mode`.
+const KEYS: [&str; 20] = [
     "controller", "clock", "duration_s", "sim_ticks", "fell", "pitch_p2p_deg", "roll_p2p_deg", "yaw_drift_deg", "pitch_max_abs_deg",
     "roll_max_abs_deg", "travel_m", "ideal_travel_m", "estimator_attitude_rmse_deg", "latency_us", "missed_ticks", "seq_gaps", "wall_s",
-    "realtime_factor", "processes",
+    "realtime_factor", "processes", "safe_mode",
 ];
 
 #[test]
@@ -63,6 +64,9 @@ fn four_processes_lockstep_deterministic_and_clean() {
     assert_eq!(s["sim_ticks"], 2000);
     assert_eq!(s["seq_gaps"], 0);
     assert_eq!(s["missed_ticks"], 0);
+    assert_eq!(s["safe_mode"]["controller_ticks"], 0, "lockstep never goes stale: {s}");
+    assert_eq!(s["safe_mode"]["physics_entries"], 0);
+    assert_eq!(s["safe_mode"]["gait_restarts"], 0);
     // Four distinct OS processes of four binaries for the control loop (and the viewer's), all
     // exited cleanly.
     let processes = s["processes"].as_array().unwrap();

@@ -112,11 +112,22 @@ fn count_files(dir: &std::path::Path) -> usize {
         .unwrap_or(0)
 }
 
+fn list_files(dir: &std::path::Path, out: &mut Vec<String>) {
+    for entry in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        if entry.path().is_dir() {
+            list_files(&entry.path(), out);
+        } else {
+            out.push(entry.path().display().to_string());
+        }
+    }
+}
+
 /// Every iceoryx2 file of the run still present (for tests and the summary).
 pub fn run_resources_left(run_id: &str) -> Vec<String> {
     let mut left = Vec::new();
     let root = run_root(run_id);
-    if root.exists() {
+    list_files(&root, &mut left);
+    if root.exists() && left.is_empty() {
         left.push(root.display().to_string());
     }
     let prefix = run_prefix(run_id);

@@ -55,7 +55,8 @@ fn run(args: ServiceArgs) -> Result<()> {
     let ticks = (duration / dt).round() as u64;
     let mut commands = Vec::with_capacity(16);
     let mut torques = [0.0; 12];
-    let mut latencies_ns: Vec<u64> = Vec::with_capacity(ticks as usize);
+    // A fixed histogram, not a list of every latency: memory stays flat however long the run.
+    let mut latencies = quadvtc_shared::metrics::LatencyHistogram::new();
     let (mut late, mut missed, mut stale_commands, mut resent) = (0u64, 0u64, 0u64, 0u64);
     let (mut ticks_without_command, mut safe_ticks, mut safe_reaction) = (0u64, 0u64, None::<u64>);
     let (mut safe_episodes, mut in_safe_mode) = (0u64, false);
@@ -84,7 +85,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             for c in &commands {
                 if c.header.tick == tick {
                     answered = true;
-                    latencies_ns.push(monotonic_ns().saturating_sub(sent_ns));
+                    latencies.record_ns(monotonic_ns().saturating_sub(sent_ns));
                 } else if c.header.tick < tick {
                     stale_commands += 1;
                 }
@@ -173,14 +174,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     }
     truth_log.finish()?;
     let wall = wall_start.elapsed().as_secs_f64();
-    latencies_ns.sort_unstable();
-    let percentile = |p: f64| -> f64 {
-        if latencies_ns.is_empty() {
-            return 0.0;
-        }
-        let i = ((latencies_ns.len() - 1) as f64 * p).round() as usize;
-        latencies_ns[i] as f64 / 1e3
-    };
+    let percentile = |p: f64| latencies.percentile_us(p);
     let stats = serde_json::json!({
         "service": "physics",
         "ticks": sim_ticks(&sim, dt),

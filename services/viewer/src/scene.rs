@@ -18,6 +18,9 @@ use quadvtc_shared::robot::{origin_pose, LegId, RobotModel};
 
 const JOINTS: [&str; 3] = ["side_swing", "hip", "knee"];
 
+/// Points of the body trail: the last 30 s at 10 Hz.
+const TRAIL_POINTS: usize = 300;
+
 pub struct Scene {
     rec: rerun::RecordingStream,
     robot: RobotModel,
@@ -194,6 +197,11 @@ impl Scene {
                 .collect();
             self.log("world/feet/actual", &rerun::Points3D::new(feet).with_colors(colors).with_radii([0.008f32]));
             if tick.is_multiple_of(self.frame_every * 10) {
+                // The last TRAIL_POINTS points only: the whole path re-logged at 10 Hz would make
+                // the recording grow with the square of the run length.
+                if self.trail.len() == TRAIL_POINTS {
+                    self.trail.remove(0);
+                }
                 self.trail.push([t.body_position[0] as f32, t.body_position[1] as f32, t.body_position[2] as f32]);
                 let trail = self.trail.clone();
                 self.log("world/body_trail", &rerun::LineStrips3D::new([trail]).with_colors([rerun::Color::from_rgb(60, 90, 200)]));
