@@ -7,6 +7,7 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
+use quadvtc_ipc::faults::{check_faults, Fault, FaultKind};
 use quadvtc_ipc::{claim_run, sweep_stale_runs, Clock, ControllerKind};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
@@ -34,6 +35,9 @@ pub struct LaunchFile {
     #[serde(default = "default_viewer")]
     pub viewer: String,
     pub process: Vec<ProcessSpec>,
+    /// Faults to inject (see `quadvtc_ipc::faults`): none by default.
+    #[serde(default)]
+    pub fault: Vec<Fault>,
 }
 
 fn default_viewer() -> String {
@@ -146,6 +150,12 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
         }
     }
     check_viewer_mode(&launch.viewer).map_err(|e| anyhow!("{}: field `viewer`: {e}", path.display()))?;
+    check_faults(&launch.fault).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    for f in &launch.fault {
+        if !launch.process.iter().any(|p| p.name == f.process) {
+            bail!("{}: a {:?} fault names process '{}', which the launch file does not start", path.display(), f.kind, f.process);
+        }
+    }
     for p in &launch.process {
         if p.restart == Restart::OnFailure && !["estimator", "planner", "controller"].contains(&p.name.as_str()) {
             bail!(
@@ -345,6 +355,8 @@ fn describe(outcome: &ProcessOutcome) -> String {
 fn stop_all(processes: &mut [Running], grace: Duration) {
     for p in processes.iter() {
         p.signal(libc::SIGTERM);
+        // A paused process (fault injection) must run to see its SIGTERM.
+        p.signal(libc::SIGCONT);
     }
     let start = Instant::now();
     while processes.iter_mut().any(|p| p.poll().is_none()) {
@@ -441,6 +453,12 @@ pub fn run_once(
         "--expect-viewers".into(),
         viewers.to_string(),
     ];
+    let mut common = common;
+    if !launch.fault.is_empty() {
+        let path = dir.join("faults.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&launch.fault)?).with_context(|| format!("cannot write {}", path.display()))?;
+        common.extend(["--faults".to_string(), path.display().to_string()]);
+    }
     let wall_start = Instant::now();
     let spawn = |spec: &ProcessSpec, append_log: bool| -> Result<Running> {
         let log_path = dir.join(format!("{}.log", spec.name));
@@ -490,6 +508,8 @@ pub fn run_once(
         None => None,
     };
     let mut next_rss = Instant::now();
+    // Pauses (SIGSTOP/SIGCONT), timed from the moment the stack is ready: (fault, stopped, done).
+    let mut pauses: Vec<(Fault, bool, bool)> = launch.fault.iter().filter(|f| f.kind == FaultKind::Pause).map(|f| (f.clone(), false, false)).collect();
     eprintln!(
         "quadvtc run: {} processes started (run id {run_id}, {} clock, {} controller, {duration} s) -> {}",
         processes.len(),
@@ -520,6 +540,7 @@ pub fn run_once(
 
     // Run: physics owns the clock; the others end when their upstream leaves.
     let mut warned: Vec<String> = Vec::new();
+    let ready_at = Instant::now();
     if failures.is_empty() {
         loop {
             if STOP.load(Ordering::SeqCst) {
@@ -536,6 +557,19 @@ pub fn run_once(
                             std::io::Write::write_all(log, format!("{t:.3},{},{},{kib}\n", p.spec.name, p.child.id()).as_bytes())?;
                         }
                     }
+                }
+            }
+            let since_ready = ready_at.elapsed().as_secs_f64();
+            for (fault, stopped, done) in pauses.iter_mut().filter(|p| !p.2) {
+                let Some(target) = processes.iter().find(|p| p.spec.name == fault.process && p.outcome.is_none()) else { continue };
+                if !*stopped && since_ready >= fault.from_s {
+                    target.signal(libc::SIGSTOP);
+                    *stopped = true;
+                    eprintln!("quadvtc run: fault: paused {} (pid {}) at {since_ready:.3} s", fault.process, target.child.id());
+                } else if *stopped && since_ready >= fault.until_s {
+                    target.signal(libc::SIGCONT);
+                    *done = true;
+                    eprintln!("quadvtc run: fault: resumed {} (pid {}) at {since_ready:.3} s", fault.process, target.child.id());
                 }
             }
             let mut physics_done = false;
@@ -704,4 +738,59 @@ fn summarise(
         "realtime_factor": if wall_s > 0.0 { sim_seconds / wall_s } else { 0.0 },
         "processes": outcomes.iter().map(|o| serde_json::json!({ "name": o.name, "pid": o.pid, "exit_code": o.exit_code })).collect::<Vec<_>>(),
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn shipped() -> String {
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("trot.toml")).unwrap()
+    }
+
+    fn junk() -> impl Strategy<Value = String> {
+        prop_oneof![
+            Just("nan".to_string()),
+            Just("-1".to_string()),
+            Just("1e999".to_string()),
+            Just("\"on-failure\"".to_string()),
+            Just("\"sometimes\"".to_string()),
+            Just("[]".to_string()),
+            Just("true".to_string()),
+            any::<i64>().prop_map(|v| v.to_string()),
+            "[ -~]{0,10}",
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        /// One value of the shipped launch file replaced, or an extra key added to a process:
+        /// loaded, or refused with the file's name — never a panic.
+        #[test]
+        fn a_mutated_launch_file_is_loaded_or_refused_by_name(pick in any::<prop::sample::Index>(), value in junk(), extra in prop::option::of("(restart|max_restarts|fifo_priority|nice|critical|colour)")) {
+            let text = shipped();
+            let lines: Vec<&str> = text.lines().collect();
+            let assignments: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ") && !lines[i].starts_with('#')).collect();
+            let i = assignments[pick.index(assignments.len())];
+            let key = lines[i].split(" = ").next().unwrap().to_string();
+            let mut out: Vec<String> = lines.iter().enumerate().map(|(j, l)| if j == i { format!("{key} = {value}") } else { l.to_string() }).collect();
+            if let Some(extra) = extra {
+                let at = out.iter().rposition(|l| l.starts_with("name = ")).unwrap();
+                out.insert(at + 1, format!("{extra} = {value}"));
+            }
+            let dir = std::env::temp_dir().join(format!("quadvtc-launch-prop-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let path = dir.join("mutated.toml");
+            std::fs::write(&path, out.join("\n")).unwrap();
+            match load_launch_file(&path) {
+                Ok(l) => {
+                    prop_assert!(l.peer_timeout_s.is_finite() && l.peer_timeout_s > 0.0);
+                    prop_assert!(l.process.iter().all(|p| p.fifo_priority <= 99 && (-20..=19).contains(&p.nice)));
+                }
+                Err(e) => prop_assert!(e.to_string().contains("mutated.toml"), "{e}"),
+            }
+        }
+    }
 }

@@ -288,9 +288,13 @@ impl Estimate {
         finite("Estimate", "body_velocity", &self.body_velocity)?;
         finite("Estimate", "body_height", &[self.body_height])?;
         let [x, y, z, w] = self.attitude_xyzw;
-        let q = nalgebra::Quaternion::new(w, x, y, z);
-        if q.norm() < 1e-6 {
-            return Err(InvalidSample { topic: "Estimate", field: "attitude_xyzw", index: 0, value: q.norm() });
+        // Scaled by its largest component first: a finite quaternion whose norm would overflow
+        // (1e200 components) is still a rotation, and must not become NaN.
+        let scale = self.attitude_xyzw.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+        let q = nalgebra::Quaternion::new(w, x, y, z) / if scale > 0.0 { scale } else { 1.0 };
+        let norm = q.norm() * scale;
+        if norm < 1e-6 {
+            return Err(InvalidSample { topic: "Estimate", field: "attitude_xyzw", index: 0, value: norm });
         }
         Ok(StateEstimate {
             attitude: UnitQuaternion::from_quaternion(q),

@@ -194,3 +194,52 @@ fn killing_the_launcher_leaves_no_service_running_and_the_next_run_starts_clean(
     assert!(!Path::new(&format!("/tmp/quadvtc-iox2/{run_id}")).exists());
     assert!(std::fs::read_dir("/dev/shm").unwrap().flatten().all(|e| !e.file_name().to_string_lossy().starts_with(&format!("qv{run_id}_"))));
 }
+
+/// Mode bits of a path (permissions only).
+fn mode_of(path: &Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::metadata(path).unwrap().permissions().mode() & 0o7777
+}
+
+#[test]
+fn iceoryx2_resources_are_owner_only() {
+    let _slot = realtime_slot();
+    let dir = temp_dir("owner-only");
+    let mut child = Command::new(bin("quadvtc"))
+        .args(["run", "--clock", "realtime", "--duration", "3", "--viewer", "none", "--out", dir.to_str().unwrap()])
+        .current_dir(repo_root())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(child.stderr.take().unwrap()));
+    let mut run_id = None;
+    for line in lines.by_ref() {
+        let line = line.unwrap();
+        if let Some(rest) = line.split("run id ").nth(1) {
+            run_id = rest.split(',').next().map(str::to_string);
+        }
+        if line.contains("all services ready") {
+            break;
+        }
+    }
+    let run_id = run_id.expect("the launcher names the run id");
+    let root = std::path::PathBuf::from(format!("/tmp/quadvtc-iox2/{run_id}"));
+    assert_eq!(mode_of(&root), 0o700, "the run's root is owner-only");
+    let mut files = Vec::new();
+    let mut stack = vec![root.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            if e.path().is_dir() { stack.push(e.path()) } else { files.push(e.path()) }
+        }
+    }
+    let segments: Vec<_> = std::fs::read_dir("/dev/shm").unwrap().flatten().map(|e| e.path()).filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(&format!("qv{run_id}_"))).collect();
+    assert!(segments.len() >= 10, "the run's shared-memory segments: {segments:?}");
+    for f in files.iter().chain(&segments) {
+        assert_eq!(mode_of(f) & 0o077, 0, "{} is {:o}: readable or writable by others", f.display(), mode_of(f));
+    }
+    for line in lines {
+        line.unwrap();
+    }
+    assert!(child.wait().unwrap().success());
+}

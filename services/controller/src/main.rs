@@ -5,7 +5,7 @@ use anyhow::{anyhow, Result};
 use clap::Parser;
 use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Clock, ControllerKind, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::controller::{Controller, ControllerMode};
+use quadvtc_shared::controller::{Controller, ControllerMode, FrozenSensorDetector};
 use quadvtc_shared::messages::{mode, Command, Sensors, Setpoint};
 use quadvtc_shared::robot::RobotModel;
 use quadvtc_shared::vtc::VtcGains;
@@ -62,6 +62,9 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut last_answer = LastAnswer::<Command>::default();
     let (mut watchdog_ticks, mut mode_changes, mut in_safe_mode) = (0u64, 0u64, false);
     let mut last_reaction: Option<u64> = None;
+    let mut faults = args.faults_for("controller")?;
+    let mut frozen = FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0);
+    let mut frozen_ticks = 0u64;
     let ended = serve(&args.run_id, &waitset, poll, peer_timeout, || sensors_in.publishers() > 0, || {
         sensors_buf.clear();
         setpoint_buf.clear();
@@ -116,8 +119,21 @@ fn run(args: ServiceArgs) -> Result<()> {
             };
             pending.pop_front();
             let start = monotonic_ns();
+            let t = sensors.header.sim_time;
             let (torques, m) = match setpoint {
-                Some(p) => controller.step(&p.q_desired, &p.rate_desired, &sensors.joint_angles, &sensors.joint_rates),
+                // A sensor repeating itself bit for bit (a hung sensor board) is stale input: the
+                // safe damping torque, on the last rates it reported.
+                _ if frozen.frozen(&sensors.gyro, &sensors.accel) => {
+                    frozen_ticks += 1;
+                    (controller.safe_torque(&sensors.joint_rates), ControllerMode::SafeDamping)
+                }
+                Some(p) => {
+                    let mut q_desired = p.q_desired;
+                    if faults.nan_now(t) {
+                        q_desired[0] = f64::NAN;
+                    }
+                    controller.step(&q_desired, &p.rate_desired, &sensors.joint_angles, &sensors.joint_rates)
+                }
                 None => {
                     watchdog_ticks += 1;
                     (controller.safe_torque(&sensors.joint_rates), ControllerMode::SafeDamping)
@@ -150,7 +166,14 @@ fn run(args: ServiceArgs) -> Result<()> {
                 answers_sensors_seq: sensors.header.seq,
                 ..Default::default()
             };
-            command_out.send(command, tick, sensors.header.sim_time)?;
+            if let Some(delay) = faults.delay_now(t) {
+                std::thread::sleep(delay);
+            }
+            if faults.drop_now(t) {
+                command_out.lose_one();
+            } else {
+                command_out.send(command, tick, sensors.header.sim_time)?;
+            }
             last_answer.record(tick, command);
             answered += 1;
             let counters = TelemetryCounters {
@@ -183,6 +206,8 @@ fn run(args: ServiceArgs) -> Result<()> {
             "watchdog_ticks": watchdog_ticks,
             "mode_changes": mode_changes,
             "safe_reaction_ticks": last_reaction,
+            "frozen_sensor_ticks": frozen_ticks,
+            "faults_applied": faults.applied,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;

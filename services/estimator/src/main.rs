@@ -42,6 +42,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let waitset = new_waitset()?;
     let _guard = waitset.attach_notification(sensors_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
 
+    let mut faults = args.faults_for("estimator")?;
     let mut samples = Vec::with_capacity(16);
     let mut last_reading: Option<SensorReading> = None;
     let mut last_answer = LastAnswer::<Estimate>::default();
@@ -78,7 +79,11 @@ fn run(args: ServiceArgs) -> Result<()> {
             let start = monotonic_ns();
             let state = estimator.step(&robot, &reading, dt);
             let msg = Estimate::from_state(Default::default(), &state);
-            estimate_out.send(msg, s.header.tick, s.header.sim_time)?;
+            if faults.drop_now(s.header.sim_time) {
+                estimate_out.lose_one();
+            } else {
+                estimate_out.send(msg, s.header.tick, s.header.sim_time)?;
+            }
             last_answer.record(s.header.tick, msg);
             let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
             telemetry.tick(s.header.tick, s.header.sim_time, monotonic_ns() - start, counters)?;
@@ -111,6 +116,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "sensors_seq_gaps": sensors_in.seq_gaps(),
             "invalid_samples": invalid,
             "repeated_inputs": repeats,
+            "faults_applied": faults.applied,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;

@@ -6,6 +6,8 @@
 //! [`Inbox`]es, then loop: wait on a WaitSet over its inboxes' listeners, take the inputs of the
 //! tick, step the library code, send.
 
+pub mod faults;
+
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
@@ -71,6 +73,16 @@ pub struct ServiceArgs {
     /// Viewer processes in the run: physics waits for them to subscribe to Truth before tick 0
     #[arg(long, default_value_t = 0)]
     pub expect_viewers: usize,
+    /// Faults to inject (JSON written by the launcher from the launch file's [[fault]] tables)
+    #[arg(long)]
+    pub faults: Option<PathBuf>,
+}
+
+impl ServiceArgs {
+    /// The faults addressed to `process`.
+    pub fn faults_for(&self, process: &str) -> Result<faults::Faults> {
+        faults::Faults::load(self.faults.as_deref(), process)
+    }
 }
 
 /// Where a run's iceoryx2 files live: short, as iceoryx2 wants (< ~64 characters).
@@ -236,6 +248,12 @@ impl<T: Stamped> Outbox<T> {
         Ok(())
     }
 
+    /// Lose the next sample (fault injection): its sequence number is used and nothing is sent,
+    /// so the receivers see a gap as they would after a real loss.
+    pub fn lose_one(&mut self) {
+        self.next_seq += 1;
+    }
+
     /// Subscribers currently connected to this topic.
     pub fn subscribers(&self) -> usize {
         self.pubsub.dynamic_config().number_of_subscribers()
@@ -334,10 +352,34 @@ pub fn run_owner_file(run_id: &str) -> PathBuf {
 }
 
 /// Claim a run for this process (see [`run_owner_file`]).
+///
+/// The run's iceoryx2 root is created here, owner-only (0700), before any node: nothing of the
+/// run is reachable by another user. The shared parent is world-writable with the sticky bit,
+/// like /tmp, so that every user's runs can live in it.
 pub fn claim_run(run_id: &str) -> Result<()> {
+    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    let parent = std::path::Path::new("/tmp/quadvtc-iox2");
+    if !parent.exists() {
+        std::fs::DirBuilder::new().recursive(true).create(parent).context("cannot create /tmp/quadvtc-iox2")?;
+        let _ = std::fs::set_permissions(parent, std::fs::Permissions::from_mode(0o1777));
+    }
+    let root = run_root(run_id);
+    std::fs::DirBuilder::new().mode(0o700).create(&root).with_context(|| format!("cannot create the run's iceoryx2 root {}", root.display()))?;
+    std::fs::set_permissions(&root, std::fs::Permissions::from_mode(0o700)).with_context(|| format!("cannot make {} owner-only", root.display()))?;
     let path = run_owner_file(run_id);
-    std::fs::create_dir_all("/tmp/quadvtc-iox2").context("cannot create /tmp/quadvtc-iox2")?;
-    std::fs::write(&path, std::process::id().to_string()).with_context(|| format!("cannot write {}", path.display()))
+    std::fs::write(&path, std::process::id().to_string()).with_context(|| format!("cannot write {}", path.display()))?;
+    // iceoryx2 makes its global management segment world-writable (for nodes of other users);
+    // a run of ours has one user. A node created and dropped here brings the segment into being
+    // before any service, and it is narrowed to 0600 (it outlives the node).
+    drop(open_node(run_id, "launcher")?);
+    let prefix = run_prefix(run_id);
+    for entry in std::fs::read_dir("/dev/shm").into_iter().flatten().flatten() {
+        if entry.file_name().to_string_lossy().starts_with(&prefix) {
+            std::fs::set_permissions(entry.path(), std::fs::Permissions::from_mode(0o600))
+                .with_context(|| format!("cannot make {} owner-only", entry.path().display()))?;
+        }
+    }
+    Ok(())
 }
 
 fn process_alive(pid: i32) -> bool {
@@ -466,7 +508,9 @@ pub fn wait_once(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake> {
         )
         .map_err(|e| anyhow!("waitset: {e:?}"))?;
     Ok(match result {
-        iceoryx2::waitset::WaitSetRunResult::TerminationRequest | iceoryx2::waitset::WaitSetRunResult::Interrupt => Wake::Terminate,
+        iceoryx2::waitset::WaitSetRunResult::TerminationRequest => Wake::Terminate,
+        // Another signal cut the wait short (SIGCONT after a pause, for one): wait again.
+        iceoryx2::waitset::WaitSetRunResult::Interrupt if !notified => Wake::Timeout,
         _ if notified => Wake::Notified,
         _ => Wake::Timeout,
     })

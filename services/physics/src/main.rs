@@ -55,6 +55,10 @@ fn run(args: ServiceArgs) -> Result<()> {
     let ticks = (duration / dt).round() as u64;
     let mut commands = Vec::with_capacity(16);
     let mut torques = [0.0; 12];
+    // The mode of the command whose torques are applied; a SAFE command is carried out by the
+    // drives themselves: damping on their own encoders' rates, not on what the controller saw
+    // (which may be stale: a frozen sensor board).
+    let (mut applied_mode, mut drive_damping_ticks) = (quadvtc_shared::messages::mode::STAND, 0u64);
     // A fixed histogram, not a list of every latency: memory stays flat however long the run.
     let mut latencies = quadvtc_shared::metrics::LatencyHistogram::new();
     let (mut late, mut missed, mut stale_commands, mut resent) = (0u64, 0u64, 0u64, 0u64);
@@ -66,14 +70,28 @@ fn run(args: ServiceArgs) -> Result<()> {
     let wall_start = Instant::now();
     let mut terminated = false;
     let mut last_answered: Option<u64> = None;
+    let mut faults = args.faults_for("physics")?;
+    let mut last_sensors: Option<Sensors> = None;
+    let mut sensors_lost = 0u64;
     for tick in 0..ticks {
         let deadline = wall_start + Duration::from_secs_f64((tick + 1) as f64 * dt);
         let truth = sim.truth();
         let reading = sensor_model.read(&truth);
         truth_log.write(tick, &truth)?;
         truth_out.send(quadvtc_physics::truth_message(&truth), tick, truth.time)?;
-        let sensors_msg = Sensors::from_reading(Default::default(), &reading);
-        sensors_out.send(sensors_msg, tick, truth.time)?;
+        let mut sensors_msg = Sensors::from_reading(Default::default(), &reading);
+        if faults.freeze_now(truth.time) {
+            if let Some(previous) = last_sensors {
+                sensors_msg = previous;
+            }
+        }
+        last_sensors = Some(sensors_msg);
+        if faults.drop_now(truth.time) {
+            sensors_out.lose_one();
+            sensors_lost += 1;
+        } else {
+            sensors_out.send(sensors_msg, tick, truth.time)?;
+        }
         let sent_ns = monotonic_ns();
 
         // Wait for the Command that answers this tick.
@@ -91,6 +109,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
                 if c.torques.iter().all(|t| t.is_finite()) {
                     torques = c.torques;
+                    applied_mode = c.mode;
                 }
                 last_answered = Some(c.header.tick);
             }
@@ -158,6 +177,9 @@ fn run(args: ServiceArgs) -> Result<()> {
             }
             safe_ticks += 1;
             torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
+        } else if applied_mode == quadvtc_shared::messages::mode::SAFE {
+            drive_damping_ticks += 1;
+            torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
         }
         let step_start = monotonic_ns();
         sim.step(&torques);
@@ -185,9 +207,12 @@ fn run(args: ServiceArgs) -> Result<()> {
         "missed_ticks": missed,
         "stale_commands": stale_commands,
         "sensors_resent": resent,
+        "sensors_lost_by_fault": sensors_lost,
+        "faults_applied": faults.applied,
         "safe_ticks": safe_ticks,
         "safe_reaction_ticks": safe_reaction,
         "safe_episodes": safe_episodes,
+        "drive_damping_ticks": drive_damping_ticks,
         "command_seq_gaps": command_in.seq_gaps(),
         "commands_received": command_in.received(),
         "mean_step_us": step_ns_total as f64 / 1e3 / sim_ticks(&sim, dt).max(1) as f64,

@@ -48,6 +48,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut samples = Vec::with_capacity(16);
     let mut commands = Vec::with_capacity(16);
     let mut supervisor = GaitSupervisor::new();
+    let mut faults = args.faults_for("planner")?;
     let (mut ik_failures, mut invalid, mut repeats) = (0u64, 0u64, 0u64);
     let mut last_answer = LastAnswer::<Setpoint>::default();
     let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || estimate_in.publishers() > 0 || physics_running(&args.run_id), || {
@@ -103,7 +104,11 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
             };
             let setpoint = Setpoint::from_plan(Default::default(), &plan);
-            setpoint_out.send(setpoint, e.header.tick, e.header.sim_time)?;
+            if faults.drop_now(e.header.sim_time) {
+                setpoint_out.lose_one();
+            } else {
+                setpoint_out.send(setpoint, e.header.tick, e.header.sim_time)?;
+            }
             last_answer.record(e.header.tick, setpoint);
             let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
             telemetry.tick(e.header.tick, e.header.sim_time, monotonic_ns() - start, counters)?;
@@ -122,6 +127,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "ik_failures": ik_failures,
             "repeated_inputs": repeats,
             "gait_restarts": supervisor.restarts,
+            "faults_applied": faults.applied,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;
