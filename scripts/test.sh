@@ -4,5 +4,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install-rerun-cli.sh
-cargo build --release --workspace
+# --all-targets: the binaries are built with the same dependency features as the tests (the
+# dev-dependency proptest turns on getrandom's `std`, which would otherwise rebuild rerun's
+# dependency tree a second time for the test build: +4 min on 2 cores).
+cargo build --release --workspace --all-targets
 cargo test --release --workspace

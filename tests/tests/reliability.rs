@@ -2,7 +2,7 @@
 //! launcher killed outright.
 
 use quadvtc_tests::{bin, launch_file, pid_of, realtime_slot, repo_root, temp_dir, wait_for_pid};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -108,11 +108,13 @@ fn truth_x(dir: &Path) -> Vec<(f64, f64)> {
         .collect()
 }
 
-#[test]
-fn a_killed_controller_restarts_and_the_gait_resumes_from_a_stand() {
+/// A 6-s real-time run with `restart = "on-failure"` on `victim`, killed with SIGKILL after 2 s:
+/// the run succeeds, the launcher says what it did, both incarnations are listed, the robot
+/// stands and walks again over the last 1.5 s. Returns the run directory.
+fn killed_and_restarted(victim: &str) -> PathBuf {
     let _slot = realtime_slot();
-    let dir = temp_dir("restart-controller");
-    let launch = launch_file(&dir, "duration_s = 6.0\nviewer = \"none\"", &[("controller", "restart = \"on-failure\"")]);
+    let dir = temp_dir(&format!("restart-{victim}"));
+    let launch = launch_file(&dir, "duration_s = 6.0\nviewer = \"none\"", &[(victim, "restart = \"on-failure\"")]);
     let out = dir.join("run");
     let mut child = Command::new(bin("quadvtc"))
         .args(["run", "--launch", launch.to_str().unwrap(), "--out", out.to_str().unwrap()])
@@ -121,26 +123,22 @@ fn a_killed_controller_restarts_and_the_gait_resumes_from_a_stand() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let pid = wait_for_pid("quadvtc-controller", out.to_str().unwrap(), Duration::from_secs(10));
+    let pid = wait_for_pid(&format!("quadvtc-{victim}"), out.to_str().unwrap(), Duration::from_secs(10));
     std::thread::sleep(Duration::from_millis(2000));
     assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
     let killed_at = Instant::now();
     let status = child.wait().unwrap();
     let stderr = read_stderr(&mut child);
     assert!(status.success(), "a restarted process does not fail the run: {stderr}");
-    assert!(stderr.contains(&format!("controller (pid {pid}) was killed by signal 9; restarting it (1 of at most 3)")), "{stderr}");
+    assert!(stderr.contains(&format!("{victim} (pid {pid}) was killed by signal 9; restarting it (1 of at most 3)")), "{stderr}");
     assert!(killed_at.elapsed() > Duration::from_secs(2), "the run went on after the kill");
 
     let summary = json(&out.join("summary.json"));
-    let controllers: Vec<&serde_json::Value> = summary["processes"].as_array().unwrap().iter().filter(|p| p["name"] == "controller").collect();
-    assert_eq!(controllers.len(), 2, "both incarnations are listed: {summary}");
-    assert_eq!(controllers[0]["pid"], pid);
-    assert!(controllers[0]["exit_code"].is_null() && controllers[1]["exit_code"] == 0, "{summary}");
+    let incarnations: Vec<&serde_json::Value> = summary["processes"].as_array().unwrap().iter().filter(|p| p["name"] == victim).collect();
+    assert_eq!(incarnations.len(), 2, "both incarnations are listed: {summary}");
+    assert_eq!(incarnations[0]["pid"], pid);
+    assert!(incarnations[0]["exit_code"].is_null() && incarnations[1]["exit_code"] == 0, "{summary}");
     assert_eq!(summary["fell"], false, "{summary}");
-    let physics = json(&out.join("physics.stats.json"));
-    assert!(physics["safe_reaction_ticks"].as_u64().unwrap() <= 3, "physics damps within 3 ticks: {physics}");
-    let planner = json(&out.join("planner.stats.json"));
-    assert!(planner["gait_restarts"].as_u64().unwrap() >= 1, "the gait began again: {planner}");
 
     // The gait resumed: over the last 1.5 s (well after the restart and the 0.5-s stand) the body
     // walks forward at a good part of the planned speed (S / T = 0.06 m/s).
@@ -149,6 +147,34 @@ fn a_killed_controller_restarts_and_the_gait_resumes_from_a_stand() {
     let from = rows.iter().find(|r| r.0 >= end.0 - 1.5).unwrap();
     let speed = (end.1 - from.1) / (end.0 - from.0);
     assert!(speed > 0.03, "walking again at {speed:.3} m/s");
+    out
+}
+
+#[test]
+fn a_killed_controller_restarts_and_the_gait_resumes_from_a_stand() {
+    let out = killed_and_restarted("controller");
+    let physics = json(&out.join("physics.stats.json"));
+    assert!(physics["safe_reaction_ticks"].as_u64().unwrap() <= 3, "physics damps within 3 ticks: {physics}");
+    let planner = json(&out.join("planner.stats.json"));
+    assert!(planner["gait_restarts"].as_u64().unwrap() >= 1, "the gait began again: {planner}");
+}
+
+#[test]
+fn a_killed_estimator_restarts_and_the_gait_resumes_from_a_stand() {
+    let out = killed_and_restarted("estimator");
+    let controller = json(&out.join("controller.stats.json"));
+    assert!(controller["safe_reaction_ticks"].as_u64().unwrap() <= 3, "the controller damps within 3 ticks: {controller}");
+    let planner = json(&out.join("planner.stats.json"));
+    assert!(planner["gait_restarts"].as_u64().unwrap() >= 1, "the gait began again: {planner}");
+}
+
+#[test]
+fn a_killed_planner_restarts_and_the_gait_resumes_from_a_stand() {
+    let out = killed_and_restarted("planner");
+    let controller = json(&out.join("controller.stats.json"));
+    assert!(controller["safe_reaction_ticks"].as_u64().unwrap() <= 3, "the controller damps within 3 ticks: {controller}");
+    let log = std::fs::read_to_string(out.join("planner.log")).unwrap();
+    assert!(log.contains("joined the run at tick"), "the new planner starts its gait from a stand: {log}");
 }
 
 #[test]

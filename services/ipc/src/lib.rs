@@ -330,18 +330,28 @@ impl<T: Stamped> Inbox<T> {
     }
 }
 
-/// Names of the run's nodes that have died (their process is gone without cleaning up).
-pub fn dead_peers(run_id: &str) -> Result<Vec<String>> {
+/// Visit every node of the run (alive, dead, or not yet readable).
+fn for_each_node(run_id: &str, mut visit: impl FnMut(NodeState<Ipc>)) -> Result<()> {
     let config = iceoryx_config(run_id)?;
-    let mut dead = Vec::new();
     Node::<Ipc>::list(&config, |state| {
-        if let NodeState::Dead(view) = state {
-            let name = view.details().as_ref().map(|d| d.name().as_str().to_string()).unwrap_or_else(|| "unnamed".into());
-            dead.push(name);
-        }
+        visit(state);
         CallbackProgression::Continue
     })
-    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
+    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))
+}
+
+fn node_name(details: &Option<iceoryx2::node::NodeDetails>) -> String {
+    details.as_ref().map(|d| d.name().as_str().to_string()).unwrap_or_else(|| "unnamed".into())
+}
+
+/// Names of the run's nodes that have died (their process is gone without cleaning up).
+pub fn dead_peers(run_id: &str) -> Result<Vec<String>> {
+    let mut dead = Vec::new();
+    for_each_node(run_id, |state| {
+        if let NodeState::Dead(view) = state {
+            dead.push(node_name(view.details()));
+        }
+    })?;
     Ok(dead)
 }
 
@@ -424,34 +434,28 @@ pub fn sweep_stale_runs() -> Vec<String> {
 
 /// Let iceoryx2 remove the stale resources of the run's dead nodes; returns their names.
 pub fn remove_dead_nodes(run_id: &str) -> Result<Vec<String>> {
-    let config = iceoryx_config(run_id)?;
     let mut removed = Vec::new();
-    Node::<Ipc>::list(&config, |state| {
+    for_each_node(run_id, |state| {
         if let NodeState::Dead(view) = state {
-            let name = view.details().as_ref().map(|d| d.name().as_str().to_string()).unwrap_or_else(|| "unnamed".into());
+            let name = node_name(view.details());
             if view.try_remove_stale_resources().is_ok() {
                 removed.push(name);
             }
         }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
+    })?;
     Ok(removed)
 }
 
 /// Names of the run's nodes that are alive.
 pub fn alive_node_names(run_id: &str) -> Result<Vec<String>> {
-    let config = iceoryx_config(run_id)?;
     let mut names = Vec::new();
-    Node::<Ipc>::list(&config, |state| {
+    for_each_node(run_id, |state| {
         if let NodeState::Alive(view) = state {
             if let Some(d) = view.details() {
                 names.push(d.name().as_str().to_string());
             }
         }
-        CallbackProgression::Continue
-    })
-    .map_err(|e| anyhow!("cannot list the run's iceoryx2 nodes: {e:?}"))?;
+    })?;
     Ok(names)
 }
 

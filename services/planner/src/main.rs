@@ -80,6 +80,9 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
             };
             let start = monotonic_ns();
+            if planner.gait_origin().is_none() && e.header.tick > 0 {
+                eprintln!("quadvtc-planner: joined the run at tick {}: the gait starts from a stand", e.header.tick);
+            }
             let was_holding = supervisor.holding();
             if supervisor.estimate(e.header.seq, e.header.tick) == GaitAction::HoldStand {
                 if !was_holding {
