@@ -31,15 +31,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn stack_wall(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Result<(f64, f64)> {
-    let request = RunRequest {
-        launch: launch.to_path_buf(),
-        controller: None,
-        clock: None,
-        duration: Some(duration),
-        out: Some(out.to_path_buf()),
-        viewer: Some(viewer.to_string()),
-        rss_every: None,
-    };
+    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer.to_string()), ..RunRequest::new(launch) };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("benchmark run failed: {}", result.failures.join("; "));
@@ -55,13 +47,11 @@ fn stats(dir: &Path, service: &str) -> serde_json::Value {
 
 fn realtime_run(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Result<serde_json::Value> {
     let request = RunRequest {
-        launch: launch.to_path_buf(),
-        controller: None,
         clock: Some(quadvtc_ipc::Clock::Realtime),
         duration: Some(duration),
         out: Some(out.to_path_buf()),
         viewer: Some(viewer.to_string()),
-        rss_every: None,
+        ..RunRequest::new(launch)
     };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {

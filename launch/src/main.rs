@@ -306,7 +306,7 @@ fn run(cli: Cli) -> Result<()> {
             ipc_bench::peer(&transport, size, count, &run_id, &socket)
         }
         Command::Run { launch, controller, clock, duration, out, compare, viewer } => {
-            let request = run::RunRequest { launch: launch.unwrap_or_else(|| default_asset("launch/trot.toml")), controller, clock, duration, out, viewer, rss_every: None };
+            let request = run::RunRequest { controller, clock, duration, out, viewer, ..run::RunRequest::new(&launch.unwrap_or_else(|| default_asset("launch/trot.toml"))) };
             run_stack(&request, compare)
         }
     }

@@ -151,7 +151,7 @@ pub fn report(out: &Path, launch: &Path) -> Result<()> {
     eprintln!("report: fig12-15 done");
 
     // The 10-s trot, VTC and OLC, on the four-process stack.
-    let request = RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: Some("none".into()), rss_every: None };
+    let request = RunRequest { viewer: Some("none".into()), ..RunRequest::new(launch) };
     let ticks = (launch_file.duration_s.unwrap_or(config.duration) * config.control_rate).round() as u64;
     let runs_dir = out.join("runs");
     let vtc_dir = runs_dir.join("vtc");
