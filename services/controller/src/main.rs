@@ -169,11 +169,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             if let Some(delay) = faults.delay_now(t) {
                 std::thread::sleep(delay);
             }
-            if faults.drop_now(t) {
-                command_out.lose_one();
-            } else {
-                command_out.send(command, tick, sensors.header.sim_time)?;
-            }
+            command_out.send_unless_dropped(command, tick, sensors.header.sim_time, &mut faults)?;
             last_answer.record(tick, command);
             answered += 1;
             let counters = TelemetryCounters {

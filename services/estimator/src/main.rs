@@ -79,11 +79,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             let start = monotonic_ns();
             let state = estimator.step(&robot, &reading, dt);
             let msg = Estimate::from_state(Default::default(), &state);
-            if faults.drop_now(s.header.sim_time) {
-                estimate_out.lose_one();
-            } else {
-                estimate_out.send(msg, s.header.tick, s.header.sim_time)?;
-            }
+            estimate_out.send_unless_dropped(msg, s.header.tick, s.header.sim_time, &mut faults)?;
             last_answer.record(s.header.tick, msg);
             let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
             telemetry.tick(s.header.tick, s.header.sim_time, monotonic_ns() - start, counters)?;

@@ -248,10 +248,16 @@ impl<T: Stamped> Outbox<T> {
         Ok(())
     }
 
-    /// Lose the next sample (fault injection): its sequence number is used and nothing is sent,
-    /// so the receivers see a gap as they would after a real loss.
-    pub fn lose_one(&mut self) {
-        self.next_seq += 1;
+    /// [`Outbox::send`], unless a drop fault takes this sample: then it is lost — its sequence
+    /// number is used and nothing is sent, so the receivers see a gap as after a real loss.
+    /// Returns whether it was sent.
+    pub fn send_unless_dropped(&mut self, value: T, tick: u64, sim_time: f64, faults: &mut faults::Faults) -> Result<bool> {
+        if faults.drop_now(sim_time) {
+            self.next_seq += 1;
+            return Ok(false);
+        }
+        self.send(value, tick, sim_time)?;
+        Ok(true)
     }
 
     /// Subscribers currently connected to this topic.

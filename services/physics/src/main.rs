@@ -86,11 +86,8 @@ fn run(args: ServiceArgs) -> Result<()> {
             }
         }
         last_sensors = Some(sensors_msg);
-        if faults.drop_now(truth.time) {
-            sensors_out.lose_one();
+        if !sensors_out.send_unless_dropped(sensors_msg, tick, truth.time, &mut faults)? {
             sensors_lost += 1;
-        } else {
-            sensors_out.send(sensors_msg, tick, truth.time)?;
         }
         let sent_ns = monotonic_ns();
 

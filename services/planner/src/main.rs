@@ -107,11 +107,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
             };
             let setpoint = Setpoint::from_plan(Default::default(), &plan);
-            if faults.drop_now(e.header.sim_time) {
-                setpoint_out.lose_one();
-            } else {
-                setpoint_out.send(setpoint, e.header.tick, e.header.sim_time)?;
-            }
+            setpoint_out.send_unless_dropped(setpoint, e.header.tick, e.header.sim_time, &mut faults)?;
             last_answer.record(e.header.tick, setpoint);
             let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
             telemetry.tick(e.header.tick, e.header.sim_time, monotonic_ns() - start, counters)?;
