@@ -21,6 +21,7 @@ fn headless_run_writes_a_recording_with_every_entity() {
     assert!(processes.iter().any(|p| p["name"] == "viewer" && p["exit_code"] == 0), "the viewer is its own process: {processes:?}");
     let stats = json(&dir.join("viewer.stats.json"));
     let truth_drops = stats["dropped"]["Truth"].as_u64().unwrap() as usize;
+    let estimate_drops = stats["dropped"]["Estimate"].as_u64().unwrap() as usize;
     let queue_drops = stats["dropped"]["log_queue"].as_u64().unwrap() as usize;
     verify(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
     let (rows, messages) = entity_rows(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
@@ -32,9 +33,18 @@ fn headless_run_writes_a_recording_with_every_entity() {
     let curve_rows = get("/attitude/roll/truth");
     assert!(curve_rows + truth_drops <= ticks && curve_rows + truth_drops + queue_drops >= ticks, "rows {curve_rows}, drops {truth_drops} + {queue_drops}: {rows:?}");
     assert_eq!(get("/attitude/pitch/truth"), get("/attitude/roll/truth"));
-    assert!(get("/attitude/pitch/estimate") > ticks * 9 / 10);
+    // The same for the estimate, on its own subscription (the CI machine, running this file's
+    // tests side by side, once lost 10 % of them there: drops, counted, are allowed).
+    let estimate_rows = get("/attitude/pitch/estimate");
+    assert!(
+        estimate_rows + estimate_drops <= ticks && estimate_rows + estimate_drops + queue_drops >= ticks,
+        "estimate rows {estimate_rows}, drops {estimate_drops} + {queue_drops}"
+    );
+    assert_eq!(get("/attitude/roll/estimate"), estimate_rows);
     let frames = get("/world/robot/base_link");
-    assert!(frames <= ticks / 10 && frames >= ticks / 10 - (truth_drops + queue_drops).div_ceil(10) - 1, "frames {frames}, drops {truth_drops}");
+    // A lost Truth costs at most one frame (several short gaps can each hit a 10th tick).
+    let lost = truth_drops + queue_drops;
+    assert!(frames <= ticks / 10 && frames + lost >= ticks / 10 && frames > 0, "frames {frames}, drops {truth_drops} + {queue_drops}");
     for leg in ["lf", "rf", "lh", "rh"] {
         assert_eq!(get(&format!("/world/robot/{leg}_shank")), frames);
         assert_eq!(get(&format!("/joints/{leg}/knee/q")), frames);

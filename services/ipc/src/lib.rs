@@ -488,6 +488,27 @@ pub fn wait_until(run_id: &str, what: &str, timeout: Duration, mut ready: impl F
     Ok(())
 }
 
+/// Like [`wait_until`], for a peer the run can do without (the viewer): if that peer dies or the
+/// wait times out, the wait ends with `Ok(false)` instead of an error, and the caller goes on
+/// without it. The death of any other peer is still an error.
+pub fn wait_for_optional_peer(run_id: &str, peer: &str, what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) -> Result<bool> {
+    let start = std::time::Instant::now();
+    while !ready() {
+        if start.elapsed() > timeout {
+            return Ok(false);
+        }
+        let dead = dead_peers(run_id)?;
+        if dead.iter().any(|name| name == peer) {
+            return Ok(false);
+        }
+        if !dead.is_empty() {
+            return Err(anyhow!("while waiting for {what}: peer(s) died: {}", dead.join(", ")));
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    Ok(true)
+}
+
 /// Write `value` as pretty JSON to `dir/name`.
 pub fn write_json(dir: &std::path::Path, name: &str, value: &serde_json::Value) -> Result<()> {
     let path = dir.join(name);

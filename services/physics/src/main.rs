@@ -5,7 +5,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_once, wait_until, write_stats, Clock, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
+use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_for_optional_peer, wait_once, wait_until, write_stats, Clock, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::{Simulation, WorldSettings};
 use quadvtc_physics::truth_log::TruthLog;
@@ -49,7 +49,10 @@ fn run(args: ServiceArgs) -> Result<()> {
     // The estimator and the controller subscribe to Sensors last, after their own downstream
     // peers are connected: two Sensors subscribers mean the whole loop is listening.
     wait_until(&args.run_id, "the estimator and the controller to subscribe to Sensors", peer_timeout, || sensors_out.subscribers() >= 2)?;
-    wait_until(&args.run_id, "the viewer to subscribe to Truth", peer_timeout, || truth_out.subscribers() >= args.expect_viewers)?;
+    // The viewer is not part of the loop: if it dies (or hangs) before subscribing, run without it.
+    if !wait_for_optional_peer(&args.run_id, "viewer", "the viewer to subscribe to Truth", peer_timeout, || truth_out.subscribers() >= args.expect_viewers)? {
+        eprintln!("quadvtc-physics: warning: the viewer did not subscribe to Truth (died or timed out); running without it");
+    }
     eprintln!("quadvtc-physics: ready, {} clock, {duration} s", if args.clock == Clock::Lockstep { "lockstep" } else { "realtime" });
 
     let ticks = (duration / dt).round() as u64;
