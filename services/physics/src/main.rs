@@ -89,10 +89,13 @@ fn run(args: ServiceArgs) -> Result<()> {
             }
         }
         last_sensors = Some(sensors_msg);
+        // Taken before the send: the send wakes the estimator and the controller, which on a
+        // busy core may run before this process does again; a stamp after the send would then
+        // leave their work out of the latency.
+        let sent_ns = monotonic_ns();
         if !sensors_out.send_unless_dropped(sensors_msg, tick, truth.time, &mut faults)? {
             sensors_lost += 1;
         }
-        let sent_ns = monotonic_ns();
 
         // Wait for the Command that answers this tick.
         let wait_start = Instant::now();
