@@ -471,6 +471,9 @@ pub fn run_once(
             .with_context(|| format!("cannot create {}", log_path.display()))?;
         let binary = resolve_binary(&spec.binary);
         let mut extra: Vec<String> = Vec::new();
+        if append_log {
+            extra.push("--restarted".into());
+        }
         if is_viewer(spec) {
             extra.extend(["--viewer".to_string(), viewer_mode.clone()]);
             if let Some(j) = join {

@@ -81,6 +81,7 @@ struct RawControl {
     olc: RawGains,
     safe_kd: [f64; 3],
     watchdog_ticks: u32,
+    recovery_blend_s: f64,
     posture: RawPosture,
 }
 
@@ -100,6 +101,8 @@ struct RawEstimator {
     accel_time_constant_s: f64,
     accel_gate_mps2: f64,
     velocity_time_constant_s: f64,
+    recovery_kp: f64,
+    recovery_time_s: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -179,6 +182,9 @@ pub struct Config {
     pub safe_kd: [f64; 3],
     /// A set-point older than this many ticks puts the controller in safe damping mode.
     pub watchdog_ticks: u32,
+    /// After an outage, the time over which the controller blends its set-point in from where
+    /// the joints are, s (0: no blend). At most the start-up time.
+    pub recovery_blend: f64,
     /// Posture control (VTC only).
     pub posture: crate::planner::PostureGains,
     pub estimator: crate::estimator::EstimatorGains,
@@ -280,6 +286,13 @@ impl Config {
         if !(1..=10_000).contains(&watchdog_ticks) {
             return Err(c.error("control.watchdog_ticks", format!("value {watchdog_ticks} is outside the allowed range [1, 10000] ticks")));
         }
+        let recovery_blend = c.range("control.recovery_blend_s", raw.control.recovery_blend_s, 0.0, 60.0, "s")?;
+        if recovery_blend > startup {
+            return Err(c.error(
+                "control.recovery_blend_s",
+                format!("value {recovery_blend} must be at most gait.startup_s = {startup} s (the gait starts again after the start-up stand)"),
+            ));
+        }
         let rp = &raw.control.posture;
         let posture = crate::planner::PostureGains {
             kp: c.range("control.posture.kp", rp.kp, 0.0, 100.0, "rad/rad")?,
@@ -293,6 +306,8 @@ impl Config {
             accel_time_constant: c.range("estimator.accel_time_constant_s", re.accel_time_constant_s, 0.0, 10.0, "s")?,
             accel_gate: c.range("estimator.accel_gate_mps2", re.accel_gate_mps2, 0.0, 100.0, "m/s²")?,
             velocity_time_constant: c.range("estimator.velocity_time_constant_s", re.velocity_time_constant_s, 0.0, 10.0, "s")?,
+            recovery_kp: c.range("estimator.recovery_kp", re.recovery_kp, 0.0, 100.0, "rad/s")?,
+            recovery_time: c.range("estimator.recovery_time_s", re.recovery_time_s, 0.0, 60.0, "s")?,
         };
         let s = &raw.sensors;
         let encoder_counts_per_rev = s.encoder_counts_per_rev;
@@ -333,6 +348,7 @@ impl Config {
             olc,
             safe_kd,
             watchdog_ticks,
+            recovery_blend,
             posture,
             estimator,
             sensors,
@@ -386,6 +402,9 @@ mod tests {
         assert_eq!(e.field, "gait.startup_s");
         let e = parse_modified("watchdog_ticks = 3", "watchdog_ticks = 0").unwrap_err();
         assert_eq!(e.field, "control.watchdog_ticks");
+        let e = parse_modified("recovery_blend_s = 0.5", "recovery_blend_s = 0.6").unwrap_err();
+        assert_eq!(e.field, "control.recovery_blend_s");
+        assert!(e.to_string().contains("gait.startup_s = 0.5"), "{e}");
         let e = parse_modified("samples = 100000", "samples = 0").unwrap_err();
         assert_eq!(e.field, "workspace.samples");
         let e = parse_modified("encoder_counts_per_rev = 4096", "encoder_counts_per_rev = 3").unwrap_err();

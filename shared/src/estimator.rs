@@ -26,11 +26,16 @@ pub struct EstimatorGains {
     pub accel_time_constant: f64,
     /// The accelerometer corrects only while its filtered magnitude is within this of g, m/s².
     pub accel_gate: f64,
+    /// Proportional gain while the filter re-converges (after a frozen IMU, or in an estimator
+    /// that joined a run under way), rad/s per unit error: the normal gain takes seconds.
+    pub recovery_kp: f64,
+    /// How long the recovery gain applies, s.
+    pub recovery_time: f64,
 }
 
 impl Default for EstimatorGains {
     fn default() -> Self {
-        EstimatorGains { kp: 0.5, ki: 0.05, velocity_time_constant: 0.05, accel_time_constant: 0.2, accel_gate: 0.5 }
+        EstimatorGains { kp: 0.5, ki: 0.05, velocity_time_constant: 0.05, accel_time_constant: 0.2, accel_gate: 0.5, recovery_kp: 5.0, recovery_time: 0.5 }
     }
 }
 
@@ -72,6 +77,9 @@ pub struct Estimator {
     /// Low-passed specific force, body frame, m/s².
     filtered_accel: Vector3<f64>,
     initialised: bool,
+    /// Time left with the recovery gain, s.
+    recovery_left: f64,
+    last: Option<StateEstimate>,
 }
 
 impl Estimator {
@@ -84,7 +92,39 @@ impl Estimator {
             height: initial_height,
             filtered_accel: Vector3::new(0.0, 0.0, 9.81),
             initialised: false,
+            recovery_left: 0.0,
+            last: None,
         }
+    }
+
+    /// An estimator started on a robot that is already moving (a restarted estimator process)
+    /// does not level itself on its first reading: in a trot that reading may be a touch-down
+    /// spike, and even a 50-ms mean of the specific force was seen 19° off after a restart. It
+    /// starts from a level attitude instead — the one the posture loop holds the body in, within
+    /// a few degrees — and lets the gated accelerometer correction take it from there. Call
+    /// before the first [`Estimator::step`].
+    pub fn joining_mid_run(&mut self) {
+        self.initialised = true;
+        self.recovery_left = self.gains.recovery_time;
+    }
+
+    /// A reading that carries no news (the IMU repeats itself bit for bit: a hung sensor board):
+    /// the attitude is held rather than turned by a stale rate, and once live readings come
+    /// again the filter re-converges with the recovery gain. Returns the held estimate.
+    pub fn hold_stale(&mut self) -> StateEstimate {
+        self.recovery_left = self.gains.recovery_time;
+        self.last.unwrap_or(StateEstimate {
+            attitude: self.attitude,
+            angular_rate: Vector3::zeros(),
+            velocity: self.velocity,
+            height: self.height,
+            contacts: [false; 4],
+        })
+    }
+
+    /// Whether the filter is re-converging with the recovery gain.
+    pub fn recovering(&self) -> bool {
+        self.recovery_left > 0.0
     }
 
     /// Fold in one reading taken `dt` seconds after the previous one.
@@ -111,8 +151,10 @@ impl Estimator {
             let up_predicted = self.attitude.inverse() * Vector3::z();
             let error = up_measured.cross(&up_predicted);
             self.gyro_bias -= self.gains.ki * error * dt;
-            rate += self.gains.kp * error;
+            let kp = if self.recovery_left > 0.0 { self.gains.recovery_kp.max(self.gains.kp) } else { self.gains.kp };
+            rate += kp * error;
         }
+        self.recovery_left = (self.recovery_left - dt).max(0.0);
         if rate.iter().all(|v| v.is_finite()) {
             self.attitude *= UnitQuaternion::from_scaled_axis(rate * dt);
             self.attitude.renormalize();
@@ -143,6 +185,94 @@ impl Estimator {
             let alpha = dt / (self.gains.velocity_time_constant + dt);
             self.velocity += alpha * (velocity_sum / n as f64 - self.velocity);
         }
-        StateEstimate { attitude: self.attitude, angular_rate: omega, velocity: self.velocity, height: self.height, contacts: reading.contacts }
+        let estimate = StateEstimate { attitude: self.attitude, angular_rate: omega, velocity: self.velocity, height: self.height, contacts: reading.contacts };
+        self.last = Some(estimate);
+        estimate
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn robot() -> RobotModel {
+        RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")).unwrap()
+    }
+
+    /// A reading of a body tilted `roll` (rad) about x, at rest but for `spike` added to the
+    /// specific force, no feet in contact.
+    fn tilted(roll: f64, spike: Vector3<f64>) -> SensorReading {
+        let up_body = UnitQuaternion::from_euler_angles(roll, 0.0, 0.0).inverse() * Vector3::new(0.0, 0.0, 9.81);
+        SensorReading { joint_angles: [0.0; 12], joint_rates: [0.0; 12], gyro: Vector3::zeros(), accel: up_body + spike, contacts: [false; 4] }
+    }
+
+    fn roll_of(e: &StateEstimate) -> f64 {
+        e.attitude.euler_angles().0
+    }
+
+    #[test]
+    fn at_rest_the_first_reading_levels_the_filter() {
+        let robot = robot();
+        let mut estimator = Estimator::new(EstimatorGains::default(), 0.2);
+        let e = estimator.step(&robot, &tilted(0.05, Vector3::zeros()), 1e-3);
+        assert!((roll_of(&e) - 0.05).abs() < 1e-9, "{}", roll_of(&e));
+    }
+
+    #[test]
+    fn joining_a_moving_robot_starts_level_not_on_a_spike_and_converges() {
+        let robot = robot();
+        let roll = 3f64.to_radians();
+        // Touch-down spikes of ±25 m/s² sideways and up, alternating: zero mean, every reading wrong.
+        let spike = |k: usize| if k % 2 == 0 { Vector3::new(0.0, 25.0, 15.0) } else { Vector3::new(0.0, -25.0, -15.0) };
+        let run = |estimator: &mut Estimator, ticks: usize, spiky: bool| {
+            let mut last = None;
+            for k in 0..ticks {
+                let s = if spiky { spike(k) } else { Vector3::zeros() };
+                last = Some(estimator.step(&robot, &tilted(roll, s), 1e-3));
+            }
+            last.unwrap()
+        };
+        let mut naive = Estimator::new(EstimatorGains::default(), 0.2);
+        let wrong = run(&mut naive, 60, true);
+        assert!((roll_of(&wrong) - roll).abs() > 20f64.to_radians(), "levelled on the first spike: {}", roll_of(&wrong).to_degrees());
+        let mut joining = Estimator::new(EstimatorGains::default(), 0.2);
+        joining.joining_mid_run();
+        let early = run(&mut joining, 60, true);
+        assert!(roll_of(&early).abs() <= roll + 1e-3, "no worse than the level prior: {} deg", roll_of(&early).to_degrees());
+        // The recovery gain (5 rad/s for 0.5 s) takes most of the rest out quickly; the normal
+        // gain then finishes (the slow pole of s² + kp·s + ki is at 0.14 /s: 40 s is plenty).
+        let soon = run(&mut joining, 500, false);
+        assert!((roll_of(&soon) - roll).abs() < 0.3 * roll, "{} deg after 0.5 s", roll_of(&soon).to_degrees());
+        let later = run(&mut joining, 40_000, false);
+        assert!((roll_of(&later) - roll).abs() < 0.05f64.to_radians(), "{} deg", roll_of(&later).to_degrees());
+    }
+
+    #[test]
+    fn a_frozen_imu_holds_the_attitude_then_the_filter_reconverges_fast() {
+        let robot = robot();
+        let mut estimator = Estimator::new(EstimatorGains::default(), 0.2);
+        let level = estimator.step(&robot, &tilted(0.0, Vector3::zeros()), 1e-3);
+        // A frozen board repeating a roll rate of 1 rad/s for 100 ticks: integrated, that would be 5.7°.
+        for _ in 0..100 {
+            let held = estimator.hold_stale();
+            assert_eq!(held.attitude, level.attitude);
+        }
+        assert!(estimator.recovering());
+        // Meanwhile the body really rolled 4°: live readings bring the estimate there within 0.5 s.
+        let roll = 4f64.to_radians();
+        let mut e = level;
+        for _ in 0..500 {
+            e = estimator.step(&robot, &tilted(roll, Vector3::zeros()), 1e-3);
+        }
+        assert!(!estimator.recovering());
+        assert!((roll_of(&e) - roll).abs() < 0.3 * roll, "{} deg", roll_of(&e).to_degrees());
+        let mut slow = Estimator::new(EstimatorGains::default(), 0.2);
+        slow.step(&robot, &tilted(0.0, Vector3::zeros()), 1e-3);
+        let mut e_slow = level;
+        for _ in 0..500 {
+            e_slow = slow.step(&robot, &tilted(roll, Vector3::zeros()), 1e-3);
+        }
+        assert!((roll_of(&e_slow) - roll).abs() > 0.7 * roll, "the normal gain alone is slow: {} deg", roll_of(&e_slow).to_degrees());
     }
 }

@@ -92,3 +92,45 @@ pub fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
     static SLOT: std::sync::Mutex<()> = std::sync::Mutex::new(());
     SLOT.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
+
+/// How far the body strayed from a calm stance after `from_s` (s) of a run, from its truth.csv.
+#[derive(Debug, Clone, Copy)]
+pub struct Excursion {
+    /// Largest |roll| or |pitch| after `from_s`, degrees.
+    pub max_tilt_deg: f64,
+    /// Highest body origin above the ground after `from_s`, m.
+    pub max_height_m: f64,
+    /// Body height at tick 0 (the stand physics starts in), m.
+    pub start_height_m: f64,
+    /// Largest |roll| or |pitch| over the run's last second, degrees.
+    pub last_second_tilt_deg: f64,
+}
+
+/// Reads `dir/truth.csv` (columns tick, time_s, x_m, y_m, z_m, roll_deg, pitch_deg, ...).
+pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
+    let text = std::fs::read_to_string(dir.join("truth.csv")).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
+    let rows: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').take(7).map(|x| x.parse().unwrap()).collect()).collect();
+    let end = rows.last().map_or(0.0, |r| r[1]);
+    let tilt = |r: &Vec<f64>| r[5].abs().max(r[6].abs());
+    let after = || rows.iter().filter(|r| r[1] >= from_s);
+    Excursion {
+        max_tilt_deg: after().map(tilt).fold(0.0, f64::max),
+        max_height_m: after().map(|r| r[4]).fold(0.0, f64::max),
+        start_height_m: rows[0][4],
+        last_second_tilt_deg: rows.iter().filter(|r| r[1] >= end - 1.0).map(tilt).fold(0.0, f64::max),
+    }
+}
+
+/// A recovery that does not throw the robot about, judged on the truth after `from_s`:
+/// - no hop: the body never more than 5 mm above its starting stand (a stand set at once on a
+///   sagged body rose 30–50 mm, all feet in the air; the blended recovery stays within 3 mm);
+/// - tilt within 8° (the damping's sag alone tilts the body up to ~5°; 28 paused-planner runs
+///   recovered within 6.5°, the bad recoveries went to 13–85° or fell);
+/// - settled: within 2° over the last second (the clean trot stays within 1°).
+pub fn assert_recovered(dir: &Path, from_s: f64) {
+    let e = excursion_after(dir, from_s);
+    assert!(
+        e.max_height_m <= e.start_height_m + 0.005 && e.max_tilt_deg <= 8.0 && e.last_second_tilt_deg <= 2.0,
+        "after {from_s} s: {e:?}"
+    );
+}

@@ -1,7 +1,7 @@
 //! Fault injection from the launch file's `[[fault]]` tables: each scenario and its expected
 //! reaction — counted, safe mode, recovery.
 
-use quadvtc_tests::{bin, launch_file, realtime_slot, repo_root, temp_dir};
+use quadvtc_tests::{assert_recovered, bin, launch_file, realtime_slot, repo_root, temp_dir};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -77,6 +77,8 @@ fn a_frozen_sensor_is_detected_within_3_ticks_and_the_gait_restarts_from_a_stand
     let summary = json(&dir.join("summary.json"));
     assert_eq!(summary["safe_mode"]["gait_restarts"], 1, "{summary}");
     assert_eq!(summary["fell"], false, "{summary}");
+    assert_eq!(n(&controller, "recovery_blends"), 1, "{controller}");
+    assert_recovered(&dir, 1.0);
 }
 
 #[test]
@@ -102,6 +104,9 @@ fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     let summary = json(&dir.join("summary.json"));
     assert!(summary["safe_mode"]["gait_restarts"].as_u64().unwrap() >= 1, "{summary}");
     assert_eq!(summary["fell"], false, "{summary}");
+    // 300 ms of damping let the body sag 20–45 mm; the set-point is blended back in from there.
+    assert!(n(&controller, "recovery_blends") >= 1, "{controller}");
+    assert_recovered(&dir, 1.0);
 }
 
 #[test]

@@ -1,7 +1,7 @@
 //! Reliability: two stacks side by side, the watchdogs when a process dies, restarts, and a
 //! launcher killed outright.
 
-use quadvtc_tests::{bin, launch_file, pid_of, realtime_slot, repo_root, temp_dir, wait_for_pid};
+use quadvtc_tests::{assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, temp_dir, wait_for_pid};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -139,6 +139,7 @@ fn killed_and_restarted(victim: &str) -> PathBuf {
     assert_eq!(incarnations[0]["pid"], pid);
     assert!(incarnations[0]["exit_code"].is_null() && incarnations[1]["exit_code"] == 0, "{summary}");
     assert_eq!(summary["fell"], false, "{summary}");
+    assert_recovered(&out, 1.0);
 
     // The gait resumed: over the last 1.5 s (well after the restart and the 0.5-s stand) the body
     // walks forward at a good part of the planned speed (S / T = 0.06 m/s).

@@ -5,7 +5,7 @@ use anyhow::{anyhow, Result};
 use clap::Parser;
 use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Clock, ControllerKind, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::controller::{Controller, ControllerMode, FrozenSensorDetector};
+use quadvtc_shared::controller::{Controller, ControllerMode, FrozenSensorDetector, RecoveryBlend};
 use quadvtc_shared::messages::{mode, Command, Sensors, Setpoint};
 use quadvtc_shared::robot::RobotModel;
 use quadvtc_shared::vtc::VtcGains;
@@ -65,6 +65,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut faults = args.faults_for("controller")?;
     let mut frozen = FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0);
     let mut frozen_ticks = 0u64;
+    let mut blend = RecoveryBlend::new(config.recovery_blend);
     let ended = serve(&args.run_id, &waitset, poll, peer_timeout, || sensors_in.publishers() > 0, || {
         sensors_buf.clear();
         setpoint_buf.clear();
@@ -128,11 +129,15 @@ fn run(args: ServiceArgs) -> Result<()> {
                     (controller.safe_torque(&sensors.joint_rates), ControllerMode::SafeDamping)
                 }
                 Some(p) => {
-                    let mut q_desired = p.q_desired;
+                    let blends_before = blend.blends;
+                    let (mut q_desired, rate_desired) = blend.apply(&robot, tick, t, &p.q_desired, &p.rate_desired, &sensors.joint_angles);
+                    if blend.blends > blends_before {
+                        eprintln!("quadvtc-controller: tick {tick}: set-point blended in from the joints over {} s", config.recovery_blend);
+                    }
                     if faults.nan_now(t) {
                         q_desired[0] = f64::NAN;
                     }
-                    controller.step(&q_desired, &p.rate_desired, &sensors.joint_angles, &sensors.joint_rates)
+                    controller.step(&q_desired, &rate_desired, &sensors.joint_angles, &sensors.joint_rates)
                 }
                 None => {
                     watchdog_ticks += 1;
@@ -156,6 +161,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             }
             if m == ControllerMode::SafeDamping {
                 safe_ticks += 1;
+                blend.safe_tick();
             }
             let command = Command {
                 torques,
@@ -203,6 +209,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             "mode_changes": mode_changes,
             "safe_reaction_ticks": last_reaction,
             "frozen_sensor_ticks": frozen_ticks,
+            "recovery_blends": blend.blends,
             "faults_applied": faults.applied,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),

@@ -4,6 +4,7 @@ use anyhow::{anyhow, Context, Result};
 use clap::Parser;
 use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
+use quadvtc_shared::controller::FrozenSensorDetector;
 use quadvtc_shared::estimator::{Estimator, SensorReading};
 use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::robot::RobotModel;
@@ -30,8 +31,23 @@ fn run(args: ServiceArgs) -> Result<()> {
     let dt = 1.0 / config.control_rate;
     let mut estimator = Estimator::new(config.estimator, config.body_height);
     let log_path = args.run_dir.join("estimate.csv");
-    let mut log = std::io::BufWriter::new(std::fs::File::create(&log_path).with_context(|| format!("cannot create {}", log_path.display()))?);
-    writeln!(log, "tick,time_s,roll_deg,pitch_deg,yaw_deg,vx_mps,vy_mps,vz_mps,height_m")?;
+    // A restarted estimator carries on the first one's log rather than truncating it.
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .read(true)
+        .write(true)
+        .append(args.restarted)
+        .truncate(!args.restarted)
+        .open(&log_path)
+        .with_context(|| format!("cannot create {}", log_path.display()))?;
+    if args.restarted {
+        drop_partial_last_line(&file).with_context(|| format!("cannot tidy {}", log_path.display()))?;
+    }
+    let fresh = file.metadata().map(|m| m.len() == 0).unwrap_or(true);
+    let mut log = std::io::BufWriter::new(file);
+    if fresh {
+        writeln!(log, "tick,time_s,roll_deg,pitch_deg,yaw_deg,vx_mps,vy_mps,vz_mps,height_m")?;
+    }
 
     let node = open_node(&args.run_id, "estimator")?;
     let mut estimate_out = Outbox::<Estimate>::open(&node)?;
@@ -48,6 +64,8 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut last_answer = LastAnswer::<Estimate>::default();
     let mut repeats = 0u64;
     let mut invalid = 0u64;
+    let mut frozen = FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0);
+    let mut frozen_ticks = 0u64;
     let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, || sensors_in.publishers() > 0, || {
         samples.clear();
         sensors_in.receive_all(&mut samples)?;
@@ -75,9 +93,19 @@ fn run(args: ServiceArgs) -> Result<()> {
                     }
                 }
             };
+            if last_reading.is_none() && s.header.tick > 0 {
+                eprintln!("quadvtc-estimator: joined the run at tick {}: starting from a level attitude", s.header.tick);
+                estimator.joining_mid_run();
+            }
             last_reading = Some(reading);
             let start = monotonic_ns();
-            let state = estimator.step(&robot, &reading, dt);
+            // A bit-identical IMU repeat (a hung board) carries no news: hold the attitude.
+            let state = if frozen.frozen(&s.gyro, &s.accel) {
+                frozen_ticks += 1;
+                estimator.hold_stale()
+            } else {
+                estimator.step(&robot, &reading, dt)
+            };
             let msg = Estimate::from_state(Default::default(), &state);
             estimate_out.send_unless_dropped(msg, s.header.tick, s.header.sim_time, &mut faults)?;
             last_answer.record(s.header.tick, msg);
@@ -112,9 +140,29 @@ fn run(args: ServiceArgs) -> Result<()> {
             "sensors_seq_gaps": sensors_in.seq_gaps(),
             "invalid_samples": invalid,
             "repeated_inputs": repeats,
+            "frozen_sensor_ticks": frozen_ticks,
             "faults_applied": faults.applied,
             "mean_compute_us": telemetry.mean_compute_us(),
         }),
     )?;
+    Ok(())
+}
+
+/// The process this one replaces was killed mid-write: cut its log back to its last whole line.
+fn drop_partial_last_line(file: &std::fs::File) -> std::io::Result<()> {
+    use std::io::{Read, Seek, SeekFrom};
+    let len = file.metadata()?.len();
+    let from = len.saturating_sub(4096);
+    let mut tail = Vec::new();
+    let mut reader = file;
+    reader.seek(SeekFrom::Start(from))?;
+    reader.read_to_end(&mut tail)?;
+    let keep = match tail.iter().rposition(|&b| b == b'\n') {
+        Some(i) => from + i as u64 + 1,
+        None => from,
+    };
+    if keep < len {
+        file.set_len(keep)?;
+    }
     Ok(())
 }

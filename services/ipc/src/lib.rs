@@ -76,6 +76,10 @@ pub struct ServiceArgs {
     /// Faults to inject (JSON written by the launcher from the launch file's [[fault]] tables)
     #[arg(long)]
     pub faults: Option<PathBuf>,
+    /// This process replaces one that died (`restart = "on-failure"`): append to the run's
+    /// files rather than start them afresh
+    #[arg(long)]
+    pub restarted: bool,
 }
 
 impl ServiceArgs {
