@@ -122,15 +122,16 @@ pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
 }
 
 /// A recovery that does not throw the robot about, judged on the truth after `from_s`:
-/// - no hop: the body never more than 5 mm above its starting stand (a stand set at once on a
-///   sagged body rose 30–50 mm, all feet in the air; the blended recovery stays within 3 mm);
+/// - no hop: the body never more than 10 mm above its starting stand (a stand set at once on a
+///   sagged body rose 20–50 mm, all feet in the air; the blended recovery stays within 3 mm, and
+///   a one-tick deadline miss in a loaded real-time trot was seen to jolt it up 5 mm);
 /// - tilt within 8° (the damping's sag alone tilts the body up to ~5°; 28 paused-planner runs
 ///   recovered within 6.5°, the bad recoveries went to 13–85° or fell);
 /// - settled: within 2° over the last second (the clean trot stays within 1°).
 pub fn assert_recovered(dir: &Path, from_s: f64) {
     let e = excursion_after(dir, from_s);
     assert!(
-        e.max_height_m <= e.start_height_m + 0.005 && e.max_tilt_deg <= 8.0 && e.last_second_tilt_deg <= 2.0,
+        e.max_height_m <= e.start_height_m + 0.010 && e.max_tilt_deg <= 8.0 && e.last_second_tilt_deg <= 2.0,
         "after {from_s} s: {e:?}"
     );
 }
