@@ -11,7 +11,8 @@
 //! - torques are applied as equal and opposite body torques about the joint axis, and clamped to
 //!   the URDF effort limit here (rapier ignores URDF efforts).
 //!
-//! rapier3d computes in f32; values cross to f64 at this module's edge.
+//! rapier3d here is its f64 build (`rapier3d-f64`): in f32 the trot degraded with the distance
+//! from the origin. `Real` is still used at the edge so that the code reads like rapier's.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use quadvtc_shared::robot::{LegId, RobotModel};
@@ -28,11 +29,14 @@ pub struct WorldSettings {
     pub friction: f64,
     /// Solver iterations per step.
     pub solver_iterations: usize,
+    /// Where the body starts on the ground, (x, y) in {W}, m: the origin, but for tests of how
+    /// the simulation behaves far from it.
+    pub start_xy: [f64; 2],
 }
 
 impl Default for WorldSettings {
     fn default() -> Self {
-        WorldSettings { dt: 0.001, friction: 0.9, solver_iterations: 4 }
+        WorldSettings { dt: 0.001, friction: 0.9, solver_iterations: 4, start_xy: [0.0, 0.0] }
     }
 }
 
@@ -169,7 +173,8 @@ impl Simulation {
             }
         }
         let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
-        let base_pose = Pose::from_translation(Vector::new(0.0, 0.0, (body_height + foot_radius) as Real));
+        let [x0, y0] = settings.start_xy;
+        let base_pose = Pose::from_translation(Vector::new(x0 as Real, y0 as Real, (body_height + foot_radius) as Real));
 
         let make_body = |bodies: &mut RigidBodySet, name: &str, pose: Pose| -> RigidBodyHandle {
             let mass = group_mass.get(name).copied().unwrap_or_default();
@@ -225,7 +230,7 @@ impl Simulation {
                     urdf_rs::Geometry::Box { size } => ColliderBuilder::cuboid(size[0] as Real / 2.0, size[1] as Real / 2.0, size[2] as Real / 2.0).position(*pose),
                     // rapier's cylinder runs along y, the URDF's along z.
                     urdf_rs::Geometry::Cylinder { radius, length } => ColliderBuilder::cylinder(*length as Real / 2.0, *radius as Real)
-                        .position(*pose * Pose::from_rotation(Rotation::from_rotation_x(std::f32::consts::FRAC_PI_2))),
+                        .position(*pose * Pose::from_rotation(Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2 as Real))),
                     urdf_rs::Geometry::Capsule { radius, length } => ColliderBuilder::capsule_z(*length as Real / 2.0, *radius as Real).position(*pose),
                     urdf_rs::Geometry::Sphere { radius } => ColliderBuilder::ball(*radius as Real).position(*pose),
                     urdf_rs::Geometry::Mesh { .. } => continue, // dynamics do not need meshes

@@ -73,9 +73,93 @@ fn tune() {
         config.vtc = gains;
         config.olc = gains;
         let posture = PostureGains { kp: f(3), ki: f(4), max_correction: 8f64.to_radians() };
-        let world = WorldSettings { dt: 0.001, solver_iterations: f(5) as usize, friction: f(6) };
+        let world = WorldSettings { dt: 0.001, solver_iterations: f(5) as usize, friction: f(6), ..WorldSettings::default() };
         let record = quadvtc_physics::single_process::run_custom(&robot, &config, mode, posture, world).unwrap();
         let (pitch_p2p, roll_p2p, pitch_max, roll_max, yaw, travel, rmse) = figures(&record, config.startup);
         println!("{case}: pitch p2p {pitch_p2p:.3} max {pitch_max:.3}, roll p2p {roll_p2p:.3} max {roll_max:.3}, yaw {yaw:.3}, travel {travel:.4}, rmse {rmse:.3}");
+    }
+}
+
+/// A long trot, for the drift over minutes (heading, speed, height):
+/// `QV_LONG_S=300 cargo test --release -p quadvtc-physics --test trot_in_process long_trot -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn long_trot() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
+    config.duration = std::env::var("QV_LONG_S").ok().and_then(|s| s.parse().ok()).unwrap_or(300.0);
+    let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+    let record = run(&robot, &config, ControlMode::Vtc).unwrap();
+    let every = 20_000;
+    println!("    t      x      y      z   roll  pitch  yaw_true yaw_est  speed(m/s over the last 20 s)");
+    for k in (every..record.truth.len()).step_by(every) {
+        let (t, e, before) = (&record.truth[k], &record.estimates[k], &record.truth[k - every]);
+        let (r, p, y) = t.body_attitude.euler_angles();
+        let (_, _, ye) = e.attitude.euler_angles();
+        let d = t.body_position - before.body_position;
+        println!(
+            "{:5.0} {:6.3} {:6.3} {:6.4} {:6.2} {:6.2} {:8.2} {:7.2}  {:.4}",
+            t.time,
+            t.body_position.x,
+            t.body_position.y,
+            t.body_position.z,
+            r.to_degrees(),
+            p.to_degrees(),
+            y.to_degrees(),
+            ye.to_degrees(),
+            d.xy().norm() / (t.time - before.time)
+        );
+    }
+}
+
+/// Far from the world origin the trot walks as it does at the origin. In rapier's f32 build it
+/// did not: 20 m out, the speed fell by a third within 40 s, and a 300-s run fell over once it
+/// had walked a few metres; the f64 build holds.
+#[test]
+fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
+    use quadvtc_physics::single_process::run_custom;
+    use quadvtc_physics::sim::WorldSettings;
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
+    config.duration = 20.0;
+    let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+    let speed_over_last_10_s = |start_xy: [f64; 2]| {
+        let world = WorldSettings { dt: 1.0 / config.control_rate, start_xy, ..WorldSettings::default() };
+        let record = run_custom(&robot, &config, ControlMode::Vtc, config.posture, world).unwrap();
+        let (a, b) = (&record.truth[10_000], record.truth.last().unwrap());
+        (b.body_position - a.body_position).xy().norm() / (b.time - a.time)
+    };
+    let (here, far) = (speed_over_last_10_s([0.0, 0.0]), speed_over_last_10_s([100.0, -100.0]));
+    println!("speed over 10..20 s: {here:.4} m/s at the origin, {far:.4} m/s 141 m from it");
+    // The speed over 20-s windows of a 300-s trot varies by ±6 % (`long_trot`); f32, 20 m out,
+    // lost 6 % in the first 20 s and 38 % in the next.
+    let ideal = config.gait.ideal_speed();
+    assert!(here > 0.8 * ideal && far > 0.8 * ideal, "ideal {ideal}: {here} here, {far} far");
+    assert!((far - here).abs() < 0.1 * here, "{here} against {far}");
+}
+
+/// The trot lasts: five minutes in one process keep the pace, the height and the posture. (With
+/// rapier's f32 build the speed decayed from 0.06 to 0.02 m/s by 140 s and the robot rolled over
+/// at about 250 s.) The heading is not asserted: without an absolute reference it drifts with the
+/// gyro bias, ~0.1°/s.
+#[test]
+fn a_five_minute_trot_keeps_its_pace_height_and_posture() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
+    config.duration = 300.0;
+    let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+    let record = run(&robot, &config, ControlMode::Vtc).unwrap();
+    let ideal = config.gait.ideal_speed();
+    let start_height = record.truth[0].body_position.z;
+    let walking = (config.startup * 1000.0) as usize..record.truth.len();
+    for t in &record.truth[walking.clone()] {
+        let (r, p, _) = t.body_attitude.euler_angles();
+        assert!(r.abs().max(p.abs()).to_degrees() <= 3.0, "at {:.1} s: roll {:.2}°, pitch {:.2}°", t.time, r.to_degrees(), p.to_degrees());
+        assert!((t.body_position.z - start_height).abs() <= 0.01, "at {:.1} s: height {:.4} m", t.time, t.body_position.z);
+    }
+    for window in (60_000..=300_000).step_by(60_000) {
+        let (a, b) = (&record.truth[window - 60_000], &record.truth[window - 1]);
+        let speed = (b.body_position - a.body_position).xy().norm() / (b.time - a.time);
+        assert!(speed >= 0.8 * ideal, "{:.0}..{:.0} s: {speed:.4} m/s of {ideal}", a.time, b.time);
     }
 }
