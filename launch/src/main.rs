@@ -534,8 +534,8 @@ fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
         let scratch = std::env::temp_dir().join("quadvtc-rerun-cli");
         let merged = std::process::Command::new("rerun")
             .args(["rrd", "merge"])
-            .arg(&vtc_rrd)
-            .arg(&olc_rrd)
+            .args(recording_segments(&vtc_rrd))
+            .args(recording_segments(&olc_rrd))
             .arg("-o")
             .arg(dir.join("compare.rrd"))
             .env("CI", "1")
@@ -548,8 +548,8 @@ fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
             Ok(status) if status.success() => eprintln!("quadvtc run: wrote {} (VTC beside OLC)", dir.join("compare.rrd").display()),
             _ => eprintln!(
                 "quadvtc run: no compare.rrd (needs the rerun CLI: scripts/install-rerun-cli.sh); open both runs together with: rerun {} {}",
-                vtc_rrd.display(),
-                olc_rrd.display()
+                dir.join("vtc/run*.rrd").display(),
+                dir.join("olc/run*.rrd").display()
             ),
         }
     }
@@ -557,3 +557,17 @@ fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
     eprintln!("quadvtc run: wrote {}", dir.join("comparison.json").display());
     Ok(())
 }
+
+/// A recording and the segments the viewer wrote after it (`run.rrd`, `run-2.rrd`, ...), in order.
+fn recording_segments(first: &std::path::Path) -> Vec<PathBuf> {
+    let mut files = vec![first.to_path_buf()];
+    for k in 2.. {
+        let next = first.with_file_name(format!("run-{k}.rrd"));
+        if !next.exists() {
+            break;
+        }
+        files.push(next);
+    }
+    files
+}
+

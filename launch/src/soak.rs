@@ -77,9 +77,10 @@ pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &str) -> Result<boo
     }
     let cores = pin_to_machine_cores();
     let duration = minutes * 60.0;
-    // Warm-up: the first tenth of the run, at least 10 s (start-up allocations, the viewer's
-    // first chunks), at most 60 s.
-    let warmup_s = (duration / 10.0).clamp(10.0, 60.0).min(duration / 2.0);
+    // Warm-up: the first tenth of the run, at least 40 s, at most 60 s (and at most half the
+    // run): start-up allocations, and the viewer's first recording file closing at 30 s, when
+    // rerun's file sink takes a one-time step of about 30 MB (later files reuse it).
+    let warmup_s = (duration / 10.0).clamp(40.0, 60.0).min(duration / 2.0);
     let sample_every = Duration::from_secs_f64((duration / 100.0).clamp(1.0, 5.0));
     eprintln!("quadvtc soak: {minutes} min real time, viewer {viewer}, {cores} cores, RSS every {:.0} s", sample_every.as_secs_f64());
     let request = RunRequest {

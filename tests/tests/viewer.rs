@@ -2,7 +2,7 @@
 //! viewer's independence from the control loop.
 
 use quadvtc_tests::rrd::{entity_rows, verify};
-use quadvtc_tests::{bin, repo_root, temp_dir};
+use quadvtc_tests::{bin, launch_file, repo_root, temp_dir};
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
@@ -166,3 +166,32 @@ fn a_missing_remote_viewer_does_not_hang_anything() {
     // Run plus the viewer's 1.5 s limit on closing its sink, well inside the launcher's grace.
     assert!(start.elapsed() < Duration::from_secs(8), "took {:?}", start.elapsed());
 }
+
+/// A long recording is written in segments (rerun's file sink keeps every chunk's metadata in
+/// memory until its file closes): a 3-s run with 1-s segments leaves run.rrd, run-2.rrd and
+/// run-3.rrd, each a complete recording with the static scene, and together every tick.
+#[test]
+fn a_long_recording_is_written_in_segments_that_hold_every_tick() {
+    let dir = temp_dir("viewer-segments");
+    let launch = launch_file(&dir, "duration_s = 3.0\nviewer = \"save\"", &[("viewer", "args = [\"--segment-s\", \"1\"]")]);
+    let out = dir.join("run");
+    let result = Command::new(bin("quadvtc")).args(["run", "--launch", launch.to_str().unwrap(), "--clock", "lockstep", "--out", out.to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
+    let stats = json(&out.join("viewer.stats.json"));
+    assert_eq!(stats["recording_files"], 3, "{stats}");
+    let lost = stats["dropped"]["Truth"].as_u64().unwrap() + stats["dropped"]["log_queue"].as_u64().unwrap();
+    let mut rows_in_all = 0;
+    for name in ["run.rrd", "run-2.rrd", "run-3.rrd"] {
+        let file = out.join(name);
+        verify(&file).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let (rows, _) = entity_rows(&file).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert_eq!(rows.get("/world/ground").copied(), Some(1), "{name} has the static scene");
+        assert_eq!(rows.get("/world/robot/base_link/visual/0").copied(), Some(1), "{name}");
+        let curve = rows.get("/attitude/roll/truth").copied().unwrap_or(0);
+        assert!(curve > 500, "{name}: {curve} rows of about 1000");
+        rows_in_all += curve;
+    }
+    assert!(!out.join("run-4.rrd").exists());
+    assert!(rows_in_all as u64 + lost >= 3000 && rows_in_all <= 3000, "{rows_in_all} rows + {lost} lost of 3000 ticks");
+}
+

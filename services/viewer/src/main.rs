@@ -42,6 +42,21 @@ struct Args {
     /// Log the curves every N ticks
     #[arg(long, default_value_t = 1)]
     curve_every: u64,
+    /// With `save`: start a new file every this many seconds of simulated time (run.rrd, then
+    /// run-2.rrd, run-3.rrd, ...; 0: one file). rerun's file sink holds every chunk's metadata in
+    /// memory until the file is closed, so one file for a long run grows the viewer without bound.
+    #[arg(long, default_value_t = 30.0)]
+    segment_s: f64,
+}
+
+/// The file of recording segment `k` (1-based): the path itself, then `<stem>-<k>.<ext>` beside it.
+fn segment_path(first: &std::path::Path, k: u32) -> PathBuf {
+    if k <= 1 {
+        return first.to_path_buf();
+    }
+    let stem = first.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+    let ext = first.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_else(|| "rrd".into());
+    first.with_file_name(format!("{stem}-{k}.{ext}"))
 }
 
 fn main() {
@@ -55,6 +70,10 @@ fn main() {
     }
 }
 
+fn recording_path(args: &Args) -> PathBuf {
+    args.rrd.clone().unwrap_or_else(|| args.service.run_dir.join("run.rrd"))
+}
+
 fn open_stream(args: &Args) -> Result<rerun::RecordingStream> {
     let mut builder = rerun::RecordingStreamBuilder::new("quadvtc");
     if let Some(id) = &args.recording_id {
@@ -62,7 +81,7 @@ fn open_stream(args: &Args) -> Result<rerun::RecordingStream> {
     }
     let stream = match args.viewer.as_str() {
         "save" => {
-            let path = args.rrd.clone().unwrap_or_else(|| args.service.run_dir.join("run.rrd"));
+            let path = recording_path(args);
             // A file sink keeps every chunk's metadata in memory for the footer until the end:
             // fewer, larger chunks (a 2-s flush instead of 0.2 s) keep the viewer's memory growth
             // over a long run ten times smaller (a longer flush holds more pending rows: 10 s held 180 MB). Nobody watches a file live.
@@ -99,7 +118,12 @@ fn run(args: Args) -> Result<()> {
     // rerun's log() can block (a slow or vanished viewer): it runs on its own thread, fed by a
     // bounded queue, so that the IPC side always drains its subscriptions and sees SIGTERM.
     let (queue, items) = std::sync::mpsc::sync_channel::<Item>(LOG_QUEUE);
-    let (done_tx, done_rx) = std::sync::mpsc::channel::<u64>();
+    let (done_tx, done_rx) = std::sync::mpsc::channel::<(u64, u32)>();
+    if !(args.segment_s.is_finite() && args.segment_s >= 0.0) {
+        return Err(anyhow!("--segment-s {}: must be a number of seconds >= 0 (0: one file)", args.segment_s));
+    }
+    let segments_every = (args.viewer == "save" && args.segment_s > 0.0).then_some(args.segment_s);
+    let first_file = recording_path(&args);
     let logger = {
         let rec = rec.clone();
         let (prefix, frame_every, curve_every) = (args.prefix.clone(), args.frame_every.max(1), args.curve_every.max(1));
@@ -111,7 +135,23 @@ fn run(args: Args) -> Result<()> {
             let _ = scene.log_scene_static();
             let mut last_mode: Option<u32> = None;
             let mut last_safe = false;
+            let mut segment = 1u32;
             for item in items {
+                // A new file every `segments_every` s of simulated time: closing one frees what
+                // the sink held for its footer. Each file carries the layout and the static scene.
+                if let (Some(every), Item::Truth(t)) = (segments_every, &item) {
+                    if t.header.sim_time >= every * f64::from(segment) {
+                        segment += 1;
+                        let path = segment_path(&first_file, segment);
+                        match rec.save(&path) {
+                            Ok(()) => {
+                                let _ = scene.send_blueprint();
+                                let _ = scene.log_scene_static();
+                            }
+                            Err(e) => eprintln!("quadvtc-viewer: cannot start {}: {e}; the recording goes on in the previous file", path.display()),
+                        }
+                    }
+                }
                 match item {
                     Item::Truth(t) => scene.truth(&t),
                     Item::Estimate(e) => scene.estimate(&e),
@@ -139,7 +179,7 @@ fn run(args: Args) -> Result<()> {
             // Dropping the last handle writes the recording's footer.
             let _ = rec.flush_with_timeout(Duration::from_millis(1000));
             drop(rec);
-            let _ = done_tx.send(calls);
+            let _ = done_tx.send((calls, segment));
         })
     };
     drop(rec);
@@ -187,14 +227,14 @@ fn run(args: Args) -> Result<()> {
     })?;
     drop(queue);
     // Let the logger finish and the stream close; a sink that will not let go is abandoned.
-    let calls = match done_rx.recv_timeout(Duration::from_millis(1500)) {
-        Ok(calls) => {
+    let (calls, segments) = match done_rx.recv_timeout(Duration::from_millis(1500)) {
+        Ok((calls, segments)) => {
             let _ = logger.join();
-            Some(calls)
+            (Some(calls), Some(segments))
         }
         Err(_) => {
             eprintln!("quadvtc-viewer: the rerun sink did not close within 1.5 s; exiting without it");
-            None
+            (None, None)
         }
     };
     // Every sample published that the viewer never logged: lost before the first one it read
@@ -217,6 +257,7 @@ fn run(args: Args) -> Result<()> {
             "truth_received": truth_in.received(),
             "dropped": drops.iter().map(|(k, v)| (k.to_string(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
             "log_calls": calls,
+            "recording_files": if args.viewer == "save" { segments } else { None },
         }),
     )?;
     if calls.is_none() {
