@@ -405,6 +405,10 @@ mod tests {
         let e = parse_modified("recovery_blend_s = 0.5", "recovery_blend_s = 0.6").unwrap_err();
         assert_eq!(e.field, "control.recovery_blend_s");
         assert!(e.to_string().contains("gait.startup_s = 0.5"), "{e}");
+        let e = parse_modified("recovery_kp = 5.0", "recovery_kp = -1.0").unwrap_err();
+        assert_eq!(e.field, "estimator.recovery_kp");
+        let e = parse_modified("recovery_time_s = 0.5", "recovery_time_s = inf").unwrap_err();
+        assert_eq!(e.field, "estimator.recovery_time_s");
         let e = parse_modified("samples = 100000", "samples = 0").unwrap_err();
         assert_eq!(e.field, "workspace.samples");
         let e = parse_modified("encoder_counts_per_rev = 4096", "encoder_counts_per_rev = 3").unwrap_err();

@@ -138,14 +138,15 @@ fn run(args: Args) -> Result<()> {
             let mut segment = 1u32;
             for item in items {
                 // A new file every `segments_every` s of simulated time: closing one frees what
-                // the sink held for its footer. Each file carries the layout and the static scene.
+                // the sink held for its footer. Each file carries the static scene; the layout
+                // only the first (rerun 0.36's Blueprint::send leaks the stream it builds: two
+                // threads and ~0.8 MB a call, seen as a viewer growing with every file).
                 if let (Some(every), Item::Truth(t)) = (segments_every, &item) {
                     if t.header.sim_time >= every * f64::from(segment) {
                         segment += 1;
                         let path = segment_path(&first_file, segment);
                         match rec.save(&path) {
                             Ok(()) => {
-                                let _ = scene.send_blueprint();
                                 let _ = scene.log_scene_static();
                             }
                             Err(e) => eprintln!("quadvtc-viewer: cannot start {}: {e}; the recording goes on in the previous file", path.display()),
