@@ -4,5 +4,7 @@
 # Extra arguments go to `quadvtc run` (e.g. --controller olc, --clock realtime, --compare).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release --workspace --quiet
+# --all-targets, as scripts/test.sh builds: the same feature set, so the two share one build
+# (a plain build after a test build recompiled rerun's dependencies, about 4 minutes).
+cargo build --release --workspace --all-targets --quiet
 exec target/release/quadvtc run --launch launch/trot.toml "$@"
