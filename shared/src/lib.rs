@@ -17,7 +17,8 @@
 //! - [`vtc`]: virtual torque control, the per-joint PD law (eq. 32–34);
 //! - [`estimator`]: attitude (Mahony) and leg-odometry height/velocity from sensors only;
 //! - [`planner`]: trot schedule, start-up, posture control, IK to joint set-points;
-//! - [`controller`]: the VTC step with the safe damping fallback;
+//! - [`controller`]: the VTC step with the safe damping fallback, and the blend back in after an outage;
+//! - [`frozen_sensor`]: telling a hung IMU from a live one;
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`metrics`]: the summary figures of a run, from ground truth;
@@ -27,6 +28,7 @@
 pub mod config;
 pub mod controller;
 pub mod estimator;
+pub mod frozen_sensor;
 pub mod kinematics;
 pub mod messages;
 pub mod metrics;

@@ -4,7 +4,7 @@ use anyhow::{anyhow, Context, Result};
 use clap::Parser;
 use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::controller::FrozenSensorDetector;
+use quadvtc_shared::frozen_sensor::FrozenSensorDetector;
 use quadvtc_shared::estimator::{Estimator, SensorReading};
 use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::robot::RobotModel;
