@@ -562,7 +562,7 @@ fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
 fn recording_segments(first: &std::path::Path) -> Vec<PathBuf> {
     let mut files = vec![first.to_path_buf()];
     for k in 2.. {
-        let next = first.with_file_name(format!("run-{k}.rrd"));
+        let next = quadvtc_ipc::recording_file(first, k);
         if !next.exists() {
             break;
         }

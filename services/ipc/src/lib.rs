@@ -477,32 +477,30 @@ pub fn physics_running(run_id: &str) -> bool {
 
 /// Wait (in steps of `poll`) until `ready()` holds, at most `timeout`; a dead peer or the
 /// timeout is an error naming what was awaited.
-pub fn wait_until(run_id: &str, what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) -> Result<()> {
-    let start = std::time::Instant::now();
-    while !ready() {
-        if start.elapsed() > timeout {
-            return Err(anyhow!("gave up after {:.1} s waiting for {what}", timeout.as_secs_f64()));
-        }
-        let dead = dead_peers(run_id)?;
-        if !dead.is_empty() {
-            return Err(anyhow!("while waiting for {what}: peer(s) died: {}", dead.join(", ")));
-        }
-        std::thread::sleep(Duration::from_millis(2));
+pub fn wait_until(run_id: &str, what: &str, timeout: Duration, ready: impl FnMut() -> bool) -> Result<()> {
+    match wait_for(run_id, what, timeout, None, ready)? {
+        true => Ok(()),
+        false => Err(anyhow!("gave up after {:.1} s waiting for {what}", timeout.as_secs_f64())),
     }
-    Ok(())
 }
 
 /// Like [`wait_until`], for a peer the run can do without (the viewer): if that peer dies or the
 /// wait times out, the wait ends with `Ok(false)` instead of an error, and the caller goes on
 /// without it. The death of any other peer is still an error.
-pub fn wait_for_optional_peer(run_id: &str, peer: &str, what: &str, timeout: Duration, mut ready: impl FnMut() -> bool) -> Result<bool> {
+pub fn wait_for_optional_peer(run_id: &str, peer: &str, what: &str, timeout: Duration, ready: impl FnMut() -> bool) -> Result<bool> {
+    wait_for(run_id, what, timeout, Some(peer), ready)
+}
+
+/// Poll `ready` until it holds (`true`), the timeout passes or `optional_peer` dies (`false`);
+/// the death of any other peer is an error.
+fn wait_for(run_id: &str, what: &str, timeout: Duration, optional_peer: Option<&str>, mut ready: impl FnMut() -> bool) -> Result<bool> {
     let start = std::time::Instant::now();
     while !ready() {
         if start.elapsed() > timeout {
             return Ok(false);
         }
         let dead = dead_peers(run_id)?;
-        if dead.iter().any(|name| name == peer) {
+        if optional_peer.is_some_and(|peer| dead.iter().any(|name| name == peer)) {
             return Ok(false);
         }
         if !dead.is_empty() {
@@ -511,6 +509,17 @@ pub fn wait_for_optional_peer(run_id: &str, peer: &str, what: &str, timeout: Dur
         std::thread::sleep(Duration::from_millis(2));
     }
     Ok(true)
+}
+
+/// File `k` (1-based) of a recording the viewer writes in segments: `first` itself, then
+/// `<stem>-<k>.<ext>` beside it (run.rrd, run-2.rrd, run-3.rrd, ...).
+pub fn recording_file(first: &std::path::Path, k: u32) -> PathBuf {
+    if k <= 1 {
+        return first.to_path_buf();
+    }
+    let stem = first.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
+    let ext = first.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_else(|| "rrd".into());
+    first.with_file_name(format!("{stem}-{k}.{ext}"))
 }
 
 /// Write `value` as pretty JSON to `dir/name`.

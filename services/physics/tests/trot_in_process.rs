@@ -29,6 +29,15 @@ fn figures(record: &quadvtc_physics::single_process::RunRecord, startup: f64) ->
     (p2p(&|r| r.1), p2p(&|r| r.0), maxabs(&|r| r.1), maxabs(&|r| r.0), yaw_drift, travel, rmse)
 }
 
+/// The shipped configuration and robot, for a run of `duration` s.
+fn shipped_for(duration: f64) -> (Config, RobotModel) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let mut config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
+    config.duration = duration;
+    let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+    (config, robot)
+}
+
 /// The paper's trot in one process (no IPC), both controllers, from ground truth. What holds
 /// today is asserted; the paper's attitude bounds (Fig. 19–21) are printed and tracked in
 /// docs/control.md until the closed loop meets them.
@@ -85,10 +94,7 @@ fn tune() {
 #[test]
 #[ignore]
 fn long_trot() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
-    config.duration = std::env::var("QV_LONG_S").ok().and_then(|s| s.parse().ok()).unwrap_or(300.0);
-    let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+    let (config, robot) = shipped_for(std::env::var("QV_LONG_S").ok().and_then(|s| s.parse().ok()).unwrap_or(300.0));
     let record = run(&robot, &config, ControlMode::Vtc).unwrap();
     let every = 20_000;
     println!("    t      x      y      z   roll  pitch  yaw_true yaw_est  speed(m/s over the last 20 s)");
@@ -119,10 +125,7 @@ fn long_trot() {
 fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
     use quadvtc_physics::single_process::run_custom;
     use quadvtc_physics::sim::WorldSettings;
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
-    config.duration = 20.0;
-    let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+    let (config, robot) = shipped_for(20.0);
     let speed_over_last_10_s = |start_xy: [f64; 2]| {
         let world = WorldSettings { dt: 1.0 / config.control_rate, start_xy, ..WorldSettings::default() };
         let record = run_custom(&robot, &config, ControlMode::Vtc, config.posture, world).unwrap();
@@ -144,10 +147,7 @@ fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
 /// gyro bias, ~0.1°/s.
 #[test]
 fn a_five_minute_trot_keeps_its_pace_height_and_posture() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
-    let mut config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
-    config.duration = 300.0;
-    let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+    let (config, robot) = shipped_for(300.0);
     let record = run(&robot, &config, ControlMode::Vtc).unwrap();
     let ideal = config.gait.ideal_speed();
     let start_height = record.truth[0].body_position.z;

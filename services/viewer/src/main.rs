@@ -49,16 +49,6 @@ struct Args {
     segment_s: f64,
 }
 
-/// The file of recording segment `k` (1-based): the path itself, then `<stem>-<k>.<ext>` beside it.
-fn segment_path(first: &std::path::Path, k: u32) -> PathBuf {
-    if k <= 1 {
-        return first.to_path_buf();
-    }
-    let stem = first.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "run".into());
-    let ext = first.extension().map(|e| e.to_string_lossy().into_owned()).unwrap_or_else(|| "rrd".into());
-    first.with_file_name(format!("{stem}-{k}.{ext}"))
-}
-
 fn main() {
     let args = Args::parse();
     match run(args) {
@@ -144,7 +134,7 @@ fn run(args: Args) -> Result<()> {
                 if let (Some(every), Item::Truth(t)) = (segments_every, &item) {
                     if t.header.sim_time >= every * f64::from(segment) {
                         segment += 1;
-                        let path = segment_path(&first_file, segment);
+                        let path = quadvtc_ipc::recording_file(&first_file, segment);
                         match rec.save(&path) {
                             Ok(()) => {
                                 let _ = scene.log_scene_static();
