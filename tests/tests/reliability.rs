@@ -260,7 +260,17 @@ fn iceoryx2_resources_are_owner_only() {
             if e.path().is_dir() { stack.push(e.path()) } else { files.push(e.path()) }
         }
     }
-    let segments: Vec<_> = std::fs::read_dir("/dev/shm").unwrap().flatten().map(|e| e.path()).filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(&format!("qv{run_id}_"))).collect();
+    // "All services ready" means every node is up; their topics may still be opening (a loaded
+    // CI run saw 7 segments at that moment): wait for them.
+    let list_segments = || -> Vec<std::path::PathBuf> {
+        std::fs::read_dir("/dev/shm").unwrap().flatten().map(|e| e.path()).filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(&format!("qv{run_id}_"))).collect()
+    };
+    let waiting = Instant::now();
+    let mut segments = list_segments();
+    while segments.len() < 10 && waiting.elapsed() < Duration::from_secs(5) {
+        std::thread::sleep(Duration::from_millis(20));
+        segments = list_segments();
+    }
     assert!(segments.len() >= 10, "the run's shared-memory segments: {segments:?}");
     for f in files.iter().chain(&segments) {
         assert_eq!(mode_of(f) & 0o077, 0, "{} is {:o}: readable or writable by others", f.display(), mode_of(f));
