@@ -253,13 +253,6 @@ fn iceoryx2_resources_are_owner_only() {
     let run_id = run_id.expect("the launcher names the run id");
     let root = std::path::PathBuf::from(format!("/tmp/quadvtc-iox2/{run_id}"));
     assert_eq!(mode_of(&root), 0o700, "the run's root is owner-only");
-    let mut files = Vec::new();
-    let mut stack = vec![root.clone()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap().flatten() {
-            if e.path().is_dir() { stack.push(e.path()) } else { files.push(e.path()) }
-        }
-    }
     // "All services ready" means every node is up; their topics may still be opening (a loaded
     // CI run saw 7 segments at that moment): wait for them.
     let list_segments = || -> Vec<std::path::PathBuf> {
@@ -272,9 +265,22 @@ fn iceoryx2_resources_are_owner_only() {
         segments = list_segments();
     }
     assert!(segments.len() >= 10, "the run's shared-memory segments: {segments:?}");
-    for f in files.iter().chain(&segments) {
-        assert_eq!(mode_of(f) & 0o077, 0, "{} is {:o}: readable or writable by others", f.display(), mode_of(f));
+    let mut files = Vec::new();
+    let mut stack = vec![root.clone()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            if e.path().is_dir() { stack.push(e.path()) } else { files.push(e.path()) }
+        }
     }
+    let mut checked = 0;
+    for f in files.iter().chain(&segments) {
+        // A file may go between the listing and the look (iceoryx2's short-lived creation files).
+        let Ok(meta) = std::fs::metadata(f) else { continue };
+        let mode = std::os::unix::fs::PermissionsExt::mode(&meta.permissions()) & 0o7777;
+        assert_eq!(mode & 0o077, 0, "{} is {mode:o}: readable or writable by others", f.display());
+        checked += 1;
+    }
+    assert!(checked >= 10, "{checked} files checked");
     for line in lines {
         line.unwrap();
     }
