@@ -34,12 +34,54 @@ pub fn quadvtc(args: &[&str]) -> Output {
     Command::new(bin("quadvtc")).args(args).current_dir(repo_root()).output().expect("quadvtc starts")
 }
 
-/// A fresh empty directory under the system temp dir, unique to this test run.
-pub fn temp_dir(tag: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("quadvtc-test-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("temp dir");
-    dir
+/// A test's own empty directory under the system temp dir (`quadvtc-test-<tag>-XXXXXX`): removed
+/// when it goes out of scope in a test that passed, kept when the test fails (its path is then
+/// printed with the failure).
+pub struct TestDir {
+    dir: Option<tempfile::TempDir>,
+}
+
+impl TestDir {
+    pub fn path(&self) -> &Path {
+        self.dir.as_ref().expect("present until dropped").path()
+    }
+}
+
+impl std::ops::Deref for TestDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.path()
+    }
+}
+
+impl AsRef<Path> for TestDir {
+    fn as_ref(&self) -> &Path {
+        self.path()
+    }
+}
+
+impl Drop for TestDir {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            if let Some(dir) = self.dir.take() {
+                eprintln!("the failed test's directory is kept: {}", dir.keep().display());
+            }
+        }
+    }
+}
+
+/// A fresh empty [`TestDir`] tagged `tag`.
+pub fn temp_dir(tag: &str) -> TestDir {
+    let dir = tempfile::Builder::new().prefix(&format!("quadvtc-test-{tag}-")).tempdir().expect("a temporary directory");
+    TestDir { dir: Some(dir) }
+}
+
+/// A JSON file a run wrote, e.g. `physics.stats.json`. A missing or unreadable file fails the test
+/// with the run's own words (`run_said`: the launcher's stderr), which tell why it is missing.
+pub fn run_json(dir: &Path, name: &str, run_said: &str) -> serde_json::Value {
+    let path = dir.join(name);
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}; the run said:\n{run_said}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: not JSON ({e}); the run said:\n{run_said}", path.display()))
 }
 
 pub mod rrd;

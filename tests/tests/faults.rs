@@ -1,18 +1,35 @@
 //! Fault injection from the launch file's `[[fault]]` tables: each scenario and its expected
 //! reaction — counted, safe mode, recovery.
 
-use quadvtc_tests::{assert_recovered, bin, launch_file, realtime_slot, repo_root, temp_dir};
+use quadvtc_tests::{assert_recovered, bin, launch_file, realtime_slot, repo_root, run_json, temp_dir, TestDir};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
+/// A finished run: the test's directory (kept if the test fails), the run directory in it, and
+/// the launcher's stderr.
+struct Run {
+    _dir: TestDir,
+    out: PathBuf,
+    stderr: String,
 }
 
-/// Run the stack from a launch file with `faults` (TOML `[[fault]]` tables); returns the run
-/// directory and the launcher's stderr.
+impl std::ops::Deref for Run {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.out
+    }
+}
+
+impl Run {
+    /// A JSON file of the run (`summary.json`, `physics.stats.json`, ...).
+    fn json(&self, name: &str) -> serde_json::Value {
+        run_json(&self.out, name, &self.stderr)
+    }
+}
+
+/// Run the stack from a launch file with `faults` (TOML `[[fault]]` tables).
 /// (Windows start half a tick early: simulation time is a float sum of 1-ms steps.)
-fn run_with(tag: &str, clock: &str, duration: &str, faults: &str) -> (PathBuf, String) {
+fn run_with(tag: &str, clock: &str, duration: &str, faults: &str) -> Run {
     let dir = temp_dir(tag);
     let launch = launch_file(&dir, &format!("viewer = \"none\"\n{faults}"), &[]);
     let out = dir.join("run");
@@ -23,11 +40,11 @@ fn run_with(tag: &str, clock: &str, duration: &str, faults: &str) -> (PathBuf, S
         .unwrap();
     let stderr = String::from_utf8_lossy(&result.stderr).into_owned();
     assert!(result.status.success(), "{stderr}");
-    (out, stderr)
+    Run { _dir: dir, out, stderr }
 }
 
-fn stats(dir: &Path, service: &str) -> serde_json::Value {
-    json(&dir.join(format!("{service}.stats.json")))
+fn stats(run: &Run, service: &str) -> serde_json::Value {
+    run.json(&format!("{service}.stats.json"))
 }
 
 fn n(v: &serde_json::Value, key: &str) -> u64 {
@@ -38,8 +55,8 @@ fn n(v: &serde_json::Value, key: &str) -> u64 {
 fn lost_sensor_and_estimate_samples_are_counted_and_the_lockstep_run_is_unchanged() {
     let faults = "[[fault]]\nkind = \"drop\"\nprocess = \"physics\"\nfrom_s = 0.9995\nuntil_s = 1.9995\nevery = 100\n\n\
                   [[fault]]\nkind = \"drop\"\nprocess = \"estimator\"\nfrom_s = 1.9995\nuntil_s = 2.9995\nevery = 250\n";
-    let (faulty, _) = run_with("drop", "lockstep", "3.5", faults);
-    let (clean, _) = run_with("drop-none", "lockstep", "3.5", "");
+    let faulty = run_with("drop", "lockstep", "3.5", faults);
+    let clean = run_with("drop-none", "lockstep", "3.5", "");
     let physics = stats(&faulty, "physics");
     assert_eq!(n(&physics, "sensors_lost_by_fault"), 10, "{physics}");
     // Each loss is noticed (no answer within 200 ms) and the tick's Sensors sent again.
@@ -48,33 +65,33 @@ fn lost_sensor_and_estimate_samples_are_counted_and_the_lockstep_run_is_unchange
     assert_eq!(n(&stats(&faulty, "controller"), "sensors_seq_gaps"), 10);
     assert_eq!(n(&stats(&faulty, "estimator"), "faults_applied"), 4);
     assert_eq!(n(&stats(&faulty, "planner"), "estimate_seq_gaps"), 4);
-    assert_eq!(json(&faulty.join("summary.json"))["seq_gaps"], 24);
+    assert_eq!(faulty.json("summary.json")["seq_gaps"], 24);
     // A lost sample, sent again, leaves the deterministic run exactly as it was.
     assert!(std::fs::read(faulty.join("truth.csv")).unwrap() == std::fs::read(clean.join("truth.csv")).unwrap());
 }
 
 #[test]
 fn a_nan_torque_is_caught_and_damped_for_exactly_its_window() {
-    let (dir, _) = run_with("nan", "lockstep", "3", "[[fault]]\nkind = \"nan\"\nprocess = \"controller\"\nfrom_s = 0.9995\nuntil_s = 1.0105\n");
+    let dir = run_with("nan", "lockstep", "3", "[[fault]]\nkind = \"nan\"\nprocess = \"controller\"\nfrom_s = 0.9995\nuntil_s = 1.0105\n");
     let controller = stats(&dir, "controller");
     assert_eq!(n(&controller, "faults_applied"), 11, "ticks 1000 ..= 1010: {controller}");
     assert_eq!(n(&controller, "non_finite_ticks"), 11);
     assert_eq!(n(&controller, "safe_ticks"), 11);
     assert_eq!(n(&controller, "mode_changes"), 2, "into safe mode and out again");
-    let summary = json(&dir.join("summary.json"));
+    let summary = dir.json("summary.json");
     assert_eq!(summary["fell"], false);
     assert_eq!(summary["safe_mode"]["gait_restarts"], 0, "11 ticks is a blip: the gait goes on");
 }
 
 #[test]
 fn a_frozen_sensor_is_detected_within_3_ticks_and_the_gait_restarts_from_a_stand() {
-    let (dir, _) = run_with("freeze", "lockstep", "4", "[[fault]]\nkind = \"freeze\"\nprocess = \"physics\"\nfrom_s = 1.4995\nuntil_s = 1.5995\n");
+    let dir = run_with("freeze", "lockstep", "4", "[[fault]]\nkind = \"freeze\"\nprocess = \"physics\"\nfrom_s = 1.4995\nuntil_s = 1.5995\n");
     assert_eq!(n(&stats(&dir, "physics"), "faults_applied"), 100);
     let controller = stats(&dir, "controller");
     // Ticks 1500 .. 1599 repeat tick 1499's reading; the third repeat (tick 1502) is judged
     // frozen, and so are the rest: 98 ticks of safe damping.
     assert_eq!(n(&controller, "frozen_sensor_ticks"), 98, "{controller}");
-    let summary = json(&dir.join("summary.json"));
+    let summary = dir.json("summary.json");
     assert_eq!(summary["safe_mode"]["gait_restarts"], 1, "{summary}");
     assert_eq!(summary["fell"], false, "{summary}");
     assert_eq!(n(&controller, "recovery_blends"), 1, "{controller}");
@@ -84,24 +101,25 @@ fn a_frozen_sensor_is_detected_within_3_ticks_and_the_gait_restarts_from_a_stand
 #[test]
 fn delayed_commands_in_real_time_are_counted_and_physics_damps() {
     let _slot = realtime_slot();
-    let (dir, _) = run_with("delay", "realtime", "3", "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 1.0\nuntil_s = 1.1\ndelay_us = 5000\n");
+    let dir = run_with("delay", "realtime", "3", "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 1.0\nuntil_s = 1.1\ndelay_us = 5000\n");
     let controller = stats(&dir, "controller");
     assert!(n(&controller, "faults_applied") >= 10, "{controller}");
     let physics = stats(&dir, "physics");
     assert!(n(&physics, "late_ticks") + n(&physics, "missed_ticks") >= 50, "{physics}");
     assert!(n(&physics, "safe_episodes") >= 1 && n(&physics, "safe_reaction_ticks") <= 3, "{physics}");
-    assert_eq!(json(&dir.join("summary.json"))["fell"], false);
+    assert_eq!(dir.json("summary.json")["fell"], false);
 }
 
 #[test]
 fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     let _slot = realtime_slot();
-    let (dir, stderr) = run_with("pause", "realtime", "4", "[[fault]]\nkind = \"pause\"\nprocess = \"planner\"\nfrom_s = 1.5\nuntil_s = 1.8\n");
+    let dir = run_with("pause", "realtime", "4", "[[fault]]\nkind = \"pause\"\nprocess = \"planner\"\nfrom_s = 1.5\nuntil_s = 1.8\n");
+    let stderr = &dir.stderr;
     assert!(stderr.contains("fault: paused planner") && stderr.contains("fault: resumed planner"), "{stderr}");
     let controller = stats(&dir, "controller");
     assert!(n(&controller, "safe_reaction_ticks") <= 3, "{controller}");
     assert!(n(&controller, "watchdog_ticks") >= 250, "about 300 ticks without a fresh set-point: {controller}");
-    let summary = json(&dir.join("summary.json"));
+    let summary = dir.json("summary.json");
     assert!(summary["safe_mode"]["gait_restarts"].as_u64().unwrap() >= 1, "{summary}");
     assert_eq!(summary["fell"], false, "{summary}");
     // 300 ms of damping let the body sag 20–45 mm; the set-point is blended back in from there.

@@ -1,14 +1,11 @@
 //! Reliability: two stacks side by side, the watchdogs when a process dies, restarts, and a
 //! launcher killed outright.
 
-use quadvtc_tests::{assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, temp_dir, wait_for_pid};
+use quadvtc_tests::{assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, run_json, temp_dir, wait_for_pid, TestDir};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))).unwrap()
-}
 
 #[test]
 fn two_stacks_at_once_do_not_see_each_other() {
@@ -26,11 +23,12 @@ fn two_stacks_at_once_do_not_see_each_other() {
     let (oa, ob) = (ca.wait_with_output().unwrap(), cb.wait_with_output().unwrap());
     assert!(oa.status.success(), "{}", String::from_utf8_lossy(&oa.stderr));
     assert!(ob.status.success(), "{}", String::from_utf8_lossy(&ob.stderr));
-    for dir in [&a, &b] {
-        let s = json(&dir.join("summary.json"));
+    for (dir, out) in [(&a, &oa), (&b, &ob)] {
+        let said = String::from_utf8_lossy(&out.stderr);
+        let s = run_json(dir, "summary.json", &said);
         assert_eq!(s["sim_ticks"], 2000);
         assert_eq!(s["seq_gaps"], 0, "a sample of the other stack would show as a gap: {s}");
-        let physics = json(&dir.join("physics.stats.json"));
+        let physics = run_json(dir, "physics.stats.json", &said);
         assert_eq!(physics["commands_received"].as_u64().unwrap(), 2000 + physics["sensors_resent"].as_u64().unwrap());
     }
     // Same config, same seed: were any sample to cross between the stacks, the runs would differ.
@@ -63,8 +61,8 @@ fn kill_mid_run(victim: &str, dir: &Path) -> String {
 #[test]
 fn planner_killed_controller_reaches_safe_mode_within_3_ticks() {
     let dir = temp_dir("kill-planner");
-    kill_mid_run("quadvtc-planner", &dir);
-    let controller = json(&dir.join("controller.stats.json"));
+    let said = kill_mid_run("quadvtc-planner", &dir);
+    let controller = run_json(&dir, "controller.stats.json", &said);
     let reaction = controller["safe_reaction_ticks"].as_u64().unwrap_or_else(|| panic!("no safe mode: {controller}"));
     assert!(reaction <= 3, "{controller}");
     assert!(controller["watchdog_ticks"].as_u64().unwrap() > 0);
@@ -73,8 +71,8 @@ fn planner_killed_controller_reaches_safe_mode_within_3_ticks() {
 #[test]
 fn controller_killed_physics_reaches_safe_mode_within_3_ticks() {
     let dir = temp_dir("kill-controller");
-    kill_mid_run("quadvtc-controller", &dir);
-    let physics = json(&dir.join("physics.stats.json"));
+    let said = kill_mid_run("quadvtc-controller", &dir);
+    let physics = run_json(&dir, "physics.stats.json", &said);
     let reaction = physics["safe_reaction_ticks"].as_u64().unwrap_or_else(|| panic!("no safe mode: {physics}"));
     assert!(reaction <= 3, "{physics}");
     assert!(physics["safe_ticks"].as_u64().unwrap() > 0);
@@ -83,8 +81,8 @@ fn controller_killed_physics_reaches_safe_mode_within_3_ticks() {
 #[test]
 fn estimator_killed_controller_reaches_safe_mode_within_3_ticks() {
     let dir = temp_dir("kill-estimator");
-    kill_mid_run("quadvtc-estimator", &dir);
-    let controller = json(&dir.join("controller.stats.json"));
+    let said = kill_mid_run("quadvtc-estimator", &dir);
+    let controller = run_json(&dir, "controller.stats.json", &said);
     let reaction = controller["safe_reaction_ticks"].as_u64().unwrap_or_else(|| panic!("no safe mode: {controller}"));
     assert!(reaction <= 3, "{controller}");
 }
@@ -110,8 +108,9 @@ fn truth_x(dir: &Path) -> Vec<(f64, f64)> {
 
 /// A 6-s real-time run with `restart = "on-failure"` on `victim`, killed with SIGKILL after 2 s:
 /// the run succeeds, the launcher says what it did, both incarnations are listed, the robot
-/// stands and walks again over the last 1.5 s. Returns the run directory.
-fn killed_and_restarted(victim: &str) -> PathBuf {
+/// stands and walks again over the last 1.5 s. Returns the test's directory, the run directory
+/// in it and the launcher's stderr.
+fn killed_and_restarted(victim: &str) -> (TestDir, PathBuf, String) {
     let _slot = realtime_slot();
     let dir = temp_dir(&format!("restart-{victim}"));
     let launch = launch_file(&dir, "duration_s = 6.0\nviewer = \"none\"", &[(victim, "restart = \"on-failure\"")]);
@@ -133,7 +132,7 @@ fn killed_and_restarted(victim: &str) -> PathBuf {
     assert!(stderr.contains(&format!("{victim} (pid {pid}) was killed by signal 9; restarting it (1 of at most 3)")), "{stderr}");
     assert!(killed_at.elapsed() > Duration::from_secs(2), "the run went on after the kill");
 
-    let summary = json(&out.join("summary.json"));
+    let summary = run_json(&out, "summary.json", &stderr);
     let incarnations: Vec<&serde_json::Value> = summary["processes"].as_array().unwrap().iter().filter(|p| p["name"] == victim).collect();
     assert_eq!(incarnations.len(), 2, "both incarnations are listed: {summary}");
     assert_eq!(incarnations[0]["pid"], pid);
@@ -148,31 +147,31 @@ fn killed_and_restarted(victim: &str) -> PathBuf {
     let from = rows.iter().find(|r| r.0 >= end.0 - 1.5).unwrap();
     let speed = (end.1 - from.1) / (end.0 - from.0);
     assert!(speed > 0.03, "walking again at {speed:.3} m/s");
-    out
+    (dir, out, stderr)
 }
 
 #[test]
 fn a_killed_controller_restarts_and_the_gait_resumes_from_a_stand() {
-    let out = killed_and_restarted("controller");
-    let physics = json(&out.join("physics.stats.json"));
+    let (_dir, out, said) = killed_and_restarted("controller");
+    let physics = run_json(&out, "physics.stats.json", &said);
     assert!(physics["safe_reaction_ticks"].as_u64().unwrap() <= 3, "physics damps within 3 ticks: {physics}");
-    let planner = json(&out.join("planner.stats.json"));
+    let planner = run_json(&out, "planner.stats.json", &said);
     assert!(planner["gait_restarts"].as_u64().unwrap() >= 1, "the gait began again: {planner}");
 }
 
 #[test]
 fn a_killed_estimator_restarts_and_the_gait_resumes_from_a_stand() {
-    let out = killed_and_restarted("estimator");
-    let controller = json(&out.join("controller.stats.json"));
+    let (_dir, out, said) = killed_and_restarted("estimator");
+    let controller = run_json(&out, "controller.stats.json", &said);
     assert!(controller["safe_reaction_ticks"].as_u64().unwrap() <= 3, "the controller damps within 3 ticks: {controller}");
-    let planner = json(&out.join("planner.stats.json"));
+    let planner = run_json(&out, "planner.stats.json", &said);
     assert!(planner["gait_restarts"].as_u64().unwrap() >= 1, "the gait began again: {planner}");
 }
 
 #[test]
 fn a_killed_planner_restarts_and_the_gait_resumes_from_a_stand() {
-    let out = killed_and_restarted("planner");
-    let controller = json(&out.join("controller.stats.json"));
+    let (_dir, out, said) = killed_and_restarted("planner");
+    let controller = run_json(&out, "controller.stats.json", &said);
     assert!(controller["safe_reaction_ticks"].as_u64().unwrap() <= 3, "the controller damps within 3 ticks: {controller}");
     let log = std::fs::read_to_string(out.join("planner.log")).unwrap();
     assert!(log.contains("joined the run at tick"), "the new planner starts its gait from a stand: {log}");
