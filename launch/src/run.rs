@@ -15,7 +15,6 @@ use quadvtc_shared::robot::RobotModel;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 /// A launch file: which processes, with which settings.
@@ -124,19 +123,6 @@ pub struct ProcessOutcome {
     pub signal: Option<i32>,
 }
 
-static STOP: AtomicBool = AtomicBool::new(false);
-
-extern "C" fn on_stop_signal(_: libc::c_int) {
-    STOP.store(true, Ordering::SeqCst);
-}
-
-fn install_signal_handlers() {
-    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
-    unsafe {
-        libc::signal(libc::SIGINT, on_stop_signal as *const () as libc::sighandler_t);
-        libc::signal(libc::SIGTERM, on_stop_signal as *const () as libc::sighandler_t);
-    }
-}
 
 pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
     let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the launch file {}", path.display()))?;
@@ -354,9 +340,9 @@ fn describe(outcome: &ProcessOutcome) -> String {
 /// Stop every process still running: SIGTERM, then SIGKILL after `grace`.
 fn stop_all(processes: &mut [Running], grace: Duration) {
     for p in processes.iter() {
-        p.signal(libc::SIGTERM);
         // A paused process (fault injection) must run to see its SIGTERM.
         p.signal(libc::SIGCONT);
+        p.signal(libc::SIGTERM);
     }
     let start = Instant::now();
     while processes.iter_mut().any(|p| p.poll().is_none()) {
@@ -398,7 +384,9 @@ pub fn run_once(
     dir_override: Option<PathBuf>,
     join: Option<&ViewerJoin>,
 ) -> Result<RunResult> {
-    install_signal_handlers();
+    // The services' stop flag: iceoryx2, which the launcher uses too, would otherwise put its own
+    // handlers over a launcher's.
+    quadvtc_ipc::watch_stop_signals();
     let launch = load_launch_file(&request.launch)?;
     let base = request.launch.parent().unwrap_or(Path::new("."));
     let config_path = base.join(&launch.config);
@@ -534,7 +522,7 @@ pub fn run_once(
             failures.push(format!("{} before the stack was ready", describe(&dead)));
             break;
         }
-        if ready_start.elapsed().as_secs_f64() > launch.ready_timeout_s || STOP.load(Ordering::SeqCst) {
+        if ready_start.elapsed().as_secs_f64() > launch.ready_timeout_s || quadvtc_ipc::stop_requested() {
             failures.push(format!("not every service came up within {} s", launch.ready_timeout_s));
             break;
         }
@@ -546,7 +534,7 @@ pub fn run_once(
     let ready_at = Instant::now();
     if failures.is_empty() {
         loop {
-            if STOP.load(Ordering::SeqCst) {
+            if quadvtc_ipc::stop_requested() {
                 eprintln!("quadvtc run: stop requested; stopping every service");
                 failures.push("stopped by a signal before the end of the run".into());
                 break;

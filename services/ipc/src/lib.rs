@@ -177,6 +177,7 @@ pub fn iceoryx_config(run_id: &str) -> Result<Config> {
 
 /// This process's node in the run.
 pub fn open_node(run_id: &str, name: &str) -> Result<Node<Ipc>> {
+    watch_stop_signals();
     let config = iceoryx_config(run_id)?;
     let node_name = NodeName::new(name).map_err(|e| anyhow!("node name {name}: {e:?}"))?;
     NodeBuilder::new()
@@ -496,6 +497,9 @@ pub fn wait_for_optional_peer(run_id: &str, peer: &str, what: &str, timeout: Dur
 fn wait_for(run_id: &str, what: &str, timeout: Duration, optional_peer: Option<&str>, mut ready: impl FnMut() -> bool) -> Result<bool> {
     let start = std::time::Instant::now();
     while !ready() {
+        if stop_requested() {
+            return Err(anyhow!("stopped by a signal while waiting for {what}"));
+        }
         if start.elapsed() > timeout {
             return Ok(false);
         }
@@ -541,6 +545,9 @@ pub enum Wake {
 
 /// One wait on `waitset`, at most `timeout`.
 pub fn wait_once(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake> {
+    if stop_requested() {
+        return Ok(Wake::Terminate);
+    }
     let mut notified = false;
     let result = waitset
         .wait_and_process_once_with_timeout(
@@ -551,6 +558,9 @@ pub fn wait_once(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake> {
             timeout,
         )
         .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    if stop_requested() {
+        return Ok(Wake::Terminate);
+    }
     Ok(match result {
         iceoryx2::waitset::WaitSetRunResult::TerminationRequest => Wake::Terminate,
         // Another signal cut the wait short (SIGCONT after a pause, for one): wait again.
@@ -558,6 +568,44 @@ pub fn wait_once(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake> {
         _ if notified => Wake::Notified,
         _ => Wake::Timeout,
     })
+}
+
+/// Set, once and for good, by SIGTERM or SIGINT (see [`watch_stop_signals`]).
+static STOP_REQUESTED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+extern "C" fn on_stop_signal(_: libc::c_int) {
+    STOP_REQUESTED.store(true, std::sync::atomic::Ordering::SeqCst);
+}
+
+/// Whether this process was asked to stop (SIGTERM or SIGINT).
+pub fn stop_requested() -> bool {
+    STOP_REQUESTED.load(std::sync::atomic::Ordering::SeqCst)
+}
+
+/// Makes SIGTERM and SIGINT stick: iceoryx2 0.10 keeps only the newest signal a process got and
+/// clears it when read, so a SIGCONT (or any other signal it catches) that came after a SIGTERM,
+/// before the process looked, erased the request — and the service ran on until it was killed,
+/// without writing its stats. Our own handler (async-signal-safe: one atomic store) replaces
+/// iceoryx2's for these two signals; it is installed after iceoryx2's handler table exists, so
+/// iceoryx2 does not install its own over it later. A WaitSet's wait still ends at once: the
+/// signal interrupts it (no `SA_RESTART`). Idempotent.
+pub fn watch_stop_signals() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        // iceoryx2 builds its handler table (installing its own handlers) on first use.
+        let _ = iceoryx2_bb_posix::signal::SignalHandler::termination_requested();
+        for signal in [libc::SIGTERM, libc::SIGINT] {
+            // SAFETY: a zeroed sigaction with an empty mask and a handler that only stores to an
+            // atomic is a valid, async-signal-safe disposition.
+            unsafe {
+                let mut action: libc::sigaction = std::mem::zeroed();
+                action.sa_sigaction = on_stop_signal as *const () as libc::sighandler_t;
+                libc::sigemptyset(&mut action.sa_mask);
+                action.sa_flags = 0;
+                libc::sigaction(signal, &action, std::ptr::null_mut());
+            }
+        }
+    });
 }
 
 /// A WaitSet for this process (termination requests end a wait).
