@@ -56,23 +56,25 @@ impl Controller {
 
 /// Brings the tracking law back in gently after an outage.
 ///
-/// After [`crate::recovery::RESTART_AFTER_TICKS`] ticks or more of safe damping (or in a
-/// controller that joins a run under way) the joints are wherever the damping let the body sag,
-/// centimetres from the stand the planner asks for; the PD law on that error throws the robot
-/// into the air. So the set-point is blended in from where the legs are, over `T` s: each foot
+/// After [`crate::recovery::RESTART_AFTER_TICKS`] ticks or more without tracking (safe damping, a
+/// dead or paused controller, or one that joins a run under way) the joints are wherever the
+/// damping let the body sag, centimetres from the stand the planner asks for; the PD law on that
+/// error throws the robot into the air. So the set-point is blended in from where the legs are, over `T` s: each foot
 /// moves in its leg frame on the straight line from its measured position `p₀ = FK(q₀)` to the
 /// planned one `p_d = FK(q_d)`, `p = p₀ + (p_d − p₀)·b(τ)`, `τ = (t − t₀)/T`, `b` the quintic
 /// blend (zero rate and acceleration at both ends), and `q' = IK(p)`, `q̇' = J(q')⁻¹·ṗ`. A straight
 /// line keeps planted feet on the ground; blending the joint angles themselves swings the feet on
 /// arcs, and lifted the front feet off the ground in tests. A leg whose line IK cannot follow (or
 /// whose measured angles are not on IK's knee branch) blends its joint angles instead. Shorter
-/// blips go on unblended.
+/// blips go on unblended, and a blend under way goes on through them (its time keeps running).
 #[derive(Debug, Clone)]
 pub struct RecoveryBlend {
     duration: f64,
-    /// Consecutive safe-mode ticks up to now.
-    safe_run: u64,
-    seen_any: bool,
+    /// The newest tick this controller tracked (answered with the tracking law).
+    last_tracked: Option<u64>,
+    /// The previous tracking tick was in an outage (a blend then starts from the legs anew each
+    /// tick, until the drives take commands again; counted once).
+    in_outage: bool,
     /// The blend under way: measured angles (URDF convention) and time at its start.
     from: Option<([f64; JOINT_COUNT], f64)>,
     /// Blends started.
@@ -82,14 +84,7 @@ pub struct RecoveryBlend {
 impl RecoveryBlend {
     /// `duration`, s: 0 turns blending off.
     pub fn new(duration: f64) -> Self {
-        RecoveryBlend { duration, safe_run: 0, seen_any: false, from: None, blends: 0 }
-    }
-
-    /// A tick answered in safe mode. A blend under way goes on through a blip (its time keeps
-    /// running); a long outage starts a new one from wherever the legs then are.
-    pub fn safe_tick(&mut self) {
-        self.safe_run += 1;
-        self.seen_any = true;
+        RecoveryBlend { duration, last_tracked: None, in_outage: false, from: None, blends: 0 }
     }
 
     /// Whether a blend is under way.
@@ -98,24 +93,38 @@ impl RecoveryBlend {
     }
 
     /// A tracking tick at `t` (s) for `tick`: the set-point (URDF convention, rad and rad/s) to
-    /// track, given the planner's `q_desired`, `rate_desired` and the measured `q`.
+    /// track, given the planner's `q_desired`, `rate_desired`, the measured `q` and the drives'
+    /// report of how many steps they have been damping on their own
+    /// ([`crate::messages::Sensors::drives_damping_ticks`]).
+    #[allow(clippy::too_many_arguments)]
     pub fn apply(
         &mut self,
         robot: &RobotModel,
         tick: u64,
         t: f64,
+        drives_damping_ticks: u32,
         q_desired: &[f64; JOINT_COUNT],
         rate_desired: &[f64; JOINT_COUNT],
         q: &[f64; JOINT_COUNT],
     ) -> ([f64; JOINT_COUNT], [f64; JOINT_COUNT]) {
-        let outage = self.safe_run >= crate::recovery::RESTART_AFTER_TICKS;
-        let joined_late = !self.seen_any && tick > 0;
-        self.safe_run = 0;
-        self.seen_any = true;
-        if self.duration > 0.0 && (outage || joined_late) && q.iter().all(|v| v.is_finite()) {
+        // Judged by the ticks and by what the drives applied, not by how this controller
+        // answered: a controller that was dead, paused or descheduled did not answer the ticks it
+        // missed, a restarted one may answer its first ticks in safe mode before its first
+        // set-point arrives, and commands that reach the drives too late are not applied at all
+        // (the drives damp while the controller believes it tracks).
+        let untracked = match self.last_tracked {
+            Some(last) => tick.saturating_sub(last + 1) >= crate::recovery::RESTART_AFTER_TICKS,
+            None => tick > 0,
+        };
+        let outage = untracked || u64::from(drives_damping_ticks) >= crate::recovery::RESTART_AFTER_TICKS;
+        self.last_tracked = Some(self.last_tracked.map_or(tick, |last| last.max(tick)));
+        if self.duration > 0.0 && outage && q.iter().all(|v| v.is_finite()) {
+            if !self.in_outage {
+                self.blends += 1;
+            }
             self.from = Some((*q, t));
-            self.blends += 1;
         }
+        self.in_outage = outage;
         let Some((from, start)) = self.from else { return (*q_desired, *rate_desired) };
         let tau = (t - start) / self.duration;
         if tau >= 1.0 {
@@ -211,16 +220,14 @@ mod tests {
         // Sagged 3 cm and slid 2 cm back over its feet.
         let sagged = stand_over(&robot, 0.16, 0.02);
         let mut blend = RecoveryBlend::new(duration);
-        assert_eq!(blend.apply(&robot, 0, 0.0, &q_d, &rate_d, &q_d), (q_d, rate_d), "a run from the start tracks at once");
-        for _ in 0..N {
-            blend.safe_tick();
-        }
+        assert_eq!(blend.apply(&robot, 0, 0.0, 0, &q_d, &rate_d, &q_d), (q_d, rate_d), "a run from the start tracks at once");
+        // N ticks untracked (1 ..= N), then tracking again.
         let t0 = 1.0;
-        let (q, rate) = blend.apply(&robot, N + 1, t0, &q_d, &rate_d, &sagged);
+        let (q, rate) = blend.apply(&robot, N + 1, t0, 0, &q_d, &rate_d, &sagged);
         assert!(q.iter().zip(&sagged).all(|(a, b)| (a - b).abs() < 1e-9), "starts where the joints are");
         assert!(rate.iter().all(|r| r.abs() < 1e-12), "at rest");
         assert!(blend.blending() && blend.blends == 1);
-        let at = |blend: &mut RecoveryBlend, tau: f64| blend.apply(&robot, N + 2, t0 + tau * duration, &q_d, &rate_d, &sagged);
+        let at = |blend: &mut RecoveryBlend, tau: f64| blend.apply(&robot, N + 2, t0 + tau * duration, 0, &q_d, &rate_d, &sagged);
         // Every foot on the straight line from where it was to where it is planned, at b(τ).
         for tau in [0.25, 0.5, 0.75] {
             let (b, _, _) = crate::trajectory::quintic_blend(tau);
@@ -240,9 +247,9 @@ mod tests {
             assert!(rate.iter().any(|r| r.abs() > 0.02), "{rate:?}");
         }
         // At the blend time the set-point itself, and after it the set-point untouched.
-        let (q_end, rate_end) = blend.apply(&robot, N + 4, t0 + duration, &q_d, &rate_d, &sagged);
+        let (q_end, rate_end) = blend.apply(&robot, N + 4, t0 + duration, 0, &q_d, &rate_d, &sagged);
         assert!(q_end.iter().zip(&q_d).all(|(a, b)| (a - b).abs() < 1e-9) && rate_end.iter().all(|r| r.abs() < 1e-9));
-        assert_eq!(blend.apply(&robot, N + 5, t0 + duration + 1e-3, &q_d, &rate_d, &sagged), (q_d, rate_d));
+        assert_eq!(blend.apply(&robot, N + 5, t0 + duration + 1e-3, 0, &q_d, &rate_d, &sagged), (q_d, rate_d));
         assert!(!blend.blending());
     }
 
@@ -253,9 +260,9 @@ mod tests {
         let mut odd = q_d;
         odd[2] = -odd[2]; // lf knee bent the other way: IK would not return it
         let mut blend = RecoveryBlend::new(0.4);
-        let (q, _) = blend.apply(&robot, 1000, 1.0, &q_d, &[0.0; 12], &odd);
+        let (q, _) = blend.apply(&robot, 1000, 1.0, 0, &q_d, &[0.0; 12], &odd);
         assert!((q[2] - odd[2]).abs() < 1e-12);
-        let (q_mid, _) = blend.apply(&robot, 1001, 1.2, &q_d, &[0.0; 12], &odd);
+        let (q_mid, _) = blend.apply(&robot, 1001, 1.2, 0, &q_d, &[0.0; 12], &odd);
         assert!((q_mid[2] - (odd[2] + q_d[2]) / 2.0).abs() < 1e-12, "the lf knee half-way in angle");
     }
 
@@ -264,31 +271,57 @@ mod tests {
         let robot = robot();
         let (q_d, sagged) = (stand(&robot, 0.19), stand(&robot, 0.17));
         let mut blend = RecoveryBlend::new(0.4);
-        blend.apply(&robot, 0, 0.0, &q_d, &[0.0; 12], &q_d);
-        for _ in 0..N - 1 {
-            blend.safe_tick();
-        }
-        assert_eq!(blend.apply(&robot, N, 0.05, &q_d, &[0.1; 12], &sagged), (q_d, [0.1; 12]));
+        blend.apply(&robot, 0, 0.0, 0, &q_d, &[0.0; 12], &q_d);
+        // N − 1 ticks untracked (1 .. N − 1).
+        assert_eq!(blend.apply(&robot, N, 0.05, 0, &q_d, &[0.1; 12], &sagged), (q_d, [0.1; 12]));
         assert_eq!(blend.blends, 0);
         // A blip in the middle of a blend does not end it (that once threw the robot up: the
         // whole stand at once, after a 3-tick deadline miss).
         let mut long = RecoveryBlend::new(0.4);
-        for _ in 0..N {
-            long.safe_tick();
+        long.apply(&robot, 0, 0.0, 0, &q_d, &[0.0; 12], &q_d);
+        long.apply(&robot, 1000, 1.0, 0, &q_d, &[0.0; 12], &sagged);
+        for tick in 1001..1200 {
+            long.apply(&robot, tick, tick as f64 * 1e-3, 0, &q_d, &[0.0; 12], &sagged);
         }
-        long.apply(&robot, 1000, 1.0, &q_d, &[0.0; 12], &sagged);
-        for _ in 0..3 {
-            long.safe_tick();
-        }
-        let (q_mid, _) = long.apply(&robot, 1200, 1.2, &q_d, &[0.0; 12], &sagged);
+        // Ticks 1200 ..= 1202 untracked.
+        let (q_mid, _) = long.apply(&robot, 1203, 1.203, 0, &q_d, &[0.0; 12], &sagged);
         assert!(long.blending() && long.blends == 1);
         assert!((q_mid[2] - q_d[2]).abs() > 1e-3 && (q_mid[2] - sagged[2]).abs() > 1e-3, "still half-way");
         let close = |a: &[f64; 12], b: &[f64; 12]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9);
         let mut joiner = RecoveryBlend::new(0.4);
-        assert!(close(&joiner.apply(&robot, 4000, 4.0, &q_d, &[0.0; 12], &sagged).0, &sagged), "a restarted controller");
+        assert!(close(&joiner.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &sagged).0, &sagged), "a restarted controller");
+        // A restarted controller whose first ticks went to safe mode (its first set-point came
+        // late, on a loaded machine) still blends: that once went to the whole stand at once and
+        // turned the robot over.
+        let mut late_setpoint = RecoveryBlend::new(0.4);
+        assert!(close(&late_setpoint.apply(&robot, 4003, 4.003, 0, &q_d, &[0.0; 12], &sagged).0, &sagged), "safe ticks 4000 ..= 4002 before it");
+        assert_eq!(late_setpoint.blends, 1);
+        // A paused controller answers nothing while paused: the ticks it missed count.
+        let mut paused = RecoveryBlend::new(0.4);
+        paused.apply(&robot, 0, 0.0, 0, &q_d, &[0.0; 12], &q_d);
+        paused.apply(&robot, 1999, 1.999, 0, &q_d, &[0.0; 12], &q_d);
+        assert!(close(&paused.apply(&robot, 2300, 2.3, 0, &q_d, &[0.0; 12], &sagged).0, &sagged), "300 ms paused");
+        assert_eq!(paused.blends, 1);
+        // The drives damped on their own for 330 ticks while this controller, starved, answered
+        // every tick too late (it believed it was tracking): when they take commands again the
+        // blend starts from where the legs sagged to, not from where the previous blend began.
+        // Without this the stand came at once on a body 6 cm low and the robot turned over.
+        let deeper = stand(&robot, 0.16);
+        let mut starved = RecoveryBlend::new(0.5);
+        starved.apply(&robot, 2064, 2.064, 0, &q_d, &[0.0; 12], &sagged);
+        assert_eq!(starved.blends, 1, "the restart");
+        for tick in 2065u64..2465 {
+            let damping = tick.saturating_sub(2135) as u32;
+            starved.apply(&robot, tick, tick as f64 * 1e-3, damping, &q_d, &[0.0; 12], &deeper);
+        }
+        assert_eq!(starved.blends, 2, "one more blend for the drives' outage, however long");
+        // One tick into the blend that began at the outage's last tick, from the legs then.
+        let (q_back, _) = starved.apply(&robot, 2465, 2.465, 0, &q_d, &[0.0; 12], &deeper);
+        assert!(q_back.iter().zip(&deeper).all(|(a, b)| (a - b).abs() < 1e-6), "from where the legs are: {q_back:?}");
+        assert!(starved.blending() && starved.blends == 2);
         let mut off = RecoveryBlend::new(0.0);
-        assert_eq!(off.apply(&robot, 4000, 4.0, &q_d, &[0.0; 12], &sagged).0, q_d);
+        assert_eq!(off.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &sagged).0, q_d);
         let mut nan = RecoveryBlend::new(0.4);
-        assert_eq!(nan.apply(&robot, 4000, 4.0, &q_d, &[0.0; 12], &[f64::NAN; 12]).0, q_d, "no blend from a bad reading");
+        assert_eq!(nan.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &[f64::NAN; 12]).0, q_d, "no blend from a bad reading");
     }
 }

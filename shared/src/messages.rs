@@ -68,6 +68,11 @@ pub struct Sensors {
     pub accel: [f64; 3],
     /// Foot contact switches (0/1), lf, rf, lh, rh.
     pub contacts: [u8; 4],
+    /// Consecutive steps, up to this sample, on which the drives applied the safe damping torque
+    /// instead of a tracking command: no command came in time (physics's watchdog), or the
+    /// command was a safe-mode one. A drive reports what it applied; a controller that believes
+    /// it was tracking learns from this that its commands did not get through.
+    pub drives_damping_ticks: u32,
 }
 
 /// physics → evaluation and viewer only (never a control service): the simulator's truth.
@@ -112,6 +117,9 @@ pub struct Estimate {
     pub body_height: f64,
     /// Contacts the estimate used (0/1).
     pub contacts: [u8; 4],
+    /// [`Sensors::drives_damping_ticks`] of the sample this estimate answers, passed on to the
+    /// planner, which holds the stand after a long outage at the drives.
+    pub drives_damping_ticks: u32,
 }
 
 /// Planner modes carried in [`Setpoint::mode`] and [`Command::mode`].
@@ -247,6 +255,8 @@ impl Sensors {
             gyro: r.gyro.into(),
             accel: r.accel.into(),
             contacts: r.contacts.map(flag),
+            // What the drives did is physics's to say, not the sensors'.
+            drives_damping_ticks: 0,
         }
     }
 
@@ -278,6 +288,8 @@ impl Estimate {
             body_velocity: s.velocity.into(),
             body_height: s.height,
             contacts: s.contacts.map(flag),
+            // Passed on from the Sensors sample by the estimator service.
+            drives_damping_ticks: 0,
         }
     }
 

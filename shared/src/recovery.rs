@@ -3,7 +3,9 @@
 //! The planner sees the rest of the stack through two streams: the estimates it plans from and
 //! the commands the controller sends (their `mode`). The robot was out of tracking control when
 //! the controller answered in safe mode (its own inputs went stale, or a torque was not finite),
-//! when no command came at all (the controller died; physics damps the joints itself), or when no
+//! when no command came at all (the controller died; physics damps the joints itself), when the
+//! drives damped on their own because the commands came too late (a starved controller that
+//! believes it tracks; physics reports it in Sensors, the estimator passes it on), or when no
 //! estimate came (the estimator died or stalled; the controller's watchdog then damps).
 //!
 //! A blip of a few ticks (a process descheduled for a millisecond or two on a loaded machine)
@@ -58,8 +60,10 @@ impl GaitSupervisor {
         }
     }
 
-    /// Called once per estimate (its sequence number and tick), before planning for the tick.
-    pub fn estimate(&mut self, seq: u64, tick: u64) -> GaitAction {
+    /// Called once per estimate (its sequence number and tick, and the drives' report of how many
+    /// steps they have been damping on their own, passed on from Sensors), before planning for
+    /// the tick.
+    pub fn estimate(&mut self, seq: u64, tick: u64, drives_damping_ticks: u32) -> GaitAction {
         let (estimates_missing, estimator_restarted) = match self.last_estimate {
             Some((last_seq, last_tick)) => (tick.saturating_sub(last_tick + 1), seq < last_seq),
             None => (0, false),
@@ -68,7 +72,10 @@ impl GaitSupervisor {
         // The command answering tick k − 1 is the newest one can have while planning tick k;
         // before the first tracking command there is nothing to recover from.
         let untracked = self.last_tracked.map_or(0, |t| tick.saturating_sub(t + 1));
-        let outage = estimates_missing >= RESTART_AFTER_TICKS || untracked >= RESTART_AFTER_TICKS;
+        // Commands that reach the drives too late are not applied: the drives damp while the
+        // controller's answers still say "tracking".
+        let drives_out = u64::from(drives_damping_ticks) >= RESTART_AFTER_TICKS;
+        let outage = estimates_missing >= RESTART_AFTER_TICKS || untracked >= RESTART_AFTER_TICKS || drives_out;
         if outage || estimator_restarted || std::mem::take(&mut self.peer_restarted) {
             if self.hold_since.is_none() {
                 self.restarts += 1;
@@ -77,8 +84,9 @@ impl GaitSupervisor {
             return GaitAction::HoldStand;
         }
         match self.hold_since {
-            // Released once the controller tracks the stand planned since the hold began.
-            Some(since) if self.last_tracked.is_none_or(|t| t < since) => GaitAction::HoldStand,
+            // Released once the controller tracks the stand planned since the hold began and the
+            // drives apply its commands.
+            Some(since) if self.last_tracked.is_none_or(|t| t < since) || drives_damping_ticks > 0 => GaitAction::HoldStand,
             _ => {
                 self.hold_since = None;
                 GaitAction::Continue
@@ -100,10 +108,10 @@ mod tests {
     #[test]
     fn a_healthy_stack_never_holds() {
         let mut s = GaitSupervisor::new();
-        assert_eq!(s.estimate(0, 0), GaitAction::Continue, "no command yet at start-up");
+        assert_eq!(s.estimate(0, 0, 0), GaitAction::Continue, "no command yet at start-up");
         for tick in 1..1000 {
             s.command(tick - 1, tick - 1, mode::WALK);
-            assert_eq!(s.estimate(tick, tick), GaitAction::Continue);
+            assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue);
         }
         assert_eq!(s.restarts, 0);
     }
@@ -113,11 +121,11 @@ mod tests {
         let mut s = GaitSupervisor::new();
         s.command(9, 9, mode::WALK);
         for tick in 10..10 + N {
-            assert_eq!(s.estimate(tick, tick), GaitAction::Continue, "tick {tick}");
+            assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue, "tick {tick}");
             s.command(tick, tick, mode::SAFE);
         }
         s.command(10 + N, 10 + N, mode::WALK);
-        assert_eq!(s.estimate(11 + N, 11 + N), GaitAction::Continue);
+        assert_eq!(s.estimate(11 + N, 11 + N, 0), GaitAction::Continue);
         assert_eq!(s.restarts, 0);
     }
 
@@ -127,16 +135,16 @@ mod tests {
         s.command(9, 9, mode::WALK);
         let mut first_hold = None;
         for tick in 10..200 {
-            if s.estimate(tick, tick) == GaitAction::HoldStand && first_hold.is_none() {
+            if s.estimate(tick, tick, 0) == GaitAction::HoldStand && first_hold.is_none() {
                 first_hold = Some(tick);
             }
             s.command(tick, tick, mode::SAFE);
         }
         assert_eq!(first_hold, Some(10 + N), "{N} ticks untracked (10 .. 10 + N − 1)");
         assert!(s.holding());
-        assert_eq!(s.estimate(200, 200), GaitAction::HoldStand);
+        assert_eq!(s.estimate(200, 200, 0), GaitAction::HoldStand);
         s.command(200, 200, mode::STAND);
-        assert_eq!(s.estimate(201, 201), GaitAction::Continue, "the stand is tracked: the gait begins again");
+        assert_eq!(s.estimate(201, 201, 0), GaitAction::Continue, "the stand is tracked: the gait begins again");
         assert_eq!(s.restarts, 1, "one episode, one restart");
     }
 
@@ -145,26 +153,26 @@ mod tests {
         let mut s = GaitSupervisor::new();
         s.command(99, 99, mode::WALK);
         for tick in 100..100 + N {
-            assert_eq!(s.estimate(tick, tick), GaitAction::Continue, "tick {tick}");
+            assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue, "tick {tick}");
         }
-        assert_eq!(s.estimate(100 + N, 100 + N), GaitAction::HoldStand, "the answers to 100 .. 100 + N − 1 never came");
+        assert_eq!(s.estimate(100 + N, 100 + N, 0), GaitAction::HoldStand, "the answers to 100 .. 100 + N − 1 never came");
         s.command(100 + N, 100 + N, mode::STAND);
-        assert_eq!(s.estimate(101 + N, 101 + N), GaitAction::Continue);
+        assert_eq!(s.estimate(101 + N, 101 + N, 0), GaitAction::Continue);
     }
 
     #[test]
     fn a_gap_in_the_estimates_restarts_the_gait() {
         let mut s = GaitSupervisor::new();
         s.command(9, 9, mode::WALK);
-        assert_eq!(s.estimate(10, 10), GaitAction::Continue);
+        assert_eq!(s.estimate(10, 10, 0), GaitAction::Continue);
         s.command(10, 10, mode::WALK);
         // The estimator was gone for 300 ticks; the controller damped all the while.
         for tick in 11..311 {
             s.command(tick, tick, mode::SAFE);
         }
-        assert_eq!(s.estimate(311, 311), GaitAction::HoldStand);
+        assert_eq!(s.estimate(311, 311, 0), GaitAction::HoldStand);
         s.command(311, 311, mode::STAND);
-        assert_eq!(s.estimate(312, 312), GaitAction::Continue);
+        assert_eq!(s.estimate(312, 312, 0), GaitAction::Continue);
         assert_eq!(s.restarts, 1);
     }
 
@@ -172,15 +180,15 @@ mod tests {
     fn a_restarted_controller_restarts_the_gait_from_a_stand() {
         let mut s = GaitSupervisor::new();
         for tick in 0..100 {
-            assert_eq!(s.estimate(tick, tick), GaitAction::Continue);
+            assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue);
             s.command(tick, tick, mode::WALK);
         }
         // Killed and started again within a few ticks: its sequence numbers begin at 0.
         s.command(0, 104, mode::WALK);
-        assert_eq!(s.estimate(105, 105), GaitAction::HoldStand);
-        assert_eq!(s.estimate(106, 106), GaitAction::HoldStand, "until the new controller tracks the stand");
+        assert_eq!(s.estimate(105, 105, 0), GaitAction::HoldStand);
+        assert_eq!(s.estimate(106, 106, 0), GaitAction::HoldStand, "until the new controller tracks the stand");
         s.command(1, 106, mode::STAND);
-        assert_eq!(s.estimate(107, 107), GaitAction::Continue);
+        assert_eq!(s.estimate(107, 107, 0), GaitAction::Continue);
         assert_eq!(s.restarts, 1);
     }
 
@@ -188,12 +196,35 @@ mod tests {
     fn a_restarted_estimator_restarts_the_gait_from_a_stand() {
         let mut s = GaitSupervisor::new();
         for tick in 0..100 {
-            s.estimate(tick, tick);
+            s.estimate(tick, tick, 0);
             s.command(tick, tick, mode::WALK);
         }
-        assert_eq!(s.estimate(0, 120), GaitAction::HoldStand);
+        assert_eq!(s.estimate(0, 120, 0), GaitAction::HoldStand);
         s.command(120, 120, mode::STAND);
-        assert_eq!(s.estimate(1, 121), GaitAction::Continue);
+        assert_eq!(s.estimate(1, 121, 0), GaitAction::Continue);
+    }
+
+    #[test]
+    fn a_long_outage_at_the_drives_holds_the_stand_though_the_commands_say_tracking() {
+        let mut s = GaitSupervisor::new();
+        for tick in 0..100 {
+            assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue);
+            s.command(tick, tick, mode::WALK);
+        }
+        // The drives damp from tick 100 on; the controller's late answers still say WALK.
+        let mut first_hold = None;
+        for tick in 100..400 {
+            let damping = (tick - 100) as u32;
+            if s.estimate(tick, tick, damping) == GaitAction::HoldStand && first_hold.is_none() {
+                first_hold = Some(tick);
+            }
+            s.command(tick, tick, mode::WALK);
+        }
+        assert_eq!(first_hold, Some(100 + N));
+        assert_eq!(s.estimate(400, 400, N as u32 - 1), GaitAction::HoldStand, "the outage went on to tick 399");
+        s.command(400, 400, mode::STAND);
+        assert_eq!(s.estimate(401, 401, 0), GaitAction::Continue, "the drives took the stand: the gait begins again");
+        assert_eq!(s.restarts, 1);
     }
 
     #[test]
@@ -201,6 +232,6 @@ mod tests {
         let mut s = GaitSupervisor::new();
         s.command(1, 100, mode::WALK);
         s.command(2, 5, mode::WALK);
-        assert_eq!(s.estimate(101, 101), GaitAction::Continue);
+        assert_eq!(s.estimate(101, 101, 0), GaitAction::Continue);
     }
 }

@@ -99,6 +99,26 @@ fn a_frozen_sensor_is_detected_within_3_ticks_and_the_gait_restarts_from_a_stand
 }
 
 #[test]
+fn a_physics_behind_its_schedule_slips_it_without_damping_a_healthy_stack() {
+    let _slot = realtime_slot();
+    // Physics stopped for 300 ms (a starved simulator), then 300 ticks behind its deadlines.
+    let dir = run_with("pause-physics", "realtime", "4", "[[fault]]\nkind = \"pause\"\nprocess = \"physics\"\nfrom_s = 1.5\nuntil_s = 1.8\n");
+    let physics = stats(&dir, "physics");
+    // The schedule moved by the pause and the stack went on: stepping on through the missed
+    // deadlines instead left all 300 ticks unanswered (443 missed, 403 damped when tried).
+    assert!(n(&physics, "schedule_slips") >= 1, "{physics}");
+    let slipped = physics["slipped_s"].as_f64().unwrap();
+    assert!(slipped >= 0.25, "the pause moved the schedule by {slipped} s: {physics}");
+    // The run's ordinary real-time misses remain (a few dozen in 4 s on these VMs); the drives
+    // never damp for an outage's length (50 ticks) and the gait is never restarted.
+    assert!(n(&physics, "missed_ticks") < 100 && n(&physics, "safe_ticks") < 50, "{physics}");
+    let summary = dir.json("summary.json");
+    assert_eq!(summary["safe_mode"]["gait_restarts"], 0, "{summary}");
+    assert_eq!(summary["fell"], false);
+    assert_recovered(&dir, 1.0);
+}
+
+#[test]
 fn delayed_commands_in_real_time_are_counted_and_physics_damps() {
     let _slot = realtime_slot();
     let dir = run_with("delay", "realtime", "3", "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 1.0\nuntil_s = 1.1\ndelay_us = 5000\n");

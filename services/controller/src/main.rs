@@ -131,7 +131,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
                 Some(p) => {
                     let blends_before = blend.blends;
-                    let (mut q_desired, rate_desired) = blend.apply(&robot, tick, t, &p.q_desired, &p.rate_desired, &sensors.joint_angles);
+                    let (mut q_desired, rate_desired) = blend.apply(&robot, tick, t, sensors.drives_damping_ticks, &p.q_desired, &p.rate_desired, &sensors.joint_angles);
                     if blend.blends > blends_before {
                         eprintln!("quadvtc-controller: tick {tick}: set-point blended in from the joints over {} s", config.recovery_blend);
                     }
@@ -162,7 +162,6 @@ fn run(args: ServiceArgs) -> Result<()> {
             }
             if m == ControllerMode::SafeDamping {
                 safe_ticks += 1;
-                blend.safe_tick();
             }
             let command = Command {
                 torques,

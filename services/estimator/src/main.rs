@@ -106,7 +106,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             } else {
                 estimator.step(&robot, &reading, dt)
             };
-            let msg = Estimate::from_state(Default::default(), &state);
+            let msg = Estimate { drives_damping_ticks: s.drives_damping_ticks, ..Estimate::from_state(Default::default(), &state) };
             estimate_out.send_unless_dropped(msg, s.header.tick, s.header.sim_time, &mut faults)?;
             last_answer.record(s.header.tick, msg);
             let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };

@@ -1,7 +1,9 @@
 //! quadvtc-physics: steps the rapier3d robot; publishes Sensors and Truth each tick, takes Command.
 //!
 //! Lockstep: publish Sensors k, wait for the Command answering k, step. Realtime: step on absolute
-//! 1 ms deadlines with the newest Command, counting late and missed ones.
+//! 1 ms deadlines with the newest Command, counting late and missed ones; a physics that fell
+//! behind its schedule moves the schedule (a counted slip) rather than racing through missed
+//! deadlines.
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
@@ -27,6 +29,14 @@ fn main() {
         std::process::exit(1);
     }
 }
+
+/// In real time, a tick that starts more than this many periods after its place in the schedule
+/// moves the schedule instead (a slip): see the loop. Shorter lateness is caught up as before:
+/// iceoryx2's epoll WaitSet rounds every timeout up to a whole millisecond, so a tick whose
+/// answer did not come ends up to ~1 ms late, and slipping on that would run the simulated world
+/// slower than real time (60 % during a paused planner, when tried at half a period). Catching up
+/// at most 10 ticks leaves at most 10 unanswered, a blip well short of an outage (50).
+const SLIP_AFTER_PERIODS: f64 = 10.0;
 
 fn run(args: ServiceArgs) -> Result<()> {
     let config = Config::load(&args.config)?;
@@ -71,18 +81,45 @@ fn run(args: ServiceArgs) -> Result<()> {
     let effort: [f64; 12] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
     let mut step_ns_total = 0u64;
     let wall_start = Instant::now();
+    // Real time: tick k is due at schedule_origin + k·dt; slips move the origin.
+    let (mut schedule_origin, mut slips, mut slipped) = (wall_start, 0u64, Duration::ZERO);
     let mut terminated = false;
     let mut last_answered: Option<u64> = None;
     let mut faults = args.faults_for("physics")?;
     let mut last_sensors: Option<Sensors> = None;
     let mut sensors_lost = 0u64;
+    // Consecutive steps on which the drives damped instead of tracking (reported in Sensors).
+    let mut drives_damping_ticks = 0u32;
     for tick in 0..ticks {
-        let deadline = wall_start + Duration::from_secs_f64((tick + 1) as f64 * dt);
+        // Checked every tick: a physics behind its deadlines does not wait, so no wait sees it.
+        if quadvtc_ipc::stop_requested() {
+            terminated = true;
+            break;
+        }
+        // A physics that fell behind its schedule (stopped, or starved on a loaded machine) moves
+        // the schedule and goes on from now: the simulated world did not move while the simulator
+        // did not run. Catching up instead (stepping on past deadlines without waiting) left every
+        // catch-up tick unanswered, and the drives damped a healthy stack for as long as the stall
+        // had lasted: a 400-ms stall sat the robot down 7 cm and turned it over.
+        if args.clock == Clock::Realtime {
+            let due = schedule_origin + Duration::from_secs_f64(tick as f64 * dt);
+            let behind = Instant::now().saturating_duration_since(due);
+            if behind > Duration::from_secs_f64(SLIP_AFTER_PERIODS * dt) {
+                schedule_origin += behind;
+                slips += 1;
+                slipped += behind;
+                if slips <= 3 {
+                    eprintln!("quadvtc-physics: tick {tick}: {:.1} ms behind schedule; the schedule moves (slip {slips})", behind.as_secs_f64() * 1e3);
+                }
+            }
+        }
+        let deadline = schedule_origin + Duration::from_secs_f64((tick + 1) as f64 * dt);
         let truth = sim.truth();
         let reading = sensor_model.read(&truth);
         truth_log.write(tick, &truth)?;
         truth_out.send(quadvtc_physics::truth_message(&truth), tick, truth.time)?;
         let mut sensors_msg = Sensors::from_reading(Default::default(), &reading);
+        sensors_msg.drives_damping_ticks = drives_damping_ticks;
         if faults.freeze_now(truth.time) {
             if let Some(previous) = last_sensors {
                 sensors_msg = previous;
@@ -179,10 +216,14 @@ fn run(args: ServiceArgs) -> Result<()> {
                 eprintln!("quadvtc-physics: tick {tick}: no command for {ticks_without_command} ticks; safe damping");
             }
             safe_ticks += 1;
+            drives_damping_ticks = drives_damping_ticks.saturating_add(1);
             torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
         } else if applied_mode == quadvtc_shared::messages::mode::SAFE {
             drive_damping_ticks += 1;
+            drives_damping_ticks = drives_damping_ticks.saturating_add(1);
             torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
+        } else {
+            drives_damping_ticks = 0;
         }
         let step_start = monotonic_ns();
         sim.step(&torques);
@@ -207,6 +248,8 @@ fn run(args: ServiceArgs) -> Result<()> {
         "wall_s": wall,
         "latency_us": { "p50": percentile(0.5), "p99": percentile(0.99), "p999": percentile(0.999), "max": percentile(1.0) },
         "late_ticks": late,
+        "schedule_slips": slips,
+        "slipped_s": slipped.as_secs_f64(),
         "missed_ticks": missed,
         "stale_commands": stale_commands,
         "sensors_resent": resent,

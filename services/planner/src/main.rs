@@ -84,7 +84,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 eprintln!("quadvtc-planner: joined the run at tick {}: the gait starts from a stand", e.header.tick);
             }
             let was_holding = supervisor.holding();
-            if supervisor.estimate(e.header.seq, e.header.tick) == GaitAction::HoldStand {
+            if supervisor.estimate(e.header.seq, e.header.tick, e.drives_damping_ticks) == GaitAction::HoldStand {
                 if !was_holding {
                     eprintln!("quadvtc-planner: tick {}: the stack is not tracking; holding the stand", e.header.tick);
                 }
