@@ -9,6 +9,7 @@ use nalgebra::Vector3;
 use plotters::style::RGBColor;
 use quadvtc_ipc::ControllerKind;
 use quadvtc_shared::config::Config;
+use quadvtc_shared::logs::{self, EstimateRecord, TruthRecord};
 use quadvtc_shared::kinematics::{foot_position_in_leg_frame, LegLengths};
 use quadvtc_shared::posture::NominalStance;
 use quadvtc_shared::robot::{LegId, RobotModel};
@@ -32,11 +33,6 @@ fn write_csv(path: &Path, header: &str, rows: impl IntoIterator<Item = Vec<f64>>
         text.push('\n');
     }
     std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
-}
-
-fn read_csv(path: &Path) -> Result<Vec<Vec<f64>>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    text.lines().skip(1).map(|l| l.split(',').map(|v| v.parse::<f64>().with_context(|| format!("{}: '{v}'", path.display()))).collect()).collect()
 }
 
 /// A run of the stack with a progress bar that follows its truth.csv.
@@ -161,38 +157,57 @@ pub fn report(out: &Path, launch: &Path) -> Result<()> {
     std::fs::write(out.join("summary_vtc.json"), serde_json::to_string_pretty(&vtc)? + "\n")?;
     std::fs::write(out.join("summary_olc.json"), serde_json::to_string_pretty(&olc)? + "\n")?;
 
-    let vt = read_csv(&vtc_dir.join("truth.csv"))?;
-    let ot = read_csv(&olc_dir.join("truth.csv"))?;
-    let ve = read_csv(&vtc_dir.join("estimate.csv"))?;
-    let oe = read_csv(&olc_dir.join("estimate.csv"))?;
+    let vt = logs::read_truth(&vtc_dir.join("truth.csv"))?;
+    let ot = logs::read_truth(&olc_dir.join("truth.csv"))?;
+    let ve = logs::read_estimates(&vtc_dir.join("estimate.csv"))?;
+    let oe = logs::read_estimates(&olc_dir.join("estimate.csv"))?;
 
     // Fig. 18: side view of the body and the feet over the first 5 s of the VTC trot.
-    let first5: Vec<&Vec<f64>> = vt.iter().filter(|r| r[1] <= 5.0).collect();
+    let first5: Vec<&TruthRecord> = vt.iter().filter(|r| r.time_s <= 5.0).collect();
     write_csv(
         &out.join("fig18_trot.csv"),
         "t_s,body_x_m,body_z_m,lf_x_m,lf_z_m,rf_x_m,rf_z_m,lh_x_m,lh_z_m,rh_x_m,rh_z_m",
-        first5.iter().map(|r| vec![r[1], r[2], r[4], r[8], r[10], r[11], r[13], r[14], r[16], r[17], r[19]]),
+        first5.iter().map(|r| {
+            let mut row = vec![r.time_s, r.position_m[0], r.position_m[2]];
+            for foot in &r.feet_m {
+                row.extend([foot[0], foot[2]]);
+            }
+            row
+        }),
     )?;
-    let side = |xi: usize, zi: usize, name: &'static str, color| Series { name, color, dashed: false, points: first5.iter().map(|r| (r[xi], r[zi] * 1e3)).collect() };
+    // Side view (x, z in mm) of the body or of foot `leg`.
+    let side = |leg: Option<usize>, name: &'static str, color| Series {
+        name,
+        color,
+        dashed: false,
+        points: first5.iter().map(|r| leg.map_or(r.position_m, |l| r.feet_m[l])).map(|p| (p[0], p[2] * 1e3)).collect(),
+    };
     line_figure(
         &out.join("fig18_trot.png"),
         "Fig. 18 Trot, first 5 s (VTC, side view, from ground truth)",
         &[
-            ("body origin", "x (m)", "z (mm)", vec![side(2, 4, "body", BLUE)]),
-            ("feet (sphere centres)", "x (m)", "z (mm)", vec![side(8, 10, "lf", RED), side(11, 13, "rf", ORANGE), side(14, 16, "lh", GREEN), side(17, 19, "rh", PURPLE)]),
+            ("body origin", "x (m)", "z (mm)", vec![side(None, "body", BLUE)]),
+            ("feet (sphere centres)", "x (m)", "z (mm)", vec![side(Some(0), "lf", RED), side(Some(1), "rf", ORANGE), side(Some(2), "lh", GREEN), side(Some(3), "rh", PURPLE)]),
         ],
         (1200, 900),
     )?;
 
     // Fig. 19–21: attitude, VTC against OLC, truth solid and the estimate dashed.
-    for (fig, name, ti, ei) in [(19, "pitch", 6usize, 3usize), (20, "roll", 5, 2), (21, "yaw", 7, 4)] {
+    type Angle<T> = fn(&T) -> f64;
+    let figures: [(u32, &str, Angle<TruthRecord>, Angle<EstimateRecord>); 3] = [
+        (19, "pitch", |r| r.pitch_deg, |r| r.pitch_deg),
+        (20, "roll", |r| r.roll_deg, |r| r.roll_deg),
+        (21, "yaw", |r| r.yaw_deg, |r| r.yaw_deg),
+    ];
+    for (fig, name, truth_angle, estimate_angle) in figures {
         let n = vt.len().min(ot.len()).min(ve.len()).min(oe.len());
         write_csv(
             &out.join(format!("fig{fig}_{name}.csv")),
             &format!("t_s,vtc_truth_{name}_deg,vtc_estimate_{name}_deg,olc_truth_{name}_deg,olc_estimate_{name}_deg"),
-            (0..n).map(|i| vec![vt[i][1], vt[i][ti], ve[i][ei], ot[i][ti], oe[i][ei]]),
+            (0..n).map(|i| vec![vt[i].time_s, truth_angle(&vt[i]), estimate_angle(&ve[i]), truth_angle(&ot[i]), estimate_angle(&oe[i])]),
         )?;
-        let s = |rows: &[Vec<f64>], col: usize, label: &'static str, color, dashed| Series { name: label, color, dashed, points: rows.iter().take(n).map(|r| (r[1], r[col])).collect() };
+        let t = |rows: &[TruthRecord], label: &'static str, color| Series { name: label, color, dashed: false, points: rows.iter().take(n).map(|r| (r.time_s, truth_angle(r))).collect() };
+        let e = |rows: &[EstimateRecord], label: &'static str, color| Series { name: label, color, dashed: true, points: rows.iter().take(n).map(|r| (r.time_s, estimate_angle(r))).collect() };
         line_figure(
             &out.join(format!("fig{fig}_{name}.png")),
             &format!("Fig. {fig} {} angle: VTC against OLC (10-s trot)", [("pitch", "Pitch"), ("roll", "Roll"), ("yaw", "Yaw")].iter().find(|p| p.0 == name).map(|p| p.1).unwrap_or(name)),
@@ -200,7 +215,7 @@ pub fn report(out: &Path, launch: &Path) -> Result<()> {
                 "truth solid, estimate dashed",
                 "t (s)",
                 &format!("{name} (deg)"),
-                vec![s(&vt, ti, "VTC truth", BLUE, false), s(&ve, ei, "VTC estimate", BLUE, true), s(&ot, ti, "OLC truth", RED, false), s(&oe, ei, "OLC estimate", RED, true)],
+                vec![t(&vt, "VTC truth", BLUE), e(&ve, "VTC estimate", BLUE), t(&ot, "OLC truth", RED), e(&oe, "OLC estimate", RED)],
             )],
             (1200, 650),
         )?;

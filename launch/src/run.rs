@@ -10,6 +10,7 @@ pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left
 use quadvtc_ipc::faults::{check_faults, Fault, FaultKind};
 use quadvtc_ipc::{claim_run, sweep_stale_runs, Clock, ControllerKind};
 use quadvtc_shared::config::Config;
+use quadvtc_shared::logs;
 use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
 use quadvtc_shared::robot::RobotModel;
 use serde::Deserialize;
@@ -635,19 +636,6 @@ pub fn run_once(
     Ok(RunResult { dir, run_id, resources_removed, resources_left, summary, failures })
 }
 
-fn read_csv(path: &Path) -> Result<Vec<Vec<f64>>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    text.lines()
-        .skip(1)
-        .enumerate()
-        .map(|(i, line)| {
-            line.split(',')
-                .map(|v| v.parse::<f64>().map_err(|e| anyhow!("{} line {}: '{v}': {e}", path.display(), i + 2)))
-                .collect()
-        })
-        .collect()
-}
-
 fn read_stats(dir: &Path, name: &str) -> serde_json::Value {
     std::fs::read_to_string(dir.join(format!("{name}.stats.json")))
         .ok()
@@ -666,15 +654,17 @@ fn summarise(
     wall_s: f64,
     outcomes: &[ProcessOutcome],
 ) -> Result<serde_json::Value> {
-    let truth: Vec<TruthRow> = read_csv(&dir.join("truth.csv"))?
+    let truth: Vec<TruthRow> = logs::read_truth(&dir.join("truth.csv"))?
         .iter()
-        .map(|r| TruthRow { time: r[1], position: [r[2], r[3], r[4]], roll_deg: r[5], pitch_deg: r[6], yaw_deg: r[7] })
+        .map(|r| TruthRow { time: r.time_s, position: r.position_m, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, yaw_deg: r.yaw_deg })
         .collect();
-    let estimate: Vec<EstimateRow> = read_csv(&dir.join("estimate.csv"))
-        .unwrap_or_default()
-        .iter()
-        .map(|r| EstimateRow { time: r[1], roll_deg: r[2], pitch_deg: r[3] })
-        .collect();
+    // No estimate.csv (an estimator that never started) leaves the estimator's figures empty; a
+    // malformed one is an error like a malformed truth.csv.
+    let estimate_path = dir.join("estimate.csv");
+    let estimate: Vec<EstimateRow> = match estimate_path.exists() {
+        true => logs::read_estimates(&estimate_path)?.iter().map(|r| EstimateRow { time: r.time_s, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg }).collect(),
+        false => Vec::new(),
+    };
     let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
     let fall = FallCriteria { min_height: 0.5 * (config.body_height + foot_radius), max_tilt_deg: 30.0 };
     let f: RunFigures = run_figures(&truth, &estimate, config.startup, config.gait.ideal_speed(), fall);

@@ -21,6 +21,7 @@
 //! - [`frozen_sensor`]: telling a hung IMU from a live one;
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
+//! - [`logs`]: `truth.csv` and `estimate.csv`, typed rows written and read by column name;
 //! - [`metrics`]: the summary figures of a run, from ground truth;
 //! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
@@ -30,6 +31,7 @@ pub mod controller;
 pub mod estimator;
 pub mod frozen_sensor;
 pub mod kinematics;
+pub mod logs;
 pub mod messages;
 pub mod metrics;
 pub mod planner;

@@ -148,18 +148,18 @@ pub struct Excursion {
     pub last_second_tilt_deg: f64,
 }
 
-/// Reads `dir/truth.csv` (columns tick, time_s, x_m, y_m, z_m, roll_deg, pitch_deg, ...).
+/// Reads `dir/truth.csv`.
 pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
-    let text = std::fs::read_to_string(dir.join("truth.csv")).unwrap_or_else(|e| panic!("{}: {e}", dir.display()));
-    let rows: Vec<Vec<f64>> = text.lines().skip(1).map(|l| l.split(',').take(7).map(|x| x.parse().unwrap()).collect()).collect();
-    let end = rows.last().map_or(0.0, |r| r[1]);
-    let tilt = |r: &Vec<f64>| r[5].abs().max(r[6].abs());
-    let after = || rows.iter().filter(|r| r[1] >= from_s);
+    let rows = quadvtc_shared::logs::read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(!rows.is_empty(), "{}: no rows", dir.join("truth.csv").display());
+    let end = rows.last().map_or(0.0, |r| r.time_s);
+    let tilt = |r: &&quadvtc_shared::logs::TruthRecord| r.roll_deg.abs().max(r.pitch_deg.abs());
+    let after = || rows.iter().filter(|r| r.time_s >= from_s);
     Excursion {
-        max_tilt_deg: after().map(tilt).fold(0.0, f64::max),
-        max_height_m: after().map(|r| r[4]).fold(0.0, f64::max),
-        start_height_m: rows[0][4],
-        last_second_tilt_deg: rows.iter().filter(|r| r[1] >= end - 1.0).map(tilt).fold(0.0, f64::max),
+        max_tilt_deg: after().map(|r| tilt(&r)).fold(0.0, f64::max),
+        max_height_m: after().map(|r| r.position_m[2]).fold(0.0, f64::max),
+        start_height_m: rows[0].position_m[2],
+        last_second_tilt_deg: rows.iter().filter(|r| r.time_s >= end - 1.0).map(|r| tilt(&r)).fold(0.0, f64::max),
     }
 }
 

@@ -95,15 +95,8 @@ fn read_stderr(child: &mut std::process::Child) -> String {
 
 /// Truth rows (time, x) of a run.
 fn truth_x(dir: &Path) -> Vec<(f64, f64)> {
-    std::fs::read_to_string(dir.join("truth.csv"))
-        .unwrap()
-        .lines()
-        .skip(1)
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-            (v[1], v[2])
-        })
-        .collect()
+    let rows = quadvtc_shared::logs::read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"));
+    rows.iter().map(|r| (r.time_s, r.position_m[0])).collect()
 }
 
 /// A 6-s real-time run with `restart = "on-failure"` on `victim`, killed with SIGKILL after 2 s:

@@ -6,6 +6,7 @@ use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write
 use quadvtc_shared::config::Config;
 use quadvtc_shared::frozen_sensor::FrozenSensorDetector;
 use quadvtc_shared::estimator::{Estimator, SensorReading};
+use quadvtc_shared::logs::EstimateRecord;
 use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::robot::RobotModel;
 use std::io::Write;
@@ -46,7 +47,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let fresh = file.metadata().map(|m| m.len() == 0).unwrap_or(true);
     let mut log = std::io::BufWriter::new(file);
     if fresh {
-        writeln!(log, "tick,time_s,roll_deg,pitch_deg,yaw_deg,vx_mps,vy_mps,vz_mps,height_m")?;
+        EstimateRecord::write_header(&mut log)?;
     }
 
     let node = open_node(&args.run_id, "estimator")?;
@@ -112,20 +113,16 @@ fn run(args: ServiceArgs) -> Result<()> {
             let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
             telemetry.tick(s.header.tick, s.header.sim_time, monotonic_ns() - start, counters)?;
             let [r, p, y] = msg.roll_pitch_yaw;
-            let v = msg.body_velocity;
-            writeln!(
-                log,
-                "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
-                s.header.tick,
-                s.header.sim_time,
-                r.to_degrees(),
-                p.to_degrees(),
-                y.to_degrees(),
-                v[0],
-                v[1],
-                v[2],
-                msg.body_height
-            )?;
+            let record = EstimateRecord {
+                tick: s.header.tick,
+                time_s: s.header.sim_time,
+                roll_deg: r.to_degrees(),
+                pitch_deg: p.to_degrees(),
+                yaw_deg: y.to_degrees(),
+                velocity_mps: msg.body_velocity,
+                height_m: msg.body_height,
+            };
+            record.write_row(&mut log)?;
         }
         Ok(!samples.is_empty())
     })?;

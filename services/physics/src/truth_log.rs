@@ -1,11 +1,9 @@
-//! `truth.csv`: the simulator's ground truth, one row per tick, for evaluation and figures.
-//!
-//! Columns: `tick, time_s, x_m, y_m, z_m, roll_deg, pitch_deg, yaw_deg`, then each foot's world
-//! position `<leg>_x_m, <leg>_y_m, <leg>_z_m` (lf, rf, lh, rh), then `<leg>_contact` (0/1).
-//! Fixed decimals, so that two runs of the same build and config are byte-identical.
+//! `truth.csv`: the simulator's ground truth, one row per tick, for evaluation and figures. The
+//! row and its columns are [`quadvtc_shared::logs::TruthRecord`].
 
 use crate::sim::TruthState;
 use anyhow::{Context, Result};
+use quadvtc_shared::logs::TruthRecord;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -17,44 +15,31 @@ pub struct TruthLog {
 /// Contact threshold for the log's contact columns, N.
 const CONTACT_N: f64 = 1.0;
 
+/// The log's row for `tick` of the simulator's state.
+pub fn truth_record(tick: u64, t: &TruthState) -> TruthRecord {
+    let (roll, pitch, yaw) = t.body_attitude.euler_angles();
+    TruthRecord {
+        tick,
+        time_s: t.time,
+        position_m: t.body_position.into(),
+        roll_deg: roll.to_degrees(),
+        pitch_deg: pitch.to_degrees(),
+        yaw_deg: yaw.to_degrees(),
+        feet_m: t.foot_positions.map(Into::into),
+        contacts: t.foot_normal_forces.map(|f| f > CONTACT_N),
+    }
+}
+
 impl TruthLog {
     pub fn create(path: &Path) -> Result<Self> {
         let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
         let mut out = std::io::BufWriter::new(file);
-        let mut header = String::from("tick,time_s,x_m,y_m,z_m,roll_deg,pitch_deg,yaw_deg");
-        for leg in ["lf", "rf", "lh", "rh"] {
-            header += &format!(",{leg}_x_m,{leg}_y_m,{leg}_z_m");
-        }
-        for leg in ["lf", "rf", "lh", "rh"] {
-            header += &format!(",{leg}_contact");
-        }
-        writeln!(out, "{header}")?;
+        TruthRecord::write_header(&mut out).with_context(|| format!("writing {}", path.display()))?;
         Ok(TruthLog { path: path.to_path_buf(), out })
     }
 
     pub fn write(&mut self, tick: u64, t: &TruthState) -> Result<()> {
-        let (roll, pitch, yaw) = t.body_attitude.euler_angles();
-        let p = t.body_position;
-        write!(
-            self.out,
-            "{tick},{:.6},{:.9},{:.9},{:.9},{:.6},{:.6},{:.6}",
-            t.time,
-            p.x,
-            p.y,
-            p.z,
-            roll.to_degrees(),
-            pitch.to_degrees(),
-            yaw.to_degrees()
-        )
-        .with_context(|| format!("writing {}", self.path.display()))?;
-        for f in &t.foot_positions {
-            write!(self.out, ",{:.9},{:.9},{:.9}", f.x, f.y, f.z)?;
-        }
-        for force in &t.foot_normal_forces {
-            write!(self.out, ",{}", u8::from(*force > CONTACT_N))?;
-        }
-        writeln!(self.out)?;
-        Ok(())
+        truth_record(tick, t).write_row(&mut self.out).with_context(|| format!("writing {}", self.path.display()))
     }
 
     pub fn finish(mut self) -> Result<()> {

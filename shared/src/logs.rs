@@ -1,0 +1,294 @@
+//! The run logs `truth.csv` and `estimate.csv`: one typed row each, written here and read back
+//! by column name, so that no reader depends on the writer's column order.
+//!
+//! The logs are for people and plots as much as for programs: attitude is in degrees there (as
+//! in the paper's figures), everything else SI. Values are written with fixed decimals, so two
+//! runs of the same build and config give byte-identical files.
+//!
+//! Reading is strict: a row with fewer fields than the header (a writer killed mid-row), a value
+//! that is not a number or a missing column is an error that names the file, the line and the
+//! column, never a panic.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+/// Leg names in log columns, in `LegId` order.
+pub const LEG_NAMES: [&str; 4] = ["lf", "rf", "lh", "rh"];
+
+/// One row of `truth.csv`: the simulator's ground truth at one tick (world frame).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TruthRecord {
+    pub tick: u64,
+    /// Simulation time, s.
+    pub time_s: f64,
+    /// Body origin in the world, m.
+    pub position_m: [f64; 3],
+    /// Body attitude as roll, pitch, yaw (nalgebra's Euler angles), degrees.
+    pub roll_deg: f64,
+    pub pitch_deg: f64,
+    pub yaw_deg: f64,
+    /// Foot-sphere centres in the world, m, lf, rf, lh, rh.
+    pub feet_m: [[f64; 3]; 4],
+    /// Foot on the ground (normal force above the log's 1-N threshold).
+    pub contacts: [bool; 4],
+}
+
+/// One row of `estimate.csv`: what the estimator made of the sensors at one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EstimateRecord {
+    pub tick: u64,
+    /// Simulation time, s.
+    pub time_s: f64,
+    /// Estimated attitude as roll, pitch, yaw, degrees.
+    pub roll_deg: f64,
+    pub pitch_deg: f64,
+    pub yaw_deg: f64,
+    /// Estimated body velocity, world frame, m/s.
+    pub velocity_mps: [f64; 3],
+    /// Estimated body origin above the ground, m.
+    pub height_m: f64,
+}
+
+/// Why a log could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    #[error("cannot read {}: {source}", path.display())]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{}: empty (no header line)", path.display())]
+    Empty { path: PathBuf },
+    #[error("{}: the header has no column `{column}`", path.display())]
+    MissingColumn { path: PathBuf, column: String },
+    #[error("{} line {line}: {found} fields where the header has {expected} (a row cut short?)", path.display())]
+    ShortRow { path: PathBuf, line: usize, found: usize, expected: usize },
+    #[error("{} line {line}, column `{column}`: '{value}' is not a number", path.display())]
+    BadValue { path: PathBuf, line: usize, column: String, value: String },
+}
+
+impl TruthRecord {
+    /// The column names, in the order [`TruthRecord::write_row`] writes them.
+    pub fn columns() -> Vec<String> {
+        let mut columns: Vec<String> = ["tick", "time_s", "x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg"].map(String::from).to_vec();
+        for leg in LEG_NAMES {
+            columns.extend(["x_m", "y_m", "z_m"].map(|axis| format!("{leg}_{axis}")));
+        }
+        columns.extend(LEG_NAMES.map(|leg| format!("{leg}_contact")));
+        columns
+    }
+
+    /// Write the header line.
+    pub fn write_header(out: &mut impl Write) -> std::io::Result<()> {
+        writeln!(out, "{}", Self::columns().join(","))
+    }
+
+    /// Write this record as one line.
+    pub fn write_row(&self, out: &mut impl Write) -> std::io::Result<()> {
+        let p = self.position_m;
+        write!(out, "{},{:.6},{:.9},{:.9},{:.9},{:.6},{:.6},{:.6}", self.tick, self.time_s, p[0], p[1], p[2], self.roll_deg, self.pitch_deg, self.yaw_deg)?;
+        for f in &self.feet_m {
+            write!(out, ",{:.9},{:.9},{:.9}", f[0], f[1], f[2])?;
+        }
+        for c in self.contacts {
+            write!(out, ",{}", u8::from(c))?;
+        }
+        writeln!(out)
+    }
+
+    fn from_row(row: &Row) -> Result<Self, LogError> {
+        let mut feet_m = [[0.0; 3]; 4];
+        let mut contacts = [false; 4];
+        for (i, leg) in LEG_NAMES.iter().enumerate() {
+            for (k, axis) in ["x", "y", "z"].iter().enumerate() {
+                feet_m[i][k] = row.get(&format!("{leg}_{axis}_m"))?;
+            }
+            contacts[i] = row.get(&format!("{leg}_contact"))? != 0.0;
+        }
+        Ok(TruthRecord {
+            tick: row.get_tick()?,
+            time_s: row.get("time_s")?,
+            position_m: [row.get("x_m")?, row.get("y_m")?, row.get("z_m")?],
+            roll_deg: row.get("roll_deg")?,
+            pitch_deg: row.get("pitch_deg")?,
+            yaw_deg: row.get("yaw_deg")?,
+            feet_m,
+            contacts,
+        })
+    }
+}
+
+impl EstimateRecord {
+    /// The column names, in the order [`EstimateRecord::write_row`] writes them.
+    pub fn columns() -> Vec<String> {
+        ["tick", "time_s", "roll_deg", "pitch_deg", "yaw_deg", "vx_mps", "vy_mps", "vz_mps", "height_m"].map(String::from).to_vec()
+    }
+
+    /// Write the header line.
+    pub fn write_header(out: &mut impl Write) -> std::io::Result<()> {
+        writeln!(out, "{}", Self::columns().join(","))
+    }
+
+    /// Write this record as one line.
+    pub fn write_row(&self, out: &mut impl Write) -> std::io::Result<()> {
+        let v = self.velocity_mps;
+        writeln!(
+            out,
+            "{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
+            self.tick, self.time_s, self.roll_deg, self.pitch_deg, self.yaw_deg, v[0], v[1], v[2], self.height_m
+        )
+    }
+
+    fn from_row(row: &Row) -> Result<Self, LogError> {
+        Ok(EstimateRecord {
+            tick: row.get_tick()?,
+            time_s: row.get("time_s")?,
+            roll_deg: row.get("roll_deg")?,
+            pitch_deg: row.get("pitch_deg")?,
+            yaw_deg: row.get("yaw_deg")?,
+            velocity_mps: [row.get("vx_mps")?, row.get("vy_mps")?, row.get("vz_mps")?],
+            height_m: row.get("height_m")?,
+        })
+    }
+}
+
+/// Every row of a `truth.csv`.
+pub fn read_truth(path: &Path) -> Result<Vec<TruthRecord>, LogError> {
+    read_rows(path, TruthRecord::from_row)
+}
+
+/// Every row of an `estimate.csv`.
+pub fn read_estimates(path: &Path) -> Result<Vec<EstimateRecord>, LogError> {
+    read_rows(path, EstimateRecord::from_row)
+}
+
+/// One data line with the header's column positions.
+struct Row<'a> {
+    path: &'a Path,
+    /// 1-based line number in the file.
+    line: usize,
+    header: &'a [&'a str],
+    fields: Vec<&'a str>,
+}
+
+impl Row<'_> {
+    fn field(&self, column: &str) -> Result<&str, LogError> {
+        let index = self.header.iter().position(|c| *c == column).ok_or_else(|| LogError::MissingColumn { path: self.path.into(), column: column.into() })?;
+        Ok(self.fields[index])
+    }
+
+    fn get(&self, column: &str) -> Result<f64, LogError> {
+        let text = self.field(column)?;
+        text.trim().parse().map_err(|_| self.bad(column, text))
+    }
+
+    fn get_tick(&self) -> Result<u64, LogError> {
+        let text = self.field("tick")?;
+        text.trim().parse().map_err(|_| self.bad("tick", text))
+    }
+
+    fn bad(&self, column: &str, value: &str) -> LogError {
+        LogError::BadValue { path: self.path.into(), line: self.line, column: column.into(), value: value.into() }
+    }
+}
+
+fn read_rows<T>(path: &Path, parse: impl Fn(&Row) -> Result<T, LogError>) -> Result<Vec<T>, LogError> {
+    let text = std::fs::read_to_string(path).map_err(|source| LogError::Io { path: path.into(), source })?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().ok_or_else(|| LogError::Empty { path: path.into() })?.split(',').map(str::trim).collect();
+    lines
+        .enumerate()
+        .map(|(i, line)| {
+            let fields: Vec<&str> = line.split(',').collect();
+            let line = i + 2;
+            if fields.len() != header.len() {
+                return Err(LogError::ShortRow { path: path.into(), line, found: fields.len(), expected: header.len() });
+            }
+            parse(&Row { path, line, header: &header, fields })
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn truth(tick: u64) -> TruthRecord {
+        TruthRecord {
+            tick,
+            time_s: tick as f64 * 1e-3,
+            position_m: [0.1, -0.002, 0.19],
+            roll_deg: 0.5,
+            pitch_deg: -0.25,
+            yaw_deg: 1.0,
+            feet_m: [[0.1, 0.08, 0.011], [0.1, -0.08, 0.011], [-0.1, 0.08, 0.02], [-0.1, -0.08, 0.011]],
+            contacts: [true, true, false, true],
+        }
+    }
+
+    fn write_truth(dir: &Path, rows: &[TruthRecord]) -> PathBuf {
+        let path = dir.join("truth.csv");
+        let mut out = Vec::new();
+        TruthRecord::write_header(&mut out).unwrap();
+        for r in rows {
+            r.write_row(&mut out).unwrap();
+        }
+        std::fs::write(&path, out).unwrap();
+        path
+    }
+
+    fn scratch(tag: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("quadvtc-logs-{tag}-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[test]
+    fn rows_read_back_as_written() {
+        let dir = scratch("roundtrip");
+        let rows: Vec<TruthRecord> = (0..3).map(truth).collect();
+        assert_eq!(read_truth(&write_truth(&dir, &rows)).unwrap(), rows);
+        let e = EstimateRecord { tick: 7, time_s: 0.007, roll_deg: 0.1, pitch_deg: 0.2, yaw_deg: -0.3, velocity_mps: [0.06, 0.0, -0.001], height_m: 0.2 };
+        let mut out = Vec::new();
+        EstimateRecord::write_header(&mut out).unwrap();
+        e.write_row(&mut out).unwrap();
+        std::fs::write(dir.join("estimate.csv"), out).unwrap();
+        assert_eq!(read_estimates(&dir.join("estimate.csv")).unwrap(), vec![e]);
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn columns_are_found_by_name_not_position() {
+        let dir = scratch("byname");
+        let path = dir.join("estimate.csv");
+        std::fs::write(&path, "height_m,tick,time_s,vz_mps,vy_mps,vx_mps,yaw_deg,pitch_deg,roll_deg,extra\n0.2,3,0.003,0,0,0.06,0,1.5,-2,x\n").unwrap();
+        let rows = read_estimates(&path).unwrap();
+        assert_eq!((rows[0].tick, rows[0].roll_deg, rows[0].pitch_deg, rows[0].height_m), (3, -2.0, 1.5, 0.2));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_row_cut_short_names_the_file_and_the_line() {
+        let dir = scratch("truncated");
+        let path = write_truth(&dir, &(0..3).map(truth).collect::<Vec<_>>());
+        // A writer killed mid-row leaves part of the last line.
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, &text[..text.len() - 40]).unwrap();
+        let e = read_truth(&path).unwrap_err().to_string();
+        assert!(e.contains(&path.display().to_string()) && e.contains("line 4") && e.contains("where the header has 24"), "{e}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn bad_values_missing_columns_and_empty_files_are_errors_that_say_which() {
+        let dir = scratch("bad");
+        let path = dir.join("truth.csv");
+        let text = std::fs::read_to_string(write_truth(&dir, &[truth(0), truth(1)])).unwrap();
+        std::fs::write(&path, text.replacen("0.190000000", "nan?", 1)).unwrap();
+        let e = read_truth(&path).unwrap_err().to_string();
+        assert!(e.contains("line 2, column `z_m`: 'nan?' is not a number"), "{e}");
+        std::fs::write(&path, "tick,time_s\n0,0.0\n").unwrap();
+        assert!(read_truth(&path).unwrap_err().to_string().contains("truth.csv: the header has no column `lf_x_m`"));
+        std::fs::write(&path, "").unwrap();
+        assert!(read_truth(&path).unwrap_err().to_string().contains("empty"));
+        assert!(read_truth(&dir.join("none.csv")).unwrap_err().to_string().contains("cannot read"));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}
