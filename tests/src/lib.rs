@@ -127,12 +127,22 @@ pub fn wait_for_pid(binary: &str, marker: &str, timeout: std::time::Duration) ->
     }
 }
 
-/// Real-time runs in one test binary take turns: on 2 cores, several real-time stacks at once
-/// (the test harness runs tests in parallel) miss deadlines that one alone would not.
+/// Runs of the stack within one test binary (the harness runs its tests in parallel) share the
+/// machine by this lock: a real-time run holds it alone ([`realtime_slot`]), lockstep runs hold it
+/// together ([`stack_slot`]). On 2 cores a real-time stack beside any other stack misses
+/// deadlines that it would not miss alone; lockstep runs only go slower side by side.
+static STACKS: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// For a real-time run: no other stack of this test binary runs meanwhile. Hold the guard for the
+/// whole run.
+pub fn realtime_slot() -> std::sync::RwLockWriteGuard<'static, ()> {
+    STACKS.write().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
+/// For a lockstep run in a test binary that also has real-time runs: never beside one of them.
 /// Hold the guard for the whole run.
-pub fn realtime_slot() -> std::sync::MutexGuard<'static, ()> {
-    static SLOT: std::sync::Mutex<()> = std::sync::Mutex::new(());
-    SLOT.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+pub fn stack_slot() -> std::sync::RwLockReadGuard<'static, ()> {
+    STACKS.read().unwrap_or_else(|poisoned| poisoned.into_inner())
 }
 
 /// How far the body strayed from a calm stance after `from_s` (s) of a run, from its truth.csv.

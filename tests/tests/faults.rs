@@ -1,7 +1,7 @@
 //! Fault injection from the launch file's `[[fault]]` tables: each scenario and its expected
 //! reaction — counted, safe mode, recovery.
 
-use quadvtc_tests::{assert_recovered, bin, launch_file, realtime_slot, repo_root, run_json, temp_dir, TestDir};
+use quadvtc_tests::{assert_recovered, bin, launch_file, realtime_slot, repo_root, run_json, stack_slot, temp_dir, TestDir};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -27,9 +27,11 @@ impl Run {
     }
 }
 
-/// Run the stack from a launch file with `faults` (TOML `[[fault]]` tables).
+/// Run the stack from a launch file with `faults` (TOML `[[fault]]` tables). A lockstep run takes
+/// its [`stack_slot`] here; a real-time test holds its [`realtime_slot`] itself.
 /// (Windows start half a tick early: simulation time is a float sum of 1-ms steps.)
 fn run_with(tag: &str, clock: &str, duration: &str, faults: &str) -> Run {
+    let _slot = (clock == "lockstep").then(stack_slot);
     let dir = temp_dir(tag);
     let launch = launch_file(&dir, &format!("viewer = \"none\"\n{faults}"), &[]);
     let out = dir.join("run");
@@ -105,7 +107,7 @@ fn a_physics_behind_its_schedule_slips_it_without_damping_a_healthy_stack() {
     let dir = run_with("pause-physics", "realtime", "4", "[[fault]]\nkind = \"pause\"\nprocess = \"physics\"\nfrom_s = 1.5\nuntil_s = 1.8\n");
     let physics = stats(&dir, "physics");
     // The schedule moved by the pause and the stack went on: stepping on through the missed
-    // deadlines instead left all 300 ticks unanswered (443 missed, 403 damped when tried).
+    // deadlines instead would leave all 300 ticks unanswered and the drives damping.
     assert!(n(&physics, "schedule_slips") >= 1, "{physics}");
     let slipped = physics["slipped_s"].as_f64().unwrap();
     assert!(slipped >= 0.25, "the pause moved the schedule by {slipped} s: {physics}");

@@ -1,7 +1,7 @@
 //! Reliability: two stacks side by side, the watchdogs when a process dies, restarts, and a
 //! launcher killed outright.
 
-use quadvtc_tests::{assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, run_json, temp_dir, wait_for_pid, TestDir};
+use quadvtc_tests::{assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, run_json, stack_slot, temp_dir, wait_for_pid, TestDir};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 
 #[test]
 fn two_stacks_at_once_do_not_see_each_other() {
+    let _slot = stack_slot();
     let (a, b) = (temp_dir("iso-a"), temp_dir("iso-b"));
     let start = |dir: &Path| {
         Command::new(bin("quadvtc"))

@@ -48,6 +48,7 @@ const KEYS: [&str; 20] = [
 
 #[test]
 fn four_processes_lockstep_deterministic_and_clean() {
+    let _slot = quadvtc_tests::stack_slot();
     let (a, b) = (temp_dir("stack-a"), temp_dir("stack-b"));
     let out_a = run(&["--duration", "2", "--out", a.to_str().unwrap()]);
     let err_a = String::from_utf8_lossy(&out_a.stderr).into_owned();
@@ -93,6 +94,7 @@ fn four_processes_lockstep_deterministic_and_clean() {
 
 #[test]
 fn ctrl_c_stops_every_process_and_cleans_up() {
+    let _slot = quadvtc_tests::stack_slot();
     let dir = temp_dir("stack-sigint");
     let mut child = Command::new(bin("quadvtc"))
         .args(["run", "--duration", "60", "--out", dir.to_str().unwrap()])
@@ -163,6 +165,7 @@ fn bad_config_or_missing_urdf_fails_before_any_process_starts() {
 
 #[test]
 fn realtime_clock_runs_and_reports_latency() {
+    let _slot = quadvtc_tests::realtime_slot();
     let dir = temp_dir("stack-rt");
     let out = run(&["--clock", "realtime", "--duration", "1", "--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -180,6 +183,7 @@ fn realtime_clock_runs_and_reports_latency() {
 /// against the open-loop baseline on the same robot, gait and physics.
 #[test]
 fn paper_trot_vtc_against_olc() {
+    let _slot = quadvtc_tests::stack_slot();
     let dir = temp_dir("stack-compare");
     let out = run(&["--compare", "--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
