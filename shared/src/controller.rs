@@ -291,8 +291,7 @@ mod tests {
         let mut joiner = RecoveryBlend::new(0.4);
         assert!(close(&joiner.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &sagged).0, &sagged), "a restarted controller");
         // A restarted controller whose first ticks went to safe mode (its first set-point came
-        // late, on a loaded machine) still blends: that once went to the whole stand at once and
-        // turned the robot over.
+        // late, on a loaded machine) still blends.
         let mut late_setpoint = RecoveryBlend::new(0.4);
         assert!(close(&late_setpoint.apply(&robot, 4003, 4.003, 0, &q_d, &[0.0; 12], &sagged).0, &sagged), "safe ticks 4000 ..= 4002 before it");
         assert_eq!(late_setpoint.blends, 1);
@@ -305,7 +304,6 @@ mod tests {
         // The drives damped on their own for 330 ticks while this controller, starved, answered
         // every tick too late (it believed it was tracking): when they take commands again the
         // blend starts from where the legs sagged to, not from where the previous blend began.
-        // Without this the stand came at once on a body 6 cm low and the robot turned over.
         let deeper = stand(&robot, 0.16);
         let mut starved = RecoveryBlend::new(0.5);
         starved.apply(&robot, 2064, 2.064, 0, &q_d, &[0.0; 12], &sagged);

@@ -27,9 +27,8 @@ fn a_one_minute_soak_reports_every_criterion() {
     let holds = |what: &str| checks.iter().find(|c| c["criterion"].as_str().unwrap().starts_with(what)).unwrap_or_else(|| panic!("no check {what}"))["holds"] == true;
     assert!(holds("iceoryx2 files leaked"), "{soak}");
     assert!(holds("the robot stood"), "{soak}");
-    // Real-time performance is the soak's verdict (the exit status above), not this test's: on a
-    // slower VM the unchanged stack lost 44 samples in a minute (stalls of 15-25 ms, open in
-    // issue 12). What is asserted is that the verdict reports what was measured.
+    // Real-time capacity is the soak's verdict (the exit status above) and depends on the
+    // machine; what this test asserts is that the verdict reports what was measured.
     assert_eq!(holds("deadline misses"), soak["miss_fraction"].as_f64().unwrap() <= 0.001);
     assert_eq!(holds("sequence gaps"), gaps == 0, "{soak}");
     // Memory sampled every second, per process; the control processes' memory is flat.

@@ -583,8 +583,8 @@ pub fn stop_requested() -> bool {
 }
 
 /// Makes SIGTERM and SIGINT stick: iceoryx2 0.10 keeps only the newest signal a process got and
-/// clears it when read, so a SIGCONT (or any other signal it catches) that came after a SIGTERM,
-/// before the process looked, erased the request — and the service ran on until it was killed,
+/// clears it when read, so a SIGCONT (or any other signal it catches) that comes after a SIGTERM,
+/// before the process looks, erases the request, and the service runs on until it is killed,
 /// without writing its stats. Our own handler (async-signal-safe: one atomic store) replaces
 /// iceoryx2's for these two signals; it is installed after iceoryx2's handler table exists, so
 /// iceoryx2 does not install its own over it later. A WaitSet's wait still ends at once: the

@@ -31,11 +31,11 @@ fn main() {
 }
 
 /// In real time, a tick that starts more than this many periods after its place in the schedule
-/// moves the schedule instead (a slip): see the loop. Shorter lateness is caught up as before:
-/// iceoryx2's epoll WaitSet rounds every timeout up to a whole millisecond, so a tick whose
+/// moves the schedule instead (a slip): see the loop. Shorter lateness is caught up by stepping
+/// on: iceoryx2's epoll WaitSet rounds every timeout up to a whole millisecond, so a tick whose
 /// answer did not come ends up to ~1 ms late, and slipping on that would run the simulated world
-/// slower than real time (60 % during a paused planner, when tried at half a period). Catching up
-/// at most 10 ticks leaves at most 10 unanswered, a blip well short of an outage (50).
+/// slower than real time. Catching up at most 10 ticks leaves at most 10 unanswered, a blip well
+/// short of an outage (50 ticks).
 const SLIP_AFTER_PERIODS: f64 = 10.0;
 
 fn run(args: ServiceArgs) -> Result<()> {
@@ -98,9 +98,9 @@ fn run(args: ServiceArgs) -> Result<()> {
         }
         // A physics that fell behind its schedule (stopped, or starved on a loaded machine) moves
         // the schedule and goes on from now: the simulated world did not move while the simulator
-        // did not run. Catching up instead (stepping on past deadlines without waiting) left every
-        // catch-up tick unanswered, and the drives damped a healthy stack for as long as the stall
-        // had lasted: a 400-ms stall sat the robot down 7 cm and turned it over.
+        // did not run. Stepping on past the missed deadlines without waiting would leave every
+        // catch-up tick unanswered, and the drives would damp a healthy stack for as long as the
+        // stall had lasted: the robot sits down, and standing up from deep down can throw it.
         if args.clock == Clock::Realtime {
             let due = schedule_origin + Duration::from_secs_f64(tick as f64 * dt);
             let behind = Instant::now().saturating_duration_since(due);
