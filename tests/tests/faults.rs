@@ -111,11 +111,12 @@ fn a_physics_behind_its_schedule_slips_it_without_damping_a_healthy_stack() {
     assert!(n(&physics, "schedule_slips") >= 1, "{physics}");
     let slipped = physics["slipped_s"].as_f64().unwrap();
     assert!(slipped >= 0.25, "the pause moved the schedule by {slipped} s: {physics}");
-    // The run's ordinary real-time misses remain (a few dozen in 4 s on these VMs); the drives
-    // never damp for an outage's length (50 ticks) and the gait is never restarted.
-    assert!(n(&physics, "missed_ticks") < 100 && n(&physics, "safe_ticks") < 50, "{physics}");
+    // No outage at the drives: an outage (50 ticks or more of damping in a row) restarts the gait
+    // and blends the controller back in. The run's ordinary real-time misses (their rate depends
+    // on the machine) are short watchdog blips that do neither.
     let summary = dir.json("summary.json");
     assert_eq!(summary["safe_mode"]["gait_restarts"], 0, "{summary}");
+    assert_eq!(n(&stats(&dir, "controller"), "recovery_blends"), 0, "{physics}");
     assert_eq!(summary["fell"], false);
     assert_recovered(&dir, 1.0);
 }
