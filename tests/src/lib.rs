@@ -87,8 +87,9 @@ pub fn run_json(dir: &Path, name: &str, run_said: &str) -> serde_json::Value {
 pub mod rrd;
 
 /// Write `dir/launch.toml`: the shipped launch file's stack (the repository's config, the five
-/// processes) with `top` added to its top-level settings and `per_process[name]` lines added to
-/// that process's table. Returns its path.
+/// processes, SCHED_FIFO 50 for the four control processes as in `launch/trot.toml`) with `top`
+/// added to its top-level settings and `per_process[name]` lines added to that process's table.
+/// Returns its path.
 pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathBuf {
     let mut text = format!(
         "config = \"{}\"\nclock = \"realtime\"\ncontroller = \"vtc\"\npeer_timeout_s = 10.0\nready_timeout_s = 20.0\n{top}\n",
@@ -96,6 +97,9 @@ pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathB
     );
     for (name, critical) in [("physics", true), ("estimator", true), ("planner", true), ("controller", true), ("viewer", false)] {
         text += &format!("\n[[process]]\nname = \"{name}\"\nbinary = \"quadvtc-{name}\"\ncritical = {critical}\n");
+        if critical {
+            text += "fifo_priority = 50\n";
+        }
         for (_, lines) in per_process.iter().filter(|(n, _)| *n == name) {
             text += lines;
             text += "\n";
