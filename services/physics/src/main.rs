@@ -89,7 +89,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut last_sensors: Option<Sensors> = None;
     let mut sensors_lost = 0u64;
     // Consecutive steps on which the drives damped instead of tracking (reported in Sensors).
-    let mut drives_damping_ticks = 0u32;
+    let mut damped_in_a_row = 0u32;
     for tick in 0..ticks {
         // Checked every tick: a physics behind its deadlines does not wait, so no wait sees it.
         if quadvtc_ipc::stop_requested() {
@@ -119,7 +119,7 @@ fn run(args: ServiceArgs) -> Result<()> {
         truth_log.write(tick, &truth)?;
         truth_out.send(quadvtc_physics::truth_message(&truth), tick, truth.time)?;
         let mut sensors_msg = Sensors::from_reading(Default::default(), &reading);
-        sensors_msg.drives_damping_ticks = drives_damping_ticks;
+        sensors_msg.drives_damping_ticks = damped_in_a_row;
         if faults.freeze_now(truth.time) {
             if let Some(previous) = last_sensors {
                 sensors_msg = previous;
@@ -216,14 +216,14 @@ fn run(args: ServiceArgs) -> Result<()> {
                 eprintln!("quadvtc-physics: tick {tick}: no command for {ticks_without_command} ticks; safe damping");
             }
             safe_ticks += 1;
-            drives_damping_ticks = drives_damping_ticks.saturating_add(1);
+            damped_in_a_row = damped_in_a_row.saturating_add(1);
             torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
         } else if applied_mode == quadvtc_shared::messages::mode::SAFE {
             drive_damping_ticks += 1;
-            drives_damping_ticks = drives_damping_ticks.saturating_add(1);
+            damped_in_a_row = damped_in_a_row.saturating_add(1);
             torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
         } else {
-            drives_damping_ticks = 0;
+            damped_in_a_row = 0;
         }
         let step_start = monotonic_ns();
         sim.step(&torques);
