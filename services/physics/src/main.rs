@@ -38,6 +38,14 @@ fn main() {
 /// short of an outage (50 ticks).
 const SLIP_AFTER_PERIODS: f64 = 10.0;
 
+/// In real time, how long a tick that starts after its deadline (catching up) still waits for its
+/// answer, in periods. Catching up without waiting would leave each catch-up tick unanswered: on
+/// one core with every control process at the same SCHED_FIFO priority, physics would not even
+/// yield for the chain to run, and three such ticks are a watchdog episode (the drives damp). A
+/// healthy chain answers in a fraction of this; a silent one costs it only until the watchdog
+/// finds the commands missing.
+const LATE_ANSWER_PERIODS: f64 = 0.5;
+
 fn run(args: ServiceArgs) -> Result<()> {
     let config = Config::load(&args.config)?;
     let robot = RobotModel::from_urdf_file(&config.urdf)?;
@@ -130,11 +138,18 @@ fn run(args: ServiceArgs) -> Result<()> {
         // busy core may run before this process does again; a stamp after the send would then
         // leave their work out of the latency.
         let sent_ns = monotonic_ns();
+        let sent = Instant::now();
         if !sensors_out.send_unless_dropped(sensors_msg, tick, truth.time, &mut faults)? {
             sensors_lost += 1;
         }
 
-        // Wait for the Command that answers this tick.
+        // Wait for the Command that answers this tick: until the deadline, or, catching up while
+        // commands are flowing, for part of a period past the send.
+        let answer_by = if ticks_without_command < u64::from(config.watchdog_ticks) {
+            deadline.max(sent + Duration::from_secs_f64(LATE_ANSWER_PERIODS * dt))
+        } else {
+            deadline
+        };
         let wait_start = Instant::now();
         let mut answered = false;
         loop {
@@ -158,7 +173,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             }
             let timeout = match args.clock {
                 Clock::Lockstep => Duration::from_millis(200),
-                Clock::Realtime => deadline.saturating_duration_since(Instant::now()),
+                Clock::Realtime => answer_by.saturating_duration_since(Instant::now()),
             };
             if args.clock == Clock::Realtime && timeout.is_zero() {
                 break;
