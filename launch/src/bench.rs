@@ -8,7 +8,7 @@
 //! - `ipc`: one hop, publisher → subscriber in another process woken by an event, for 64 B to
 //!   64 KiB: iceoryx2 against a Unix domain socket (see `ipc_bench`);
 //! - `realtime`: the 1 kHz real-time stack, Sensors → Command latency and deadline misses, with
-//!   and without the viewer, every process pinned to the machine's cores;
+//!   and without the viewer, each process on the CPUs the launch file names;
 //! - with each: physics step and per-service compute time, peak and final RSS per process.
 //!
 //! Each case runs `repeats` times, interleaved, and the median wall time is compared.
@@ -142,14 +142,14 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
         );
     }
     if which == "realtime" || all {
-        let cores = crate::run::pin_to_machine_cores();
+        let layout = crate::run::placement(&crate::run::load_launch_file(launch)?);
         for viewer in ["none", "save"] {
             let st = realtime_run(launch, &out.join(format!("realtime-{viewer}")), viewer, realtime_duration)?;
             let ticks = st["ticks"].as_f64().unwrap_or(0.0);
             let missed = st["missed_ticks"].as_f64().unwrap_or(0.0);
             let l = &st["latency_us"];
             table.push((
-                format!("real time {realtime_duration} s, viewer {viewer}, {cores} cores pinned"),
+                format!("real time {realtime_duration} s, viewer {viewer} ({layout})"),
                 format!(
                     "Sensors→Command p50 {:.0} µs  p99 {:.0} µs  p99.9 {:.0} µs  max {:.0} µs; missed {} of {} ({:.3} %)",
                     l["p50"].as_f64().unwrap_or(f64::NAN),

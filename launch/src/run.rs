@@ -79,6 +79,12 @@ pub struct ProcessSpec {
     /// Nice value, −20..=19 (e.g. 10 for the viewer: best effort, behind the control loop).
     #[serde(default)]
     pub nice: i32,
+    /// The CPUs the process (and every thread it starts) may run on, e.g. `[0]`; empty (the
+    /// default): the launcher's own. One tick is a serial chain through the four control
+    /// processes, so they share one core: a hand-off on the same core costs a few µs, a wake-up
+    /// across cores tens of µs on a VM (see docs/benchmarks.md).
+    #[serde(default)]
+    pub cpus: Vec<usize>,
 }
 
 fn default_max_restarts() -> u32 {
@@ -157,6 +163,7 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
         if !(-20..=19).contains(&p.nice) {
             bail!("{}: process '{}', field `nice`: value {} is outside the allowed range -20..=19", path.display(), p.name, p.nice);
         }
+        check_cpus(&p.cpus, &launcher_cpus()).map_err(|e| anyhow!("{}: process '{}', field `cpus`: {e}", path.display(), p.name))?;
         if p.max_restarts > 100 {
             bail!("{}: process '{}', field `max_restarts`: value {} is outside the allowed range 0..=100", path.display(), p.name, p.max_restarts);
         }
@@ -271,18 +278,93 @@ fn apply_scheduling(pid: u32, spec: &ProcessSpec, clock: Clock) -> Option<String
     (!refused.is_empty()).then(|| format!("{}: {} refused; it runs under the normal scheduler", spec.name, refused.join(", ")))
 }
 
-/// Pin this process (and so every child it starts) to all of the machine's cores; returns how many.
-pub fn pin_to_machine_cores() -> usize {
-    let n = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET writes within it.
+/// The CPUs this launcher may run on (its affinity mask), ascending.
+pub fn launcher_cpus() -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set for sched_getaffinity to fill.
     unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for cpu in 0..n {
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return (0..std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).collect();
+        }
+        (0..libc::CPU_SETSIZE as usize).filter(|&cpu| libc::CPU_ISSET(cpu, &set)).collect()
+    }
+}
+
+/// A `cpus` list is valid when it names each CPU once and only CPUs of `available`.
+pub fn check_cpus(cpus: &[usize], available: &[usize]) -> Result<()> {
+    for (i, cpu) in cpus.iter().enumerate() {
+        if cpus[..i].contains(cpu) {
+            bail!("CPU {cpu} is named twice");
+        }
+        if !available.contains(cpu) {
+            bail!("CPU {cpu} is not one this launcher may run on ({}); pick from those or leave `cpus` out", cpu_list(available));
+        }
+    }
+    Ok(())
+}
+
+/// Where a launch file puts its processes, e.g. `physics, estimator, planner, controller on CPU 0;
+/// viewer on CPU 1` (a process without `cpus` runs on the launcher's CPUs).
+pub fn placement(launch: &LaunchFile) -> String {
+    let mut groups: Vec<(String, Vec<&str>)> = Vec::new();
+    for p in &launch.process {
+        let cpus = if p.cpus.is_empty() { format!("the launcher's CPUs ({})", cpu_list(&launcher_cpus())) } else {
+            let mut sorted = p.cpus.clone();
+            sorted.sort_unstable();
+            format!("CPU {}", cpu_list(&sorted))
+        };
+        match groups.iter_mut().find(|g| g.0 == cpus) {
+            Some(g) => g.1.push(&p.name),
+            None => groups.push((cpus, vec![&p.name])),
+        }
+    }
+    groups.iter().map(|(cpus, names)| format!("{} on {cpus}", names.join(", "))).collect::<Vec<_>>().join("; ")
+}
+
+/// `0-3,6` style, as `taskset` and /proc print CPU lists.
+pub fn cpu_list(cpus: &[usize]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < cpus.len() {
+        let mut j = i;
+        while j + 1 < cpus.len() && cpus[j + 1] == cpus[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j == i { cpus[i].to_string() } else { format!("{}-{}", cpus[i], cpus[j]) });
+        i = j + 1;
+    }
+    if parts.is_empty() {
+        "none".into()
+    } else {
+        parts.join(",")
+    }
+}
+
+/// The child runs on `cpus` from its first instruction: set between fork and exec, so that no
+/// thread it starts (the viewer's rerun threads start at once) escapes to other cores.
+fn pin_child(command: &mut Command, cpus: &[usize]) {
+    use std::os::unix::process::CommandExt;
+    if cpus.is_empty() {
+        return;
+    }
+    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET stays within it (cpus were checked
+    // against the launcher's mask, whose CPUs are below CPU_SETSIZE).
+    let set = unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        for &cpu in cpus {
             libc::CPU_SET(cpu, &mut set);
         }
-        libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set);
+        set
+    };
+    // SAFETY: after the fork only sched_setaffinity, an async-signal-safe system call.
+    unsafe {
+        command.pre_exec(move || {
+            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
     }
-    n
 }
 
 /// Resident memory of a process, KiB (VmRSS), if it is running.
@@ -472,6 +554,7 @@ pub fn run_once(
         let mut command = Command::new(&binary);
         command.args(&common).args(&extra).args(&spec.args).stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
         die_with_launcher(&mut command);
+        pin_child(&mut command, &spec.cpus);
         let child = command.spawn().with_context(|| format!("cannot start process '{}' ({})", spec.name, binary.display()))?;
         if let Some(warning) = apply_scheduling(child.id(), spec, clock) {
             eprintln!("quadvtc run: warning: {warning}");
@@ -750,7 +833,7 @@ mod tests {
         /// One value of the shipped launch file replaced, or an extra key added to a process:
         /// loaded, or refused with the file's name — never a panic.
         #[test]
-        fn a_mutated_launch_file_is_loaded_or_refused_by_name(pick in any::<prop::sample::Index>(), value in junk(), extra in prop::option::of("(restart|max_restarts|fifo_priority|nice|critical|colour)")) {
+        fn a_mutated_launch_file_is_loaded_or_refused_by_name(pick in any::<prop::sample::Index>(), value in junk(), extra in prop::option::of("(restart|max_restarts|fifo_priority|nice|critical|cpus|colour)")) {
             let text = shipped();
             let lines: Vec<&str> = text.lines().collect();
             let assignments: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ") && !lines[i].starts_with('#')).collect();
@@ -769,9 +852,45 @@ mod tests {
                 Ok(l) => {
                     prop_assert!(l.peer_timeout_s.is_finite() && l.peer_timeout_s > 0.0);
                     prop_assert!(l.process.iter().all(|p| p.fifo_priority <= 99 && (-20..=19).contains(&p.nice)));
+                    prop_assert!(l.process.iter().all(|p| p.cpus.iter().all(|c| launcher_cpus().contains(c))));
                 }
                 Err(e) => prop_assert!(e.to_string().contains("mutated.toml"), "{e}"),
             }
         }
+    }
+
+    #[test]
+    fn cpu_lists_are_printed_as_ranges() {
+        assert_eq!(cpu_list(&[0, 1, 2, 5, 7, 8]), "0-2,5,7-8");
+        assert_eq!(cpu_list(&[3]), "3");
+        assert_eq!(cpu_list(&[]), "none");
+    }
+
+    #[test]
+    fn cpus_must_be_the_launchers_and_named_once() {
+        assert!(check_cpus(&[], &[0, 1]).is_ok());
+        assert!(check_cpus(&[1, 0], &[0, 1]).is_ok());
+        let e = check_cpus(&[0, 2], &[0, 1]).unwrap_err().to_string();
+        assert_eq!(e, "CPU 2 is not one this launcher may run on (0-1); pick from those or leave `cpus` out");
+        assert_eq!(check_cpus(&[1, 1], &[0, 1]).unwrap_err().to_string(), "CPU 1 is named twice");
+    }
+
+    #[test]
+    fn a_process_on_a_cpu_the_machine_lacks_is_refused_by_file_process_and_field() {
+        let text = shipped().replace("nice = 10\ncpus = [1]", "nice = 10\ncpus = [4096]");
+        assert!(text.contains("cpus = [4096]"));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("far.toml");
+        std::fs::write(&path, text).unwrap();
+        let e = load_launch_file(&path).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("{}: process 'viewer', field `cpus`: CPU 4096 is not one this launcher may run on", path.display())), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_layout_puts_the_chain_on_one_cpu_and_the_viewer_on_another() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trot.toml");
+        std::fs::write(&path, shipped()).unwrap();
+        assert_eq!(placement(&load_launch_file(&path).unwrap()), "physics, estimator, planner, controller on CPU 0; viewer on CPU 1");
     }
 }

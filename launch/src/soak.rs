@@ -1,12 +1,12 @@
-//! `quadvtc soak --minutes N`: the real-time stack with the viewer saving, every process pinned to
-//! the machine's cores, for N minutes; then the verdict on what a long run must not do.
+//! `quadvtc soak --minutes N`: the real-time stack with the viewer saving, placed on the CPUs its
+//! launch file names, for N minutes; then the verdict on what a long run must not do.
 //!
 //! Criteria (issue 6): no sequence gap on the control path; deadline misses ≤ 0.1 % of ticks;
 //! every process's resident memory flat (the last sample within 5 % of the first one after the
 //! warm-up); no iceoryx2 file of the run left after exit. Latency (Sensors → Command) p50, p99,
 //! p99.9 and max are reported beside them. Writes DIR/soak.json and DIR/soak.md.
 
-use crate::run::{pin_to_machine_cores, run_once, RunRequest};
+use crate::run::{load_launch_file, placement, run_once, RunRequest};
 use anyhow::{anyhow, Context, Result};
 use std::path::Path;
 use std::time::Duration;
@@ -75,14 +75,14 @@ pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &str) -> Result<boo
     if !(minutes.is_finite() && minutes > 0.0 && minutes <= 60.0) {
         return Err(anyhow!("--minutes {minutes} is outside the allowed range (0, 60]"));
     }
-    let cores = pin_to_machine_cores();
+    let layout = placement(&load_launch_file(launch)?);
     let duration = minutes * 60.0;
     // Warm-up: the first tenth of the run, at least 40 s, at most 60 s (and at most half the
     // run): start-up allocations, and the viewer's first recording file closing at 30 s, when
     // rerun's file sink takes a one-time step of about 30 MB (later files reuse it).
     let warmup_s = (duration / 10.0).clamp(40.0, 60.0).min(duration / 2.0);
     let sample_every = Duration::from_secs_f64((duration / 100.0).clamp(1.0, 5.0));
-    eprintln!("quadvtc soak: {minutes} min real time, viewer {viewer}, {cores} cores, RSS every {:.0} s", sample_every.as_secs_f64());
+    eprintln!("quadvtc soak: {minutes} min real time, viewer {viewer}, {layout}, RSS every {:.0} s", sample_every.as_secs_f64());
     let request = RunRequest {
         clock: Some(quadvtc_ipc::Clock::Realtime),
         duration: Some(duration),
@@ -122,7 +122,7 @@ pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &str) -> Result<boo
     let passed = checks.iter().all(|c| c.1);
     let latency = &physics["latency_us"];
     let mut md = format!(
-        "# Soak: {minutes} min, real time, viewer {viewer}, {cores} cores pinned\n\nrun id {}, {} ticks, wall {:.1} s\n\n\
+        "# Soak: {minutes} min, real time, viewer {viewer}\n\n{layout}\n\nrun id {}, {} ticks, wall {:.1} s\n\n\
          Sensors → Command latency: p50 {} µs, p99 {} µs, p99.9 {} µs, max {} µs\n\n| criterion | holds | measured |\n|---|---|---|\n",
         result.run_id, ticks, s["wall_s"].as_f64().unwrap_or(0.0), latency["p50"], latency["p99"], latency["p999"], latency["max"]
     );
@@ -140,7 +140,7 @@ pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &str) -> Result<boo
     let json = serde_json::json!({
         "minutes": minutes,
         "viewer": viewer,
-        "cores": cores,
+        "placement": layout,
         "run_id": result.run_id,
         "sim_ticks": ticks,
         "missed_ticks": missed,

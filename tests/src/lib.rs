@@ -87,7 +87,8 @@ pub fn run_json(dir: &Path, name: &str, run_said: &str) -> serde_json::Value {
 pub mod rrd;
 
 /// Write `dir/launch.toml`: the shipped launch file's stack (the repository's config, the five
-/// processes, SCHED_FIFO 50 for the four control processes as in `launch/trot.toml`) with `top`
+/// processes; as in `launch/trot.toml`, the four control processes SCHED_FIFO 50 on CPU 0, the
+/// viewer on CPU 1) with `top`
 /// added to its top-level settings and `per_process[name]` lines added to that process's table.
 /// Returns its path.
 pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathBuf {
@@ -97,9 +98,7 @@ pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathB
     );
     for (name, critical) in [("physics", true), ("estimator", true), ("planner", true), ("controller", true), ("viewer", false)] {
         text += &format!("\n[[process]]\nname = \"{name}\"\nbinary = \"quadvtc-{name}\"\ncritical = {critical}\n");
-        if critical {
-            text += "fifo_priority = 50\n";
-        }
+        text += if critical { "fifo_priority = 50\ncpus = [0]\n" } else { "cpus = [1]\n" };
         for (_, lines) in per_process.iter().filter(|(n, _)| *n == name) {
             text += lines;
             text += "\n";
