@@ -7,6 +7,7 @@
 //! tick, step the library code, send.
 
 pub mod faults;
+pub mod timer;
 
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::node::NodeView;
@@ -19,6 +20,8 @@ use quadvtc_shared::messages::{services, Stamped};
 use std::cell::Cell;
 use std::path::PathBuf;
 use std::time::Duration;
+
+pub use timer::{wait_precisely, PreciseTimer};
 
 /// The iceoryx2 service kind: inter-process, shared memory.
 pub type Ipc = ipc::Service;
@@ -622,26 +625,54 @@ pub enum Ended {
     Terminated,
 }
 
+/// What one wake-up of a service's loop did: whether it got anything, and when it wants to be
+/// woken next at the latest (an input it waits for has a deadline), if sooner than the poll.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Handled {
+    pub progressed: bool,
+    pub wake_by: Option<std::time::Instant>,
+}
+
+impl From<bool> for Handled {
+    fn from(progressed: bool) -> Self {
+        Handled { progressed, wake_by: None }
+    }
+}
+
 /// The loop of a downstream service: wait on `waitset` (never busy), call `on_wake` after each
-/// wake-up (it takes what arrived and returns whether it got anything), and end when the
-/// upstream publisher has gone after sending (`upstream_connected` false), on a termination
-/// request, or with an error when a peer died or nothing came for `peer_timeout`.
-pub fn serve(
+/// wake-up (it takes what arrived and says whether it got anything, and by when it must be woken
+/// again: to the µs, see [`timer`]), and end when the upstream publisher has gone after sending
+/// (`upstream_connected` false), on a termination request, or with an error when a peer died or
+/// nothing came for `peer_timeout`.
+pub fn serve<H: Into<Handled>>(
     run_id: &str,
     waitset: &WaitSet<Ipc>,
     poll: Duration,
     peer_timeout: Duration,
     upstream_connected: impl Fn() -> bool,
-    mut on_wake: impl FnMut() -> Result<bool>,
+    mut on_wake: impl FnMut() -> Result<H>,
 ) -> Result<Ended> {
+    let timer = PreciseTimer::new()?;
+    let _timer_guard = waitset.attach_notification(&timer).map_err(|e| anyhow!("waitset: {e:?}"))?;
     let mut seen_input = false;
     let mut last_input = std::time::Instant::now();
+    let mut wake_by: Option<std::time::Instant> = None;
     loop {
-        let wake = wait_once(waitset, poll)?;
+        let poll_until = std::time::Instant::now() + poll;
+        let wake = match wake_by {
+            Some(at) if at < poll_until => match wait_precisely(waitset, &timer, at)? {
+                // The instant asked for, not the poll: no sign of a silent peer.
+                Wake::Timeout => Wake::Notified,
+                wake => wake,
+            },
+            _ => wait_once(waitset, poll)?,
+        };
         if wake == Wake::Terminate {
             return Ok(Ended::Terminated);
         }
-        if on_wake()? {
+        let handled: Handled = on_wake()?.into();
+        wake_by = handled.wake_by;
+        if handled.progressed {
             seen_input = true;
             last_input = std::time::Instant::now();
             continue;

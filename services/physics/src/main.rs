@@ -7,7 +7,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_for_optional_peer, wait_once, wait_until, write_stats, Clock, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
+use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_for_optional_peer, wait_once, wait_precisely, wait_until, write_stats, Clock, Inbox, Outbox, PreciseTimer, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::{Simulation, WorldSettings};
 use quadvtc_physics::truth_log::TruthLog;
@@ -32,10 +32,8 @@ fn main() {
 
 /// In real time, a tick that starts more than this many periods after its place in the schedule
 /// moves the schedule instead (a slip): see the loop. Shorter lateness is caught up by stepping
-/// on: iceoryx2's epoll WaitSet rounds every timeout up to a whole millisecond, so a tick whose
-/// answer did not come ends up to ~1 ms late, and slipping on that would run the simulated world
-/// slower than real time. Catching up at most 10 ticks leaves at most 10 unanswered, a blip well
-/// short of an outage (50 ticks).
+/// on (each catch-up tick still waits for its answer, see [`LATE_ANSWER_PERIODS`]): slipping on a
+/// tick or two of lateness would run the simulated world slower than real time.
 const SLIP_AFTER_PERIODS: f64 = 10.0;
 
 /// In real time, how long a tick that starts after its deadline (catching up) still waits for its
@@ -63,6 +61,9 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut telemetry = TelemetryReporter::open(&node, "physics", 100)?;
     let waitset = new_waitset()?;
     let _guard = waitset.attach_notification(command_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    // Real time waits for a Command until a deadline to the µs, not to epoll's next millisecond.
+    let timer = PreciseTimer::new()?;
+    let _timer_guard = waitset.attach_notification(&timer).map_err(|e| anyhow!("waitset: {e:?}"))?;
     let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
     // The estimator and the controller subscribe to Sensors last, after their own downstream
     // peers are connected: two Sensors subscribers mean the whole loop is listening.
@@ -151,7 +152,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             deadline
         };
         let wait_start = Instant::now();
-        let mut answered = false;
+        let (mut answered, mut last_look) = (false, false);
         loop {
             commands.clear();
             command_in.receive_all(&mut commands)?;
@@ -168,17 +169,14 @@ fn run(args: ServiceArgs) -> Result<()> {
                 }
                 last_answered = Some(c.header.tick);
             }
-            if answered {
+            if answered || last_look {
                 break;
             }
-            let timeout = match args.clock {
-                Clock::Lockstep => Duration::from_millis(200),
-                Clock::Realtime => answer_by.saturating_duration_since(Instant::now()),
+            let wake = match args.clock {
+                Clock::Lockstep => wait_once(&waitset, Duration::from_millis(200))?,
+                Clock::Realtime => wait_precisely(&waitset, &timer, answer_by)?,
             };
-            if args.clock == Clock::Realtime && timeout.is_zero() {
-                break;
-            }
-            match wait_once(&waitset, timeout)? {
+            match wake {
                 Wake::Terminate => {
                     terminated = true;
                     break;
@@ -201,7 +199,8 @@ fn run(args: ServiceArgs) -> Result<()> {
                         ));
                     }
                 }
-                Wake::Timeout => {}
+                // Past the deadline: one last look at what arrived meanwhile.
+                Wake::Timeout => last_look = true,
             }
         }
         if terminated {
