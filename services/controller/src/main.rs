@@ -3,7 +3,7 @@
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Clock, ControllerKind, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, Clock, ControllerKind, Handled, Inbox, LastAnswer, Outbox, Seen, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::controller::{Controller, ControllerMode, RecoveryBlend};
 use quadvtc_shared::frozen_sensor::FrozenSensorDetector;
@@ -11,7 +11,7 @@ use quadvtc_shared::messages::{mode, Command, Sensors, Setpoint};
 use quadvtc_shared::robot::RobotModel;
 use quadvtc_shared::vtc::VtcGains;
 use std::collections::VecDeque;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 #[derive(Parser)]
 #[command(name = "quadvtc-controller", about = "quadvtc's VTC controller process (started by `quadvtc run`)")]
@@ -27,7 +27,8 @@ fn main() {
     }
 }
 
-/// In real time, a Sensors sample older than this is answered with the newest set-point.
+/// In real time, a Sensors sample older than this is answered with the newest set-point: short
+/// enough that the answer and the physics step still fit in the 1 ms tick.
 const REALTIME_SETPOINT_WAIT_NS: u64 = 300_000;
 
 fn run(args: ServiceArgs) -> Result<()> {
@@ -51,10 +52,9 @@ fn run(args: ServiceArgs) -> Result<()> {
     let _g1 = waitset.attach_notification(sensors_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
     let _g2 = waitset.attach_notification(setpoint_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
 
-    let poll = match args.clock {
-        Clock::Lockstep => Duration::from_millis(100),
-        Clock::Realtime => Duration::from_micros(100),
-    };
+    // How often a silent loop looks for a dead peer; a Sensors sample waiting for its set-point
+    // asks for its own, precise wake-up (`Handled::wake_by`).
+    let poll = Duration::from_millis(100);
     let mut sensors_buf = Vec::with_capacity(16);
     let mut setpoint_buf = Vec::with_capacity(16);
     let mut pending: VecDeque<Sensors> = VecDeque::with_capacity(16);
@@ -67,6 +67,7 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut frozen = FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0);
     let mut frozen_ticks = 0u64;
     let mut blend = RecoveryBlend::new(config.recovery_blend);
+    let first_setpoint_wait_ns = (f64::from(config.watchdog_ticks) / config.control_rate * 1e9) as u64;
     let ended = serve(&args.run_id, &waitset, poll, peer_timeout, || sensors_in.publishers() > 0, || {
         sensors_buf.clear();
         setpoint_buf.clear();
@@ -80,8 +81,14 @@ fn run(args: ServiceArgs) -> Result<()> {
             setpoints.push_back(*s);
         }
         let mut progressed = !sensors_buf.is_empty() || !setpoint_buf.is_empty();
+        let mut wake_by = None;
+        // Before the first set-point there is no plan to be stale: the planner's first tick (cold
+        // caches, first touches of shared memory) may take longer, so wait for it up to the
+        // watchdog's ticks; physics's own watchdog stands guard meanwhile.
+        let setpoint_wait_ns = if setpoints.is_empty() { first_setpoint_wait_ns } else { REALTIME_SETPOINT_WAIT_NS };
         while let Some(sensors) = pending.front().copied() {
             let tick = sensors.header.tick;
+            let waited_too_long = monotonic_ns().saturating_sub(sensors.header.send_time_ns) > setpoint_wait_ns;
             match last_answer.check(tick) {
                 Seen::Repeat(answer) => {
                     pending.pop_front();
@@ -100,7 +107,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             let matching = setpoints.iter().rev().find(|p| p.header.tick == tick).copied();
             let setpoint = match (matching, args.clock) {
                 (Some(p), _) => Some(p),
-                (None, Clock::Realtime) if monotonic_ns().saturating_sub(sensors.header.send_time_ns) > REALTIME_SETPOINT_WAIT_NS => {
+                (None, Clock::Realtime) if waited_too_long => {
                     stale_setpoints += 1;
                     setpoints.back().copied()
                 }
@@ -111,12 +118,15 @@ fn run(args: ServiceArgs) -> Result<()> {
             let stale = |p: &Setpoint| tick.saturating_sub(p.header.tick) >= u64::from(config.watchdog_ticks);
             let setpoint = match setpoint {
                 Some(p) if args.clock == Clock::Realtime && stale(&p) => None,
-                None if args.clock == Clock::Realtime
-                    && monotonic_ns().saturating_sub(sensors.header.send_time_ns) > REALTIME_SETPOINT_WAIT_NS =>
-                {
-                    None
+                None if args.clock == Clock::Realtime && waited_too_long => None,
+                None => {
+                    // Real time: wake when the wait for this set-point is over, to the µs.
+                    if args.clock == Clock::Realtime {
+                        let over_ns = sensors.header.send_time_ns + setpoint_wait_ns;
+                        wake_by = Some(Instant::now() + Duration::from_nanos(over_ns.saturating_sub(monotonic_ns())));
+                    }
+                    break;
                 }
-                None => break,
                 some => some,
             };
             pending.pop_front();
@@ -188,7 +198,7 @@ fn run(args: ServiceArgs) -> Result<()> {
             telemetry.tick(tick, sensors.header.sim_time, monotonic_ns() - start, counters)?;
             progressed = true;
         }
-        Ok(progressed)
+        Ok(Handled { progressed, wake_by })
     })?;
     write_stats(
         &args.run_dir,
