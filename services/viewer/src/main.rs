@@ -189,6 +189,9 @@ fn run(args: Args) -> Result<()> {
 
     let (mut truths, mut estimates, mut setpoints, mut commands, mut telemetry) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut queue_drops = 0u64;
+    // Physics re-sends a tick's Sensors when its answer went missing (lockstep), and every
+    // service answers it again from its cache: such a repeat is drawn once.
+    let (mut newest_ticks, mut repeats_skipped) = ([None::<u64>; 3], 0u64);
     let peer_timeout = Duration::from_secs_f64(args.service.peer_timeout);
     let ended = serve(&args.service.run_id, &waitset, Duration::from_millis(100), peer_timeout, || truth_in.publishers() > 0, || {
         truths.clear();
@@ -201,6 +204,11 @@ fn run(args: Args) -> Result<()> {
         setpoint_in.receive_all(&mut setpoints)?;
         command_in.receive_all(&mut commands)?;
         telemetry_in.receive_all(&mut telemetry)?;
+        let before = estimates.len() + setpoints.len() + commands.len();
+        estimates.retain(|e| first_time(&mut newest_ticks[0], e.header.tick));
+        setpoints.retain(|p| first_time(&mut newest_ticks[1], p.header.tick));
+        commands.retain(|c| first_time(&mut newest_ticks[2], c.header.tick));
+        repeats_skipped += (before - estimates.len() - setpoints.len() - commands.len()) as u64;
         let got = !truths.is_empty() || !telemetry.is_empty();
         let items = truths
             .drain(..)
@@ -246,6 +254,7 @@ fn run(args: Args) -> Result<()> {
             "ended": format!("{ended:?}"),
             "mode": args.viewer,
             "truth_received": truth_in.received(),
+            "repeated_ticks_skipped": repeats_skipped,
             "dropped": drops.iter().map(|(k, v)| (k.to_string(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
             "log_calls": calls,
             "recording_files": if args.viewer == "save" { segments } else { None },
@@ -255,4 +264,13 @@ fn run(args: Args) -> Result<()> {
         std::process::exit(0);
     }
     Ok(())
+}
+
+/// Whether `tick` is newer than the newest seen so far (then it becomes the newest).
+fn first_time(newest: &mut Option<u64>, tick: u64) -> bool {
+    if newest.is_some_and(|n| tick <= n) {
+        return false;
+    }
+    *newest = Some(tick);
+    true
 }
