@@ -134,8 +134,8 @@ enum Command {
         /// Controller [default: the launch file's]
         #[arg(long, value_enum)]
         controller: Option<quadvtc_ipc::ControllerKind>,
-        /// Clock [default: the launch file's]
-        #[arg(long, value_enum)]
+        /// Clock: lockstep or realtime [default: the launch file's]
+        #[arg(long)]
         clock: Option<quadvtc_ipc::Clock>,
         /// Run length, s [default: the launch file's, else the config's]
         #[arg(long)]

@@ -19,6 +19,8 @@
 //! - [`planner`]: trot schedule, start-up, posture control, IK to joint set-points;
 //! - [`controller`]: the VTC step with the safe damping fallback, and the blend back in after an outage;
 //! - [`frozen_sensor`]: telling a hung IMU from a live one;
+//! - [`nodes`]: what a service does per tick as a plain struct, stepped with its inputs and the
+//!   time (the controller's so far); the service binaries are adapters around them;
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`logs`]: `truth.csv` and `estimate.csv`, typed rows written and read by column name;
@@ -34,6 +36,7 @@ pub mod kinematics;
 pub mod logs;
 pub mod messages;
 pub mod metrics;
+pub mod nodes;
 pub mod planner;
 pub mod posture;
 pub mod recovery;

@@ -26,14 +26,7 @@ pub use timer::{wait_precisely, PreciseTimer};
 /// The iceoryx2 service kind: inter-process, shared memory.
 pub type Ipc = ipc::Service;
 
-/// Which clock drives a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Clock {
-    /// Physics waits for the command answering each tick: deterministic, as fast as it goes.
-    Lockstep,
-    /// Physics steps on 1 ms wall-clock deadlines with the newest command.
-    Realtime,
-}
+pub use quadvtc_shared::nodes::{Clock, LastAnswer, Seen};
 
 /// Which controller a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -63,7 +56,8 @@ pub struct ServiceArgs {
     /// Directory for this service's outputs (CSV, stats)
     #[arg(long)]
     pub run_dir: PathBuf,
-    #[arg(long, value_enum, default_value_t = Clock::Lockstep)]
+    /// lockstep or realtime
+    #[arg(long, default_value_t = Clock::Lockstep)]
     pub clock: Clock,
     #[arg(long, value_enum, default_value_t = ControllerKind::Vtc)]
     pub controller: ControllerKind,
@@ -772,53 +766,9 @@ pub fn write_stats(dir: &std::path::Path, name: &str, mut value: serde_json::Val
     write_json(dir, name, &value)
 }
 
-/// What a service makes of an input's tick, given the last tick it answered.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Seen<T> {
-    /// Not answered yet: compute.
-    New,
-    /// Answered already (physics re-sent it because an answer went missing): send this again.
-    Repeat(T),
-    /// Older than the last answer: drop.
-    Old,
-}
-
-/// The last tick a service answered and its answer, so that a repeated tick is answered from
-/// the cache — never with a second filter or planner step — and the run stays deterministic.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct LastAnswer<T: Copy> {
-    last: Option<(u64, T)>,
-}
-
-impl<T: Copy> LastAnswer<T> {
-    pub fn check(&self, tick: u64) -> Seen<T> {
-        match self.last {
-            Some((last, answer)) if tick == last => Seen::Repeat(answer),
-            Some((last, _)) if tick < last => Seen::Old,
-            _ => Seen::New,
-        }
-    }
-
-    pub fn record(&mut self, tick: u64, answer: T) {
-        self.last = Some((tick, answer));
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn repeated_ticks_are_answered_from_the_cache() {
-        let mut cache = LastAnswer::<u32>::default();
-        assert_eq!(cache.check(0), Seen::New);
-        cache.record(0, 10);
-        assert_eq!(cache.check(0), Seen::Repeat(10));
-        assert_eq!(cache.check(1), Seen::New);
-        cache.record(5, 50);
-        assert_eq!(cache.check(4), Seen::Old);
-        assert_eq!(cache.check(5), Seen::Repeat(50));
-    }
 
     #[test]
     fn samples_lost_before_the_first_read_and_between_reads_are_counted() {

@@ -1,0 +1,396 @@
+//! The controller node: Sensors and Setpoints in, one Command answering each Sensors sample out.
+//!
+//! Per Sensors tick, in order: a repeated tick is answered from the cache; the set-point of the
+//! same tick is tracked by the VTC law (eq. 32–34, [`Controller`]) after the recovery blend
+//! ([`RecoveryBlend`]). In real time a set-point that has not come within
+//! [`SETPOINT_WAIT_NS`] of the Sensors' send is replaced by the newest one, and a newest one
+//! `watchdog_ticks` or more old, or none at all, gets the safe damping torque (the watchdog). A
+//! bit-identical IMU repeat (a hung sensor board, [`FrozenSensorDetector`]) gets it too. In
+//! lockstep the node waits for the matching set-point however long it takes.
+
+use super::{Clock, LastAnswer, Seen};
+use crate::config::{Config, JointGains};
+use crate::controller::{Controller, ControllerMode, RecoveryBlend};
+use crate::frozen_sensor::FrozenSensorDetector;
+use crate::messages::{mode, Command, Sensors, Setpoint};
+use crate::robot::RobotModel;
+use crate::vtc::{VtcGains, JOINT_COUNT};
+use std::collections::VecDeque;
+
+/// In real time, a Sensors sample whose set-point has not come this long (ns, CLOCK_MONOTONIC)
+/// after it was sent is answered with the newest set-point: short enough that the answer and
+/// the physics step still fit in a 1 ms tick.
+pub const SETPOINT_WAIT_NS: u64 = 300_000;
+
+/// How many set-points the node keeps to match against Sensors ticks.
+const SETPOINTS_KEPT: usize = 16;
+
+/// One Command to send.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControllerAnswer {
+    pub command: Command,
+    /// The Sensors tick and simulation time (s) it answers.
+    pub tick: u64,
+    pub sim_time: f64,
+    /// The answer to a tick answered before (a re-sent Sensors sample), from the cache.
+    pub repeat: bool,
+    /// Time spent computing it, ns (0 for a repeat).
+    pub compute_ns: u64,
+}
+
+/// Something worth a line in the service's log.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ControllerEvent {
+    /// The node went into (`true`) or out of safe damping at `tick`.
+    SafeMode { tick: u64, entered: bool },
+    /// After an outage, the set-point is blended in from where the joints are, over `over_s` s.
+    Blended { tick: u64, over_s: f64 },
+}
+
+/// The node's counters (the service adds its ports' counts to them in `controller.stats.json`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct ControllerStats {
+    /// Commands computed (repeats not included).
+    pub commands_sent: u64,
+    /// Real time: ticks answered with the newest set-point because their own had not come.
+    pub stale_setpoints: u64,
+    /// Ticks answered with the safe damping torque, for any reason.
+    pub safe_ticks: u64,
+    /// Ticks whose VTC torque was not finite (answered with the damping torque).
+    pub non_finite_ticks: u64,
+    /// Re-sent Sensors ticks answered from the cache.
+    pub repeated_inputs: u64,
+    /// Ticks answered by the watchdog: no set-point, or one `watchdog_ticks` or more old.
+    pub watchdog_ticks: u64,
+    /// Entries into and exits from safe damping.
+    pub mode_changes: u64,
+    /// Ticks from the newest set-point to the last entry into safe mode.
+    pub safe_reaction_ticks: Option<u64>,
+    /// Ticks answered with the damping torque because the IMU repeated itself bit for bit.
+    pub frozen_sensor_ticks: u64,
+    /// Times the set-point was blended in after an outage.
+    pub recovery_blends: u64,
+}
+
+/// See the module documentation.
+pub struct ControllerNode {
+    clock: Clock,
+    robot: RobotModel,
+    controller: Controller,
+    blend: RecoveryBlend,
+    /// The blend's length, s.
+    blend_s: f64,
+    frozen: FrozenSensorDetector,
+    watchdog_ticks: u64,
+    /// How long the very first set-point may take, ns: the planner's first tick is slow (cold
+    /// caches, first touches of shared memory), and before it there is no plan to go stale.
+    first_setpoint_wait_ns: u64,
+    pending: VecDeque<Sensors>,
+    setpoints: VecDeque<Setpoint>,
+    last_answer: LastAnswer<Command>,
+    in_safe_mode: bool,
+    stats: ControllerStats,
+    events: Vec<ControllerEvent>,
+}
+
+impl ControllerNode {
+    /// A node tracking with `gains` (the config's `vtc` or `olc`).
+    pub fn new(config: &Config, robot: &RobotModel, gains: JointGains, clock: Clock) -> Self {
+        let effort: [f64; JOINT_COUNT] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
+        ControllerNode {
+            clock,
+            robot: robot.clone(),
+            controller: Controller::new(VtcGains::per_joint_kind(gains.kp, gains.kd, effort), std::array::from_fn(|i| config.safe_kd[i % 3])),
+            blend: RecoveryBlend::new(config.recovery_blend),
+            blend_s: config.recovery_blend,
+            frozen: FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0),
+            watchdog_ticks: u64::from(config.watchdog_ticks),
+            first_setpoint_wait_ns: (f64::from(config.watchdog_ticks) / config.control_rate * 1e9) as u64,
+            pending: VecDeque::with_capacity(SETPOINTS_KEPT),
+            setpoints: VecDeque::with_capacity(SETPOINTS_KEPT),
+            last_answer: LastAnswer::default(),
+            in_safe_mode: false,
+            stats: ControllerStats::default(),
+            events: Vec::new(),
+        }
+    }
+
+    /// A Sensors sample arrived; it is answered by [`step`](Self::step), in order of arrival.
+    pub fn sensors(&mut self, sample: Sensors) {
+        self.pending.push_back(sample);
+    }
+
+    /// A Setpoint arrived.
+    pub fn setpoint(&mut self, sample: Setpoint) {
+        if self.setpoints.len() == SETPOINTS_KEPT {
+            self.setpoints.pop_front();
+        }
+        self.setpoints.push_back(sample);
+    }
+
+    /// Answer every Sensors sample that can be answered at `now_ns` (CLOCK_MONOTONIC, the clock
+    /// of `header.send_time_ns`), appending to `out`. `corrupt` sees each set-point just before
+    /// it is tracked, with the simulation time of the tick (the scaffold's fault injection).
+    /// Returns, in real time, when a sample still waiting for its set-point stops waiting (ns):
+    /// step again then at the latest.
+    pub fn step(&mut self, now_ns: u64, out: &mut Vec<ControllerAnswer>, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Option<u64> {
+        // Before the first set-point, wait up to the watchdog's ticks for it.
+        let wait_ns = if self.setpoints.is_empty() { self.first_setpoint_wait_ns } else { SETPOINT_WAIT_NS };
+        while let Some(sensors) = self.pending.front().copied() {
+            let tick = sensors.header.tick;
+            match self.last_answer.check(tick) {
+                Seen::Repeat(command) => {
+                    self.pending.pop_front();
+                    self.stats.repeated_inputs += 1;
+                    out.push(ControllerAnswer { command, tick, sim_time: sensors.header.sim_time, repeat: true, compute_ns: 0 });
+                    continue;
+                }
+                Seen::Old => {
+                    self.pending.pop_front();
+                    continue;
+                }
+                Seen::New => {}
+            }
+            let waited_out = self.clock == Clock::Realtime && now_ns.saturating_sub(sensors.header.send_time_ns) > wait_ns;
+            let setpoint = match self.setpoints.iter().rev().find(|p| p.header.tick == tick) {
+                Some(p) => Some(*p),
+                None if waited_out => {
+                    self.stats.stale_setpoints += 1;
+                    self.setpoints.back().copied()
+                }
+                None if self.clock == Clock::Realtime => return Some(sensors.header.send_time_ns + wait_ns),
+                None => return None,
+            };
+            // Watchdog (real time): no set-point at all, or one `watchdog_ticks` or more old.
+            let setpoint = setpoint.filter(|p| self.clock == Clock::Lockstep || tick.saturating_sub(p.header.tick) < self.watchdog_ticks);
+            self.pending.pop_front();
+            let start = std::time::Instant::now();
+            let command = self.answer(&sensors, setpoint, corrupt);
+            self.last_answer.record(tick, command);
+            self.stats.commands_sent += 1;
+            let compute_ns = start.elapsed().as_nanos() as u64;
+            out.push(ControllerAnswer { command, tick, sim_time: sensors.header.sim_time, repeat: false, compute_ns });
+        }
+        None
+    }
+
+    fn answer(&mut self, sensors: &Sensors, setpoint: Option<Setpoint>, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Command {
+        let (tick, t) = (sensors.header.tick, sensors.header.sim_time);
+        let (torques, m) = match setpoint {
+            // A sensor repeating itself bit for bit (a hung sensor board) is stale input: the
+            // safe damping torque, on the last rates it reported.
+            _ if self.frozen.frozen(&sensors.gyro, &sensors.accel) => {
+                self.stats.frozen_sensor_ticks += 1;
+                (self.controller.safe_torque(&sensors.joint_rates), ControllerMode::SafeDamping)
+            }
+            Some(mut p) => {
+                let blends_before = self.blend.blends;
+                let (q_desired, rate_desired) = self.blend.apply(&self.robot, tick, t, sensors.drives_damping_ticks, &p.q_desired, &p.rate_desired, &sensors.joint_angles);
+                if self.blend.blends > blends_before {
+                    self.events.push(ControllerEvent::Blended { tick, over_s: self.blend_s });
+                }
+                p.q_desired = q_desired;
+                p.rate_desired = rate_desired;
+                corrupt(t, &mut p);
+                self.controller.step(&p.q_desired, &p.rate_desired, &sensors.joint_angles, &sensors.joint_rates)
+            }
+            None => {
+                self.stats.watchdog_ticks += 1;
+                (self.controller.safe_torque(&sensors.joint_rates), ControllerMode::SafeDamping)
+            }
+        };
+        let safe = m == ControllerMode::SafeDamping;
+        if safe != self.in_safe_mode {
+            self.in_safe_mode = safe;
+            self.stats.mode_changes += 1;
+            // Ticks from the newest set-point to this entry into safe mode (none before the first
+            // set-point: at start-up there is no plan yet, nothing went stale).
+            if safe {
+                if let Some(newest) = self.setpoints.back() {
+                    self.stats.safe_reaction_ticks = Some(tick.saturating_sub(newest.header.tick));
+                }
+            }
+            self.events.push(ControllerEvent::SafeMode { tick, entered: safe });
+        }
+        self.stats.safe_ticks += u64::from(safe);
+        self.stats.non_finite_ticks = self.controller.non_finite_ticks;
+        self.stats.recovery_blends = self.blend.blends;
+        Command {
+            torques,
+            mode: match (m, setpoint) {
+                (ControllerMode::Tracking, Some(p)) => p.mode,
+                _ => mode::SAFE,
+            },
+            answers_sensors_seq: sensors.header.seq,
+            ..Default::default()
+        }
+    }
+
+    /// The events since the last call, oldest first.
+    pub fn drain_events(&mut self) -> std::vec::Drain<'_, ControllerEvent> {
+        self.events.drain(..)
+    }
+
+    pub fn stats(&self) -> &ControllerStats {
+        &self.stats
+    }
+}
+
+impl std::fmt::Display for ControllerEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            ControllerEvent::SafeMode { tick, entered: true } => write!(f, "tick {tick}: safe damping mode (stale or bad inputs)"),
+            ControllerEvent::SafeMode { tick, entered: false } => write!(f, "tick {tick}: tracking again"),
+            ControllerEvent::Blended { tick, over_s } => write!(f, "tick {tick}: set-point blended in from the joints over {over_s} s"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::Header;
+    use std::path::Path;
+
+    const MS: u64 = 1_000_000;
+
+    fn setup(clock: Clock) -> (ControllerNode, Config) {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
+        let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+        (ControllerNode::new(&config, &robot, config.vtc, clock), config)
+    }
+
+    /// Sensors of `tick`, sent at `tick` ms, the joints at `q` and still, a live (noisy) IMU.
+    fn sensors(tick: u64, q: [f64; 12]) -> Sensors {
+        let header = Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: tick * MS };
+        Sensors { header, joint_angles: q, joint_rates: [0.1; 12], gyro: [1e-3 * tick as f64, 0.0, 0.0], accel: [0.0, 0.0, 9.81], ..Default::default() }
+    }
+
+    fn setpoint(tick: u64, q: [f64; 12]) -> Setpoint {
+        Setpoint { header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: tick * MS }, q_desired: q, mode: mode::WALK, ..Default::default() }
+    }
+
+    fn step(node: &mut ControllerNode, now_ns: u64) -> (Vec<ControllerAnswer>, Option<u64>) {
+        let mut out = Vec::new();
+        let wake = node.step(now_ns, &mut out, &mut |_, _| {});
+        (out, wake)
+    }
+
+    const Q: [f64; 12] = [0.0, 0.5, -1.0, 0.0, 0.5, -1.0, 0.0, 0.5, -1.0, 0.0, 0.5, -1.0];
+
+    #[test]
+    fn a_tick_is_answered_by_the_vtc_law_and_a_repeat_from_the_cache() {
+        let (mut node, _) = setup(Clock::Lockstep);
+        let mut q_d = Q;
+        q_d[1] += 0.1;
+        node.sensors(sensors(0, Q));
+        assert!(step(&mut node, 0).0.is_empty(), "lockstep waits for the set-point");
+        node.setpoint(setpoint(0, q_d));
+        let (out, wake) = step(&mut node, 10 * MS);
+        assert_eq!((out.len(), wake), (1, None));
+        let c = out[0].command;
+        assert_eq!(c.mode, mode::WALK);
+        // kp·Δq − kd·q̇ on the hip-pitch joint (eq. 32–34), same as the law stepped alone.
+        let mut law = node.controller;
+        let (expected, _) = law.step(&q_d, &[0.0; 12], &Q, &[0.1; 12]);
+        assert_eq!(c.torques, expected);
+        assert!(c.torques[1] > 0.0);
+        node.sensors(sensors(0, Q));
+        let (again, _) = step(&mut node, 11 * MS);
+        assert_eq!((again[0].command, again[0].repeat), (c, true));
+        assert_eq!((node.stats().commands_sent, node.stats().repeated_inputs), (1, 1));
+    }
+
+    #[test]
+    fn real_time_waits_for_its_set_point_until_the_wait_is_over_then_takes_the_newest() {
+        let (mut node, _) = setup(Clock::Realtime);
+        node.setpoint(setpoint(9, Q));
+        node.sensors(sensors(10, Q));
+        let (out, wake) = step(&mut node, 10 * MS + 100_000);
+        assert!(out.is_empty());
+        assert_eq!(wake, Some(10 * MS + SETPOINT_WAIT_NS));
+        let (out, wake) = step(&mut node, 10 * MS + SETPOINT_WAIT_NS + 1);
+        assert_eq!((out.len(), wake, out[0].command.mode), (1, None, mode::WALK));
+        assert_eq!(node.stats().stale_setpoints, 1);
+    }
+
+    #[test]
+    fn a_set_point_watchdog_ticks_old_gets_the_damping_torque() {
+        let (mut node, config) = setup(Clock::Realtime);
+        let old = 10 - u64::from(config.watchdog_ticks);
+        node.setpoint(setpoint(old, Q));
+        node.sensors(sensors(10, Q));
+        let (out, _) = step(&mut node, 11 * MS);
+        let c = out[0].command;
+        assert_eq!(c.mode, mode::SAFE);
+        // τ = −Kd·q̇ per joint kind.
+        for i in 0..12 {
+            assert!((c.torques[i] + config.safe_kd[i % 3] * 0.1).abs() < 1e-12, "{i}: {}", c.torques[i]);
+        }
+        let s = node.stats();
+        assert_eq!((s.watchdog_ticks, s.safe_ticks, s.safe_reaction_ticks), (1, 1, Some(u64::from(config.watchdog_ticks))));
+        assert_eq!(node.drain_events().collect::<Vec<_>>(), vec![ControllerEvent::SafeMode { tick: 10, entered: true }]);
+    }
+
+    #[test]
+    fn the_first_set_point_may_take_the_watchdogs_ticks() {
+        let (mut node, config) = setup(Clock::Realtime);
+        node.sensors(sensors(0, Q));
+        let first_wait = u64::from(config.watchdog_ticks) * MS;
+        let (out, wake) = step(&mut node, SETPOINT_WAIT_NS * 2);
+        assert!(out.is_empty());
+        assert_eq!(wake, Some(first_wait));
+        node.setpoint(setpoint(0, Q));
+        let (out, _) = step(&mut node, first_wait - 1);
+        assert_eq!(out[0].command.mode, mode::WALK);
+        assert_eq!(node.stats().recovery_blends, 0, "a healthy start is not an outage");
+    }
+
+    #[test]
+    fn a_frozen_imu_is_answered_with_the_damping_torque_once_it_repeats_for_the_watchdogs_ticks() {
+        let (mut node, config) = setup(Clock::Lockstep);
+        let mut safe_from = None;
+        for tick in 0..10 {
+            let mut s = sensors(tick, Q);
+            s.gyro = [0.01, 0.02, 0.03];
+            node.sensors(s);
+            node.setpoint(setpoint(tick, Q));
+            let (out, _) = step(&mut node, tick * MS);
+            if out[0].command.mode == mode::SAFE && safe_from.is_none() {
+                safe_from = Some(tick);
+            }
+        }
+        assert_eq!(safe_from, Some(u64::from(config.watchdog_ticks)));
+        assert_eq!(node.stats().frozen_sensor_ticks, 10 - u64::from(config.watchdog_ticks));
+    }
+
+    #[test]
+    fn a_controller_joining_a_run_blends_its_set_point_in_from_the_joints() {
+        let (mut node, _) = setup(Clock::Lockstep);
+        let mut far = Q;
+        far[2] -= 0.4;
+        node.sensors(sensors(500, Q));
+        node.setpoint(setpoint(500, far));
+        let (out, _) = step(&mut node, 500 * MS);
+        // At the blend's start the set-point is where the joints are: no pull towards `far`.
+        let mut law = node.controller;
+        let (at_the_joints, _) = law.step(&Q, &[0.0; 12], &Q, &[0.1; 12]);
+        for (got, want) in out[0].command.torques.iter().zip(&at_the_joints) {
+            assert!((got - want).abs() < 1e-6, "{:?} against {at_the_joints:?}", out[0].command.torques);
+        }
+        assert_eq!(node.stats().recovery_blends, 1);
+        assert!(matches!(node.drain_events().next(), Some(ControllerEvent::Blended { tick: 500, .. })));
+    }
+
+    #[test]
+    fn a_corrupted_set_point_is_caught_as_non_finite_and_damped() {
+        let (mut node, _) = setup(Clock::Lockstep);
+        node.sensors(sensors(0, Q));
+        node.setpoint(setpoint(0, Q));
+        let mut out = Vec::new();
+        node.step(0, &mut out, &mut |_, p| p.q_desired[0] = f64::NAN);
+        assert_eq!(out[0].command.mode, mode::SAFE);
+        assert_eq!((node.stats().non_finite_ticks, node.stats().safe_ticks), (1, 1));
+    }
+}

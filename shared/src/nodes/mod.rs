@@ -1,0 +1,96 @@
+//! The stack's nodes as plain structs: everything a service does per tick, with no IPC.
+//!
+//! A node takes the samples that arrived, is stepped with the time, and returns what to send. A
+//! service binary is the adapter around it (iceoryx2 ports, the WaitSet loop, faults, logging,
+//! stats file); the same node can be stepped in a test or in one process.
+
+pub mod controller;
+
+pub use controller::{ControllerAnswer, ControllerEvent, ControllerNode, ControllerStats};
+
+/// Which clock drives a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Clock {
+    /// Physics waits for the command answering each tick: deterministic, as fast as it goes.
+    Lockstep,
+    /// Physics steps on wall-clock deadlines, one per control period, with the newest command.
+    Realtime,
+}
+
+impl std::str::FromStr for Clock {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "lockstep" => Ok(Clock::Lockstep),
+            "realtime" => Ok(Clock::Realtime),
+            other => Err(format!("'{other}' is not one of lockstep, realtime")),
+        }
+    }
+}
+
+impl std::fmt::Display for Clock {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Clock::Lockstep => "lockstep",
+            Clock::Realtime => "realtime",
+        })
+    }
+}
+
+/// The last tick a node answered and its answer, so that a repeated tick is answered from the
+/// cache — never with a second filter or planner step — and a lockstep run stays deterministic.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct LastAnswer<T: Copy> {
+    last: Option<(u64, T)>,
+}
+
+/// What a tick is to a node that has answered up to some tick.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Seen<T> {
+    /// The tick last answered, again (a re-sent sample): this was the answer.
+    Repeat(T),
+    /// Older than the last answered tick: nothing to do.
+    Old,
+    /// A tick not answered yet.
+    New,
+}
+
+impl<T: Copy> LastAnswer<T> {
+    pub fn check(&self, tick: u64) -> Seen<T> {
+        match self.last {
+            Some((last, answer)) if tick == last => Seen::Repeat(answer),
+            Some((last, _)) if tick < last => Seen::Old,
+            _ => Seen::New,
+        }
+    }
+
+    pub fn record(&mut self, tick: u64, answer: T) {
+        self.last = Some((tick, answer));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn repeated_ticks_are_answered_from_the_cache() {
+        let mut cache = LastAnswer::<u32>::default();
+        assert_eq!(cache.check(0), Seen::New);
+        cache.record(0, 10);
+        assert_eq!(cache.check(0), Seen::Repeat(10));
+        assert_eq!(cache.check(1), Seen::New);
+        cache.record(5, 50);
+        assert_eq!(cache.check(4), Seen::Old);
+        assert_eq!(cache.check(5), Seen::Repeat(50));
+    }
+
+    #[test]
+    fn clocks_read_and_print_by_name() {
+        assert_eq!("realtime".parse::<Clock>(), Ok(Clock::Realtime));
+        assert_eq!(Clock::Lockstep.to_string(), "lockstep");
+        assert_eq!("wall".parse::<Clock>().unwrap_err(), "'wall' is not one of lockstep, realtime");
+    }
+}
