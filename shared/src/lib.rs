@@ -20,7 +20,7 @@
 //! - [`controller`]: the VTC step with the safe damping fallback, and the blend back in after an outage;
 //! - [`frozen_sensor`]: telling a hung IMU from a live one;
 //! - [`nodes`]: what a service does per tick as a plain struct, stepped with its inputs and the
-//!   time (the controller's so far); the service binaries are adapters around them;
+//!   time (estimator, planner, controller); the service binaries are adapters around them;
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`logs`]: `truth.csv` and `estimate.csv`, typed rows written and read by column name;

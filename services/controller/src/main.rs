@@ -5,7 +5,7 @@
 
 use anyhow::{anyhow, Result};
 use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_stats, ControllerKind, Handled, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_node_stats, ControllerKind, Handled, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Command, Sensors, Setpoint};
 use quadvtc_shared::nodes::ControllerNode;
@@ -89,7 +89,7 @@ fn run(args: ServiceArgs) -> Result<()> {
         let wake_by = wake_by_ns.map(|at| Instant::now() + Duration::from_nanos(at.saturating_sub(monotonic_ns())));
         Ok(Handled { progressed: !sensors_buf.is_empty() || !setpoint_buf.is_empty() || !answers.is_empty(), wake_by })
     })?;
-    let mut stats = serde_json::json!({
+    let ports = serde_json::json!({
         "service": "controller",
         "ended": format!("{ended:?}"),
         "sensors_received": sensors_in.received(),
@@ -99,8 +99,5 @@ fn run(args: ServiceArgs) -> Result<()> {
         "faults_applied": faults.applied,
         "mean_compute_us": telemetry.mean_compute_us(),
     });
-    if let (Some(all), serde_json::Value::Object(node_stats)) = (stats.as_object_mut(), serde_json::to_value(controller.stats())?) {
-        all.extend(node_stats);
-    }
-    write_stats(&args.run_dir, "controller.stats.json", stats)
+    write_node_stats(&args.run_dir, "controller.stats.json", ports, controller.stats())
 }

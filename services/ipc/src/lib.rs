@@ -756,6 +756,15 @@ pub fn memory_kib() -> (u64, u64) {
     (field("VmHWM:"), field("VmRSS:"))
 }
 
+/// Write a node's stats file: the node's own counters (its typed stats) beside the service's
+/// (`ports`: what its ports received and lost, its faults, timing), as one JSON object.
+pub fn write_node_stats(dir: &std::path::Path, name: &str, mut ports: serde_json::Value, node: &impl serde::Serialize) -> Result<()> {
+    if let (Some(all), serde_json::Value::Object(node)) = (ports.as_object_mut(), serde_json::to_value(node)?) {
+        all.extend(node);
+    }
+    write_stats(dir, name, ports)
+}
+
 /// Write `value` (an object) to `dir/name` with this process's memory figures added.
 pub fn write_stats(dir: &std::path::Path, name: &str, mut value: serde_json::Value) -> Result<()> {
     let (peak, current) = memory_kib();

@@ -5,8 +5,12 @@
 //! stats file); the same node can be stepped in a test or in one process.
 
 pub mod controller;
+pub mod estimator;
+pub mod planner;
 
 pub use controller::{ControllerAnswer, ControllerEvent, ControllerNode, ControllerStats};
+pub use estimator::{EstimatorAnswer, EstimatorEvent, EstimatorNode, EstimatorStats};
+pub use planner::{PlannerAnswer, PlannerEvent, PlannerNode, PlannerStats};
 
 /// Which clock drives a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]

@@ -1,0 +1,248 @@
+//! The planner node: Estimate in, one Setpoint per Estimate tick out; it also watches the
+//! controller's Commands.
+//!
+//! Per tick: a repeated tick is answered from the cache; an estimate with a non-finite value is
+//! counted and skipped (the controller's watchdog covers the gap); the gait supervisor
+//! ([`GaitSupervisor`]) decides whether the stack is tracking or the gait must begin again from a
+//! stand; then the trot schedule, quintic feet, posture control and IK ([`Planner`]). A target
+//! the posture made unreachable keeps the previous plan (counted); an unreachable first plan is
+//! an error.
+
+use super::{LastAnswer, Seen};
+use crate::config::Config;
+use crate::kinematics::IkError;
+use crate::messages::{Command, Estimate, Setpoint};
+use crate::planner::{ControlMode, Planner};
+use crate::posture::NominalStance;
+use crate::recovery::{GaitAction, GaitSupervisor};
+use crate::robot::RobotModel;
+use crate::trajectory::TrotSchedule;
+
+/// The answer to one Estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlannerAnswer {
+    pub setpoint: Setpoint,
+    /// The Estimate's tick and simulation time (s).
+    pub tick: u64,
+    pub sim_time: f64,
+    /// The answer to a tick answered before, from the cache.
+    pub repeat: bool,
+    /// Time spent computing it, ns (0 for a repeat).
+    pub compute_ns: u64,
+}
+
+/// Something worth a line in the service's log.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PlannerEvent {
+    /// An estimate with a non-finite value (the first three are reported).
+    InvalidSample(String),
+    /// The first estimate was `tick`, not 0: a restarted planner; the gait starts from a stand.
+    JoinedMidRun { tick: u64 },
+    /// The stack is not tracking: the stand is held.
+    HoldingStand { tick: u64 },
+    /// Tracking again: the gait starts from a stand.
+    TrackingAgain { tick: u64 },
+    /// A target the posture made unreachable; the previous plan is kept (the first three).
+    Unreachable { tick: u64, why: String },
+}
+
+impl std::fmt::Display for PlannerEvent {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PlannerEvent::InvalidSample(why) => f.write_str(why),
+            PlannerEvent::JoinedMidRun { tick } => write!(f, "joined the run at tick {tick}: the gait starts from a stand"),
+            PlannerEvent::HoldingStand { tick } => write!(f, "tick {tick}: the stack is not tracking; holding the stand"),
+            PlannerEvent::TrackingAgain { tick } => write!(f, "tick {tick}: tracking again; the gait starts from a stand"),
+            PlannerEvent::Unreachable { tick, why } => write!(f, "tick {tick}: {why}"),
+        }
+    }
+}
+
+/// The node's counters (the service adds its ports' counts in `planner.stats.json`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct PlannerStats {
+    /// Estimates with a non-finite value, skipped.
+    pub invalid_samples: u64,
+    /// Ticks whose target was unreachable (the previous plan kept).
+    pub ik_failures: u64,
+    /// Re-sent ticks answered from the cache.
+    pub repeated_inputs: u64,
+    /// Times the gait began again from a stand.
+    pub gait_restarts: u64,
+}
+
+/// See the module documentation.
+pub struct PlannerNode {
+    robot: RobotModel,
+    planner: Planner,
+    supervisor: GaitSupervisor,
+    /// Control period, s.
+    dt: f64,
+    last_answer: LastAnswer<Setpoint>,
+    stats: PlannerStats,
+    events: Vec<PlannerEvent>,
+}
+
+impl PlannerNode {
+    pub fn new(config: &Config, robot: &RobotModel, mode: ControlMode) -> Self {
+        let stance = NominalStance::below_hips(robot, config.body_height);
+        PlannerNode {
+            robot: robot.clone(),
+            planner: Planner::new(mode, TrotSchedule { gait: config.gait }, stance, config.startup, config.posture),
+            supervisor: GaitSupervisor::new(),
+            dt: 1.0 / config.control_rate,
+            last_answer: LastAnswer::default(),
+            stats: PlannerStats::default(),
+            events: Vec::new(),
+        }
+    }
+
+    /// A Command seen from the controller (its mode tells whether the stack tracks).
+    pub fn command(&mut self, command: &Command) {
+        self.supervisor.command(command.header.seq, command.header.tick, command.mode);
+    }
+
+    /// The answer to `estimate`: none for an old tick or an invalid estimate; an error when the
+    /// very first plan is unreachable (there is no previous plan to keep).
+    pub fn step(&mut self, estimate: &Estimate) -> Result<Option<PlannerAnswer>, IkError> {
+        let (tick, sim_time) = (estimate.header.tick, estimate.header.sim_time);
+        match self.last_answer.check(tick) {
+            Seen::Repeat(setpoint) => {
+                self.stats.repeated_inputs += 1;
+                return Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: true, compute_ns: 0 }));
+            }
+            Seen::Old => return Ok(None),
+            Seen::New => {}
+        }
+        let state = match estimate.to_state() {
+            Ok(s) => s,
+            Err(e) => {
+                self.stats.invalid_samples += 1;
+                if self.stats.invalid_samples <= 3 {
+                    self.events.push(PlannerEvent::InvalidSample(e.to_string()));
+                }
+                return Ok(None);
+            }
+        };
+        let start = std::time::Instant::now();
+        if self.planner.gait_origin().is_none() && tick > 0 {
+            self.events.push(PlannerEvent::JoinedMidRun { tick });
+        }
+        let was_holding = self.supervisor.holding();
+        if self.supervisor.estimate(estimate.header.seq, tick, estimate.drives_damping_ticks) == GaitAction::HoldStand {
+            if !was_holding {
+                self.events.push(PlannerEvent::HoldingStand { tick });
+            }
+            self.planner.restart_from_stand(sim_time);
+        } else if was_holding {
+            self.events.push(PlannerEvent::TrackingAgain { tick });
+        }
+        self.stats.gait_restarts = self.supervisor.restarts;
+        // A target the posture made unreachable keeps the previous plan (counted).
+        let plan = match self.planner.step(&self.robot, sim_time, &state, self.dt) {
+            Ok(plan) => plan,
+            Err(e) => {
+                self.stats.ik_failures += 1;
+                if self.stats.ik_failures <= 3 {
+                    self.events.push(PlannerEvent::Unreachable { tick, why: e.to_string() });
+                }
+                match self.planner.last_plan() {
+                    Some(p) => *p,
+                    None => return Err(e),
+                }
+            }
+        };
+        let setpoint = Setpoint::from_plan(Default::default(), &plan);
+        self.last_answer.record(tick, setpoint);
+        Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 }))
+    }
+
+    /// The events since the last call, oldest first.
+    pub fn drain_events(&mut self) -> std::vec::Drain<'_, PlannerEvent> {
+        self.events.drain(..)
+    }
+
+    pub fn stats(&self) -> &PlannerStats {
+        &self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::messages::{mode, Header};
+    use std::path::Path;
+
+    fn node() -> (PlannerNode, Config) {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
+        let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+        (PlannerNode::new(&config, &robot, ControlMode::Vtc), config)
+    }
+
+    /// A level, still body at the configured height.
+    fn level(seq: u64, tick: u64, height: f64) -> Estimate {
+        let header = Header { seq, tick, sim_time: tick as f64 * 1e-3, send_time_ns: 0 };
+        Estimate { header, attitude_xyzw: [0.0, 0.0, 0.0, 1.0], body_height: height, contacts: [1; 4], ..Default::default() }
+    }
+
+    fn tracking(tick: u64) -> Command {
+        Command { header: Header { seq: tick, tick, ..Default::default() }, mode: mode::STAND, ..Default::default() }
+    }
+
+    #[test]
+    fn a_level_stand_plans_the_nominal_stance_and_a_repeat_comes_from_the_cache() {
+        let (mut n, config) = node();
+        let first = n.step(&level(0, 0, config.body_height)).unwrap().unwrap();
+        assert_eq!(first.setpoint.mode, mode::STAND);
+        assert!(first.setpoint.q_desired.iter().all(|q| q.is_finite()));
+        let again = n.step(&level(1, 0, config.body_height)).unwrap().unwrap();
+        assert!(again.repeat);
+        assert_eq!(again.setpoint, first.setpoint);
+        assert_eq!(n.stats().repeated_inputs, 1);
+    }
+
+    #[test]
+    fn an_invalid_estimate_is_skipped_and_reported() {
+        let (mut n, config) = node();
+        let mut e = level(0, 0, config.body_height);
+        e.body_height = f64::NAN;
+        assert_eq!(n.step(&e).unwrap(), None);
+        assert_eq!(n.stats().invalid_samples, 1);
+        assert!(matches!(n.drain_events().next(), Some(PlannerEvent::InvalidSample(_))));
+    }
+
+    #[test]
+    fn an_estimator_that_started_again_makes_the_gait_start_from_a_stand() {
+        let (mut n, config) = node();
+        for tick in 0..5 {
+            n.command(&tracking(tick));
+            n.step(&level(tick, tick, config.body_height)).unwrap();
+        }
+        // The estimator's sequence numbers begin again at 0: a restarted estimator.
+        n.step(&level(0, 5, config.body_height)).unwrap();
+        assert_eq!(n.stats().gait_restarts, 1);
+        assert!(n.drain_events().any(|e| e == PlannerEvent::HoldingStand { tick: 5 }));
+        // Released once the controller tracks a tick planned since the hold began.
+        n.command(&tracking(5));
+        n.step(&level(1, 6, config.body_height)).unwrap();
+        assert_eq!(n.drain_events().collect::<Vec<_>>(), vec![PlannerEvent::TrackingAgain { tick: 6 }]);
+    }
+
+    #[test]
+    fn a_planner_joining_a_run_says_so() {
+        let (mut n, config) = node();
+        n.step(&level(0, 900, config.body_height)).unwrap().unwrap();
+        assert_eq!(n.drain_events().next(), Some(PlannerEvent::JoinedMidRun { tick: 900 }));
+    }
+
+    #[test]
+    fn an_unreachable_first_plan_is_an_error() {
+        let (_, mut config) = node();
+        // A stance 10 m below the hips: no foot reaches its target, and there is no earlier plan.
+        config.body_height = 10.0;
+        let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+        let mut n = PlannerNode::new(&config, &robot, ControlMode::Vtc);
+        assert!(n.step(&level(0, 0, 10.0)).is_err());
+    }
+}
