@@ -7,12 +7,13 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_for_optional_peer, wait_once, wait_precisely, wait_until, write_stats, Clock, Inbox, Outbox, PreciseTimer, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
+use quadvtc_ipc::{dead_peers, monotonic_ns, new_waitset, open_node, wait_for_optional_peer, wait_once, wait_precisely, wait_until, write_node_stats, Clock, Inbox, Outbox, PreciseTimer, ServiceArgs, TelemetryCounters, TelemetryReporter, Wake};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::{Simulation, WorldSettings};
 use quadvtc_physics::truth_log::TruthLog;
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Command, Sensors, Truth};
+use quadvtc_shared::nodes::Drives;
 use quadvtc_shared::robot::RobotModel;
 use std::time::{Duration, Instant};
 
@@ -76,18 +77,11 @@ fn run(args: ServiceArgs) -> Result<()> {
 
     let ticks = (duration / dt).round() as u64;
     let mut commands = Vec::with_capacity(16);
-    let mut torques = [0.0; 12];
-    // The mode of the command whose torques are applied; a SAFE command is carried out by the
-    // drives themselves: damping on their own encoders' rates, not on what the controller saw
-    // (which may be stale: a frozen sensor board).
-    let (mut applied_mode, mut drive_damping_ticks) = (quadvtc_shared::messages::mode::STAND, 0u64);
+    // What the joints apply: the newest command, the damping of a SAFE one, the watchdog.
+    let mut drives = Drives::new(&config, &robot);
     // A fixed histogram, not a list of every latency: memory stays flat however long the run.
     let mut latencies = quadvtc_shared::metrics::LatencyHistogram::new();
     let (mut late, mut missed, mut stale_commands, mut resent) = (0u64, 0u64, 0u64, 0u64);
-    let (mut ticks_without_command, mut safe_ticks, mut safe_reaction) = (0u64, 0u64, None::<u64>);
-    let (mut safe_episodes, mut in_safe_mode) = (0u64, false);
-    let safe_kd: [f64; 12] = std::array::from_fn(|i| config.safe_kd[i % 3]);
-    let effort: [f64; 12] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
     let mut step_ns_total = 0u64;
     let wall_start = Instant::now();
     // Real time: tick k is due at schedule_origin + k·dt; slips move the origin.
@@ -97,8 +91,6 @@ fn run(args: ServiceArgs) -> Result<()> {
     let mut faults = args.faults_for("physics")?;
     let mut last_sensors: Option<Sensors> = None;
     let mut sensors_lost = 0u64;
-    // Consecutive steps on which the drives damped instead of tracking (reported in Sensors).
-    let mut damped_in_a_row = 0u32;
     for tick in 0..ticks {
         // Checked every tick: a physics behind its deadlines does not wait, so no wait sees it.
         if quadvtc_ipc::stop_requested() {
@@ -128,7 +120,7 @@ fn run(args: ServiceArgs) -> Result<()> {
         truth_log.write(tick, &truth)?;
         truth_out.send(quadvtc_physics::truth_message(&truth), tick, truth.time)?;
         let mut sensors_msg = Sensors::from_reading(Default::default(), &reading);
-        sensors_msg.drives_damping_ticks = damped_in_a_row;
+        sensors_msg.drives_damping_ticks = drives.damped_in_a_row();
         if faults.freeze_now(truth.time) {
             if let Some(previous) = last_sensors {
                 sensors_msg = previous;
@@ -146,7 +138,7 @@ fn run(args: ServiceArgs) -> Result<()> {
 
         // Wait for the Command that answers this tick: until the deadline, or, catching up while
         // commands are flowing, for part of a period past the send.
-        let answer_by = if ticks_without_command < u64::from(config.watchdog_ticks) {
+        let answer_by = if drives.ticks_without_command() < u64::from(config.watchdog_ticks) {
             deadline.max(sent + Duration::from_secs_f64(LATE_ANSWER_PERIODS * dt))
         } else {
             deadline
@@ -163,10 +155,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 } else if c.header.tick < tick {
                     stale_commands += 1;
                 }
-                if c.torques.iter().all(|t| t.is_finite()) {
-                    torques = c.torques;
-                    applied_mode = c.mode;
-                }
+                drives.command(c);
                 last_answered = Some(c.header.tick);
             }
             if answered || last_look {
@@ -208,36 +197,14 @@ fn run(args: ServiceArgs) -> Result<()> {
         }
         if !answered {
             missed += 1;
-            ticks_without_command += 1;
-        } else {
-            ticks_without_command = 0;
-            if in_safe_mode {
-                in_safe_mode = false;
-                eprintln!("quadvtc-physics: tick {tick}: commands again");
-            }
-            if args.clock == Clock::Realtime && Instant::now() > deadline {
-                late += 1;
-            }
+        } else if args.clock == Clock::Realtime && Instant::now() > deadline {
+            late += 1;
         }
-        // Watchdog (real time): no command for `watchdog_ticks` ticks — the controller is gone or
-        // stuck — and physics applies the safe damping torque itself instead of the last command.
-        if ticks_without_command >= u64::from(config.watchdog_ticks) {
-            if !in_safe_mode {
-                in_safe_mode = true;
-                safe_episodes += 1;
-                // The slowest reaction of the run, in ticks without a command.
-                safe_reaction = Some(safe_reaction.unwrap_or(0).max(ticks_without_command));
-                eprintln!("quadvtc-physics: tick {tick}: no command for {ticks_without_command} ticks; safe damping");
-            }
-            safe_ticks += 1;
-            damped_in_a_row = damped_in_a_row.saturating_add(1);
-            torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
-        } else if applied_mode == quadvtc_shared::messages::mode::SAFE {
-            drive_damping_ticks += 1;
-            damped_in_a_row = damped_in_a_row.saturating_add(1);
-            torques = quadvtc_shared::vtc::safe_damping_torque(&safe_kd, &effort, &truth.joint_rates);
-        } else {
-            damped_in_a_row = 0;
+        // Real time: no command for `watchdog_ticks` ticks (the controller is gone or stuck) and
+        // the drives damp on their own instead of holding the last command.
+        let (torques, event) = drives.torques(tick, answered, &truth.joint_rates, args.clock == Clock::Realtime);
+        if let Some(event) = event {
+            eprintln!("quadvtc-physics: {event}");
         }
         let step_start = monotonic_ns();
         sim.step(&torques);
@@ -249,7 +216,7 @@ fn run(args: ServiceArgs) -> Result<()> {
                 std::thread::sleep(deadline - now);
             }
         }
-        let counters = TelemetryCounters { received: command_in.received(), late, missed, seq_gaps: command_in.seq_gaps(), safe: safe_ticks };
+        let counters = TelemetryCounters { received: command_in.received(), late, missed, seq_gaps: command_in.seq_gaps(), safe: drives.stats().safe_ticks };
         telemetry.tick(tick, sim.time(), step_ns, counters)?;
     }
     truth_log.finish()?;
@@ -269,15 +236,11 @@ fn run(args: ServiceArgs) -> Result<()> {
         "sensors_resent": resent,
         "sensors_lost_by_fault": sensors_lost,
         "faults_applied": faults.applied,
-        "safe_ticks": safe_ticks,
-        "safe_reaction_ticks": safe_reaction,
-        "safe_episodes": safe_episodes,
-        "drive_damping_ticks": drive_damping_ticks,
         "command_seq_gaps": command_in.seq_gaps(),
         "commands_received": command_in.received(),
         "mean_step_us": step_ns_total as f64 / 1e3 / sim_ticks(&sim, dt).max(1) as f64,
     });
-    write_stats(&args.run_dir, "physics.stats.json", stats).context("physics stats")?;
+    write_node_stats(&args.run_dir, "physics.stats.json", stats, drives.stats()).context("physics stats")?;
     eprintln!("quadvtc-physics: done, {} ticks in {wall:.3} s", sim_ticks(&sim, dt));
     Ok(())
 }

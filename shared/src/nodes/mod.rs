@@ -5,10 +5,12 @@
 //! stats file); the same node can be stepped in a test or in one process.
 
 pub mod controller;
+pub mod drives;
 pub mod estimator;
 pub mod planner;
 
 pub use controller::{ControllerAnswer, ControllerEvent, ControllerNode, ControllerStats};
+pub use drives::{Drives, DrivesEvent, DrivesStats};
 pub use estimator::{EstimatorAnswer, EstimatorEvent, EstimatorNode, EstimatorStats};
 pub use planner::{PlannerAnswer, PlannerEvent, PlannerNode, PlannerStats};
 
