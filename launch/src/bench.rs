@@ -2,8 +2,8 @@
 //! machine (machines are shared and noisy; absolute figures travel badly).
 //!
 //! - `viewer`: the 10-s lockstep trot with the viewer saving a recording against without a viewer;
-//! - `single`: the four-process lockstep trot against the same library code stepped in one
-//!   process with no IPC (`quadvtc_physics::single_process`).
+//! - `single`: the four-process lockstep trot against the same nodes stepped in one process
+//!   with no IPC (`quadvtc_physics::in_process`, as `quadvtc run --in-process`).
 //!
 //! - `ipc`: one hop, publisher → subscriber in another process woken by an event, for 64 B to
 //!   64 KiB: iceoryx2 against a Unix domain socket (see `ipc_bench`);
@@ -132,7 +132,7 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
             per_service.insert(service.into(), serde_json::json!({ "compute_us": compute, "rss_peak_kib": st["rss_peak_kib"], "rss_final_kib": st["rss_final_kib"] }));
         }
         report.insert("services".into(), serde_json::Value::Object(per_service));
-        table.push(("lockstep trot, one process, no IPC (median)".into(), format!("{s:.3} s, {:.1}x real time", duration / s)));
+        table.push(("lockstep trot, the same nodes in one process (median)".into(), format!("{s:.3} s, {:.1}x real time", duration / s)));
         table.push(("lockstep trot, four processes over iceoryx2 (median)".into(), format!("{m:.3} s, {:.1}x real time", duration / m)));
         table.push(("multiprocess / single process (target <= 1.5)".into(), format!("{:.2}", m / s)));
         report.insert(

@@ -3,6 +3,7 @@
 //! Paper units at this edge: millimetres and degrees in, millimetres and degrees out. Inside, SI.
 
 mod bench;
+mod in_process;
 mod ipc_bench;
 mod plot;
 mod report;
@@ -150,6 +151,10 @@ enum Command {
         /// Viewer: save (RUN_DIR/run.rrd), spawn, connect=URL or none [default: the launch file's]
         #[arg(long, value_name = "MODE")]
         viewer: Option<String>,
+        /// Step the same nodes in this one process instead (lockstep, no viewer): the same
+        /// truth.csv, byte for byte; the baseline of the benchmarks
+        #[arg(long, conflicts_with = "compare")]
+        in_process: bool,
     },
     /// Reproduce the paper's figures (Fig. 11–15, 18–21) with their CSVs and a claims table (report.md).
     ///
@@ -305,8 +310,14 @@ fn run(cli: Cli) -> Result<()> {
             let socket = if socket.is_empty() { ipc_bench::default_socket().display().to_string() } else { socket };
             ipc_bench::peer(&transport, size, count, &run_id, &socket)
         }
-        Command::Run { launch, controller, clock, duration, out, compare, viewer } => {
+        Command::Run { launch, controller, clock, duration, out, compare, viewer, in_process } => {
             let request = run::RunRequest { controller, clock, duration, out, viewer, ..run::RunRequest::new(&launch.unwrap_or_else(|| default_asset("launch/trot.toml"))) };
+            if in_process {
+                let result = in_process::run_in_process(&request)?;
+                print_summary(&result.summary);
+                eprintln!("quadvtc run: wrote {}", result.dir.join("summary.json").display());
+                return Ok(());
+            }
             run_stack(&request, compare)
         }
     }

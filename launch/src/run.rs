@@ -185,7 +185,7 @@ pub fn check_viewer_mode(mode: &str) -> Result<()> {
     }
 }
 
-fn parse_clock(text: &str, file: &Path) -> Result<Clock> {
+pub(crate) fn parse_clock(text: &str, file: &Path) -> Result<Clock> {
     match text {
         "lockstep" => Ok(Clock::Lockstep),
         "realtime" => Ok(Clock::Realtime),
@@ -193,7 +193,7 @@ fn parse_clock(text: &str, file: &Path) -> Result<Clock> {
     }
 }
 
-fn parse_controller(text: &str, file: &Path) -> Result<ControllerKind> {
+pub(crate) fn parse_controller(text: &str, file: &Path) -> Result<ControllerKind> {
     match text {
         "vtc" => Ok(ControllerKind::Vtc),
         "olc" => Ok(ControllerKind::Olc),
@@ -230,7 +230,7 @@ fn resolve_binary(binary: &str) -> PathBuf {
 }
 
 /// `YYYYmmdd-HHMMSS` in UTC.
-fn timestamp() -> String {
+pub(crate) fn timestamp() -> String {
     let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
     let (days, rem) = (secs / 86_400, secs % 86_400);
     // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
@@ -727,7 +727,7 @@ fn read_stats(dir: &Path, name: &str) -> serde_json::Value {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn summarise(
+pub(crate) fn summarise(
     dir: &Path,
     config: &Config,
     robot: &RobotModel,

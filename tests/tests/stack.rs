@@ -211,3 +211,30 @@ fn paper_trot_vtc_against_olc() {
         assert!(rows.get(entity).copied().unwrap_or(0) > 0, "{entity} missing from compare.rrd");
     }
 }
+
+#[test]
+fn the_same_nodes_in_one_process_write_the_same_truth_byte_for_byte() {
+    let _slot = quadvtc_tests::stack_slot();
+    let (four, one) = (temp_dir("stack-four"), temp_dir("stack-one"));
+    let out = run(&["--duration", "10", "--viewer", "none", "--out", four.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run(&["--in-process", "--duration", "10", "--viewer", "none", "--out", one.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for log in ["truth.csv", "estimate.csv"] {
+        let (a, b) = (std::fs::read(four.join(log)).unwrap(), std::fs::read(one.join(log)).unwrap());
+        assert_eq!(a.len(), b.len(), "{log}: {} bytes in four processes, {} in one", a.len(), b.len());
+        assert!(a == b, "{log} differs from byte {}", a.iter().zip(&b).position(|(x, y)| x != y).unwrap_or(0));
+    }
+    let (s4, s1) = (summary(&four), summary(&one));
+    assert_eq!(s1["in_process"], true);
+    for key in ["pitch_max_abs_deg", "roll_max_abs_deg", "travel_m", "sim_ticks"] {
+        assert_eq!(s4[key], s1[key], "{key}");
+    }
+}
+
+#[test]
+fn in_process_refuses_what_needs_processes() {
+    let out = run(&["--in-process", "--clock", "realtime", "--duration", "1"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("runs the lockstep clock only (got realtime"), "{}", String::from_utf8_lossy(&out.stderr));
+}

@@ -1,7 +1,8 @@
 //! The physics service's library: the rapier3d world ([`sim`]), the sensor model ([`sensors`]),
-//! the truth log ([`truth_log`]) and the single-process runner ([`single_process`]); the binary
-//! only moves their samples.
+//! the truth log ([`truth_log`]), the whole stack's nodes in one process ([`in_process`]) and the
+//! bare loop of the math alone ([`single_process`]); the binary only moves their samples.
 
+pub mod in_process;
 pub mod sensors;
 pub mod sim;
 pub mod single_process;

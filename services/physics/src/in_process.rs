@@ -1,0 +1,124 @@
+//! The stack's nodes stepped in one process, in lockstep, in the order the four processes run
+//! them: physics reads the world and the sensors; the [`EstimatorNode`], the [`PlannerNode`]
+//! (with the Commands it has seen, up to the previous tick's) and the [`ControllerNode`] answer
+//! the tick; the [`Drives`] apply the Command and rapier steps. No IPC: samples are handed over
+//! as the processes would receive them, with their headers stamped the same way, so a lockstep
+//! run of the four processes writes the same `truth.csv`, byte for byte.
+
+use crate::sensors::SensorModel;
+use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
+use quadvtc_shared::config::Config;
+use quadvtc_shared::messages::{Command, Header, Sensors, Stamped};
+use quadvtc_shared::nodes::{Clock, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode};
+use quadvtc_shared::planner::ControlMode;
+use quadvtc_shared::robot::RobotModel;
+
+/// Why a tick could not be answered (in the four-process stack the loop would stall on it).
+#[derive(Debug, Clone, PartialEq)]
+pub enum InProcessError {
+    /// The sensors gave the estimator nothing to start from (a non-finite first sample).
+    NoEstimate { tick: u64 },
+    /// The planner's first plan is unreachable, or it had no answer.
+    NoSetpoint { tick: u64, why: String },
+}
+
+impl std::fmt::Display for InProcessError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            InProcessError::NoEstimate { tick } => write!(f, "tick {tick}: the estimator had no estimate (no finite sensor sample yet)"),
+            InProcessError::NoSetpoint { tick, why } => write!(f, "tick {tick}: the planner had no set-point: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for InProcessError {}
+
+/// One tick: the world before the step and the estimator's answer.
+pub struct Tick {
+    pub tick: u64,
+    pub truth: TruthState,
+    pub estimate: EstimatorAnswer,
+}
+
+/// See the module documentation.
+pub struct InProcessStack {
+    sim: Simulation,
+    sensor_model: SensorModel,
+    pub estimator: EstimatorNode,
+    pub planner: PlannerNode,
+    pub controller: ControllerNode,
+    pub drives: Drives,
+    /// Commands the planner has not seen yet (it reads them when the next estimate comes).
+    commands_for_planner: Vec<Command>,
+    /// Next sequence number per topic: Sensors, Estimate, Setpoint, Command.
+    seq: [u64; 4],
+    tick: u64,
+}
+
+impl InProcessStack {
+    /// The stack at its start-up stand, with `mode`'s controller (and its gains).
+    pub fn new(robot: &RobotModel, config: &Config, mode: ControlMode) -> Result<Self, BuildError> {
+        Self::with_world(robot, config, mode, WorldSettings { dt: 1.0 / config.control_rate, ..WorldSettings::default() })
+    }
+
+    /// [`new`](Self::new) in a world of other settings (solver, start position: tuning aids).
+    pub fn with_world(robot: &RobotModel, config: &Config, mode: ControlMode, world: WorldSettings) -> Result<Self, BuildError> {
+        let dt = 1.0 / config.control_rate;
+        let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
+        let gains = match mode {
+            ControlMode::Vtc => config.vtc,
+            ControlMode::Olc => config.olc,
+        };
+        Ok(InProcessStack {
+            sim: Simulation::new(robot, world, config.body_height, &q0)?,
+            sensor_model: SensorModel::new(config.sensors, dt),
+            estimator: EstimatorNode::new(config, robot),
+            planner: PlannerNode::new(config, robot, mode),
+            controller: ControllerNode::new(config, robot, gains, Clock::Lockstep),
+            drives: Drives::new(config, robot),
+            commands_for_planner: Vec::new(),
+            seq: [0; 4],
+            tick: 0,
+        })
+    }
+
+    /// Stamp `sample` as the topic's next one for the current tick (as `Outbox::send` does).
+    fn stamp<T: Stamped>(&mut self, topic: usize, mut sample: T, sim_time: f64) -> T {
+        *sample.header_mut() = Header { seq: self.seq[topic], tick: self.tick, sim_time, send_time_ns: 0 };
+        self.seq[topic] += 1;
+        sample
+    }
+
+    /// Answer the current tick and step the world by one period.
+    pub fn step(&mut self) -> Result<Tick, InProcessError> {
+        let tick = self.tick;
+        let truth = self.sim.truth();
+        let reading = self.sensor_model.read(&truth);
+        let mut sensors = Sensors::from_reading(Default::default(), &reading);
+        sensors.drives_damping_ticks = self.drives.damped_in_a_row();
+        let sensors = self.stamp(0, sensors, truth.time);
+
+        let answer = self.estimator.step(&sensors).ok_or(InProcessError::NoEstimate { tick })?;
+        let estimate = self.stamp(1, answer.estimate, truth.time);
+        for c in self.commands_for_planner.drain(..) {
+            self.planner.command(&c);
+        }
+        let planned = self.planner.step(&estimate).map_err(|e| InProcessError::NoSetpoint { tick, why: e.to_string() })?;
+        let planned = planned.ok_or_else(|| InProcessError::NoSetpoint { tick, why: "an invalid estimate".into() })?;
+        let setpoint = self.stamp(2, planned.setpoint, truth.time);
+
+        self.controller.sensors(sensors);
+        self.controller.setpoint(setpoint);
+        let mut out = Vec::with_capacity(1);
+        self.controller.step(0, &mut out, &mut |_, _| {});
+        // Lockstep: the matching set-point is there, so the controller answers this tick.
+        let command = self.stamp(3, out[0].command, truth.time);
+        self.commands_for_planner.push(command);
+
+        self.drives.command(&command);
+        let (torques, _) = self.drives.torques(tick, true, &truth.joint_rates, false);
+        self.sim.step(&torques);
+        self.tick += 1;
+        Ok(Tick { tick, truth, estimate: answer })
+    }
+}
