@@ -91,6 +91,16 @@ impl InProcessStack {
 
     /// Answer the current tick and step the world by one period.
     pub fn step(&mut self) -> Result<Tick, InProcessError> {
+        self.step_with(true)
+    }
+
+    /// Step the world by one period with a dead controller: no Command comes, and the drives do
+    /// what they do then (hold the last one, damp once the watchdog finds commands missing).
+    pub fn step_without_controller(&mut self) -> Result<Tick, InProcessError> {
+        self.step_with(false)
+    }
+
+    fn step_with(&mut self, controller_alive: bool) -> Result<Tick, InProcessError> {
         let tick = self.tick;
         let truth = self.sim.truth();
         let reading = self.sensor_model.read(&truth);
@@ -107,16 +117,18 @@ impl InProcessStack {
         let planned = planned.ok_or_else(|| InProcessError::NoSetpoint { tick, why: "an invalid estimate".into() })?;
         let setpoint = self.stamp(2, planned.setpoint, truth.time);
 
-        self.controller.sensors(sensors);
-        self.controller.setpoint(setpoint);
-        let mut out = Vec::with_capacity(1);
-        self.controller.step(0, &mut out, &mut |_, _| {});
-        // Lockstep: the matching set-point is there, so the controller answers this tick.
-        let command = self.stamp(3, out[0].command, truth.time);
-        self.commands_for_planner.push(command);
-
-        self.drives.command(&command);
-        let (torques, _) = self.drives.torques(tick, true, &truth.joint_rates, false);
+        if controller_alive {
+            self.controller.sensors(sensors);
+            self.controller.setpoint(setpoint);
+            let mut out = Vec::with_capacity(1);
+            self.controller.step(0, &mut out, &mut |_, _| {});
+            // Lockstep: the matching set-point is there, so the controller answers this tick.
+            let command = self.stamp(3, out[0].command, truth.time);
+            self.commands_for_planner.push(command);
+            self.drives.command(&command);
+        }
+        // The watchdog only when a command can be missing (a dead controller).
+        let (torques, _) = self.drives.torques(tick, controller_alive, &truth.joint_rates, !controller_alive);
         self.sim.step(&torques);
         self.tick += 1;
         Ok(Tick { tick, truth, estimate: answer })

@@ -163,3 +163,51 @@ fn a_five_minute_trot_keeps_its_pace_height_and_posture() {
         assert!(speed >= 0.8 * ideal, "{:.0}..{:.0} s: {speed:.4} m/s of {ideal}", a.time, b.time);
     }
 }
+
+/// How far the drives' damping alone tilts the body when the controller dies, by the phase of
+/// the trot at which it dies: `QV_FROM`, `QV_TO`, `QV_EVERY` (ticks), `QV_OUTAGE` (ticks dead).
+#[test]
+#[ignore]
+fn damping_sag_by_phase() {
+    use quadvtc_physics::in_process::InProcessStack;
+    let (config, robot) = shipped_for(3.0);
+    let outage: u64 = std::env::var("QV_OUTAGE").ok().and_then(|s| s.parse().ok()).unwrap_or(48);
+    let from: u64 = std::env::var("QV_FROM").ok().and_then(|s| s.parse().ok()).unwrap_or(1800);
+    let to: u64 = std::env::var("QV_TO").ok().and_then(|s| s.parse().ok()).unwrap_or(2400);
+    let every: usize = std::env::var("QV_EVERY").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
+    for kill in (from..to).step_by(every) {
+        let mut stack = InProcessStack::new(&robot, &config, ControlMode::Vtc).unwrap();
+        for _ in 0..kill {
+            stack.step().unwrap();
+        }
+        let mut worst: f64 = 0.0;
+        for _ in 0..outage + 1 {
+            let t = stack.step_without_controller().unwrap();
+            let (r, p, _) = t.truth.body_attitude.euler_angles();
+            worst = worst.max(r.abs().max(p.abs()).to_degrees());
+        }
+        println!("kill {kill}: worst tilt over {outage} ticks of damping {worst:.2} deg");
+    }
+}
+
+/// The worst phase of the sweep above (kill at tick 2063, 1800–2400 swept every tick near it):
+/// the number behind `assert_recovered`'s allowance for an outage's damping (tests/src/lib.rs).
+#[test]
+fn a_controller_dead_for_48_ticks_at_the_worst_phase_lets_the_damping_tilt_the_body_6_5_degrees() {
+    use quadvtc_physics::in_process::InProcessStack;
+    let (config, robot) = shipped_for(3.0);
+    let mut stack = InProcessStack::new(&robot, &config, ControlMode::Vtc).unwrap();
+    for _ in 0..2063 {
+        stack.step().unwrap();
+    }
+    let mut worst: f64 = 0.0;
+    for _ in 0..49 {
+        let t = stack.step_without_controller().unwrap();
+        let (r, p, _) = t.truth.body_attitude.euler_angles();
+        worst = worst.max(r.abs().max(p.abs()).to_degrees());
+    }
+    assert!((worst - 6.55).abs() < 0.2, "{worst:.2} deg");
+    // The watchdog (3 ticks) made the drives damp for the rest of the outage.
+    assert_eq!(stack.drives.stats().safe_episodes, 1);
+    assert_eq!(stack.drives.stats().safe_ticks, 49 - u64::from(config.watchdog_ticks) + 1);
+}
