@@ -159,20 +159,37 @@ pub struct Excursion {
     pub start_height_m: f64,
     /// Largest |roll| or |pitch| over the run's last second, degrees.
     pub last_second_tilt_deg: f64,
+    /// After an outage: the tick the planner started the gait again from a stand (its log says
+    /// "tracking again"; the last such tick after `from_s`), the tilt there, and the largest tilt
+    /// from there on, degrees.
+    pub resumed_at_tick: Option<u64>,
+    pub tilt_at_resume_deg: f64,
+    pub max_tilt_after_resume_deg: f64,
 }
 
-/// Reads `dir/truth.csv`.
+/// Reads `dir/truth.csv` and `dir/planner.log`.
 pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
     let rows = quadvtc_shared::logs::read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"));
     assert!(!rows.is_empty(), "{}: no rows", dir.join("truth.csv").display());
     let end = rows.last().map_or(0.0, |r| r.time_s);
     let tilt = |r: &&quadvtc_shared::logs::TruthRecord| r.roll_deg.abs().max(r.pitch_deg.abs());
     let after = || rows.iter().filter(|r| r.time_s >= from_s);
+    let planner_log = std::fs::read_to_string(dir.join("planner.log")).unwrap_or_default();
+    let resumed_at_tick = planner_log
+        .lines()
+        .filter(|l| l.contains("tracking again"))
+        .filter_map(|l| l.split("tick ").nth(1)?.split(':').next()?.parse::<u64>().ok())
+        .filter(|&tick| rows.iter().any(|r| r.tick == tick && r.time_s >= from_s))
+        .last();
+    let from_resume = || rows.iter().filter(move |r| resumed_at_tick.is_some_and(|t| r.tick >= t));
     Excursion {
         max_tilt_deg: after().map(|r| tilt(&r)).fold(0.0, f64::max),
         max_height_m: after().map(|r| r.position_m[2]).fold(0.0, f64::max),
         start_height_m: rows[0].position_m[2],
         last_second_tilt_deg: rows.iter().filter(|r| r.time_s >= end - 1.0).map(|r| tilt(&r)).fold(0.0, f64::max),
+        resumed_at_tick,
+        tilt_at_resume_deg: from_resume().next().map_or(0.0, |r| tilt(&r)),
+        max_tilt_after_resume_deg: from_resume().map(|r| tilt(&r)).fold(0.0, f64::max),
     }
 }
 
@@ -180,13 +197,22 @@ pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
 /// - no hop: the body never more than 10 mm above its starting stand (a stand set at once on a
 ///   sagged body rose 20–50 mm, all feet in the air; the blended recovery stays within 3 mm, and
 ///   a one-tick deadline miss in a loaded real-time trot was seen to jolt it up 5 mm);
-/// - tilt within 8° (the damping's sag alone tilts the body up to ~5°; 28 paused-planner runs
-///   recovered within 6.5°, the bad recoveries went to 13–85° or fell);
+/// - tilt within 8° (the bad recoveries went to 13–85° or fell), except for what an outage's
+///   damping did before the recovery began: the drives' damping alone, from the worst phase of the
+///   trot, tilts the body 6.6° in 48 ticks (test `a_controller_dead_for_48_ticks_...` in
+///   `services/physics/tests/trot_in_process.rs`), and a real-time run was seen at 8.5° when the
+///   controller came back. So once the planner starts the gait again from a stand, the tilt must
+///   not grow past the larger of 8° and the tilt it started from plus 0.5°, and before that the
+///   damping may not tilt the body past 12°;
 /// - settled: within 2° over the last second (the clean trot stays within 1°).
 pub fn assert_recovered(dir: &Path, from_s: f64) {
     let e = excursion_after(dir, from_s);
+    let recovery_ok = match e.resumed_at_tick {
+        None => e.max_tilt_deg <= 8.0,
+        Some(_) => e.max_tilt_deg <= 12.0 && e.max_tilt_after_resume_deg <= f64::max(8.0, e.tilt_at_resume_deg + 0.5),
+    };
     assert!(
-        e.max_height_m <= e.start_height_m + 0.010 && e.max_tilt_deg <= 8.0 && e.last_second_tilt_deg <= 2.0,
+        e.max_height_m <= e.start_height_m + 0.010 && recovery_ok && e.last_second_tilt_deg <= 2.0,
         "after {from_s} s: {e:?}"
     );
 }
