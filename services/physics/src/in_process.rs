@@ -9,7 +9,7 @@ use crate::sensors::SensorModel;
 use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Command, Header, Sensors, Stamped};
-use quadvtc_shared::nodes::{Clock, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode};
+use quadvtc_shared::nodes::{Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode};
 use quadvtc_shared::planner::ControlMode;
 use quadvtc_shared::robot::RobotModel;
 
@@ -50,6 +50,8 @@ pub struct InProcessStack {
     pub drives: Drives,
     /// Commands the planner has not seen yet (it reads them when the next estimate comes).
     commands_for_planner: Vec<Command>,
+    /// The controller's answers of the tick (kept: no allocation per tick).
+    answers: Vec<ControllerAnswer>,
     /// Next sequence number per topic: Sensors, Estimate, Setpoint, Command.
     seq: [u64; 4],
     tick: u64,
@@ -76,7 +78,8 @@ impl InProcessStack {
             planner: PlannerNode::new(config, robot, mode),
             controller: ControllerNode::new(config, robot, gains, Clock::Lockstep),
             drives: Drives::new(config, robot),
-            commands_for_planner: Vec::new(),
+            commands_for_planner: Vec::with_capacity(1),
+            answers: Vec::with_capacity(1),
             seq: [0; 4],
             tick: 0,
         })
@@ -120,10 +123,10 @@ impl InProcessStack {
         if controller_alive {
             self.controller.sensors(sensors);
             self.controller.setpoint(setpoint);
-            let mut out = Vec::with_capacity(1);
-            self.controller.step(0, &mut out, &mut |_, _| {});
+            self.answers.clear();
+            self.controller.step(0, &mut self.answers, &mut |_, _| {});
             // Lockstep: the matching set-point is there, so the controller answers this tick.
-            let command = self.stamp(3, out[0].command, truth.time);
+            let command = self.stamp(3, self.answers[0].command, truth.time);
             self.commands_for_planner.push(command);
             self.drives.command(&command);
         }
