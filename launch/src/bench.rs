@@ -15,11 +15,9 @@
 
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Result};
-use quadvtc_shared::config::Config;
-use quadvtc_shared::planner::ControlMode;
-use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::options::{Clock, ViewerMode};
+use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, Memory, PhysicsStats, PlannerServiceStats, ViewerStats};
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
@@ -30,38 +28,38 @@ fn median(mut v: Vec<f64>) -> f64 {
     if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
-fn stack_wall(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Result<(f64, f64)> {
-    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer.to_string()), ..RunRequest::new(launch) };
+/// A lockstep run's loop time: physics from its first to its last tick (start-up excluded), s.
+fn stack_wall(launch: &Path, out: &Path, viewer: ViewerMode, duration: f64) -> Result<f64> {
+    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..RunRequest::new(launch) };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("benchmark run failed: {}", result.failures.join("; "));
     }
-    // The loop's own time: physics from its first to its last tick (start-up excluded).
-    let physics: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("physics.stats.json"))?)?;
-    Ok((physics["wall_s"].as_f64().unwrap_or(f64::NAN), result.summary["wall_s"].as_f64().unwrap_or(f64::NAN)))
+    Ok(physics_stats(out)?.wall_s)
 }
 
-fn stats(dir: &Path, service: &str) -> serde_json::Value {
-    std::fs::read_to_string(dir.join(format!("{service}.stats.json"))).ok().and_then(|t| serde_json::from_str(&t).ok()).unwrap_or_default()
+/// `quadvtc run --in-process` of the same launch file: its loop time, s.
+fn in_process_wall(launch: &Path, out: &Path, duration: f64) -> Result<f64> {
+    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(ViewerMode::None), ..RunRequest::new(launch) };
+    crate::in_process::run_in_process(&request)?;
+    Ok(physics_stats(out)?.wall_s)
 }
 
-fn realtime_run(launch: &Path, out: &Path, viewer: &str, duration: f64) -> Result<serde_json::Value> {
-    let request = RunRequest {
-        clock: Some(quadvtc_ipc::Clock::Realtime),
-        duration: Some(duration),
-        out: Some(out.to_path_buf()),
-        viewer: Some(viewer.to_string()),
-        ..RunRequest::new(launch)
-    };
+fn physics_stats(dir: &Path) -> Result<PhysicsStats> {
+    stats::read::<PhysicsStats>(dir)?.ok_or_else(|| anyhow::anyhow!("{}: physics wrote no stats", dir.display()))
+}
+
+fn realtime_run(launch: &Path, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
+    let request = RunRequest { clock: Some(Clock::Realtime), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..RunRequest::new(launch) };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("real-time run failed: {}", result.failures.join("; "));
     }
-    Ok(stats(out, "physics"))
+    physics_stats(out)
 }
 
 /// Run the benchmarks named in `which` (`ipc`, `single`, `viewer`, `realtime`, or `all`).
-pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats: usize, duration: f64, realtime_duration: f64) -> Result<()> {
+pub fn bench(launch: &Path, out: &Path, which: &str, repeats: usize, duration: f64, realtime_duration: f64) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let mut report = serde_json::Map::new();
     let mut table: Vec<(String, String)> = Vec::new();
@@ -92,8 +90,8 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
     if which == "viewer" || all {
         let (mut with, mut without) = (Vec::new(), Vec::new());
         for r in 0..repeats {
-            without.push(stack_wall(launch, &out.join(format!("viewer-none-{r}")), "none", duration)?.0);
-            with.push(stack_wall(launch, &out.join(format!("viewer-save-{r}")), "save", duration)?.0);
+            without.push(stack_wall(launch, &out.join(format!("viewer-none-{r}")), ViewerMode::None, duration)?);
+            with.push(stack_wall(launch, &out.join(format!("viewer-save-{r}")), ViewerMode::Save, duration)?);
         }
         let (w, wo) = (median(with.clone()), median(without.clone()));
         table.push(("loop wall time, viewer saving (median)".into(), format!("{w:.3} s")));
@@ -106,30 +104,28 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
         );
     }
     if which == "single" || all {
-        let mut config = Config::load(config_path)?;
-        config.duration = duration;
-        let robot = RobotModel::from_urdf_file(&config.urdf)?;
         let (mut single, mut multi) = (Vec::new(), Vec::new());
         for r in 0..repeats {
-            let start = Instant::now();
-            quadvtc_physics::single_process::run(&robot, &config, ControlMode::Vtc)?;
-            single.push(start.elapsed().as_secs_f64());
-            multi.push(stack_wall(launch, &out.join(format!("multi-{r}")), "none", duration)?.0);
+            single.push(in_process_wall(launch, &out.join(format!("single-{r}")), duration)?);
+            multi.push(stack_wall(launch, &out.join(format!("multi-{r}")), ViewerMode::None, duration)?);
         }
         let (s, m) = (median(single.clone()), median(multi.clone()));
         // Per-tick compute of each service and memory of each process, from the last run.
         let last = out.join(format!("multi-{}", repeats - 1));
+        let physics = physics_stats(&last)?;
+        let estimator = stats::read::<EstimatorServiceStats>(&last)?.unwrap_or_default();
+        let planner = stats::read::<PlannerServiceStats>(&last)?.unwrap_or_default();
+        let controller = stats::read::<ControllerServiceStats>(&last)?.unwrap_or_default();
+        let services: [(&str, f64, Memory); 4] = [
+            ("physics", physics.mean_compute_us, physics.memory),
+            ("estimator", estimator.mean_compute_us, estimator.memory),
+            ("planner", planner.mean_compute_us, planner.memory),
+            ("controller", controller.mean_compute_us, controller.memory),
+        ];
         let mut per_service = serde_json::Map::new();
-        for service in ["physics", "estimator", "planner", "controller"] {
-            let st = stats(&last, service);
-            let compute = if service == "physics" { st["mean_step_us"].clone() } else { st["mean_compute_us"].clone() };
-            table.push((format!("{service}: mean compute per tick, peak / final RSS"), format!(
-                "{:.1} µs, {} / {} KiB",
-                compute.as_f64().unwrap_or(f64::NAN),
-                st["rss_peak_kib"],
-                st["rss_final_kib"]
-            )));
-            per_service.insert(service.into(), serde_json::json!({ "compute_us": compute, "rss_peak_kib": st["rss_peak_kib"], "rss_final_kib": st["rss_final_kib"] }));
+        for (service, compute_us, memory) in services {
+            table.push((format!("{service}: mean compute per tick, peak / final RSS"), format!("{compute_us:.1} µs, {} / {} KiB", memory.rss_peak_kib, memory.rss_final_kib)));
+            per_service.insert(service.into(), serde_json::json!({ "compute_us": compute_us, "rss_peak_kib": memory.rss_peak_kib, "rss_final_kib": memory.rss_final_kib }));
         }
         report.insert("services".into(), serde_json::Value::Object(per_service));
         table.push(("lockstep trot, the same nodes in one process (median)".into(), format!("{s:.3} s, {:.1}x real time", duration / s)));
@@ -142,28 +138,27 @@ pub fn bench(launch: &Path, config_path: &Path, out: &Path, which: &str, repeats
         );
     }
     if which == "realtime" || all {
-        let layout = crate::run::placement(&crate::run::load_launch_file(launch)?);
-        for viewer in ["none", "save"] {
-            let st = realtime_run(launch, &out.join(format!("realtime-{viewer}")), viewer, realtime_duration)?;
-            let ticks = st["ticks"].as_f64().unwrap_or(0.0);
-            let missed = st["missed_ticks"].as_f64().unwrap_or(0.0);
-            let l = &st["latency_us"];
+        let layout = crate::launch_file::placement(&crate::launch_file::load_launch_file(launch)?);
+        for viewer in [ViewerMode::None, ViewerMode::Save] {
+            let dir = out.join(format!("realtime-{viewer}"));
+            let st = realtime_run(launch, &dir, viewer.clone(), realtime_duration)?;
+            let l = st.latency_us;
             table.push((
                 format!("real time {realtime_duration} s, viewer {viewer} ({layout})"),
                 format!(
                     "Sensors→Command p50 {:.0} µs  p99 {:.0} µs  p99.9 {:.0} µs  max {:.0} µs; missed {} of {} ({:.3} %)",
-                    l["p50"].as_f64().unwrap_or(f64::NAN),
-                    l["p99"].as_f64().unwrap_or(f64::NAN),
-                    l["p999"].as_f64().unwrap_or(f64::NAN),
-                    l["max"].as_f64().unwrap_or(f64::NAN),
-                    missed,
-                    ticks,
-                    100.0 * missed / ticks.max(1.0)
+                    l.p50,
+                    l.p99,
+                    l.p999,
+                    l.max,
+                    st.missed_ticks,
+                    st.ticks,
+                    100.0 * st.missed_ticks as f64 / st.ticks.max(1) as f64
                 ),
             ));
-            let viewer_stats = stats(&out.join(format!("realtime-{viewer}")), "viewer");
-            if viewer == "save" {
-                table.push(("  viewer process peak / final RSS".into(), format!("{} / {} KiB", viewer_stats["rss_peak_kib"], viewer_stats["rss_final_kib"])));
+            let viewer_stats = stats::read::<ViewerStats>(&dir)?;
+            if let (ViewerMode::Save, Some(v)) = (&viewer, &viewer_stats) {
+                table.push(("  viewer process peak / final RSS".into(), format!("{} / {} KiB", v.memory.rss_peak_kib, v.memory.rss_final_kib)));
             }
             report.insert(format!("realtime_viewer_{viewer}"), serde_json::json!({ "physics": st, "viewer": viewer_stats }));
         }

@@ -5,10 +5,12 @@
 mod bench;
 mod in_process;
 mod ipc_bench;
+mod launch_file;
 mod plot;
 mod report;
 mod run;
 mod soak;
+mod summary;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
@@ -17,7 +19,6 @@ use quadvtc_shared::config::Config;
 use quadvtc_shared::kinematics::{foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, JointAngles};
 use quadvtc_shared::posture::NominalStance;
 use quadvtc_shared::robot::{LegId, LegModel, RobotModel};
-use quadvtc_shared::trajectory::TrotSchedule;
 use quadvtc_shared::workspace::{gait_feasibility, planned_foot_in_body, sample_workspace, BoundingBox};
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -133,7 +134,8 @@ enum Command {
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
         /// Controller [default: the launch file's]
-        #[arg(long, value_enum)]
+        /// vtc or olc [default: the launch file's]
+        #[arg(long)]
         controller: Option<quadvtc_ipc::ControllerKind>,
         /// Clock: lockstep or realtime [default: the launch file's]
         #[arg(long)]
@@ -150,7 +152,7 @@ enum Command {
         compare: bool,
         /// Viewer: save (RUN_DIR/run.rrd), spawn, connect=URL or none [default: the launch file's]
         #[arg(long, value_name = "MODE")]
-        viewer: Option<String>,
+        viewer: Option<quadvtc_shared::options::ViewerMode>,
         /// Step the same nodes in this one process instead (lockstep, no viewer): the same
         /// truth.csv, byte for byte; the baseline of the benchmarks
         #[arg(long, conflicts_with = "compare")]
@@ -190,7 +192,7 @@ enum Command {
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
     },
-    /// Soak: the real-time stack with the viewer saving, pinned to the machine's cores, for N minutes.
+    /// Soak: the real-time stack with the viewer saving, each process on the CPUs its launch file names, for N minutes.
     ///
     /// Reports sequence gaps, deadline misses, latency, each process's RSS over time and the
     /// iceoryx2 files left after exit; writes DIR/soak.json and DIR/soak.md. Exits non-zero when a
@@ -204,7 +206,7 @@ enum Command {
         out: PathBuf,
         /// Viewer: save (the default: the soak includes the recording), none, connect=URL
         #[arg(long, default_value = "save", value_name = "MODE")]
-        viewer: String,
+        viewer: quadvtc_shared::options::ViewerMode,
         /// Launch file [default: launch/trot.toml]
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
@@ -294,12 +296,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Report { out, launch } => report::report(&out, &launch.unwrap_or_else(|| default_asset("launch/trot.toml"))),
         Command::Bench { only, realtime_duration, repeats, duration, out, launch } => {
             let launch = launch.unwrap_or_else(|| default_asset("launch/trot.toml"));
-            let config = run::load_launch_file(&launch)?.config;
-            let config_path = launch.parent().unwrap_or(Path::new(".")).join(config);
-            bench::bench(&launch, &config_path, &out, &only, repeats, duration, realtime_duration)
+            bench::bench(&launch, &out, &only, repeats, duration, realtime_duration)
         }
         Command::Soak { minutes, out, viewer, launch } => {
-            run::check_viewer_mode(&viewer).map_err(|e| anyhow::anyhow!("--viewer: {e}"))?;
             if soak::soak(&launch.unwrap_or_else(|| default_asset("launch/trot.toml")), minutes, &out, &viewer)? {
                 Ok(())
             } else {
@@ -417,10 +416,10 @@ fn workspace(
 
     // The configured gait's foot path, in the same leg frame, drawn over the cloud.
     let stance = NominalStance::below_hips(&robot, config.body_height);
-    let trot = TrotSchedule { gait: config.gait };
+    let trot = config.gait_schedule();
     let path: Vec<Vector3<f64>> = (0..200)
         .map(|k| {
-            let t = config.gait.period * k as f64 / 200.0 - TrotSchedule::phase_offset(leg_id) * config.gait.period;
+            let t = config.gait.period * k as f64 / 200.0 - trot.phase_offset(leg_id) * config.gait.period;
             leg.frame.point_to_leg(&planned_foot_in_body(&stance, &trot, leg_id, t))
         })
         .collect();
@@ -517,10 +516,10 @@ fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
     let mut summaries = Vec::new();
     let recording_id = format!("quadvtc-compare-{}", std::process::id());
     for kind in [quadvtc_ipc::ControllerKind::Vtc, quadvtc_ipc::ControllerKind::Olc] {
-        let join = run::ViewerJoin { recording_id: recording_id.clone(), prefix: run::controller_name(kind).to_string() };
-        let result = run::run_once(request, Some(kind), Some(dir.join(run::controller_name(kind))), Some(&join))?;
+        let join = run::ViewerJoin { recording_id: recording_id.clone(), prefix: kind.to_string() };
+        let result = run::run_once(request, Some(kind), Some(dir.join(kind.to_string())), Some(&join))?;
         if !result.failures.is_empty() {
-            anyhow::bail!("the {} run failed: {}", run::controller_name(kind), result.failures.join("; "));
+            anyhow::bail!("the {kind} run failed: {}", result.failures.join("; "));
         }
         summaries.push(result.summary);
     }

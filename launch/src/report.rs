@@ -13,7 +13,7 @@ use quadvtc_shared::logs::{self, EstimateRecord, TruthRecord};
 use quadvtc_shared::kinematics::{foot_position_in_leg_frame, LegLengths};
 use quadvtc_shared::posture::NominalStance;
 use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::trajectory::{QuinticGait, TrotSchedule};
+use quadvtc_shared::trajectory::QuinticGait;
 use quadvtc_shared::workspace::{planned_foot_in_body, sample_workspace};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -39,7 +39,7 @@ fn write_csv(path: &Path, header: &str, rows: impl IntoIterator<Item = Vec<f64>>
 fn run_with_progress(request: &RunRequest, kind: ControllerKind, dir: &Path, ticks: u64) -> Result<serde_json::Value> {
     let bar = ProgressBar::new(ticks);
     bar.set_style(ProgressStyle::with_template("{prefix:>4} [{bar:40}] {pos}/{len} ticks {elapsed}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
-    bar.set_prefix(crate::run::controller_name(kind));
+    bar.set_prefix(kind.to_string());
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let watcher = {
         let (bar, stop, truth) = (bar.clone(), stop.clone(), dir.join("truth.csv"));
@@ -59,7 +59,7 @@ fn run_with_progress(request: &RunRequest, kind: ControllerKind, dir: &Path, tic
     bar.finish();
     let result = result?;
     if !result.failures.is_empty() {
-        bail!("the {} run failed: {}", crate::run::controller_name(kind), result.failures.join("; "));
+        bail!("the {kind} run failed: {}", result.failures.join("; "));
     }
     Ok(result.summary)
 }
@@ -76,7 +76,7 @@ fn git_revision() -> String {
 
 pub fn report(out: &Path, launch: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let launch_file = crate::run::load_launch_file(launch)?;
+    let launch_file = crate::launch_file::load_launch_file(launch)?;
     let config_path = launch.parent().unwrap_or(Path::new(".")).join(&launch_file.config);
     let config = Config::load(&config_path)?;
     let robot = RobotModel::from_urdf_file(&config.urdf)?;
@@ -85,10 +85,10 @@ pub fn report(out: &Path, launch: &Path) -> Result<()> {
     let leg = robot.leg(LegId::Rf);
     let points = sample_workspace(&leg.lengths, &leg.limits, config.workspace.samples, config.workspace.seed);
     let stance = NominalStance::below_hips(&robot, config.body_height);
-    let trot = TrotSchedule { gait: config.gait };
+    let trot = config.gait_schedule();
     let path: Vec<Vector3<f64>> = (0..200)
         .map(|k| {
-            let t = config.gait.period * k as f64 / 200.0 - TrotSchedule::phase_offset(LegId::Rf) * config.gait.period;
+            let t = config.gait.period * k as f64 / 200.0 - trot.phase_offset(LegId::Rf) * config.gait.period;
             leg.frame.point_to_leg(&planned_foot_in_body(&stance, &trot, LegId::Rf, t))
         })
         .collect();
@@ -147,7 +147,7 @@ pub fn report(out: &Path, launch: &Path) -> Result<()> {
     eprintln!("report: fig12-15 done");
 
     // The 10-s trot, VTC and OLC, on the four-process stack.
-    let request = RunRequest { viewer: Some("none".into()), ..RunRequest::new(launch) };
+    let request = RunRequest { viewer: Some(quadvtc_shared::options::ViewerMode::None), ..RunRequest::new(launch) };
     let ticks = (launch_file.duration_s.unwrap_or(config.duration) * config.control_rate).round() as u64;
     let runs_dir = out.join("runs");
     let vtc_dir = runs_dir.join("vtc");

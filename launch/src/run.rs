@@ -1,104 +1,21 @@
-//! `quadvtc run`: the launcher of the multiprocess stack.
+//! `quadvtc run`: the launcher and supervisor of the multiprocess stack.
 //!
-//! It reads a launch file (`launch/trot.toml`), gives the run its own iceoryx2 isolation (root
-//! directory and file prefix from a fresh run id), starts every service as a child process,
-//! waits until each one's iceoryx2 node is up, lets physics run the clock, then stops the rest,
-//! removes the run's iceoryx2 files and writes `summary.json` from the run's ground truth.
+//! It resolves a launch file ([`crate::launch_file`]), gives the run its own iceoryx2 isolation
+//! (root directory and file prefix from a fresh run id), starts every service as a child
+//! process, waits until each one's iceoryx2 node is up, lets physics run the clock (restarting a
+//! process that died, when the launch file allows it; applying pause faults), then stops the
+//! rest, removes the run's iceoryx2 files and writes `summary.json` ([`crate::summary`]).
 
-use anyhow::{anyhow, bail, Context, Result};
+use crate::launch_file::{resolve, ProcessSpec, Restart, ResolvedRun};
+use crate::summary::summarise;
+use anyhow::{bail, Context, Result};
 pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
-use quadvtc_ipc::faults::{check_faults, Fault, FaultKind};
-use quadvtc_ipc::{claim_run, sweep_stale_runs, Clock, ControllerKind};
-use quadvtc_shared::config::Config;
-use quadvtc_shared::logs;
-use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
-use quadvtc_shared::robot::RobotModel;
-use serde::Deserialize;
+use quadvtc_ipc::faults::{Fault, FaultKind};
+use quadvtc_ipc::{claim_run, sweep_stale_runs};
+use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-/// A launch file: which processes, with which settings.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct LaunchFile {
-    /// Run configuration, relative to the launch file.
-    pub config: String,
-    pub clock: String,
-    pub controller: String,
-    pub duration_s: Option<f64>,
-    /// How long a service waits for a missing peer, s.
-    pub peer_timeout_s: f64,
-    /// How long the launcher waits for every service to come up, s.
-    pub ready_timeout_s: f64,
-    /// The viewer: `save` (run.rrd in the run directory), `spawn`, `connect=URL` or `none`.
-    #[serde(default = "default_viewer")]
-    pub viewer: String,
-    pub process: Vec<ProcessSpec>,
-    /// Faults to inject (see `quadvtc_ipc::faults`): none by default.
-    #[serde(default)]
-    pub fault: Vec<Fault>,
-}
-
-fn default_viewer() -> String {
-    "save".into()
-}
-
-fn default_true() -> bool {
-    true
-}
-
-/// One process of the stack.
-#[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ProcessSpec {
-    /// Its iceoryx2 node name (`physics`, `estimator`, `planner`, `controller`).
-    pub name: String,
-    /// Executable: a name found beside `quadvtc` or on PATH, or a path.
-    pub binary: String,
-    /// Extra arguments after the common ones.
-    #[serde(default)]
-    pub args: Vec<String>,
-    /// Whether the run fails when this process fails. The viewer is not critical: losing it
-    /// must leave the control loop running.
-    #[serde(default = "default_true")]
-    pub critical: bool,
-    /// `never` (the default) or `on-failure`: in real time, a process that dies (non-zero exit
-    /// or a signal) is started again, at most `max_restarts` times; it rejoins the running stack
-    /// and the gait resumes from a stand. Only the estimator, planner and controller: physics
-    /// owns the simulated world and the viewer its recording.
-    #[serde(default)]
-    pub restart: Restart,
-    #[serde(default = "default_max_restarts")]
-    pub max_restarts: u32,
-    /// Real-time scheduling (SCHED_FIFO) priority 1–99 with the real-time clock; 0 (the default)
-    /// keeps the normal scheduler. Needs CAP_SYS_NICE; without it the run goes on under the
-    /// normal scheduler, with a warning.
-    #[serde(default)]
-    pub fifo_priority: u8,
-    /// Nice value, −20..=19 (e.g. 10 for the viewer: best effort, behind the control loop).
-    #[serde(default)]
-    pub nice: i32,
-    /// The CPUs the process (and every thread it starts) may run on, e.g. `[0]`; empty (the
-    /// default): the launcher's own. One tick is a serial chain through the four control
-    /// processes, so they share one core: a hand-off on the same core costs a few µs, a wake-up
-    /// across cores tens of µs on a VM (see docs/benchmarks.md).
-    #[serde(default)]
-    pub cpus: Vec<usize>,
-}
-
-fn default_max_restarts() -> u32 {
-    3
-}
-
-/// A process's restart policy.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Restart {
-    #[default]
-    Never,
-    OnFailure,
-}
 
 /// What the user asked for on the command line (overrides the launch file).
 pub struct RunRequest {
@@ -108,7 +25,7 @@ pub struct RunRequest {
     pub duration: Option<f64>,
     pub out: Option<PathBuf>,
     /// Viewer mode, overriding the launch file's.
-    pub viewer: Option<String>,
+    pub viewer: Option<ViewerMode>,
     /// Sample every process's resident memory this often into RUN_DIR/rss.csv (the soak).
     pub rss_every: Option<Duration>,
 }
@@ -123,97 +40,13 @@ impl RunRequest {
 /// How one process ended.
 #[derive(Debug, Clone)]
 pub struct ProcessOutcome {
-    pub name: String,
+    pub name: Role,
     pub pid: u32,
     pub exit_code: Option<i32>,
     /// What ended it, when not a normal exit (signal).
     pub signal: Option<i32>,
 }
 
-
-pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the launch file {}", path.display()))?;
-    let launch: LaunchFile = toml::from_str(&text).map_err(|e| anyhow!("{}: {}", path.display(), e.message().trim()))?;
-    if launch.process.is_empty() {
-        bail!("{}: field `process`: no processes to start", path.display());
-    }
-    for name in ["physics", "estimator", "planner", "controller"] {
-        if !launch.process.iter().any(|p| p.name == name) {
-            bail!("{}: field `process`: no process named '{name}'; the stack needs physics, estimator, planner and controller", path.display());
-        }
-    }
-    check_viewer_mode(&launch.viewer).map_err(|e| anyhow!("{}: field `viewer`: {e}", path.display()))?;
-    check_faults(&launch.fault).map_err(|e| anyhow!("{}: {e}", path.display()))?;
-    for f in &launch.fault {
-        if !launch.process.iter().any(|p| p.name == f.process) {
-            bail!("{}: a {:?} fault names process '{}', which the launch file does not start", path.display(), f.kind, f.process);
-        }
-    }
-    for p in &launch.process {
-        if p.restart == Restart::OnFailure && !["estimator", "planner", "controller"].contains(&p.name.as_str()) {
-            bail!(
-                "{}: process '{}', field `restart`: \"on-failure\" is allowed only for the estimator, planner and controller (physics owns the world, the viewer its recording)",
-                path.display(),
-                p.name
-            );
-        }
-        if p.fifo_priority > 99 {
-            bail!("{}: process '{}', field `fifo_priority`: value {} is outside the allowed range 0..=99", path.display(), p.name, p.fifo_priority);
-        }
-        if !(-20..=19).contains(&p.nice) {
-            bail!("{}: process '{}', field `nice`: value {} is outside the allowed range -20..=19", path.display(), p.name, p.nice);
-        }
-        check_cpus(&p.cpus, &launcher_cpus()).map_err(|e| anyhow!("{}: process '{}', field `cpus`: {e}", path.display(), p.name))?;
-        if p.max_restarts > 100 {
-            bail!("{}: process '{}', field `max_restarts`: value {} is outside the allowed range 0..=100", path.display(), p.name, p.max_restarts);
-        }
-    }
-    for field in [("peer_timeout_s", launch.peer_timeout_s), ("ready_timeout_s", launch.ready_timeout_s)] {
-        if !(field.1.is_finite() && field.1 > 0.0 && field.1 <= 600.0) {
-            bail!("{}: field `{}`: value {} is outside the allowed range (0, 600] s", path.display(), field.0, field.1);
-        }
-    }
-    Ok(launch)
-}
-
-/// `save`, `spawn`, `connect=URL` or `none`.
-pub fn check_viewer_mode(mode: &str) -> Result<()> {
-    match mode {
-        "save" | "spawn" | "none" => Ok(()),
-        m if m.starts_with("connect=") && m.len() > "connect=".len() => Ok(()),
-        other => bail!("'{other}' is not one of save, spawn, connect=URL, none"),
-    }
-}
-
-pub(crate) fn parse_clock(text: &str, file: &Path) -> Result<Clock> {
-    match text {
-        "lockstep" => Ok(Clock::Lockstep),
-        "realtime" => Ok(Clock::Realtime),
-        other => bail!("{}: field `clock`: '{other}' is not one of lockstep, realtime", file.display()),
-    }
-}
-
-pub(crate) fn parse_controller(text: &str, file: &Path) -> Result<ControllerKind> {
-    match text {
-        "vtc" => Ok(ControllerKind::Vtc),
-        "olc" => Ok(ControllerKind::Olc),
-        other => bail!("{}: field `controller`: '{other}' is not one of vtc, olc", file.display()),
-    }
-}
-
-fn clock_name(c: Clock) -> &'static str {
-    match c {
-        Clock::Lockstep => "lockstep",
-        Clock::Realtime => "realtime",
-    }
-}
-
-pub fn controller_name(c: ControllerKind) -> &'static str {
-    match c {
-        ControllerKind::Vtc => "vtc",
-        ControllerKind::Olc => "olc",
-    }
-}
 
 /// An executable: beside this one (a cargo build puts all binaries in one folder), else as given.
 fn resolve_binary(binary: &str) -> PathBuf {
@@ -278,68 +111,6 @@ fn apply_scheduling(pid: u32, spec: &ProcessSpec, clock: Clock) -> Option<String
     (!refused.is_empty()).then(|| format!("{}: {} refused; it runs under the normal scheduler", spec.name, refused.join(", ")))
 }
 
-/// The CPUs this launcher may run on (its affinity mask), ascending.
-pub fn launcher_cpus() -> Vec<usize> {
-    // SAFETY: a zeroed cpu_set_t is a valid empty set for sched_getaffinity to fill.
-    unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
-            return (0..std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).collect();
-        }
-        (0..libc::CPU_SETSIZE as usize).filter(|&cpu| libc::CPU_ISSET(cpu, &set)).collect()
-    }
-}
-
-/// A `cpus` list is valid when it names each CPU once and only CPUs of `available`.
-pub fn check_cpus(cpus: &[usize], available: &[usize]) -> Result<()> {
-    for (i, cpu) in cpus.iter().enumerate() {
-        if cpus[..i].contains(cpu) {
-            bail!("CPU {cpu} is named twice");
-        }
-        if !available.contains(cpu) {
-            bail!("CPU {cpu} is not one this launcher may run on ({}); pick from those or leave `cpus` out", cpu_list(available));
-        }
-    }
-    Ok(())
-}
-
-/// Where a launch file puts its processes, e.g. `physics, estimator, planner, controller on CPU 0;
-/// viewer on CPU 1` (a process without `cpus` runs on the launcher's CPUs).
-pub fn placement(launch: &LaunchFile) -> String {
-    let mut groups: Vec<(String, Vec<&str>)> = Vec::new();
-    for p in &launch.process {
-        let cpus = if p.cpus.is_empty() { format!("the launcher's CPUs ({})", cpu_list(&launcher_cpus())) } else {
-            let mut sorted = p.cpus.clone();
-            sorted.sort_unstable();
-            format!("CPU {}", cpu_list(&sorted))
-        };
-        match groups.iter_mut().find(|g| g.0 == cpus) {
-            Some(g) => g.1.push(&p.name),
-            None => groups.push((cpus, vec![&p.name])),
-        }
-    }
-    groups.iter().map(|(cpus, names)| format!("{} on {cpus}", names.join(", "))).collect::<Vec<_>>().join("; ")
-}
-
-/// `0-3,6` style, as `taskset` and /proc print CPU lists.
-pub fn cpu_list(cpus: &[usize]) -> String {
-    let mut parts: Vec<String> = Vec::new();
-    let mut i = 0;
-    while i < cpus.len() {
-        let mut j = i;
-        while j + 1 < cpus.len() && cpus[j + 1] == cpus[j] + 1 {
-            j += 1;
-        }
-        parts.push(if j == i { cpus[i].to_string() } else { format!("{}-{}", cpus[i], cpus[j]) });
-        i = j + 1;
-    }
-    if parts.is_empty() {
-        "none".into()
-    } else {
-        parts.join(",")
-    }
-}
-
 /// The child runs on `cpus` from its first instruction: set between fork and exec, so that no
 /// thread it starts (the viewer's rerun threads start at once) escapes to other cores.
 fn pin_child(command: &mut Command, cpus: &[usize]) {
@@ -398,7 +169,7 @@ impl Running {
         if self.outcome.is_none() {
             if let Ok(Some(status)) = self.child.try_wait() {
                 use std::os::unix::process::ExitStatusExt;
-                self.outcome = Some(ProcessOutcome { name: self.spec.name.clone(), pid: self.child.id(), exit_code: status.code(), signal: status.signal() });
+                self.outcome = Some(ProcessOutcome { name: self.spec.name, pid: self.child.id(), exit_code: status.code(), signal: status.signal() });
             }
         }
         self.outcome.as_ref()
@@ -470,33 +241,9 @@ pub fn run_once(
     // The services' stop flag: iceoryx2, which the launcher uses too, would otherwise put its own
     // handlers over a launcher's.
     quadvtc_ipc::watch_stop_signals();
-    let launch = load_launch_file(&request.launch)?;
-    let base = request.launch.parent().unwrap_or(Path::new("."));
-    let config_path = base.join(&launch.config);
-    // Validate everything before anything starts: a bad config or URDF leaves no child behind.
-    let config = Config::load(&config_path)?;
-    let robot = RobotModel::from_urdf_file(&config.urdf)?;
-    let clock = match request.clock {
-        Some(c) => c,
-        None => parse_clock(&launch.clock, &request.launch)?,
-    };
-    let controller = match controller_override.or(request.controller) {
-        Some(c) => c,
-        None => parse_controller(&launch.controller, &request.launch)?,
-    };
-    let duration = request.duration.or(launch.duration_s).unwrap_or(config.duration);
-    if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
-        bail!("--duration {duration} is outside the allowed range (0, 3600] s");
-    }
-    let dir = match dir_override.or_else(|| request.out.clone()) {
-        Some(d) => d,
-        None => PathBuf::from("runs").join(format!("{}-{}", timestamp(), controller_name(controller))),
-    };
-    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
-    let viewer_mode = request.viewer.clone().unwrap_or_else(|| launch.viewer.clone());
-    check_viewer_mode(&viewer_mode).map_err(|e| anyhow!("--viewer: {e}"))?;
-    let is_viewer = |p: &ProcessSpec| p.binary.ends_with("quadvtc-viewer") || p.name == "viewer";
-    let specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != "none" || !is_viewer(p)).cloned().collect();
+    let ResolvedRun { launch, config_path, config, robot, clock, controller, duration, viewer: viewer_mode, dir } = resolve(request, controller_override, dir_override, "")?;
+    let is_viewer = |p: &ProcessSpec| p.name == Role::Viewer;
+    let specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
     let viewers = specs.iter().filter(|p| is_viewer(p)).count();
     // What a killed launcher left behind goes first; then this run is claimed.
     for stale in sweep_stale_runs() {
@@ -514,9 +261,9 @@ pub fn run_once(
         "--run-dir".into(),
         dir.display().to_string(),
         "--clock".into(),
-        clock_name(clock).into(),
+        clock.to_string(),
         "--controller".into(),
-        controller_name(controller).into(),
+        controller.to_string(),
         "--duration".into(),
         duration.to_string(),
         "--peer-timeout".into(),
@@ -546,7 +293,7 @@ pub fn run_once(
             extra.push("--restarted".into());
         }
         if is_viewer(spec) {
-            extra.extend(["--viewer".to_string(), viewer_mode.clone()]);
+            extra.extend(["--viewer".to_string(), viewer_mode.to_string()]);
             if let Some(j) = join {
                 extra.extend(["--recording-id".to_string(), j.recording_id.clone(), "--prefix".to_string(), j.prefix.clone()]);
             }
@@ -586,10 +333,8 @@ pub fn run_once(
     // Pauses (SIGSTOP/SIGCONT), timed from the moment the stack is ready: (fault, stopped, done).
     let mut pauses: Vec<(Fault, bool, bool)> = launch.fault.iter().filter(|f| f.kind == FaultKind::Pause).map(|f| (f.clone(), false, false)).collect();
     eprintln!(
-        "quadvtc run: {} processes started (run id {run_id}, {} clock, {} controller, {duration} s) -> {}",
+        "quadvtc run: {} processes started (run id {run_id}, {clock} clock, {controller} controller, {duration} s) -> {}",
         processes.len(),
-        clock_name(clock),
-        controller_name(controller),
         dir.display()
     );
 
@@ -598,7 +343,7 @@ pub fn run_once(
     let mut failures = Vec::new();
     loop {
         let names = alive_node_names(&run_id).unwrap_or_default();
-        if specs.iter().all(|p| names.contains(&p.name)) {
+        if specs.iter().all(|p| names.iter().any(|n| n == p.name.name())) {
             eprintln!("quadvtc run: all services ready after {:.0} ms", ready_start.elapsed().as_secs_f64() * 1e3);
             break;
         }
@@ -614,7 +359,7 @@ pub fn run_once(
     }
 
     // Run: physics owns the clock; the others end when their upstream leaves.
-    let mut warned: Vec<String> = Vec::new();
+    let mut warned: Vec<Role> = Vec::new();
     let ready_at = Instant::now();
     if failures.is_empty() {
         loop {
@@ -636,7 +381,7 @@ pub fn run_once(
             }
             let since_ready = ready_at.elapsed().as_secs_f64();
             for (fault, stopped, done) in pauses.iter_mut().filter(|p| !p.2) {
-                let Some(target) = processes.iter().find(|p| p.spec.name == fault.process && p.outcome.is_none()) else { continue };
+                let Some(target) = processes.iter().find(|p| p.spec.name.name() == fault.process && p.outcome.is_none()) else { continue };
                 if !*stopped && since_ready >= fault.from_s {
                     target.signal(libc::SIGSTOP);
                     *stopped = true;
@@ -669,8 +414,8 @@ pub fn run_once(
                         failures.push(describe(&outcome));
                     } else if outcome.exit_code != Some(0) && !warned.contains(&outcome.name) {
                         eprintln!("quadvtc run: warning: {} (not critical; the run goes on)", describe(&outcome));
-                        warned.push(outcome.name.clone());
-                    } else if outcome.name == "physics" {
+                        warned.push(outcome.name);
+                    } else if outcome.name == Role::Physics {
                         physics_done = true;
                     }
                 }
@@ -696,7 +441,7 @@ pub fn run_once(
     let wall_s = wall_start.elapsed().as_secs_f64();
     let last: Vec<ProcessOutcome> = processes.iter_mut().map(|p| p.poll().cloned().expect("every process has ended")).collect();
     for (o, p) in last.iter().zip(&processes) {
-        if o.exit_code != Some(0) && p.spec.critical && !failures.iter().any(|f| f.starts_with(&o.name)) {
+        if o.exit_code != Some(0) && p.spec.critical && !failures.iter().any(|f| f.starts_with(o.name.name())) {
             failures.push(describe(o));
         }
     }
@@ -719,178 +464,3 @@ pub fn run_once(
     Ok(RunResult { dir, run_id, resources_removed, resources_left, summary, failures })
 }
 
-fn read_stats(dir: &Path, name: &str) -> serde_json::Value {
-    std::fs::read_to_string(dir.join(format!("{name}.stats.json")))
-        .ok()
-        .and_then(|t| serde_json::from_str(&t).ok())
-        .unwrap_or(serde_json::Value::Null)
-}
-
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn summarise(
-    dir: &Path,
-    config: &Config,
-    robot: &RobotModel,
-    controller: ControllerKind,
-    clock: Clock,
-    duration: f64,
-    wall_s: f64,
-    outcomes: &[ProcessOutcome],
-) -> Result<serde_json::Value> {
-    let truth: Vec<TruthRow> = logs::read_truth(&dir.join("truth.csv"))?
-        .iter()
-        .map(|r| TruthRow { time: r.time_s, position: r.position_m, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, yaw_deg: r.yaw_deg })
-        .collect();
-    // No estimate.csv (an estimator that never started) leaves the estimator's figures empty; a
-    // malformed one is an error like a malformed truth.csv.
-    let estimate_path = dir.join("estimate.csv");
-    let estimate: Vec<EstimateRow> = match estimate_path.exists() {
-        true => logs::read_estimates(&estimate_path)?.iter().map(|r| EstimateRow { time: r.time_s, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg }).collect(),
-        false => Vec::new(),
-    };
-    let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
-    let fall = FallCriteria { min_height: 0.5 * (config.body_height + foot_radius), max_tilt_deg: 30.0 };
-    let f: RunFigures = run_figures(&truth, &estimate, config.startup, config.gait.ideal_speed(), fall);
-    let physics = read_stats(dir, "physics");
-    let sim_ticks = physics["ticks"].as_u64().unwrap_or(truth.len() as u64);
-    let seq_gaps: u64 = [
-        physics["command_seq_gaps"].as_u64(),
-        read_stats(dir, "estimator")["sensors_seq_gaps"].as_u64(),
-        read_stats(dir, "planner")["estimate_seq_gaps"].as_u64(),
-        read_stats(dir, "controller")["sensors_seq_gaps"].as_u64(),
-        read_stats(dir, "controller")["setpoint_seq_gaps"].as_u64(),
-    ]
-    .iter()
-    .map(|v| v.unwrap_or(0))
-    .sum();
-    let sim_seconds = sim_ticks as f64 / config.control_rate;
-    let controller_stats = read_stats(dir, "controller");
-    let count = |v: &serde_json::Value, key: &str| v[key].as_u64().unwrap_or(0);
-    Ok(serde_json::json!({
-        "controller": controller_name(controller),
-        "clock": clock_name(clock),
-        "duration_s": duration,
-        "sim_ticks": sim_ticks,
-        "fell": f.fell,
-        "pitch_p2p_deg": f.pitch_p2p_deg,
-        "roll_p2p_deg": f.roll_p2p_deg,
-        "yaw_drift_deg": f.yaw_drift_deg,
-        "pitch_max_abs_deg": f.pitch_max_abs_deg,
-        "roll_max_abs_deg": f.roll_max_abs_deg,
-        "travel_m": f.travel_m,
-        "ideal_travel_m": f.ideal_travel_m,
-        "estimator_attitude_rmse_deg": f.estimator_attitude_rmse_deg,
-        "latency_us": {
-            "p50": physics["latency_us"]["p50"],
-            "p99": physics["latency_us"]["p99"],
-            "max": physics["latency_us"]["max"],
-        },
-        "missed_ticks": physics["missed_ticks"].as_u64().unwrap_or(0),
-        "seq_gaps": seq_gaps,
-        // Issue 6: the safe damping mode, as the controller and physics recorded it. Entries are
-        // episodes; reaction is in ticks from the last fresh input to safe damping (the slowest).
-        "safe_mode": {
-            "controller_ticks": count(&controller_stats, "safe_ticks"),
-            "controller_entries": count(&controller_stats, "mode_changes").div_ceil(2),
-            "controller_reaction_ticks": controller_stats["safe_reaction_ticks"],
-            "physics_ticks": count(&physics, "safe_ticks"),
-            "physics_entries": count(&physics, "safe_episodes"),
-            "physics_reaction_ticks": physics["safe_reaction_ticks"],
-            "gait_restarts": count(&read_stats(dir, "planner"), "gait_restarts"),
-        },
-        "wall_s": wall_s,
-        "realtime_factor": if wall_s > 0.0 { sim_seconds / wall_s } else { 0.0 },
-        "processes": outcomes.iter().map(|o| serde_json::json!({ "name": o.name, "pid": o.pid, "exit_code": o.exit_code })).collect::<Vec<_>>(),
-    }))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use proptest::prelude::*;
-
-    fn shipped() -> String {
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("trot.toml")).unwrap()
-    }
-
-    fn junk() -> impl Strategy<Value = String> {
-        prop_oneof![
-            Just("nan".to_string()),
-            Just("-1".to_string()),
-            Just("1e999".to_string()),
-            Just("\"on-failure\"".to_string()),
-            Just("\"sometimes\"".to_string()),
-            Just("[]".to_string()),
-            Just("true".to_string()),
-            any::<i64>().prop_map(|v| v.to_string()),
-            "[ -~]{0,10}",
-        ]
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
-
-        /// One value of the shipped launch file replaced, or an extra key added to a process:
-        /// loaded, or refused with the file's name — never a panic.
-        #[test]
-        fn a_mutated_launch_file_is_loaded_or_refused_by_name(pick in any::<prop::sample::Index>(), value in junk(), extra in prop::option::of("(restart|max_restarts|fifo_priority|nice|critical|cpus|colour)")) {
-            let text = shipped();
-            let lines: Vec<&str> = text.lines().collect();
-            let assignments: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ") && !lines[i].starts_with('#')).collect();
-            let i = assignments[pick.index(assignments.len())];
-            let key = lines[i].split(" = ").next().unwrap().to_string();
-            let mut out: Vec<String> = lines.iter().enumerate().map(|(j, l)| if j == i { format!("{key} = {value}") } else { l.to_string() }).collect();
-            if let Some(extra) = extra {
-                let at = out.iter().rposition(|l| l.starts_with("name = ")).unwrap();
-                out.insert(at + 1, format!("{extra} = {value}"));
-            }
-            let dir = std::env::temp_dir().join(format!("quadvtc-launch-prop-{}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            let path = dir.join("mutated.toml");
-            std::fs::write(&path, out.join("\n")).unwrap();
-            match load_launch_file(&path) {
-                Ok(l) => {
-                    prop_assert!(l.peer_timeout_s.is_finite() && l.peer_timeout_s > 0.0);
-                    prop_assert!(l.process.iter().all(|p| p.fifo_priority <= 99 && (-20..=19).contains(&p.nice)));
-                    prop_assert!(l.process.iter().all(|p| p.cpus.iter().all(|c| launcher_cpus().contains(c))));
-                }
-                Err(e) => prop_assert!(e.to_string().contains("mutated.toml"), "{e}"),
-            }
-        }
-    }
-
-    #[test]
-    fn cpu_lists_are_printed_as_ranges() {
-        assert_eq!(cpu_list(&[0, 1, 2, 5, 7, 8]), "0-2,5,7-8");
-        assert_eq!(cpu_list(&[3]), "3");
-        assert_eq!(cpu_list(&[]), "none");
-    }
-
-    #[test]
-    fn cpus_must_be_the_launchers_and_named_once() {
-        assert!(check_cpus(&[], &[0, 1]).is_ok());
-        assert!(check_cpus(&[1, 0], &[0, 1]).is_ok());
-        let e = check_cpus(&[0, 2], &[0, 1]).unwrap_err().to_string();
-        assert_eq!(e, "CPU 2 is not one this launcher may run on (0-1); pick from those or leave `cpus` out");
-        assert_eq!(check_cpus(&[1, 1], &[0, 1]).unwrap_err().to_string(), "CPU 1 is named twice");
-    }
-
-    #[test]
-    fn a_process_on_a_cpu_the_machine_lacks_is_refused_by_file_process_and_field() {
-        let text = shipped().replace("nice = 10\ncpus = [1]", "nice = 10\ncpus = [4096]");
-        assert!(text.contains("cpus = [4096]"));
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("far.toml");
-        std::fs::write(&path, text).unwrap();
-        let e = load_launch_file(&path).unwrap_err().to_string();
-        assert!(e.starts_with(&format!("{}: process 'viewer', field `cpus`: CPU 4096 is not one this launcher may run on", path.display())), "{e}");
-    }
-
-    #[test]
-    fn the_shipped_layout_puts_the_chain_on_one_cpu_and_the_viewer_on_another() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("trot.toml");
-        std::fs::write(&path, shipped()).unwrap();
-        assert_eq!(placement(&load_launch_file(&path).unwrap()), "physics, estimator, planner, controller on CPU 0; viewer on CPU 1");
-    }
-}

@@ -1,13 +1,16 @@
 //! `quadvtc soak --minutes N`: the real-time stack with the viewer saving, placed on the CPUs its
 //! launch file names, for N minutes; then the verdict on what a long run must not do.
 //!
-//! Criteria (issue 6): no sequence gap on the control path; deadline misses ≤ 0.1 % of ticks;
+//! Criteria: no sequence gap on the control path; deadline misses ≤ 0.1 % of ticks;
 //! every process's resident memory flat (the last sample within 5 % of the first one after the
 //! warm-up); no iceoryx2 file of the run left after exit. Latency (Sensors → Command) p50, p99,
 //! p99.9 and max are reported beside them. Writes DIR/soak.json and DIR/soak.md.
 
-use crate::run::{load_launch_file, placement, run_once, RunRequest};
+use crate::launch_file::{load_launch_file, placement};
+use crate::run::{run_once, RunRequest};
 use anyhow::{anyhow, Context, Result};
+use quadvtc_shared::options::{Clock, ViewerMode};
+use quadvtc_shared::stats::{self, PhysicsStats};
 use std::path::Path;
 use std::time::Duration;
 
@@ -71,7 +74,7 @@ pub fn rss_trends(csv: &str, warmup_s: f64) -> Result<Vec<RssTrend>> {
 }
 
 /// Run the soak; returns whether every criterion held.
-pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &str) -> Result<bool> {
+pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &ViewerMode) -> Result<bool> {
     if !(minutes.is_finite() && minutes > 0.0 && minutes <= 60.0) {
         return Err(anyhow!("--minutes {minutes} is outside the allowed range (0, 60]"));
     }
@@ -84,19 +87,19 @@ pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &str) -> Result<boo
     let sample_every = Duration::from_secs_f64((duration / 100.0).clamp(1.0, 5.0));
     eprintln!("quadvtc soak: {minutes} min real time, viewer {viewer}, {layout}, RSS every {:.0} s", sample_every.as_secs_f64());
     let request = RunRequest {
-        clock: Some(quadvtc_ipc::Clock::Realtime),
+        clock: Some(Clock::Realtime),
         duration: Some(duration),
         out: Some(out.to_path_buf()),
-        viewer: Some(viewer.to_string()),
+        viewer: Some(viewer.clone()),
         rss_every: Some(sample_every),
         ..RunRequest::new(launch)
     };
     let result = run_once(&request, None, None, None)?;
     let s = &result.summary;
-    let physics: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("physics.stats.json")).context("physics stats")?)?;
+    let physics = stats::read::<PhysicsStats>(out)?.ok_or_else(|| anyhow!("{}: physics wrote no stats", out.display()))?;
     let ticks = s["sim_ticks"].as_u64().unwrap_or(0);
     let missed = s["missed_ticks"].as_u64().unwrap_or(0);
-    let late = physics["late_ticks"].as_u64().unwrap_or(0);
+    let late = physics.late_ticks;
     let miss_fraction = missed as f64 / ticks.max(1) as f64;
     let seq_gaps = s["seq_gaps"].as_u64().unwrap_or(u64::MAX);
     let rss_csv = std::fs::read_to_string(out.join("rss.csv")).context("rss.csv")?;
@@ -120,11 +123,11 @@ pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &str) -> Result<boo
         ("the robot stood", s["fell"] == false, format!("fell: {}", s["fell"])),
     ];
     let passed = checks.iter().all(|c| c.1);
-    let latency = &physics["latency_us"];
+    let latency = physics.latency_us;
     let mut md = format!(
         "# Soak: {minutes} min, real time, viewer {viewer}\n\n{layout}\n\nrun id {}, {} ticks, wall {:.1} s\n\n\
          Sensors → Command latency: p50 {} µs, p99 {} µs, p99.9 {} µs, max {} µs\n\n| criterion | holds | measured |\n|---|---|---|\n",
-        result.run_id, ticks, s["wall_s"].as_f64().unwrap_or(0.0), latency["p50"], latency["p99"], latency["p999"], latency["max"]
+        result.run_id, ticks, s["wall_s"].as_f64().unwrap_or(0.0), latency.p50, latency.p99, latency.p999, latency.max
     );
     for (what, ok, measured) in &checks {
         md += &format!("| {what} | {} | {measured} |\n", if *ok { "yes" } else { "**no**" });

@@ -4,7 +4,7 @@
 //! The file speaks the paper's units (mm, degrees) because people write it; [`Config`] holds SI.
 //! Every error names the file, the field, the bad value and the allowed range.
 
-use crate::trajectory::QuinticGait;
+use crate::trajectory::{GaitPattern, GaitSchedule, QuinticGait};
 use serde::Deserialize;
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -58,6 +58,12 @@ struct RawGait {
     duty: f64,
     duration_s: f64,
     startup_s: f64,
+    /// `trot` (the default), `pace`, `walk` or `custom` (with `phase_offsets`).
+    #[serde(default)]
+    pattern: Option<String>,
+    /// Each leg's cycle start, fraction of the period, `[lf, rf, lh, rh]`: with `pattern = "custom"`.
+    #[serde(default)]
+    phase_offsets: Option<[f64; 4]>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -168,6 +174,8 @@ pub struct Config {
     /// The URDF, resolved relative to the config file.
     pub urdf: PathBuf,
     pub gait: QuinticGait,
+    /// Which leg swings when.
+    pub pattern: GaitPattern,
     /// Length of a run, s.
     pub duration: f64,
     /// Start-up phase before walking (the paper's first 0.5 s), s.
@@ -197,6 +205,30 @@ struct Checker<'a> {
 }
 
 impl Checker<'_> {
+    fn pattern(&self, gait: &RawGait) -> Result<GaitPattern, ConfigError> {
+        let named = match gait.pattern.as_deref().unwrap_or("trot") {
+            "trot" => GaitPattern::Trot,
+            "pace" => GaitPattern::Pace,
+            "walk" => GaitPattern::Walk,
+            "custom" => {
+                let Some(offsets) = gait.phase_offsets else {
+                    return Err(self.error("gait.phase_offsets", "pattern \"custom\" needs phase_offsets = [lf, rf, lh, rh] (fractions of the period)".into()));
+                };
+                for (leg, o) in crate::robot::LegId::ALL.iter().zip(offsets) {
+                    if !(o.is_finite() && (0.0..1.0).contains(&o)) {
+                        return Err(self.error("gait.phase_offsets", format!("{leg}: value {o} is outside the allowed range [0, 1) (fraction of the period)")));
+                    }
+                }
+                return Ok(GaitPattern::Custom(offsets));
+            }
+            other => return Err(self.error("gait.pattern", format!("'{other}' is not one of trot, pace, walk, custom"))),
+        };
+        if gait.phase_offsets.is_some() {
+            return Err(self.error("gait.phase_offsets", format!("read only with pattern = \"custom\" (this file says pattern = \"{}\")", named.name())));
+        }
+        Ok(named)
+    }
+
     fn error(&self, field: &str, problem: String) -> ConfigError {
         ConfigError { file: self.file.to_path_buf(), field: field.to_string(), problem }
     }
@@ -235,7 +267,7 @@ impl Checker<'_> {
 
 /// One line: where (line, column, the line's text) and what toml found wrong (which names the
 /// unknown or missing key, or the type it expected).
-fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
+pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
     let message = e.message().trim_end().replace('\n', " ");
     match e.span() {
         Some(span) => {
@@ -250,6 +282,11 @@ fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
 }
 
 impl Config {
+    /// The gait's timing for all four legs.
+    pub fn gait_schedule(&self) -> GaitSchedule {
+        GaitSchedule { gait: self.gait, pattern: self.pattern }
+    }
+
     /// Read, parse and validate a configuration file.
     pub fn load(path: &Path) -> Result<Config, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
@@ -271,7 +308,15 @@ impl Config {
         let step_length = c.range("gait.step_length_mm", raw.gait.step_length_mm, 0.0, 500.0, "mm")? * 1e-3;
         let step_height = c.range("gait.step_height_mm", raw.gait.step_height_mm, 0.0, 200.0, "mm")? * 1e-3;
         let period = c.range("gait.period_s", raw.gait.period_s, 0.1, 10.0, "s")?;
-        let duty = c.range("gait.duty", raw.gait.duty, 0.5, 0.9, "(fraction of the period in stance; a trot needs >= 0.5)")?;
+        let duty = c.range("gait.duty", raw.gait.duty, 0.5, 0.9, "(fraction of the period in stance)")?;
+        let pattern = c.pattern(&raw.gait)?;
+        let (standing, at) = GaitSchedule { gait: QuinticGait { step_length, step_height, period, duty }, pattern }.fewest_in_stance(1000);
+        if standing < 2 {
+            return Err(c.error(
+                "gait.duty",
+                format!("with pattern '{}' and duty {duty}, only {standing} of 4 feet are on the ground at {at:.3} s into the cycle; a gait needs at least two (raise the duty or spread the phase offsets)", pattern.name()),
+            ));
+        }
         let duration = c.range("gait.duration_s", raw.gait.duration_s, 0.001, 3600.0, "s")?;
         let startup = c.range("gait.startup_s", raw.gait.startup_s, 0.0, 60.0, "s")?;
         if startup >= duration {
@@ -340,6 +385,7 @@ impl Config {
             file: file.to_path_buf(),
             urdf,
             gait: QuinticGait { step_length, step_height, period, duty },
+            pattern,
             duration,
             startup,
             body_height,
@@ -444,5 +490,21 @@ mod tests {
     fn missing_file_is_named() {
         let e = Config::load(Path::new("/nonexistent/quadvtc.toml")).unwrap_err();
         assert!(e.to_string().contains("/nonexistent/quadvtc.toml") && e.to_string().contains("cannot read"), "{e}");
+    }
+
+    #[test]
+    fn the_gait_pattern_is_read_and_checked() {
+        assert_eq!(parse_modified("pattern = \"trot\"", "pattern = \"walk\"\nphase_offsets = [0.0, 0.5, 0.5, 0.0]").unwrap_err().field, "gait.phase_offsets");
+        let c = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 0.5, 0.25, 0.75]").unwrap();
+        assert_eq!(c.pattern, GaitPattern::Custom([0.0, 0.5, 0.25, 0.75]));
+        let e = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 1.0, 0.5, 0.5]").unwrap_err();
+        assert!(e.field == "gait.phase_offsets" && e.to_string().contains("rf: value 1 is outside the allowed range [0, 1)"), "{e}");
+        assert_eq!(parse_modified("pattern = \"trot\"", "pattern = \"custom\"").unwrap_err().field, "gait.phase_offsets");
+        let e = parse_modified("pattern = \"trot\"", "pattern = \"gallop\"").unwrap_err();
+        assert!(e.field == "gait.pattern" && e.to_string().contains("'gallop' is not one of trot, pace, walk, custom"), "{e}");
+        // All four feet up at once: refused, with where in the cycle.
+        let e = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 0.0, 0.0, 0.0]").unwrap_err();
+        assert!(e.field == "gait.duty" && e.to_string().contains("only 0 of 4 feet are on the ground at 0.000 s"), "{e}");
+        assert_eq!(parse_modified("pattern = \"trot\"", "pattern = \"walk\"").unwrap().pattern, GaitPattern::Walk);
     }
 }

@@ -7,15 +7,6 @@ use crate::robot::{LegModel, RobotModel};
 use crate::vtc::{safe_damping_torque, virtual_torque, VtcGains, JOINT_COUNT};
 use nalgebra::Vector3;
 
-/// What the controller did this tick.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ControllerMode {
-    /// Tracking the set-point.
-    Tracking,
-    /// Safe damping (`τ = −K_d·q̇`): an input was not finite, or inputs are stale.
-    SafeDamping,
-}
-
 /// Gains of the tracking law and of the safe mode.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Controller {
@@ -31,19 +22,20 @@ impl Controller {
         Controller { gains, safe_kd, non_finite_ticks: 0 }
     }
 
-    /// Torques (N·m, URDF convention) for measured `q`, `rate` and set-points `q_d`, `rate_d`.
+    /// Torques (N·m, URDF convention) for measured `q`, `rate` and set-points `q_d`, `rate_d`,
+    /// and whether they are the safe damping torque (an input was not finite).
     pub fn step(
         &mut self,
         q_desired: &[f64; JOINT_COUNT],
         rate_desired: &[f64; JOINT_COUNT],
         q: &[f64; JOINT_COUNT],
         rate: &[f64; JOINT_COUNT],
-    ) -> ([f64; JOINT_COUNT], ControllerMode) {
+    ) -> ([f64; JOINT_COUNT], bool) {
         match virtual_torque(&self.gains, q_desired, rate_desired, q, rate) {
-            Ok(tau) => (tau, ControllerMode::Tracking),
+            Ok(tau) => (tau, false),
             Err(_) => {
                 self.non_finite_ticks += 1;
-                (self.safe_torque(rate), ControllerMode::SafeDamping)
+                (self.safe_torque(rate), true)
             }
         }
     }
@@ -178,12 +170,12 @@ mod tests {
         let mut c = Controller::new(VtcGains::per_joint_kind([10.0; 3], [0.1; 3], [2.4; 12]), [0.2; 12]);
         let mut q = [0.0; 12];
         q[2] = f64::NAN;
-        let (tau, mode) = c.step(&[0.1; 12], &[0.0; 12], &q, &[1.0; 12]);
-        assert_eq!(mode, ControllerMode::SafeDamping);
+        let (tau, safe) = c.step(&[0.1; 12], &[0.0; 12], &q, &[1.0; 12]);
+        assert!(safe);
         assert!(tau.iter().all(|t| (*t + 0.2).abs() < 1e-12));
         assert_eq!(c.non_finite_ticks, 1);
-        let (tau, mode) = c.step(&[0.1; 12], &[0.0; 12], &[0.0; 12], &[0.0; 12]);
-        assert_eq!(mode, ControllerMode::Tracking);
+        let (tau, safe) = c.step(&[0.1; 12], &[0.0; 12], &[0.0; 12], &[0.0; 12]);
+        assert!(!safe);
         assert!((tau[0] - 1.0).abs() < 1e-12);
     }
 

@@ -4,7 +4,7 @@
 //! CLI are thin loops over these modules.
 //!
 //! Units are SI throughout (m, rad, s, N·m, kg); the paper's millimetres and degrees appear only
-//! at the edges (CLI, config files), converted by [`units`]. Frames are named in every doc comment;
+//! at the edges (CLI, config files, logs), converted where they are read or written. Frames are named in every doc comment;
 //! see `docs/frames.md` for drawings.
 //!
 //! Modules, in the order one tick of data meets them:
@@ -24,7 +24,9 @@
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`logs`]: `truth.csv` and `estimate.csv`, typed rows written and read by column name;
+//! - [`stats`]: each service's stats file, typed once;
 //! - [`metrics`]: the summary figures of a run, from ground truth;
+//! - [`options`]: the choices a run is started with (clock, control law, viewer, process role);
 //! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
 
@@ -37,13 +39,14 @@ pub mod logs;
 pub mod messages;
 pub mod metrics;
 pub mod nodes;
+pub mod options;
 pub mod planner;
 pub mod posture;
 pub mod recovery;
 pub mod rng;
+pub mod stats;
 pub mod robot;
 pub mod trajectory;
-pub mod units;
 pub mod vtc;
 pub mod workspace;
 

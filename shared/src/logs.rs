@@ -149,6 +149,42 @@ impl EstimateRecord {
     }
 }
 
+/// Open `estimate.csv` for writing. `carry_on` (a restarted estimator) appends to the log the
+/// process it replaces left, cut back to its last whole line (that process was killed mid-write);
+/// otherwise the file starts afresh with its header.
+pub fn open_estimate_log(path: &Path, carry_on: bool) -> Result<std::io::BufWriter<std::fs::File>, LogError> {
+    let io = |source| LogError::Io { path: path.to_path_buf(), source };
+    let file = std::fs::OpenOptions::new().create(true).read(true).write(true).append(carry_on).truncate(!carry_on).open(path).map_err(io)?;
+    if carry_on {
+        drop_partial_last_line(&file).map_err(io)?;
+    }
+    let fresh = file.metadata().map(|m| m.len() == 0).unwrap_or(true);
+    let mut log = std::io::BufWriter::new(file);
+    if fresh {
+        EstimateRecord::write_header(&mut log).map_err(io)?;
+    }
+    Ok(log)
+}
+
+/// Cut `file` back to its last whole line.
+fn drop_partial_last_line(file: &std::fs::File) -> std::io::Result<()> {
+    use std::io::{Read, Seek, SeekFrom};
+    let len = file.metadata()?.len();
+    let from = len.saturating_sub(4096);
+    let mut tail = Vec::new();
+    let mut reader = file;
+    reader.seek(SeekFrom::Start(from))?;
+    reader.read_to_end(&mut tail)?;
+    let keep = match tail.iter().rposition(|&b| b == b'\n') {
+        Some(i) => from + i as u64 + 1,
+        None => from,
+    };
+    if keep < len {
+        file.set_len(keep)?;
+    }
+    Ok(())
+}
+
 /// Every row of a `truth.csv`.
 pub fn read_truth(path: &Path) -> Result<Vec<TruthRecord>, LogError> {
     read_rows(path, TruthRecord::from_row)
@@ -289,6 +325,26 @@ mod tests {
         std::fs::write(&path, "").unwrap();
         assert!(read_truth(&path).unwrap_err().to_string().contains("empty"));
         assert!(read_truth(&dir.join("none.csv")).unwrap_err().to_string().contains("cannot read"));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_restarted_estimator_carries_on_the_log_from_its_last_whole_line() {
+        let dir = scratch("carry-on");
+        let path = dir.join("estimate.csv");
+        let row = |tick: u64| EstimateRecord { tick, time_s: tick as f64 * 1e-3, height_m: 0.19, ..Default::default() };
+        {
+            let mut log = open_estimate_log(&path, false).unwrap();
+            row(0).write_row(&mut log).unwrap();
+            row(1).write_row(&mut log).unwrap();
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        std::fs::write(&path, &text[..text.len() - 5]).unwrap();
+        {
+            let mut log = open_estimate_log(&path, true).unwrap();
+            row(7).write_row(&mut log).unwrap();
+        }
+        assert_eq!(read_estimates(&path).unwrap().iter().map(|r| r.tick).collect::<Vec<_>>(), [0, 7]);
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

@@ -122,14 +122,35 @@ pub struct Estimate {
     pub drives_damping_ticks: u32,
 }
 
-/// Planner modes carried in [`Setpoint::mode`] and [`Command::mode`].
-pub mod mode {
-    /// Start-up stance.
-    pub const STAND: u32 = 0;
-    /// Trotting.
-    pub const WALK: u32 = 1;
-    /// Controller: safe damping torque.
-    pub const SAFE: u32 = 2;
+/// What the stack is doing, as [`Setpoint::mode`] and [`Command::mode`] carry it (a `u32` on the
+/// wire: [`Mode::wire`], [`Mode::from_wire`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// The start-up stand (or the stand the planner holds after an outage).
+    Stand,
+    /// Walking the gait.
+    Walk,
+    /// The controller answered with the safe damping torque.
+    Safe,
+}
+
+impl Mode {
+    pub fn wire(self) -> u32 {
+        match self {
+            Mode::Stand => 0,
+            Mode::Walk => 1,
+            Mode::Safe => 2,
+        }
+    }
+
+    /// An unknown value reads as `Safe`, the conservative meaning: nothing is tracking.
+    pub fn from_wire(value: u32) -> Mode {
+        match value {
+            0 => Mode::Stand,
+            1 => Mode::Walk,
+            _ => Mode::Safe,
+        }
+    }
 }
 
 /// planner → controller.
@@ -148,8 +169,10 @@ pub struct Setpoint {
     pub foot_targets: [[f64; 3]; 4],
     /// Posture correction (roll, pitch, yaw), rad.
     pub posture_correction: [f64; 3],
-    /// [`mode`] constant.
+    /// A [`Mode`] on the wire.
     pub mode: u32,
+    /// Legs the plan has in the air (0/1), lf, rf, lh, rh.
+    pub swing: [u8; 4],
 }
 
 /// controller → physics.
@@ -160,7 +183,7 @@ pub struct Command {
     pub header: Header,
     /// Joint torques, N·m.
     pub torques: [f64; 12],
-    /// [`mode`] constant.
+    /// A [`Mode`] on the wire.
     pub mode: u32,
     /// `header.seq` of the Sensors sample this command answers.
     pub answers_sensors_seq: u64,
@@ -327,7 +350,8 @@ impl Setpoint {
             phase: p.phase,
             foot_targets: p.foot_targets.map(|v| v.into()),
             posture_correction: p.correction,
-            mode: if p.walking { mode::WALK } else { mode::STAND },
+            mode: if p.walking { Mode::Walk } else { Mode::Stand }.wire(),
+            swing: p.swing.map(u8::from),
         }
     }
 }

@@ -18,17 +18,9 @@ use crate::estimator::StateEstimate;
 use crate::kinematics::{IkError, JointAngles};
 use crate::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::robot::{LegId, RobotModel};
-use crate::trajectory::TrotSchedule;
+use crate::nodes::ControllerKind;
+use crate::trajectory::GaitSchedule;
 use nalgebra::{Rotation3, Vector3};
-
-/// Which controller the set-points are for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ControlMode {
-    /// Virtual torque control with posture feedback and q̇_d feed-forward.
-    Vtc,
-    /// Open-loop: nominal posture, no feed-forward.
-    Olc,
-}
 
 /// Posture PI gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -39,12 +31,6 @@ pub struct PostureGains {
     pub ki: f64,
     /// Largest correction, rad.
     pub max_correction: f64,
-}
-
-impl Default for PostureGains {
-    fn default() -> Self {
-        PostureGains { kp: 0.5, ki: 4.0, max_correction: 8f64.to_radians() }
-    }
 }
 
 /// One tick's plan.
@@ -67,8 +53,8 @@ pub struct Plan {
 /// The planner's state; call [`Planner::step`] once per tick.
 #[derive(Debug, Clone)]
 pub struct Planner {
-    mode: ControlMode,
-    trot: TrotSchedule,
+    mode: ControllerKind,
+    schedule: GaitSchedule,
     stance: NominalStance,
     startup: f64,
     gains: PostureGains,
@@ -82,8 +68,8 @@ pub struct Planner {
 }
 
 impl Planner {
-    pub fn new(mode: ControlMode, trot: TrotSchedule, stance: NominalStance, startup: f64, gains: PostureGains) -> Self {
-        Planner { mode, trot, stance, startup, gains, origin: None, integral: [0.0; 3], heading: None, last_plan: None }
+    pub fn new(mode: ControllerKind, schedule: GaitSchedule, stance: NominalStance, startup: f64, gains: PostureGains) -> Self {
+        Planner { mode, schedule, stance, startup, gains, origin: None, integral: [0.0; 3], heading: None, last_plan: None }
     }
 
     /// Begin the gait again at time `t` (s): the start-up stand, then the trot from its first
@@ -107,8 +93,8 @@ impl Planner {
         let walking = t - origin >= self.startup;
         let gait_time = t - origin - self.startup;
         let correction = match self.mode {
-            ControlMode::Olc => [0.0; 3],
-            ControlMode::Vtc => {
+            ControllerKind::Olc => [0.0; 3],
+            ControllerKind::Vtc => {
                 let (roll, pitch, yaw) = estimate.attitude.euler_angles();
                 let heading = *self.heading.get_or_insert(yaw);
                 let yaw_error = (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
@@ -133,8 +119,8 @@ impl Planner {
         let mut swing = [false; 4];
         if walking {
             for id in LegId::ALL {
-                let s = self.trot.sample(id, gait_time);
-                feet[id as usize] += Vector3::new(s.x.pos - self.trot.gait.step_length / 2.0, 0.0, s.z.pos);
+                let s = self.schedule.sample(id, gait_time);
+                feet[id as usize] += Vector3::new(s.x.pos - self.schedule.gait.step_length / 2.0, 0.0, s.z.pos);
                 feet_velocity[id as usize] = Vector3::new(s.x.vel, 0.0, s.z.vel);
                 swing[id as usize] = s.swing;
             }
@@ -149,7 +135,7 @@ impl Planner {
             let q: JointAngles = crate::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &target)?;
             let q_urdf = leg.urdf_from_paper(&q);
             // q̇_d = J⁻¹·ṗ_d: the foot's planned velocity relative to the hip, in the leg frame.
-            let rate = if self.mode == ControlMode::Vtc {
+            let rate = if self.mode == ControllerKind::Vtc {
                 let v_leg = leg.frame.vector_to_leg(&(attitude.inverse() * feet_velocity[id as usize]));
                 let j = crate::kinematics::foot_jacobian_in_leg_frame(&leg.lengths, &q);
                 j.try_inverse().map(|ji| leg.urdf_from_paper(&(ji * v_leg))).unwrap_or_else(JointAngles::zeros)
@@ -166,7 +152,7 @@ impl Planner {
             q_desired,
             rate_desired,
             foot_targets,
-            phase: if walking { self.trot.leg_phase(LegId::Lf, gait_time) } else { 0.0 },
+            phase: if walking { self.schedule.leg_phase(LegId::Lf, gait_time) } else { 0.0 },
             swing,
             walking,
             correction,

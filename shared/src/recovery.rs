@@ -14,7 +14,7 @@
 //! commands are tracking again, then the gait starts again from its origin — the stand for the
 //! start-up time, then the trot from its first phase.
 
-use crate::messages::mode;
+use crate::messages::Mode;
 
 /// Ticks out of tracking control (50 ms at 1 kHz) after which the gait starts again from a
 /// stand rather than carrying on mid-stride.
@@ -50,12 +50,12 @@ impl GaitSupervisor {
     }
 
     /// A command seen from the controller: its sequence number, the tick it answers, its mode.
-    pub fn command(&mut self, seq: u64, tick: u64, command_mode: u32) {
+    pub fn command(&mut self, seq: u64, tick: u64, command_mode: Mode) {
         if self.last_command_seq.is_some_and(|last| seq < last) {
             self.peer_restarted = true;
         }
         self.last_command_seq = Some(seq);
-        if command_mode != mode::SAFE && self.last_tracked.is_none_or(|t| tick > t) {
+        if command_mode != Mode::Safe && self.last_tracked.is_none_or(|t| tick > t) {
             self.last_tracked = Some(tick);
         }
     }
@@ -110,7 +110,7 @@ mod tests {
         let mut s = GaitSupervisor::new();
         assert_eq!(s.estimate(0, 0, 0), GaitAction::Continue, "no command yet at start-up");
         for tick in 1..1000 {
-            s.command(tick - 1, tick - 1, mode::WALK);
+            s.command(tick - 1, tick - 1, Mode::Walk);
             assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue);
         }
         assert_eq!(s.restarts, 0);
@@ -119,12 +119,12 @@ mod tests {
     #[test]
     fn a_blip_of_safe_mode_does_not_restart_the_gait() {
         let mut s = GaitSupervisor::new();
-        s.command(9, 9, mode::WALK);
+        s.command(9, 9, Mode::Walk);
         for tick in 10..10 + N {
             assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue, "tick {tick}");
-            s.command(tick, tick, mode::SAFE);
+            s.command(tick, tick, Mode::Safe);
         }
-        s.command(10 + N, 10 + N, mode::WALK);
+        s.command(10 + N, 10 + N, Mode::Walk);
         assert_eq!(s.estimate(11 + N, 11 + N, 0), GaitAction::Continue);
         assert_eq!(s.restarts, 0);
     }
@@ -132,18 +132,18 @@ mod tests {
     #[test]
     fn a_long_safe_mode_holds_the_stand_until_tracking_resumes() {
         let mut s = GaitSupervisor::new();
-        s.command(9, 9, mode::WALK);
+        s.command(9, 9, Mode::Walk);
         let mut first_hold = None;
         for tick in 10..200 {
             if s.estimate(tick, tick, 0) == GaitAction::HoldStand && first_hold.is_none() {
                 first_hold = Some(tick);
             }
-            s.command(tick, tick, mode::SAFE);
+            s.command(tick, tick, Mode::Safe);
         }
         assert_eq!(first_hold, Some(10 + N), "{N} ticks untracked (10 .. 10 + N − 1)");
         assert!(s.holding());
         assert_eq!(s.estimate(200, 200, 0), GaitAction::HoldStand);
-        s.command(200, 200, mode::STAND);
+        s.command(200, 200, Mode::Stand);
         assert_eq!(s.estimate(201, 201, 0), GaitAction::Continue, "the stand is tracked: the gait begins again");
         assert_eq!(s.restarts, 1, "one episode, one restart");
     }
@@ -151,27 +151,27 @@ mod tests {
     #[test]
     fn a_silent_controller_holds_the_stand() {
         let mut s = GaitSupervisor::new();
-        s.command(99, 99, mode::WALK);
+        s.command(99, 99, Mode::Walk);
         for tick in 100..100 + N {
             assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue, "tick {tick}");
         }
         assert_eq!(s.estimate(100 + N, 100 + N, 0), GaitAction::HoldStand, "the answers to 100 .. 100 + N − 1 never came");
-        s.command(100 + N, 100 + N, mode::STAND);
+        s.command(100 + N, 100 + N, Mode::Stand);
         assert_eq!(s.estimate(101 + N, 101 + N, 0), GaitAction::Continue);
     }
 
     #[test]
     fn a_gap_in_the_estimates_restarts_the_gait() {
         let mut s = GaitSupervisor::new();
-        s.command(9, 9, mode::WALK);
+        s.command(9, 9, Mode::Walk);
         assert_eq!(s.estimate(10, 10, 0), GaitAction::Continue);
-        s.command(10, 10, mode::WALK);
+        s.command(10, 10, Mode::Walk);
         // The estimator was gone for 300 ticks; the controller damped all the while.
         for tick in 11..311 {
-            s.command(tick, tick, mode::SAFE);
+            s.command(tick, tick, Mode::Safe);
         }
         assert_eq!(s.estimate(311, 311, 0), GaitAction::HoldStand);
-        s.command(311, 311, mode::STAND);
+        s.command(311, 311, Mode::Stand);
         assert_eq!(s.estimate(312, 312, 0), GaitAction::Continue);
         assert_eq!(s.restarts, 1);
     }
@@ -181,13 +181,13 @@ mod tests {
         let mut s = GaitSupervisor::new();
         for tick in 0..100 {
             assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue);
-            s.command(tick, tick, mode::WALK);
+            s.command(tick, tick, Mode::Walk);
         }
         // Killed and started again within a few ticks: its sequence numbers begin at 0.
-        s.command(0, 104, mode::WALK);
+        s.command(0, 104, Mode::Walk);
         assert_eq!(s.estimate(105, 105, 0), GaitAction::HoldStand);
         assert_eq!(s.estimate(106, 106, 0), GaitAction::HoldStand, "until the new controller tracks the stand");
-        s.command(1, 106, mode::STAND);
+        s.command(1, 106, Mode::Stand);
         assert_eq!(s.estimate(107, 107, 0), GaitAction::Continue);
         assert_eq!(s.restarts, 1);
     }
@@ -197,10 +197,10 @@ mod tests {
         let mut s = GaitSupervisor::new();
         for tick in 0..100 {
             s.estimate(tick, tick, 0);
-            s.command(tick, tick, mode::WALK);
+            s.command(tick, tick, Mode::Walk);
         }
         assert_eq!(s.estimate(0, 120, 0), GaitAction::HoldStand);
-        s.command(120, 120, mode::STAND);
+        s.command(120, 120, Mode::Stand);
         assert_eq!(s.estimate(1, 121, 0), GaitAction::Continue);
     }
 
@@ -209,7 +209,7 @@ mod tests {
         let mut s = GaitSupervisor::new();
         for tick in 0..100 {
             assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue);
-            s.command(tick, tick, mode::WALK);
+            s.command(tick, tick, Mode::Walk);
         }
         // The drives damp from tick 100 on; the controller's late answers still say WALK.
         let mut first_hold = None;
@@ -218,11 +218,11 @@ mod tests {
             if s.estimate(tick, tick, damping) == GaitAction::HoldStand && first_hold.is_none() {
                 first_hold = Some(tick);
             }
-            s.command(tick, tick, mode::WALK);
+            s.command(tick, tick, Mode::Walk);
         }
         assert_eq!(first_hold, Some(100 + N));
         assert_eq!(s.estimate(400, 400, N as u32 - 1), GaitAction::HoldStand, "the outage went on to tick 399");
-        s.command(400, 400, mode::STAND);
+        s.command(400, 400, Mode::Stand);
         assert_eq!(s.estimate(401, 401, 0), GaitAction::Continue, "the drives took the stand: the gait begins again");
         assert_eq!(s.restarts, 1);
     }
@@ -230,8 +230,8 @@ mod tests {
     #[test]
     fn an_old_command_does_not_replace_a_newer_one() {
         let mut s = GaitSupervisor::new();
-        s.command(1, 100, mode::WALK);
-        s.command(2, 5, mode::WALK);
+        s.command(1, 100, Mode::Walk);
+        s.command(2, 5, Mode::Walk);
         assert_eq!(s.estimate(101, 101, 0), GaitAction::Continue);
     }
 }

@@ -1,4 +1,5 @@
-//! Quintic foot trajectories (paper section 3, eq. 20–27) and the trot schedule.
+//! Quintic foot trajectories (paper section 3, eq. 20–27) and the gait schedule (which leg swings
+//! when: the paper's trot by default, a pace, a walk or any phase pattern from the config).
 //!
 //! A foot's trajectory is given in its **hip-aligned gait frame**: `x` forward along the body's x
 //! axis, `z` up along the body's z axis, both relative to the foot's lift-off point (m). Over one
@@ -113,24 +114,63 @@ impl QuinticGait {
     }
 }
 
-/// The trot: diagonal pairs (lf+rh, rf+lh) half a period apart.
+/// Which leg swings when: each leg's cycle start as a fraction of the period (`lf, rf, lh, rh`).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TrotSchedule {
-    pub gait: QuinticGait,
+pub enum GaitPattern {
+    /// The paper's trot: diagonal pairs (lf+rh, rf+lh) half a period apart.
+    Trot,
+    /// Lateral pairs (lf+lh, rf+rh) half a period apart.
+    Pace,
+    /// One leg at a time, a quarter period apart, in the order lh, lf, rh, rf (needs a duty of at
+    /// least 0.75 to keep three feet down).
+    Walk,
+    /// Phase offsets given in the config.
+    Custom([f64; 4]),
 }
 
-impl TrotSchedule {
-    /// Where each leg's cycle starts, as a fraction of the period: lf and rh swing first.
-    pub fn phase_offset(leg: LegId) -> f64 {
-        match leg {
-            LegId::Lf | LegId::Rh => 0.0,
-            LegId::Rf | LegId::Lh => 0.5,
+impl GaitPattern {
+    /// Where each leg's cycle (its swing) starts, as a fraction of the period, in `LegId` order.
+    pub fn phase_offsets(self) -> [f64; 4] {
+        match self {
+            GaitPattern::Trot => [0.0, 0.5, 0.5, 0.0],
+            GaitPattern::Pace => [0.0, 0.5, 0.0, 0.5],
+            GaitPattern::Walk => [0.75, 0.25, 0.0, 0.5],
+            GaitPattern::Custom(offsets) => offsets,
         }
+    }
+
+    /// The name the config uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            GaitPattern::Trot => "trot",
+            GaitPattern::Pace => "pace",
+            GaitPattern::Walk => "walk",
+            GaitPattern::Custom(_) => "custom",
+        }
+    }
+}
+
+/// The gait's timing for all four legs: one quintic cycle per leg, shifted by its phase offset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GaitSchedule {
+    pub gait: QuinticGait,
+    pub pattern: GaitPattern,
+}
+
+impl GaitSchedule {
+    /// The paper's trot with `gait`'s step, period and duty.
+    pub fn trot(gait: QuinticGait) -> Self {
+        GaitSchedule { gait, pattern: GaitPattern::Trot }
+    }
+
+    /// Where `leg`'s cycle starts, as a fraction of the period (at offset 0 it swings first).
+    pub fn phase_offset(&self, leg: LegId) -> f64 {
+        self.pattern.phase_offsets()[leg as usize]
     }
 
     /// Time into `leg`'s own cycle at gait time `t` (s since walking began), in `[0, T)`.
     pub fn leg_cycle_time(&self, leg: LegId, t: f64) -> f64 {
-        (t + Self::phase_offset(leg) * self.gait.period).rem_euclid(self.gait.period)
+        (t + self.phase_offset(leg) * self.gait.period).rem_euclid(self.gait.period)
     }
 
     /// Gait phase of `leg` at gait time `t`, in `[0, 1)`.
@@ -141,6 +181,20 @@ impl TrotSchedule {
     /// Foot trajectory sample of `leg` at gait time `t`.
     pub fn sample(&self, leg: LegId, t: f64) -> FootSample {
         self.gait.sample(self.leg_cycle_time(leg, t))
+    }
+
+    /// The fewest feet on the ground at any time of the cycle (checked at `samples` instants) and
+    /// the gait time at which it first occurs, s.
+    pub fn fewest_in_stance(&self, samples: usize) -> (usize, f64) {
+        let mut fewest = (usize::MAX, 0.0);
+        for k in 0..samples.max(1) {
+            let t = self.gait.period * k as f64 / samples.max(1) as f64;
+            let standing = LegId::ALL.iter().filter(|&&leg| !self.sample(leg, t).swing).count();
+            if standing < fewest.0 {
+                fewest = (standing, t);
+            }
+        }
+        fewest
     }
 }
 
@@ -236,7 +290,7 @@ mod tests {
 
     #[test]
     fn diagonal_legs_are_half_a_period_apart() {
-        let trot = TrotSchedule { gait: paper_gait() };
+        let trot = GaitSchedule::trot(paper_gait());
         for k in 0..200 {
             let t = k as f64 * 0.013;
             let lf = trot.sample(LegId::Lf, t);
@@ -249,6 +303,30 @@ mod tests {
             assert!((shifted.x.pos - rf.x.pos).abs() < 1e-12 && (shifted.z.pos - rf.z.pos).abs() < 1e-12);
             assert_ne!(lf.swing, rf.swing, "exactly one pair swings at {t}");
         }
+        assert_eq!(trot.fewest_in_stance(1000).0, 2);
+    }
+
+    #[test]
+    fn a_pace_swings_lateral_pairs_and_a_walk_one_leg_at_a_time() {
+        let pace = GaitSchedule { gait: paper_gait(), pattern: GaitPattern::Pace };
+        let walk = GaitSchedule { gait: QuinticGait { duty: 0.75, ..paper_gait() }, pattern: GaitPattern::Walk };
+        let mut walk_order = Vec::new();
+        for k in 0..1000 {
+            let t = k as f64 * 1e-3;
+            let swinging = |s: &GaitSchedule| LegId::ALL.iter().filter(|&&l| s.sample(l, t).swing).copied().collect::<Vec<_>>();
+            let p = swinging(&pace);
+            assert!(p == [LegId::Lf, LegId::Lh] || p == [LegId::Rf, LegId::Rh], "pace at {t}: {p:?}");
+            let w = swinging(&walk);
+            assert!(w.len() == 1, "walk at {t}: {w:?}");
+            if walk_order.last() != Some(&w[0]) {
+                walk_order.push(w[0]);
+            }
+        }
+        assert_eq!(walk_order, [LegId::Lh, LegId::Lf, LegId::Rh, LegId::Rf]);
+        assert_eq!(walk.fewest_in_stance(1000).0, 3);
+        // A walk at the trot's duty has moments with two legs in the air on one side.
+        let short = GaitSchedule { gait: paper_gait(), pattern: GaitPattern::Walk };
+        assert_eq!(short.fewest_in_stance(1000).0, 2);
     }
 
     #[test]

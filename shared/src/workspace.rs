@@ -8,7 +8,7 @@ use crate::kinematics::{foot_position_in_leg_frame, IkError, JointAngles, JointL
 use crate::posture::NominalStance;
 use crate::rng::SplitMix64;
 use crate::robot::{LegId, RobotModel};
-use crate::trajectory::TrotSchedule;
+use crate::trajectory::GaitSchedule;
 use nalgebra::Vector3;
 use std::fmt;
 
@@ -69,28 +69,28 @@ impl std::error::Error for InfeasibleGait {}
 
 /// Foot target of `leg` in the body frame {B} (m) at gait time `t`, for a level body: the nominal
 /// foot point plus the trajectory, whose forward range `[0, S]` is centred on the nominal point.
-pub fn planned_foot_in_body(stance: &NominalStance, trot: &TrotSchedule, leg: LegId, t: f64) -> Vector3<f64> {
-    let sample = trot.sample(leg, t);
-    stance.foot_in_body(leg) + Vector3::new(sample.x.pos - trot.gait.step_length / 2.0, 0.0, sample.z.pos)
+pub fn planned_foot_in_body(stance: &NominalStance, schedule: &GaitSchedule, leg: LegId, t: f64) -> Vector3<f64> {
+    let sample = schedule.sample(leg, t);
+    stance.foot_in_body(leg) + Vector3::new(sample.x.pos - schedule.gait.step_length / 2.0, 0.0, sample.z.pos)
 }
 
-/// Checks that every point of the planned trot (`samples_per_cycle` points per leg over one period)
+/// Checks that every point of the planned gait (`samples_per_cycle` points per leg over one period)
 /// has an inverse-kinematics solution within the joint limits, and reports the smallest margin.
 pub fn gait_feasibility(
     robot: &RobotModel,
     stance: &NominalStance,
-    trot: &TrotSchedule,
+    schedule: &GaitSchedule,
     samples_per_cycle: usize,
 ) -> Result<GaitMargin, InfeasibleGait> {
     let mut tightest = GaitMargin { margin: f64::INFINITY, leg: LegId::Lf, joint: LegJoint::SideSwing, cycle_time: 0.0 };
-    let period = trot.gait.period;
+    let period = schedule.gait.period;
     for leg_id in LegId::ALL {
         let leg = robot.leg(leg_id);
         for k in 0..samples_per_cycle.max(1) {
             // Time into this leg's own cycle, so the reported time reads the same on every leg.
             let cycle_time = period * k as f64 / samples_per_cycle.max(1) as f64;
-            let t = cycle_time - TrotSchedule::phase_offset(leg_id) * period;
-            let target = planned_foot_in_body(stance, trot, leg_id, t);
+            let t = cycle_time - schedule.phase_offset(leg_id) * period;
+            let target = planned_foot_in_body(stance, schedule, leg_id, t);
             let q = leg
                 .inverse_kinematics_in_body(&target)
                 .map_err(|cause| InfeasibleGait { leg: leg_id, cycle_time, cause })?;
@@ -113,8 +113,8 @@ mod tests {
         RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")).unwrap()
     }
 
-    fn trot(step_length: f64, step_height: f64) -> TrotSchedule {
-        TrotSchedule { gait: QuinticGait { step_length, step_height, period: 1.0, duty: 0.5 } }
+    fn trot(step_length: f64, step_height: f64) -> GaitSchedule {
+        GaitSchedule::trot(QuinticGait { step_length, step_height, period: 1.0, duty: 0.5 })
     }
 
     #[test]

@@ -141,7 +141,7 @@ fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     assert!(stderr.contains("fault: paused planner") && stderr.contains("fault: resumed planner"), "{stderr}");
     let controller = stats(&dir, "controller");
     assert!(n(&controller, "safe_reaction_ticks") <= 3, "{controller}");
-    assert!(n(&controller, "watchdog_ticks") >= 250, "about 300 ticks without a fresh set-point: {controller}");
+    assert!(n(&controller, "watchdog_safe_ticks") >= 250, "about 300 ticks without a fresh set-point: {controller}");
     let summary = dir.json("summary.json");
     assert!(summary["safe_mode"]["gait_restarts"].as_u64().unwrap() >= 1, "{summary}");
     assert_eq!(summary["fell"], false, "{summary}");

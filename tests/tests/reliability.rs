@@ -66,7 +66,7 @@ fn planner_killed_controller_reaches_safe_mode_within_3_ticks() {
     let controller = run_json(&dir, "controller.stats.json", &said);
     let reaction = controller["safe_reaction_ticks"].as_u64().unwrap_or_else(|| panic!("no safe mode: {controller}"));
     assert!(reaction <= 3, "{controller}");
-    assert!(controller["watchdog_ticks"].as_u64().unwrap() > 0);
+    assert!(controller["watchdog_safe_ticks"].as_u64().unwrap() > 0);
 }
 
 #[test]

@@ -155,8 +155,15 @@ fn bad_config_or_missing_urdf_fails_before_any_process_starts() {
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("/nonexistent/robot.urdf") && err.contains("cannot read the URDF"), "{err}");
     assert!(!err.contains("processes started"), "{err}");
-    // A launch file missing a process.
-    std::fs::write(&launch, launch_text.replace("name = \"planner\"", "name = \"planer\"").replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()))).unwrap();
+    // A launch file with a misspelt process, and one missing a process.
+    let shipped_config = launch_text.replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()));
+    std::fs::write(&launch, shipped_config.replace("name = \"planner\"", "name = \"planer\"")).unwrap();
+    let out = run(&["--launch", launch.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("launch.toml") && err.contains("'planer' is not one of physics, estimator, planner, controller, viewer"), "{err}");
+    let without_planner: Vec<&str> = shipped_config.split("[[process]]").filter(|table| !table.contains("name = \"planner\"")).collect();
+    std::fs::write(&launch, without_planner.join("[[process]]")).unwrap();
     let out = run(&["--launch", launch.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");

@@ -1,72 +1,50 @@
 //! quadvtc-controller: Sensors and Setpoint in, Command out, around
-//! [`ControllerNode`](quadvtc_shared::nodes::ControllerNode) (one Command answering each Sensors
-//! sample, by the VTC law, eq. 32–34, or the safe damping torque). This binary is its adapter:
-//! iceoryx2 ports, the wait loop, faults, log lines and the stats file.
+//! [`ControllerNode`](quadvtc_shared::nodes::ControllerNode): one Command answering each Sensors
+//! sample, by the VTC law (eq. 32–34) or the safe damping torque. This binary is the node's
+//! adapter: ports, the wait loop, faults and the stats file.
 
-use anyhow::{anyhow, Result};
-use clap::Parser;
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, serve, wait_until, write_node_stats, ControllerKind, Handled, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
-use quadvtc_shared::config::Config;
+use anyhow::Result;
+use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
+use quadvtc_ipc::{monotonic_ns, new_waitset, Handled, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::messages::{Command, Sensors, Setpoint};
-use quadvtc_shared::nodes::ControllerNode;
-use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::nodes::{ControllerKind, ControllerNode};
+use quadvtc_shared::options::Role;
+use quadvtc_shared::stats::ControllerServiceStats;
 use std::time::{Duration, Instant};
 
-#[derive(Parser)]
-#[command(name = "quadvtc-controller", about = "quadvtc's VTC controller process (started by `quadvtc run`)")]
-struct Args {
-    #[command(flatten)]
-    service: ServiceArgs,
-}
-
 fn main() {
-    if let Err(e) = run(Args::parse().service) {
-        eprintln!("quadvtc-controller: error: {e:#}");
-        std::process::exit(1);
-    }
+    service::run(Role::Controller, "quadvtc's VTC controller process (started by `quadvtc run`)", run);
 }
 
-fn run(args: ServiceArgs) -> Result<()> {
-    let config = Config::load(&args.config)?;
-    let robot = RobotModel::from_urdf_file(&config.urdf)?;
-    let gains = match args.controller {
-        ControllerKind::Vtc => config.vtc,
-        ControllerKind::Olc => config.olc,
-    };
-    let mut controller = ControllerNode::new(&config, &robot, gains, args.clock);
-    let mut faults = args.faults_for("controller")?;
+fn run(mut s: Service) -> Result<()> {
+    let gains = if s.args.controller == ControllerKind::Vtc { s.config.vtc } else { s.config.olc };
+    let mut controller = ControllerNode::new(&s.config, &s.robot, gains, s.args.clock);
 
-    let node = open_node(&args.run_id, "controller")?;
-    let mut command_out = Outbox::<Command>::open(&node)?;
-    let mut telemetry = TelemetryReporter::open(&node, "controller", 100)?;
-    let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
-    wait_until(&args.run_id, "physics to subscribe to Command", peer_timeout, || command_out.subscribers() >= 1)?;
-    let setpoint_in = Inbox::<Setpoint>::open(&node)?;
-    let sensors_in = Inbox::<Sensors>::open(&node)?;
+    let mut command_out = Outbox::<Command>::open(&s.node)?;
+    let mut telemetry = TelemetryReporter::open(&s.node, "controller", 100)?;
+    s.wait_for("physics to subscribe to Command", || command_out.subscribers() >= 1)?;
+    let setpoint_in = Inbox::<Setpoint>::open(&s.node)?;
+    let sensors_in = Inbox::<Sensors>::open(&s.node)?;
     let waitset = new_waitset()?;
-    let _g1 = waitset.attach_notification(sensors_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
-    let _g2 = waitset.attach_notification(setpoint_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let _guards = waitset_on(&waitset, &[sensors_in.listener(), setpoint_in.listener()])?;
 
-    // How often a silent loop looks for a dead peer; a Sensors sample waiting for its set-point
-    // asks for its own wake-up, to the µs.
-    let poll = Duration::from_millis(100);
-    let (mut sensors_buf, mut setpoint_buf, mut answers) = (Vec::with_capacity(16), Vec::with_capacity(16), Vec::with_capacity(16));
-    let ended = serve(&args.run_id, &waitset, poll, peer_timeout, || sensors_in.publishers() > 0, || {
-        sensors_buf.clear();
-        setpoint_buf.clear();
-        sensors_in.receive_all(&mut sensors_buf)?;
-        setpoint_in.receive_all(&mut setpoint_buf)?;
-        sensors_buf.iter().for_each(|s| controller.sensors(*s));
-        setpoint_buf.iter().for_each(|p| controller.setpoint(*p));
+    let (mut sensors, mut setpoints, mut answers) = (Vec::with_capacity(16), Vec::with_capacity(16), Vec::with_capacity(16));
+    let mut faults = std::mem::take(&mut s.faults);
+    let ended = s.serve(&waitset, || sensors_in.publishers() > 0, || {
+        sensors.clear();
+        setpoints.clear();
         answers.clear();
+        sensors_in.receive_all(&mut sensors)?;
+        setpoint_in.receive_all(&mut setpoints)?;
+        sensors.iter().for_each(|x| controller.sensors(*x));
+        setpoints.iter().for_each(|p| controller.setpoint(*p));
+        // A Sensors sample waiting for its set-point asks to be woken by a deadline, to the µs.
         let wake_by_ns = controller.step(monotonic_ns(), &mut answers, &mut |t, p| {
             if faults.nan_now(t) {
                 p.q_desired[0] = f64::NAN;
             }
         });
-        for event in controller.drain_events() {
-            eprintln!("quadvtc-controller: {event}");
-        }
+        log_events(controller.drain_events());
         for a in &answers {
             if a.repeat {
                 command_out.send(a.command, a.tick, a.sim_time)?;
@@ -77,27 +55,23 @@ fn run(args: ServiceArgs) -> Result<()> {
             }
             command_out.send_unless_dropped(a.command, a.tick, a.sim_time, &mut faults)?;
             let stats = controller.stats();
-            let counters = TelemetryCounters {
-                received: sensors_in.received() + setpoint_in.received(),
-                late: stats.stale_setpoints,
-                seq_gaps: sensors_in.seq_gaps() + setpoint_in.seq_gaps(),
-                safe: stats.safe_ticks,
-                ..Default::default()
-            };
+            let (received, seq_gaps) = (sensors_in.received() + setpoint_in.received(), sensors_in.seq_gaps() + setpoint_in.seq_gaps());
+            let counters = TelemetryCounters { received, late: stats.stale_setpoints, seq_gaps, safe: stats.safe_ticks, ..Default::default() };
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
         }
         let wake_by = wake_by_ns.map(|at| Instant::now() + Duration::from_nanos(at.saturating_sub(monotonic_ns())));
-        Ok(Handled { progressed: !sensors_buf.is_empty() || !setpoint_buf.is_empty() || !answers.is_empty(), wake_by })
+        Ok(Handled { progressed: !sensors.is_empty() || !setpoints.is_empty() || !answers.is_empty(), wake_by })
     })?;
-    let ports = serde_json::json!({
-        "service": "controller",
-        "ended": format!("{ended:?}"),
-        "sensors_received": sensors_in.received(),
-        "sensors_seq_gaps": sensors_in.seq_gaps(),
-        "setpoints_received": setpoint_in.received(),
-        "setpoint_seq_gaps": setpoint_in.seq_gaps(),
-        "faults_applied": faults.applied,
-        "mean_compute_us": telemetry.mean_compute_us(),
-    });
-    write_node_stats(&args.run_dir, "controller.stats.json", ports, controller.stats())
+    s.write_stats(&ControllerServiceStats {
+        in_process: false,
+        ended: format!("{ended:?}"),
+        sensors_received: sensors_in.received(),
+        sensors_seq_gaps: sensors_in.seq_gaps(),
+        setpoints_received: setpoint_in.received(),
+        setpoint_seq_gaps: setpoint_in.seq_gaps(),
+        faults_applied: faults.applied,
+        mean_compute_us: telemetry.mean_compute_us(),
+        node: *controller.stats(),
+        memory: memory(),
+    })
 }

@@ -8,9 +8,9 @@
 use crate::sensors::SensorModel;
 use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::messages::{Command, Header, Sensors, Stamped};
+use quadvtc_shared::messages::{Command, Header, Sensors, Setpoint, Stamped};
 use quadvtc_shared::nodes::{Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode};
-use quadvtc_shared::planner::ControlMode;
+use quadvtc_shared::nodes::ControllerKind;
 use quadvtc_shared::robot::RobotModel;
 
 /// Why a tick could not be answered (in the four-process stack the loop would stall on it).
@@ -33,11 +33,12 @@ impl std::fmt::Display for InProcessError {
 
 impl std::error::Error for InProcessError {}
 
-/// One tick: the world before the step and the estimator's answer.
+/// One tick: the world before the step, the estimator's answer and the planner's set-point.
 pub struct Tick {
     pub tick: u64,
     pub truth: TruthState,
     pub estimate: EstimatorAnswer,
+    pub setpoint: Setpoint,
 }
 
 /// See the module documentation.
@@ -59,17 +60,17 @@ pub struct InProcessStack {
 
 impl InProcessStack {
     /// The stack at its start-up stand, with `mode`'s controller (and its gains).
-    pub fn new(robot: &RobotModel, config: &Config, mode: ControlMode) -> Result<Self, BuildError> {
+    pub fn new(robot: &RobotModel, config: &Config, mode: ControllerKind) -> Result<Self, BuildError> {
         Self::with_world(robot, config, mode, WorldSettings { dt: 1.0 / config.control_rate, ..WorldSettings::default() })
     }
 
     /// [`new`](Self::new) in a world of other settings (solver, start position: tuning aids).
-    pub fn with_world(robot: &RobotModel, config: &Config, mode: ControlMode, world: WorldSettings) -> Result<Self, BuildError> {
+    pub fn with_world(robot: &RobotModel, config: &Config, mode: ControllerKind, world: WorldSettings) -> Result<Self, BuildError> {
         let dt = 1.0 / config.control_rate;
         let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
         let gains = match mode {
-            ControlMode::Vtc => config.vtc,
-            ControlMode::Olc => config.olc,
+            ControllerKind::Vtc => config.vtc,
+            ControllerKind::Olc => config.olc,
         };
         Ok(InProcessStack {
             sim: Simulation::new(robot, world, config.body_height, &q0)?,
@@ -134,6 +135,6 @@ impl InProcessStack {
         let (torques, _) = self.drives.torques(tick, controller_alive, &truth.joint_rates, !controller_alive);
         self.sim.step(&torques);
         self.tick += 1;
-        Ok(Tick { tick, truth, estimate: answer })
+        Ok(Tick { tick, truth, estimate: answer, setpoint })
     }
 }

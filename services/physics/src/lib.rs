@@ -1,7 +1,9 @@
 //! The physics service's library: the rapier3d world ([`sim`]), the sensor model ([`sensors`]),
-//! the truth log ([`truth_log`]), the whole stack's nodes in one process ([`in_process`]) and the
-//! bare loop of the math alone ([`single_process`]); the binary only moves their samples.
+//! the truth log ([`truth_log`]), the service's tick loop, the clock of the run
+//! ([`clocked_loop`]), and the whole stack's nodes in one process ([`in_process`],
+//! [`single_process`]).
 
+pub mod clocked_loop;
 pub mod in_process;
 pub mod sensors;
 pub mod sim;

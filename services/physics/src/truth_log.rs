@@ -42,7 +42,7 @@ impl TruthLog {
         truth_record(tick, t).write_row(&mut self.out).with_context(|| format!("writing {}", self.path.display()))
     }
 
-    pub fn finish(mut self) -> Result<()> {
+    pub fn finish(&mut self) -> Result<()> {
         self.out.flush().with_context(|| format!("writing {}", self.path.display()))
     }
 }

@@ -1,7 +1,7 @@
 //! Tuning aid and regression check: the trot in one process.
 use quadvtc_physics::single_process::run;
 use quadvtc_shared::config::Config;
-use quadvtc_shared::planner::ControlMode;
+use quadvtc_shared::nodes::ControllerKind;
 use quadvtc_shared::robot::RobotModel;
 use std::path::Path;
 
@@ -47,7 +47,7 @@ fn trot_in_one_process_walks_without_falling() {
     let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
     let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
     let ideal = config.gait.ideal_speed() * (config.duration - config.startup);
-    for mode in [ControlMode::Vtc, ControlMode::Olc] {
+    for mode in [ControllerKind::Vtc, ControllerKind::Olc] {
         let record = run(&robot, &config, mode).unwrap();
         let (pitch_p2p, roll_p2p, pitch_max, roll_max, yaw, travel, rmse) = figures(&record, config.startup);
         let lowest = record.truth.iter().map(|t| t.body_position.z).fold(f64::INFINITY, f64::min);
@@ -76,7 +76,7 @@ fn tune() {
     for case in spec.split(';') {
         let v: Vec<&str> = case.split(',').collect();
         let f = |i: usize| v[i].parse::<f64>().unwrap();
-        let mode = if v[0] == "olc" { ControlMode::Olc } else { ControlMode::Vtc };
+        let mode = if v[0] == "olc" { ControllerKind::Olc } else { ControllerKind::Vtc };
         let mut config = base.clone();
         let gains = quadvtc_shared::config::JointGains { kp: [f(1); 3], kd: [f(2); 3] };
         config.vtc = gains;
@@ -95,7 +95,7 @@ fn tune() {
 #[ignore]
 fn long_trot() {
     let (config, robot) = shipped_for(std::env::var("QV_LONG_S").ok().and_then(|s| s.parse().ok()).unwrap_or(300.0));
-    let record = run(&robot, &config, ControlMode::Vtc).unwrap();
+    let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
     let every = 20_000;
     println!("    t      x      y      z   roll  pitch  yaw_true yaw_est  speed(m/s over the last 20 s)");
     for k in (every..record.truth.len()).step_by(every) {
@@ -128,7 +128,7 @@ fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
     let (config, robot) = shipped_for(20.0);
     let speed_over_last_10_s = |start_xy: [f64; 2]| {
         let world = WorldSettings { dt: 1.0 / config.control_rate, start_xy, ..WorldSettings::default() };
-        let record = run_custom(&robot, &config, ControlMode::Vtc, config.posture, world).unwrap();
+        let record = run_custom(&robot, &config, ControllerKind::Vtc, config.posture, world).unwrap();
         let (a, b) = (&record.truth[10_000], record.truth.last().unwrap());
         (b.body_position - a.body_position).xy().norm() / (b.time - a.time)
     };
@@ -148,7 +148,7 @@ fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
 #[test]
 fn a_five_minute_trot_keeps_its_pace_height_and_posture() {
     let (config, robot) = shipped_for(300.0);
-    let record = run(&robot, &config, ControlMode::Vtc).unwrap();
+    let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
     let ideal = config.gait.ideal_speed();
     let start_height = record.truth[0].body_position.z;
     let walking = (config.startup * 1000.0) as usize..record.truth.len();
@@ -176,7 +176,7 @@ fn damping_sag_by_phase() {
     let to: u64 = std::env::var("QV_TO").ok().and_then(|s| s.parse().ok()).unwrap_or(2400);
     let every: usize = std::env::var("QV_EVERY").ok().and_then(|s| s.parse().ok()).unwrap_or(10);
     for kill in (from..to).step_by(every) {
-        let mut stack = InProcessStack::new(&robot, &config, ControlMode::Vtc).unwrap();
+        let mut stack = InProcessStack::new(&robot, &config, ControllerKind::Vtc).unwrap();
         for _ in 0..kill {
             stack.step().unwrap();
         }
@@ -196,7 +196,7 @@ fn damping_sag_by_phase() {
 fn a_controller_dead_for_48_ticks_at_the_worst_phase_lets_the_damping_tilt_the_body_6_5_degrees() {
     use quadvtc_physics::in_process::InProcessStack;
     let (config, robot) = shipped_for(3.0);
-    let mut stack = InProcessStack::new(&robot, &config, ControlMode::Vtc).unwrap();
+    let mut stack = InProcessStack::new(&robot, &config, ControllerKind::Vtc).unwrap();
     for _ in 0..2063 {
         stack.step().unwrap();
     }

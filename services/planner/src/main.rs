@@ -1,61 +1,45 @@
-//! quadvtc-planner: Estimate in, Setpoint out, every tick, around
-//! [`PlannerNode`](quadvtc_shared::nodes::PlannerNode) (trot schedule, quintic feet, posture
-//! control on the estimated attitude, IK; after an outage the gait starts again from a stand). It
-//! also reads the controller's Commands. This binary is its adapter: iceoryx2 ports, the wait
-//! loop, faults, log lines and the stats file.
+//! quadvtc-planner: Estimate and Command in, Setpoint out, around
+//! [`PlannerNode`](quadvtc_shared::nodes::PlannerNode) (the start-up stand, the gait schedule,
+//! quintic feet, posture control, IK; a stand again after an outage). This binary is the node's
+//! adapter: ports, the wait loop, faults and the stats file.
 
 use anyhow::{anyhow, Result};
-use clap::Parser;
-use quadvtc_ipc::{physics_running, new_waitset, open_node, serve, wait_until, write_node_stats, Inbox, Outbox, ServiceArgs, TelemetryCounters, TelemetryReporter};
-use quadvtc_shared::config::Config;
+use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
+use quadvtc_ipc::{new_waitset, physics_running, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::messages::{Command, Estimate, Setpoint};
 use quadvtc_shared::nodes::PlannerNode;
-use quadvtc_shared::robot::RobotModel;
-use std::time::Duration;
-
-#[derive(Parser)]
-#[command(name = "quadvtc-planner", about = "quadvtc's gait planner process (started by `quadvtc run`)")]
-struct Args {
-    #[command(flatten)]
-    service: ServiceArgs,
-}
+use quadvtc_shared::options::Role;
+use quadvtc_shared::stats::PlannerServiceStats;
 
 fn main() {
-    if let Err(e) = run(Args::parse().service) {
-        eprintln!("quadvtc-planner: error: {e:#}");
-        std::process::exit(1);
-    }
+    service::run(Role::Planner, "quadvtc's gait planner process (started by `quadvtc run`)", run);
 }
 
-fn run(args: ServiceArgs) -> Result<()> {
-    let config = Config::load(&args.config)?;
-    let robot = RobotModel::from_urdf_file(&config.urdf)?;
-    let mut planner = PlannerNode::new(&config, &robot, args.controller.mode());
-    let mut faults = args.faults_for("planner")?;
+fn run(mut s: Service) -> Result<()> {
+    let mut planner = PlannerNode::new(&s.config, &s.robot, s.args.controller);
 
-    let node = open_node(&args.run_id, "planner")?;
-    let mut setpoint_out = Outbox::<Setpoint>::open(&node)?;
-    let mut telemetry = TelemetryReporter::open(&node, "planner", 100)?;
-    let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
-    wait_until(&args.run_id, "the controller to subscribe to Setpoint", peer_timeout, || setpoint_out.subscribers() >= 1)?;
-    let command_in = Inbox::<Command>::open(&node)?;
-    let estimate_in = Inbox::<Estimate>::open(&node)?;
+    let mut setpoint_out = Outbox::<Setpoint>::open(&s.node)?;
+    let mut telemetry = TelemetryReporter::open(&s.node, "planner", 100)?;
+    s.wait_for("the controller to subscribe to Setpoint", || setpoint_out.subscribers() >= 1)?;
+    let command_in = Inbox::<Command>::open(&s.node)?;
+    let estimate_in = Inbox::<Estimate>::open(&s.node)?;
     let waitset = new_waitset()?;
-    let _guard = waitset.attach_notification(estimate_in.listener()).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let _guards = waitset_on(&waitset, &[estimate_in.listener()])?;
 
-    let (mut samples, mut commands) = (Vec::with_capacity(16), Vec::with_capacity(16));
-    let upstream = || estimate_in.publishers() > 0 || physics_running(&args.run_id);
-    let ended = serve(&args.run_id, &waitset, Duration::from_millis(100), peer_timeout, upstream, || {
-        samples.clear();
+    let (mut estimates, mut commands) = (Vec::with_capacity(16), Vec::with_capacity(16));
+    let mut faults = std::mem::take(&mut s.faults);
+    // A restarted estimator leaves the Estimate topic without a publisher for a moment: the run
+    // is over only when physics, its clock, is gone too.
+    let upstream = || estimate_in.publishers() > 0 || physics_running(&s.args.run_id);
+    let ended = s.serve(&waitset, upstream, || {
+        estimates.clear();
         commands.clear();
-        estimate_in.receive_all(&mut samples)?;
+        estimate_in.receive_all(&mut estimates)?;
         command_in.receive_all(&mut commands)?;
         commands.iter().for_each(|c| planner.command(c));
-        for e in &samples {
-            let answer = planner.step(e).map_err(|err| anyhow!("the first plan is unreachable: {err}"));
-            for event in planner.drain_events() {
-                eprintln!("quadvtc-planner: {event}");
-            }
+        for estimate in &estimates {
+            let answer = planner.step(estimate).map_err(|e| anyhow!("the first plan is unreachable: {e}"));
+            log_events(planner.drain_events());
             let Some(a) = answer? else { continue };
             if a.repeat {
                 setpoint_out.send(a.setpoint, a.tick, a.sim_time)?;
@@ -65,15 +49,16 @@ fn run(args: ServiceArgs) -> Result<()> {
             let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
         }
-        Ok(!samples.is_empty())
+        Ok(!estimates.is_empty())
     })?;
-    let ports = serde_json::json!({
-        "service": "planner",
-        "ended": format!("{ended:?}"),
-        "estimates_received": estimate_in.received(),
-        "estimate_seq_gaps": estimate_in.seq_gaps(),
-        "faults_applied": faults.applied,
-        "mean_compute_us": telemetry.mean_compute_us(),
-    });
-    write_node_stats(&args.run_dir, "planner.stats.json", ports, planner.stats())
+    s.write_stats(&PlannerServiceStats {
+        in_process: false,
+        ended: format!("{ended:?}"),
+        estimates_received: estimate_in.received(),
+        estimate_seq_gaps: estimate_in.seq_gaps(),
+        faults_applied: faults.applied,
+        mean_compute_us: telemetry.mean_compute_us(),
+        node: *planner.stats(),
+        memory: memory(),
+    })
 }

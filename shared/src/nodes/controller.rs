@@ -10,9 +10,9 @@
 
 use super::{Clock, LastAnswer, Seen};
 use crate::config::{Config, JointGains};
-use crate::controller::{Controller, ControllerMode, RecoveryBlend};
+use crate::controller::{Controller, RecoveryBlend};
 use crate::frozen_sensor::FrozenSensorDetector;
-use crate::messages::{mode, Command, Sensors, Setpoint};
+use crate::messages::{Command, Mode, Sensors, Setpoint};
 use crate::robot::RobotModel;
 use crate::vtc::{VtcGains, JOINT_COUNT};
 use std::collections::VecDeque;
@@ -48,7 +48,7 @@ pub enum ControllerEvent {
 }
 
 /// The node's counters (the service adds its ports' counts to them in `controller.stats.json`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ControllerStats {
     /// Commands computed (repeats not included).
     pub commands_sent: u64,
@@ -61,7 +61,7 @@ pub struct ControllerStats {
     /// Re-sent Sensors ticks answered from the cache.
     pub repeated_inputs: u64,
     /// Ticks answered by the watchdog: no set-point, or one `watchdog_ticks` or more old.
-    pub watchdog_ticks: u64,
+    pub watchdog_safe_ticks: u64,
     /// Entries into and exits from safe damping.
     pub mode_changes: u64,
     /// Ticks from the newest set-point to the last entry into safe mode.
@@ -176,12 +176,12 @@ impl ControllerNode {
 
     fn answer(&mut self, sensors: &Sensors, setpoint: Option<Setpoint>, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Command {
         let (tick, t) = (sensors.header.tick, sensors.header.sim_time);
-        let (torques, m) = match setpoint {
+        let (torques, safe) = match setpoint {
             // A sensor repeating itself bit for bit (a hung sensor board) is stale input: the
             // safe damping torque, on the last rates it reported.
             _ if self.frozen.frozen(&sensors.gyro, &sensors.accel) => {
                 self.stats.frozen_sensor_ticks += 1;
-                (self.controller.safe_torque(&sensors.joint_rates), ControllerMode::SafeDamping)
+                (self.controller.safe_torque(&sensors.joint_rates), true)
             }
             Some(mut p) => {
                 let blends_before = self.blend.blends;
@@ -195,11 +195,10 @@ impl ControllerNode {
                 self.controller.step(&p.q_desired, &p.rate_desired, &sensors.joint_angles, &sensors.joint_rates)
             }
             None => {
-                self.stats.watchdog_ticks += 1;
-                (self.controller.safe_torque(&sensors.joint_rates), ControllerMode::SafeDamping)
+                self.stats.watchdog_safe_ticks += 1;
+                (self.controller.safe_torque(&sensors.joint_rates), true)
             }
         };
-        let safe = m == ControllerMode::SafeDamping;
         if safe != self.in_safe_mode {
             self.in_safe_mode = safe;
             self.stats.mode_changes += 1;
@@ -217,9 +216,9 @@ impl ControllerNode {
         self.stats.recovery_blends = self.blend.blends;
         Command {
             torques,
-            mode: match (m, setpoint) {
-                (ControllerMode::Tracking, Some(p)) => p.mode,
-                _ => mode::SAFE,
+            mode: match setpoint {
+                Some(p) if !safe => p.mode,
+                _ => Mode::Safe.wire(),
             },
             answers_sensors_seq: sensors.header.seq,
             ..Default::default()
@@ -268,7 +267,7 @@ mod tests {
     }
 
     fn setpoint(tick: u64, q: [f64; 12]) -> Setpoint {
-        Setpoint { header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: tick * MS }, q_desired: q, mode: mode::WALK, ..Default::default() }
+        Setpoint { header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: tick * MS }, q_desired: q, mode: Mode::Walk.wire(), ..Default::default() }
     }
 
     fn step(node: &mut ControllerNode, now_ns: u64) -> (Vec<ControllerAnswer>, Option<u64>) {
@@ -290,7 +289,7 @@ mod tests {
         let (out, wake) = step(&mut node, 10 * MS);
         assert_eq!((out.len(), wake), (1, None));
         let c = out[0].command;
-        assert_eq!(c.mode, mode::WALK);
+        assert_eq!(c.mode, Mode::Walk.wire());
         // kp·Δq − kd·q̇ on the hip-pitch joint (eq. 32–34), same as the law stepped alone.
         let mut law = node.controller;
         let (expected, _) = law.step(&q_d, &[0.0; 12], &Q, &[0.1; 12]);
@@ -311,7 +310,7 @@ mod tests {
         assert!(out.is_empty());
         assert_eq!(wake, Some(10 * MS + SETPOINT_WAIT_NS));
         let (out, wake) = step(&mut node, 10 * MS + SETPOINT_WAIT_NS + 1);
-        assert_eq!((out.len(), wake, out[0].command.mode), (1, None, mode::WALK));
+        assert_eq!((out.len(), wake, out[0].command.mode), (1, None, Mode::Walk.wire()));
         assert_eq!(node.stats().stale_setpoints, 1);
     }
 
@@ -323,13 +322,13 @@ mod tests {
         node.sensors(sensors(10, Q));
         let (out, _) = step(&mut node, 11 * MS);
         let c = out[0].command;
-        assert_eq!(c.mode, mode::SAFE);
+        assert_eq!(c.mode, Mode::Safe.wire());
         // τ = −Kd·q̇ per joint kind.
         for i in 0..12 {
             assert!((c.torques[i] + config.safe_kd[i % 3] * 0.1).abs() < 1e-12, "{i}: {}", c.torques[i]);
         }
         let s = node.stats();
-        assert_eq!((s.watchdog_ticks, s.safe_ticks, s.safe_reaction_ticks), (1, 1, Some(u64::from(config.watchdog_ticks))));
+        assert_eq!((s.watchdog_safe_ticks, s.safe_ticks, s.safe_reaction_ticks), (1, 1, Some(u64::from(config.watchdog_ticks))));
         assert_eq!(node.drain_events().collect::<Vec<_>>(), vec![ControllerEvent::SafeMode { tick: 10, entered: true }]);
     }
 
@@ -343,7 +342,7 @@ mod tests {
         assert_eq!(wake, Some(first_wait));
         node.setpoint(setpoint(0, Q));
         let (out, _) = step(&mut node, first_wait - 1);
-        assert_eq!(out[0].command.mode, mode::WALK);
+        assert_eq!(out[0].command.mode, Mode::Walk.wire());
         assert_eq!(node.stats().recovery_blends, 0, "a healthy start is not an outage");
     }
 
@@ -357,7 +356,7 @@ mod tests {
             node.sensors(s);
             node.setpoint(setpoint(tick, Q));
             let (out, _) = step(&mut node, tick * MS);
-            if out[0].command.mode == mode::SAFE && safe_from.is_none() {
+            if out[0].command.mode == Mode::Safe.wire() && safe_from.is_none() {
                 safe_from = Some(tick);
             }
         }
@@ -390,7 +389,7 @@ mod tests {
         node.setpoint(setpoint(0, Q));
         let mut out = Vec::new();
         node.step(0, &mut out, &mut |_, p| p.q_desired[0] = f64::NAN);
-        assert_eq!(out[0].command.mode, mode::SAFE);
+        assert_eq!(out[0].command.mode, Mode::Safe.wire());
         assert_eq!((node.stats().non_finite_ticks, node.stats().safe_ticks), (1, 1));
     }
 }

@@ -9,7 +9,7 @@
 //! reports it in Sensors (`drives_damping_ticks`).
 
 use crate::config::Config;
-use crate::messages::{mode, Command};
+use crate::messages::{Command, Mode};
 use crate::robot::RobotModel;
 use crate::vtc::{safe_damping_torque, JOINT_COUNT};
 
@@ -32,7 +32,7 @@ impl std::fmt::Display for DrivesEvent {
 }
 
 /// The drives' counters (in `physics.stats.json`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct DrivesStats {
     /// Steps damped by the watchdog.
     pub safe_ticks: u64,
@@ -53,7 +53,7 @@ pub struct Drives {
     watchdog_ticks: u64,
     /// Torques held from the newest command (N·m), and its mode.
     torques: [f64; JOINT_COUNT],
-    applied_mode: u32,
+    applied_mode: Mode,
     ticks_without_command: u64,
     in_safe_mode: bool,
     damped_in_a_row: u32,
@@ -67,7 +67,7 @@ impl Drives {
             effort: std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]),
             watchdog_ticks: u64::from(config.watchdog_ticks),
             torques: [0.0; JOINT_COUNT],
-            applied_mode: mode::STAND,
+            applied_mode: Mode::Stand,
             ticks_without_command: 0,
             in_safe_mode: false,
             damped_in_a_row: 0,
@@ -80,7 +80,7 @@ impl Drives {
     pub fn command(&mut self, command: &Command) {
         if command.torques.iter().all(|t| t.is_finite()) {
             self.torques = command.torques;
-            self.applied_mode = command.mode;
+            self.applied_mode = Mode::from_wire(command.mode);
         }
     }
 
@@ -106,7 +106,7 @@ impl Drives {
             }
             self.stats.safe_ticks += 1;
             self.damp(joint_rates);
-        } else if self.applied_mode == mode::SAFE {
+        } else if self.applied_mode == Mode::Safe {
             self.stats.drive_damping_ticks += 1;
             self.damp(joint_rates);
         } else {
@@ -156,9 +156,9 @@ mod tests {
     #[test]
     fn a_command_is_held_until_the_next_and_a_non_finite_one_is_ignored() {
         let (mut d, _) = drives();
-        d.command(&command(2.0, mode::WALK));
+        d.command(&command(2.0, Mode::Walk.wire()));
         assert_eq!(d.torques(0, true, &STILL, true).0, [2.0; 12]);
-        let mut bad = command(5.0, mode::WALK);
+        let mut bad = command(5.0, Mode::Walk.wire());
         bad.torques[4] = f64::NAN;
         d.command(&bad);
         assert_eq!(d.torques(1, true, &STILL, true).0, [2.0; 12]);
@@ -168,14 +168,14 @@ mod tests {
     #[test]
     fn a_safe_command_is_damped_on_the_drives_own_rates() {
         let (mut d, config) = drives();
-        d.command(&command(7.0, mode::SAFE));
+        d.command(&command(7.0, Mode::Safe.wire()));
         let rates = [0.5; 12];
         let (tau, _) = d.torques(0, true, &rates, false);
         for i in 0..12 {
             assert!((tau[i] + config.safe_kd[i % 3] * 0.5).abs() < 1e-12);
         }
         assert_eq!((d.damped_in_a_row(), d.stats().drive_damping_ticks), (1, 1));
-        d.command(&command(1.0, mode::WALK));
+        d.command(&command(1.0, Mode::Walk.wire()));
         d.torques(1, true, &rates, false);
         assert_eq!(d.damped_in_a_row(), 0);
     }
@@ -183,7 +183,7 @@ mod tests {
     #[test]
     fn the_watchdog_damps_after_its_ticks_without_a_command_and_lets_go_when_they_come() {
         let (mut d, config) = drives();
-        d.command(&command(3.0, mode::WALK));
+        d.command(&command(3.0, Mode::Walk.wire()));
         d.torques(0, true, &STILL, true);
         let n = u64::from(config.watchdog_ticks);
         let mut events = Vec::new();
@@ -193,14 +193,14 @@ mod tests {
         assert_eq!(events.last(), Some(&Some(DrivesEvent::Watchdog { tick: n, ticks: n })));
         assert!(events[..events.len() - 1].iter().all(|e| e.is_none()));
         assert_eq!((d.stats().safe_episodes, d.stats().safe_reaction_ticks, d.damped_in_a_row()), (1, Some(n), 1));
-        d.command(&command(3.0, mode::WALK));
+        d.command(&command(3.0, Mode::Walk.wire()));
         assert_eq!(d.torques(n + 1, true, &STILL, true), ([3.0; 12], Some(DrivesEvent::CommandsAgain { tick: n + 1 })));
     }
 
     #[test]
     fn lockstep_has_no_watchdog() {
         let (mut d, _) = drives();
-        d.command(&command(3.0, mode::WALK));
+        d.command(&command(3.0, Mode::Walk.wire()));
         for tick in 0..10 {
             assert_eq!(d.torques(tick, false, &STILL, false), ([3.0; 12], None));
         }

@@ -64,7 +64,7 @@ impl std::fmt::Display for EstimatorEvent {
 }
 
 /// The node's counters (the service adds its ports' counts in `estimator.stats.json`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct EstimatorStats {
     /// Samples with a non-finite value.
     pub invalid_samples: u64,

@@ -13,37 +13,7 @@ pub use controller::{ControllerAnswer, ControllerEvent, ControllerNode, Controll
 pub use drives::{Drives, DrivesEvent, DrivesStats};
 pub use estimator::{EstimatorAnswer, EstimatorEvent, EstimatorNode, EstimatorStats};
 pub use planner::{PlannerAnswer, PlannerEvent, PlannerNode, PlannerStats};
-
-/// Which clock drives a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Clock {
-    /// Physics waits for the command answering each tick: deterministic, as fast as it goes.
-    Lockstep,
-    /// Physics steps on wall-clock deadlines, one per control period, with the newest command.
-    Realtime,
-}
-
-impl std::str::FromStr for Clock {
-    type Err = String;
-
-    fn from_str(text: &str) -> Result<Self, String> {
-        match text {
-            "lockstep" => Ok(Clock::Lockstep),
-            "realtime" => Ok(Clock::Realtime),
-            other => Err(format!("'{other}' is not one of lockstep, realtime")),
-        }
-    }
-}
-
-impl std::fmt::Display for Clock {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(match self {
-            Clock::Lockstep => "lockstep",
-            Clock::Realtime => "realtime",
-        })
-    }
-}
+pub use crate::options::{Clock, ControllerKind};
 
 /// The last tick a node answered and its answer, so that a repeated tick is answered from the
 /// cache — never with a second filter or planner step — and a lockstep run stays deterministic.

@@ -11,12 +11,12 @@
 use super::{LastAnswer, Seen};
 use crate::config::Config;
 use crate::kinematics::IkError;
-use crate::messages::{Command, Estimate, Setpoint};
-use crate::planner::{ControlMode, Planner};
+use crate::messages::{Command, Estimate, Mode, Setpoint};
+use crate::planner::Planner;
+use crate::nodes::ControllerKind;
 use crate::posture::NominalStance;
 use crate::recovery::{GaitAction, GaitSupervisor};
 use crate::robot::RobotModel;
-use crate::trajectory::TrotSchedule;
 
 /// The answer to one Estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -59,7 +59,7 @@ impl std::fmt::Display for PlannerEvent {
 }
 
 /// The node's counters (the service adds its ports' counts in `planner.stats.json`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct PlannerStats {
     /// Estimates with a non-finite value, skipped.
     pub invalid_samples: u64,
@@ -84,11 +84,11 @@ pub struct PlannerNode {
 }
 
 impl PlannerNode {
-    pub fn new(config: &Config, robot: &RobotModel, mode: ControlMode) -> Self {
+    pub fn new(config: &Config, robot: &RobotModel, mode: ControllerKind) -> Self {
         let stance = NominalStance::below_hips(robot, config.body_height);
         PlannerNode {
             robot: robot.clone(),
-            planner: Planner::new(mode, TrotSchedule { gait: config.gait }, stance, config.startup, config.posture),
+            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture),
             supervisor: GaitSupervisor::new(),
             dt: 1.0 / config.control_rate,
             last_answer: LastAnswer::default(),
@@ -99,7 +99,7 @@ impl PlannerNode {
 
     /// A Command seen from the controller (its mode tells whether the stack tracks).
     pub fn command(&mut self, command: &Command) {
-        self.supervisor.command(command.header.seq, command.header.tick, command.mode);
+        self.supervisor.command(command.header.seq, command.header.tick, Mode::from_wire(command.mode));
     }
 
     /// The answer to `estimate`: none for an old tick or an invalid estimate; an error when the
@@ -170,14 +170,14 @@ impl PlannerNode {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::messages::{mode, Header};
+    use crate::messages::Header;
     use std::path::Path;
 
     fn node() -> (PlannerNode, Config) {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
         let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
         let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
-        (PlannerNode::new(&config, &robot, ControlMode::Vtc), config)
+        (PlannerNode::new(&config, &robot, ControllerKind::Vtc), config)
     }
 
     /// A level, still body at the configured height.
@@ -187,14 +187,14 @@ mod tests {
     }
 
     fn tracking(tick: u64) -> Command {
-        Command { header: Header { seq: tick, tick, ..Default::default() }, mode: mode::STAND, ..Default::default() }
+        Command { header: Header { seq: tick, tick, ..Default::default() }, mode: Mode::Stand.wire(), ..Default::default() }
     }
 
     #[test]
     fn a_level_stand_plans_the_nominal_stance_and_a_repeat_comes_from_the_cache() {
         let (mut n, config) = node();
         let first = n.step(&level(0, 0, config.body_height)).unwrap().unwrap();
-        assert_eq!(first.setpoint.mode, mode::STAND);
+        assert_eq!(first.setpoint.mode, Mode::Stand.wire());
         assert!(first.setpoint.q_desired.iter().all(|q| q.is_finite()));
         let again = n.step(&level(1, 0, config.body_height)).unwrap().unwrap();
         assert!(again.repeat);
@@ -242,7 +242,7 @@ mod tests {
         // A stance 10 m below the hips: no foot reaches its target, and there is no earlier plan.
         config.body_height = 10.0;
         let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
-        let mut n = PlannerNode::new(&config, &robot, ControlMode::Vtc);
+        let mut n = PlannerNode::new(&config, &robot, ControllerKind::Vtc);
         assert!(n.step(&level(0, 0, 10.0)).is_err());
     }
 }

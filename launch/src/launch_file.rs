@@ -1,0 +1,350 @@
+//! Launch files (`launch/trot.toml`): which processes a run starts, with which settings, each
+//! value checked with an error that names the file, the process and the field; and resolving a
+//! run from one (the command line's overrides, the config, the robot).
+
+use crate::run::{timestamp, RunRequest};
+use anyhow::{anyhow, bail, Context, Result};
+use quadvtc_ipc::faults::{check_faults, Fault};
+use quadvtc_shared::config::{describe_toml_error, Config};
+use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
+use quadvtc_shared::robot::RobotModel;
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A launch file: which processes, with which settings.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LaunchFile {
+    /// Run configuration, relative to the launch file.
+    pub config: String,
+    pub clock: Clock,
+    pub controller: ControllerKind,
+    pub duration_s: Option<f64>,
+    /// How long a service waits for a missing peer, s.
+    pub peer_timeout_s: f64,
+    /// How long the launcher waits for every service to come up, s.
+    pub ready_timeout_s: f64,
+    /// The viewer: `save` (run.rrd in the run directory), `spawn`, `connect=URL` or `none`.
+    #[serde(default = "default_viewer")]
+    pub viewer: ViewerMode,
+    pub process: Vec<ProcessSpec>,
+    /// Faults to inject (see `quadvtc_ipc::faults`): none by default.
+    #[serde(default)]
+    pub fault: Vec<Fault>,
+}
+
+fn default_viewer() -> ViewerMode {
+    ViewerMode::Save
+}
+
+fn default_true() -> bool {
+    true
+}
+
+/// One process of the stack.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProcessSpec {
+    /// What it is (`physics`, `estimator`, `planner`, `controller`, `viewer`): also its
+    /// iceoryx2 node name and the name of its log and stats files.
+    pub name: Role,
+    /// Executable: a name found beside `quadvtc` or on PATH, or a path.
+    pub binary: String,
+    /// Extra arguments after the common ones.
+    #[serde(default)]
+    pub args: Vec<String>,
+    /// Whether the run fails when this process fails. The viewer is not critical: losing it
+    /// must leave the control loop running.
+    #[serde(default = "default_true")]
+    pub critical: bool,
+    /// `never` (the default) or `on-failure`: in real time, a process that dies (non-zero exit
+    /// or a signal) is started again, at most `max_restarts` times; it rejoins the running stack
+    /// and the gait resumes from a stand. Only the estimator, planner and controller: physics
+    /// owns the simulated world and the viewer its recording.
+    #[serde(default)]
+    pub restart: Restart,
+    #[serde(default = "default_max_restarts")]
+    pub max_restarts: u32,
+    /// Real-time scheduling (SCHED_FIFO) priority 1–99 with the real-time clock; 0 (the default)
+    /// keeps the normal scheduler. Needs CAP_SYS_NICE; without it the run goes on under the
+    /// normal scheduler, with a warning.
+    #[serde(default)]
+    pub fifo_priority: u8,
+    /// Nice value, −20..=19 (e.g. 10 for the viewer: best effort, behind the control loop).
+    #[serde(default)]
+    pub nice: i32,
+    /// The CPUs the process (and every thread it starts) may run on, e.g. `[0]`; empty (the
+    /// default): the launcher's own. One tick is a serial chain through the four control
+    /// processes, so they share one core: a hand-off on the same core costs a few µs, a wake-up
+    /// across cores tens of µs on a VM (see docs/benchmarks.md).
+    #[serde(default)]
+    pub cpus: Vec<usize>,
+}
+
+fn default_max_restarts() -> u32 {
+    3
+}
+
+/// A process's restart policy.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Restart {
+    #[default]
+    Never,
+    OnFailure,
+}
+
+pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the launch file {}", path.display()))?;
+    let launch: LaunchFile = toml::from_str(&text).map_err(|e| anyhow!("{}: {}", path.display(), describe_toml_error(&text, &e)))?;
+    if launch.process.is_empty() {
+        bail!("{}: field `process`: no processes to start", path.display());
+    }
+    for name in Role::CONTROL {
+        if !launch.process.iter().any(|p| p.name == name) {
+            bail!("{}: field `process`: no process named '{name}'; the stack needs physics, estimator, planner and controller", path.display());
+        }
+    }
+    for (i, p) in launch.process.iter().enumerate() {
+        if launch.process[..i].iter().any(|q| q.name == p.name) {
+            bail!("{}: field `process`: '{}' is started twice", path.display(), p.name);
+        }
+    }
+    check_faults(&launch.fault).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    for f in &launch.fault {
+        if !launch.process.iter().any(|p| p.name.name() == f.process) {
+            bail!("{}: a {:?} fault names process '{}', which the launch file does not start", path.display(), f.kind, f.process);
+        }
+    }
+    for p in &launch.process {
+        if p.restart == Restart::OnFailure && !p.name.restartable() {
+            bail!(
+                "{}: process '{}', field `restart`: \"on-failure\" is allowed only for the estimator, planner and controller (physics owns the world, the viewer its recording)",
+                path.display(),
+                p.name
+            );
+        }
+        if p.fifo_priority > 99 {
+            bail!("{}: process '{}', field `fifo_priority`: value {} is outside the allowed range 0..=99", path.display(), p.name, p.fifo_priority);
+        }
+        if !(-20..=19).contains(&p.nice) {
+            bail!("{}: process '{}', field `nice`: value {} is outside the allowed range -20..=19", path.display(), p.name, p.nice);
+        }
+        check_cpus(&p.cpus, &launcher_cpus()).map_err(|e| anyhow!("{}: process '{}', field `cpus`: {e}", path.display(), p.name))?;
+        if p.max_restarts > 100 {
+            bail!("{}: process '{}', field `max_restarts`: value {} is outside the allowed range 0..=100", path.display(), p.name, p.max_restarts);
+        }
+    }
+    for field in [("peer_timeout_s", launch.peer_timeout_s), ("ready_timeout_s", launch.ready_timeout_s)] {
+        if !(field.1.is_finite() && field.1 > 0.0 && field.1 <= 600.0) {
+            bail!("{}: field `{}`: value {} is outside the allowed range (0, 600] s", path.display(), field.0, field.1);
+        }
+    }
+    Ok(launch)
+}
+
+/// Where a run starts from: the launch file with the command line's overrides applied, its
+/// config and robot loaded and checked, and its run directory made. Checked before anything
+/// starts: a bad config or URDF leaves no process behind.
+pub struct ResolvedRun {
+    pub launch: LaunchFile,
+    pub config_path: PathBuf,
+    pub config: Config,
+    pub robot: RobotModel,
+    pub clock: Clock,
+    pub controller: ControllerKind,
+    /// Simulated seconds.
+    pub duration: f64,
+    pub viewer: ViewerMode,
+    pub dir: PathBuf,
+}
+
+/// Resolve `request`; `controller` and `dir` override it (a comparison's runs), and a run
+/// directory named by default ends in `dir_suffix` (e.g. `-in-process`).
+pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Option<PathBuf>, dir_suffix: &str) -> Result<ResolvedRun> {
+    let launch = load_launch_file(&request.launch)?;
+    let config_path = request.launch.parent().unwrap_or(Path::new(".")).join(&launch.config);
+    let config = Config::load(&config_path)?;
+    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let clock = request.clock.unwrap_or(launch.clock);
+    let controller = controller.or(request.controller).unwrap_or(launch.controller);
+    let duration = request.duration.or(launch.duration_s).unwrap_or(config.duration);
+    if !(duration.is_finite() && duration > 0.0 && duration <= 3600.0) {
+        bail!("--duration {duration} is outside the allowed range (0, 3600] s");
+    }
+    let viewer = request.viewer.clone().unwrap_or_else(|| launch.viewer.clone());
+    let dir = dir.or_else(|| request.out.clone()).unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-{controller}{dir_suffix}", timestamp())));
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
+    Ok(ResolvedRun { launch, config_path, config, robot, clock, controller, duration, viewer, dir })
+}
+
+/// The CPUs this launcher may run on (its affinity mask), ascending.
+pub fn launcher_cpus() -> Vec<usize> {
+    // SAFETY: a zeroed cpu_set_t is a valid empty set for sched_getaffinity to fill.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        if libc::sched_getaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &mut set) != 0 {
+            return (0..std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)).collect();
+        }
+        (0..libc::CPU_SETSIZE as usize).filter(|&cpu| libc::CPU_ISSET(cpu, &set)).collect()
+    }
+}
+
+/// A `cpus` list is valid when it names each CPU once and only CPUs of `available`.
+pub fn check_cpus(cpus: &[usize], available: &[usize]) -> Result<()> {
+    for (i, cpu) in cpus.iter().enumerate() {
+        if cpus[..i].contains(cpu) {
+            bail!("CPU {cpu} is named twice");
+        }
+        if !available.contains(cpu) {
+            bail!("CPU {cpu} is not one this launcher may run on ({}); pick from those or leave `cpus` out", cpu_list(available));
+        }
+    }
+    Ok(())
+}
+
+/// Where a launch file puts its processes, e.g. `physics, estimator, planner, controller on CPU 0;
+/// viewer on CPU 1` (a process without `cpus` runs on the launcher's CPUs).
+pub fn placement(launch: &LaunchFile) -> String {
+    let mut groups: Vec<(String, Vec<&str>)> = Vec::new();
+    for p in &launch.process {
+        let cpus = if p.cpus.is_empty() { format!("the launcher's CPUs ({})", cpu_list(&launcher_cpus())) } else {
+            let mut sorted = p.cpus.clone();
+            sorted.sort_unstable();
+            format!("CPU {}", cpu_list(&sorted))
+        };
+        match groups.iter_mut().find(|g| g.0 == cpus) {
+            Some(g) => g.1.push(p.name.name()),
+            None => groups.push((cpus, vec![p.name.name()])),
+        }
+    }
+    groups.iter().map(|(cpus, names)| format!("{} on {cpus}", names.join(", "))).collect::<Vec<_>>().join("; ")
+}
+
+/// `0-3,6` style, as `taskset` and /proc print CPU lists.
+pub fn cpu_list(cpus: &[usize]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < cpus.len() {
+        let mut j = i;
+        while j + 1 < cpus.len() && cpus[j + 1] == cpus[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j == i { cpus[i].to_string() } else { format!("{}-{}", cpus[i], cpus[j]) });
+        i = j + 1;
+    }
+    if parts.is_empty() {
+        "none".into()
+    } else {
+        parts.join(",")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn shipped() -> String {
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("trot.toml")).unwrap()
+    }
+
+    fn junk() -> impl Strategy<Value = String> {
+        prop_oneof![
+            Just("nan".to_string()),
+            Just("-1".to_string()),
+            Just("1e999".to_string()),
+            Just("\"on-failure\"".to_string()),
+            Just("\"sometimes\"".to_string()),
+            Just("[]".to_string()),
+            Just("true".to_string()),
+            any::<i64>().prop_map(|v| v.to_string()),
+            "[ -~]{0,10}",
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+        /// One value of the shipped launch file replaced, or an extra key added to a process:
+        /// loaded, or refused with the file's name — never a panic.
+        #[test]
+        fn a_mutated_launch_file_is_loaded_or_refused_by_name(pick in any::<prop::sample::Index>(), value in junk(), extra in prop::option::of("(restart|max_restarts|fifo_priority|nice|critical|cpus|colour)")) {
+            let text = shipped();
+            let lines: Vec<&str> = text.lines().collect();
+            let assignments: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ") && !lines[i].starts_with('#')).collect();
+            let i = assignments[pick.index(assignments.len())];
+            let key = lines[i].split(" = ").next().unwrap().to_string();
+            let mut out: Vec<String> = lines.iter().enumerate().map(|(j, l)| if j == i { format!("{key} = {value}") } else { l.to_string() }).collect();
+            if let Some(extra) = extra {
+                let at = out.iter().rposition(|l| l.starts_with("name = ")).unwrap();
+                out.insert(at + 1, format!("{extra} = {value}"));
+            }
+            let dir = std::env::temp_dir().join(format!("quadvtc-launch-prop-{}", std::process::id()));
+            std::fs::create_dir_all(&dir).unwrap();
+            let path = dir.join("mutated.toml");
+            std::fs::write(&path, out.join("\n")).unwrap();
+            match load_launch_file(&path) {
+                Ok(l) => {
+                    prop_assert!(l.peer_timeout_s.is_finite() && l.peer_timeout_s > 0.0);
+                    prop_assert!(l.process.iter().all(|p| p.fifo_priority <= 99 && (-20..=19).contains(&p.nice)));
+                    prop_assert!(l.process.iter().all(|p| p.cpus.iter().all(|c| launcher_cpus().contains(c))));
+                }
+                Err(e) => prop_assert!(e.to_string().contains("mutated.toml"), "{e}"),
+            }
+        }
+    }
+
+    #[test]
+    fn cpu_lists_are_printed_as_ranges() {
+        assert_eq!(cpu_list(&[0, 1, 2, 5, 7, 8]), "0-2,5,7-8");
+        assert_eq!(cpu_list(&[3]), "3");
+        assert_eq!(cpu_list(&[]), "none");
+    }
+
+    #[test]
+    fn cpus_must_be_the_launchers_and_named_once() {
+        assert!(check_cpus(&[], &[0, 1]).is_ok());
+        assert!(check_cpus(&[1, 0], &[0, 1]).is_ok());
+        let e = check_cpus(&[0, 2], &[0, 1]).unwrap_err().to_string();
+        assert_eq!(e, "CPU 2 is not one this launcher may run on (0-1); pick from those or leave `cpus` out");
+        assert_eq!(check_cpus(&[1, 1], &[0, 1]).unwrap_err().to_string(), "CPU 1 is named twice");
+    }
+
+    #[test]
+    fn a_process_on_a_cpu_the_machine_lacks_is_refused_by_file_process_and_field() {
+        let text = shipped().replace("nice = 10\ncpus = [1]", "nice = 10\ncpus = [4096]");
+        assert!(text.contains("cpus = [4096]"));
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("far.toml");
+        std::fs::write(&path, text).unwrap();
+        let e = load_launch_file(&path).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("{}: process 'viewer', field `cpus`: CPU 4096 is not one this launcher may run on", path.display())), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_layout_puts_the_chain_on_one_cpu_and_the_viewer_on_another() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trot.toml");
+        std::fs::write(&path, shipped()).unwrap();
+        assert_eq!(placement(&load_launch_file(&path).unwrap()), "physics, estimator, planner, controller on CPU 0; viewer on CPU 1");
+    }
+
+    #[test]
+    fn a_bad_clock_controller_viewer_or_role_names_the_file_the_field_and_the_allowed_values() {
+        let dir = tempfile::tempdir().unwrap();
+        for (from, to, field, allowed) in [
+            ("clock = \"lockstep\"", "clock = \"fast\"", "clock", "lockstep, realtime"),
+            ("controller = \"vtc\"", "controller = \"pid\"", "controller", "vtc, olc"),
+            ("name = \"viewer\"", "name = \"imu\"", "name", "physics, estimator, planner, controller, viewer"),
+            ("viewer = \"save\"", "viewer = \"connect=\"", "viewer", "save, spawn, connect=URL, none"),
+        ] {
+            let text = shipped().replacen(from, to, 1);
+            assert!(text.contains(to), "{to}");
+            let path = dir.path().join("bad.toml");
+            std::fs::write(&path, text).unwrap();
+            let e = load_launch_file(&path).unwrap_err().to_string();
+            assert!(e.starts_with(&path.display().to_string()) && e.contains(&format!("`{to}`")) && e.contains(allowed), "{field}: {e}");
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! `summary.json`: a run's figures from its ground truth and estimate (`truth.csv`,
+//! `estimate.csv`) and its services' stats files, read as their types.
+
+use crate::run::ProcessOutcome;
+use anyhow::Result;
+use quadvtc_shared::config::Config;
+use quadvtc_shared::logs;
+use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
+use quadvtc_shared::options::{Clock, ControllerKind};
+use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
+use std::path::Path;
+
+#[allow(clippy::too_many_arguments)]
+pub fn summarise(
+    dir: &Path,
+    config: &Config,
+    robot: &RobotModel,
+    controller: ControllerKind,
+    clock: Clock,
+    duration: f64,
+    wall_s: f64,
+    outcomes: &[ProcessOutcome],
+) -> Result<serde_json::Value> {
+    let truth: Vec<TruthRow> = logs::read_truth(&dir.join("truth.csv"))?
+        .iter()
+        .map(|r| TruthRow { time: r.time_s, position: r.position_m, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, yaw_deg: r.yaw_deg })
+        .collect();
+    // No estimate.csv (an estimator that never started) leaves the estimator's figures empty; a
+    // malformed one is an error like a malformed truth.csv.
+    let estimate_path = dir.join("estimate.csv");
+    let estimate: Vec<EstimateRow> = match estimate_path.exists() {
+        true => logs::read_estimates(&estimate_path)?.iter().map(|r| EstimateRow { time: r.time_s, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg }).collect(),
+        false => Vec::new(),
+    };
+    let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
+    let fall = FallCriteria { min_height: 0.5 * (config.body_height + foot_radius), max_tilt_deg: 30.0 };
+    let f: RunFigures = run_figures(&truth, &estimate, config.startup, config.gait.ideal_speed(), fall);
+    let physics = stats::read::<PhysicsStats>(dir)?.unwrap_or_default();
+    let estimator = stats::read::<EstimatorServiceStats>(dir)?.unwrap_or_default();
+    let planner = stats::read::<PlannerServiceStats>(dir)?.unwrap_or_default();
+    let controller_stats = stats::read::<ControllerServiceStats>(dir)?.unwrap_or_default();
+    // A physics that wrote no stats (it failed) leaves the truth log's length.
+    let sim_ticks = if physics.ticks > 0 { physics.ticks } else { truth.len() as u64 };
+    let seq_gaps = physics.command_seq_gaps + estimator.sensors_seq_gaps + planner.estimate_seq_gaps + controller_stats.sensors_seq_gaps + controller_stats.setpoint_seq_gaps;
+    let sim_seconds = sim_ticks as f64 / config.control_rate;
+    Ok(serde_json::json!({
+        "controller": controller.to_string(),
+        "clock": clock.to_string(),
+        "duration_s": duration,
+        "sim_ticks": sim_ticks,
+        "fell": f.fell,
+        "pitch_p2p_deg": f.pitch_p2p_deg,
+        "roll_p2p_deg": f.roll_p2p_deg,
+        "yaw_drift_deg": f.yaw_drift_deg,
+        "pitch_max_abs_deg": f.pitch_max_abs_deg,
+        "roll_max_abs_deg": f.roll_max_abs_deg,
+        "travel_m": f.travel_m,
+        "ideal_travel_m": f.ideal_travel_m,
+        "estimator_attitude_rmse_deg": f.estimator_attitude_rmse_deg,
+        "latency_us": { "p50": physics.latency_us.p50, "p99": physics.latency_us.p99, "max": physics.latency_us.max },
+        "missed_ticks": physics.missed_ticks,
+        "seq_gaps": seq_gaps,
+        // The safe damping mode, as the controller and the drives recorded it. Entries are
+        // episodes; reaction is in ticks from the last fresh input to safe damping (the slowest).
+        "safe_mode": {
+            "controller_ticks": controller_stats.node.safe_ticks,
+            "controller_entries": controller_stats.node.mode_changes.div_ceil(2),
+            "controller_reaction_ticks": controller_stats.node.safe_reaction_ticks,
+            "physics_ticks": physics.drives.safe_ticks,
+            "physics_entries": physics.drives.safe_episodes,
+            "physics_reaction_ticks": physics.drives.safe_reaction_ticks,
+            "gait_restarts": planner.node.gait_restarts,
+        },
+        "wall_s": wall_s,
+        "realtime_factor": if wall_s > 0.0 { sim_seconds / wall_s } else { 0.0 },
+        "processes": outcomes.iter().map(|o| serde_json::json!({ "name": o.name.name(), "pid": o.pid, "exit_code": o.exit_code })).collect::<Vec<_>>(),
+    }))
+}
+

@@ -1,0 +1,49 @@
+//! The command line every service takes from the launcher.
+
+use crate::faults;
+use anyhow::Result;
+use quadvtc_shared::options::{Clock, ControllerKind};
+use std::path::PathBuf;
+
+/// The command line every service takes from the launcher.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ServiceArgs {
+    /// Run configuration (assets/quadvtc.toml)
+    #[arg(long)]
+    pub config: PathBuf,
+    /// Run identifier: isolates this run's iceoryx2 resources from every other run
+    #[arg(long)]
+    pub run_id: String,
+    /// Directory for this service's outputs (CSV, stats)
+    #[arg(long)]
+    pub run_dir: PathBuf,
+    /// lockstep or realtime
+    #[arg(long, default_value_t = Clock::Lockstep)]
+    pub clock: Clock,
+    /// vtc or olc
+    #[arg(long, default_value_t = ControllerKind::Vtc)]
+    pub controller: ControllerKind,
+    /// Run length, s [default: the config's gait.duration_s]
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// How long a service waits for a missing peer before giving up, s
+    #[arg(long, default_value_t = 10.0)]
+    pub peer_timeout: f64,
+    /// Viewer processes in the run: physics waits for them to subscribe to Truth before tick 0
+    #[arg(long, default_value_t = 0)]
+    pub expect_viewers: usize,
+    /// Faults to inject (JSON written by the launcher from the launch file's [[fault]] tables)
+    #[arg(long)]
+    pub faults: Option<PathBuf>,
+    /// This process replaces one that died (`restart = "on-failure"`): append to the run's
+    /// files rather than start them afresh
+    #[arg(long)]
+    pub restarted: bool,
+}
+
+impl ServiceArgs {
+    /// The faults addressed to `process`.
+    pub fn faults_for(&self, process: &str) -> Result<faults::Faults> {
+        faults::Faults::load(self.faults.as_deref(), process)
+    }
+}

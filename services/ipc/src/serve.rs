@@ -1,0 +1,128 @@
+//! A downstream service's loop: wait on a WaitSet (never busy), handle what arrived, end when the
+//! upstream has gone, on a stop request, or with an error when a peer died or went silent.
+
+use crate::stop_signals::stop_requested;
+use crate::timer::{wait_precisely, PreciseTimer};
+use crate::{peers::dead_peers, Ipc};
+use anyhow::{anyhow, Result};
+use iceoryx2::prelude::*;
+use std::time::Duration;
+
+/// How a wait ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// A notification arrived (inputs may be waiting).
+    Notified,
+    /// Nothing arrived within the timeout.
+    Timeout,
+    /// SIGINT or SIGTERM: finish up and exit.
+    Terminate,
+}
+
+/// One wait on `waitset`, at most `timeout`.
+pub fn wait_once(waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Wake> {
+    if stop_requested() {
+        return Ok(Wake::Terminate);
+    }
+    let mut notified = false;
+    let result = waitset
+        .wait_and_process_once_with_timeout(
+            |_| {
+                notified = true;
+                CallbackProgression::Continue
+            },
+            timeout,
+        )
+        .map_err(|e| anyhow!("waitset: {e:?}"))?;
+    if stop_requested() {
+        return Ok(Wake::Terminate);
+    }
+    Ok(match result {
+        iceoryx2::waitset::WaitSetRunResult::TerminationRequest => Wake::Terminate,
+        // Another signal cut the wait short (SIGCONT after a pause, for one): wait again.
+        iceoryx2::waitset::WaitSetRunResult::Interrupt if !notified => Wake::Timeout,
+        _ if notified => Wake::Notified,
+        _ => Wake::Timeout,
+    })
+}
+
+/// A WaitSet for this process (termination requests end a wait).
+pub fn new_waitset() -> Result<WaitSet<Ipc>> {
+    WaitSetBuilder::new().create::<Ipc>().map_err(|e| anyhow!("cannot create a waitset: {e:?}"))
+}
+
+/// Why a service's loop ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ended {
+    /// Its upstream publisher left after sending: the run is over.
+    UpstreamDone,
+    /// SIGINT or SIGTERM.
+    Terminated,
+}
+
+/// What one wake-up of a service's loop did: whether it got anything, and when it wants to be
+/// woken next at the latest (an input it waits for has a deadline), if sooner than the poll.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Handled {
+    pub progressed: bool,
+    pub wake_by: Option<std::time::Instant>,
+}
+
+impl From<bool> for Handled {
+    fn from(progressed: bool) -> Self {
+        Handled { progressed, wake_by: None }
+    }
+}
+
+/// The loop of a downstream service: wait on `waitset` (never busy), call `on_wake` after each
+/// wake-up (it takes what arrived and says whether it got anything, and by when it must be woken
+/// again: to the µs, see [`timer`]), and end when the upstream publisher has gone after sending
+/// (`upstream_connected` false), on a termination request, or with an error when a peer died or
+/// nothing came for `peer_timeout`.
+pub fn serve<H: Into<Handled>>(
+    run_id: &str,
+    waitset: &WaitSet<Ipc>,
+    poll: Duration,
+    peer_timeout: Duration,
+    upstream_connected: impl Fn() -> bool,
+    mut on_wake: impl FnMut() -> Result<H>,
+) -> Result<Ended> {
+    let timer = PreciseTimer::new()?;
+    let _timer_guard = waitset.attach_notification(&timer).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let mut seen_input = false;
+    let mut last_input = std::time::Instant::now();
+    let mut wake_by: Option<std::time::Instant> = None;
+    loop {
+        let poll_until = std::time::Instant::now() + poll;
+        let wake = match wake_by {
+            Some(at) if at < poll_until => match wait_precisely(waitset, &timer, at)? {
+                // The instant asked for, not the poll: no sign of a silent peer.
+                Wake::Timeout => Wake::Notified,
+                wake => wake,
+            },
+            _ => wait_once(waitset, poll)?,
+        };
+        if wake == Wake::Terminate {
+            return Ok(Ended::Terminated);
+        }
+        let handled: Handled = on_wake()?.into();
+        wake_by = handled.wake_by;
+        if handled.progressed {
+            seen_input = true;
+            last_input = std::time::Instant::now();
+            continue;
+        }
+        if wake == Wake::Timeout {
+            if seen_input && !upstream_connected() {
+                return Ok(Ended::UpstreamDone);
+            }
+            if last_input.elapsed() > peer_timeout {
+                let dead = dead_peers(run_id)?;
+                if !dead.is_empty() {
+                    return Err(anyhow!("no input for {:.1} s; peer(s) died: {}", peer_timeout.as_secs_f64(), dead.join(", ")));
+                }
+                return Err(anyhow!("no input for {:.1} s from a live upstream", peer_timeout.as_secs_f64()));
+            }
+        }
+    }
+}

@@ -1,0 +1,125 @@
+//! The scaffold a service's `main` is written in: [`run`] parses the launcher's command line,
+//! starts logging, loads the config and the robot, opens the run's iceoryx2 node and hands all of
+//! it to the service as a [`Service`]; an error ends the process with code 1 and one log line.
+//!
+//! Logging goes through `tracing` to stderr, which the launcher sends to `RUN_DIR/<role>.log`:
+//! one line per event, `info` and above unless `RUST_LOG` says otherwise (e.g.
+//! `RUST_LOG=debug`, or `RUST_LOG=warn` for a quiet log).
+
+use crate::args::ServiceArgs;
+use crate::faults::Faults;
+use crate::serve::{serve, Ended, Handled};
+use crate::{open_node, peers, Ipc};
+use anyhow::{anyhow, Result};
+use clap::{Args, FromArgMatches};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
+use quadvtc_shared::config::Config;
+use quadvtc_shared::options::Role;
+use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::stats::{Memory, StatsFile};
+use std::time::Duration;
+
+/// How often a silent loop looks for a dead peer or a departed upstream.
+pub const POLL: Duration = Duration::from_millis(100);
+
+/// Everything a service has before its loop starts.
+pub struct Service {
+    pub role: Role,
+    pub args: ServiceArgs,
+    pub config: Config,
+    pub robot: RobotModel,
+    /// This process's node in the run.
+    pub node: Node<Ipc>,
+    /// The faults the launch file addresses to this process.
+    pub faults: Faults,
+    /// How long to wait for a missing peer.
+    pub peer_timeout: Duration,
+}
+
+/// No arguments beyond the common ones.
+#[derive(Debug, Clone, clap::Args)]
+pub struct NoExtraArgs {}
+
+/// Run the service `role` (its `--help` says `about`): `body` gets the started [`Service`].
+pub fn run(role: Role, about: &'static str, body: impl FnOnce(Service) -> Result<()>) {
+    run_with::<NoExtraArgs>(role, about, |service, _| body(service))
+}
+
+/// [`run`] for a service with arguments of its own (`E`, parsed beside the common ones).
+pub fn run_with<E: Args + FromArgMatches>(role: Role, about: &'static str, body: impl FnOnce(Service, E) -> Result<()>) {
+    let command = E::augment_args(ServiceArgs::augment_args(clap::Command::new(binary_name(role)).about(about)));
+    let matches = command.get_matches();
+    let parsed = ServiceArgs::from_arg_matches(&matches).and_then(|a| Ok((a, E::from_arg_matches(&matches)?)));
+    let (args, extra) = parsed.unwrap_or_else(|e| e.exit());
+    init_logging();
+    let span = tracing::info_span!("", service = role.name());
+    let _entered = span.enter();
+    if let Err(e) = Service::start(role, args).and_then(|service| body(service, extra)) {
+        tracing::error!("{e:#}");
+        std::process::exit(1);
+    }
+}
+
+/// Plain lines on stderr: time, level, message; `RUST_LOG` filters (default `info`).
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(false).with_target(false).try_init();
+}
+
+impl Service {
+    fn start(role: Role, args: ServiceArgs) -> Result<Service> {
+        let config = Config::load(&args.config)?;
+        let robot = RobotModel::from_urdf_file(&config.urdf)?;
+        let faults = args.faults_for(role.name())?;
+        let node = open_node(&args.run_id, role.name())?;
+        let peer_timeout = Duration::from_secs_f64(args.peer_timeout);
+        Ok(Service { role, args, config, robot, node, faults, peer_timeout })
+    }
+
+    /// Wait until `ready()` holds (a peer subscribed, say), at most the peer timeout; a dead
+    /// peer or the timeout is an error naming `what`.
+    pub fn wait_for(&self, what: &str, ready: impl FnMut() -> bool) -> Result<()> {
+        peers::wait_until(&self.args.run_id, what, self.peer_timeout, ready)
+    }
+
+    /// The service's loop over `waitset` (see [`crate::serve::serve`]), polling every [`POLL`].
+    pub fn serve<H: Into<Handled>>(&self, waitset: &WaitSet<Ipc>, upstream_connected: impl Fn() -> bool, on_wake: impl FnMut() -> Result<H>) -> Result<Ended> {
+        serve(&self.args.run_id, waitset, POLL, self.peer_timeout, upstream_connected, on_wake)
+    }
+
+    /// Write the service's stats file into the run directory.
+    pub fn write_stats<T: StatsFile>(&self, stats: &T) -> Result<()> {
+        Ok(quadvtc_shared::stats::write(&self.args.run_dir, stats)?)
+    }
+}
+
+/// A WaitSet that wakes on each of `listeners`; the guards keep them attached.
+pub fn waitset_on<'w, 'a>(waitset: &'w WaitSet<Ipc>, listeners: &[&'a Listener<Ipc>]) -> Result<Vec<WaitSetGuard<'w, 'a, Ipc>>> {
+    listeners.iter().map(|l| waitset.attach_notification(*l).map_err(|e| anyhow!("waitset: {e:?}"))).collect()
+}
+
+/// Log each of a node's events as one line.
+pub fn log_events<E: std::fmt::Display>(events: impl IntoIterator<Item = E>) {
+    for event in events {
+        tracing::info!("{event}");
+    }
+}
+
+/// This process's resident memory from /proc/self/status (peak VmHWM, current VmRSS), KiB.
+pub fn memory() -> Memory {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    let field = |name: &str| status.lines().find(|l| l.starts_with(name)).and_then(|l| l.split_whitespace().nth(1)).and_then(|v| v.parse().ok()).unwrap_or(0);
+    Memory { rss_peak_kib: field("VmHWM:"), rss_final_kib: field("VmRSS:") }
+}
+
+/// `quadvtc-<role>`, as the binaries are named.
+fn binary_name(role: Role) -> &'static str {
+    match role {
+        Role::Physics => "quadvtc-physics",
+        Role::Estimator => "quadvtc-estimator",
+        Role::Planner => "quadvtc-planner",
+        Role::Controller => "quadvtc-controller",
+        Role::Viewer => "quadvtc-viewer",
+    }
+}

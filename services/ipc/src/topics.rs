@@ -1,0 +1,195 @@
+//! Topics: a publish-subscribe service plus an event service of the same name that wakes the
+//! subscribers. [`Outbox`] stamps and sends, [`Inbox`] receives and counts the gaps.
+
+use crate::{faults, monotonic_ns, Ipc};
+use anyhow::{anyhow, Result};
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+use quadvtc_shared::messages::{services, Stamped};
+use std::cell::Cell;
+
+fn service_name(topic: &str) -> Result<ServiceName> {
+    ServiceName::new(topic).map_err(|e| anyhow!("service name {topic}: {e:?}"))
+}
+
+fn event_service(node: &Node<Ipc>, topic: &str) -> Result<iceoryx2::service::port_factory::event::PortFactory<Ipc>> {
+    node.service_builder(&service_name(topic)?)
+        .event()
+        .max_notifiers(services::MAX_TELEMETRY_PUBLISHERS)
+        .max_listeners(services::MAX_SUBSCRIBERS)
+        .max_nodes(services::MAX_NODES)
+        .open_or_create()
+        .map_err(|e| anyhow!("cannot open the event service {topic}: {e:?}"))
+}
+
+fn pubsub_service<T: Stamped>(node: &Node<Ipc>) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
+    let max_publishers = if T::TOPIC == services::TELEMETRY { services::MAX_TELEMETRY_PUBLISHERS } else { services::MAX_PUBLISHERS };
+    node.service_builder(&service_name(T::TOPIC)?)
+        .publish_subscribe::<T>()
+        .history_size(services::HISTORY_SIZE)
+        .subscriber_max_buffer_size(services::SUBSCRIBER_MAX_BUFFER_SIZE)
+        .enable_safe_overflow(true)
+        .max_publishers(max_publishers)
+        .max_subscribers(services::MAX_SUBSCRIBERS)
+        .max_nodes(services::MAX_NODES)
+        .open_or_create()
+        .map_err(|e| anyhow!("cannot open the publish-subscribe service {}: {e:?}", T::TOPIC))
+}
+
+/// The sending end of a topic: publisher plus the notifier that wakes its subscribers.
+pub struct Outbox<T: Stamped> {
+    publisher: Publisher<Ipc, T, ()>,
+    notifier: Notifier<Ipc>,
+    pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+    next_seq: u64,
+}
+
+impl<T: Stamped> Outbox<T> {
+    pub fn open(node: &Node<Ipc>) -> Result<Self> {
+        let pubsub = pubsub_service::<T>(node)?;
+        let publisher = pubsub.publisher_builder().create().map_err(|e| anyhow!("publisher on {}: {e:?}", T::TOPIC))?;
+        let notifier = event_service(node, T::TOPIC)?.notifier_builder().create().map_err(|e| anyhow!("notifier on {}: {e:?}", T::TOPIC))?;
+        Ok(Outbox { publisher, notifier, pubsub, next_seq: 0 })
+    }
+
+    /// Stamp `value` (sequence number, tick, sim time, send time), publish it and wake the subscribers.
+    pub fn send(&mut self, mut value: T, tick: u64, sim_time: f64) -> Result<()> {
+        let header = value.header_mut();
+        header.seq = self.next_seq;
+        header.tick = tick;
+        header.sim_time = sim_time;
+        header.send_time_ns = monotonic_ns();
+        self.next_seq += 1;
+        let sample = self.publisher.loan_uninit().map_err(|e| anyhow!("loan on {}: {e:?}", T::TOPIC))?;
+        sample.write_payload(value).send().map_err(|e| anyhow!("send on {}: {e:?}", T::TOPIC))?;
+        self.notifier.notify().map_err(|e| anyhow!("notify on {}: {e:?}", T::TOPIC))?;
+        Ok(())
+    }
+
+    /// [`Outbox::send`], unless a drop fault takes this sample: then it is lost — its sequence
+    /// number is used and nothing is sent, so the receivers see a gap as after a real loss.
+    /// Returns whether it was sent.
+    pub fn send_unless_dropped(&mut self, value: T, tick: u64, sim_time: f64, faults: &mut faults::Faults) -> Result<bool> {
+        if faults.drop_now(sim_time) {
+            self.next_seq += 1;
+            return Ok(false);
+        }
+        self.send(value, tick, sim_time)?;
+        Ok(true)
+    }
+
+    /// Subscribers currently connected to this topic.
+    pub fn subscribers(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_subscribers()
+    }
+}
+
+/// The receiving end of a topic: subscriber plus the listener a WaitSet waits on; counts what
+/// arrives and the gaps in the sequence numbers.
+pub struct Inbox<T: Stamped> {
+    // The listener is created before the subscriber: once a publisher sees the subscriber,
+    // its notifications reach the listener too.
+    listener: Listener<Ipc>,
+    subscriber: Subscriber<Ipc, T, ()>,
+    pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
+    // Cells: a WaitSet guard holds `&self.listener` for the whole loop, so receiving works on `&self`.
+    last_seq: Cell<Option<u64>>,
+    first_seq: Cell<Option<u64>>,
+    received: Cell<u64>,
+    seq_gaps: Cell<u64>,
+}
+
+impl<T: Stamped> Inbox<T> {
+    pub fn open(node: &Node<Ipc>) -> Result<Self> {
+        let listener = event_service(node, T::TOPIC)?.listener_builder().create().map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        let pubsub = pubsub_service::<T>(node)?;
+        let subscriber = pubsub.subscriber_builder().create().map_err(|e| anyhow!("subscriber on {}: {e:?}", T::TOPIC))?;
+        Ok(Inbox { listener, subscriber, pubsub, last_seq: Cell::new(None), first_seq: Cell::new(None), received: Cell::new(0), seq_gaps: Cell::new(0) })
+    }
+
+    pub fn listener(&self) -> &Listener<Ipc> {
+        &self.listener
+    }
+
+    /// Consume the wake-ups and every waiting sample; return them in order.
+    pub fn receive_all(&self, out: &mut Vec<T>) -> Result<()> {
+        self.listener.try_wait(|_| {}).map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        while let Some(sample) = self.subscriber.receive().map_err(|e| anyhow!("receive on {}: {e:?}", T::TOPIC))? {
+            let value = *sample;
+            let seq = value.header().seq;
+            if let Some(last) = self.last_seq.get() {
+                if seq > last + 1 {
+                    self.seq_gaps.set(self.seq_gaps.get() + seq - last - 1);
+                }
+            }
+            if self.first_seq.get().is_none() {
+                self.first_seq.set(Some(seq));
+            }
+            self.last_seq.set(Some(seq));
+            self.received.set(self.received.get() + 1);
+            out.push(value);
+        }
+        Ok(())
+    }
+
+    /// Samples received so far.
+    pub fn received(&self) -> u64 {
+        self.received.get()
+    }
+
+    /// Samples missing from the sequence so far (between the first received and the last).
+    pub fn seq_gaps(&self) -> u64 {
+        self.seq_gaps.get()
+    }
+
+    /// Samples published before the first one this inbox received (sequence numbers start at 0):
+    /// lost to a subscriber that was slow to start reading, or skipped by one that joined late.
+    pub fn missed_before_first(&self) -> u64 {
+        self.first_seq.get().unwrap_or(0)
+    }
+
+    /// Publishers currently connected to this topic.
+    pub fn publishers(&self) -> usize {
+        self.pubsub.dynamic_config().number_of_publishers()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{open_node, remove_run_resources, run_resources_left};
+
+    #[test]
+    fn samples_lost_before_the_first_read_and_between_reads_are_counted() {
+        use quadvtc_shared::messages::Estimate;
+        let run_id = format!("unit{}", std::process::id());
+        {
+            let node = open_node(&run_id, "counting").unwrap();
+            let mut outbox = Outbox::<Estimate>::open(&node).unwrap();
+            let inbox = Inbox::<Estimate>::open(&node).unwrap();
+            let extra = 4;
+            let sent = services::SUBSCRIBER_MAX_BUFFER_SIZE as u64 + extra;
+            for tick in 0..sent {
+                outbox.send(Estimate::default(), tick, tick as f64 * 1e-3).unwrap();
+            }
+            let mut got = Vec::new();
+            inbox.receive_all(&mut got).unwrap();
+            // Safe overflow kept the newest samples: the oldest `extra` never arrived.
+            assert_eq!(got.len() as u64, services::SUBSCRIBER_MAX_BUFFER_SIZE as u64);
+            assert_eq!(inbox.missed_before_first(), extra);
+            assert_eq!(inbox.seq_gaps(), 0);
+            for tick in sent..sent + 20 {
+                outbox.send(Estimate::default(), tick, 0.0).unwrap();
+            }
+            got.clear();
+            inbox.receive_all(&mut got).unwrap();
+            assert_eq!(inbox.seq_gaps(), 4, "20 sent into a buffer of 16");
+            assert_eq!(inbox.missed_before_first() + inbox.seq_gaps() + inbox.received(), sent + 20);
+        }
+        assert!(remove_run_resources(&run_id) > 0);
+        assert_eq!(run_resources_left(&run_id), Vec::<String>::new());
+    }
+}

@@ -1,0 +1,221 @@
+//! The physics service's tick loop: physics is the clock of the run. Each tick it publishes
+//! Truth and Sensors, waits for the Command that answers them, and steps the world with what the
+//! drives apply ([`Drives`]).
+//!
+//! Lockstep: the wait has no deadline (a silent wait re-sends the tick's Sensors; every node
+//! answers a repeated tick from its cache, so the run stays deterministic). Real time: tick `k`
+//! is due at `origin + k·dt`; the wait ends at the deadline, to the µs, and a tick stepped
+//! without its Command is a missed one. A physics that fell far behind its schedule moves the
+//! schedule (a counted slip) rather than racing through missed deadlines.
+
+use crate::sensors::SensorModel;
+use crate::sim::Simulation;
+use crate::truth_log::TruthLog;
+use anyhow::{anyhow, Result};
+use quadvtc_ipc::faults::Faults;
+use quadvtc_ipc::{dead_peers, monotonic_ns, stop_requested, wait_once, wait_precisely, Inbox, Outbox, PreciseTimer, ServiceWaitSet, TelemetryCounters, TelemetryReporter, Wake};
+use quadvtc_shared::messages::{Command, Sensors, Truth};
+use quadvtc_shared::metrics::LatencyHistogram;
+use quadvtc_shared::nodes::{Clock, Drives};
+use quadvtc_shared::stats::{LatencyUs, PhysicsStats};
+use std::time::{Duration, Instant};
+
+/// In real time, a tick that starts more than this many periods after its place in the schedule
+/// moves the schedule instead (a slip). Shorter lateness is caught up by stepping on (each
+/// catch-up tick still waits for its answer, see [`LATE_ANSWER_PERIODS`]): slipping on a tick
+/// or two of lateness would run the simulated world slower than real time.
+const SLIP_AFTER_PERIODS: f64 = 10.0;
+
+/// In real time, how long a tick that starts after its deadline (catching up) still waits for its
+/// answer, in periods. Catching up without waiting would leave each catch-up tick unanswered: on
+/// one core with every control process at the same SCHED_FIFO priority, physics would not even
+/// yield for the chain to run, and three such ticks are a watchdog episode (the drives damp). A
+/// healthy chain answers in a fraction of this; a silent one costs it only until the watchdog
+/// finds the commands missing.
+const LATE_ANSWER_PERIODS: f64 = 0.5;
+
+/// The simulated robot and what is measured and logged of it.
+pub struct World {
+    pub sim: Simulation,
+    pub sensors: SensorModel,
+    pub truth_log: TruthLog,
+    /// What the joints apply: the newest command, the damping of a SAFE one, the watchdog.
+    pub drives: Drives,
+}
+
+/// The loop's iceoryx2 ports and its wait (the inbox and the timer attached to the WaitSet).
+pub struct Ports<'a> {
+    pub command_in: &'a Inbox<Command>,
+    pub waitset: &'a ServiceWaitSet,
+    /// Ends real-time waits at the deadline to the µs (the WaitSet alone rounds to milliseconds).
+    pub timer: &'a PreciseTimer,
+    pub sensors_out: Outbox<Sensors>,
+    pub truth_out: Outbox<Truth>,
+    pub telemetry: TelemetryReporter,
+}
+
+/// How the loop is run.
+pub struct Schedule {
+    pub clock: Clock,
+    /// Control period, s.
+    pub dt: f64,
+    pub ticks: u64,
+    /// Ticks without a command before the drives damp on their own.
+    pub watchdog_ticks: u32,
+    /// Lockstep: how long without a command before the controller is declared stuck.
+    pub peer_timeout: Duration,
+    pub run_id: String,
+}
+
+/// Run the ticks; returns the stats (memory figures left for the caller).
+pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults: &mut Faults) -> Result<PhysicsStats> {
+    let (clock, dt) = (schedule.clock, schedule.dt);
+    let mut stats = PhysicsStats::default();
+    let mut commands = Vec::with_capacity(16);
+    // A fixed histogram, not a list of every latency: memory stays flat however long the run.
+    let mut latencies = LatencyHistogram::new();
+    let mut step_ns_total = 0u64;
+    let wall_start = Instant::now();
+    let (mut schedule_origin, mut slipped) = (wall_start, Duration::ZERO);
+    let mut last_answered: Option<u64> = None;
+    let mut last_sensors: Option<Sensors> = None;
+    for tick in 0..schedule.ticks {
+        // Checked every tick: a physics behind its deadlines does not wait, so no wait sees it.
+        if stop_requested() {
+            stats.terminated_early = true;
+            break;
+        }
+        // A physics that fell behind (stopped, or starved on a loaded machine) moves the schedule
+        // and goes on from now: the simulated world did not move while the simulator did not
+        // run. Stepping on past the missed deadlines would leave every catch-up tick unanswered,
+        // and the drives would damp a healthy stack for as long as the stall had lasted.
+        if clock == Clock::Realtime {
+            let due = schedule_origin + Duration::from_secs_f64(tick as f64 * dt);
+            let behind = Instant::now().saturating_duration_since(due);
+            if behind > Duration::from_secs_f64(SLIP_AFTER_PERIODS * dt) {
+                schedule_origin += behind;
+                slipped += behind;
+                stats.schedule_slips += 1;
+                if stats.schedule_slips <= 3 {
+                    tracing::warn!("tick {tick}: {:.1} ms behind schedule; the schedule moves (slip {})", behind.as_secs_f64() * 1e3, stats.schedule_slips);
+                }
+            }
+        }
+        let deadline = schedule_origin + Duration::from_secs_f64((tick + 1) as f64 * dt);
+        let truth = world.sim.truth();
+        let reading = world.sensors.read(&truth);
+        world.truth_log.write(tick, &truth)?;
+        ports.truth_out.send(crate::truth_message(&truth), tick, truth.time)?;
+        let mut sensors = Sensors::from_reading(Default::default(), &reading);
+        sensors.drives_damping_ticks = world.drives.damped_in_a_row();
+        if faults.freeze_now(truth.time) {
+            if let Some(previous) = last_sensors {
+                sensors = previous;
+            }
+        }
+        last_sensors = Some(sensors);
+        // Taken before the send: the send wakes the estimator and the controller, which on a
+        // busy core may run before this process does again; a stamp after the send would then
+        // leave their work out of the latency.
+        let (sent_ns, sent) = (monotonic_ns(), Instant::now());
+        if !ports.sensors_out.send_unless_dropped(sensors, tick, truth.time, faults)? {
+            stats.sensors_lost_by_fault += 1;
+        }
+
+        // Until the deadline, or, catching up while commands are flowing, part of a period more.
+        let answer_by = if world.drives.ticks_without_command() < u64::from(schedule.watchdog_ticks) {
+            deadline.max(sent + Duration::from_secs_f64(LATE_ANSWER_PERIODS * dt))
+        } else {
+            deadline
+        };
+        let wait_start = Instant::now();
+        let (mut answered, mut last_look) = (false, false);
+        loop {
+            commands.clear();
+            ports.command_in.receive_all(&mut commands)?;
+            for c in &commands {
+                if c.header.tick == tick {
+                    answered = true;
+                    latencies.record_ns(monotonic_ns().saturating_sub(sent_ns));
+                } else if c.header.tick < tick {
+                    stats.stale_commands += 1;
+                }
+                world.drives.command(c);
+                last_answered = Some(c.header.tick);
+            }
+            if answered || last_look {
+                break;
+            }
+            let wake = match clock {
+                Clock::Lockstep => wait_once(ports.waitset, Duration::from_millis(200))?,
+                Clock::Realtime => wait_precisely(ports.waitset, ports.timer, answer_by)?,
+            };
+            match wake {
+                Wake::Terminate => {
+                    stats.terminated_early = true;
+                    break;
+                }
+                Wake::Notified => {}
+                Wake::Timeout if clock == Clock::Lockstep => {
+                    // A sample lost on the way (seen once at start-up, a connection not yet
+                    // established): send this tick's Sensors again.
+                    ports.sensors_out.send(sensors, tick, truth.time)?;
+                    stats.sensors_resent += 1;
+                    let dead = dead_peers(&schedule.run_id)?;
+                    if !dead.is_empty() {
+                        return Err(anyhow!("tick {tick}: no command; peer(s) died: {}", dead.join(", ")));
+                    }
+                    if wait_start.elapsed() > schedule.peer_timeout {
+                        let waited = schedule.peer_timeout.as_secs_f64();
+                        return Err(anyhow!("tick {tick}: no command for {waited:.1} s (last answered tick: {last_answered:?}); the controller is stuck"));
+                    }
+                }
+                // Past the deadline: one last look at what arrived meanwhile.
+                Wake::Timeout => last_look = true,
+            }
+        }
+        if stats.terminated_early {
+            break;
+        }
+        if !answered {
+            stats.missed_ticks += 1;
+        } else if clock == Clock::Realtime && Instant::now() > deadline {
+            stats.late_ticks += 1;
+        }
+        // Real time: no command for `watchdog_ticks` ticks and the drives damp on their own.
+        let (torques, event) = world.drives.torques(tick, answered, &truth.joint_rates, clock == Clock::Realtime);
+        if let Some(event) = event {
+            tracing::info!("{event}");
+        }
+        let step_start = monotonic_ns();
+        world.sim.step(&torques);
+        let step_ns = monotonic_ns() - step_start;
+        step_ns_total += step_ns;
+        if clock == Clock::Realtime {
+            let now = Instant::now();
+            if deadline > now {
+                std::thread::sleep(deadline - now);
+            }
+        }
+        let counters = TelemetryCounters {
+            received: ports.command_in.received(),
+            late: stats.late_ticks,
+            missed: stats.missed_ticks,
+            seq_gaps: ports.command_in.seq_gaps(),
+            safe: world.drives.stats().safe_ticks,
+        };
+        ports.telemetry.tick(tick, world.sim.time(), step_ns, counters)?;
+    }
+    world.truth_log.finish()?;
+    let percentile = |p: f64| latencies.percentile_us(p);
+    stats.ticks = (world.sim.time() / dt).round() as u64;
+    stats.wall_s = wall_start.elapsed().as_secs_f64();
+    stats.latency_us = LatencyUs { p50: percentile(0.5), p99: percentile(0.99), p999: percentile(0.999), max: percentile(1.0) };
+    stats.slipped_s = slipped.as_secs_f64();
+    stats.faults_applied = faults.applied;
+    stats.commands_received = ports.command_in.received();
+    stats.command_seq_gaps = ports.command_in.seq_gaps();
+    stats.mean_compute_us = step_ns_total as f64 / 1e3 / stats.ticks.max(1) as f64;
+    stats.drives = *world.drives.stats();
+    Ok(stats)
+}

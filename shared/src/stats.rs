@@ -1,0 +1,234 @@
+//! Each service's stats file (`RUN_DIR/<role>.stats.json`), typed once: written by the service
+//! (or by the in-process run), read by the launcher's summary, `bench` and `soak`.
+//!
+//! A file is one flat JSON object: the service's port and timing counters beside its node's own
+//! counters ([`crate::nodes`]) and its memory figures.
+
+use crate::nodes::{ControllerStats, DrivesStats, EstimatorStats, PlannerStats};
+use crate::options::Role;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Resident memory of the process at the end of its run, KiB (from /proc/self/status).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Memory {
+    /// Peak resident set (VmHWM).
+    pub rss_peak_kib: u64,
+    /// Resident set when the file was written (VmRSS).
+    pub rss_final_kib: u64,
+}
+
+/// Sensors sent → answering Command received at physics, µs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct LatencyUs {
+    pub p50: f64,
+    pub p99: f64,
+    pub p999: f64,
+    pub max: f64,
+}
+
+/// `physics.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PhysicsStats {
+    /// Written by `quadvtc run --in-process` (no ports: the port counters stay 0).
+    #[serde(default)]
+    pub in_process: bool,
+    /// Ticks simulated.
+    pub ticks: u64,
+    /// Stopped by SIGINT/SIGTERM before the run's end.
+    pub terminated_early: bool,
+    /// Wall time of the tick loop, s.
+    pub wall_s: f64,
+    pub latency_us: LatencyUs,
+    /// Real time: ticks whose Command came after their deadline.
+    pub late_ticks: u64,
+    /// Real time: ticks stepped without their Command.
+    pub missed_ticks: u64,
+    /// Real time: times the schedule moved because physics fell behind it, and by how much, s.
+    pub schedule_slips: u64,
+    pub slipped_s: f64,
+    /// Commands that came after a newer tick had been stepped.
+    pub stale_commands: u64,
+    /// Lockstep: Sensors sent again after a silent wait.
+    pub sensors_resent: u64,
+    /// Sensors samples a `drop` fault withheld.
+    pub sensors_lost_by_fault: u64,
+    pub faults_applied: u64,
+    pub commands_received: u64,
+    pub command_seq_gaps: u64,
+    /// Mean rapier step per tick, µs.
+    pub mean_compute_us: f64,
+    #[serde(flatten)]
+    pub drives: DrivesStats,
+    #[serde(flatten)]
+    pub memory: Memory,
+}
+
+/// `estimator.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorServiceStats {
+    #[serde(default)]
+    pub in_process: bool,
+    /// Why its loop ended (`UpstreamDone`, `Terminated`); empty in process.
+    #[serde(default)]
+    pub ended: String,
+    pub sensors_received: u64,
+    pub sensors_seq_gaps: u64,
+    pub faults_applied: u64,
+    /// Mean compute per answered tick, µs.
+    pub mean_compute_us: f64,
+    #[serde(flatten)]
+    pub node: EstimatorStats,
+    #[serde(flatten)]
+    pub memory: Memory,
+}
+
+/// `planner.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlannerServiceStats {
+    #[serde(default)]
+    pub in_process: bool,
+    #[serde(default)]
+    pub ended: String,
+    pub estimates_received: u64,
+    pub estimate_seq_gaps: u64,
+    pub faults_applied: u64,
+    pub mean_compute_us: f64,
+    #[serde(flatten)]
+    pub node: PlannerStats,
+    #[serde(flatten)]
+    pub memory: Memory,
+}
+
+/// `controller.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ControllerServiceStats {
+    #[serde(default)]
+    pub in_process: bool,
+    #[serde(default)]
+    pub ended: String,
+    pub sensors_received: u64,
+    pub sensors_seq_gaps: u64,
+    pub setpoints_received: u64,
+    pub setpoint_seq_gaps: u64,
+    pub faults_applied: u64,
+    pub mean_compute_us: f64,
+    #[serde(flatten)]
+    pub node: ControllerStats,
+    #[serde(flatten)]
+    pub memory: Memory,
+}
+
+/// Samples the viewer did not get, by topic (before its first read and between reads), and
+/// samples its logging thread dropped (`log_queue`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "PascalCase")]
+pub struct ViewerDrops {
+    pub truth: u64,
+    pub estimate: u64,
+    pub setpoint: u64,
+    pub command: u64,
+    pub telemetry: u64,
+    #[serde(rename = "log_queue")]
+    pub log_queue: u64,
+}
+
+/// `viewer.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ViewerStats {
+    #[serde(default)]
+    pub ended: String,
+    /// Its `--viewer` sink.
+    pub mode: String,
+    pub truth_received: u64,
+    /// Lockstep re-sends of a tick already drawn.
+    pub repeated_ticks_skipped: u64,
+    pub dropped: ViewerDrops,
+    /// rerun log calls made, when the viewer counted them.
+    pub log_calls: Option<u64>,
+    /// `save`: the recording files written.
+    pub recording_files: Option<u32>,
+    #[serde(flatten)]
+    pub memory: Memory,
+}
+
+/// A stats file, by the role that writes it.
+pub trait StatsFile: Serialize + DeserializeOwned {
+    const ROLE: Role;
+}
+
+impl StatsFile for PhysicsStats {
+    const ROLE: Role = Role::Physics;
+}
+impl StatsFile for EstimatorServiceStats {
+    const ROLE: Role = Role::Estimator;
+}
+impl StatsFile for PlannerServiceStats {
+    const ROLE: Role = Role::Planner;
+}
+impl StatsFile for ControllerServiceStats {
+    const ROLE: Role = Role::Controller;
+}
+impl StatsFile for ViewerStats {
+    const ROLE: Role = Role::Viewer;
+}
+
+/// `dir/<role>.stats.json`.
+pub fn path<T: StatsFile>(dir: &Path) -> PathBuf {
+    dir.join(format!("{}.stats.json", T::ROLE))
+}
+
+/// Why a stats file could not be read or written.
+#[derive(Debug, thiserror::Error)]
+pub enum StatsError {
+    #[error("cannot write {}: {source}", path.display())]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("cannot read {}: {source}", path.display())]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("{}: not a {role} stats file: {source}", path.display())]
+    Malformed { path: PathBuf, role: Role, source: serde_json::Error },
+}
+
+/// Write `stats` to `dir/<role>.stats.json` (pretty JSON, one trailing newline).
+pub fn write<T: StatsFile>(dir: &Path, stats: &T) -> Result<(), StatsError> {
+    let path = path::<T>(dir);
+    let text = serde_json::to_string_pretty(stats).expect("stats are plain numbers and strings") + "\n";
+    std::fs::write(&path, text).map_err(|source| StatsError::Write { path, source })
+}
+
+/// Read `dir/<role>.stats.json`: `None` when the service wrote none (it never started, or died).
+pub fn read<T: StatsFile>(dir: &Path) -> Result<Option<T>, StatsError> {
+    let path = path::<T>(dir);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => return Err(StatsError::Read { path, source }),
+    };
+    serde_json::from_str(&text).map(Some).map_err(|source| StatsError::Malformed { path, role: T::ROLE, source })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_stats_file_reads_back_what_was_written_and_a_cut_one_is_named() {
+        let dir = std::env::temp_dir().join(format!("quadvtc-stats-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut s = ControllerServiceStats { sensors_received: 10_000, mean_compute_us: 2.5, ..Default::default() };
+        s.node.safe_reaction_ticks = Some(3);
+        s.memory.rss_peak_kib = 9000;
+        write(&dir, &s).unwrap();
+        assert_eq!(read::<ControllerServiceStats>(&dir).unwrap(), Some(s.clone()));
+        // Flat: the node's counters sit beside the service's.
+        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("controller.stats.json")).unwrap()).unwrap();
+        assert_eq!((v["safe_reaction_ticks"].as_u64(), v["rss_peak_kib"].as_u64()), (Some(3), Some(9000)));
+        assert_eq!(read::<PlannerServiceStats>(&dir).unwrap(), None);
+        let text = std::fs::read_to_string(dir.join("controller.stats.json")).unwrap();
+        std::fs::write(dir.join("controller.stats.json"), &text[..text.len() / 2]).unwrap();
+        let e = read::<ControllerServiceStats>(&dir).unwrap_err().to_string();
+        assert!(e.contains("controller.stats.json: not a controller stats file"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
