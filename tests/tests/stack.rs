@@ -39,7 +39,7 @@ fn process_alive(pid: u64) -> bool {
         && std::fs::read_to_string(format!("/proc/{pid}/stat")).map(|s| !s.contains(") Z ")).unwrap_or(false)
 }
 
-/// Issue 3's 19 keys, and issue 6's `safe_mode`.
+/// The keys every summary.json has.
 const KEYS: [&str; 20] = [
     "controller", "clock", "duration_s", "sim_ticks", "fell", "pitch_p2p_deg", "roll_p2p_deg", "yaw_drift_deg", "pitch_max_abs_deg",
     "roll_max_abs_deg", "travel_m", "ideal_travel_m", "estimator_attitude_rmse_deg", "latency_us", "missed_ticks", "seq_gaps", "wall_s",

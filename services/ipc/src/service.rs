@@ -53,7 +53,14 @@ pub fn run_with<E: Args + FromArgMatches>(role: Role, about: &'static str, body:
     let parsed = ServiceArgs::from_arg_matches(&matches).and_then(|a| Ok((a, E::from_arg_matches(&matches)?)));
     let (args, extra) = parsed.unwrap_or_else(|e| e.exit());
     init_logging();
-    let span = tracing::info_span!("", service = role.name());
+    // Span names are static: one per role, so every line starts with the service's name.
+    let span = match role {
+        Role::Physics => tracing::info_span!("physics"),
+        Role::Estimator => tracing::info_span!("estimator"),
+        Role::Planner => tracing::info_span!("planner"),
+        Role::Controller => tracing::info_span!("controller"),
+        Role::Viewer => tracing::info_span!("viewer"),
+    };
     let _entered = span.enter();
     if let Err(e) = Service::start(role, args).and_then(|service| body(service, extra)) {
         tracing::error!("{e:#}");
