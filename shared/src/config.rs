@@ -88,7 +88,14 @@ struct RawControl {
     safe_kd: [f64; 3],
     watchdog_ticks: u32,
     recovery_blend_s: f64,
+    /// Share of the weight the stance legs carry by feed-forward (`shared/src/stance_load.rs`).
+    #[serde(default = "default_stance_load")]
+    stance_load: f64,
     posture: RawPosture,
+}
+
+fn default_stance_load() -> f64 {
+    0.0
 }
 
 #[derive(Debug, Deserialize)]
@@ -193,6 +200,9 @@ pub struct Config {
     /// After an outage, the time over which the controller blends its set-point in from where
     /// the joints are, s (0: no blend). At most the start-up time.
     pub recovery_blend: f64,
+    /// Share of the robot's weight the stance legs' joints carry by feed-forward (`τ = −Jᵀ·F`),
+    /// added to the PD law of both controllers; 0: eq. 34 alone.
+    pub stance_load: f64,
     /// Posture control (VTC only).
     pub posture: crate::planner::PostureGains,
     pub estimator: crate::estimator::EstimatorGains,
@@ -332,6 +342,7 @@ impl Config {
             return Err(c.error("control.watchdog_ticks", format!("value {watchdog_ticks} is outside the allowed range [1, 10000] ticks")));
         }
         let recovery_blend = c.range("control.recovery_blend_s", raw.control.recovery_blend_s, 0.0, 60.0, "s")?;
+        let stance_load = c.range("control.stance_load", raw.control.stance_load, 0.0, 1.5, "(share of the robot's weight)")?;
         if recovery_blend > startup {
             return Err(c.error(
                 "control.recovery_blend_s",
@@ -395,6 +406,7 @@ impl Config {
             safe_kd,
             watchdog_ticks,
             recovery_blend,
+            stance_load,
             posture,
             estimator,
             sensors,

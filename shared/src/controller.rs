@@ -22,16 +22,18 @@ impl Controller {
         Controller { gains, safe_kd, non_finite_ticks: 0 }
     }
 
-    /// Torques (N·m, URDF convention) for measured `q`, `rate` and set-points `q_d`, `rate_d`,
-    /// and whether they are the safe damping torque (an input was not finite).
+    /// Torques (N·m, URDF convention) for measured `q`, `rate`, set-points `q_d`, `rate_d` and
+    /// the stance-load feed-forward `torque_ff`, and whether they are the safe damping torque (an
+    /// input was not finite).
     pub fn step(
         &mut self,
         q_desired: &[f64; JOINT_COUNT],
         rate_desired: &[f64; JOINT_COUNT],
+        torque_ff: &[f64; JOINT_COUNT],
         q: &[f64; JOINT_COUNT],
         rate: &[f64; JOINT_COUNT],
     ) -> ([f64; JOINT_COUNT], bool) {
-        match virtual_torque(&self.gains, q_desired, rate_desired, q, rate) {
+        match virtual_torque(&self.gains, q_desired, rate_desired, torque_ff, q, rate) {
             Ok(tau) => (tau, false),
             Err(_) => {
                 self.non_finite_ticks += 1;
@@ -170,11 +172,11 @@ mod tests {
         let mut c = Controller::new(VtcGains::per_joint_kind([10.0; 3], [0.1; 3], [2.4; 12]), [0.2; 12]);
         let mut q = [0.0; 12];
         q[2] = f64::NAN;
-        let (tau, safe) = c.step(&[0.1; 12], &[0.0; 12], &q, &[1.0; 12]);
+        let (tau, safe) = c.step(&[0.1; 12], &[0.0; 12], &[0.0; 12], &q, &[1.0; 12]);
         assert!(safe);
         assert!(tau.iter().all(|t| (*t + 0.2).abs() < 1e-12));
         assert_eq!(c.non_finite_ticks, 1);
-        let (tau, safe) = c.step(&[0.1; 12], &[0.0; 12], &[0.0; 12], &[0.0; 12]);
+        let (tau, safe) = c.step(&[0.1; 12], &[0.0; 12], &[0.0; 12], &[0.0; 12], &[0.0; 12]);
         assert!(!safe);
         assert!((tau[0] - 1.0).abs() < 1e-12);
     }

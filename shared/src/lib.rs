@@ -44,6 +44,7 @@ pub mod planner;
 pub mod posture;
 pub mod recovery;
 pub mod rng;
+pub mod stance_load;
 pub mod stats;
 pub mod robot;
 pub mod trajectory;

@@ -173,6 +173,8 @@ pub struct Setpoint {
     pub mode: u32,
     /// Legs the plan has in the air (0/1), lf, rf, lh, rh.
     pub swing: [u8; 4],
+    /// Stance-load feed-forward torques the controller adds to its law, N·m.
+    pub torque_ff: [f64; 12],
 }
 
 /// controller → physics.
@@ -352,6 +354,7 @@ impl Setpoint {
             posture_correction: p.correction,
             mode: if p.walking { Mode::Walk } else { Mode::Stand }.wire(),
             swing: p.swing.map(u8::from),
+            torque_ff: p.torque_ff,
         }
     }
 }

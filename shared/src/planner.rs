@@ -19,6 +19,7 @@ use crate::kinematics::{IkError, JointAngles};
 use crate::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::robot::{LegId, RobotModel};
 use crate::nodes::ControllerKind;
+use crate::stance_load::StanceLoad;
 use crate::trajectory::GaitSchedule;
 use nalgebra::{Rotation3, Vector3};
 
@@ -42,6 +43,8 @@ pub struct Plan {
     pub rate_desired: [f64; 12],
     /// Foot targets in the body frame, m.
     pub foot_targets: [Vector3<f64>; 4],
+    /// Stance-load feed-forward, URDF convention, N·m, leg-major ([`crate::stance_load`]).
+    pub torque_ff: [f64; 12],
     /// Gait phase of the lf leg in [0, 1); 0 during start-up.
     pub phase: f64,
     pub swing: [bool; 4],
@@ -58,6 +61,7 @@ pub struct Planner {
     stance: NominalStance,
     startup: f64,
     gains: PostureGains,
+    load: StanceLoad,
     /// Simulation time at which the current gait began with its start-up stand, s: the time of
     /// the first step (0 in a run from the start; later for a planner restarted mid-run).
     origin: Option<f64>,
@@ -68,8 +72,8 @@ pub struct Planner {
 }
 
 impl Planner {
-    pub fn new(mode: ControllerKind, schedule: GaitSchedule, stance: NominalStance, startup: f64, gains: PostureGains) -> Self {
-        Planner { mode, schedule, stance, startup, gains, origin: None, integral: [0.0; 3], heading: None, last_plan: None }
+    pub fn new(mode: ControllerKind, schedule: GaitSchedule, stance: NominalStance, startup: f64, gains: PostureGains, load: StanceLoad) -> Self {
+        Planner { mode, schedule, stance, startup, gains, load, origin: None, integral: [0.0; 3], heading: None, last_plan: None }
     }
 
     /// Begin the gait again at time `t` (s): the start-up stand, then the trot from its first
@@ -129,6 +133,7 @@ impl Planner {
         let mut q_desired = [0.0; 12];
         let mut rate_desired = [0.0; 12];
         let mut foot_targets = [Vector3::zeros(); 4];
+        let mut q_paper = [JointAngles::zeros(); 4];
         for id in LegId::ALL {
             let leg = robot.leg(id);
             let target = targets[id as usize];
@@ -147,11 +152,14 @@ impl Planner {
                 rate_desired[id as usize * 3 + k] = rate[k];
             }
             foot_targets[id as usize] = leg.frame.point_to_body(&target);
+            q_paper[id as usize] = q;
         }
+        let torque_ff = self.load.torques(robot, &q_paper, &foot_targets, swing.map(|s| !s), &estimate.attitude);
         let plan = Plan {
             q_desired,
             rate_desired,
             foot_targets,
+            torque_ff,
             phase: if walking { self.schedule.leg_phase(LegId::Lf, gait_time) } else { 0.0 },
             swing,
             walking,

@@ -41,6 +41,7 @@ pub enum VtcSignal {
     DesiredRate,
     MeasuredAngle,
     MeasuredRate,
+    FeedForward,
     Gain,
 }
 
@@ -51,6 +52,7 @@ impl VtcSignal {
             VtcSignal::DesiredRate => "desired rate q̇_d",
             VtcSignal::MeasuredAngle => "measured angle q",
             VtcSignal::MeasuredRate => "measured rate q̇",
+            VtcSignal::FeedForward => "feed-forward torque τ_ff",
             VtcSignal::Gain => "gain",
         }
     }
@@ -79,24 +81,28 @@ fn check(values: &[f64; JOINT_COUNT], signal: VtcSignal) -> Result<(), NonFinite
     }
 }
 
-/// Eq. 34 for every joint, saturated: `τ_i = clamp(K_p,i·(q_d,i − q_i) + K_d,i·(q̇_d,i − q̇_i), ±τ_max,i)`.
+/// Eq. 34 for every joint plus the stance-load feed-forward, saturated:
+/// `τ_i = clamp(K_p,i·(q_d,i − q_i) + K_d,i·(q̇_d,i − q̇_i) + τ_ff,i, ±τ_max,i)` (`τ_ff` = 0 is
+/// the paper's law; see [`crate::stance_load`]).
 ///
 /// The result is always finite: any non-finite input is refused before it can reach a torque.
 pub fn virtual_torque(
     gains: &VtcGains,
     q_desired: &[f64; JOINT_COUNT],
     rate_desired: &[f64; JOINT_COUNT],
+    torque_ff: &[f64; JOINT_COUNT],
     q_measured: &[f64; JOINT_COUNT],
     rate_measured: &[f64; JOINT_COUNT],
 ) -> Result<[f64; JOINT_COUNT], NonFiniteInput> {
     check(q_desired, VtcSignal::DesiredAngle)?;
     check(rate_desired, VtcSignal::DesiredRate)?;
+    check(torque_ff, VtcSignal::FeedForward)?;
     check(q_measured, VtcSignal::MeasuredAngle)?;
     check(rate_measured, VtcSignal::MeasuredRate)?;
     check(&gains.kp, VtcSignal::Gain)?;
     check(&gains.kd, VtcSignal::Gain)?;
     Ok(std::array::from_fn(|i| {
-        let tau = gains.kp[i] * (q_desired[i] - q_measured[i]) + gains.kd[i] * (rate_desired[i] - rate_measured[i]);
+        let tau = gains.kp[i] * (q_desired[i] - q_measured[i]) + gains.kd[i] * (rate_desired[i] - rate_measured[i]) + torque_ff[i];
         tau.clamp(-gains.effort_limit[i], gains.effort_limit[i])
     }))
 }
@@ -124,7 +130,7 @@ mod tests {
         let rate_d = [0.5; JOINT_COUNT];
         let q = [0.0; JOINT_COUNT];
         let rate = [0.25; JOINT_COUNT];
-        let tau = virtual_torque(&g, &q_d, &rate_d, &q, &rate).unwrap();
+        let tau = virtual_torque(&g, &q_d, &rate_d, &[0.0; JOINT_COUNT], &q, &rate).unwrap();
         for (i, t) in tau.iter().enumerate() {
             let expected = g.kp[i] * 0.01 * i as f64 + g.kd[i] * 0.25;
             assert!((t - expected.min(2.4)).abs() < 1e-15, "joint {i}: {t} vs {expected}");
@@ -138,9 +144,9 @@ mod tests {
         let g = gains();
         let big = [1.0; JOINT_COUNT];
         let zero = [0.0; JOINT_COUNT];
-        let tau = virtual_torque(&g, &big, &zero, &zero, &zero).unwrap();
+        let tau = virtual_torque(&g, &big, &zero, &zero, &zero, &zero).unwrap();
         assert!(tau.iter().all(|&t| t == 2.4));
-        let tau = virtual_torque(&g, &zero, &zero, &big, &zero).unwrap();
+        let tau = virtual_torque(&g, &zero, &zero, &zero, &big, &zero).unwrap();
         assert!(tau.iter().all(|&t| t == -2.4));
     }
 
@@ -150,15 +156,15 @@ mod tests {
         let zero = [0.0; JOINT_COUNT];
         let mut bad = zero;
         bad[7] = f64::NAN;
-        let e = virtual_torque(&g, &zero, &zero, &bad, &zero).unwrap_err();
+        let e = virtual_torque(&g, &zero, &zero, &zero, &bad, &zero).unwrap_err();
         assert_eq!((e.signal, e.joint), (VtcSignal::MeasuredAngle, 7));
         bad[7] = f64::INFINITY;
-        let e = virtual_torque(&g, &zero, &bad, &zero, &zero).unwrap_err();
+        let e = virtual_torque(&g, &zero, &bad, &zero, &zero, &zero).unwrap_err();
         assert_eq!((e.signal, e.joint), (VtcSignal::DesiredRate, 7));
         assert!(e.to_string().contains("joint 7"));
         let mut bad_gains = g;
         bad_gains.kp[0] = f64::NAN;
-        assert_eq!(virtual_torque(&bad_gains, &zero, &zero, &zero, &zero).unwrap_err().signal, VtcSignal::Gain);
+        assert_eq!(virtual_torque(&bad_gains, &zero, &zero, &zero, &zero, &zero).unwrap_err().signal, VtcSignal::Gain);
     }
 
     #[test]

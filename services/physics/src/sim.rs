@@ -427,7 +427,7 @@ mod tests {
         let gains = VtcGains::per_joint_kind([20.0; 3], [0.3; 3], [2.4; JOINT_COUNT]);
         for _ in 0..2000 {
             let t = sim.truth();
-            let tau = virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates).unwrap();
+            let tau = virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates).unwrap();
             sim.step(&tau);
         }
         let t = sim.truth();

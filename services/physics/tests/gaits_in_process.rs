@@ -98,3 +98,22 @@ fn a_pace_and_a_walk_from_the_config_lift_their_legs_in_their_pattern() {
     }
 }
 
+
+
+/// The stance-load feed-forward carries the body: under the PD law alone the trotting body
+/// sags below its planned height until the joints' position errors hold its weight; with the
+/// feed-forward carrying the weight the sag is at most half as deep.
+#[test]
+fn the_stance_load_feed_forward_carries_the_body() {
+    let mean_sag = |stance_load: f64| {
+        let (mut config, robot) = shipped_with(GaitPattern::Trot, 0.5, 3.0);
+        config.stance_load = stance_load;
+        let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
+        let planned = config.body_height + robot.legs[0].foot_radius;
+        let walking: Vec<f64> = record.truth.iter().filter(|t| t.time >= config.startup + 0.5).map(|t| planned - t.body_position.z).collect();
+        walking.iter().sum::<f64>() / walking.len() as f64
+    };
+    let (without, with) = (mean_sag(0.0), mean_sag(1.0));
+    println!("mean sag below the planned height: PD alone {:.2} mm, with the feed-forward {:.2} mm", without * 1e3, with * 1e3);
+    assert!(without > 0.0 && with.abs() <= 0.5 * without, "sag {without} m without, {with} m with");
+}

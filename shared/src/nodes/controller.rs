@@ -192,7 +192,7 @@ impl ControllerNode {
                 p.q_desired = q_desired;
                 p.rate_desired = rate_desired;
                 corrupt(t, &mut p);
-                self.controller.step(&p.q_desired, &p.rate_desired, &sensors.joint_angles, &sensors.joint_rates)
+                self.controller.step(&p.q_desired, &p.rate_desired, &p.torque_ff, &sensors.joint_angles, &sensors.joint_rates)
             }
             None => {
                 self.stats.watchdog_safe_ticks += 1;
@@ -292,7 +292,7 @@ mod tests {
         assert_eq!(c.mode, Mode::Walk.wire());
         // kp·Δq − kd·q̇ on the hip-pitch joint (eq. 32–34), same as the law stepped alone.
         let mut law = node.controller;
-        let (expected, _) = law.step(&q_d, &[0.0; 12], &Q, &[0.1; 12]);
+        let (expected, _) = law.step(&q_d, &[0.0; 12], &[0.0; 12], &Q, &[0.1; 12]);
         assert_eq!(c.torques, expected);
         assert!(c.torques[1] > 0.0);
         node.sensors(sensors(0, Q));
@@ -374,7 +374,7 @@ mod tests {
         let (out, _) = step(&mut node, 500 * MS);
         // At the blend's start the set-point is where the joints are: no pull towards `far`.
         let mut law = node.controller;
-        let (at_the_joints, _) = law.step(&Q, &[0.0; 12], &Q, &[0.1; 12]);
+        let (at_the_joints, _) = law.step(&Q, &[0.0; 12], &[0.0; 12], &Q, &[0.1; 12]);
         for (got, want) in out[0].command.torques.iter().zip(&at_the_joints) {
             assert!((got - want).abs() < 1e-6, "{:?} against {at_the_joints:?}", out[0].command.torques);
         }

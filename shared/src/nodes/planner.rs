@@ -14,9 +14,10 @@ use crate::kinematics::IkError;
 use crate::messages::{Command, Estimate, Mode, Setpoint};
 use crate::planner::Planner;
 use crate::nodes::ControllerKind;
-use crate::posture::NominalStance;
+use crate::posture::{joint_targets, NominalStance};
 use crate::recovery::{GaitAction, GaitSupervisor};
 use crate::robot::RobotModel;
+use crate::stance_load::StanceLoad;
 
 /// The answer to one Estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -86,9 +87,14 @@ pub struct PlannerNode {
 impl PlannerNode {
     pub fn new(config: &Config, robot: &RobotModel, mode: ControllerKind) -> Self {
         let stance = NominalStance::below_hips(robot, config.body_height);
+        // The centre of mass at the nominal stance (an unreachable stance fails at the first plan).
+        let q0 = joint_targets(robot, stance.body_height, &nalgebra::Rotation3::identity(), &stance.feet)
+            .map(|q| std::array::from_fn(|i| robot.legs[i / 3].urdf_from_paper(&q[i / 3])[i % 3]))
+            .unwrap_or([0.0; 12]);
+        let load = StanceLoad::new(robot, &q0, config.stance_load);
         PlannerNode {
             robot: robot.clone(),
-            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture),
+            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load),
             supervisor: GaitSupervisor::new(),
             dt: 1.0 / config.control_rate,
             last_answer: LastAnswer::default(),

@@ -107,3 +107,20 @@ pub fn resolve_mesh_path(filename: &str, urdf_dir: &Path) -> Option<PathBuf> {
         Some(urdf_dir.join(filename))
     }
 }
+
+impl RobotModel {
+    /// The whole robot's centre of mass in the body frame at the URDF joint angles `q_urdf`
+    /// (rad, leg-major), m: every link's mass at its inertial origin.
+    pub fn center_of_mass(&self, q_urdf: &[f64; 12]) -> Vector3<f64> {
+        let poses: BTreeMap<String, Isometry3<f64>> = self.link_poses(&Isometry3::identity(), q_urdf).into_iter().collect();
+        let (mut moment, mut mass) = (Vector3::zeros(), 0.0);
+        for link in &self.urdf.links {
+            let m = link.inertial.mass.value;
+            if let Some(pose) = poses.get(&link.name) {
+                moment += (pose * pose_to_isometry(&link.inertial.origin)).translation.vector * m;
+                mass += m;
+            }
+        }
+        if mass > 0.0 { moment / mass } else { Vector3::zeros() }
+    }
+}
