@@ -16,7 +16,7 @@ use std::io::Write;
 use std::time::Instant;
 
 pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
-    let ResolvedRun { launch, config, robot, clock, controller, duration, viewer, dir, .. } = resolve(request, None, None, "-in-process")?;
+    let ResolvedRun { launch, config, sources, robot, clock, controller, duration, viewer, dir, .. } = resolve(request, None, None, "-in-process")?;
     if clock != Clock::Lockstep {
         bail!("--in-process steps the nodes one after the other: it runs the lockstep clock only (got {clock}; pass --clock lockstep)");
     }
@@ -48,7 +48,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     stats::write(&dir, &EstimatorServiceStats { in_process: true, node: *stack.estimator.stats(), ..Default::default() })?;
     stats::write(&dir, &PlannerServiceStats { in_process: true, node: *stack.planner.stats(), ..Default::default() })?;
     stats::write(&dir, &ControllerServiceStats { in_process: true, node: *stack.controller.stats(), ..Default::default() })?;
-    let mut summary = summarise(&dir, &config, &robot, controller, Clock::Lockstep, duration, wall_s, &[])?;
+    let mut summary = summarise(&dir, &config, &sources, &robot, controller, Clock::Lockstep, duration, wall_s, &[])?;
     if let Some(s) = summary.as_object_mut() {
         s.insert("in_process".into(), serde_json::json!(true));
     }

@@ -6,6 +6,8 @@ use crate::run::{timestamp, RunRequest};
 use anyhow::{anyhow, bail, Context, Result};
 use quadvtc_ipc::faults::{check_faults, Fault};
 use quadvtc_shared::config::{describe_toml_error, Config};
+use quadvtc_shared::derived::{self, DerivedConfig, Source};
+use std::collections::BTreeMap;
 use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
 use quadvtc_shared::robot::RobotModel;
 use serde::Deserialize;
@@ -148,7 +150,10 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
 /// starts: a bad config or URDF leaves no process behind.
 pub struct ResolvedRun {
     pub launch: LaunchFile,
+    /// `RUN_DIR/config.toml`: the configuration the services read.
     pub config_path: PathBuf,
+    /// Where each of its values came from.
+    pub sources: BTreeMap<String, Source>,
     pub config: Config,
     pub robot: RobotModel,
     pub clock: Clock,
@@ -163,8 +168,29 @@ pub struct ResolvedRun {
 /// directory named by default ends in `dir_suffix` (e.g. `-in-process`).
 pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Option<PathBuf>, dir_suffix: &str) -> Result<ResolvedRun> {
     let launch = load_launch_file(&request.launch)?;
-    let config_path = request.launch.parent().unwrap_or(Path::new(".")).join(&launch.config);
-    let config = Config::load(&config_path)?;
+    let launch_config = request.launch.parent().unwrap_or(Path::new(".")).join(&launch.config);
+    // The configuration, checked before anything starts: the launch file's, or one derived from
+    // the user's URDF with their file over it.
+    let document = match (&request.urdf, &request.config) {
+        (None, None) => None,
+        (urdf, file) => {
+            let urdf = match (urdf, file) {
+                (Some(u), _) => u.clone(),
+                (None, Some(f)) => derived::urdf_named_by(f)?.unwrap_or(Config::load(&launch_config)?.urdf),
+                (None, None) => unreachable!(),
+            };
+            let base = DerivedConfig::for_urdf(&urdf)?;
+            Some(match file {
+                Some(f) => base.with_file(f)?,
+                None => base,
+            })
+        }
+    };
+    let config = match (&document, &request.config) {
+        (Some(d), Some(file)) => d.load(file)?,
+        (Some(d), None) => d.load(&d.urdf())?,
+        (None, _) => Config::load(&launch_config)?,
+    };
     let robot = RobotModel::from_urdf_file(&config.urdf)?;
     let clock = request.clock.unwrap_or(launch.clock);
     let controller = controller.or(request.controller).unwrap_or(launch.controller);
@@ -175,8 +201,18 @@ pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Op
     let viewer = request.viewer.clone().unwrap_or_else(|| launch.viewer.clone());
     let dir = dir.or_else(|| request.out.clone()).unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-{controller}{dir_suffix}", timestamp())));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
-    Ok(ResolvedRun { launch, config_path, config, robot, clock, controller, duration, viewer, dir })
+    // The run directory keeps the configuration the services read (its URDF path absolute).
+    let config_path = dir.join("config.toml");
+    let (config, sources) = match document {
+        Some(d) => (d.write_and_load(&config_path)?, d.sources),
+        None => {
+            let d = DerivedConfig::from_file(&launch_config)?;
+            (d.write_and_load(&config_path)?, d.sources)
+        }
+    };
+    Ok(ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer, dir })
 }
+
 
 /// The CPUs this launcher may run on (its affinity mask), ascending.
 pub fn launcher_cpus() -> Vec<usize> {

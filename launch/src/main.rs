@@ -133,10 +133,16 @@ enum Command {
         /// Launch file: processes, config, clock, duration
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
-        /// Controller [default: the launch file's]
-        /// vtc or olc [default: the launch file's]
+        /// Controller: vtc or olc [default: the launch file's]
         #[arg(long)]
         controller: Option<quadvtc_ipc::ControllerKind>,
+        /// Your robot: every robot-dependent setting derived from this URDF (see `quadvtc init`)
+        /// instead of the launch file's config
+        #[arg(long, value_name = "PATH")]
+        urdf: Option<PathBuf>,
+        /// A config file over the derived one; it may hold only what it changes
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
         /// Clock: lockstep or realtime [default: the launch file's]
         #[arg(long)]
         clock: Option<quadvtc_ipc::Clock>,
@@ -230,6 +236,17 @@ enum Command {
         #[command(flatten)]
         robot: RobotArgs,
     },
+    /// Write the configuration derived from a URDF, commented, for you to edit: stance height,
+    /// step, period and gains scaled from the robot's legs and mass, the rest the defaults.
+    /// `quadvtc run --config FILE` with it unchanged runs exactly what `--urdf PATH` runs.
+    Init {
+        /// The robot
+        #[arg(long, value_name = "PATH")]
+        urdf: PathBuf,
+        /// Where to write the config (refused if it exists)
+        #[arg(long, value_name = "FILE")]
+        out: PathBuf,
+    },
 }
 
 fn parse_leg(text: &str) -> Result<LegId, String> {
@@ -309,8 +326,9 @@ fn run(cli: Cli) -> Result<()> {
             let socket = if socket.is_empty() { ipc_bench::default_socket().display().to_string() } else { socket };
             ipc_bench::peer(&transport, size, count, &run_id, &socket)
         }
-        Command::Run { launch, controller, clock, duration, out, compare, viewer, in_process } => {
-            let request = run::RunRequest { controller, clock, duration, out, viewer, ..run::RunRequest::new(&launch.unwrap_or_else(|| default_asset("launch/trot.toml"))) };
+        Command::Init { urdf, out } => init(&urdf, &out),
+        Command::Run { launch, controller, urdf, config, clock, duration, out, compare, viewer, in_process } => {
+            let request = run::RunRequest { controller, clock, duration, out, viewer, urdf, config, ..run::RunRequest::new(&launch.unwrap_or_else(|| default_asset("launch/trot.toml"))) };
             if in_process {
                 let result = in_process::run_in_process(&request)?;
                 print_summary(&result.summary);
@@ -320,6 +338,25 @@ fn run(cli: Cli) -> Result<()> {
             run_stack(&request, compare)
         }
     }
+}
+
+/// `quadvtc init`: the derived configuration of `urdf`, written to `out`, and what was derived.
+fn init(urdf: &Path, out: &Path) -> Result<()> {
+    if out.exists() {
+        anyhow::bail!("{}: exists; init does not overwrite a config (remove it or pick another --out)", out.display());
+    }
+    let derived = quadvtc_shared::derived::DerivedConfig::for_urdf(urdf)?;
+    let header = format!(
+        "# quadvtc configuration for {}, written by `quadvtc init`.\n# Values marked \"from the URDF\" were derived from the robot (docs: shared/src/derived.rs); edit any\n# of them. A config file may also hold only what it changes.\n\n",
+        urdf.display()
+    );
+    let text = header + &derived.text();
+    // Checked before it is written: what init writes, run loads.
+    derived.load(out)?;
+    std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
+    let from_urdf: Vec<&String> = derived.sources.iter().filter(|(_, s)| **s == quadvtc_shared::derived::Source::Urdf).map(|(k, _)| k).collect();
+    eprintln!("quadvtc init: wrote {}; derived from the URDF: {}", out.display(), from_urdf.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", "));
+    Ok(())
 }
 
 fn finite3(values: &[f64], what: &str) -> Result<Vector3<f64>> {

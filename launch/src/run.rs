@@ -28,12 +28,17 @@ pub struct RunRequest {
     pub viewer: Option<ViewerMode>,
     /// Sample every process's resident memory this often into RUN_DIR/rss.csv (the soak).
     pub rss_every: Option<Duration>,
+    /// A robot of the user's: the config derived from it (`quadvtc_shared::derived`) replaces
+    /// the launch file's.
+    pub urdf: Option<PathBuf>,
+    /// A config file over the derived one (it may hold only what it changes).
+    pub config: Option<PathBuf>,
 }
 
 impl RunRequest {
     /// A request for `launch` with everything else from the launch file.
     pub fn new(launch: &Path) -> Self {
-        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None }
+        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None }
     }
 }
 
@@ -241,7 +246,7 @@ pub fn run_once(
     // The services' stop flag: iceoryx2, which the launcher uses too, would otherwise put its own
     // handlers over a launcher's.
     quadvtc_ipc::watch_stop_signals();
-    let ResolvedRun { launch, config_path, config, robot, clock, controller, duration, viewer: viewer_mode, dir } = resolve(request, controller_override, dir_override, "")?;
+    let ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer: viewer_mode, dir } = resolve(request, controller_override, dir_override, "")?;
     let is_viewer = |p: &ProcessSpec| p.name == Role::Viewer;
     let specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
     let viewers = specs.iter().filter(|p| is_viewer(p)).count();
@@ -454,7 +459,7 @@ pub fn run_once(
     let resources_left = run_resources_left(&run_id);
     eprintln!("quadvtc run: removed {} iceoryx2 file(s) of run {run_id}; {} left", resources_removed.len(), resources_left.len());
 
-    let summary = match summarise(&dir, &config, &robot, controller, clock, duration, wall_s, &outcomes) {
+    let summary = match summarise(&dir, &config, &sources, &robot, controller, clock, duration, wall_s, &outcomes) {
         Ok(s) => s,
         Err(e) if !failures.is_empty() => bail!("{}; and no summary: {e:#}", failures.join("; ")),
         Err(e) => return Err(e),

@@ -9,12 +9,15 @@ use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures
 use quadvtc_shared::options::{Clock, ControllerKind};
 use quadvtc_shared::robot::RobotModel;
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
+use quadvtc_shared::derived::Source;
+use std::collections::BTreeMap;
 use std::path::Path;
 
 #[allow(clippy::too_many_arguments)]
 pub fn summarise(
     dir: &Path,
     config: &Config,
+    sources: &BTreeMap<String, Source>,
     robot: &RobotModel,
     controller: ControllerKind,
     clock: Clock,
@@ -74,6 +77,8 @@ pub fn summarise(
         },
         "wall_s": wall_s,
         "realtime_factor": if wall_s > 0.0 { sim_seconds / wall_s } else { 0.0 },
+        // Where each configuration value came from: the URDF, the defaults, or a file.
+        "config_sources": sources,
         "processes": outcomes.iter().map(|o| serde_json::json!({ "name": o.name.name(), "pid": o.pid, "exit_code": o.exit_code })).collect::<Vec<_>>(),
     }))
 }

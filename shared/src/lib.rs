@@ -28,9 +28,11 @@
 //! - [`metrics`]: the summary figures of a run, from ground truth;
 //! - [`options`]: the choices a run is started with (clock, control law, viewer, process role);
 //! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
+//! - [`derived`]: a configuration for any robot, its robot-dependent values derived from the URDF;
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
 
 pub mod config;
+pub mod derived;
 pub mod controller;
 pub mod estimator;
 pub mod frozen_sensor;
