@@ -269,8 +269,8 @@ impl Checker<'_> {
 
     fn gains(&self, field: &str, raw: &RawGains) -> Result<JointGains, ConfigError> {
         Ok(JointGains {
-            kp: self.range3(&format!("{field}.kp"), raw.kp, 0.0, 1000.0, "N·m/rad")?,
-            kd: self.range3(&format!("{field}.kd"), raw.kd, 0.0, 100.0, "N·m·s/rad")?,
+            kp: self.range3(&format!("{field}.kp"), raw.kp, 0.0, 10_000.0, "N·m/rad")?,
+            kd: self.range3(&format!("{field}.kd"), raw.kd, 0.0, 1000.0, "N·m·s/rad")?,
         })
     }
 }
@@ -336,7 +336,7 @@ impl Config {
         let control_rate = c.range("control.rate_hz", raw.control.rate_hz, 100.0, 10_000.0, "Hz")?;
         let vtc = c.gains("control.vtc", &raw.control.vtc)?;
         let olc = c.gains("control.olc", &raw.control.olc)?;
-        let safe_kd = c.range3("control.safe_kd", raw.control.safe_kd, 0.0, 100.0, "N·m·s/rad")?;
+        let safe_kd = c.range3("control.safe_kd", raw.control.safe_kd, 0.0, 1000.0, "N·m·s/rad")?;
         let watchdog_ticks = raw.control.watchdog_ticks;
         if !(1..=10_000).contains(&watchdog_ticks) {
             return Err(c.error("control.watchdog_ticks", format!("value {watchdog_ticks} is outside the allowed range [1, 10000] ticks")));

@@ -5,19 +5,21 @@
 //!
 //! The defaults are the shipped configuration (`assets/quadvtc.toml`, its comments kept, so
 //! `quadvtc init` writes a commented file). The robot-dependent values scale from the shipped
-//! robot (leg `L = L2 + L3` = 0.22 m, mass `m` = 1.885 kg), for which they reproduce its file:
+//! robot (leg `L = L2 + L3` = 0.22 m, mass `m` = 1.885 kg), for which they reproduce its file
+//! but for the damping (the cap below gives 0.243 instead of the tuned 0.3 N·m·s/rad):
 //! - stance height: the paper's check pose (hip 30°, knee −60°), `L·cos 30°`;
 //! - step length and height: 30 mm and 10 mm × `L / 0.22 m`, shrunk until the planned gait
 //!   keeps inside the joint limits (the Monte Carlo feasibility check);
 //! - gait period: 1 s × `√(L / 0.22 m)` (equal Froude number: a dynamically similar gait);
 //! - joint stiffness (both controllers): 20 N·m/rad × `m·L / (1.885 kg · 0.22 m)` (the torque
 //!   that holds the weight grows with both), damping and the safe damping likewise times
-//!   `√(L / 0.22 m)` (the leg's time constant);
+//!   `√(L / 0.22 m)` (the leg's time constant), at most `I/dt` (`I` the lightest joint's
+//!   inertia about its axis, `dt` the control period: what the discrete law holds);
 //! - the posture loop's integral gain: 30/s ÷ `√(L / 0.22 m)` (one gait period's worth);
 //! - the contact threshold of the sensor model: 1 N × `m / 1.885 kg`.
 
 use crate::config::{Config, ConfigError};
-use crate::posture::NominalStance;
+use crate::posture::{joint_targets, NominalStance};
 use crate::robot::RobotModel;
 use crate::trajectory::{GaitSchedule, QuinticGait};
 use std::collections::BTreeMap;
@@ -143,9 +145,19 @@ impl DerivedConfig {
         if !fits {
             return Err(error(&robot.source, "", format!("no trot fits the joint limits at the derived stance height {:.1} mm (leg {:.1} mm): set stance.body_height_mm, gait.step_length_mm and gait.step_height_mm in a config file", body_height * 1e3, leg * 1e3)));
         }
+        // The joints are driven at the control rate: a damping gain above I/dt (I the lightest
+        // joint's inertia about its axis, dt the control period) is past what the discrete law
+        // holds once the torque does not saturate (Solo-12, 1000 N·m in its URDF, shook itself
+        // off the ground within 20 ms at 1.3 I/dt and trotted at 0.65).
+        let dt = 1.0 / 1000.0;
+        let q0 = joint_targets(robot, body_height, &nalgebra::Rotation3::identity(), &stance.feet)
+            .map(|q| std::array::from_fn(|i| robot.legs[i / 3].urdf_from_paper(&q[i / 3])[i % 3]))
+            .unwrap_or([0.0; 12]);
+        let lightest = robot.legs.iter().flat_map(|l| l.joint_names.iter()).map(|j| robot.inertia_about_joint(j, &q0)).fold(f64::INFINITY, f64::min);
+        let damping_cap = if lightest > 0.0 && lightest.is_finite() { lightest / dt } else { f64::INFINITY };
         let stiffness = round3(20.0 * s_m * s_l);
-        let damping = round3(0.3 * s_m * s_l * s_l.sqrt());
-        let safe_damping = round3(0.2 * s_m * s_l * s_l.sqrt());
+        let damping = round3((0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap));
+        let safe_damping = round3((0.2 * s_m * s_l * s_l.sqrt()).min(damping_cap));
         let derived: [(&str, Item); 13] = [
             ("robot.urdf", value(urdf.display().to_string())),
             ("stance.body_height_mm", value((body_height * 1e7).round() / 1e4)),
@@ -242,7 +254,8 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")
     }
 
-    /// The rules reproduce the shipped robot's own file, value for value.
+    /// The rules reproduce the shipped robot's own file, value for value, but for the damping,
+    /// which the discrete-stability cap lowers to its knee's `I/dt`.
     #[test]
     fn the_shipped_robot_gets_its_shipped_configuration() {
         let derived = DerivedConfig::for_urdf(&shipped_urdf()).unwrap();
@@ -250,7 +263,12 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let config = derived.write_and_load(&dir.join("config.toml")).unwrap();
         let shipped = Config::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.toml")).unwrap();
-        assert_eq!(Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), ..config }, shipped);
+        assert_eq!(config.vtc.kd, [0.243; 3]);
+        assert_eq!(config.olc.kd, [0.243; 3]);
+        let mut expected = shipped.clone();
+        expected.vtc.kd = config.vtc.kd;
+        expected.olc.kd = config.olc.kd;
+        assert_eq!(Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), ..config }, expected);
         assert_eq!(derived.sources["stance.body_height_mm"], Source::Urdf);
         assert_eq!(derived.sources["estimator.kp"], Source::Default);
         assert!(derived.text().contains("# Virtual torque control"), "the comments are kept");

@@ -244,10 +244,26 @@ impl Simulation {
                 }
             }
         }
-        if let Some(id) = LegId::ALL.into_iter().find(|&id| feet[id as usize] == ColliderHandle::invalid()) {
-            return Err(BuildError(format!(
-                "leg {id} has no sphere collision below its knee: the physics needs a foot sphere to touch the ground"
-            )));
+        // A foot without a sphere collision (a foot frame with a box, cylinder or mesh, or none)
+        // touches the ground through a sphere at the foot point, sized from that geometry by the
+        // loader or by the config (`robot.foot_radius_mm`).
+        for leg in &robot.legs {
+            if feet[leg.id as usize] != ColliderHandle::invalid() {
+                continue;
+            }
+            if !(leg.foot_radius > 0.0) {
+                return Err(BuildError(format!(
+                    "{}: leg {}: the foot below joint '{}' has no collision geometry the physics can size a contact sphere from (a sphere, box, cylinder, capsule or STL mesh); set robot.foot_radius_mm in the config",
+                    robot.source.display(),
+                    leg.id,
+                    leg.joint_names[2]
+                )));
+            }
+            let (group, offset) = group_of(&leg.link_names[2]);
+            let Some(&(handle, _)) = handles.get(&group) else { continue };
+            let at = offset * Pose::from_translation(Vector::new(leg.foot_in_shank.x as Real, leg.foot_in_shank.y as Real, leg.foot_in_shank.z as Real));
+            let ball = ColliderBuilder::ball(leg.foot_radius as Real).position(at).density(0.0).friction(settings.friction as Real);
+            feet[leg.id as usize] = colliders.insert_with_parent(ball, handle, &mut bodies);
         }
         colliders.insert(ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z)).friction(settings.friction as Real));
 

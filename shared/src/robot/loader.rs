@@ -251,7 +251,7 @@ impl RobotModel {
                         ),
                     ));
                 }
-                let (foot, foot_radius) = Self::find_foot(tree, child, &joint_pose).ok_or_else(|| {
+                let (foot, foot_radius) = Self::find_foot(tree, child, &joint_pose, source.parent().unwrap_or(Path::new("."))).ok_or_else(|| {
                     err(
                         format!("joint '{}'", joint.name),
                         format!(
@@ -297,8 +297,10 @@ impl RobotModel {
         }
     }
 
-    /// The farthest point below the knee: fixed child frames and sphere collision centres, in {B}.
-    fn find_foot(tree: &Tree<'_>, shank: &str, shank_pose: &Isometry3<f64>) -> Option<(Vector3<f64>, f64)> {
+    /// The farthest point below the knee: fixed child frames and sphere collision centres, in {B},
+    /// with the contact radius: a sphere's own; for a foot frame, from its link's collision
+    /// geometry ([`contact_radius`]; 0 when it has none the physics can size).
+    fn find_foot(tree: &Tree<'_>, shank: &str, shank_pose: &Isometry3<f64>, urdf_dir: &Path) -> Option<(Vector3<f64>, f64)> {
         let knee = shank_pose.translation.vector;
         let mut best: Option<(Vector3<f64>, f64)> = None;
         let mut consider = |point: Vector3<f64>, radius: f64| {
@@ -311,7 +313,7 @@ impl RobotModel {
         for (name, pose) in tree.fixed_group(shank) {
             let pose_in_body = shank_pose * pose;
             if name != shank {
-                consider(pose_in_body.translation.vector, 0.0);
+                consider(pose_in_body.translation.vector, tree.links.get(name).map_or(0.0, |l| contact_radius(l, urdf_dir)));
             }
             if let Some(link) = tree.links.get(name) {
                 for collision in &link.collision {
@@ -470,4 +472,23 @@ impl RobotModel {
             list.join(", ")
         )]
     }
+}
+
+/// The radius of a contact sphere for a foot link without a sphere collision: a box's half
+/// smallest side, a cylinder's or capsule's radius, a mesh's half smallest extent (STL files);
+/// 0 when it has no collision geometry of these kinds.
+fn contact_radius(link: &urdf_rs::Link, urdf_dir: &Path) -> f64 {
+    let radius = |g: &urdf_rs::Geometry| -> f64 {
+        match g {
+            urdf_rs::Geometry::Box { size } => size.iter().copied().fold(f64::INFINITY, f64::min) / 2.0,
+            urdf_rs::Geometry::Cylinder { radius, .. } | urdf_rs::Geometry::Capsule { radius, .. } | urdf_rs::Geometry::Sphere { radius } => *radius,
+            urdf_rs::Geometry::Mesh { filename, scale } => {
+                let scale = scale.map_or(Vector3::repeat(1.0), |s| Vector3::new(s[0], s[1], s[2]));
+                resolve_mesh_path(filename, urdf_dir)
+                    .and_then(|p| super::mesh_bounds::stl_bounds(&p, scale))
+                    .map_or(0.0, |(lo, hi)| (hi - lo).min() / 2.0)
+            }
+        }
+    };
+    link.collision.iter().map(|c| radius(&c.geometry)).fold(0.0, f64::max)
 }

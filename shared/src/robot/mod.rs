@@ -18,6 +18,7 @@
 //! cross-check of the D-H fit) and finds mesh files.
 
 mod loader;
+pub mod mesh_bounds;
 pub mod poses;
 mod urdf_lint;
 
