@@ -191,7 +191,7 @@ pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Op
         (Some(d), None) => d.load(&d.urdf())?,
         (None, _) => Config::load(&launch_config)?,
     };
-    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let robot = config.load_robot()?;
     let clock = request.clock.unwrap_or(launch.clock);
     let controller = controller.or(request.controller).unwrap_or(launch.controller);
     let duration = request.duration.or(launch.duration_s).unwrap_or(config.duration);

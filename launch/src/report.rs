@@ -12,7 +12,7 @@ use quadvtc_shared::config::Config;
 use quadvtc_shared::logs::{self, EstimateRecord, TruthRecord};
 use quadvtc_shared::kinematics::{foot_position_in_leg_frame, LegLengths};
 use quadvtc_shared::posture::NominalStance;
-use quadvtc_shared::robot::{LegId, RobotModel};
+use quadvtc_shared::robot::LegId;
 use quadvtc_shared::trajectory::QuinticGait;
 use quadvtc_shared::workspace::{planned_foot_in_body, sample_workspace};
 use std::fmt::Write as _;
@@ -79,7 +79,7 @@ pub fn report(out: &Path, launch: &Path) -> Result<()> {
     let launch_file = crate::launch_file::load_launch_file(launch)?;
     let config_path = launch.parent().unwrap_or(Path::new(".")).join(&launch_file.config);
     let config = Config::load(&config_path)?;
-    let robot = RobotModel::from_urdf_file(&config.urdf)?;
+    let robot = config.load_robot()?;
 
     // Fig. 11: the workspace of the right front leg, with the planned foot path.
     let leg = robot.leg(LegId::Rf);

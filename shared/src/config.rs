@@ -47,6 +47,10 @@ struct RawConfig {
 #[serde(deny_unknown_fields)]
 struct RawRobot {
     urdf: String,
+    /// The contact sphere of feet without a sphere collision, mm (default: sized by the loader
+    /// from the foot's collision geometry).
+    #[serde(default)]
+    foot_radius_mm: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -180,6 +184,9 @@ pub struct Config {
     pub file: PathBuf,
     /// The URDF, resolved relative to the config file.
     pub urdf: PathBuf,
+    /// The contact sphere's radius of feet that have no sphere collision, m (`None`: the
+    /// loader's, from the foot's collision geometry).
+    pub foot_radius: Option<f64>,
     pub gait: QuinticGait,
     /// Which leg swings when.
     pub pattern: GaitPattern,
@@ -292,6 +299,15 @@ pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
 }
 
 impl Config {
+    /// The robot this configuration names, with its settings applied (`robot.foot_radius_mm`).
+    pub fn load_robot(&self) -> Result<crate::robot::RobotModel, crate::robot::RobotError> {
+        let mut robot = crate::robot::RobotModel::from_urdf_file(&self.urdf)?;
+        if let Some(r) = self.foot_radius {
+            robot.set_contact_radius(r);
+        }
+        Ok(robot)
+    }
+
     /// The gait's timing for all four legs.
     pub fn gait_schedule(&self) -> GaitSchedule {
         GaitSchedule { gait: self.gait, pattern: self.pattern }
@@ -392,9 +408,14 @@ impl Config {
         }
         let base = file.parent().unwrap_or(Path::new("."));
         let urdf = base.join(&raw.robot.urdf);
+        let foot_radius = match raw.robot.foot_radius_mm {
+            Some(r) => Some(c.range("robot.foot_radius_mm", r, 0.1, 500.0, "mm")? * 1e-3),
+            None => None,
+        };
         Ok(Config {
             file: file.to_path_buf(),
             urdf,
+            foot_radius,
             gait: QuinticGait { step_length, step_height, period, duty },
             pattern,
             duration,

@@ -29,6 +29,9 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 /// The shipped defaults, with their comments.
 const DEFAULTS: &str = include_str!("../../assets/quadvtc.toml");
 
+/// Fields a file may set that the defaults leave out (they have no default value).
+const OPTIONAL_FIELDS: [&str; 2] = ["robot.foot_radius_mm", "gait.phase_offsets"];
+
 /// The shipped robot the rules scale from.
 const REFERENCE_LEG_M: f64 = 0.22;
 const REFERENCE_MASS_KG: f64 = 1.885;
@@ -198,6 +201,12 @@ impl DerivedConfig {
         let mut values = Vec::new();
         leaves(user.as_table(), "", &mut values);
         for (path, item) in values {
+            if slot(&mut self.document, &path).is_none() && OPTIONAL_FIELDS.contains(&path.as_str()) {
+                let (table, key) = path.rsplit_once('.').expect("optional fields are in a table");
+                if let Some(t) = slot(&mut self.document, table).and_then(|t| t.as_table_like_mut()) {
+                    t.insert(key, value(0));
+                }
+            }
             let Some(target) = slot(&mut self.document, &path) else {
                 return Err(error(file, &path, "unknown field (the fields are those of assets/quadvtc.toml)".into()));
             };

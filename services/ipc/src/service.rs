@@ -77,7 +77,7 @@ fn init_logging() {
 impl Service {
     fn start(role: Role, args: ServiceArgs) -> Result<Service> {
         let config = Config::load(&args.config)?;
-        let robot = RobotModel::from_urdf_file(&config.urdf)?;
+        let robot = config.load_robot()?;
         let faults = args.faults_for(role.name())?;
         let node = open_node(&args.run_id, role.name())?;
         let peer_timeout = Duration::from_secs_f64(args.peer_timeout);

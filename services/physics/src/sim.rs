@@ -160,6 +160,12 @@ impl Simulation {
             let mp = MassProperties::with_inertia_matrix(frame.translation, inertial.mass.value as Real, r * local * r.transpose());
             let entry = group_mass.entry(group.clone()).or_default();
             *entry += mp;
+            // A foot frame's own geometry gives way to its contact sphere (added below): a box or a
+            // mesh corner would otherwise touch the ground first, beside the sphere that measures
+            // the foot's contact.
+            if robot.legs.iter().any(|l| !l.foot_is_sphere && l.foot_link == link.name) {
+                continue;
+            }
             for collision in &link.collision {
                 group_colliders.entry(group.clone()).or_default().push((pose * pose_of(&collision.origin), &collision.geometry));
             }

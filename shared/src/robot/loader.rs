@@ -65,6 +65,8 @@ struct LegChain<'a> {
     /// Foot point in {B}, m, and its sphere radius.
     foot: Vector3<f64>,
     foot_radius: f64,
+    foot_is_sphere: bool,
+    foot_link: String,
     /// The same foot point in the shank link's frame, m.
     foot_in_shank: Vector3<f64>,
 }
@@ -251,7 +253,7 @@ impl RobotModel {
                         ),
                     ));
                 }
-                let (foot, foot_radius) = Self::find_foot(tree, child, &joint_pose, source.parent().unwrap_or(Path::new("."))).ok_or_else(|| {
+                let (foot, foot_radius, foot_is_sphere, foot_link) = Self::find_foot(tree, child, &joint_pose, source.parent().unwrap_or(Path::new("."))).ok_or_else(|| {
                     err(
                         format!("joint '{}'", joint.name),
                         format!(
@@ -266,6 +268,8 @@ impl RobotModel {
                     axes: [axes[0], axes[1], axes[2]],
                     foot,
                     foot_radius,
+                    foot_is_sphere,
+                    foot_link,
                     foot_in_shank: joint_pose.inverse_transform_point(&foot.into()).coords,
                 });
             }
@@ -300,25 +304,25 @@ impl RobotModel {
     /// The farthest point below the knee: fixed child frames and sphere collision centres, in {B},
     /// with the contact radius: a sphere's own; for a foot frame, from its link's collision
     /// geometry ([`contact_radius`]; 0 when it has none the physics can size).
-    fn find_foot(tree: &Tree<'_>, shank: &str, shank_pose: &Isometry3<f64>, urdf_dir: &Path) -> Option<(Vector3<f64>, f64)> {
+    fn find_foot(tree: &Tree<'_>, shank: &str, shank_pose: &Isometry3<f64>, urdf_dir: &Path) -> Option<(Vector3<f64>, f64, bool, String)> {
         let knee = shank_pose.translation.vector;
-        let mut best: Option<(Vector3<f64>, f64)> = None;
-        let mut consider = |point: Vector3<f64>, radius: f64| {
-            let farther = best.is_none_or(|(b, _)| (point - knee).norm() > (b - knee).norm() + FIT_TOLERANCE);
-            let same_point_with_sphere = best.is_some_and(|(b, r)| (point - b).norm() <= FIT_TOLERANCE && r == 0.0);
+        let mut best: Option<(Vector3<f64>, f64, bool, String)> = None;
+        let mut consider = |point: Vector3<f64>, radius: f64, sphere: bool, link: &str| {
+            let farther = best.as_ref().is_none_or(|(b, ..)| (point - knee).norm() > (b - knee).norm() + FIT_TOLERANCE);
+            let same_point_with_sphere = sphere && best.as_ref().is_some_and(|(b, _, s, _)| (point - b).norm() <= FIT_TOLERANCE && !s);
             if farther || same_point_with_sphere {
-                best = Some((point, radius));
+                best = Some((point, radius, sphere, link.to_string()));
             }
         };
         for (name, pose) in tree.fixed_group(shank) {
             let pose_in_body = shank_pose * pose;
             if name != shank {
-                consider(pose_in_body.translation.vector, tree.links.get(name).map_or(0.0, |l| contact_radius(l, urdf_dir)));
+                consider(pose_in_body.translation.vector, tree.links.get(name).map_or(0.0, |l| contact_radius(l, urdf_dir)), false, name);
             }
             if let Some(link) = tree.links.get(name) {
                 for collision in &link.collision {
                     if let urdf_rs::Geometry::Sphere { radius } = collision.geometry {
-                        consider((pose_in_body * pose_to_isometry(&collision.origin)).translation.vector, radius);
+                        consider((pose_in_body * pose_to_isometry(&collision.origin)).translation.vector, radius, true, name);
                     }
                 }
             }
@@ -444,6 +448,8 @@ impl RobotModel {
             effort_limit: chain.joints.map(|j| j.limit.effort),
             velocity_limit: chain.joints.map(|j| j.limit.velocity),
             foot_radius: chain.foot_radius,
+            foot_is_sphere: chain.foot_is_sphere,
+            foot_link: chain.foot_link.clone(),
             link_masses: chain.joints.map(|j| tree.group_mass(j.child.link.as_str())),
             foot_in_shank: chain.foot_in_shank,
         })

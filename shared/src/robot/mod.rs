@@ -127,8 +127,13 @@ pub struct LegModel {
     pub effort_limit: [f64; 3],
     /// Velocity limit of each joint from the URDF, rad/s.
     pub velocity_limit: [f64; 3],
-    /// Radius of the foot's contact sphere, m (0 when the foot is a bare frame).
+    /// Radius of the foot's contact sphere, m: a sphere collision's, or one sized from a foot
+    /// frame's collision geometry (0 when it has none the loader can size).
     pub foot_radius: f64,
+    /// Whether the foot is a sphere collision of the URDF (else physics adds the contact sphere).
+    pub foot_is_sphere: bool,
+    /// The link the foot point belongs to (the shank, or a link fixed below it).
+    pub foot_link: String,
     /// Mass moved by each joint (the link and everything fixed to it), kg.
     pub link_masses: [f64; 3],
     /// The foot point in the shank link's frame (the knee's child link), m.
@@ -205,6 +210,15 @@ impl fmt::Display for RobotError {
 impl std::error::Error for RobotError {}
 
 impl RobotModel {
+    /// Size the contact sphere of every foot without a sphere collision (a foot frame), m.
+    pub fn set_contact_radius(&mut self, radius: f64) {
+        for leg in &mut self.legs {
+            if !leg.foot_is_sphere {
+                leg.foot_radius = radius;
+            }
+        }
+    }
+
     pub fn leg(&self, id: LegId) -> &LegModel {
         &self.legs[id as usize]
     }
