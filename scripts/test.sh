@@ -7,6 +7,7 @@ start=$(date +%s)
 report() { echo "scripts/test.sh: $1 after $(( $(date +%s) - start )) s"; }
 trap 'report "failed"' ERR
 scripts/install-rerun-cli.sh
+scripts/install-robots.sh
 # --all-targets: the binaries are built with the same dependency features as the tests (the
 # dev-dependency proptest turns on getrandom's `std`, which would otherwise rebuild rerun's
 # dependency tree a second time for the test build: +4 min on 2 cores).

@@ -62,3 +62,108 @@ fn a_partial_config_changes_only_what_it_holds() {
     assert!(!out.status.success() && err.contains("partial.toml") && err.contains("gait.step_lenght_mm") && err.contains("unknown field"), "{err}");
     assert!(!dir.join("bad").join("truth.csv").exists(), "nothing ran");
 }
+
+/// A robot of example-robot-data 6.0.0, as `scripts/install-robots.sh` (which `scripts/test.sh`
+/// runs) puts it.
+fn example_robot(path: &str) -> std::path::PathBuf {
+    let p = quadvtc_tests::repo_root().join(".robots/example-robot-data-6.0.0/example-robot-data/robots").join(path);
+    assert!(p.exists(), "{} is missing: run scripts/install-robots.sh (scripts/test.sh does)", p.display());
+    p
+}
+
+const ROBOTS: [(&str, &str); 4] = [
+    ("Go1", "go1_description/urdf/go1.urdf"),
+    ("A1", "a1_description/urdf/a1.urdf"),
+    ("Go2", "go2_description/urdf/go2.urdf"),
+    ("Solo-12", "solo_description/robots/solo12.urdf"),
+];
+
+/// The foot in the body frame by composing the URDF's joints from the foot's link up to the
+/// root (origin, then the rotation about the axis for a movable joint), written here apart from
+/// the loader's D-H fit.
+fn foot_by_urdf(urdf: &urdf_rs::Robot, foot_link: &str, foot_in_link: nalgebra::Vector3<f64>, angles: &std::collections::BTreeMap<&str, f64>) -> nalgebra::Vector3<f64> {
+    use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
+    let mut p = nalgebra::Point3::from(foot_in_link);
+    let mut link = foot_link.to_string();
+    while let Some(j) = urdf.joints.iter().find(|j| j.child.link == link) {
+        let [x, y, z] = *j.origin.xyz;
+        let [r, pi, ya] = *j.origin.rpy;
+        let origin = Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(r, pi, ya));
+        let angle = angles.get(j.name.as_str()).copied().unwrap_or(0.0);
+        let motion = UnitQuaternion::from_axis_angle(&Unit::new_normalize(Vector3::from(*j.axis.xyz)), angle);
+        p = origin * (motion * p);
+        link = j.parent.link.clone();
+    }
+    p.coords
+}
+
+/// Go1, A1, Go2 and Solo-12 load, and the model's forward kinematics (the paper's D-H chain
+/// fitted to each leg) puts every foot where the URDF's own joints do, to 1e-6 mm, for random
+/// joint angles within the limits.
+#[test]
+fn third_party_robots_load_and_their_kinematics_match_their_urdf() {
+    for (name, path) in ROBOTS {
+        let file = example_robot(path);
+        let robot = quadvtc_shared::robot::RobotModel::from_urdf_file(&file).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let urdf = urdf_rs::read_file(&file).unwrap();
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut uniform = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut worst = 0.0f64;
+        for leg in &robot.legs {
+            for _ in 0..200 {
+                // Paper angles within the limits (the URDFs' own limits are sometimes ±10 rad).
+                let q = nalgebra::Vector3::from_fn(|k, _| {
+                    let (lo, hi) = (leg.limits.lower[k].max(-3.0), leg.limits.upper[k].min(3.0));
+                    lo + (hi - lo) * uniform()
+                });
+                let q_urdf = leg.urdf_from_paper(&q);
+                let angles = (0..3).map(|k| (leg.joint_names[k].as_str(), q_urdf[k])).collect();
+                let by_model = leg.foot_position_in_body(&q);
+                let by_urdf = foot_by_urdf(&urdf, &leg.foot_link, leg_foot_in_link(&urdf, leg), &angles);
+                worst = worst.max((by_model - by_urdf).norm());
+            }
+        }
+        println!("{name}: worst foot difference {:.3e} mm", worst * 1e3);
+        assert!(worst * 1e3 < 1e-6, "{name}: the model's foot is {:.3e} mm from the URDF chain's", worst * 1e3);
+    }
+}
+
+/// The foot point in its own link's frame (the loader keeps it in the shank's).
+fn leg_foot_in_link(urdf: &urdf_rs::Robot, leg: &quadvtc_shared::robot::LegModel) -> nalgebra::Vector3<f64> {
+    let mut pose = nalgebra::Isometry3::identity();
+    let mut link = leg.foot_link.clone();
+    // Fixed joints between the shank and the foot's link.
+    while link != leg.link_names[2] {
+        let j = urdf.joints.iter().find(|j| j.child.link == link).expect("the foot link hangs below the shank");
+        let [x, y, z] = *j.origin.xyz;
+        let [r, p, ya] = *j.origin.rpy;
+        pose = nalgebra::Isometry3::from_parts(nalgebra::Translation3::new(x, y, z), nalgebra::UnitQuaternion::from_euler_angles(r, p, ya)) * pose;
+        link = j.parent.link.clone();
+    }
+    (pose.inverse() * nalgebra::Point3::from(leg.foot_in_shank)).coords
+}
+
+/// Go1, A1 and Go2 trot 10 s with nothing but `--urdf`: no fall, the body's attitude within
+/// |pitch| ≤ 3° and |roll| ≤ 2° over the walk, the estimator within 0.5° RMS. (Solo-12's VTC
+/// trot falls with the derived damping, and none of them yet travels 80 % of its ideal
+/// distance: docs/robots.md.)
+#[test]
+fn go1_a1_and_go2_trot_from_their_urdf_alone() {
+    let dir = temp_dir("robots-trot");
+    for (name, path) in &ROBOTS[..3] {
+        let file = example_robot(path);
+        let out_dir = dir.join(name);
+        let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "10", "--urdf", file.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
+        let s = summary(&out_dir);
+        let (pitch, roll, rmse) = (s["pitch_max_abs_deg"].as_f64().unwrap(), s["roll_max_abs_deg"].as_f64().unwrap(), s["estimator_attitude_rmse_deg"].as_f64().unwrap());
+        println!("{name}: pitch {pitch:.2}, roll {roll:.2}, rmse {rmse:.2} deg, travel {} of {} m", s["travel_m"], s["ideal_travel_m"]);
+        assert_eq!(s["fell"], false, "{name}: {s}");
+        assert!(pitch <= 3.0 && roll <= 2.0 && rmse <= 0.5, "{name}: pitch {pitch}, roll {roll}, estimator {rmse} deg");
+    }
+}

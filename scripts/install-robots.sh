@@ -1,0 +1,30 @@
+#!/usr/bin/env bash
+# Installs the third-party robots the tests walk: the URDFs (and foot meshes) of Go1, A1, Go2
+# and Solo-12 from example-robot-data 6.0.0 (PyPI, BSD-3), into .robots/ (not tracked).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+want="6.0.0"
+dest=".robots/example-robot-data-$want"
+if [ -f "$dest/.complete" ]; then
+  echo "example-robot-data $want already in $dest"
+  exit 0
+fi
+tmp="$(mktemp -d)"
+trap 'rm -rf "$tmp"' EXIT
+python3 -m pip download --quiet --no-deps --dest "$tmp" "example-robot-data==$want"
+python3 - "$tmp" "$dest" <<'PY'
+import glob, os, sys, zipfile
+tmp, dest = sys.argv[1], sys.argv[2]
+wheel = glob.glob(os.path.join(tmp, "example_robot_data-*.whl"))[0]
+prefix = "cmeel.prefix/share/example-robot-data/"
+keep = [prefix + f"robots/{name}_description/" for name in ("go1", "a1", "go2", "solo")]
+with zipfile.ZipFile(wheel) as z:
+    members = [m for m in z.namelist() if any(m.startswith(k) for k in keep)]
+    for m in members:
+        target = os.path.join(dest, "example-robot-data", m[len(prefix):])
+        os.makedirs(os.path.dirname(target), exist_ok=True)
+        with z.open(m) as src, open(target, "wb") as out:
+            out.write(src.read())
+print(f"example-robot-data: {len(members)} files into {dest}")
+PY
+touch "$dest/.complete"
