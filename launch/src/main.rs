@@ -8,6 +8,7 @@ mod ipc_bench;
 mod launch_file;
 mod plot;
 mod report;
+mod robot_cmd;
 mod run;
 mod soak;
 mod summary;
@@ -309,7 +310,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Fk { deg, leg, robot } => fk(&deg, &leg, robot.urdf.as_deref()),
         Command::Ik { mm, leg, robot } => ik(&mm, &leg, robot.urdf.as_deref()),
         Command::Workspace { samples, seed, out, leg, config, urdf } => workspace(samples, seed, &out, leg, config, urdf),
-        Command::Robot { robot } => describe_robot(robot.urdf.as_deref()),
+        Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref())?),
         Command::Report { out, launch } => report::report(&out, &launch.unwrap_or_else(|| default_asset("launch/trot.toml"))),
         Command::Bench { only, realtime_duration, repeats, duration, out, launch } => {
             let launch = launch.unwrap_or_else(|| default_asset("launch/trot.toml"));
@@ -326,7 +327,7 @@ fn run(cli: Cli) -> Result<()> {
             let socket = if socket.is_empty() { ipc_bench::default_socket().display().to_string() } else { socket };
             ipc_bench::peer(&transport, size, count, &run_id, &socket)
         }
-        Command::Init { urdf, out } => init(&urdf, &out),
+        Command::Init { urdf, out } => robot_cmd::init(&urdf, &out),
         Command::Run { launch, controller, urdf, config, clock, duration, out, compare, viewer, in_process } => {
             let request = run::RunRequest { controller, clock, duration, out, viewer, urdf, config, ..run::RunRequest::new(&launch.unwrap_or_else(|| default_asset("launch/trot.toml"))) };
             if in_process {
@@ -338,25 +339,6 @@ fn run(cli: Cli) -> Result<()> {
             run_stack(&request, compare)
         }
     }
-}
-
-/// `quadvtc init`: the derived configuration of `urdf`, written to `out`, and what was derived.
-fn init(urdf: &Path, out: &Path) -> Result<()> {
-    if out.exists() {
-        anyhow::bail!("{}: exists; init does not overwrite a config (remove it or pick another --out)", out.display());
-    }
-    let derived = quadvtc_shared::derived::DerivedConfig::for_urdf(urdf)?;
-    let header = format!(
-        "# quadvtc configuration for {}, written by `quadvtc init`.\n# Values marked \"from the URDF\" were derived from the robot (docs: shared/src/derived.rs); edit any\n# of them. A config file may also hold only what it changes.\n\n",
-        urdf.display()
-    );
-    let text = header + &derived.text();
-    // Checked before it is written: what init writes, run loads.
-    derived.load(out)?;
-    std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
-    let from_urdf: Vec<&String> = derived.sources.iter().filter(|(_, s)| **s == quadvtc_shared::derived::Source::Urdf).map(|(k, _)| k).collect();
-    eprintln!("quadvtc init: wrote {}; derived from the URDF: {}", out.display(), from_urdf.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", "));
-    Ok(())
 }
 
 fn finite3(values: &[f64], what: &str) -> Result<Vector3<f64>> {
@@ -503,35 +485,6 @@ fn write_workspace_csv(path: &Path, points: &[Vector3<f64>], leg: &LegModel, see
         writeln!(w, "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}", d.x, d.y, d.z, m.x, m.y, m.z)?;
     }
     w.flush()?;
-    Ok(())
-}
-
-fn describe_robot(urdf: Option<&Path>) -> Result<()> {
-    let robot = load_robot(urdf)?;
-    println!("robot '{}' from {}", robot.name, robot.source.display());
-    println!("  body link '{}': {:.3} kg; total {:.3} kg", robot.root_link, robot.body_mass, robot.total_mass);
-    for leg in &robot.legs {
-        let o = leg.frame.origin * 1e3;
-        println!(
-            "  leg {}: joints {}, {}, {}; L1 {:.2} mm, L2 {:.2} mm, L3 {:.2} mm; leg frame origin ({:.1}, {:.1}, {:.1}) mm, {}",
-            leg.id,
-            leg.joint_names[0],
-            leg.joint_names[1],
-            leg.joint_names[2],
-            leg.lengths.l1 * 1e3,
-            leg.lengths.l2 * 1e3,
-            leg.lengths.l3 * 1e3,
-            o.x,
-            o.y,
-            o.z,
-            if leg.frame.handedness() > 0.0 { "right-handed" } else { "mirrored" }
-        );
-        let (lo, hi) = (leg.limits.lower.map(f64::to_degrees), leg.limits.upper.map(f64::to_degrees));
-        println!(
-            "         paper = sign x urdf angle, signs {:?}; limits (paper) side [{:.1}, {:.1}], hip [{:.1}, {:.1}], knee [{:.1}, {:.1}] deg; effort {:?} N·m; foot radius {:.1} mm",
-            leg.joint_sign, lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, leg.effort_limit, leg.foot_radius * 1e3
-        );
-    }
     Ok(())
 }
 

@@ -1,0 +1,55 @@
+//! The commands about a robot: `quadvtc robot` (what the loader derived from its URDF) and
+//! `quadvtc init` (the configuration derived from it, to edit).
+
+use anyhow::{Context, Result};
+use quadvtc_shared::derived::{DerivedConfig, Source};
+use quadvtc_shared::robot::RobotModel;
+use std::path::Path;
+
+/// `quadvtc robot`: what the loader derived from a URDF.
+pub fn describe(robot: &RobotModel) -> Result<()> {
+    println!("robot '{}' from {}", robot.name, robot.source.display());
+    println!("  body link '{}': {:.3} kg; total {:.3} kg", robot.root_link, robot.body_mass, robot.total_mass);
+    for leg in &robot.legs {
+        let o = leg.frame.origin * 1e3;
+        println!(
+            "  leg {}: joints {}, {}, {}; L1 {:.2} mm, L2 {:.2} mm, L3 {:.2} mm; leg frame origin ({:.1}, {:.1}, {:.1}) mm, {}",
+            leg.id,
+            leg.joint_names[0],
+            leg.joint_names[1],
+            leg.joint_names[2],
+            leg.lengths.l1 * 1e3,
+            leg.lengths.l2 * 1e3,
+            leg.lengths.l3 * 1e3,
+            o.x,
+            o.y,
+            o.z,
+            if leg.frame.handedness() > 0.0 { "right-handed" } else { "mirrored" }
+        );
+        let (lo, hi) = (leg.limits.lower.map(f64::to_degrees), leg.limits.upper.map(f64::to_degrees));
+        println!(
+            "         paper = sign x urdf angle, signs {:?}; limits (paper) side [{:.1}, {:.1}], hip [{:.1}, {:.1}], knee [{:.1}, {:.1}] deg; effort {:?} N·m; foot radius {:.1} mm",
+            leg.joint_sign, lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, leg.effort_limit, leg.foot_radius * 1e3
+        );
+    }
+    Ok(())
+}
+
+/// `quadvtc init`: the derived configuration of `urdf`, written to `out`, and what was derived.
+pub fn init(urdf: &Path, out: &Path) -> Result<()> {
+    if out.exists() {
+        anyhow::bail!("{}: exists; init does not overwrite a config (remove it or pick another --out)", out.display());
+    }
+    let derived = DerivedConfig::for_urdf(urdf)?;
+    let header = format!(
+        "# quadvtc configuration for {}, written by `quadvtc init`.\n# Values marked \"from the URDF\" were derived from the robot (docs: shared/src/derived.rs); edit any\n# of them. A config file may also hold only what it changes.\n\n",
+        urdf.display()
+    );
+    let text = header + &derived.text();
+    // Checked before it is written: what init writes, run loads.
+    derived.load(out)?;
+    std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
+    let from_urdf: Vec<&String> = derived.sources.iter().filter(|(_, s)| **s == Source::Urdf).map(|(k, _)| k).collect();
+    eprintln!("quadvtc init: wrote {}; derived from the URDF: {}", out.display(), from_urdf.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", "));
+    Ok(())
+}
