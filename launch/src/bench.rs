@@ -29,8 +29,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 /// A lockstep run's loop time: physics from its first to its last tick (start-up excluded), s.
-fn stack_wall(launch: &Path, out: &Path, viewer: ViewerMode, duration: f64) -> Result<f64> {
-    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..RunRequest::new(launch) };
+fn stack_wall(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<f64> {
+    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..base.clone() };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("benchmark run failed: {}", result.failures.join("; "));
@@ -39,8 +39,8 @@ fn stack_wall(launch: &Path, out: &Path, viewer: ViewerMode, duration: f64) -> R
 }
 
 /// `quadvtc run --in-process` of the same launch file: its loop time, s.
-fn in_process_wall(launch: &Path, out: &Path, duration: f64) -> Result<f64> {
-    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(ViewerMode::None), ..RunRequest::new(launch) };
+fn in_process_wall(base: &RunRequest, out: &Path, duration: f64) -> Result<f64> {
+    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(ViewerMode::None), ..base.clone() };
     crate::in_process::run_in_process(&request)?;
     Ok(physics_stats(out)?.wall_s)
 }
@@ -49,8 +49,8 @@ fn physics_stats(dir: &Path) -> Result<PhysicsStats> {
     stats::read::<PhysicsStats>(dir)?.ok_or_else(|| anyhow::anyhow!("{}: physics wrote no stats", dir.display()))
 }
 
-fn realtime_run(launch: &Path, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
-    let request = RunRequest { clock: Some(Clock::Realtime), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..RunRequest::new(launch) };
+fn realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
+    let request = RunRequest { clock: Some(Clock::Realtime), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..base.clone() };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("real-time run failed: {}", result.failures.join("; "));
@@ -59,7 +59,7 @@ fn realtime_run(launch: &Path, out: &Path, viewer: ViewerMode, duration: f64) ->
 }
 
 /// Run the benchmarks named in `which` (`ipc`, `single`, `viewer`, `realtime`, or `all`).
-pub fn bench(launch: &Path, out: &Path, which: &str, repeats: usize, duration: f64, realtime_duration: f64) -> Result<()> {
+pub fn bench(base: &RunRequest, out: &Path, which: &str, repeats: usize, duration: f64, realtime_duration: f64) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let mut report = serde_json::Map::new();
     let mut table: Vec<(String, String)> = Vec::new();
@@ -90,8 +90,8 @@ pub fn bench(launch: &Path, out: &Path, which: &str, repeats: usize, duration: f
     if which == "viewer" || all {
         let (mut with, mut without) = (Vec::new(), Vec::new());
         for r in 0..repeats {
-            without.push(stack_wall(launch, &out.join(format!("viewer-none-{r}")), ViewerMode::None, duration)?);
-            with.push(stack_wall(launch, &out.join(format!("viewer-save-{r}")), ViewerMode::Save, duration)?);
+            without.push(stack_wall(base, &out.join(format!("viewer-none-{r}")), ViewerMode::None, duration)?);
+            with.push(stack_wall(base, &out.join(format!("viewer-save-{r}")), ViewerMode::Save, duration)?);
         }
         let (w, wo) = (median(with.clone()), median(without.clone()));
         table.push(("loop wall time, viewer saving (median)".into(), format!("{w:.3} s")));
@@ -106,8 +106,8 @@ pub fn bench(launch: &Path, out: &Path, which: &str, repeats: usize, duration: f
     if which == "single" || all {
         let (mut single, mut multi) = (Vec::new(), Vec::new());
         for r in 0..repeats {
-            single.push(in_process_wall(launch, &out.join(format!("single-{r}")), duration)?);
-            multi.push(stack_wall(launch, &out.join(format!("multi-{r}")), ViewerMode::None, duration)?);
+            single.push(in_process_wall(base, &out.join(format!("single-{r}")), duration)?);
+            multi.push(stack_wall(base, &out.join(format!("multi-{r}")), ViewerMode::None, duration)?);
         }
         let (s, m) = (median(single.clone()), median(multi.clone()));
         // Per-tick compute of each service and memory of each process, from the last run.
@@ -138,10 +138,10 @@ pub fn bench(launch: &Path, out: &Path, which: &str, repeats: usize, duration: f
         );
     }
     if which == "realtime" || all {
-        let layout = crate::launch_file::placement(&crate::launch_file::load_launch_file(launch)?);
+        let layout = crate::launch_file::placement(&crate::launch_file::load_launch_file(&base.launch)?);
         for viewer in [ViewerMode::None, ViewerMode::Save] {
             let dir = out.join(format!("realtime-{viewer}"));
-            let st = realtime_run(launch, &dir, viewer.clone(), realtime_duration)?;
+            let st = realtime_run(base, &dir, viewer.clone(), realtime_duration)?;
             let l = st.latency_us;
             table.push((
                 format!("real time {realtime_duration} s, viewer {viewer} ({layout})"),

@@ -169,28 +169,7 @@ pub struct ResolvedRun {
 pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Option<PathBuf>, dir_suffix: &str) -> Result<ResolvedRun> {
     let launch = load_launch_file(&request.launch)?;
     let launch_config = request.launch.parent().unwrap_or(Path::new(".")).join(&launch.config);
-    // The configuration, checked before anything starts: the launch file's, or one derived from
-    // the user's URDF with their file over it.
-    let document = match (&request.urdf, &request.config) {
-        (None, None) => None,
-        (urdf, file) => {
-            let urdf = match (urdf, file) {
-                (Some(u), _) => u.clone(),
-                (None, Some(f)) => derived::urdf_named_by(f)?.unwrap_or(Config::load(&launch_config)?.urdf),
-                (None, None) => unreachable!(),
-            };
-            let base = DerivedConfig::for_urdf(&urdf)?;
-            Some(match file {
-                Some(f) => base.with_file(f)?,
-                None => base,
-            })
-        }
-    };
-    let config = match (&document, &request.config) {
-        (Some(d), Some(file)) => d.load(file)?,
-        (Some(d), None) => d.load(&d.urdf())?,
-        (None, _) => Config::load(&launch_config)?,
-    };
+    let (document, config) = configuration(request, &launch_config)?;
     let robot = config.load_robot()?;
     let clock = request.clock.unwrap_or(launch.clock);
     let controller = controller.or(request.controller).unwrap_or(launch.controller);
@@ -237,6 +216,42 @@ pub fn check_cpus(cpus: &[usize], available: &[usize]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The run's configuration, checked before anything starts: the launch file's (`launch_config`),
+/// or one derived from the user's URDF with their file over it (then also its document).
+fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<DerivedConfig>, Config)> {
+    let document = if request.urdf.is_none() && request.config.is_none() {
+        None
+    } else {
+        // The robot: the one asked for, else the one the file names, else the launch file's.
+        let urdf = match (&request.urdf, &request.config) {
+            (Some(u), _) => u.clone(),
+            (None, Some(f)) => match derived::urdf_named_by(f)? {
+                Some(u) => u,
+                None => Config::load(launch_config)?.urdf,
+            },
+            (None, None) => Config::load(launch_config)?.urdf,
+        };
+        let base = DerivedConfig::for_urdf(&urdf)?;
+        Some(match &request.config {
+            Some(f) => base.with_file(f)?,
+            None => base,
+        })
+    };
+    let config = match (&document, &request.config) {
+        (Some(d), Some(file)) => d.load(file)?,
+        (Some(d), None) => d.load(&d.urdf())?,
+        (None, _) => Config::load(launch_config)?,
+    };
+    Ok((document, config))
+}
+
+/// The configuration `request` runs with (see [`resolve`]), without making a run directory.
+pub fn resolve_config(request: &RunRequest) -> Result<Config> {
+    let launch = load_launch_file(&request.launch)?;
+    let launch_config = request.launch.parent().unwrap_or(Path::new(".")).join(&launch.config);
+    Ok(configuration(request, &launch_config)?.1)
 }
 
 /// Where a launch file puts its processes, e.g. `physics, estimator, planner, controller on CPU 0;

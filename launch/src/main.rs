@@ -137,13 +137,8 @@ enum Command {
         /// Controller: vtc or olc [default: the launch file's]
         #[arg(long)]
         controller: Option<quadvtc_ipc::ControllerKind>,
-        /// Your robot: every robot-dependent setting derived from this URDF (see `quadvtc init`)
-        /// instead of the launch file's config
-        #[arg(long, value_name = "PATH")]
-        urdf: Option<PathBuf>,
-        /// A config file over the derived one; it may hold only what it changes
-        #[arg(long, value_name = "FILE")]
-        config: Option<PathBuf>,
+        #[command(flatten)]
+        robot: RobotChoice,
         /// Clock: lockstep or realtime [default: the launch file's]
         #[arg(long)]
         clock: Option<quadvtc_ipc::Clock>,
@@ -175,6 +170,8 @@ enum Command {
         /// Launch file [default: launch/trot.toml]
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
+        #[command(flatten)]
+        robot: RobotChoice,
     },
     /// Benchmarks, as ratios measured in the same run: viewer overhead, multiprocess vs single process.
     ///
@@ -198,6 +195,8 @@ enum Command {
         /// Launch file [default: launch/trot.toml]
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
+        #[command(flatten)]
+        robot: RobotChoice,
     },
     /// Soak: the real-time stack with the viewer saving, each process on the CPUs its launch file names, for N minutes.
     ///
@@ -217,6 +216,8 @@ enum Command {
         /// Launch file [default: launch/trot.toml]
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
+        #[command(flatten)]
+        robot: RobotChoice,
     },
     /// The far end of `quadvtc bench --only ipc` (started by it).
     #[command(hide = true)]
@@ -248,6 +249,26 @@ enum Command {
         #[arg(long, value_name = "FILE")]
         out: PathBuf,
     },
+}
+
+/// Whose robot a run walks: the launch file's config, or one derived from a URDF.
+#[derive(clap::Args, Debug, Clone)]
+struct RobotChoice {
+    /// Your robot: every robot-dependent setting derived from this URDF (see `quadvtc init`)
+    /// instead of the launch file's config
+    #[arg(long, value_name = "PATH")]
+    urdf: Option<PathBuf>,
+    /// A config file over the derived one; it may hold only what it changes
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+}
+
+impl RobotChoice {
+    /// A run request for `launch` (default `launch/trot.toml`) with this robot.
+    fn request(self, launch: Option<PathBuf>) -> run::RunRequest {
+        let launch = launch.unwrap_or_else(|| default_asset("launch/trot.toml"));
+        run::RunRequest { urdf: self.urdf, config: self.config, ..run::RunRequest::new(&launch) }
+    }
 }
 
 fn parse_leg(text: &str) -> Result<LegId, String> {
@@ -311,13 +332,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ik { mm, leg, robot } => ik(&mm, &leg, robot.urdf.as_deref()),
         Command::Workspace { samples, seed, out, leg, config, urdf } => workspace(samples, seed, &out, leg, config, urdf),
         Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref())?),
-        Command::Report { out, launch } => report::report(&out, &launch.unwrap_or_else(|| default_asset("launch/trot.toml"))),
-        Command::Bench { only, realtime_duration, repeats, duration, out, launch } => {
-            let launch = launch.unwrap_or_else(|| default_asset("launch/trot.toml"));
-            bench::bench(&launch, &out, &only, repeats, duration, realtime_duration)
-        }
-        Command::Soak { minutes, out, viewer, launch } => {
-            if soak::soak(&launch.unwrap_or_else(|| default_asset("launch/trot.toml")), minutes, &out, &viewer)? {
+        Command::Report { out, launch, robot } => report::report(&out, &robot.request(launch)),
+        Command::Bench { only, realtime_duration, repeats, duration, out, launch, robot } => bench::bench(&robot.request(launch), &out, &only, repeats, duration, realtime_duration),
+        Command::Soak { minutes, out, viewer, launch, robot } => {
+            if soak::soak(&robot.request(launch), minutes, &out, &viewer)? {
                 Ok(())
             } else {
                 anyhow::bail!("the soak failed a criterion; see {}", out.join("soak.md").display())
@@ -328,8 +346,8 @@ fn run(cli: Cli) -> Result<()> {
             ipc_bench::peer(&transport, size, count, &run_id, &socket)
         }
         Command::Init { urdf, out } => robot_cmd::init(&urdf, &out),
-        Command::Run { launch, controller, urdf, config, clock, duration, out, compare, viewer, in_process } => {
-            let request = run::RunRequest { controller, clock, duration, out, viewer, urdf, config, ..run::RunRequest::new(&launch.unwrap_or_else(|| default_asset("launch/trot.toml"))) };
+        Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process } => {
+            let request = run::RunRequest { controller, clock, duration, out, viewer, ..robot.request(launch) };
             if in_process {
                 let result = in_process::run_in_process(&request)?;
                 print_summary(&result.summary);

@@ -8,7 +8,6 @@ use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::Vector3;
 use plotters::style::RGBColor;
 use quadvtc_ipc::ControllerKind;
-use quadvtc_shared::config::Config;
 use quadvtc_shared::logs::{self, EstimateRecord, TruthRecord};
 use quadvtc_shared::kinematics::{foot_position_in_leg_frame, LegLengths};
 use quadvtc_shared::posture::NominalStance;
@@ -74,11 +73,11 @@ fn git_revision() -> String {
         .unwrap_or_else(|| "unknown".into())
 }
 
-pub fn report(out: &Path, launch: &Path) -> Result<()> {
+/// The report of `base`'s runs (its launch file, and its robot when it names one).
+pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let launch_file = crate::launch_file::load_launch_file(launch)?;
-    let config_path = launch.parent().unwrap_or(Path::new(".")).join(&launch_file.config);
-    let config = Config::load(&config_path)?;
+    let launch_file = crate::launch_file::load_launch_file(&base.launch)?;
+    let config = crate::launch_file::resolve_config(base)?;
     let robot = config.load_robot()?;
 
     // Fig. 11: the workspace of the right front leg, with the planned foot path.
@@ -147,7 +146,7 @@ pub fn report(out: &Path, launch: &Path) -> Result<()> {
     eprintln!("report: fig12-15 done");
 
     // The 10-s trot, VTC and OLC, on the four-process stack.
-    let request = RunRequest { viewer: Some(quadvtc_shared::options::ViewerMode::None), ..RunRequest::new(launch) };
+    let request = RunRequest { viewer: Some(quadvtc_shared::options::ViewerMode::None), ..base.clone() };
     let ticks = (launch_file.duration_s.unwrap_or(config.duration) * config.control_rate).round() as u64;
     let runs_dir = out.join("runs");
     let vtc_dir = runs_dir.join("vtc");
@@ -228,7 +227,11 @@ pub fn report(out: &Path, launch: &Path) -> Result<()> {
     let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or(f64::NAN);
     let mut md = String::new();
     writeln!(md, "# quadvtc report\n")?;
-    writeln!(md, "Revision `{}`; launch file `{}`; config `{}`.\n", git_revision(), launch.display(), config_path.display())?;
+    let config_from = match &base.urdf {
+        Some(urdf) => format!("derived from `{}`{}", urdf.display(), base.config.as_ref().map(|c| format!(" with `{}` over it", c.display())).unwrap_or_default()),
+        None => format!("`{}`", config.file.display()),
+    };
+    writeln!(md, "Revision `{}`; launch file `{}`; config {config_from} (each run's `config.toml` beside its summary).\n", git_revision(), base.launch.display())?;
     writeln!(
         md,
         "Run settings: S = {:.0} mm, H = {:.0} mm, T = {} s, duty {}, {} s with {} s start-up, {} Hz, lockstep clock, four processes over iceoryx2; \

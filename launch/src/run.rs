@@ -18,6 +18,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// What the user asked for on the command line (overrides the launch file).
+#[derive(Debug, Clone)]
 pub struct RunRequest {
     pub launch: PathBuf,
     pub controller: Option<ControllerKind>,

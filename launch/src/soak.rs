@@ -74,11 +74,11 @@ pub fn rss_trends(csv: &str, warmup_s: f64) -> Result<Vec<RssTrend>> {
 }
 
 /// Run the soak; returns whether every criterion held.
-pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &ViewerMode) -> Result<bool> {
+pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode) -> Result<bool> {
     if !(minutes.is_finite() && minutes > 0.0 && minutes <= 60.0) {
         return Err(anyhow!("--minutes {minutes} is outside the allowed range (0, 60]"));
     }
-    let layout = placement(&load_launch_file(launch)?);
+    let layout = placement(&load_launch_file(&base.launch)?);
     let duration = minutes * 60.0;
     // Warm-up: the first tenth of the run, at least 40 s, at most 60 s (and at most half the
     // run): start-up allocations, and the viewer's first recording file closing at 30 s, when
@@ -92,7 +92,7 @@ pub fn soak(launch: &Path, minutes: f64, out: &Path, viewer: &ViewerMode) -> Res
         out: Some(out.to_path_buf()),
         viewer: Some(viewer.clone()),
         rss_every: Some(sample_every),
-        ..RunRequest::new(launch)
+        ..base.clone()
     };
     let result = run_once(&request, None, None, None)?;
     let s = &result.summary;
