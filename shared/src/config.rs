@@ -299,6 +299,14 @@ pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
 }
 
 impl Config {
+    /// The joint gains of `kind`'s controller.
+    pub fn gains(&self, kind: crate::nodes::ControllerKind) -> JointGains {
+        match kind {
+            crate::nodes::ControllerKind::Vtc => self.vtc,
+            crate::nodes::ControllerKind::Olc => self.olc,
+        }
+    }
+
     /// The robot this configuration names, with its settings applied (`robot.foot_radius_mm`).
     pub fn load_robot(&self) -> Result<crate::robot::RobotModel, crate::robot::RobotError> {
         let mut robot = crate::robot::RobotModel::from_urdf_file(&self.urdf)?;

@@ -154,7 +154,7 @@ impl DerivedConfig {
         // off the ground within 20 ms at 1.3 I/dt and trotted at 0.65).
         let dt = 1.0 / 1000.0;
         let q0 = joint_targets(robot, body_height, &nalgebra::Rotation3::identity(), &stance.feet)
-            .map(|q| std::array::from_fn(|i| robot.legs[i / 3].urdf_from_paper(&q[i / 3])[i % 3]))
+            .map(|q| robot.urdf_angles(&q))
             .unwrap_or([0.0; 12]);
         let lightest = robot.legs.iter().flat_map(|l| l.joint_names.iter()).map(|j| robot.inertia_about_joint(j, &q0)).fold(f64::INFINITY, f64::min);
         let damping_cap = if lightest > 0.0 && lightest.is_finite() { lightest / dt } else { f64::INFINITY };

@@ -107,7 +107,7 @@ mod tests {
         let robot = RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")).unwrap();
         let stance = NominalStance::below_hips(&robot, 0.1905256);
         let q = joint_targets(&robot, stance.body_height, &Rotation3::identity(), &stance.feet).unwrap();
-        let q_urdf = std::array::from_fn(|i| robot.legs[i / 3].urdf_from_paper(&q[i / 3])[i % 3]);
+        let q_urdf = robot.urdf_angles(&q);
         (robot, stance, q, q_urdf)
     }
 

@@ -7,7 +7,7 @@ use anyhow::Result;
 use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
 use quadvtc_ipc::{monotonic_ns, new_waitset, Handled, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::messages::{Command, Sensors, Setpoint};
-use quadvtc_shared::nodes::{ControllerKind, ControllerNode};
+use quadvtc_shared::nodes::ControllerNode;
 use quadvtc_shared::options::Role;
 use quadvtc_shared::stats::ControllerServiceStats;
 use std::time::{Duration, Instant};
@@ -17,8 +17,7 @@ fn main() {
 }
 
 fn run(mut s: Service) -> Result<()> {
-    let gains = if s.args.controller == ControllerKind::Vtc { s.config.vtc } else { s.config.olc };
-    let mut controller = ControllerNode::new(&s.config, &s.robot, gains, s.args.clock);
+    let mut controller = ControllerNode::new(&s.config, &s.robot, s.config.gains(s.args.controller), s.args.clock);
 
     let mut command_out = Outbox::<Command>::open(&s.node)?;
     let mut telemetry = TelemetryReporter::open(&s.node, "controller", 100)?;

@@ -68,10 +68,7 @@ impl InProcessStack {
     pub fn with_world(robot: &RobotModel, config: &Config, mode: ControllerKind, world: WorldSettings) -> Result<Self, BuildError> {
         let dt = 1.0 / config.control_rate;
         let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
-        let gains = match mode {
-            ControllerKind::Vtc => config.vtc,
-            ControllerKind::Olc => config.olc,
-        };
+        let gains = config.gains(mode);
         Ok(InProcessStack {
             sim: Simulation::new(robot, world, config.body_height, &q0)?,
             sensor_model: SensorModel::new(config.sensors, dt),

@@ -20,7 +20,7 @@ pub fn nominal_joint_angles(robot: &RobotModel, body_height: f64) -> Result<[f64
     let stance = NominalStance::below_hips(robot, body_height);
     let q = joint_targets(robot, stance.body_height, &nalgebra::Rotation3::identity(), &stance.feet)
         .map_err(|e| BuildError(format!("the nominal stance at body height {body_height} m is unreachable: {e}")))?;
-    Ok(std::array::from_fn(|i| robot.legs[i / 3].urdf_from_paper(&q[i / 3])[i % 3]))
+    Ok(robot.urdf_angles(&q))
 }
 
 /// The Truth sample of a state (header left for the sender to stamp).

@@ -89,7 +89,7 @@ impl PlannerNode {
         let stance = NominalStance::below_hips(robot, config.body_height);
         // The centre of mass at the nominal stance (an unreachable stance fails at the first plan).
         let q0 = joint_targets(robot, stance.body_height, &nalgebra::Rotation3::identity(), &stance.feet)
-            .map(|q| std::array::from_fn(|i| robot.legs[i / 3].urdf_from_paper(&q[i / 3])[i % 3]))
+            .map(|q| robot.urdf_angles(&q))
             .unwrap_or([0.0; 12]);
         let load = StanceLoad::new(robot, &q0, config.stance_load);
         PlannerNode {

@@ -210,6 +210,11 @@ impl fmt::Display for RobotError {
 impl std::error::Error for RobotError {}
 
 impl RobotModel {
+    /// URDF joint angles (rad, leg-major) from each leg's paper angles.
+    pub fn urdf_angles(&self, q_paper: &[JointAngles; 4]) -> [f64; 12] {
+        std::array::from_fn(|i| self.legs[i / 3].urdf_from_paper(&q_paper[i / 3])[i % 3])
+    }
+
     /// Size the contact sphere of every foot without a sphere collision (a foot frame), m.
     pub fn set_contact_radius(&mut self, radius: f64) {
         for leg in &mut self.legs {
