@@ -118,9 +118,9 @@ pub fn bench(base: &RunRequest, out: &Path, which: &str, repeats: usize, duratio
         let controller = stats::read::<ControllerServiceStats>(&last)?.unwrap_or_default();
         let services: [(&str, f64, Memory); 4] = [
             ("physics", physics.mean_compute_us, physics.memory),
-            ("estimator", estimator.mean_compute_us, estimator.memory),
-            ("planner", planner.mean_compute_us, planner.memory),
-            ("controller", controller.mean_compute_us, controller.memory),
+            ("estimator", estimator.run.mean_compute_us, estimator.memory),
+            ("planner", planner.run.mean_compute_us, planner.memory),
+            ("controller", controller.run.mean_compute_us, controller.memory),
         ];
         let mut per_service = serde_json::Map::new();
         for (service, compute_us, memory) in services {

@@ -11,7 +11,7 @@ use quadvtc_physics::in_process::InProcessStack;
 use quadvtc_physics::truth_log::TruthLog;
 use quadvtc_shared::logs::open_estimate_log;
 use quadvtc_shared::options::{Clock, ViewerMode};
-use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
+use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats, ServiceRun};
 use std::io::Write;
 use std::time::Instant;
 
@@ -45,9 +45,9 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
 
     // The services' stats files, with what only processes count (ports, memory) left at zero.
     stats::write(&dir, &PhysicsStats { in_process: true, ticks, wall_s, drives: *stack.drives.stats(), ..Default::default() })?;
-    stats::write(&dir, &EstimatorServiceStats { in_process: true, node: *stack.estimator.stats(), ..Default::default() })?;
-    stats::write(&dir, &PlannerServiceStats { in_process: true, node: *stack.planner.stats(), ..Default::default() })?;
-    stats::write(&dir, &ControllerServiceStats { in_process: true, node: *stack.controller.stats(), ..Default::default() })?;
+    stats::write(&dir, &EstimatorServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.estimator.stats(), ..Default::default() })?;
+    stats::write(&dir, &PlannerServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.planner.stats(), ..Default::default() })?;
+    stats::write(&dir, &ControllerServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.controller.stats(), ..Default::default() })?;
     let mut summary = summarise(&dir, &config, &sources, &robot, controller, Clock::Lockstep, duration, wall_s, &[])?;
     if let Some(s) = summary.as_object_mut() {
         s.insert("in_process".into(), serde_json::json!(true));

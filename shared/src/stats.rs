@@ -65,19 +65,28 @@ pub struct PhysicsStats {
     pub memory: Memory,
 }
 
-/// `estimator.stats.json`.
+/// What every downstream service's stats file has beside its ports and its node's counters.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-pub struct EstimatorServiceStats {
+pub struct ServiceRun {
+    /// Written by `quadvtc run --in-process` (no ports: their counters stay 0).
     #[serde(default)]
     pub in_process: bool,
     /// Why its loop ended (`UpstreamDone`, `Terminated`); empty in process.
     #[serde(default)]
     pub ended: String,
-    pub sensors_received: u64,
-    pub sensors_seq_gaps: u64,
+    /// Samples a fault dropped, delayed, froze or poisoned.
     pub faults_applied: u64,
     /// Mean compute per answered tick, µs.
     pub mean_compute_us: f64,
+}
+
+/// `estimator.stats.json`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct EstimatorServiceStats {
+    #[serde(flatten)]
+    pub run: ServiceRun,
+    pub sensors_received: u64,
+    pub sensors_seq_gaps: u64,
     #[serde(flatten)]
     pub node: EstimatorStats,
     #[serde(flatten)]
@@ -87,14 +96,10 @@ pub struct EstimatorServiceStats {
 /// `planner.stats.json`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PlannerServiceStats {
-    #[serde(default)]
-    pub in_process: bool,
-    #[serde(default)]
-    pub ended: String,
+    #[serde(flatten)]
+    pub run: ServiceRun,
     pub estimates_received: u64,
     pub estimate_seq_gaps: u64,
-    pub faults_applied: u64,
-    pub mean_compute_us: f64,
     #[serde(flatten)]
     pub node: PlannerStats,
     #[serde(flatten)]
@@ -104,16 +109,12 @@ pub struct PlannerServiceStats {
 /// `controller.stats.json`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct ControllerServiceStats {
-    #[serde(default)]
-    pub in_process: bool,
-    #[serde(default)]
-    pub ended: String,
+    #[serde(flatten)]
+    pub run: ServiceRun,
     pub sensors_received: u64,
     pub sensors_seq_gaps: u64,
     pub setpoints_received: u64,
     pub setpoint_seq_gaps: u64,
-    pub faults_applied: u64,
-    pub mean_compute_us: f64,
     #[serde(flatten)]
     pub node: ControllerStats,
     #[serde(flatten)]
@@ -216,7 +217,8 @@ mod tests {
     fn a_stats_file_reads_back_what_was_written_and_a_cut_one_is_named() {
         let dir = std::env::temp_dir().join(format!("quadvtc-stats-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let mut s = ControllerServiceStats { sensors_received: 10_000, mean_compute_us: 2.5, ..Default::default() };
+        let mut s = ControllerServiceStats { sensors_received: 10_000, ..Default::default() };
+        s.run.mean_compute_us = 2.5;
         s.node.safe_reaction_ticks = Some(3);
         s.memory.rss_peak_kib = 9000;
         write(&dir, &s).unwrap();

@@ -9,7 +9,7 @@ use quadvtc_ipc::{monotonic_ns, new_waitset, Handled, Inbox, Outbox, TelemetryCo
 use quadvtc_shared::messages::{Command, Sensors, Setpoint};
 use quadvtc_shared::nodes::ControllerNode;
 use quadvtc_shared::options::Role;
-use quadvtc_shared::stats::ControllerServiceStats;
+use quadvtc_shared::stats::{ControllerServiceStats, ServiceRun};
 use std::time::{Duration, Instant};
 
 fn main() {
@@ -62,14 +62,11 @@ fn run(mut s: Service) -> Result<()> {
         Ok(Handled { progressed: !sensors.is_empty() || !setpoints.is_empty() || !answers.is_empty(), wake_by })
     })?;
     s.write_stats(&ControllerServiceStats {
-        in_process: false,
-        ended: format!("{ended:?}"),
+        run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },
         sensors_received: sensors_in.received(),
         sensors_seq_gaps: sensors_in.seq_gaps(),
         setpoints_received: setpoint_in.received(),
         setpoint_seq_gaps: setpoint_in.seq_gaps(),
-        faults_applied: faults.applied,
-        mean_compute_us: telemetry.mean_compute_us(),
         node: *controller.stats(),
         memory: memory(),
     })

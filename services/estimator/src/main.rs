@@ -9,7 +9,7 @@ use quadvtc_shared::logs::open_estimate_log;
 use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::nodes::EstimatorNode;
 use quadvtc_shared::options::Role;
-use quadvtc_shared::stats::EstimatorServiceStats;
+use quadvtc_shared::stats::{EstimatorServiceStats, ServiceRun};
 use std::io::Write;
 
 fn main() {
@@ -49,12 +49,9 @@ fn run(mut s: Service) -> Result<()> {
     })?;
     log.flush()?;
     s.write_stats(&EstimatorServiceStats {
-        in_process: false,
-        ended: format!("{ended:?}"),
+        run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },
         sensors_received: sensors_in.received(),
         sensors_seq_gaps: sensors_in.seq_gaps(),
-        faults_applied: faults.applied,
-        mean_compute_us: telemetry.mean_compute_us(),
         node: *estimator.stats(),
         memory: memory(),
     })

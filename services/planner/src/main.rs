@@ -9,7 +9,7 @@ use quadvtc_ipc::{new_waitset, physics_running, Inbox, Outbox, TelemetryCounters
 use quadvtc_shared::messages::{Command, Estimate, Setpoint};
 use quadvtc_shared::nodes::PlannerNode;
 use quadvtc_shared::options::Role;
-use quadvtc_shared::stats::PlannerServiceStats;
+use quadvtc_shared::stats::{PlannerServiceStats, ServiceRun};
 
 fn main() {
     service::run(Role::Planner, "quadvtc's gait planner process (started by `quadvtc run`)", run);
@@ -52,12 +52,9 @@ fn run(mut s: Service) -> Result<()> {
         Ok(!estimates.is_empty())
     })?;
     s.write_stats(&PlannerServiceStats {
-        in_process: false,
-        ended: format!("{ended:?}"),
+        run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },
         estimates_received: estimate_in.received(),
         estimate_seq_gaps: estimate_in.seq_gaps(),
-        faults_applied: faults.applied,
-        mean_compute_us: telemetry.mean_compute_us(),
         node: *planner.stats(),
         memory: memory(),
     })
