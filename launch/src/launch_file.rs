@@ -221,7 +221,10 @@ pub fn check_cpus(cpus: &[usize], available: &[usize]) -> Result<()> {
 /// The run's configuration, checked before anything starts: the launch file's (`launch_config`),
 /// or one derived from the user's URDF with their file over it (then also its document).
 fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<DerivedConfig>, Config)> {
-    let document = if request.urdf.is_none() && request.config.is_none() {
+    if let Some(d) = request.package_paths.iter().find(|d| !d.is_dir()) {
+        anyhow::bail!("--package-path {}: not a folder", d.display());
+    }
+    let document = if request.urdf.is_none() && request.config.is_none() && request.package_paths.is_empty() {
         None
     } else {
         // The robot: the one asked for, else the one the file names, else the launch file's.
@@ -233,14 +236,17 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
             },
             (None, None) => Config::load(launch_config)?.urdf,
         };
-        let base = DerivedConfig::for_urdf(&urdf)?;
-        Some(match &request.config {
+        // Without --urdf or --config, the launch file's config as it is (not re-derived).
+        let base = if request.urdf.is_none() && request.config.is_none() { DerivedConfig::from_file(launch_config)? } else { DerivedConfig::for_urdf(&urdf)? };
+        let with_file = match &request.config {
             Some(f) => base.with_file(f)?,
             None => base,
-        })
+        };
+        Some(with_file.with_package_paths(&request.package_paths))
     };
     let config = match (&document, &request.config) {
         (Some(d), Some(file)) => d.load(file)?,
+        (Some(d), None) if request.urdf.is_none() => d.load(launch_config)?,
         (Some(d), None) => d.load(&d.urdf())?,
         (None, _) => Config::load(launch_config)?,
     };

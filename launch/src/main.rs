@@ -56,6 +56,17 @@ struct RobotArgs {
     /// The robot's URDF [default: assets/quadvtc.urdf]
     #[arg(long, value_name = "PATH")]
     urdf: Option<PathBuf>,
+    #[command(flatten)]
+    packages: PackagePath,
+}
+
+/// Where `package://NAME/…` meshes are.
+#[derive(clap::Args, Debug, Clone, Default)]
+struct PackagePath {
+    /// A folder holding ROS packages (or one package's folder) for the URDF's `package://` meshes,
+    /// searched before ROS_PACKAGE_PATH; may be given more than once
+    #[arg(long = "package-path", value_name = "DIR")]
+    dirs: Vec<PathBuf>,
 }
 
 #[derive(clap::Args)]
@@ -125,6 +136,8 @@ enum Command {
         /// Robot URDF [default: the config's robot.urdf]
         #[arg(long, value_name = "PATH")]
         urdf: Option<PathBuf>,
+        #[command(flatten)]
+        packages: PackagePath,
     },
     /// Run the full stack: physics, estimator, planner and controller as separate processes over iceoryx2.
     ///
@@ -248,6 +261,8 @@ enum Command {
         /// Where to write the config (refused if it exists)
         #[arg(long, value_name = "FILE")]
         out: PathBuf,
+        #[command(flatten)]
+        packages: PackagePath,
     },
 }
 
@@ -261,13 +276,15 @@ struct RobotChoice {
     /// A config file over the derived one; it may hold only what it changes
     #[arg(long, value_name = "FILE")]
     config: Option<PathBuf>,
+    #[command(flatten)]
+    packages: PackagePath,
 }
 
 impl RobotChoice {
     /// A run request for `launch` (default `launch/trot.toml`) with this robot.
     fn request(self, launch: Option<PathBuf>) -> run::RunRequest {
         let launch = launch.unwrap_or_else(|| default_asset("launch/trot.toml"));
-        run::RunRequest { urdf: self.urdf, config: self.config, ..run::RunRequest::new(&launch) }
+        run::RunRequest { urdf: self.urdf, config: self.config, package_paths: self.packages.dirs, ..run::RunRequest::new(&launch) }
     }
 }
 
@@ -285,13 +302,22 @@ fn default_asset(relative: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(relative)
 }
 
-fn load_robot(path: Option<&Path>) -> Result<RobotModel> {
+fn load_robot(path: Option<&Path>, packages: &PackagePath) -> Result<RobotModel> {
     let path = path.map(Path::to_path_buf).unwrap_or_else(|| default_asset("assets/quadvtc.urdf"));
-    let robot = RobotModel::from_urdf_file(&path)?;
+    check_package_paths(&packages.dirs)?;
+    let robot = RobotModel::from_urdf_file_with_packages(&path, &packages.dirs)?;
     for warning in &robot.warnings {
         eprintln!("warning: {warning}");
     }
     Ok(robot)
+}
+
+/// A `--package-path` that is not a folder: named before anything is loaded.
+fn check_package_paths(dirs: &[PathBuf]) -> Result<()> {
+    match dirs.iter().find(|d| !d.is_dir()) {
+        Some(d) => anyhow::bail!("--package-path {}: not a folder", d.display()),
+        None => Ok(()),
+    }
 }
 
 /// An error the user caused with a reachable-or-not question: exit code 2, one line.
@@ -328,10 +354,10 @@ impl std::error::Error for Unreachable {}
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Fk { deg, leg, robot } => fk(&deg, &leg, robot.urdf.as_deref()),
-        Command::Ik { mm, leg, robot } => ik(&mm, &leg, robot.urdf.as_deref()),
-        Command::Workspace { samples, seed, out, leg, config, urdf } => workspace(samples, seed, &out, leg, config, urdf),
-        Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref())?),
+        Command::Fk { deg, leg, robot } => fk(&deg, &leg, &robot),
+        Command::Ik { mm, leg, robot } => ik(&mm, &leg, &robot),
+        Command::Workspace { samples, seed, out, leg, config, urdf, packages } => workspace(samples, seed, &out, leg, config, urdf, &packages),
+        Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref(), &robot.packages)?),
         Command::Report { out, launch, robot } => report::report(&out, &robot.request(launch)),
         Command::Bench { only, realtime_duration, repeats, duration, out, launch, robot } => bench::bench(&robot.request(launch), &out, &only, repeats, duration, realtime_duration),
         Command::Soak { minutes, out, viewer, launch, robot } => {
@@ -345,7 +371,10 @@ fn run(cli: Cli) -> Result<()> {
             let socket = if socket.is_empty() { ipc_bench::default_socket().display().to_string() } else { socket };
             ipc_bench::peer(&transport, size, count, &run_id, &socket)
         }
-        Command::Init { urdf, out } => robot_cmd::init(&urdf, &out),
+        Command::Init { urdf, out, packages } => {
+            check_package_paths(&packages.dirs)?;
+            robot_cmd::init(&urdf, &out, &packages.dirs)
+        }
         Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process } => {
             let request = run::RunRequest { controller, clock, duration, out, viewer, ..robot.request(launch) };
             if in_process {
@@ -374,8 +403,8 @@ fn paper_angles(leg: &LegModel, q: JointAngles, angles: Angles) -> JointAngles {
     }
 }
 
-fn fk(deg: &[f64], args: &LegArgs, urdf: Option<&Path>) -> Result<()> {
-    let robot = load_robot(urdf)?;
+fn fk(deg: &[f64], args: &LegArgs, robot: &RobotArgs) -> Result<()> {
+    let robot = load_robot(robot.urdf.as_deref(), &robot.packages)?;
     let leg = robot.leg(args.leg);
     let q = paper_angles(leg, finite3(deg, "--deg")?.map(f64::to_radians), args.angles);
     let p_leg = foot_position_in_leg_frame(&leg.lengths, &q);
@@ -405,8 +434,8 @@ fn frame_name(frame: Frame) -> &'static str {
     }
 }
 
-fn ik(mm: &[f64], args: &LegArgs, urdf: Option<&Path>) -> Result<()> {
-    let robot = load_robot(urdf)?;
+fn ik(mm: &[f64], args: &LegArgs, robot: &RobotArgs) -> Result<()> {
+    let robot = load_robot(robot.urdf.as_deref(), &robot.packages)?;
     let leg = robot.leg(args.leg);
     let target = finite3(mm, "--mm")? * 1e-3;
     let target_leg = match args.frame {
@@ -435,10 +464,13 @@ fn workspace(
     leg_id: LegId,
     config: Option<PathBuf>,
     urdf: Option<PathBuf>,
+    packages: &PackagePath,
 ) -> Result<()> {
     let config_path = config.unwrap_or_else(|| default_asset("assets/quadvtc.toml"));
     let config = Config::load(&config_path)?;
-    let robot = load_robot(Some(urdf.as_deref().unwrap_or(&config.urdf)))?;
+    let mut packages = packages.clone();
+    packages.dirs.extend(config.package_paths.iter().cloned());
+    let robot = load_robot(Some(urdf.as_deref().unwrap_or(&config.urdf)), &packages)?;
     let samples = samples.unwrap_or(config.workspace.samples);
     if samples == 0 {
         anyhow::bail!("--samples must be at least 1");

@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 use quadvtc_shared::derived::{DerivedConfig, Source};
 use quadvtc_shared::robot::RobotModel;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// `quadvtc robot`: what the loader derived from a URDF.
 pub fn describe(robot: &RobotModel) -> Result<()> {
@@ -36,11 +36,11 @@ pub fn describe(robot: &RobotModel) -> Result<()> {
 }
 
 /// `quadvtc init`: the derived configuration of `urdf`, written to `out`, and what was derived.
-pub fn init(urdf: &Path, out: &Path) -> Result<()> {
+pub fn init(urdf: &Path, out: &Path, package_paths: &[PathBuf]) -> Result<()> {
     if out.exists() {
         anyhow::bail!("{}: exists; init does not overwrite a config (remove it or pick another --out)", out.display());
     }
-    let derived = DerivedConfig::for_urdf(urdf)?;
+    let derived = DerivedConfig::for_urdf(urdf)?.with_package_paths(package_paths);
     let header = format!(
         "# quadvtc configuration for {}, written by `quadvtc init`.\n# Values marked \"from the URDF\" were derived from the robot (docs: shared/src/derived.rs); edit any\n# of them. A config file may also hold only what it changes.\n\n",
         urdf.display()

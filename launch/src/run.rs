@@ -34,12 +34,14 @@ pub struct RunRequest {
     pub urdf: Option<PathBuf>,
     /// A config file over the derived one (it may hold only what it changes).
     pub config: Option<PathBuf>,
+    /// `--package-path`: folders for the URDF's `package://` meshes, before the config's.
+    pub package_paths: Vec<PathBuf>,
 }
 
 impl RunRequest {
     /// A request for `launch` with everything else from the launch file.
     pub fn new(launch: &Path) -> Self {
-        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None }
+        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new() }
     }
 }
 

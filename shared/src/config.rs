@@ -51,6 +51,10 @@ struct RawRobot {
     /// from the foot's collision geometry).
     #[serde(default)]
     foot_radius_mm: Option<f64>,
+    /// Folders searched for `package://NAME/…` meshes, relative to this file (before
+    /// `ROS_PACKAGE_PATH`'s).
+    #[serde(default)]
+    package_path: Option<Vec<String>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -187,6 +191,8 @@ pub struct Config {
     /// The contact sphere's radius of feet that have no sphere collision, m (`None`: the
     /// loader's, from the foot's collision geometry).
     pub foot_radius: Option<f64>,
+    /// Folders searched for `package://` meshes, resolved relative to the config file.
+    pub package_paths: Vec<PathBuf>,
     pub gait: QuinticGait,
     /// Which leg swings when.
     pub pattern: GaitPattern,
@@ -307,9 +313,10 @@ impl Config {
         }
     }
 
-    /// The robot this configuration names, with its settings applied (`robot.foot_radius_mm`).
+    /// The robot this configuration names, with its settings applied (`robot.foot_radius_mm`,
+    /// `robot.package_path`).
     pub fn load_robot(&self) -> Result<crate::robot::RobotModel, crate::robot::RobotError> {
-        let mut robot = crate::robot::RobotModel::from_urdf_file(&self.urdf)?;
+        let mut robot = crate::robot::RobotModel::from_urdf_file_with_packages(&self.urdf, &self.package_paths)?;
         if let Some(r) = self.foot_radius {
             robot.set_contact_radius(r);
         }
@@ -420,10 +427,22 @@ impl Config {
             Some(r) => Some(c.range("robot.foot_radius_mm", r, 0.1, 500.0, "mm")? * 1e-3),
             None => None,
         };
+        let mut package_paths = Vec::new();
+        for (k, dir) in raw.robot.package_path.iter().flatten().enumerate() {
+            if dir.trim().is_empty() {
+                return Err(c.error(&format!("robot.package_path[{k}]"), "is empty: give a folder holding ROS packages, or a package's own folder".into()));
+            }
+            let folder = base.join(dir);
+            if !folder.is_dir() {
+                return Err(c.error(&format!("robot.package_path[{k}]"), format!("folder '{}' does not exist", folder.display())));
+            }
+            package_paths.push(folder);
+        }
         Ok(Config {
             file: file.to_path_buf(),
             urdf,
             foot_radius,
+            package_paths,
             gait: QuinticGait { step_length, step_height, period, duty },
             pattern,
             duration,
@@ -469,6 +488,15 @@ mod tests {
         assert_eq!(c.gait.step_height, 0.010);
         assert_eq!((c.gait.period, c.gait.duty, c.duration, c.startup), (1.0, 0.5, 10.0, 0.5));
         assert!(c.urdf.ends_with("quadvtc.urdf") && c.urdf.exists(), "{:?}", c.urdf);
+    }
+
+    #[test]
+    fn package_paths_are_the_files_and_a_missing_folder_is_named() {
+        let c = parse_modified("urdf = \"quadvtc.urdf\"", "urdf = \"quadvtc.urdf\"\npackage_path = [\".\"]").unwrap();
+        assert_eq!(c.package_paths, vec![PathBuf::from("/tmp/.")]);
+        let e = parse_modified("urdf = \"quadvtc.urdf\"", "urdf = \"quadvtc.urdf\"\npackage_path = [\".\", \"no/such/dir\"]").unwrap_err();
+        assert_eq!(e.field, "robot.package_path[1]");
+        assert!(e.to_string().contains("/tmp/no/such/dir") && e.to_string().contains("does not exist"), "{e}");
     }
 
     #[test]

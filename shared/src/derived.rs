@@ -30,7 +30,7 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 2] = ["robot.foot_radius_mm", "gait.phase_offsets"];
+const OPTIONAL_FIELDS: [&str; 3] = ["robot.foot_radius_mm", "robot.package_path", "gait.phase_offsets"];
 
 /// The shipped robot the rules scale from.
 const REFERENCE_LEG_M: f64 = 0.22;
@@ -46,6 +46,8 @@ pub enum Source {
     Default,
     /// The user's configuration file.
     File,
+    /// A command-line option (`--package-path`).
+    Option,
 }
 
 /// A resolved configuration document and where each of its values came from.
@@ -85,6 +87,19 @@ fn urdf_of(document: &DocumentMut, file: &Path) -> Option<PathBuf> {
 /// The URDF a (possibly partial) config file names, if it names one.
 pub fn urdf_named_by(file: &Path) -> Result<Option<PathBuf>, ConfigError> {
     Ok(urdf_of(&read_document(file)?, file))
+}
+
+/// A path (or array of paths) of a document read from `file`, resolved against its folder.
+fn absolute_paths(item: Item, file: &Path) -> Item {
+    let base = file.parent().unwrap_or(Path::new("."));
+    let absolute = |p: &str| std::path::absolute(base.join(p)).unwrap_or_else(|_| base.join(p)).display().to_string();
+    if let Some(p) = item.as_str() {
+        return value(absolute(p));
+    }
+    match item.as_array() {
+        Some(list) => value(list.iter().map(|v| v.as_str().map_or_else(|| v.clone(), |p| absolute(p).into())).collect::<Array>()),
+        None => item,
+    }
 }
 
 fn slot<'a>(document: &'a mut DocumentMut, path: &str) -> Option<&'a mut Item> {
@@ -210,9 +225,9 @@ impl DerivedConfig {
             let Some(target) = slot(&mut self.document, &path) else {
                 return Err(error(file, &path, "unknown field (the fields are those of assets/quadvtc.toml)".into()));
             };
-            // A relative URDF path is the file's: resolve it before the document moves.
-            let item = match (path.as_str(), item.as_str()) {
-                ("robot.urdf", Some(p)) => value(file.parent().unwrap_or(Path::new(".")).join(p).display().to_string()),
+            // Relative paths are the file's: resolve them before the document moves.
+            let item = match path.as_str() {
+                "robot.urdf" | "robot.package_path" => absolute_paths(item, file),
                 _ => item,
             };
             *target = item;
@@ -225,12 +240,32 @@ impl DerivedConfig {
     /// absolute so that the document can be written anywhere.
     pub fn from_file(file: &Path) -> Result<DerivedConfig, ConfigError> {
         let mut document = read_document(file)?;
-        if let Some(urdf) = urdf_of(&document, file) {
-            document["robot"]["urdf"] = value(urdf.display().to_string());
+        for key in ["urdf", "package_path"] {
+            if let Some(item) = document.get_mut("robot").and_then(|r| r.get_mut(key)) {
+                *item = absolute_paths(item.clone(), file);
+            }
         }
         let mut all = Vec::new();
         leaves(document.as_table(), "", &mut all);
         Ok(DerivedConfig { document, sources: all.into_iter().map(|(k, _)| (k, Source::File)).collect() })
+    }
+
+    /// `dirs` searched for `package://` meshes before the file's `robot.package_path` (the
+    /// command line's `--package-path`), made absolute.
+    pub fn with_package_paths(mut self, dirs: &[PathBuf]) -> DerivedConfig {
+        if dirs.is_empty() {
+            return self;
+        }
+        let mut all = Array::new();
+        for dir in dirs {
+            all.push(std::path::absolute(dir).unwrap_or_else(|_| dir.clone()).display().to_string());
+        }
+        if let Some(old) = self.document.get("robot").and_then(|r| r.get("package_path")).and_then(|p| p.as_array()) {
+            all.extend(old.iter().cloned());
+        }
+        self.document["robot"]["package_path"] = value(all);
+        self.sources.insert("robot.package_path".into(), Source::Option);
+        self
     }
 
     /// Check the document as a config file named `name` (in messages) is checked.

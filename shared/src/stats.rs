@@ -150,6 +150,11 @@ pub struct ViewerStats {
     pub log_calls: Option<u64>,
     /// `save`: the recording files written.
     pub recording_files: Option<u32>,
+    /// The URDF's visual meshes drawn (STL, OBJ, glTF), and those not (other formats, missing).
+    #[serde(default)]
+    pub meshes_drawn: u32,
+    #[serde(default)]
+    pub meshes_not_drawn: u32,
     #[serde(flatten)]
     pub memory: Memory,
 }

@@ -167,3 +167,55 @@ fn go1_a1_and_go2_trot_from_their_urdf_alone() {
         assert!(pitch <= 3.0 && roll <= 2.0 && rmse <= 0.5, "{name}: pitch {pitch}, roll {roll}, estimator {rmse} deg");
     }
 }
+
+/// A URDF moved away from its package finds its `package://` meshes through `--package-path`
+/// (and says which it cannot find without it); the viewer process draws the STL meshes and names
+/// once each Collada file it cannot draw.
+#[test]
+fn package_meshes_are_found_by_package_path_and_drawn_by_the_viewer() {
+    let solo = example_robot("solo_description/robots/solo12.urdf");
+    let packages = solo.ancestors().find(|d| d.file_name().is_some_and(|n| n == "example-robot-data")).and_then(Path::parent).unwrap().to_path_buf();
+    let dir = temp_dir("robots-meshes");
+    let urdf = dir.join("solo12.urdf");
+    // Solo-12's visuals are STL; its body's (the first mesh named) becomes Go2's Collada one.
+    let text = std::fs::read_to_string(&solo).unwrap();
+    let base = "package://example-robot-data/robots/solo_description/meshes/stl/solo12/solo_12_base.stl";
+    assert!(text.contains(base));
+    std::fs::write(&urdf, text.replacen(base, "package://example-robot-data/robots/go2_description/visuals/base.dae", 1)).unwrap();
+    let (urdf_arg, packages_arg) = (urdf.to_str().unwrap(), packages.to_str().unwrap());
+    let without = quadvtc(&["robot", "--urdf", urdf_arg]);
+    assert!(String::from_utf8_lossy(&without.stderr).contains("visual mesh file(s) not found"), "{}", String::from_utf8_lossy(&without.stderr));
+    let with = quadvtc(&["robot", "--urdf", urdf_arg, "--package-path", packages_arg]);
+    assert!(with.status.success() && !String::from_utf8_lossy(&with.stderr).contains("not found"), "{}", String::from_utf8_lossy(&with.stderr));
+    let bad = quadvtc(&["robot", "--urdf", urdf_arg, "--package-path", "/no/such/folder"]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--package-path /no/such/folder: not a folder"));
+
+    let run_dir = dir.join("run");
+    let out = quadvtc(&["run", "--urdf", urdf_arg, "--package-path", packages_arg, "--duration", "0.3", "--viewer", "save", "--out", run_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(std::fs::read_to_string(run_dir.join("config.toml")).unwrap().contains(&format!("package_path = [\"{packages_arg}\"]")));
+    // What the viewer should draw, counted from the URDF's visuals.
+    let robot = urdf_rs::read_file(&urdf).unwrap();
+    let visual_files: Vec<(String, usize, String)> = robot
+        .links
+        .iter()
+        .flat_map(|l| l.visual.iter().enumerate().filter_map(|(i, v)| match &v.geometry {
+            urdf_rs::Geometry::Mesh { filename, .. } => Some((l.name.clone(), i, filename.clone())),
+            _ => None,
+        }))
+        .collect();
+    let stl = visual_files.iter().filter(|f| f.2.ends_with(".stl")).count();
+    let dae: std::collections::BTreeSet<&str> = visual_files.iter().filter(|f| f.2.ends_with(".dae")).map(|f| f.2.rsplit('/').next().unwrap()).collect();
+    assert!(stl > 0 && dae.len() == 1, "both kinds: {visual_files:?}");
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run_dir.join("viewer.stats.json")).unwrap()).unwrap();
+    assert_eq!(stats["meshes_drawn"].as_u64(), Some(stl as u64), "{stats}");
+    assert_eq!(stats["meshes_not_drawn"].as_u64(), Some((visual_files.len() - stl) as u64), "{stats}");
+    let log = std::fs::read_to_string(run_dir.join("viewer.log")).unwrap();
+    for file in &dae {
+        assert_eq!(log.matches(&format!("{file}: not drawn")).count(), 1, "one warning for {file}: {log}");
+    }
+    let (rows, _) = quadvtc_tests::rrd::entity_rows(&run_dir.join("run.rrd")).unwrap();
+    let (link, i, _) = visual_files.iter().find(|f| f.2.ends_with(".stl")).unwrap();
+    // The mesh and its placement (Transform3D), logged once each.
+    assert_eq!(rows.get(&format!("/world/robot/{link}/visual/{i}")).copied(), Some(2), "{:?}", rows.keys().filter(|k| k.contains("visual")).collect::<Vec<_>>());
+}

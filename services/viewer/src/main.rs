@@ -23,6 +23,7 @@ fn main() {
 }
 
 fn run(s: Service, a: ViewerArgs) -> Result<()> {
+    let (meshes_drawn, meshes_not_drawn) = scene::mesh_census(&s.robot);
     let logger = Logger::start(a.settings(&s.args.run_dir), &s.robot)?;
 
     let estimate_in = Inbox::<Estimate>::open(&s.node)?;
@@ -82,6 +83,8 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
         dropped,
         log_calls: finished.map(|f| f.0),
         recording_files: finished.filter(|_| a.viewer == ViewerMode::Save).map(|f| f.1),
+        meshes_drawn,
+        meshes_not_drawn,
         memory: memory(),
     })?;
     if finished.is_none() {

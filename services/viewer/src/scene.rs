@@ -14,12 +14,33 @@
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 use quadvtc_shared::messages::{Command, Estimate, Setpoint, Telemetry, Truth};
-use quadvtc_shared::robot::{origin_pose, LegId, RobotModel};
+use quadvtc_shared::robot::{origin_pose, LegId, RobotModel, VisualMesh};
 
 const JOINTS: [&str; 3] = ["side_swing", "hip", "knee"];
 
 /// Points of the body trail: the last 30 s at 10 Hz.
 const TRAIL_POINTS: usize = 300;
+
+/// The URDF's visual meshes the viewer draws and those it cannot (files in other formats, e.g.
+/// Collada, each warned about once; files not found were named by the loader).
+pub fn mesh_census(robot: &RobotModel) -> (u32, u32) {
+    let (mut drawn, mut not_drawn) = (0, 0);
+    let mut warned = std::collections::BTreeSet::new();
+    for visual in robot.urdf.links.iter().flat_map(|l| l.visual.iter()) {
+        match robot.visual_mesh(visual) {
+            Some(VisualMesh::Drawable { .. }) => drawn += 1,
+            Some(VisualMesh::Unsupported { path }) => {
+                not_drawn += 1;
+                if warned.insert(path.clone()) {
+                    tracing::warn!("{}: not drawn (the viewer draws STL, OBJ and glTF/GLB meshes)", path.display());
+                }
+            }
+            Some(VisualMesh::Missing { .. }) => not_drawn += 1,
+            None => {}
+        }
+    }
+    (drawn, not_drawn)
+}
 
 pub struct Scene {
     rec: rerun::RecordingStream,
@@ -143,7 +164,8 @@ impl Scene {
                     .as_ref()
                     .and_then(|m| m.color.as_ref().map(|c| [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32, c.rgba[3] as f32]).or_else(|| materials.get(&m.name).copied()))
                     .unwrap_or([0.7, 0.7, 0.7, 1.0]);
-                let color = rerun::Color::from_unmultiplied_rgba((rgba[0] * 255.0) as u8, (rgba[1] * 255.0) as u8, (rgba[2] * 255.0) as u8, (rgba[3] * 255.0) as u8);
+                let [r, g, b, a] = rgba.map(|c| (c * 255.0) as u8);
+                let color = rerun::Color::from_unmultiplied_rgba(r, g, b, a);
                 let p = format!("world/robot/{}/visual/{i}", link.name);
                 match &visual.geometry {
                     urdf_rs::Geometry::Box { size } => self.log_static(
@@ -165,8 +187,16 @@ impl Scene {
                         &p,
                         &rerun::Ellipsoids3D::from_centers_and_radii([center], [*radius as f32]).with_colors([color]).with_fill_mode(rerun::FillMode::Solid),
                     ),
-                    // Meshes are not loaded (the loader warned once); the link is drawn without them.
-                    urdf_rs::Geometry::Mesh { .. } => {}
+                    urdf_rs::Geometry::Mesh { .. } => {
+                        // Unsupported or missing files were warned about once (see `mesh_census`).
+                        if let Some(VisualMesh::Drawable { path, scale, .. }) = self.robot.visual_mesh(visual) {
+                            let Ok(asset) = rerun::Asset3D::from_file_path(&path) else { continue };
+                            let asset = if visual.material.is_some() { asset.with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a)) } else { asset };
+                            let placed = rerun::Transform3D::from_translation_rotation(center, rotation).with_scale([scale.x as f32, scale.y as f32, scale.z as f32]);
+                            self.log_static(&p, &placed);
+                            self.log_static(&p, &asset);
+                        }
+                    }
                 }
             }
         }

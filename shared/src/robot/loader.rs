@@ -2,13 +2,13 @@
 //! traced from the body, each fitted to the paper's D-H chain (module documentation of
 //! [`crate::robot`]).
 
-use super::poses::{pose_to_isometry, resolve_mesh_path};
+use super::poses::{pose_to_isometry, ros_package_path, MeshFinder};
 use super::urdf_lint::check_numeric_attributes;
 use super::{LegFrame, LegId, LegModel, RobotError, RobotModel};
 use crate::kinematics::{JointLimits, LegLengths};
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Geometric tolerance for "lies on", "is parallel", m or cosine.
 const FIT_TOLERANCE: f64 = 1e-6;
@@ -72,25 +72,39 @@ struct LegChain<'a> {
 }
 
 impl RobotModel {
-    /// Load and derive the model from a URDF file.
+    /// Load and derive the model from a URDF file (`package://` meshes through `ROS_PACKAGE_PATH`).
     pub fn from_urdf_file(path: &Path) -> Result<RobotModel, RobotError> {
+        Self::from_urdf_file_with_packages(path, &[])
+    }
+
+    /// [`RobotModel::from_urdf_file`], looking for `package://` meshes in `package_paths` before
+    /// the folders of `ROS_PACKAGE_PATH` (a foot's mesh can size its contact sphere).
+    pub fn from_urdf_file_with_packages(path: &Path, package_paths: &[PathBuf]) -> Result<RobotModel, RobotError> {
         let text = std::fs::read_to_string(path).map_err(|e| RobotError {
             file: path.to_path_buf(),
             element: String::new(),
             problem: format!("cannot read the URDF: {e}"),
         })?;
-        Self::from_urdf_str(&text, path)
+        Self::from_urdf_str_with_packages(&text, path, package_paths)
     }
 
     /// Load from URDF text; `source` names it in messages and resolves relative mesh paths.
     pub fn from_urdf_str(text: &str, source: &Path) -> Result<RobotModel, RobotError> {
+        Self::from_urdf_str_with_packages(text, source, &[])
+    }
+
+    /// [`RobotModel::from_urdf_str`] with package folders (see [`RobotModel::from_urdf_file_with_packages`]).
+    pub fn from_urdf_str_with_packages(text: &str, source: &Path, package_paths: &[PathBuf]) -> Result<RobotModel, RobotError> {
         let err = |element: String, problem: String| RobotError { file: source.to_path_buf(), element, problem };
         check_numeric_attributes(text, source)?;
         let urdf = urdf_rs::read_from_string(text).map_err(|e| err(String::new(), format!("not a valid URDF: {e}")))?;
-        Self::from_parsed(urdf, source)
+        let mut searched = package_paths.to_vec();
+        searched.extend(ros_package_path());
+        Self::from_parsed(urdf, source, searched)
     }
 
-    fn from_parsed(urdf: urdf_rs::Robot, source: &Path) -> Result<RobotModel, RobotError> {
+    fn from_parsed(urdf: urdf_rs::Robot, source: &Path, package_paths: Vec<PathBuf>) -> Result<RobotModel, RobotError> {
+        let meshes = MeshFinder { urdf_dir: source.parent().unwrap_or(Path::new(".")), package_paths: &package_paths };
         let err = |element: String, problem: String| RobotError { file: source.to_path_buf(), element, problem };
         let mut links = BTreeMap::new();
         for link in &urdf.links {
@@ -147,7 +161,7 @@ impl RobotModel {
         // Every movable joint reached from the body through fixed joints starts a leg.
         let mut chains = Vec::new();
         for (first, parent_pose) in tree.movable_children(root) {
-            chains.push(Self::trace_leg(&tree, first, parent_pose, source)?);
+            chains.push(Self::trace_leg(&tree, first, parent_pose, source, meshes)?);
         }
         if chains.len() != 4 {
             let names: Vec<String> = chains.iter().map(|c| format!("'{}'", c.joints[0].name)).collect();
@@ -180,7 +194,7 @@ impl RobotModel {
 
         let body_mass = tree.group_mass(root);
         let total_mass = urdf.links.iter().map(|l| l.inertial.mass.value).sum();
-        let warnings = Self::mesh_warnings(&urdf, source);
+        let warnings = Self::mesh_warnings(&urdf, source, &meshes);
         Ok(RobotModel {
             name: urdf.name.clone(),
             source: source.to_path_buf(),
@@ -190,6 +204,7 @@ impl RobotModel {
             total_mass,
             warnings,
             urdf,
+            package_paths,
         })
     }
 
@@ -199,6 +214,7 @@ impl RobotModel {
         first: &'a urdf_rs::Joint,
         first_parent_pose: Isometry3<f64>,
         source: &Path,
+        meshes: MeshFinder<'_>,
     ) -> Result<LegChain<'a>, RobotError> {
         let err = |element: String, problem: String| RobotError { file: source.to_path_buf(), element, problem };
         let mut joints = Vec::new();
@@ -253,7 +269,7 @@ impl RobotModel {
                         ),
                     ));
                 }
-                let (foot, foot_radius, foot_is_sphere, foot_link) = Self::find_foot(tree, child, &joint_pose, source.parent().unwrap_or(Path::new("."))).ok_or_else(|| {
+                let (foot, foot_radius, foot_is_sphere, foot_link) = Self::find_foot(tree, child, &joint_pose, meshes).ok_or_else(|| {
                     err(
                         format!("joint '{}'", joint.name),
                         format!(
@@ -304,7 +320,7 @@ impl RobotModel {
     /// The farthest point below the knee: fixed child frames and sphere collision centres, in {B},
     /// with the contact radius: a sphere's own; for a foot frame, from its link's collision
     /// geometry ([`contact_radius`]; 0 when it has none the physics can size).
-    fn find_foot(tree: &Tree<'_>, shank: &str, shank_pose: &Isometry3<f64>, urdf_dir: &Path) -> Option<(Vector3<f64>, f64, bool, String)> {
+    fn find_foot(tree: &Tree<'_>, shank: &str, shank_pose: &Isometry3<f64>, meshes: MeshFinder<'_>) -> Option<(Vector3<f64>, f64, bool, String)> {
         let knee = shank_pose.translation.vector;
         let mut best: Option<(Vector3<f64>, f64, bool, String)> = None;
         let mut consider = |point: Vector3<f64>, radius: f64, sphere: bool, link: &str| {
@@ -317,7 +333,7 @@ impl RobotModel {
         for (name, pose) in tree.fixed_group(shank) {
             let pose_in_body = shank_pose * pose;
             if name != shank {
-                consider(pose_in_body.translation.vector, tree.links.get(name).map_or(0.0, |l| contact_radius(l, urdf_dir)), false, name);
+                consider(pose_in_body.translation.vector, tree.links.get(name).map_or(0.0, |l| contact_radius(l, meshes)), false, name);
             }
             if let Some(link) = tree.links.get(name) {
                 for collision in &link.collision {
@@ -455,13 +471,12 @@ impl RobotModel {
         })
     }
 
-    fn mesh_warnings(urdf: &urdf_rs::Robot, source: &Path) -> Vec<String> {
-        let base = source.parent().unwrap_or(Path::new("."));
+    fn mesh_warnings(urdf: &urdf_rs::Robot, source: &Path, meshes: &MeshFinder<'_>) -> Vec<String> {
         let mut missing = BTreeSet::new();
         for link in &urdf.links {
             for visual in &link.visual {
                 if let urdf_rs::Geometry::Mesh { filename, .. } = &visual.geometry {
-                    if resolve_mesh_path(filename, base).is_none_or(|p| !p.exists()) {
+                    if meshes.find(filename).is_none() {
                         missing.insert(filename.clone());
                     }
                 }
@@ -472,7 +487,7 @@ impl RobotModel {
         }
         let list: Vec<String> = missing.into_iter().collect();
         vec![format!(
-            "{}: {} visual mesh file(s) not found ({}); kinematics and dynamics do not need them, a viewer will draw those links without meshes",
+            "{}: {} visual mesh file(s) not found ({}); kinematics and dynamics do not need them, a viewer will draw those links without meshes (`package://` files are looked for through --package-path DIR, `robot.package_path` and ROS_PACKAGE_PATH)",
             source.display(),
             list.len(),
             list.join(", ")
@@ -483,14 +498,15 @@ impl RobotModel {
 /// The radius of a contact sphere for a foot link without a sphere collision: a box's half
 /// smallest side, a cylinder's or capsule's radius, a mesh's half smallest extent (STL files);
 /// 0 when it has no collision geometry of these kinds.
-fn contact_radius(link: &urdf_rs::Link, urdf_dir: &Path) -> f64 {
+fn contact_radius(link: &urdf_rs::Link, meshes: MeshFinder<'_>) -> f64 {
     let radius = |g: &urdf_rs::Geometry| -> f64 {
         match g {
             urdf_rs::Geometry::Box { size } => size.iter().copied().fold(f64::INFINITY, f64::min) / 2.0,
             urdf_rs::Geometry::Cylinder { radius, .. } | urdf_rs::Geometry::Capsule { radius, .. } | urdf_rs::Geometry::Sphere { radius } => *radius,
             urdf_rs::Geometry::Mesh { filename, scale } => {
                 let scale = scale.map_or(Vector3::repeat(1.0), |s| Vector3::new(s[0], s[1], s[2]));
-                resolve_mesh_path(filename, urdf_dir)
+                meshes
+                    .find(filename)
                     .and_then(|p| super::mesh_bounds::stl_bounds(&p, scale))
                     .map_or(0.0, |(lo, hi)| (hi - lo).min() / 2.0)
             }

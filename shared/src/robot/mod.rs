@@ -22,7 +22,7 @@ pub mod mesh_bounds;
 pub mod poses;
 mod urdf_lint;
 
-pub use poses::{origin_pose, resolve_mesh_path};
+pub use poses::{origin_pose, resolve_mesh_path, ros_package_path, MeshFormat, VisualMesh};
 
 use crate::kinematics::{
     foot_jacobian_in_leg_frame, foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, IkError, JointAngles,
@@ -186,6 +186,9 @@ pub struct RobotModel {
     pub warnings: Vec<String>,
     /// The parsed URDF, for the physics and the viewer.
     pub urdf: urdf_rs::Robot,
+    /// Folders searched for `package://NAME/…` meshes: those given to the loader, then
+    /// `ROS_PACKAGE_PATH`'s.
+    pub package_paths: Vec<PathBuf>,
 }
 
 /// Why a URDF could not become a [`RobotModel`]. Every message names the file.

@@ -88,15 +88,34 @@ pub fn origin_pose(origin: &urdf_rs::Pose) -> Isometry3<f64> {
     pose_to_isometry(origin)
 }
 
+/// The folders of `ROS_PACKAGE_PATH` (the ROS convention for finding `package://` files).
+pub fn ros_package_path() -> Vec<PathBuf> {
+    std::env::var_os("ROS_PACKAGE_PATH").map(|v| std::env::split_paths(&v).filter(|p| !p.as_os_str().is_empty()).collect()).unwrap_or_default()
+}
+
+/// Where a URDF's mesh files are looked for: its folder, and the package folders.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct MeshFinder<'a> {
+    pub urdf_dir: &'a Path,
+    pub package_paths: &'a [PathBuf],
+}
+
+impl MeshFinder<'_> {
+    /// The mesh file `filename` names, if it is on disk.
+    pub fn find(&self, filename: &str) -> Option<PathBuf> {
+        resolve_mesh_path_in(filename, self.urdf_dir, self.package_paths).filter(|p| p.is_file())
+    }
+}
+
 /// Where a URDF mesh file would be on disk: `package://NAME/path` through the folders of
 /// `ROS_PACKAGE_PATH` (the ROS convention), then a parent of the URDF's folder named NAME, then
 /// the URDF's folder and its parents; `file://` as given; plain paths against the URDF's folder.
 pub fn resolve_mesh_path(filename: &str, urdf_dir: &Path) -> Option<PathBuf> {
-    let package_paths: Vec<PathBuf> = std::env::var_os("ROS_PACKAGE_PATH").map(|v| std::env::split_paths(&v).collect()).unwrap_or_default();
-    resolve_mesh_path_in(filename, urdf_dir, &package_paths)
+    resolve_mesh_path_in(filename, urdf_dir, &ros_package_path())
 }
 
-/// [`resolve_mesh_path`] with the package folders given.
+/// [`resolve_mesh_path`] with the package folders given: each folder `D` is a place holding
+/// packages (`D/NAME/path`) or a package itself when it is named `NAME` (`D/path`).
 pub fn resolve_mesh_path_in(filename: &str, urdf_dir: &Path, package_paths: &[PathBuf]) -> Option<PathBuf> {
     if let Some(rest) = filename.strip_prefix("package://") {
         let (package, path) = rest.split_once('/')?;
@@ -111,6 +130,60 @@ pub fn resolve_mesh_path_in(filename: &str, urdf_dir: &Path, package_paths: &[Pa
         Some(PathBuf::from(path))
     } else {
         Some(urdf_dir.join(filename))
+    }
+}
+
+/// A mesh format a viewer can draw (rerun's `Asset3D`: STL, OBJ, glTF/GLB).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum MeshFormat {
+    Stl,
+    Obj,
+    Gltf,
+    Glb,
+}
+
+impl MeshFormat {
+    /// By the file's extension (any case); `None` for other formats (e.g. Collada `.dae`).
+    pub fn of(path: &Path) -> Option<MeshFormat> {
+        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
+            "stl" => Some(MeshFormat::Stl),
+            "obj" => Some(MeshFormat::Obj),
+            "gltf" => Some(MeshFormat::Gltf),
+            "glb" => Some(MeshFormat::Glb),
+            _ => None,
+        }
+    }
+}
+
+/// What became of one `<visual>` mesh of the URDF.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VisualMesh {
+    /// On disk, in a format the viewer draws.
+    Drawable { path: PathBuf, format: MeshFormat, scale: Vector3<f64> },
+    /// On disk, in a format the viewer does not draw.
+    Unsupported { path: PathBuf },
+    /// Not found where the URDF's name leads.
+    Missing { filename: String },
+}
+
+impl RobotModel {
+    /// The mesh file a URDF `filename` names, if it is on disk (relative to the URDF, or a
+    /// `package://` URI through [`RobotModel::package_paths`]).
+    pub fn mesh_file(&self, filename: &str) -> Option<PathBuf> {
+        MeshFinder { urdf_dir: self.source.parent().unwrap_or(Path::new(".")), package_paths: &self.package_paths }.find(filename)
+    }
+
+    /// The mesh of `visual`, found and classified; `None` when it is not a mesh.
+    pub fn visual_mesh(&self, visual: &urdf_rs::Visual) -> Option<VisualMesh> {
+        let urdf_rs::Geometry::Mesh { filename, scale } = &visual.geometry else { return None };
+        let scale = scale.map_or(Vector3::repeat(1.0), |s| Vector3::new(s[0], s[1], s[2]));
+        Some(match self.mesh_file(filename) {
+            None => VisualMesh::Missing { filename: filename.clone() },
+            Some(path) => match MeshFormat::of(&path) {
+                Some(format) => VisualMesh::Drawable { path, format, scale },
+                None => VisualMesh::Unsupported { path },
+            },
+        })
     }
 }
 
@@ -190,6 +263,40 @@ mod tests {
             resolve_mesh_path_in("package://example-robot-data/robots/go/meshes/a.stl", &root.join("example-robot-data/robots/go/urdf"), &[]),
             Some(root.join("example-robot-data/robots/go/meshes/a.stl"))
         );
+        std::fs::remove_dir_all(root).unwrap();
+    }
+
+    #[test]
+    fn visual_meshes_are_found_through_the_given_package_folders_and_classed_by_format() {
+        let root = std::env::temp_dir().join(format!("quadvtc-visual-{}", std::process::id()));
+        std::fs::create_dir_all(root.join("pkgs/my_robot/meshes")).unwrap();
+        for f in ["body.STL", "leg.obj", "arm.dae"] {
+            std::fs::write(root.join("pkgs/my_robot/meshes").join(f), "solid\n").unwrap();
+        }
+        let urdf = Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf");
+        let text = std::fs::read_to_string(&urdf).unwrap();
+        let mesh = |name: &str| urdf_rs::Visual {
+            name: None,
+            origin: urdf_rs::Pose::default(),
+            geometry: urdf_rs::Geometry::Mesh { filename: format!("package://my_robot/meshes/{name}"), scale: Some(urdf_rs::Vec3([0.001, 0.001, 0.001])) },
+            material: None,
+        };
+        // Without the package folder (and nothing named my_robot above the URDF): not found.
+        let without = RobotModel::from_urdf_str(&text, &urdf).unwrap();
+        assert_eq!(without.visual_mesh(&mesh("body.STL")), Some(VisualMesh::Missing { filename: "package://my_robot/meshes/body.STL".into() }));
+        let with = RobotModel::from_urdf_str_with_packages(&text, &urdf, &[root.join("pkgs")]).unwrap();
+        assert_eq!(with.package_paths[0], root.join("pkgs"));
+        let meshes = root.join("pkgs/my_robot/meshes");
+        assert_eq!(
+            with.visual_mesh(&mesh("body.STL")),
+            Some(VisualMesh::Drawable { path: meshes.join("body.STL"), format: MeshFormat::Stl, scale: Vector3::repeat(0.001) })
+        );
+        assert!(matches!(with.visual_mesh(&mesh("leg.obj")), Some(VisualMesh::Drawable { format: MeshFormat::Obj, .. })));
+        assert_eq!(with.visual_mesh(&mesh("arm.dae")), Some(VisualMesh::Unsupported { path: meshes.join("arm.dae") }));
+        assert_eq!(with.visual_mesh(&with.urdf.links[0].visual[0]), None, "the shipped robot's visuals are primitives");
+        // A package's own folder works too.
+        let own = RobotModel::from_urdf_str_with_packages(&text, &urdf, &[root.join("pkgs/my_robot")]).unwrap();
+        assert!(matches!(own.visual_mesh(&mesh("leg.obj")), Some(VisualMesh::Drawable { .. })));
         std::fs::remove_dir_all(root).unwrap();
     }
 
