@@ -31,6 +31,15 @@ pub fn describe(robot: &RobotModel) -> Result<()> {
             "         paper = sign x urdf angle, signs {:?}; limits (paper) side [{:.1}, {:.1}], hip [{:.1}, {:.1}], knee [{:.1}, {:.1}] deg; effort {:?} N·m; foot radius {:.1} mm",
             leg.joint_sign, lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, leg.effort_limit, leg.foot_radius * 1e3
         );
+        let l = &leg.lengths;
+        if !l.is_straight() {
+            println!(
+                "         offsets (general D-H): hip axis a1 {:.2} mm along the leg from the side-swing axis, thigh at {:.3} deg, shank {:.3} deg from the thigh at zero angles",
+                l.a1 * 1e3,
+                l.offset2.to_degrees(),
+                l.offset3.to_degrees()
+            );
+        }
     }
     Ok(())
 }

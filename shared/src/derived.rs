@@ -144,7 +144,9 @@ impl DerivedConfig {
         let mut sources: BTreeMap<String, Source> = all.into_iter().map(|(k, _)| (k, Source::Default)).collect();
         let leg = robot.legs.iter().map(|l| l.lengths.l2 + l.lengths.l3).fold(f64::INFINITY, f64::min);
         let (s_l, s_m) = (leg / REFERENCE_LEG_M, robot.total_mass / REFERENCE_MASS_KG);
-        let body_height = leg * 30f64.to_radians().cos();
+        // A hip axis below the side-swing axis (a1 > 0) stands the body higher by as much.
+        let hip_drop = robot.legs.iter().map(|l| l.lengths.a1).fold(f64::INFINITY, f64::min);
+        let body_height = hip_drop + leg * 30f64.to_radians().cos();
         let (mut step_length, mut step_height) = (0.030 * s_l, 0.010 * s_l);
         let period = s_l.sqrt();
         // The planned gait must stay inside the joint limits: shrink the step until it does.

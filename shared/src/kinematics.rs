@@ -41,17 +41,39 @@ impl fmt::Display for LegJoint {
     }
 }
 
-/// Link lengths of one leg, m: `L1` side-swing offset (along the hip axis), `L2` thigh, `L3` shank.
+/// The geometry of one leg: the paper's link lengths and the offsets of legs built otherwise.
+///
+/// `L1` side-swing offset (along the hip axis), `L2` thigh (hip axis to knee axis), `L3` shank
+/// (knee axis to foot), m. The paper's chain (Table 1) has its hip axis through the side-swing
+/// axis and thigh and shank straight along `x0` at zero angles; many legs are not built so. The
+/// three offsets are the general modified D-H table's: `a1`, the hip axis's distance from the
+/// side-swing axis along `x1`, m; `offset2` and `offset3`, constant angles added to `θ2` and `θ3`
+/// (rad) — the thigh's direction at zero angles, and the shank's relative to the thigh's, in the
+/// leg plane. All three are 0 for the paper's chain. Offsets across the leg plane (along the hip
+/// axis) of the hip, knee or foot all add up into `L1`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LegLengths {
     pub l1: f64,
     pub l2: f64,
     pub l3: f64,
+    pub a1: f64,
+    pub offset2: f64,
+    pub offset3: f64,
 }
 
 impl LegLengths {
     /// The paper's robot: L1 = 43.9 mm, L2 = L3 = 110 mm (fixed by its FK check values).
-    pub const PAPER: LegLengths = LegLengths { l1: 0.0439, l2: 0.110, l3: 0.110 };
+    pub const PAPER: LegLengths = LegLengths::straight(0.0439, 0.110, 0.110);
+
+    /// The paper's chain with these lengths, m (no offsets).
+    pub const fn straight(l1: f64, l2: f64, l3: f64) -> LegLengths {
+        LegLengths { l1, l2, l3, a1: 0.0, offset2: 0.0, offset3: 0.0 }
+    }
+
+    /// Whether the leg has none of the offsets (the paper's chain).
+    pub fn is_straight(&self) -> bool {
+        self.a1 == 0.0 && self.offset2 == 0.0 && self.offset3 == 0.0
+    }
 
     /// Longest distance from the hip-pitch axis to the foot, m.
     pub fn max_reach(&self) -> f64 {
@@ -114,13 +136,14 @@ pub fn modified_dh_transform(alpha_prev: f64, a_prev: f64, d: f64, theta: f64) -
 
 /// The frames {1}..{4} of the leg in {0}, by multiplying the D-H table (Table 1, eq. 2–6).
 ///
-/// Row i of the table: `(α_{i−1}, a_{i−1}, d_i, θ_i)` = (0, 0, 0, θ1), (−90°, 0, L1, θ2),
-/// (0, L2, 0, θ3), (0, L3, 0, 0). Element `k` of the result is `⁰T_{k+1}`.
+/// Row i of the table: `(α_{i−1}, a_{i−1}, d_i, θ_i)` = (0, 0, 0, θ1), (−90°, a1, L1, θ2 + offset2),
+/// (0, L2, 0, θ3 + offset3), (0, L3, 0, 0) — the paper's with a1 = offset2 = offset3 = 0.
+/// Element `k` of the result is `⁰T_{k+1}`.
 pub fn dh_chain_in_leg_frame(lengths: &LegLengths, q: &JointAngles) -> [Matrix4<f64>; 4] {
     let rows = [
         (0.0, 0.0, 0.0, q[0]),
-        (-std::f64::consts::FRAC_PI_2, 0.0, lengths.l1, q[1]),
-        (0.0, lengths.l2, 0.0, q[2]),
+        (-std::f64::consts::FRAC_PI_2, lengths.a1, lengths.l1, q[1] + lengths.offset2),
+        (0.0, lengths.l2, 0.0, q[2] + lengths.offset3),
         (0.0, lengths.l3, 0.0, 0.0),
     ];
     let mut frames = [Matrix4::identity(); 4];
@@ -132,29 +155,36 @@ pub fn dh_chain_in_leg_frame(lengths: &LegLengths, q: &JointAngles) -> [Matrix4<
     frames
 }
 
-/// Foot position in the leg base frame {0}, m: the closed form of eq. (8).
+/// The foot in the leg plane, before the side swing: `(u, w)`, its coordinates along `x1` and
+/// `z1`, and the sines and cosines of the thigh's and shank's D-H angles `θ2 + offset2` and
+/// `θ2 + θ3 + offset2 + offset3`.
+fn in_leg_plane(lengths: &LegLengths, q: &JointAngles) -> (f64, f64, (f64, f64), (f64, f64)) {
+    let LegLengths { l2, l3, a1, offset2, offset3, .. } = *lengths;
+    let (s2, c2) = (q[1] + offset2).sin_cos();
+    let (s23, c23) = (q[1] + q[2] + offset2 + offset3).sin_cos();
+    (a1 + l2 * c2 + l3 * c23, -l3 * s23 - l2 * s2, (s2, c2), (s23, c23))
+}
+
+/// Foot position in the leg base frame {0}, m: the closed form of eq. (8) (with the offsets of
+/// [`LegLengths`], which are 0 in the paper).
 pub fn foot_position_in_leg_frame(lengths: &LegLengths, q: &JointAngles) -> Vector3<f64> {
-    let LegLengths { l1, l2, l3 } = *lengths;
+    let l1 = lengths.l1;
     let (s1, c1) = q[0].sin_cos();
-    let (s2, c2) = q[1].sin_cos();
-    let (s23, c23) = (q[1] + q[2]).sin_cos();
-    // Reach of the thigh+shank within the leg plane, along x1.
-    let u = l2 * c2 + l3 * c23;
-    Vector3::new(c1 * u - s1 * l1, s1 * u + c1 * l1, -l3 * s23 - l2 * s2)
+    // u: the reach within the leg plane along x1; w: along z1 (= z0).
+    let (u, w, _, _) = in_leg_plane(lengths, q);
+    Vector3::new(c1 * u - s1 * l1, s1 * u + c1 * l1, w)
 }
 
 /// Foot Jacobian `∂p/∂q` in the leg base frame {0}, m/rad (columns: θ1, θ2, θ3).
 pub fn foot_jacobian_in_leg_frame(lengths: &LegLengths, q: &JointAngles) -> Matrix3<f64> {
-    let LegLengths { l1, l2, l3 } = *lengths;
+    let LegLengths { l1, l3, a1, .. } = *lengths;
     let (s1, c1) = q[0].sin_cos();
-    let (s2, c2) = q[1].sin_cos();
-    let (s23, c23) = (q[1] + q[2]).sin_cos();
-    let u = l2 * c2 + l3 * c23;
-    let pz = -l3 * s23 - l2 * s2;
+    let (u, w, _, (s23, c23)) = in_leg_plane(lengths, q);
+    // ∂u/∂θ2 = w and ∂w/∂θ2 = −(u − a1): the foot turns about the hip axis.
     Matrix3::new(
-        -s1 * u - c1 * l1, c1 * pz, -c1 * l3 * s23, //
-        c1 * u - s1 * l1, s1 * pz, -s1 * l3 * s23, //
-        0.0, -u, -l3 * c23,
+        -s1 * u - c1 * l1, c1 * w, -c1 * l3 * s23, //
+        c1 * u - s1 * l1, s1 * w, -s1 * l3 * s23, //
+        0.0, -(u - a1), -l3 * c23,
     )
 }
 
@@ -217,7 +247,8 @@ const SINGULAR_REACH: f64 = 1e-9;
 /// How far past ±1 a cosine may drift by rounding before the target is called unreachable.
 const COS_ROUNDING: f64 = 1e-12;
 
-fn wrap_angle(a: f64) -> f64 {
+/// An angle in (−π, π], rad.
+pub fn wrap_angle(a: f64) -> f64 {
     let wrapped = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     // rem_euclid maps +π to −π; keep +π so that a limit of exactly 180° is usable.
     if wrapped == -std::f64::consts::PI { std::f64::consts::PI } else { wrapped }
@@ -228,9 +259,11 @@ fn wrap_angle(a: f64) -> f64 {
 ///
 /// Branch, chosen as the paper does: the leg points along +x1 (`L_yz > 0`, foot below the hip
 /// when standing) and the knee angle is non-positive, `θ3 = −arccos(·)` (eq. 19), which puts every
-/// knee behind its foot — the paper's all-elbow configuration.
+/// knee behind its foot — the paper's all-elbow configuration. With offsets ([`LegLengths`]) the
+/// same holds of the knee's D-H angle `θ3 + offset3`, and the planar triangle is taken from the
+/// hip axis, `a1` along `x1`.
 pub fn inverse_kinematics_unlimited(lengths: &LegLengths, target: &Vector3<f64>) -> Result<JointAngles, IkError> {
-    let LegLengths { l1, l2, l3 } = *lengths;
+    let LegLengths { l1, l2, l3, a1, offset2, offset3 } = *lengths;
     if !target.iter().all(|c| c.is_finite()) {
         return Err(IkError::NonFinite { target: *target });
     }
@@ -244,8 +277,9 @@ pub fn inverse_kinematics_unlimited(lengths: &LegLengths, target: &Vector3<f64>)
     let lyz = lyz_sq.sqrt();
     // Eq. (10)–(12): side-swing angle.
     let theta1 = wrap_angle(py.atan2(px) - l1.atan2(lyz));
-    // Eq. (13): hip-to-foot distance in the leg plane.
-    let distance_sq = lyz_sq + pz * pz;
+    // Eq. (13): hip-to-foot distance in the leg plane (from the hip axis, a1 along x1).
+    let along = lyz - a1;
+    let distance_sq = along * along + pz * pz;
     let distance = distance_sq.sqrt();
     let out_of_reach = || IkError::OutOfReach {
         target: *target,
@@ -262,11 +296,11 @@ pub fn inverse_kinematics_unlimited(lengths: &LegLengths, target: &Vector3<f64>)
         return Err(out_of_reach());
     }
     cos_knee = cos_knee.clamp(-1.0, 1.0);
-    let theta3 = -cos_knee.acos();
+    let knee_dh = -cos_knee.acos();
     // Eq. (16)–(18): hip angle = direction of the foot in the leg plane minus the knee's share.
-    let (s3, c3) = theta3.sin_cos();
-    let theta2 = wrap_angle((-pz).atan2(lyz) - (l3 * s3).atan2(l2 + l3 * c3));
-    Ok(Vector3::new(theta1, theta2, theta3))
+    let (s3, c3) = knee_dh.sin_cos();
+    let hip_dh = (-pz).atan2(along) - (l3 * s3).atan2(l2 + l3 * c3);
+    Ok(Vector3::new(theta1, wrap_angle(hip_dh - offset2), wrap_angle(knee_dh - offset3)))
 }
 
 /// Inverse kinematics within the joint limits: [`inverse_kinematics_unlimited`], then a check of
@@ -343,20 +377,45 @@ mod tests {
             let q = Vector3::new(
                 rng.uniform(limits.lower[0], limits.upper[0]),
                 rng.uniform(limits.lower[1], limits.upper[1]),
-                rng.uniform(limits.lower[2], (-1f64).to_radians()),
+                rng.uniform(limits.lower[2], limits.upper[2]),
             );
-            let u = lengths.l2 * q[1].cos() + lengths.l3 * (q[1] + q[2]).cos();
-            if u > 1e-3 {
+            let (u, ..) = in_leg_plane(lengths, &q);
+            if u > 1e-3 && q[2] + lengths.offset3 < (-1f64).to_radians() {
                 return q;
             }
         }
     }
 
+    /// A leg built otherwise: hip axis 20 mm below the side-swing axis, thigh leaning forward,
+    /// shank back, longer L1.
+    const OFFSET: LegLengths = LegLengths { l1: 0.05, l2: 0.21, l3: 0.23, a1: 0.02, offset2: -0.12, offset3: 0.2 };
+
+    #[test]
+    fn offsets_closed_form_equals_the_dh_product_and_zero_offsets_are_the_papers() {
+        let mut rng = SplitMix64::new(11);
+        for _ in 0..1000 {
+            let q = Vector3::from_fn(|_, _| rng.uniform(-3.0, 3.0));
+            let chain = dh_chain_in_leg_frame(&OFFSET, &q)[3];
+            let product = Vector3::new(chain[(0, 3)], chain[(1, 3)], chain[(2, 3)]);
+            assert!((product - foot_position_in_leg_frame(&OFFSET, &q)).norm() < 1e-12);
+        }
+        // At zero angles: the hip axis a1 down x0, then the thigh and shank at their angles.
+        let p = foot_position_in_leg_frame(&OFFSET, &Vector3::zeros());
+        let expected_x = 0.02 + 0.21 * (-0.12f64).cos() + 0.23 * 0.08f64.cos();
+        let expected_z = -(0.21 * (-0.12f64).sin() + 0.23 * 0.08f64.sin());
+        assert!((p - Vector3::new(expected_x, 0.05, expected_z)).norm() < 1e-15, "{p:?}");
+    }
+
     #[test]
     fn round_trip_over_100k_random_configurations() {
-        let lengths = LegLengths::PAPER;
+        for (lengths, seed) in [(LegLengths::PAPER, 2024), (OFFSET, 2025)] {
+            round_trip(lengths, seed);
+        }
+    }
+
+    fn round_trip(lengths: LegLengths, seed: u64) {
         let limits = JointLimits::paper();
-        let mut rng = SplitMix64::new(2024);
+        let mut rng = SplitMix64::new(seed);
         let (mut worst_p, mut worst_q) = (0.0f64, 0.0f64);
         for _ in 0..100_000 {
             let q = random_branch_angles(&mut rng, &lengths, &limits);
@@ -373,7 +432,12 @@ mod tests {
 
     #[test]
     fn jacobian_matches_central_differences() {
-        let lengths = LegLengths::PAPER;
+        for lengths in [LegLengths::PAPER, OFFSET] {
+            jacobian_against_differences(lengths);
+        }
+    }
+
+    fn jacobian_against_differences(lengths: LegLengths) {
         let mut rng = SplitMix64::new(5);
         let limits = JointLimits::paper();
         for _ in 0..1000 {

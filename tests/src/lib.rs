@@ -216,3 +216,25 @@ pub fn assert_recovered(dir: &Path, from_s: f64) {
         "after {from_s} s: {e:?}"
     );
 }
+
+/// The shipped URDF with legs built otherwise than the paper's chain, written to `dir`: every
+/// hip axis 20 mm below its side-swing axis, every knee 12 mm ahead of its hip, every foot 6 mm
+/// behind its knee and 4 mm farther out. What the loader must find: a1 = 20 mm, L1 = 47.9 mm,
+/// L2 = hypot(110, 12) mm, L3 = hypot(110, 6) mm and the thigh's and shank's angles.
+pub fn offset_legs_urdf(dir: &Path) -> PathBuf {
+    let mut text = std::fs::read_to_string(repo_file("assets/quadvtc.urdf")).unwrap();
+    for (leg, side) in [("lf", 1.0), ("rf", -1.0), ("lh", 1.0), ("rh", -1.0)] {
+        for (joint, from, to) in [
+            ("hip", format!("0 {:.4} 0", 0.0439 * side), format!("0 {:.4} -0.020", 0.0439 * side)),
+            ("knee", "0 0 -0.110".to_string(), "0.012 0 -0.110".to_string()),
+            ("foot_fixed", "0 0 -0.110".to_string(), format!("-0.006 {:.3} -0.110", 0.004 * side)),
+        ] {
+            let start = text.find(&format!("<joint name=\"{leg}_{joint}\"")).unwrap_or_else(|| panic!("no joint {leg}_{joint}"));
+            let at = start + text[start..].find(&format!("<origin xyz=\"{from}\"")).unwrap_or_else(|| panic!("{leg}_{joint} has no origin {from}"));
+            text.replace_range(at..at + format!("<origin xyz=\"{from}\"").len(), &format!("<origin xyz=\"{to}\""));
+        }
+    }
+    let path = dir.join("offset_legs.urdf");
+    std::fs::write(&path, text.replacen("<robot name=\"", "<robot name=\"offset_", 1)).unwrap();
+    path
+}

@@ -219,3 +219,20 @@ fn package_meshes_are_found_by_package_path_and_drawn_by_the_viewer() {
     // The mesh and its placement (Transform3D), logged once each.
     assert_eq!(rows.get(&format!("/world/robot/{link}/visual/{i}")).copied(), Some(2), "{:?}", rows.keys().filter(|k| k.contains("visual")).collect::<Vec<_>>());
 }
+
+/// A robot whose legs are not the paper's chain (hip axis below the side-swing axis, knee and
+/// foot offset along and across the leg) trots 10 s from its URDF alone within point 7's bounds.
+#[test]
+fn a_robot_with_offset_legs_trots_from_its_urdf_alone() {
+    let dir = temp_dir("robots-offset");
+    let urdf = quadvtc_tests::offset_legs_urdf(dir.path());
+    let out_dir = dir.join("run");
+    let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "10", "--urdf", urdf.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let s = summary(&out_dir);
+    let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("no {k} in {s}"));
+    println!("offset legs: pitch {:.2}, roll {:.2}, rmse {:.2} deg, travel {:.3} of {:.3} m", f("pitch_max_abs_deg"), f("roll_max_abs_deg"), f("estimator_attitude_rmse_deg"), f("travel_m"), f("ideal_travel_m"));
+    assert_eq!(s["fell"], false, "{s}");
+    assert!(f("pitch_max_abs_deg") <= 3.0 && f("roll_max_abs_deg") <= 2.0 && f("estimator_attitude_rmse_deg") <= 0.5, "{s}");
+    assert!(f("travel_m") >= 0.8 * f("ideal_travel_m"), "{s}");
+}

@@ -29,10 +29,60 @@ fn check_dh_against_urdf_chain(robot: &RobotModel) -> f64 {
 fn shipped_robot_dh_matches_urdf_chain() {
     let robot = RobotModel::from_urdf_file(&repo_file("assets/quadvtc.urdf")).unwrap();
     for leg in &robot.legs {
-        let LegLengths { l1, l2, l3 } = leg.lengths;
+        let LegLengths { l1, l2, l3, .. } = leg.lengths;
+        assert!(leg.lengths.is_straight());
         assert!((l1 - 0.0439).abs() < 1e-12 && (l2 - 0.110).abs() < 1e-12 && (l3 - 0.110).abs() < 1e-12, "{:?}", leg.lengths);
     }
     check_dh_against_urdf_chain(&robot);
+}
+
+/// Legs whose hip axis is below the side-swing axis and whose knee and foot are offset along and
+/// across the leg: the general D-H table's offsets, then FK against the URDF's own chain, IK round
+/// trips over the workspace and the Jacobian against finite differences of that chain.
+#[test]
+fn legs_with_offsets_load_and_their_kinematics_match_the_urdf_chain() {
+    let dir = temp_dir("offset-legs");
+    let robot = RobotModel::from_urdf_file(&quadvtc_tests::offset_legs_urdf(dir.path())).unwrap_or_else(|e| panic!("{e}"));
+    for leg in &robot.legs {
+        let l = leg.lengths;
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
+        assert!(close(l.a1, 0.020) && close(l.l1, 0.0479) && close(l.l2, 0.110f64.hypot(0.012)) && close(l.l3, 0.110f64.hypot(0.006)), "{}: {l:?}", leg.id);
+        // The thigh leans forward (towards +z0, against the paper's positive hip angle), the shank back.
+        let thigh = (-0.012f64).atan2(0.110);
+        assert!(close(l.offset2, thigh) && close(l.offset3, 0.006f64.atan2(0.110) - thigh), "{}: {l:?}", leg.id);
+    }
+    check_dh_against_urdf_chain(&robot);
+    let mut rng = SplitMix64::new(7);
+    let (mut worst_round_trip, mut worst_jacobian, mut solved) = (0.0f64, 0.0f64, 0);
+    for id in LegId::ALL {
+        let leg = robot.leg(id);
+        for _ in 0..20_000 {
+            let q = Vector3::from_fn(|k, _| rng.uniform(leg.limits.lower[k], leg.limits.upper[k]));
+            let p = leg.foot_position_in_body(&q);
+            // Only the IK's branch is the inverse (knee's D-H angle bent back, leg along +x1).
+            if q[2] + leg.lengths.offset3 > -1f64.to_radians() || leg.frame.point_to_leg(&p).xy().norm() <= leg.lengths.l1 + 1e-3 {
+                continue;
+            }
+            let Ok(q_back) = leg.inverse_kinematics_in_body(&p) else { continue };
+            solved += 1;
+            worst_round_trip = worst_round_trip.max((leg.foot_position_in_body(&q_back) - p).norm());
+            // The Jacobian against central differences of the URDF's own chain.
+            let h = 1e-6;
+            let q_urdf = leg.urdf_from_paper(&q);
+            let mut numeric = nalgebra::Matrix3::zeros();
+            for k in 0..3 {
+                let mut dq = Vector3::zeros();
+                dq[k] = h * leg.joint_sign[k];
+                numeric.set_column(k, &((robot.foot_position_by_urdf_chain(id, &(q_urdf + dq)) - robot.foot_position_by_urdf_chain(id, &(q_urdf - dq))) / (2.0 * h)));
+            }
+            let j = leg.foot_jacobian_in_body(&q);
+            worst_jacobian = worst_jacobian.max((j - numeric).norm() / j.norm());
+        }
+    }
+    println!("offset legs: {solved} IK round trips, worst {worst_round_trip:.2e} m; Jacobian worst relative {worst_jacobian:.2e}");
+    assert!(solved > 10_000, "only {solved} samples on the IK's branch");
+    assert!(worst_round_trip <= 1e-9, "FK(IK(p)) worst {worst_round_trip} m");
+    assert!(worst_jacobian <= 1e-7, "Jacobian vs finite differences of the URDF chain: worst relative {worst_jacobian}");
 }
 
 #[test]

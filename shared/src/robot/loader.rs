@@ -5,7 +5,7 @@
 use super::poses::{pose_to_isometry, ros_package_path, MeshFinder};
 use super::urdf_lint::check_numeric_attributes;
 use super::{LegFrame, LegId, LegModel, RobotError, RobotModel};
-use crate::kinematics::{JointLimits, LegLengths};
+use crate::kinematics::{wrap_angle, JointLimits, LegLengths};
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -378,49 +378,48 @@ impl RobotModel {
         } else {
             a_hip * if a_hip.dot(&origin) < 0.0 { -1.0 } else { 1.0 }
         };
+        // Every offset along the hip axis (of the hip, knee or foot) adds up into L1.
         let l1 = (foot - origin).dot(&y0);
-        // x0: along the straight leg at zero angles, from knee to foot.
-        let shank = foot - o_knee;
-        let x0_raw = shank - y0 * shank.dot(&y0);
-        if x0_raw.norm() < FIT_TOLERANCE {
-            return Err(err(knee, "the foot lies on the knee axis; the shank length L3 would be zero".into()));
-        }
-        let x0 = x0_raw.normalize();
-        if x0.dot(&a_side).abs() > FIT_TOLERANCE {
-            return Err(err(side, format!(
-                "at zero angles the leg (knee to foot {:?}) is not perpendicular to the side-swing axis {:?}; \
-                 the paper's chain has the straight leg along x0 ⟂ z0",
-                x0.as_slice(), a_side.as_slice()
-            )));
-        }
         // z0: the side-swing axis, pointing forward (+x of the body) by convention.
         let z0 = a_side * if a_side.x < 0.0 { -1.0 } else { 1.0 };
+        // x0 ⟂ both axes, towards the foot (down along the leg when standing); for the paper's
+        // chain the straight leg itself.
+        let across = y0.cross(&z0).normalize();
+        let shank = foot - o_knee;
+        let towards_foot = if (foot - origin).dot(&across).abs() > FIT_TOLERANCE { (foot - origin).dot(&across) } else { shank.dot(&across) };
+        if towards_foot.abs() <= FIT_TOLERANCE {
+            return Err(err(knee, "at zero angles the foot lies in the plane of the hip and side-swing axes, level with both: the leg's direction is undefined".into()));
+        }
+        let x0 = across * towards_foot.signum();
         let axes = Matrix3::from_columns(&[x0, y0, z0]);
         let handedness = axes.determinant().signum();
 
-        let hip_offset = o_hip - origin;
-        if hip_offset.dot(&x0).abs() > FIT_TOLERANCE {
-            return Err(err(hip, format!(
-                "hip joint is {:.6} m along the leg from the side-swing axis; the paper's chain has a1 = 0",
-                hip_offset.dot(&x0)
-            )));
+        // The general D-H table (see `LegLengths`): the hip axis a1 along x0 from the side-swing
+        // axis, thigh and shank as lengths and zero-angle directions in the leg plane (x0, z0),
+        // where the paper's angles turn the foot from x0 towards −z0.
+        let in_plane = |v: Vector3<f64>| (v.dot(&x0), v.dot(&z0));
+        let a1 = (o_hip - origin).dot(&x0);
+        let (thigh_x, thigh_z) = in_plane(o_knee - o_hip);
+        let l2 = thigh_x.hypot(thigh_z);
+        if l2 <= FIT_TOLERANCE {
+            return Err(err(knee, format!("the knee axis passes through the hip axis ({:?} m apart, across the leg only): the thigh length L2 would be zero", (o_knee - o_hip).as_slice())));
         }
-        let thigh = o_knee - o_hip;
-        let l2 = thigh.dot(&x0);
-        if thigh.dot(&z0).abs() > FIT_TOLERANCE || l2 <= FIT_TOLERANCE {
-            return Err(err(knee, format!(
-                "at zero angles the knee must lie straight along the leg from the hip (expected an offset along x0 {:?}); \
-                 found {:?} m",
-                x0.as_slice(), thigh.as_slice()
-            )));
+        let (shank_x, shank_z) = in_plane(shank);
+        let l3 = shank_x.hypot(shank_z);
+        if l3 <= FIT_TOLERANCE {
+            return Err(err(knee, "the foot lies on the knee axis; the shank length L3 would be zero".into()));
         }
-        let l3 = shank.dot(&x0);
-        if shank.dot(&z0).abs() > FIT_TOLERANCE || l3 <= FIT_TOLERANCE {
-            return Err(err(knee, format!(
-                "at zero angles the foot must lie straight along the leg from the knee; found {:?} m",
-                shank.as_slice()
-            )));
-        }
+        let thigh_angle = (-thigh_z).atan2(thigh_x);
+        let shank_angle = (-shank_z).atan2(shank_x);
+        let small = |a: f64| if a.abs() <= FIT_TOLERANCE { 0.0 } else { a };
+        let lengths = LegLengths {
+            l1,
+            l2,
+            l3,
+            a1: small(a1),
+            offset2: small(thigh_angle),
+            offset3: small(wrap_angle(shank_angle - thigh_angle)),
+        };
         // The paper's angles turn right-handedly about z0 (side swing) and y0 (hip, knee) of a
         // right-handed frame; in a mirrored frame the same angles turn about −z0 and −y0... as
         // axial vectors do under reflection. Compare with each URDF axis for the sign.
@@ -457,7 +456,7 @@ impl RobotModel {
             id,
             joint_names: chain.joints.map(|j| j.name.clone()),
             link_names: chain.joints.map(|j| j.child.link.clone()),
-            lengths: LegLengths { l1, l2, l3 },
+            lengths,
             frame: LegFrame { origin, axes },
             joint_sign,
             limits,
