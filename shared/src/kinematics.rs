@@ -279,7 +279,8 @@ pub fn inverse_kinematics_unlimited(lengths: &LegLengths, target: &Vector3<f64>)
     let theta1 = wrap_angle(py.atan2(px) - l1.atan2(lyz));
     // Eq. (13): hip-to-foot distance in the leg plane (from the hip axis, a1 along x1).
     let along = lyz - a1;
-    let distance_sq = along * along + pz * pz;
+    // (lyz_sq itself when a1 = 0: the paper's eq. 13 to the last bit.)
+    let distance_sq = if a1 == 0.0 { lyz_sq } else { along * along } + pz * pz;
     let distance = distance_sq.sqrt();
     let out_of_reach = || IkError::OutOfReach {
         target: *target,
@@ -300,7 +301,10 @@ pub fn inverse_kinematics_unlimited(lengths: &LegLengths, target: &Vector3<f64>)
     // Eq. (16)–(18): hip angle = direction of the foot in the leg plane minus the knee's share.
     let (s3, c3) = knee_dh.sin_cos();
     let hip_dh = (-pz).atan2(along) - (l3 * s3).atan2(l2 + l3 * c3);
-    Ok(Vector3::new(theta1, wrap_angle(hip_dh - offset2), wrap_angle(knee_dh - offset3)))
+    // knee_dh is in [−π, 0]: without an offset it needs no wrapping (and wrapping would change
+    // its last bit, which a 10-s trot amplifies into a different run).
+    let theta3 = if offset3 == 0.0 { knee_dh } else { wrap_angle(knee_dh - offset3) };
+    Ok(Vector3::new(theta1, wrap_angle(hip_dh - offset2), theta3))
 }
 
 /// Inverse kinematics within the joint limits: [`inverse_kinematics_unlimited`], then a check of
