@@ -48,7 +48,6 @@ pub mod recovery;
 pub mod rng;
 pub mod stance_load;
 pub mod stats;
-pub mod sway;
 pub mod robot;
 pub mod trajectory;
 pub mod vtc;

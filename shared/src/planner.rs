@@ -20,7 +20,6 @@ use crate::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::robot::{LegId, RobotModel};
 use crate::nodes::ControllerKind;
 use crate::stance_load::StanceLoad;
-use crate::sway::{Sway, SwayOffset};
 use crate::trajectory::GaitSchedule;
 use nalgebra::{Rotation3, Vector3};
 
@@ -63,7 +62,6 @@ pub struct Planner {
     startup: f64,
     gains: PostureGains,
     load: StanceLoad,
-    sway: Sway,
     /// Simulation time at which the current gait began with its start-up stand, s: the time of
     /// the first step (0 in a run from the start; later for a planner restarted mid-run).
     origin: Option<f64>,
@@ -74,23 +72,8 @@ pub struct Planner {
 }
 
 impl Planner {
-    pub fn new(mode: ControllerKind, schedule: GaitSchedule, stance: NominalStance, startup: f64, gains: PostureGains, load: StanceLoad, sway: Sway) -> Self {
-        Planner { mode, schedule, stance, startup, gains, load, sway, origin: None, integral: [0.0; 3], heading: None, last_plan: None }
-    }
-
-    /// Where the body is moved to keep the trot's ZMP on its support line ([`crate::sway`]):
-    /// while walking, at gait time `gait_time`; in the start-up stand, blended in (quintic) from
-    /// none to where the walk begins.
-    fn sway_at(&self, walking: bool, since_origin: f64, gait_time: f64) -> SwayOffset {
-        if walking {
-            return self.sway.at(gait_time);
-        }
-        let start = self.sway.at(0.0);
-        if self.startup <= 0.0 {
-            return start;
-        }
-        let (b, db, _) = crate::trajectory::quintic_blend((since_origin / self.startup).clamp(0.0, 1.0));
-        SwayOffset { position: start.position * b, velocity: start.position * db / self.startup }
+    pub fn new(mode: ControllerKind, schedule: GaitSchedule, stance: NominalStance, startup: f64, gains: PostureGains, load: StanceLoad) -> Self {
+        Planner { mode, schedule, stance, startup, gains, load, origin: None, integral: [0.0; 3], heading: None, last_plan: None }
     }
 
     /// Begin the gait again at time `t` (s): the start-up stand, then the trot from its first
@@ -144,14 +127,6 @@ impl Planner {
                 feet[id as usize] += Vector3::new(s.x.pos - self.schedule.gait.step_length / 2.0, 0.0, s.z.pos);
                 feet_velocity[id as usize] = Vector3::new(s.x.vel, 0.0, s.z.vel);
                 swing[id as usize] = s.swing;
-            }
-        }
-        // The body's sway: every foot moves the other way relative to it.
-        if !self.sway.is_none() {
-            let sway = self.sway_at(walking, t - origin, gait_time);
-            for i in 0..4 {
-                feet[i] -= sway.position;
-                feet_velocity[i] -= sway.velocity;
             }
         }
         let targets = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &feet);

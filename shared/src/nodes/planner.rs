@@ -18,7 +18,6 @@ use crate::posture::{joint_targets, NominalStance};
 use crate::recovery::{GaitAction, GaitSupervisor};
 use crate::robot::RobotModel;
 use crate::stance_load::StanceLoad;
-use crate::sway::Sway;
 
 /// The answer to one Estimate.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -93,13 +92,9 @@ impl PlannerNode {
             .map(|q| robot.urdf_angles(&q))
             .unwrap_or([0.0; 12]);
         let load = StanceLoad::new(robot, &q0, config.stance_load);
-        let com = robot.center_of_mass(&q0);
-        let foot_radius = robot.legs.iter().map(|l| l.foot_radius).sum::<f64>() / 4.0;
-        let gain = std::env::var("QV_SWAY").ok().and_then(|v| v.parse().ok()).unwrap_or(0.0);
-        let sway = Sway::plan(&config.gait_schedule(), &stance.feet, com, stance.body_height + com.z + foot_radius, gain);
         PlannerNode {
             robot: robot.clone(),
-            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load, sway),
+            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load),
             supervisor: GaitSupervisor::new(),
             dt: 1.0 / config.control_rate,
             last_answer: LastAnswer::default(),
