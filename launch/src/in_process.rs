@@ -44,7 +44,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     let wall_s = start.elapsed().as_secs_f64();
 
     // The services' stats files, with what only processes count (ports, memory) left at zero.
-    stats::write(&dir, &PhysicsStats { in_process: true, ticks, wall_s, drives: *stack.drives.stats(), ..Default::default() })?;
+    stats::write(&dir, &PhysicsStats { in_process: true, ticks, wall_s, mean_compute_us: stack.mean_physics_step_us(), drives: *stack.drives.stats(), ..Default::default() })?;
     stats::write(&dir, &EstimatorServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.estimator.stats(), ..Default::default() })?;
     stats::write(&dir, &PlannerServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.planner.stats(), ..Default::default() })?;
     stats::write(&dir, &ControllerServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.controller.stats(), ..Default::default() })?;

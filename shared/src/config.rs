@@ -41,6 +41,9 @@ struct RawConfig {
     estimator: RawEstimator,
     sensors: RawSensors,
     workspace: RawWorkspace,
+    /// Older files have no `[physics]`: the defaults below.
+    #[serde(default)]
+    physics: RawPhysics,
 }
 
 #[derive(Debug, Deserialize)]
@@ -146,6 +149,19 @@ struct RawWorkspace {
     feasibility_samples: usize,
 }
 
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawPhysics {
+    solver_iterations: usize,
+    friction: f64,
+}
+
+impl Default for RawPhysics {
+    fn default() -> Self {
+        RawPhysics { solver_iterations: 2, friction: 0.9 }
+    }
+}
+
 /// PD gains per joint kind (side swing, hip, knee).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointGains {
@@ -170,6 +186,15 @@ pub struct SensorConfig {
     pub accel_noise: f64,
     /// N: a foot is in contact above this normal force.
     pub contact_force_threshold: f64,
+}
+
+/// The simulated world (rapier3d), for the physics process and the in-process stack.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhysicsConfig {
+    /// Velocity-solver iterations per step (rapier's `num_solver_iterations`).
+    pub solver_iterations: usize,
+    /// Coulomb friction coefficient of the feet on the ground.
+    pub friction: f64,
 }
 
 /// Monte Carlo workspace settings.
@@ -221,6 +246,7 @@ pub struct Config {
     pub estimator: crate::estimator::EstimatorGains,
     pub sensors: SensorConfig,
     pub workspace: WorkspaceConfig,
+    pub physics: PhysicsConfig,
 }
 
 struct Checker<'a> {
@@ -413,6 +439,10 @@ impl Config {
             accel_noise: c.range("sensors.accel_noise_mps2", s.accel_noise_mps2, 0.0, 100.0, "m/s²")?,
             contact_force_threshold: c.range("sensors.contact_force_threshold_n", s.contact_force_threshold_n, 0.0, 1000.0, "N")?,
         };
+        let physics = PhysicsConfig {
+            solver_iterations: c.count("physics.solver_iterations", raw.physics.solver_iterations, 1, 64)?,
+            friction: c.range("physics.friction", raw.physics.friction, 0.0, 10.0, "")?,
+        };
         let workspace = WorkspaceConfig {
             samples: c.count("workspace.samples", raw.workspace.samples, 1, 100_000_000)?,
             seed: raw.workspace.seed,
@@ -459,6 +489,7 @@ impl Config {
             estimator,
             sensors,
             workspace,
+            physics,
         })
     }
 }

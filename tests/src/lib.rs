@@ -199,7 +199,7 @@ pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
 ///   a one-tick deadline miss in a loaded real-time trot was seen to jolt it up 5 mm);
 /// - tilt within 8° (the bad recoveries went to 13–85° or fell), except for what an outage's
 ///   damping did before the recovery began: the drives' damping alone, from the worst phase of the
-///   trot, tilts the body 6.6° in 48 ticks (test `a_controller_dead_for_48_ticks_...` in
+///   trot, tilts the body 8.0° in 48 ticks (test `a_controller_dead_for_48_ticks_...` in
 ///   `services/physics/tests/trot_in_process.rs`), and a real-time run was seen at 8.5° when the
 ///   controller came back. So once the planner starts the gait again from a stand, the tilt must
 ///   not grow past the larger of 8° and the tilt it started from plus 0.5°, and before that the

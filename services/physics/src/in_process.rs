@@ -56,12 +56,14 @@ pub struct InProcessStack {
     /// Next sequence number per topic: Sensors, Estimate, Setpoint, Command.
     seq: [u64; 4],
     tick: u64,
+    /// Wall time spent in the physics steps, ns.
+    physics_ns: u64,
 }
 
 impl InProcessStack {
     /// The stack at its start-up stand, with `mode`'s controller (and its gains).
     pub fn new(robot: &RobotModel, config: &Config, mode: ControllerKind) -> Result<Self, BuildError> {
-        Self::with_world(robot, config, mode, WorldSettings { dt: 1.0 / config.control_rate, ..WorldSettings::default() })
+        Self::with_world(robot, config, mode, WorldSettings::of(config))
     }
 
     /// [`new`](Self::new) in a world of other settings (solver, start position: tuning aids).
@@ -80,7 +82,13 @@ impl InProcessStack {
             answers: Vec::with_capacity(1),
             seq: [0; 4],
             tick: 0,
+            physics_ns: 0,
         })
+    }
+
+    /// The mean wall time of one physics (rapier) step so far, µs.
+    pub fn mean_physics_step_us(&self) -> f64 {
+        if self.tick == 0 { 0.0 } else { self.physics_ns as f64 / 1e3 / self.tick as f64 }
     }
 
     /// Stamp `sample` as the topic's next one for the current tick (as `Outbox::send` does).
@@ -130,7 +138,9 @@ impl InProcessStack {
         }
         // The watchdog only when a command can be missing (a dead controller).
         let (torques, _) = self.drives.torques(tick, controller_alive, &truth.joint_rates, !controller_alive);
+        let started = std::time::Instant::now();
         self.sim.step(&torques);
+        self.physics_ns += started.elapsed().as_nanos() as u64;
         self.tick += 1;
         Ok(Tick { tick, truth, estimate: answer, setpoint })
     }

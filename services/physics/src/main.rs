@@ -20,7 +20,7 @@ fn run(mut s: Service) -> Result<()> {
     let (config, dt) = (&s.config, 1.0 / s.config.control_rate);
     let q0 = quadvtc_physics::nominal_joint_angles(&s.robot, config.body_height)?;
     let mut world = World {
-        sim: Simulation::new(&s.robot, WorldSettings { dt, ..WorldSettings::default() }, config.body_height, &q0)?,
+        sim: Simulation::new(&s.robot, WorldSettings::of(config), config.body_height, &q0)?,
         sensors: SensorModel::new(config.sensors, dt),
         truth_log: TruthLog::create(&s.args.run_dir.join("truth.csv"))?,
         drives: Drives::new(config, &s.robot),

@@ -36,7 +36,19 @@ pub struct WorldSettings {
 
 impl Default for WorldSettings {
     fn default() -> Self {
-        WorldSettings { dt: 0.001, friction: 0.9, solver_iterations: 4, start_xy: [0.0, 0.0] }
+        WorldSettings { dt: 0.001, friction: 0.9, solver_iterations: 2, start_xy: [0.0, 0.0] }
+    }
+}
+
+impl WorldSettings {
+    /// The world a configuration names: its control period as the step, its `[physics]`.
+    pub fn of(config: &quadvtc_shared::config::Config) -> Self {
+        WorldSettings {
+            dt: 1.0 / config.control_rate,
+            friction: config.physics.friction,
+            solver_iterations: config.physics.solver_iterations,
+            start_xy: [0.0, 0.0],
+        }
     }
 }
 

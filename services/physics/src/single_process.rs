@@ -25,7 +25,7 @@ pub fn run(robot: &RobotModel, config: &Config, mode: ControllerKind) -> Result<
 
 /// [`run`] with explicit posture gains.
 pub fn run_with(robot: &RobotModel, config: &Config, mode: ControllerKind, posture: PostureGains) -> Result<RunRecord, BuildError> {
-    run_custom(robot, config, mode, posture, WorldSettings { dt: 1.0 / config.control_rate, ..WorldSettings::default() })
+    run_custom(robot, config, mode, posture, WorldSettings::of(config))
 }
 
 /// [`run`] with explicit posture gains and world settings.

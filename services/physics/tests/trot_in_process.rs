@@ -190,14 +190,15 @@ fn damping_sag_by_phase() {
     }
 }
 
-/// The worst phase of the sweep above (kill at tick 2063, 1800–2400 swept every tick near it):
-/// the number behind `assert_recovered`'s allowance for an outage's damping (tests/src/lib.rs).
+/// The worst phase of the sweep above (kill at tick 2026; 500–3000 swept every 5 ticks, every
+/// tick near the worst; with 4 solver iterations it was tick 2063 and 6.55°): the number behind
+/// `assert_recovered`'s allowance for an outage's damping (tests/src/lib.rs).
 #[test]
-fn a_controller_dead_for_48_ticks_at_the_worst_phase_lets_the_damping_tilt_the_body_6_5_degrees() {
+fn a_controller_dead_for_48_ticks_at_the_worst_phase_lets_the_damping_tilt_the_body_8_degrees() {
     use quadvtc_physics::in_process::InProcessStack;
     let (config, robot) = shipped_for(3.0);
     let mut stack = InProcessStack::new(&robot, &config, ControllerKind::Vtc).unwrap();
-    for _ in 0..2063 {
+    for _ in 0..2026 {
         stack.step().unwrap();
     }
     let mut worst: f64 = 0.0;
@@ -206,8 +207,44 @@ fn a_controller_dead_for_48_ticks_at_the_worst_phase_lets_the_damping_tilt_the_b
         let (r, p, _) = t.truth.body_attitude.euler_angles();
         worst = worst.max(r.abs().max(p.abs()).to_degrees());
     }
-    assert!((worst - 6.55).abs() < 0.2, "{worst:.2} deg");
+    assert!((worst - 7.99).abs() < 0.2, "{worst:.2} deg");
     // The watchdog (3 ticks) made the drives damp for the rest of the outage.
     assert_eq!(stack.drives.stats().safe_episodes, 1);
     assert_eq!(stack.drives.stats().safe_ticks, 49 - u64::from(config.watchdog_ticks) + 1);
+}
+
+/// The stand's height after 2 s of the start-up stand with `solver_iterations`, m: its mean
+/// and its range over 2.0–2.9 s.
+fn settled_stand(solver_iterations: usize) -> (f64, f64) {
+    use quadvtc_physics::in_process::InProcessStack;
+    use quadvtc_physics::sim::WorldSettings;
+    let (mut config, robot) = shipped_for(3.5);
+    config.startup = 3.0;
+    let world = WorldSettings { solver_iterations, ..WorldSettings::of(&config) };
+    let mut stack = InProcessStack::with_world(&robot, &config, ControllerKind::Vtc, world).unwrap();
+    let mut heights = Vec::new();
+    for tick in 0..2900 {
+        let t = stack.step().unwrap();
+        if tick >= 2000 {
+            heights.push(t.truth.body_position.z);
+        }
+    }
+    let mean = heights.iter().sum::<f64>() / heights.len() as f64;
+    let range = heights.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - heights.iter().cloned().fold(f64::INFINITY, f64::min);
+    (mean, range)
+}
+
+/// The shipped solver setting (`physics.solver_iterations`, chosen for speed) settles the stand
+/// where a solver with four times the iterations does, to 0.1 mm, and holds it still; one
+/// iteration does neither (the stand bounces), which is why the default is not 1.
+#[test]
+fn the_shipped_solver_setting_stands_the_robot_as_a_converged_one_does() {
+    let (config, _) = shipped_for(3.5);
+    let shipped = config.physics.solver_iterations;
+    let (height, range) = settled_stand(shipped);
+    let (reference, reference_range) = settled_stand(4 * shipped);
+    let (one, one_range) = settled_stand(1);
+    println!("stand height {height:.5} m (range {:.3} mm) with {shipped} iterations, {reference:.5} m ({:.3} mm) with {}, {one:.5} m ({:.3} mm) with 1", range * 1e3, reference_range * 1e3, 4 * shipped, one_range * 1e3);
+    assert!((height - reference).abs() < 1e-4 && range < 1e-4 && reference_range < 1e-4, "{height} vs {reference}, ranges {range}, {reference_range}");
+    assert!(one_range > 1e-3, "one iteration was seen to bounce by 3.8 mm: {one_range}");
 }
