@@ -1,22 +1,27 @@
-//! `quadvtc bench`: measurements of the stack, as ratios taken in the same run on the same
-//! machine (machines are shared and noisy; absolute figures travel badly).
+//! `quadvtc bench`: measurements of the stack, every case repeated, each row naming where its
+//! processes ran, ratios taken between cases of the same run (machines are shared and noisy;
+//! absolute figures travel badly).
 //!
-//! - `viewer`: the 10-s lockstep trot with the viewer saving a recording against without a viewer;
-//! - `single`: the four-process lockstep trot against the same nodes stepped in one process
-//!   with no IPC (`quadvtc_physics::in_process`, as `quadvtc run --in-process`).
+//! - `ipc`: one hop, publisher → subscriber in another process woken by an event, 64 B to
+//!   64 KiB, iceoryx2 against a Unix domain socket, with ping and pong on the same core and on
+//!   different cores (see `ipc_bench`);
+//! - `single`: the 10-s lockstep trot, four processes against the same nodes stepped in one
+//!   process (`quadvtc run --in-process`); with them the whole tick (Sensors sent → Command
+//!   received) and the physics step alone;
+//! - `viewer`: the lockstep trot with the viewer saving a recording against without a viewer;
+//! - `realtime`: the 1 kHz real-time stack, Sensors → Command latency, deadline misses and
+//!   safe-mode episodes, with and without the viewer.
 //!
-//! - `ipc`: one hop, publisher → subscriber in another process woken by an event, for 64 B to
-//!   64 KiB: iceoryx2 against a Unix domain socket (see `ipc_bench`);
-//! - `realtime`: the 1 kHz real-time stack, Sensors → Command latency and deadline misses, with
-//!   and without the viewer, each process on the CPUs the launch file names;
-//! - with each: physics step and per-service compute time, peak and final RSS per process.
-//!
-//! Each case runs `repeats` times, interleaved, and the median wall time is compared.
+//! Each case runs `repeats` times, interleaved with the case it is compared with; a row gives
+//! min / median / max over the repeats and the spread ((max − min) / median). `bench.json` holds
+//! every value and the machine (CPUs, model, kernel).
 
+use crate::launch_file::{launcher_cpus, load_launch_file, placement};
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Result};
 use quadvtc_shared::options::{Clock, ViewerMode};
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, Memory, PhysicsStats, PlannerServiceStats, ViewerStats};
+use serde::Serialize;
 use std::path::{Path, PathBuf};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -28,21 +33,75 @@ fn median(mut v: Vec<f64>) -> f64 {
     if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
 }
 
-/// A lockstep run's loop time: physics from its first to its last tick (start-up excluded), s.
-fn stack_wall(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<f64> {
-    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..base.clone() };
+/// One figure over the repeats of a case.
+#[derive(Debug, Clone, Serialize)]
+pub struct Spread {
+    pub min: f64,
+    pub median: f64,
+    pub max: f64,
+    /// (max − min) / median, %.
+    pub spread_pct: f64,
+    pub values: Vec<f64>,
+}
+
+impl Spread {
+    pub fn of(values: &[f64]) -> Spread {
+        let min = values.iter().cloned().fold(f64::INFINITY, f64::min);
+        let max = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let median = median(values.to_vec());
+        Spread { min, median, max, spread_pct: 100.0 * (max - min) / median.abs(), values: values.to_vec() }
+    }
+
+    /// `min / median / max unit (±spread/2 %)`, with `decimals` after the point.
+    fn text(&self, decimals: usize, unit: &str) -> String {
+        if self.values.len() == 1 {
+            return format!("{:.*} {unit}", decimals, self.median);
+        }
+        format!("{:.*} / {:.*} / {:.*} {unit} (spread {:.0} %)", decimals, self.min, decimals, self.median, decimals, self.max, self.spread_pct)
+    }
+}
+
+/// A row of the table: the case, where it ran, its figures.
+#[derive(Debug, Clone, Serialize)]
+struct Row {
+    case: String,
+    layout: String,
+    text: String,
+    figures: serde_json::Value,
+}
+
+/// The machine, as `bench.json` records it.
+#[derive(Debug, Clone, Serialize)]
+struct Machine {
+    nproc: usize,
+    /// The CPUs this process may run on.
+    cpus: String,
+    cpu_model: String,
+    kernel: String,
+}
+
+fn machine() -> Machine {
+    let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+    let cpu_model = cpuinfo.lines().find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, m)| m.trim().to_string())).unwrap_or_else(|| "unknown".into());
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").map(|k| format!("Linux {}", k.trim())).unwrap_or_else(|_| "unknown".into());
+    Machine { nproc: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0), cpus: crate::launch_file::cpu_list(&launcher_cpus()), cpu_model, kernel }
+}
+
+/// A lockstep run of the four processes: its physics stats (loop time, latency, step time).
+fn stack_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
+    let request = RunRequest { clock: Some(Clock::Lockstep), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..base.clone() };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("benchmark run failed: {}", result.failures.join("; "));
     }
-    Ok(physics_stats(out)?.wall_s)
+    physics_stats(out)
 }
 
-/// `quadvtc run --in-process` of the same launch file: its loop time, s.
-fn in_process_wall(base: &RunRequest, out: &Path, duration: f64) -> Result<f64> {
+/// `quadvtc run --in-process` of the same launch file: its physics stats.
+fn in_process_run(base: &RunRequest, out: &Path, duration: f64) -> Result<PhysicsStats> {
     let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(ViewerMode::None), ..base.clone() };
     crate::in_process::run_in_process(&request)?;
-    Ok(physics_stats(out)?.wall_s)
+    physics_stats(out)
 }
 
 fn physics_stats(dir: &Path) -> Result<PhysicsStats> {
@@ -58,58 +117,71 @@ fn realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64
     physics_stats(out)
 }
 
-/// Run the benchmarks named in `which` (`ipc`, `single`, `viewer`, `realtime`, or `all`).
-pub fn bench(base: &RunRequest, out: &Path, which: &str, repeats: usize, duration: f64, realtime_duration: f64) -> Result<()> {
+/// What to measure and how much.
+#[derive(Debug, Clone)]
+pub struct BenchPlan {
+    /// ipc, single, viewer, realtime or all.
+    pub which: String,
+    pub repeats: usize,
+    /// Simulated seconds of each lockstep run.
+    pub duration: f64,
+    /// Simulated seconds of each real-time run.
+    pub realtime_duration: f64,
+    /// Measured round trips per hop case.
+    pub hop_rounds: usize,
+}
+
+/// Run the benchmarks of `plan` on `base`'s launch file; print the table and write
+/// `out/bench.json`.
+pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     std::fs::create_dir_all(out)?;
-    let mut report = serde_json::Map::new();
-    let mut table: Vec<(String, String)> = Vec::new();
-    let repeats = repeats.max(1);
-    let all = which == "all";
-    if which == "ipc" || all {
-        let rows = crate::ipc_bench::bench_ipc(2000)?;
-        for row in rows.as_array().into_iter().flatten() {
-            let bytes = row["bytes"].as_u64().unwrap_or(0);
-            for t in ["iox", "uds"] {
-                let r = &row[t];
-                table.push((
-                    format!("hop {bytes:>6} B, {}", if t == "iox" { "iceoryx2 " } else { "Unix sock" }),
-                    format!(
-                        "p50 {:7.1} µs  p99 {:7.1} µs  p99.9 {:7.1} µs  max {:8.1} µs",
-                        r["p50_us"].as_f64().unwrap_or(f64::NAN),
-                        r["p99_us"].as_f64().unwrap_or(f64::NAN),
-                        r["p999_us"].as_f64().unwrap_or(f64::NAN),
-                        r["max_us"].as_f64().unwrap_or(f64::NAN)
-                    ),
-                ));
-            }
-            let ratio = row["iox"]["p50_us"].as_f64().unwrap_or(f64::NAN) / row["uds"]["p50_us"].as_f64().unwrap_or(f64::NAN);
-            table.push((format!("hop {bytes:>6} B, iceoryx2 / socket p50"), format!("{ratio:.2}")));
-        }
-        report.insert("ipc_hop".into(), rows);
+    let which = plan.which.as_str();
+    if !["ipc", "single", "viewer", "realtime", "all"].contains(&which) {
+        bail!("unknown benchmark '{which}'; expected ipc, single, viewer, realtime or all");
     }
-    if which == "viewer" || all {
-        let (mut with, mut without) = (Vec::new(), Vec::new());
-        for r in 0..repeats {
-            without.push(stack_wall(base, &out.join(format!("viewer-none-{r}")), ViewerMode::None, duration)?);
-            with.push(stack_wall(base, &out.join(format!("viewer-save-{r}")), ViewerMode::Save, duration)?);
+    let all = which == "all";
+    let repeats = plan.repeats.max(1);
+    let layout = placement(&load_launch_file(&base.launch)?);
+    let mut rows: Vec<Row> = Vec::new();
+    let mut raw = serde_json::Map::new();
+    let mut row = |case: String, layout: &str, text: String, figures: serde_json::Value| rows.push(Row { case, layout: layout.to_string(), text, figures });
+
+    if which == "ipc" || all {
+        let cpus = launcher_cpus();
+        let mut layouts = vec![crate::ipc_bench::HopLayout { ping_cpu: cpus[0], pong_cpu: cpus[0] }];
+        if let Some(&other) = cpus.get(1) {
+            layouts.push(crate::ipc_bench::HopLayout { ping_cpu: cpus[0], pong_cpu: other });
         }
-        let (w, wo) = (median(with.clone()), median(without.clone()));
-        table.push(("loop wall time, viewer saving (median)".into(), format!("{w:.3} s")));
-        table.push(("loop wall time, no viewer (median)".into(), format!("{wo:.3} s")));
-        table.push(("viewer overhead (target <= 5%)".into(), format!("{:+.1} %", (w / wo - 1.0) * 100.0)));
-        report.insert(
-            "viewer".into(),
-            serde_json::json!({ "duration_s": duration, "repeats": repeats, "with_viewer_wall_s": with, "without_viewer_wall_s": without,
-                "median_with_s": w, "median_without_s": wo, "ratio": w / wo }),
-        );
+        let cases = crate::ipc_bench::bench_ipc(plan.hop_rounds, repeats, &layouts)?;
+        for case in &cases {
+            let (p50, p99) = (Spread::of(&case.p50_us), Spread::of(&case.p99_us));
+            row(format!("hop {:>5} B, {}", case.bytes, case.transport), &case.layout, format!("p50 {}, p99 {}", p50.text(1, "µs"), p99.text(1, "µs")), serde_json::json!({ "p50_us": p50, "p99_us": p99, "rounds": case.rounds }));
+        }
+        for pair in cases.chunks(2) {
+            let ratio = median(pair[0].p50_us.clone()) / median(pair[1].p50_us.clone());
+            row(format!("hop {:>5} B, iceoryx2 / socket p50", pair[0].bytes), &pair[0].layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
+        }
+        raw.insert("ipc_hop".into(), serde_json::to_value(&cases)?);
     }
     if which == "single" || all {
         let (mut single, mut multi) = (Vec::new(), Vec::new());
         for r in 0..repeats {
-            single.push(in_process_wall(base, &out.join(format!("single-{r}")), duration)?);
-            multi.push(stack_wall(base, &out.join(format!("multi-{r}")), ViewerMode::None, duration)?);
+            single.push(in_process_run(base, &out.join(format!("single-{r}")), plan.duration)?);
+            multi.push(stack_run(base, &out.join(format!("multi-{r}")), ViewerMode::None, plan.duration)?);
         }
-        let (s, m) = (median(single.clone()), median(multi.clone()));
+        let wall = |v: &[PhysicsStats]| Spread::of(&v.iter().map(|s| s.wall_s).collect::<Vec<_>>());
+        let (s, m) = (wall(&single), wall(&multi));
+        let rtf = |w: &Spread| plan.duration / w.median;
+        row(format!("lockstep {} s trot, four processes: loop wall time", plan.duration), &layout, format!("{}, {:.1}x real time", m.text(3, "s"), rtf(&m)), serde_json::json!({ "wall_s": m }));
+        row(format!("lockstep {} s trot, the same nodes in one process", plan.duration), "one process, the launcher's CPUs", format!("{}, {:.1}x real time", s.text(3, "s"), rtf(&s)), serde_json::json!({ "wall_s": s }));
+        let ratio = m.median / s.median;
+        row("four processes / one process, medians (target <= 1.15)".into(), &layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
+        let tick_p50 = Spread::of(&multi.iter().map(|s| s.latency_us.p50).collect::<Vec<_>>());
+        let tick_p99 = Spread::of(&multi.iter().map(|s| s.latency_us.p99).collect::<Vec<_>>());
+        row("whole tick, Sensors sent -> Command received (lockstep)".into(), &layout, format!("p50 {}, p99 {}", tick_p50.text(1, "µs"), tick_p99.text(1, "µs")), serde_json::json!({ "p50_us": tick_p50, "p99_us": tick_p99 }));
+        let step = Spread::of(&single.iter().map(|s| s.mean_compute_us).collect::<Vec<_>>());
+        let iterations = crate::launch_file::resolve_config(base).map(|c| c.physics.solver_iterations).unwrap_or(0);
+        row(format!("physics step alone (rapier, {iterations} solver iterations), mean"), "one process, the launcher's CPUs", step.text(1, "µs"), serde_json::json!({ "step_us": step, "solver_iterations": iterations }));
         // Per-tick compute of each service and memory of each process, from the last run.
         let last = out.join(format!("multi-{}", repeats - 1));
         let physics = physics_stats(&last)?;
@@ -122,57 +194,60 @@ pub fn bench(base: &RunRequest, out: &Path, which: &str, repeats: usize, duratio
             ("planner", planner.run.mean_compute_us, planner.memory),
             ("controller", controller.run.mean_compute_us, controller.memory),
         ];
-        let mut per_service = serde_json::Map::new();
         for (service, compute_us, memory) in services {
-            table.push((format!("{service}: mean compute per tick, peak / final RSS"), format!("{compute_us:.1} µs, {} / {} KiB", memory.rss_peak_kib, memory.rss_final_kib)));
-            per_service.insert(service.into(), serde_json::json!({ "compute_us": compute_us, "rss_peak_kib": memory.rss_peak_kib, "rss_final_kib": memory.rss_final_kib }));
+            row(
+                format!("  {service}: mean compute per tick, peak / final RSS (last run)"),
+                &layout,
+                format!("{compute_us:.1} µs, {} / {} KiB", memory.rss_peak_kib, memory.rss_final_kib),
+                serde_json::json!({ "compute_us": compute_us, "rss_peak_kib": memory.rss_peak_kib, "rss_final_kib": memory.rss_final_kib }),
+            );
         }
-        report.insert("services".into(), serde_json::Value::Object(per_service));
-        table.push(("lockstep trot, the same nodes in one process (median)".into(), format!("{s:.3} s, {:.1}x real time", duration / s)));
-        table.push(("lockstep trot, four processes over iceoryx2 (median)".into(), format!("{m:.3} s, {:.1}x real time", duration / m)));
-        table.push(("multiprocess / single process (target <= 1.5)".into(), format!("{:.2}", m / s)));
-        report.insert(
-            "single_vs_multi".into(),
-            serde_json::json!({ "duration_s": duration, "repeats": repeats, "single_wall_s": single, "multi_wall_s": multi,
-                "median_single_s": s, "median_multi_s": m, "ratio": m / s, "single_rtf": duration / s, "multi_rtf": duration / m }),
-        );
+        raw.insert("single_vs_multi".into(), serde_json::json!({ "duration_s": plan.duration, "single": single, "multi": multi }));
+    }
+    if which == "viewer" || all {
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        for r in 0..repeats {
+            without.push(stack_run(base, &out.join(format!("viewer-none-{r}")), ViewerMode::None, plan.duration)?.wall_s);
+            with.push(stack_run(base, &out.join(format!("viewer-save-{r}")), ViewerMode::Save, plan.duration)?.wall_s);
+        }
+        let (w, wo) = (Spread::of(&with), Spread::of(&without));
+        row("lockstep loop wall time, viewer saving".into(), &layout, w.text(3, "s"), serde_json::json!({ "wall_s": w }));
+        row("lockstep loop wall time, no viewer".into(), &layout, wo.text(3, "s"), serde_json::json!({ "wall_s": wo }));
+        let overhead = (w.median / wo.median - 1.0) * 100.0;
+        row("viewer overhead, medians (target <= 5 %)".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": w.median / wo.median }));
     }
     if which == "realtime" || all {
-        let layout = crate::launch_file::placement(&crate::launch_file::load_launch_file(&base.launch)?);
         for viewer in [ViewerMode::None, ViewerMode::Save] {
-            let dir = out.join(format!("realtime-{viewer}"));
-            let st = realtime_run(base, &dir, viewer.clone(), realtime_duration)?;
-            let l = st.latency_us;
-            table.push((
-                format!("real time {realtime_duration} s, viewer {viewer} ({layout})"),
-                format!(
-                    "Sensors→Command p50 {:.0} µs  p99 {:.0} µs  p99.9 {:.0} µs  max {:.0} µs; missed {} of {} ({:.3} %)",
-                    l.p50,
-                    l.p99,
-                    l.p999,
-                    l.max,
-                    st.missed_ticks,
-                    st.ticks,
-                    100.0 * st.missed_ticks as f64 / st.ticks.max(1) as f64
-                ),
-            ));
-            let viewer_stats = stats::read::<ViewerStats>(&dir)?;
-            if let (ViewerMode::Save, Some(v)) = (&viewer, &viewer_stats) {
-                table.push(("  viewer process peak / final RSS".into(), format!("{} / {} KiB", v.memory.rss_peak_kib, v.memory.rss_final_kib)));
+            let mut runs = Vec::new();
+            for r in 0..repeats {
+                runs.push(realtime_run(base, &out.join(format!("realtime-{viewer}-{r}")), viewer.clone(), plan.realtime_duration)?);
             }
-            report.insert(format!("realtime_viewer_{viewer}"), serde_json::json!({ "physics": st, "viewer": viewer_stats }));
+            let f = |g: &dyn Fn(&PhysicsStats) -> f64| Spread::of(&runs.iter().map(g).collect::<Vec<_>>());
+            let (p50, p99, misses) = (f(&|s| s.latency_us.p50), f(&|s| s.latency_us.p99), f(&|s| 100.0 * s.missed_ticks as f64 / s.ticks.max(1) as f64));
+            let safe: u64 = runs.iter().map(|s| s.drives.safe_episodes).sum();
+            row(
+                format!("real time {} s, viewer {viewer}: Sensors -> Command", plan.realtime_duration),
+                &layout,
+                format!("p50 {}, p99 {}; misses {}; physics safe-mode episodes {safe}", p50.text(0, "µs"), p99.text(0, "µs"), misses.text(3, "%")),
+                serde_json::json!({ "p50_us": p50, "p99_us": p99, "missed_pct": misses, "safe_episodes": safe }),
+            );
+            let last = out.join(format!("realtime-{viewer}-{}", repeats - 1));
+            if let (ViewerMode::Save, Some(v)) = (&viewer, stats::read::<ViewerStats>(&last)?) {
+                row("  viewer process peak / final RSS (last run)".into(), &layout, format!("{} / {} KiB", v.memory.rss_peak_kib, v.memory.rss_final_kib), serde_json::json!({ "rss_peak_kib": v.memory.rss_peak_kib }));
+            }
+            raw.insert(format!("realtime_viewer_{viewer}"), serde_json::to_value(&runs)?);
         }
     }
-    if table.is_empty() {
-        bail!("unknown benchmark '{which}'; expected ipc, single, viewer, realtime or all");
+
+    let m = machine();
+    println!("quadvtc bench: {} CPUs ({}), {}; {repeats} repeat(s) per case, min / median / max", m.nproc, m.cpu_model, m.kernel);
+    let (cw, lw) = (rows.iter().map(|r| r.case.chars().count()).max().unwrap_or(0), rows.iter().map(|r| r.layout.chars().count()).max().unwrap_or(0));
+    for r in &rows {
+        println!("  {:<cw$}  {:<lw$}  {}", r.case, r.layout, r.text);
     }
-    let width = table.iter().map(|(k, _)| k.len()).max().unwrap_or(0);
-    println!("quadvtc bench ({} cores)", std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0));
-    for (k, v) in &table {
-        println!("  {k:<width$}  {v}");
-    }
+    let report = serde_json::json!({ "machine": m, "repeats": repeats, "launch": base.launch, "placement": layout, "rows": rows, "runs": raw });
     let path: PathBuf = out.join("bench.json");
-    std::fs::write(&path, serde_json::to_string_pretty(&serde_json::Value::Object(report))? + "\n")?;
+    std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
     println!("wrote {}", path.display());
     Ok(())
 }

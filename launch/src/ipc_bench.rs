@@ -97,8 +97,12 @@ fn iox_node(run_id: &str, name: &str) -> Result<Node<Ipc>> {
         .map_err(|e| anyhow!("{e:?}"))
 }
 
-/// The peer: answer every ping with a pong of the same size until `count` are done.
-pub fn peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &str) -> Result<()> {
+/// The peer: answer every ping with a pong of the same size until `count` are done, on CPU
+/// `cpu` when given.
+pub fn peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &str, cpu: Option<usize>) -> Result<()> {
+    if let Some(cpu) = cpu {
+        crate::launch_file::pin_current_thread(&[cpu])?;
+    }
     match (transport, size) {
         ("iox", 64) => iox_peer::<64>(count, run_id),
         ("iox", 512) => iox_peer::<512>(count, run_id),
@@ -130,18 +134,19 @@ fn iox_peer<const N: usize>(count: usize, run_id: &str) -> Result<()> {
     Ok(())
 }
 
-fn spawn_peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &str) -> Result<Child> {
+fn spawn_peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &str, cpu: usize) -> Result<Child> {
     let exe = std::env::current_exe()?;
     Command::new(exe)
-        .args(["ipc-peer", "--transport", transport, "--size", &size.to_string(), "--count", &count.to_string(), "--run-id", run_id, "--socket", socket])
+        .args(["ipc-peer", "--transport", transport, "--size", &size.to_string(), "--count", &count.to_string(), "--run-id", run_id, "--socket", socket, "--cpu", &cpu.to_string()])
         .stdin(Stdio::null())
         .spawn()
         .context("cannot start the benchmark peer process")
 }
 
-/// Hop latencies (ns) for one transport and size: half of each round trip.
-fn measure(transport: &str, size: usize, rounds: usize, run_id: &str) -> Result<Vec<f64>> {
-    let warmup = 200;
+/// Hop latencies (ns) for one transport and size, the peer on CPU `pong_cpu`: half of each
+/// round trip, after a warm-up of its own.
+fn measure(transport: &str, size: usize, rounds: usize, run_id: &str, pong_cpu: usize) -> Result<Vec<f64>> {
+    let warmup = WARMUP_ROUNDS;
     let total = warmup + rounds;
     let socket = std::env::temp_dir().join(format!("quadvtc-bench-{run_id}-{size}.sock"));
     let _ = std::fs::remove_file(&socket);
@@ -150,7 +155,7 @@ fn measure(transport: &str, size: usize, rounds: usize, run_id: &str) -> Result<
     match transport {
         "uds" => {
             let listener = UnixListener::bind(&socket)?;
-            let mut child = spawn_peer("uds", size, total, run_id, &socket_text)?;
+            let mut child = spawn_peer("uds", size, total, run_id, &socket_text, pong_cpu)?;
             let (mut stream, _) = listener.accept()?;
             let mut buf = vec![7u8; size];
             for i in 0..total {
@@ -165,10 +170,10 @@ fn measure(transport: &str, size: usize, rounds: usize, run_id: &str) -> Result<
             let _ = std::fs::remove_file(&socket);
         }
         "iox" => match size {
-            64 => iox_measure::<64>(&mut hops, warmup, total, run_id)?,
-            512 => iox_measure::<512>(&mut hops, warmup, total, run_id)?,
-            4096 => iox_measure::<4096>(&mut hops, warmup, total, run_id)?,
-            65536 => iox_measure::<65536>(&mut hops, warmup, total, run_id)?,
+            64 => iox_measure::<64>(&mut hops, warmup, total, run_id, pong_cpu)?,
+            512 => iox_measure::<512>(&mut hops, warmup, total, run_id, pong_cpu)?,
+            4096 => iox_measure::<4096>(&mut hops, warmup, total, run_id, pong_cpu)?,
+            65536 => iox_measure::<65536>(&mut hops, warmup, total, run_id, pong_cpu)?,
             _ => bail!("unsupported size {size}"),
         },
         _ => bail!("unknown transport {transport}"),
@@ -176,12 +181,12 @@ fn measure(transport: &str, size: usize, rounds: usize, run_id: &str) -> Result<
     Ok(hops)
 }
 
-fn iox_measure<const N: usize>(hops: &mut Vec<f64>, warmup: usize, total: usize, run_id: &str) -> Result<()> {
+fn iox_measure<const N: usize>(hops: &mut Vec<f64>, warmup: usize, total: usize, run_id: &str, pong_cpu: usize) -> Result<()> {
     let node = iox_node(run_id, "bench")?;
     let end = iox_end::<N>(&node, &format!("bench/ping/{N}"), &format!("bench/pong/{N}"))?;
     let waitset = WaitSetBuilder::new().create::<Ipc>().map_err(|e| anyhow!("{e:?}"))?;
     let _guard = waitset.attach_notification(&end.listener).map_err(|e| anyhow!("{e:?}"))?;
-    let mut child = spawn_peer("iox", N, total, run_id, "")?;
+    let mut child = spawn_peer("iox", N, total, run_id, "", pong_cpu)?;
     // Wait until the peer has subscribed to ping (a sample sent before would be lost).
     let start = std::time::Instant::now();
     let ping_service = node
@@ -217,26 +222,70 @@ fn iox_measure<const N: usize>(hops: &mut Vec<f64>, warmup: usize, total: usize,
     Ok(())
 }
 
-/// Percentiles of hop latency (µs) per transport and size.
-pub fn bench_ipc(rounds: usize) -> Result<serde_json::Value> {
-    let run_id = format!("bench{:04x}", std::process::id() & 0xffff);
-    let mut rows = Vec::new();
-    for size in SIZES {
-        let mut entry = serde_json::Map::new();
-        entry.insert("bytes".into(), serde_json::json!(size));
-        for transport in ["iox", "uds"] {
-            let mut hops = measure(transport, size, rounds, &run_id)?;
-            hops.sort_by(|a, b| a.total_cmp(b));
-            let p = |q: f64| quadvtc_shared::metrics::percentile(&hops, q) / 1e3;
-            entry.insert(
-                transport.into(),
-                serde_json::json!({ "p50_us": p(0.5), "p99_us": p(0.99), "p999_us": p(0.999), "max_us": p(1.0), "rounds": hops.len() }),
-            );
+/// Round trips before the measured ones (connection set-up, page faults, caches).
+const WARMUP_ROUNDS: usize = 500;
+
+/// Where ping (this process) and pong (the peer) run.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct HopLayout {
+    pub ping_cpu: usize,
+    pub pong_cpu: usize,
+}
+
+impl HopLayout {
+    pub fn name(&self) -> String {
+        if self.ping_cpu == self.pong_cpu {
+            format!("same core (CPU {})", self.ping_cpu)
+        } else {
+            format!("different cores (CPU {} and {})", self.ping_cpu, self.pong_cpu)
         }
-        rows.push(serde_json::Value::Object(entry));
     }
+}
+
+/// One case of the hop benchmark, repeated: hop latency percentiles of each repeat, µs.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct HopCase {
+    pub layout: String,
+    pub bytes: usize,
+    pub transport: &'static str,
+    pub rounds: usize,
+    pub p50_us: Vec<f64>,
+    pub p99_us: Vec<f64>,
+    pub max_us: Vec<f64>,
+}
+
+/// Every size and transport in each of `layouts`, `repeats` times (interleaved), `rounds`
+/// measured round trips each; this thread is pinned to each layout's ping CPU meanwhile.
+pub fn bench_ipc(rounds: usize, repeats: usize, layouts: &[HopLayout]) -> Result<Vec<HopCase>> {
+    let run_id = format!("bench{:04x}", std::process::id() & 0xffff);
+    let original = crate::launch_file::launcher_cpus();
+    let mut cases: Vec<HopCase> = Vec::new();
+    let result = (|| -> Result<()> {
+        for layout in layouts {
+            crate::launch_file::pin_current_thread(&[layout.ping_cpu])?;
+            for size in SIZES {
+                for transport in ["iox", "uds"] {
+                    cases.push(HopCase { layout: layout.name(), bytes: size, transport: if transport == "iox" { "iceoryx2" } else { "Unix socket" }, rounds, p50_us: vec![], p99_us: vec![], max_us: vec![] });
+                }
+            }
+            let first = cases.len() - SIZES.len() * 2;
+            for _ in 0..repeats {
+                for (k, (size, transport)) in SIZES.iter().flat_map(|&s| [(s, "iox"), (s, "uds")]).enumerate() {
+                    let mut hops = measure(transport, size, rounds, &run_id, layout.pong_cpu)?;
+                    hops.sort_by(|a, b| a.total_cmp(b));
+                    let p = |q: f64| quadvtc_shared::metrics::percentile(&hops, q) / 1e3;
+                    let case = &mut cases[first + k];
+                    case.p50_us.push(p(0.5));
+                    case.p99_us.push(p(0.99));
+                    case.max_us.push(p(1.0));
+                }
+            }
+        }
+        Ok(())
+    })();
+    let _ = crate::launch_file::pin_current_thread(&original);
     crate::run::remove_run_resources(&run_id);
-    Ok(serde_json::json!(rows))
+    result.map(|_| cases)
 }
 
 /// Where the peer's socket lives, for the `ipc-peer` command line.

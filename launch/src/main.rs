@@ -186,9 +186,12 @@ enum Command {
         #[command(flatten)]
         robot: RobotChoice,
     },
-    /// Benchmarks, as ratios measured in the same run: viewer overhead, multiprocess vs single process.
+    /// Benchmarks: IPC hops (same core, different cores), the lockstep trot in four processes and
+    /// in one, the whole tick, the physics step, the viewer's cost, the real-time stack.
     ///
-    /// Prints a table and writes DIR/bench.json.
+    /// Every case is repeated (--repeats) and shown as min / median / max with the placement it
+    /// ran on; comparisons are ratios within the run. Prints a table and writes DIR/bench.json
+    /// (with the machine: CPUs, model, kernel).
     Bench {
         /// Which: ipc, single, viewer, realtime or all
         #[arg(long, default_value = "all")]
@@ -202,6 +205,9 @@ enum Command {
         /// Simulated seconds per run
         #[arg(long, default_value_t = 10.0)]
         duration: f64,
+        /// Measured round trips per hop case (after a warm-up of 500)
+        #[arg(long, default_value_t = 20_000)]
+        hop_rounds: usize,
         /// Output directory
         #[arg(long, default_value = "runs/bench", value_name = "DIR")]
         out: PathBuf,
@@ -245,6 +251,8 @@ enum Command {
         run_id: String,
         #[arg(long, default_value = "")]
         socket: String,
+        #[arg(long)]
+        cpu: Option<usize>,
     },
     /// Print the model derived from a URDF: legs, leg frames, lengths (mm), joint signs and limits (deg), masses.
     Robot {
@@ -359,7 +367,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Workspace { samples, seed, out, leg, config, urdf, packages } => workspace(samples, seed, &out, leg, config, urdf, &packages),
         Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref(), &robot.packages)?),
         Command::Report { out, launch, robot } => report::report(&out, &robot.request(launch)),
-        Command::Bench { only, realtime_duration, repeats, duration, out, launch, robot } => bench::bench(&robot.request(launch), &out, &only, repeats, duration, realtime_duration),
+        Command::Bench { only, realtime_duration, repeats, duration, hop_rounds, out, launch, robot } => {
+            let plan = bench::BenchPlan { which: only, repeats, duration, realtime_duration, hop_rounds };
+            bench::bench(&robot.request(launch), &out, &plan)
+        }
         Command::Soak { minutes, out, viewer, launch, robot } => {
             if soak::soak(&robot.request(launch), minutes, &out, &viewer)? {
                 Ok(())
@@ -367,9 +378,9 @@ fn run(cli: Cli) -> Result<()> {
                 anyhow::bail!("the soak failed a criterion; see {}", out.join("soak.md").display())
             }
         }
-        Command::IpcPeer { transport, size, count, run_id, socket } => {
+        Command::IpcPeer { transport, size, count, run_id, socket, cpu } => {
             let socket = if socket.is_empty() { ipc_bench::default_socket().display().to_string() } else { socket };
-            ipc_bench::peer(&transport, size, count, &run_id, &socket)
+            ipc_bench::peer(&transport, size, count, &run_id, &socket, cpu)
         }
         Command::Init { urdf, out, packages } => {
             check_package_paths(&packages.dirs)?;

@@ -50,13 +50,32 @@ fn report_writes_every_figure_and_its_data_agrees_with_the_runs() {
     assert!(report.contains(&format!("{:.2}°", f(&vtc, "roll_max_abs_deg"))), "{report}");
 }
 
+/// Every benchmark, briefly (no timing asserted): its rows, named with where they ran, and the
+/// machine in bench.json.
 #[test]
-fn bench_prints_a_table_and_writes_bench_json() {
+fn every_benchmark_prints_its_rows_and_writes_bench_json() {
+    let _slot = quadvtc_tests::realtime_slot();
     let dir = temp_dir("bench");
-    let out = quadvtc(&["bench", "--only", "viewer", "--repeats", "1", "--duration", "1", "--out", dir.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("viewer overhead"), "{text}");
-    let bench = json(&dir.join("bench.json"));
-    assert!(bench["viewer"]["ratio"].as_f64().unwrap() > 0.0);
+    let cases: [(&str, &[&str], &[&str]); 4] = [
+        ("ipc", &["--hop-rounds", "200"], &["hop    64 B, iceoryx2", "same core (CPU", "iceoryx2 / socket p50"]),
+        ("single", &["--duration", "0.5"], &["four processes: loop wall time", "the same nodes in one process", "whole tick, Sensors sent -> Command received", "physics step alone"]),
+        ("viewer", &["--duration", "0.5"], &["viewer overhead"]),
+        ("realtime", &["--realtime-duration", "0.5"], &["real time 0.5 s, viewer none", "real time 0.5 s, viewer save"]),
+    ];
+    for (only, extra, expected) in cases {
+        let out_dir = dir.join(only);
+        let out = quadvtc(&[&["bench", "--only", only, "--repeats", "2", "--out", out_dir.to_str().unwrap()][..], extra].concat());
+        assert!(out.status.success(), "{only}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        for e in expected {
+            assert!(text.contains(e), "{only}: no `{e}` in {text}");
+        }
+        assert!(text.contains(" / "), "{only}: min / median / max: {text}");
+        let bench = json(&out_dir.join("bench.json"));
+        assert!(bench["machine"]["nproc"].as_u64().unwrap() >= 1 && !bench["machine"]["kernel"].as_str().unwrap().is_empty(), "{only}: {bench}");
+        let rows = bench["rows"].as_array().unwrap();
+        assert!(!rows.is_empty() && rows.iter().all(|r| !r["layout"].as_str().unwrap().is_empty()), "{only}: every row names its placement");
+    }
+    let bad = quadvtc(&["bench", "--only", "nonsense", "--out", dir.join("bad").to_str().unwrap()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unknown benchmark 'nonsense'"));
 }
