@@ -25,9 +25,12 @@ pub mod services {
     /// Samples a late-joining subscriber receives on connect: none — control data is only
     /// meaningful for the tick it belongs to.
     pub const HISTORY_SIZE: usize = 0;
-    /// Samples a subscriber may hold unread. Control subscribers read every tick; the viewer
-    /// may fall behind, and then loses the oldest (safe overflow) instead of blocking anyone.
-    pub const SUBSCRIBER_MAX_BUFFER_SIZE: usize = 16;
+    /// Samples a control subscriber may hold unread (it reads every tick).
+    pub const SUBSCRIBER_BUFFER_SIZE: usize = 16;
+    /// The most any subscriber may hold: the viewer's, which reads on a timer (about 7 lockstep
+    /// ticks a millisecond) and may fall behind, and then loses the oldest (safe overflow)
+    /// instead of blocking anyone.
+    pub const SUBSCRIBER_MAX_BUFFER_SIZE: usize = 128;
     /// One publisher per topic, except telemetry (one per service).
     pub const MAX_PUBLISHERS: usize = 1;
     pub const MAX_TELEMETRY_PUBLISHERS: usize = 8;

@@ -112,17 +112,17 @@ pub fn serve<H: Into<Handled>>(
             last_input = std::time::Instant::now();
             continue;
         }
-        if wake == Wake::Timeout {
-            if seen_input && !upstream_connected() {
-                return Ok(Ended::UpstreamDone);
+        // Nothing came: on a poll's timeout, or at an instant the loop asked for (a service that
+        // reads on a timer never sees the poll's timeout).
+        if seen_input && !upstream_connected() {
+            return Ok(Ended::UpstreamDone);
+        }
+        if last_input.elapsed() > peer_timeout {
+            let dead = dead_peers(run_id)?;
+            if !dead.is_empty() {
+                return Err(anyhow!("no input for {:.1} s; peer(s) died: {}", peer_timeout.as_secs_f64(), dead.join(", ")));
             }
-            if last_input.elapsed() > peer_timeout {
-                let dead = dead_peers(run_id)?;
-                if !dead.is_empty() {
-                    return Err(anyhow!("no input for {:.1} s; peer(s) died: {}", peer_timeout.as_secs_f64(), dead.join(", ")));
-                }
-                return Err(anyhow!("no input for {:.1} s from a live upstream", peer_timeout.as_secs_f64()));
-            }
+            return Err(anyhow!("no input for {:.1} s from a live upstream", peer_timeout.as_secs_f64()));
         }
     }
 }

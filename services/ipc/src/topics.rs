@@ -92,7 +92,8 @@ impl<T: Stamped> Outbox<T> {
 pub struct Inbox<T: Stamped> {
     // The listener is created before the subscriber: once a publisher sees the subscriber,
     // its notifications reach the listener too.
-    listener: Listener<Ipc>,
+    /// `None` for an inbox read on a timer ([`Inbox::open_polled`]): nobody is woken.
+    listener: Option<Listener<Ipc>>,
     subscriber: Subscriber<Ipc, T, ()>,
     pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
     // Cells: a WaitSet guard holds `&self.listener` for the whole loop, so receiving works on `&self`.
@@ -105,18 +106,33 @@ pub struct Inbox<T: Stamped> {
 impl<T: Stamped> Inbox<T> {
     pub fn open(node: &Node<Ipc>) -> Result<Self> {
         let listener = event_service(node, T::TOPIC)?.listener_builder().create().map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        Self::with(Some(listener), node, services::SUBSCRIBER_BUFFER_SIZE)
+    }
+
+    /// An inbox its owner reads on a timer, without a listener: the publisher's notification
+    /// wakes nobody (the viewer: a wake-up across cores on every tick of the control path costs
+    /// that path tens of µs; docs/benchmarks.md).
+    pub fn open_polled(node: &Node<Ipc>) -> Result<Self> {
+        Self::with(None, node, services::SUBSCRIBER_MAX_BUFFER_SIZE)
+    }
+
+    fn with(listener: Option<Listener<Ipc>>, node: &Node<Ipc>, buffer: usize) -> Result<Self> {
         let pubsub = pubsub_service::<T>(node)?;
-        let subscriber = pubsub.subscriber_builder().create().map_err(|e| anyhow!("subscriber on {}: {e:?}", T::TOPIC))?;
+        let subscriber = pubsub.subscriber_builder().buffer_size(buffer).create().map_err(|e| anyhow!("subscriber on {}: {e:?}", T::TOPIC))?;
         Ok(Inbox { listener, subscriber, pubsub, last_seq: Cell::new(None), first_seq: Cell::new(None), received: Cell::new(0), seq_gaps: Cell::new(0) })
     }
 
+    /// The listener to attach to a WaitSet. Panics for an inbox opened with
+    /// [`Inbox::open_polled`], which has none (a programming error, not an input).
     pub fn listener(&self) -> &Listener<Ipc> {
-        &self.listener
+        self.listener.as_ref().expect("a polled inbox has no listener")
     }
 
     /// Consume the wake-ups and every waiting sample; return them in order.
     pub fn receive_all(&self, out: &mut Vec<T>) -> Result<()> {
-        self.listener.try_wait(|_| {}).map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        if let Some(listener) = &self.listener {
+            listener.try_wait(|_| {}).map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        }
         while let Some(sample) = self.subscriber.receive().map_err(|e| anyhow!("receive on {}: {e:?}", T::TOPIC))? {
             let value = *sample;
             let seq = value.header().seq;
@@ -171,14 +187,14 @@ mod tests {
             let mut outbox = Outbox::<Estimate>::open(&node).unwrap();
             let inbox = Inbox::<Estimate>::open(&node).unwrap();
             let extra = 4;
-            let sent = services::SUBSCRIBER_MAX_BUFFER_SIZE as u64 + extra;
+            let sent = services::SUBSCRIBER_BUFFER_SIZE as u64 + extra;
             for tick in 0..sent {
                 outbox.send(Estimate::default(), tick, tick as f64 * 1e-3).unwrap();
             }
             let mut got = Vec::new();
             inbox.receive_all(&mut got).unwrap();
             // Safe overflow kept the newest samples: the oldest `extra` never arrived.
-            assert_eq!(got.len() as u64, services::SUBSCRIBER_MAX_BUFFER_SIZE as u64);
+            assert_eq!(got.len() as u64, services::SUBSCRIBER_BUFFER_SIZE as u64);
             assert_eq!(inbox.missed_before_first(), extra);
             assert_eq!(inbox.seq_gaps(), 0);
             for tick in sent..sent + 20 {

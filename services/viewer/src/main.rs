@@ -12,11 +12,14 @@ mod scene;
 
 use anyhow::Result;
 use logger::{Item, Logger, ViewerArgs};
-use quadvtc_ipc::service::{self, memory, waitset_on, Service};
-use quadvtc_ipc::{new_waitset, Inbox};
+use quadvtc_ipc::service::{self, memory, Service};
+use quadvtc_ipc::{new_waitset, Handled, Inbox};
 use quadvtc_shared::messages::{Command, Estimate, Setpoint, Telemetry, Truth};
 use quadvtc_shared::options::{Role, ViewerMode};
 use quadvtc_shared::stats::{ViewerDrops, ViewerStats};
+
+/// How often the viewer drains its inboxes.
+const POLL_PERIOD: std::time::Duration = std::time::Duration::from_micros(500);
 
 fn main() {
     service::run_with(Role::Viewer, "quadvtc's rerun viewer process (started by `quadvtc run`)", run);
@@ -26,15 +29,16 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
     let (meshes_drawn, meshes_not_drawn) = scene::mesh_census(&s.robot);
     let logger = Logger::start(a.settings(&s.args.run_dir), &s.robot)?;
 
-    let estimate_in = Inbox::<Estimate>::open(&s.node)?;
-    let setpoint_in = Inbox::<Setpoint>::open(&s.node)?;
-    let command_in = Inbox::<Command>::open(&s.node)?;
-    let telemetry_in = Inbox::<Telemetry>::open(&s.node)?;
+    // Read on a timer, not woken: a wake-up of this process (on its own core) by every sample
+    // would put a cross-core wake-up on the control path each tick (docs/benchmarks.md).
+    let estimate_in = Inbox::<Estimate>::open_polled(&s.node)?;
+    let setpoint_in = Inbox::<Setpoint>::open_polled(&s.node)?;
+    let command_in = Inbox::<Command>::open_polled(&s.node)?;
+    let telemetry_in = Inbox::<Telemetry>::open_polled(&s.node)?;
     // Truth last: physics starts stepping once it sees this subscriber, so everything else is
     // ready by then and the first samples are not lost to a viewer still opening its topics.
-    let truth_in = Inbox::<Truth>::open(&s.node)?;
+    let truth_in = Inbox::<Truth>::open_polled(&s.node)?;
     let waitset = new_waitset()?;
-    let _guards = waitset_on(&waitset, &[truth_in.listener(), telemetry_in.listener()])?;
 
     let (mut truths, mut estimates, mut setpoints, mut commands, mut telemetry) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut queue_drops = 0u64;
@@ -61,7 +65,9 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
         for item in items {
             queue_drops += u64::from(logger.queue.try_send(item).is_err());
         }
-        Ok(got)
+        // Every POLL_PERIOD: in lockstep the chain runs ~7 ticks a millisecond, and each topic's
+        // buffer holds 16 samples.
+        Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + POLL_PERIOD) })
     })?;
     let finished = logger.finish();
     // Every sample published that the viewer never logged: lost before the first one it read
