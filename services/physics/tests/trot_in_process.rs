@@ -191,8 +191,8 @@ fn damping_sag_by_phase() {
 }
 
 /// The worst phase of the sweep above (kill at tick 2026; 500–3000 swept every 5 ticks, every
-/// tick near the worst; with 4 solver iterations it was tick 2063 and 6.55°): the number behind
-/// `assert_recovered`'s allowance for an outage's damping (tests/src/lib.rs).
+/// tick near the worst): the number behind `assert_recovered`'s allowance for an outage's
+/// damping (tests/src/lib.rs).
 #[test]
 fn a_controller_dead_for_48_ticks_at_the_worst_phase_lets_the_damping_tilt_the_body_8_degrees() {
     use quadvtc_physics::in_process::InProcessStack;
