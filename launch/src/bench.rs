@@ -52,7 +52,8 @@ impl Spread {
         Spread { min, median, max, spread_pct: 100.0 * (max - min) / median.abs(), values: values.to_vec() }
     }
 
-    /// `min / median / max unit (±spread/2 %)`, with `decimals` after the point.
+    /// `min / median / max unit (spread %)`, with `decimals` after the point (the value alone
+    /// for one repeat).
     fn text(&self, decimals: usize, unit: &str) -> String {
         if self.values.len() == 1 {
             return format!("{:.*} {unit}", decimals, self.median);

@@ -205,16 +205,21 @@ pub fn launcher_cpus() -> Vec<usize> {
     }
 }
 
-/// Pin the calling thread (and the threads it starts from now on) to `cpus`.
-pub fn pin_current_thread(cpus: &[usize]) -> Result<()> {
+/// The CPU set holding `cpus` (those below `CPU_SETSIZE`).
+pub fn cpu_set(cpus: &[usize]) -> libc::cpu_set_t {
     // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET is given CPUs below CPU_SETSIZE.
-    let set = unsafe {
+    unsafe {
         let mut set: libc::cpu_set_t = std::mem::zeroed();
         for &cpu in cpus.iter().filter(|&&c| c < libc::CPU_SETSIZE as usize) {
             libc::CPU_SET(cpu, &mut set);
         }
         set
-    };
+    }
+}
+
+/// Pin the calling thread (and the threads it starts from now on) to `cpus`.
+pub fn pin_current_thread(cpus: &[usize]) -> Result<()> {
+    let set = cpu_set(cpus);
     // SAFETY: sched_setaffinity on the calling thread with a valid set.
     if unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) } != 0 {
         bail!("cannot run on CPU {}: {}", cpu_list(cpus), std::io::Error::last_os_error());

@@ -126,15 +126,7 @@ fn pin_child(command: &mut Command, cpus: &[usize]) {
     if cpus.is_empty() {
         return;
     }
-    // SAFETY: a zeroed cpu_set_t is a valid empty set; CPU_SET stays within it (cpus were checked
-    // against the launcher's mask, whose CPUs are below CPU_SETSIZE).
-    let set = unsafe {
-        let mut set: libc::cpu_set_t = std::mem::zeroed();
-        for &cpu in cpus {
-            libc::CPU_SET(cpu, &mut set);
-        }
-        set
-    };
+    let set = crate::launch_file::cpu_set(cpus);
     // SAFETY: after the fork only sched_setaffinity, an async-signal-safe system call.
     unsafe {
         command.pre_exec(move || {

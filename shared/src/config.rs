@@ -158,7 +158,8 @@ struct RawPhysics {
 
 impl Default for RawPhysics {
     fn default() -> Self {
-        RawPhysics { solver_iterations: 2, friction: 0.9 }
+        let PhysicsConfig { solver_iterations, friction } = PhysicsConfig::SHIPPED;
+        RawPhysics { solver_iterations, friction }
     }
 }
 
@@ -195,6 +196,11 @@ pub struct PhysicsConfig {
     pub solver_iterations: usize,
     /// Coulomb friction coefficient of the feet on the ground.
     pub friction: f64,
+}
+
+impl PhysicsConfig {
+    /// `assets/quadvtc.toml`'s `[physics]` (and the values of a file without one).
+    pub const SHIPPED: PhysicsConfig = PhysicsConfig { solver_iterations: 2, friction: 0.9 };
 }
 
 /// Monte Carlo workspace settings.

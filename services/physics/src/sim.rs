@@ -36,7 +36,8 @@ pub struct WorldSettings {
 
 impl Default for WorldSettings {
     fn default() -> Self {
-        WorldSettings { dt: 0.001, friction: 0.9, solver_iterations: 2, start_xy: [0.0, 0.0] }
+        let shipped = quadvtc_shared::config::PhysicsConfig::SHIPPED;
+        WorldSettings { dt: 0.001, friction: shipped.friction, solver_iterations: shipped.solver_iterations, start_xy: [0.0, 0.0] }
     }
 }
 

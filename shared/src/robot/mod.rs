@@ -22,7 +22,7 @@ pub mod mesh_bounds;
 pub mod poses;
 mod urdf_lint;
 
-pub use poses::{origin_pose, resolve_mesh_path, ros_package_path, MeshFormat, VisualMesh};
+pub use poses::{origin_pose, resolve_mesh_path_in, ros_package_path, MeshFormat, VisualMesh};
 
 use crate::kinematics::{
     foot_jacobian_in_leg_frame, foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, IkError, JointAngles,

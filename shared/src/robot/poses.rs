@@ -107,15 +107,10 @@ impl MeshFinder<'_> {
     }
 }
 
-/// Where a URDF mesh file would be on disk: `package://NAME/path` through the folders of
-/// `ROS_PACKAGE_PATH` (the ROS convention), then a parent of the URDF's folder named NAME, then
-/// the URDF's folder and its parents; `file://` as given; plain paths against the URDF's folder.
-pub fn resolve_mesh_path(filename: &str, urdf_dir: &Path) -> Option<PathBuf> {
-    resolve_mesh_path_in(filename, urdf_dir, &ros_package_path())
-}
-
-/// [`resolve_mesh_path`] with the package folders given: each folder `D` is a place holding
-/// packages (`D/NAME/path`) or a package itself when it is named `NAME` (`D/path`).
+/// Where a URDF mesh file would be on disk: `package://NAME/path` through `package_paths` (each
+/// folder `D` holding packages, `D/NAME/path`, or a package itself when it is named `NAME`,
+/// `D/path`), then a parent of the URDF's folder named NAME, then the URDF's folder and its
+/// parents; `file://` as given; plain paths against the URDF's folder.
 pub fn resolve_mesh_path_in(filename: &str, urdf_dir: &Path, package_paths: &[PathBuf]) -> Option<PathBuf> {
     if let Some(rest) = filename.strip_prefix("package://") {
         let (package, path) = rest.split_once('/')?;
