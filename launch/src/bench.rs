@@ -134,6 +134,18 @@ pub struct BenchPlan {
 
 /// Run the benchmarks of `plan` on `base`'s launch file; print the table and write
 /// `out/bench.json`.
+/// The median over runs of each chain part's p50 ([`quadvtc_shared::chain_profile::STAGES`]).
+fn chain_parts(runs: &[PhysicsStats]) -> (String, serde_json::Value) {
+    let mut text = Vec::new();
+    let mut figures = serde_json::Map::new();
+    for (k, name) in quadvtc_shared::chain_profile::STAGES.iter().enumerate() {
+        let p50 = median(runs.iter().filter_map(|s| s.chain_us.stages.get(k).map(|(_, l)| l.p50)).collect());
+        text.push(format!("{name} {p50:.1}"));
+        figures.insert(format!("{name}_p50_us"), p50.into());
+    }
+    (text.join(", "), figures.into())
+}
+
 pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let which = plan.which.as_str();
@@ -180,6 +192,8 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         let tick_p50 = Spread::of(&multi.iter().map(|s| s.latency_us.p50).collect::<Vec<_>>());
         let tick_p99 = Spread::of(&multi.iter().map(|s| s.latency_us.p99).collect::<Vec<_>>());
         row("whole tick, Sensors sent -> Command received (lockstep)".into(), &layout, format!("p50 {}, p99 {}", tick_p50.text(1, "µs"), tick_p99.text(1, "µs")), serde_json::json!({ "p50_us": tick_p50, "p99_us": tick_p99 }));
+        let (text, figures) = chain_parts(&multi);
+        row("  where it goes: p50 of each part, µs (medians over repeats)".into(), &layout, text, figures);
         let step = Spread::of(&single.iter().map(|s| s.mean_compute_us).collect::<Vec<_>>());
         let iterations = crate::launch_file::resolve_config(base).map(|c| c.physics.solver_iterations).unwrap_or(0);
         row(format!("physics step alone (rapier, {iterations} solver iterations), mean"), "one process, the launcher's CPUs", step.text(1, "µs"), serde_json::json!({ "step_us": step, "solver_iterations": iterations }));
@@ -231,6 +245,15 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
                 &layout,
                 format!("p50 {}, p99 {}; misses {}; physics safe-mode episodes {safe}", p50.text(0, "µs"), p99.text(0, "µs"), misses.text(3, "%")),
                 serde_json::json!({ "p50_us": p50, "p99_us": p99, "missed_pct": misses, "safe_episodes": safe }),
+            );
+            let (text, figures) = chain_parts(&runs);
+            row("  where it goes: p50 of each part, µs (medians over repeats)".into(), &layout, text, figures);
+            let (late_p50, late_p99, late_max) = (f(&|s| s.wake_late_us.p50), f(&|s| s.wake_late_us.p99), f(&|s| s.wake_late_us.max));
+            row(
+                "  physics woke late for its tick (the machine's timer floor)".into(),
+                &layout,
+                format!("p50 {}, p99 {}, max {}", late_p50.text(0, "µs"), late_p99.text(0, "µs"), late_max.text(0, "µs")),
+                serde_json::json!({ "p50_us": late_p50, "p99_us": late_p99, "max_us": late_max }),
             );
             let last = out.join(format!("realtime-{viewer}-{}", repeats - 1));
             if let (ViewerMode::Save, Some(v)) = (&viewer, stats::read::<ViewerStats>(&last)?) {

@@ -25,12 +25,14 @@
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`logs`]: `truth.csv` and `estimate.csv`, typed rows written and read by column name;
 //! - [`stats`]: each service's stats file, typed once;
+//! - [`chain_profile`]: where a tick's time goes, cut into its hand-offs and stages;
 //! - [`metrics`]: the summary figures of a run, from ground truth;
 //! - [`options`]: the choices a run is started with (clock, control law, viewer, process role);
 //! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
 //! - [`derived`]: a configuration for any robot, its robot-dependent values derived from the URDF;
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
 
+pub mod chain_profile;
 pub mod config;
 pub mod derived;
 pub mod controller;

@@ -55,6 +55,19 @@ pub struct Header {
     pub send_time_ns: u64,
 }
 
+/// When each stage of one tick's chain took its input and sent its answer (CLOCK_MONOTONIC, ns;
+/// 0 where a stage did not stamp, as in one process). Estimate, Setpoint and Command carry it
+/// on, each stage adding its own, so physics can tell where a tick's time went
+/// ([`crate::stats::ChainProfile`]). Index: 0 estimator, 1 planner, 2 controller.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct ChainStamps {
+    /// When the stage woke and took the sample it answers.
+    pub took_ns: [u64; 3],
+    /// When the stage sent its answer (its output's `header.send_time_ns`, copied on).
+    pub sent_ns: [u64; 3],
+}
+
 /// physics → estimator, controller: what the robot's sensors report.
 #[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
 #[repr(C)]
@@ -123,6 +136,7 @@ pub struct Estimate {
     /// [`Sensors::drives_damping_ticks`] of the sample this estimate answers, passed on to the
     /// planner, which holds the stand after a long outage at the drives.
     pub drives_damping_ticks: u32,
+    pub chain: ChainStamps,
 }
 
 /// What the stack is doing, as [`Setpoint::mode`] and [`Command::mode`] carry it (a `u32` on the
@@ -178,6 +192,7 @@ pub struct Setpoint {
     pub swing: [u8; 4],
     /// Stance-load feed-forward torques the controller adds to its law, N·m.
     pub torque_ff: [f64; 12],
+    pub chain: ChainStamps,
 }
 
 /// controller → physics.
@@ -192,6 +207,7 @@ pub struct Command {
     pub mode: u32,
     /// `header.seq` of the Sensors sample this command answers.
     pub answers_sensors_seq: u64,
+    pub chain: ChainStamps,
 }
 
 /// every service → launcher, viewer: how the service is keeping up.
@@ -318,6 +334,8 @@ impl Estimate {
             contacts: s.contacts.map(flag),
             // Passed on from the Sensors sample by the estimator service.
             drives_damping_ticks: 0,
+            // Stamped by the services as the sample goes along the chain.
+            chain: ChainStamps::default(),
         }
     }
 
@@ -358,6 +376,7 @@ impl Setpoint {
             mode: if p.walking { Mode::Walk } else { Mode::Stand }.wire(),
             swing: p.swing.map(u8::from),
             torque_ff: p.torque_ff,
+            chain: ChainStamps::default(),
         }
     }
 }

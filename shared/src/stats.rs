@@ -28,6 +28,27 @@ pub struct LatencyUs {
     pub max: f64,
 }
 
+/// Where the ticks' time went ([`crate::chain_profile`]): each part of the Sensors→Command
+/// chain, µs, in the order of [`crate::chain_profile::STAGES`].
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ChainProfileUs {
+    pub stages: Vec<(String, LatencyUs)>,
+    /// Ticks profiled.
+    pub ticks: u64,
+    /// Answered ticks whose stamps could not be cut into parts (a repeated or stale answer).
+    pub unstamped: u64,
+    /// The slowest ticks, slowest first, with their parts.
+    pub slowest: Vec<SlowTick>,
+}
+
+/// One slow tick's Sensors→Command time and its seven parts, µs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct SlowTick {
+    pub tick: u64,
+    pub total_us: f64,
+    pub stages_us: [f64; 7],
+}
+
 /// `physics.stats.json`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhysicsStats {
@@ -59,6 +80,13 @@ pub struct PhysicsStats {
     pub command_seq_gaps: u64,
     /// Mean rapier step per tick, µs.
     pub mean_compute_us: f64,
+    /// The chain cut into its parts (4 processes; empty in one process).
+    #[serde(default)]
+    pub chain_us: ChainProfileUs,
+    /// Real time: how late physics woke for each tick (after its sleep to the tick's start), µs:
+    /// the machine's timer and scheduling floor, before any of the chain runs.
+    #[serde(default)]
+    pub wake_late_us: LatencyUs,
     #[serde(flatten)]
     pub drives: DrivesStats,
     #[serde(flatten)]

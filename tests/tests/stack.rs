@@ -184,6 +184,19 @@ fn realtime_clock_runs_and_reports_latency() {
     assert!(wall >= 1.0, "wall {wall} s");
     assert!(s["latency_us"]["p50"].as_f64().unwrap() > 0.0);
     assert!(s["missed_ticks"].as_u64().unwrap() < 1000);
+    // Where the time went: every answered tick cut into its seven parts by the stamps the
+    // chain carries; the slowest tick's parts add up to its whole, which is the run's worst.
+    let physics: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("physics.stats.json")).unwrap()).unwrap();
+    let chain = &physics["chain_us"];
+    let stages: Vec<&str> = chain["stages"].as_array().unwrap().iter().map(|st| st[0].as_str().unwrap()).collect();
+    assert_eq!(stages, quadvtc_shared::chain_profile::STAGES);
+    let (profiled, answered) = (chain["ticks"].as_u64().unwrap(), 1000 - s["missed_ticks"].as_u64().unwrap());
+    assert!(profiled + chain["unstamped"].as_u64().unwrap() >= answered && profiled >= answered * 9 / 10, "{chain}");
+    let slowest = &chain["slowest"][0];
+    let parts: f64 = slowest["stages_us"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).sum();
+    let total = slowest["total_us"].as_f64().unwrap();
+    assert!((parts - total).abs() < 1e-6 && total <= physics["latency_us"]["max"].as_f64().unwrap() + 1e-6, "{slowest}");
+    assert!(physics["wake_late_us"]["p50"].as_f64().unwrap() > 0.0, "physics sleeps to each tick and measures how late it woke");
 }
 
 /// The paper's claim (Fig. 19–21) on the four-process stack: the 10-s lockstep trot under VTC

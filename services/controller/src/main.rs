@@ -23,9 +23,11 @@ fn run(mut s: Service) -> Result<()> {
     let mut telemetry = TelemetryReporter::open(&s.node, "controller", 100)?;
     s.wait_for("physics to subscribe to Command", || command_out.subscribers() >= 1)?;
     let setpoint_in = Inbox::<Setpoint>::open(&s.node)?;
-    let sensors_in = Inbox::<Sensors>::open(&s.node)?;
+    // Sensors are read when a set-point wakes the controller, or by the node's deadline: a
+    // wake-up on Sensors too would come before the estimator's and cost each tick a switch.
+    let sensors_in = Inbox::<Sensors>::open_polled(&s.node)?;
     let waitset = new_waitset()?;
-    let _guards = waitset_on(&waitset, &[sensors_in.listener(), setpoint_in.listener()])?;
+    let _guards = waitset_on(&waitset, &[setpoint_in.listener()])?;
 
     let (mut sensors, mut setpoints, mut answers) = (Vec::with_capacity(16), Vec::with_capacity(16), Vec::with_capacity(16));
     let mut faults = std::mem::take(&mut s.faults);

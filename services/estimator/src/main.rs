@@ -4,7 +4,7 @@
 
 use anyhow::Result;
 use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
-use quadvtc_ipc::{new_waitset, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::logs::open_estimate_log;
 use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::nodes::EstimatorNode;
@@ -32,10 +32,12 @@ fn run(mut s: Service) -> Result<()> {
     let ended = s.serve(&waitset, || sensors_in.publishers() > 0, || {
         samples.clear();
         sensors_in.receive_all(&mut samples)?;
+        let took_ns = monotonic_ns();
         for sensors in &samples {
             let answer = estimator.step(sensors);
             log_events(estimator.drain_events());
-            let Some(a) = answer else { continue };
+            let Some(mut a) = answer else { continue };
+            a.estimate.chain.took_ns[0] = took_ns;
             if a.repeat {
                 estimate_out.send(a.estimate, a.tick, a.sim_time)?;
                 continue;

@@ -111,7 +111,8 @@ impl<T: Stamped> Inbox<T> {
 
     /// An inbox its owner reads on a timer, without a listener: the publisher's notification
     /// wakes nobody (the viewer: a wake-up across cores on every tick of the control path costs
-    /// that path tens of µs; docs/benchmarks.md).
+    /// that path tens of µs; the controller's Sensors: a wake-up before the estimator's costs the
+    /// chain a switch; docs/benchmarks.md).
     pub fn open_polled(node: &Node<Ipc>) -> Result<Self> {
         Self::with(None, node, services::SUBSCRIBER_MAX_BUFFER_SIZE)
     }

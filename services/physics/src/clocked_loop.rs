@@ -15,6 +15,7 @@ use anyhow::{anyhow, Result};
 use quadvtc_ipc::faults::Faults;
 use quadvtc_ipc::{dead_peers, monotonic_ns, stop_requested, wait_once, wait_precisely, Inbox, Outbox, PreciseTimer, ServiceWaitSet, TelemetryCounters, TelemetryReporter, Wake};
 use quadvtc_shared::messages::{Command, Sensors, Truth};
+use quadvtc_shared::chain_profile::ChainProfile;
 use quadvtc_shared::metrics::LatencyHistogram;
 use quadvtc_shared::nodes::{Clock, Drives};
 use quadvtc_shared::stats::{LatencyUs, PhysicsStats};
@@ -74,6 +75,7 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
     let mut commands = Vec::with_capacity(16);
     // A fixed histogram, not a list of every latency: memory stays flat however long the run.
     let mut latencies = LatencyHistogram::new();
+    let (mut chain, mut wake_late) = (ChainProfile::new(), LatencyHistogram::new());
     let mut step_ns_total = 0u64;
     let wall_start = Instant::now();
     let (mut schedule_origin, mut slipped) = (wall_start, Duration::ZERO);
@@ -136,7 +138,9 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
             for c in &commands {
                 if c.header.tick == tick {
                     answered = true;
-                    latencies.record_ns(monotonic_ns().saturating_sub(sent_ns));
+                    let received_ns = monotonic_ns();
+                    latencies.record_ns(received_ns.saturating_sub(sent_ns));
+                    chain.record(tick, sent_ns, c, received_ns);
                 } else if c.header.tick < tick {
                     stats.stale_commands += 1;
                 }
@@ -195,6 +199,7 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
             let now = Instant::now();
             if deadline > now {
                 std::thread::sleep(deadline - now);
+                wake_late.record_ns(Instant::now().saturating_duration_since(deadline).as_nanos() as u64);
             }
         }
         let counters = TelemetryCounters {
@@ -216,6 +221,9 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
     stats.commands_received = ports.command_in.received();
     stats.command_seq_gaps = ports.command_in.seq_gaps();
     stats.mean_compute_us = step_ns_total as f64 / 1e3 / stats.ticks.max(1) as f64;
+    stats.chain_us = chain.summary();
+    let late = |p: f64| wake_late.percentile_us(p);
+    stats.wake_late_us = LatencyUs { p50: late(0.5), p99: late(0.99), p999: late(0.999), max: late(1.0) };
     stats.drives = *world.drives.stats();
     Ok(stats)
 }

@@ -5,7 +5,7 @@
 
 use anyhow::{anyhow, Result};
 use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
-use quadvtc_ipc::{new_waitset, physics_running, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
+use quadvtc_ipc::{monotonic_ns, new_waitset, physics_running, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::messages::{Command, Estimate, Setpoint};
 use quadvtc_shared::nodes::PlannerNode;
 use quadvtc_shared::options::Role;
@@ -35,12 +35,16 @@ fn run(mut s: Service) -> Result<()> {
         estimates.clear();
         commands.clear();
         estimate_in.receive_all(&mut estimates)?;
+        let took_ns = monotonic_ns();
         command_in.receive_all(&mut commands)?;
         commands.iter().for_each(|c| planner.command(c));
         for estimate in &estimates {
             let answer = planner.step(estimate).map_err(|e| anyhow!("the first plan is unreachable: {e}"));
             log_events(planner.drain_events());
-            let Some(a) = answer? else { continue };
+            let Some(mut a) = answer? else { continue };
+            a.setpoint.chain = estimate.chain;
+            a.setpoint.chain.sent_ns[0] = estimate.header.send_time_ns;
+            a.setpoint.chain.took_ns[1] = took_ns;
             if a.repeat {
                 setpoint_out.send(a.setpoint, a.tick, a.sim_time)?;
                 continue;

@@ -12,7 +12,7 @@ use super::{Clock, LastAnswer, Seen};
 use crate::config::{Config, JointGains};
 use crate::controller::{Controller, RecoveryBlend};
 use crate::frozen_sensor::FrozenSensorDetector;
-use crate::messages::{Command, Mode, Sensors, Setpoint};
+use crate::messages::{ChainStamps, Command, Mode, Sensors, Setpoint};
 use crate::robot::RobotModel;
 use crate::vtc::{VtcGains, JOINT_COUNT};
 use std::collections::VecDeque;
@@ -86,6 +86,11 @@ pub struct ControllerNode {
     /// caches, first touches of shared memory), and before it there is no plan to go stale.
     first_setpoint_wait_ns: u64,
     pending: VecDeque<Sensors>,
+    /// Send time of the newest Sensors sample seen, ns: in real time the service reads Sensors
+    /// when a set-point wakes it, or at the latest by the next sample's answer deadline.
+    newest_sensors_ns: Option<u64>,
+    /// The control period, ns.
+    period_ns: u64,
     setpoints: VecDeque<Setpoint>,
     last_answer: LastAnswer<Command>,
     in_safe_mode: bool,
@@ -107,6 +112,8 @@ impl ControllerNode {
             watchdog_ticks: u64::from(config.watchdog_ticks),
             first_setpoint_wait_ns: (f64::from(config.watchdog_ticks) / config.control_rate * 1e9) as u64,
             pending: VecDeque::with_capacity(SETPOINTS_KEPT),
+            newest_sensors_ns: None,
+            period_ns: (1e9 / config.control_rate) as u64,
             setpoints: VecDeque::with_capacity(SETPOINTS_KEPT),
             last_answer: LastAnswer::default(),
             in_safe_mode: false,
@@ -117,6 +124,7 @@ impl ControllerNode {
 
     /// A Sensors sample arrived; it is answered by [`step`](Self::step), in order of arrival.
     pub fn sensors(&mut self, sample: Sensors) {
+        self.newest_sensors_ns = Some(self.newest_sensors_ns.map_or(sample.header.send_time_ns, |t| t.max(sample.header.send_time_ns)));
         self.pending.push_back(sample);
     }
 
@@ -165,16 +173,31 @@ impl ControllerNode {
             let setpoint = setpoint.filter(|p| self.clock == Clock::Lockstep || tick.saturating_sub(p.header.tick) < self.watchdog_ticks);
             self.pending.pop_front();
             let start = std::time::Instant::now();
-            let command = self.answer(&sensors, setpoint, corrupt);
+            let command = self.answer(&sensors, setpoint, now_ns, corrupt);
             self.last_answer.record(tick, command);
             self.stats.commands_sent += 1;
             let compute_ns = start.elapsed().as_nanos() as u64;
             out.push(ControllerAnswer { command, tick, sim_time: sensors.header.sim_time, repeat: false, compute_ns });
         }
-        None
+        match self.clock {
+            Clock::Lockstep => None,
+            Clock::Realtime => Some(self.next_answer_deadline_ns(now_ns, wait_ns)),
+        }
     }
 
-    fn answer(&mut self, sensors: &Sensors, setpoint: Option<Setpoint>, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Command {
+    /// Real time, nothing pending: when the next Sensors sample, due a period after the newest,
+    /// must be answered even without its set-point. The service does not wake on Sensors (that
+    /// wake-up, before the estimator's, cost every tick a context switch on the chain's core;
+    /// docs/benchmarks.md), so this is when it reads them if no set-point came. Physics late:
+    /// look again a wait from now.
+    fn next_answer_deadline_ns(&self, now_ns: u64, wait_ns: u64) -> u64 {
+        match self.newest_sensors_ns {
+            Some(sent) if sent + self.period_ns + wait_ns > now_ns => sent + self.period_ns + wait_ns,
+            _ => now_ns + wait_ns,
+        }
+    }
+
+    fn answer(&mut self, sensors: &Sensors, setpoint: Option<Setpoint>, now_ns: u64, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Command {
         let (tick, t) = (sensors.header.tick, sensors.header.sim_time);
         let (torques, safe) = match setpoint {
             // A sensor repeating itself bit for bit (a hung sensor board) is stale input: the
@@ -221,6 +244,16 @@ impl ControllerNode {
                 _ => Mode::Safe.wire(),
             },
             answers_sensors_seq: sensors.header.seq,
+            // Only this tick's own chain: a stale set-point's stamps belong to another tick.
+            chain: match setpoint {
+                Some(p) if p.header.tick == tick => {
+                    let mut chain = p.chain;
+                    chain.sent_ns[1] = p.header.send_time_ns;
+                    chain.took_ns[2] = now_ns;
+                    chain
+                }
+                _ => ChainStamps::default(),
+            },
             ..Default::default()
         }
     }
@@ -310,7 +343,8 @@ mod tests {
         assert!(out.is_empty());
         assert_eq!(wake, Some(10 * MS + SETPOINT_WAIT_NS));
         let (out, wake) = step(&mut node, 10 * MS + SETPOINT_WAIT_NS + 1);
-        assert_eq!((out.len(), wake, out[0].command.mode), (1, None, Mode::Walk.wire()));
+        assert_eq!((out.len(), out[0].command.mode), (1, Mode::Walk.wire()));
+        assert_eq!(wake, Some(11 * MS + SETPOINT_WAIT_NS), "then by the next tick's deadline, unless a set-point wakes it first");
         assert_eq!(node.stats().stale_setpoints, 1);
     }
 
