@@ -19,7 +19,7 @@
 use crate::launch_file::{launcher_cpus, load_launch_file, placement};
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Result};
-use quadvtc_shared::options::{Clock, ViewerMode};
+use quadvtc_shared::options::{Clock, Role, ViewerMode};
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, Memory, PhysicsStats, PlannerServiceStats, ViewerStats};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -134,6 +134,11 @@ pub struct BenchPlan {
 
 /// Run the benchmarks of `plan` on `base`'s launch file; print the table and write
 /// `out/bench.json`.
+/// The first CPU the physics process is pinned to, else the launcher's first.
+fn chain_cpu(launch: &crate::launch_file::LaunchFile) -> usize {
+    launch.process.iter().find(|p| p.name == Role::Physics).and_then(|p| p.cpus.first().copied()).unwrap_or_else(|| launcher_cpus()[0])
+}
+
 /// The median over runs of each chain part's p50 ([`quadvtc_shared::chain_profile::STAGES`]).
 fn chain_parts(runs: &[PhysicsStats]) -> (String, serde_json::Value) {
     let mut text = Vec::new();
@@ -232,6 +237,18 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         row("viewer overhead, medians (target <= 5 %)".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": w.median / wo.median }));
     }
     if which == "realtime" || all {
+        // The floor first, with nothing else running: the chain's CPU asleep and busy at 1 kHz.
+        let cpu = chain_cpu(&load_launch_file(&base.launch)?);
+        let floors: Vec<_> = (0..repeats).map(|_| crate::timer_floor::probe(cpu, (plan.realtime_duration / 2.0).min(15.0))).collect::<Result<_>>()?;
+        let f = |g: &dyn Fn(&crate::timer_floor::TimerFloor) -> f64| Spread::of(&floors.iter().map(g).collect::<Vec<_>>());
+        let (p50, p99, max, gap) = (f(&|x| x.wake_late_us.p50), f(&|x| x.wake_late_us.p99), f(&|x| x.wake_late_us.max), f(&|x| x.busy_max_gap_us));
+        row(
+            format!("machine floor, no stack: a bare 1-kHz sleep loop woke late / busy loop's longest gap ({:.0} s each)", floors[0].seconds),
+            &format!("CPU {cpu}"),
+            format!("p50 {}, p99 {}, max {}; gap {}", p50.text(0, "µs"), p99.text(0, "µs"), max.text(0, "µs"), gap.text(0, "µs")),
+            serde_json::json!({ "wake_late_p50_us": p50, "wake_late_p99_us": p99, "wake_late_max_us": max, "busy_max_gap_us": gap }),
+        );
+        raw.insert("timer_floor".into(), serde_json::to_value(&floors)?);
         for viewer in [ViewerMode::None, ViewerMode::Save] {
             let mut runs = Vec::new();
             for r in 0..repeats {

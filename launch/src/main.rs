@@ -12,6 +12,7 @@ mod robot_cmd;
 mod run;
 mod soak;
 mod summary;
+mod timer_floor;
 
 use anyhow::{Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};

@@ -58,9 +58,9 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
     let dir = temp_dir("bench");
     let cases: [(&str, &[&str], &[&str]); 4] = [
         ("ipc", &["--hop-rounds", "200"], &["hop    64 B, iceoryx2", "same core (CPU", "iceoryx2 / socket p50"]),
-        ("single", &["--duration", "0.5"], &["four processes: loop wall time", "the same nodes in one process", "whole tick, Sensors sent -> Command received", "physics step alone"]),
+        ("single", &["--duration", "0.5"], &["four processes: loop wall time", "the same nodes in one process", "whole tick, Sensors sent -> Command received", "where it goes: p50 of each part", "to_estimator", "physics step alone"]),
         ("viewer", &["--duration", "0.5"], &["viewer overhead"]),
-        ("realtime", &["--realtime-duration", "0.5"], &["real time 0.5 s, viewer none", "real time 0.5 s, viewer save"]),
+        ("realtime", &["--realtime-duration", "0.5"], &["machine floor, no stack", "real time 0.5 s, viewer none", "real time 0.5 s, viewer save", "physics woke late for its tick"]),
     ];
     for (only, extra, expected) in cases {
         let out_dir = dir.join(only);
