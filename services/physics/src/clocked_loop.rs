@@ -6,7 +6,10 @@
 //! answers a repeated tick from its cache, so the run stays deterministic). Real time: tick `k`
 //! is due at `origin + k·dt`; the wait ends at the deadline, to the µs, and a tick stepped
 //! without its Command is a missed one. A physics that fell far behind its schedule moves the
-//! schedule (a counted slip) rather than racing through missed deadlines.
+//! schedule (a counted slip) rather than racing through missed deadlines. The real-time clock
+//! starts once the chain has answered tick 0 (waited for as in lockstep): the first tick of
+//! every process is slow (first touches of shared memory, cold caches), and a robot whose
+//! controller has not yet answered once has no control loop to keep time for.
 
 use crate::sensors::SensorModel;
 use crate::sim::Simulation;
@@ -125,7 +128,10 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         }
 
         // Until the deadline, or, catching up while commands are flowing, part of a period more.
-        let answer_by = if world.drives.ticks_without_command() < u64::from(schedule.watchdog_ticks) {
+        let first_tick = clock == Clock::Realtime && tick == 0;
+        let answer_by = if first_tick {
+            sent + schedule.peer_timeout
+        } else if world.drives.ticks_without_command() < u64::from(schedule.watchdog_ticks) {
             deadline.max(sent + Duration::from_secs_f64(LATE_ANSWER_PERIODS * dt))
         } else {
             deadline
@@ -181,7 +187,15 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         if stats.terminated_early {
             break;
         }
-        if !answered {
+        if first_tick {
+            if !answered {
+                let dead = dead_peers(&schedule.run_id)?;
+                return Err(anyhow!("no answer to the first tick within {:.1} s{}", schedule.peer_timeout.as_secs_f64(), if dead.is_empty() { String::new() } else { format!("; peer(s) died: {}", dead.join(", ")) }));
+            }
+            // Tick 0 ends now; tick 1 is due at once.
+            let elapsed = Instant::now().saturating_duration_since(schedule_origin);
+            schedule_origin += elapsed.saturating_sub(Duration::from_secs_f64(dt));
+        } else if !answered {
             stats.missed_ticks += 1;
         } else if clock == Clock::Realtime && Instant::now() > deadline {
             stats.late_ticks += 1;
