@@ -109,7 +109,6 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         let deadline = schedule_origin + Duration::from_secs_f64((tick + 1) as f64 * dt);
         let truth = world.sim.truth();
         let reading = world.sensors.read(&truth);
-        world.truth_log.write(tick, &truth)?;
         ports.truth_out.send(crate::truth_message(&truth), tick, truth.time)?;
         let mut sensors = Sensors::from_reading(Default::default(), &reading);
         sensors.drives_damping_ticks = world.drives.damped_in_a_row();
@@ -209,6 +208,9 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         world.sim.step(&torques);
         let step_ns = monotonic_ns() - step_start;
         step_ns_total += step_ns;
+        // The log's row for this tick, once the tick's chain is done: file I/O (a write(2) every
+        // few KiB) stays off the Sensors→Command path.
+        world.truth_log.write(tick, &truth)?;
         if clock == Clock::Realtime {
             let now = Instant::now();
             if deadline > now {
