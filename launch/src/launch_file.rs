@@ -26,10 +26,6 @@ pub struct LaunchFile {
     pub peer_timeout_s: f64,
     /// How long the launcher waits for every service to come up, s.
     pub ready_timeout_s: f64,
-    /// Sets the config's `control.plan_ahead` for this launch (the planner answers a tick ahead;
-    /// docs/benchmarks.md); absent: the config's.
-    #[serde(default)]
-    pub plan_ahead: Option<bool>,
     /// The viewer: `save` (run.rrd in the run directory), `spawn`, `connect=URL` or `none`.
     #[serde(default = "default_viewer")]
     pub viewer: ViewerMode,
@@ -186,15 +182,13 @@ pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Op
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
     // The run directory keeps the configuration the services read (its URDF path absolute).
     let config_path = dir.join("config.toml");
-    let document = match document {
-        Some(d) => d,
-        None => DerivedConfig::from_file(&launch_config)?,
+    let (config, sources) = match document {
+        Some(d) => (d.write_and_load(&config_path)?, d.sources),
+        None => {
+            let d = DerivedConfig::from_file(&launch_config)?;
+            (d.write_and_load(&config_path)?, d.sources)
+        }
     };
-    let document = match launch.plan_ahead {
-        Some(on) => document.with_plan_ahead(on),
-        None => document,
-    };
-    let (config, sources) = (document.write_and_load(&config_path)?, document.sources);
     Ok(ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer, dir })
 }
 

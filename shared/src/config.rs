@@ -102,9 +102,6 @@ struct RawControl {
     /// Share of the weight the stance legs carry by feed-forward (`shared/src/stance_load.rs`).
     #[serde(default = "default_stance_load")]
     stance_load: f64,
-    /// The planner answers a tick ahead (see [`Config::plan_ahead`]).
-    #[serde(default)]
-    plan_ahead: bool,
     posture: RawPosture,
 }
 
@@ -250,10 +247,6 @@ pub struct Config {
     /// Share of the robot's weight the stance legs' joints carry by feed-forward (`τ = −Jᵀ·F`),
     /// added to the PD law of both controllers; 0: eq. 34 alone.
     pub stance_load: f64,
-    /// The planner answers tick k+1 from Estimate k (planned for that tick's time), so the
-    /// controller can answer Sensors k as soon as they come, with a set-point a tick older in
-    /// its feedback; false: tick k's set-point from Estimate k (the paper's order).
-    pub plan_ahead: bool,
     /// Posture control (VTC only).
     pub posture: crate::planner::PostureGains,
     pub estimator: crate::estimator::EstimatorGains,
@@ -498,7 +491,6 @@ impl Config {
             watchdog_ticks,
             recovery_blend,
             stance_load,
-            plan_ahead: raw.control.plan_ahead,
             posture,
             estimator,
             sensors,

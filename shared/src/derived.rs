@@ -48,8 +48,6 @@ pub enum Source {
     File,
     /// A command-line option (`--package-path`).
     Option,
-    /// The launch file (`plan_ahead`).
-    Launch,
 }
 
 /// A resolved configuration document and where each of its values came from.
@@ -288,13 +286,6 @@ impl DerivedConfig {
     }
 
     /// Write the document to `path` and load it, checked as any config file is.
-    /// `control.plan_ahead` set by the launch file.
-    pub fn with_plan_ahead(mut self, on: bool) -> DerivedConfig {
-        self.document["control"]["plan_ahead"] = value(on);
-        self.sources.insert("control.plan_ahead".into(), Source::Launch);
-        self
-    }
-
     pub fn write_and_load(&self, path: &Path) -> Result<Config, ConfigError> {
         std::fs::write(path, self.text()).map_err(|e| error(path, "", format!("cannot write: {e}")))?;
         Config::load(path)

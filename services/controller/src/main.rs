@@ -25,11 +25,9 @@ fn run(mut s: Service) -> Result<()> {
     let setpoint_in = Inbox::<Setpoint>::open(&s.node)?;
     // Sensors are read when a set-point wakes the controller, or by the node's deadline: a
     // wake-up on Sensors too would come before the estimator's and cost each tick a switch.
-    // Planning ahead, the set-point is there before its Sensors: then Sensors wake it.
-    let sensors_in = if s.config.plan_ahead { Inbox::<Sensors>::open(&s.node)? } else { Inbox::<Sensors>::open_polled(&s.node)? };
+    let sensors_in = Inbox::<Sensors>::open_polled(&s.node)?;
     let waitset = new_waitset()?;
-    let listeners = if s.config.plan_ahead { vec![sensors_in.listener(), setpoint_in.listener()] } else { vec![setpoint_in.listener()] };
-    let _guards = waitset_on(&waitset, &listeners)?;
+    let _guards = waitset_on(&waitset, &[setpoint_in.listener()])?;
 
     let (mut sensors, mut setpoints, mut answers) = (Vec::with_capacity(16), Vec::with_capacity(16), Vec::with_capacity(16));
     let mut faults = std::mem::take(&mut s.faults);

@@ -9,7 +9,7 @@ use crate::sensors::SensorModel;
 use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Command, Header, Sensors, Setpoint, Stamped};
-use quadvtc_shared::nodes::{Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerAnswer, PlannerNode};
+use quadvtc_shared::nodes::{Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode};
 use quadvtc_shared::nodes::ControllerKind;
 use quadvtc_shared::robot::RobotModel;
 
@@ -53,9 +53,6 @@ pub struct InProcessStack {
     commands_for_planner: Vec<Command>,
     /// The controller's answers of the tick (kept: no allocation per tick).
     answers: Vec<ControllerAnswer>,
-    /// The planner's answers of the tick, and the set-point of the tick being stepped.
-    planned: Vec<PlannerAnswer>,
-    setpoint_now: Setpoint,
     /// Next sequence number per topic: Sensors, Estimate, Setpoint, Command.
     seq: [u64; 4],
     tick: u64,
@@ -83,8 +80,6 @@ impl InProcessStack {
             drives: Drives::new(config, robot),
             commands_for_planner: Vec::with_capacity(1),
             answers: Vec::with_capacity(1),
-            planned: Vec::with_capacity(2),
-            setpoint_now: Setpoint::default(),
             seq: [0; 4],
             tick: 0,
             physics_ns: 0,
@@ -127,27 +122,13 @@ impl InProcessStack {
         for c in self.commands_for_planner.drain(..) {
             self.planner.command(&c);
         }
-        self.planned.clear();
-        self.planner.step_into(&estimate, &mut self.planned).map_err(|e| InProcessError::NoSetpoint { tick, why: e.to_string() })?;
-        if self.planned.is_empty() {
-            return Err(InProcessError::NoSetpoint { tick, why: "an invalid estimate".into() });
-        }
-        // The set-points as the planner sends them (planning ahead, the newest is for tick + 1,
-        // and this tick's came a tick before).
-        for k in 0..self.planned.len() {
-            let a = self.planned[k];
-            let mut setpoint = a.setpoint;
-            *setpoint.header_mut() = Header { seq: self.seq[2], tick: a.tick, sim_time: a.sim_time, send_time_ns: 0 };
-            self.seq[2] += 1;
-            if a.tick == tick {
-                self.setpoint_now = setpoint;
-            }
-            self.controller.setpoint(setpoint);
-        }
-        let setpoint = self.setpoint_now;
+        let planned = self.planner.step(&estimate).map_err(|e| InProcessError::NoSetpoint { tick, why: e.to_string() })?;
+        let planned = planned.ok_or_else(|| InProcessError::NoSetpoint { tick, why: "an invalid estimate".into() })?;
+        let setpoint = self.stamp(2, planned.setpoint, truth.time);
 
         if controller_alive {
             self.controller.sensors(sensors);
+            self.controller.setpoint(setpoint);
             self.answers.clear();
             self.controller.step(0, &mut self.answers, &mut |_, _| {});
             // Lockstep: the matching set-point is there, so the controller answers this tick.

@@ -26,7 +26,7 @@ fn run(mut s: Service) -> Result<()> {
     let waitset = new_waitset()?;
     let _guards = waitset_on(&waitset, &[estimate_in.listener()])?;
 
-    let (mut estimates, mut commands, mut answers) = (Vec::with_capacity(16), Vec::with_capacity(16), Vec::with_capacity(4));
+    let (mut estimates, mut commands) = (Vec::with_capacity(16), Vec::with_capacity(16));
     let mut faults = std::mem::take(&mut s.faults);
     // A restarted estimator leaves the Estimate topic without a publisher for a moment: the run
     // is over only when physics, its clock, is gone too.
@@ -39,22 +39,19 @@ fn run(mut s: Service) -> Result<()> {
         command_in.receive_all(&mut commands)?;
         commands.iter().for_each(|c| planner.command(c));
         for estimate in &estimates {
-            answers.clear();
-            let planned = planner.step_into(estimate, &mut answers).map_err(|e| anyhow!("the first plan is unreachable: {e}"));
+            let answer = planner.step(estimate).map_err(|e| anyhow!("the first plan is unreachable: {e}"));
             log_events(planner.drain_events());
-            planned?;
-            for a in answers.iter_mut() {
-                a.setpoint.chain = estimate.chain;
-                a.setpoint.chain.sent_ns[0] = estimate.header.send_time_ns;
-                a.setpoint.chain.took_ns[1] = took_ns;
-                if a.repeat {
-                    setpoint_out.send(a.setpoint, a.tick, a.sim_time)?;
-                    continue;
-                }
-                setpoint_out.send_unless_dropped(a.setpoint, a.tick, a.sim_time, &mut faults)?;
-                let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
-                telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
+            let Some(mut a) = answer? else { continue };
+            a.setpoint.chain = estimate.chain;
+            a.setpoint.chain.sent_ns[0] = estimate.header.send_time_ns;
+            a.setpoint.chain.took_ns[1] = took_ns;
+            if a.repeat {
+                setpoint_out.send(a.setpoint, a.tick, a.sim_time)?;
+                continue;
             }
+            setpoint_out.send_unless_dropped(a.setpoint, a.tick, a.sim_time, &mut faults)?;
+            let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
+            telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
         }
         Ok(!estimates.is_empty())
     })?;

@@ -79,10 +79,6 @@ pub struct PlannerNode {
     supervisor: GaitSupervisor,
     /// Control period, s.
     dt: f64,
-    /// `control.plan_ahead`: Estimate k is answered with the set-point of tick k + 1.
-    plan_ahead: bool,
-    /// Plan-ahead: tick 0's own set-point (no estimate came a tick before it), kept for a repeat.
-    tick0_setpoint: Option<Setpoint>,
     last_answer: LastAnswer<Setpoint>,
     stats: PlannerStats,
     events: Vec<PlannerEvent>,
@@ -101,8 +97,6 @@ impl PlannerNode {
             planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load),
             supervisor: GaitSupervisor::new(),
             dt: 1.0 / config.control_rate,
-            plan_ahead: config.plan_ahead,
-            tick0_setpoint: None,
             last_answer: LastAnswer::default(),
             stats: PlannerStats::default(),
             events: Vec::new(),
@@ -114,32 +108,16 @@ impl PlannerNode {
         self.supervisor.command(command.header.seq, command.header.tick, Mode::from_wire(command.mode));
     }
 
-    /// The answer to `estimate` (see [`step_into`](Self::step_into)); with `plan_ahead`, the
-    /// last of its answers.
+    /// The answer to `estimate`: none for an old tick or an invalid estimate; an error when the
+    /// very first plan is unreachable (there is no previous plan to keep).
     pub fn step(&mut self, estimate: &Estimate) -> Result<Option<PlannerAnswer>, IkError> {
-        let mut out = Vec::with_capacity(2);
-        self.step_into(estimate, &mut out)?;
-        Ok(out.pop())
-    }
-
-    /// The answers to `estimate`, appended to `out`: none for an old tick or an invalid
-    /// estimate; the set-point of its own tick, or with `plan_ahead` of the next tick (planned
-    /// for that tick's time; Estimate 0 is answered for ticks 0 and 1). An error when the very
-    /// first plan is unreachable (there is no previous plan to keep).
-    pub fn step_into(&mut self, estimate: &Estimate, out: &mut Vec<PlannerAnswer>) -> Result<(), IkError> {
         let (tick, sim_time) = (estimate.header.tick, estimate.header.sim_time);
-        let lead = u64::from(self.plan_ahead);
-        let (answer_tick, answer_time) = (tick + lead, sim_time + lead as f64 * self.dt);
         match self.last_answer.check(tick) {
             Seen::Repeat(setpoint) => {
                 self.stats.repeated_inputs += 1;
-                if let (true, Some(first)) = (tick == 0, self.tick0_setpoint) {
-                    out.push(PlannerAnswer { setpoint: first, tick: 0, sim_time, repeat: true, compute_ns: 0 });
-                }
-                out.push(PlannerAnswer { setpoint, tick: answer_tick, sim_time: answer_time, repeat: true, compute_ns: 0 });
-                return Ok(());
+                return Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: true, compute_ns: 0 }));
             }
-            Seen::Old => return Ok(()),
+            Seen::Old => return Ok(None),
             Seen::New => {}
         }
         let state = match estimate.to_state() {
@@ -149,7 +127,7 @@ impl PlannerNode {
                 if self.stats.invalid_samples <= 3 {
                     self.events.push(PlannerEvent::InvalidSample(e.to_string()));
                 }
-                return Ok(());
+                return Ok(None);
             }
         };
         let start = std::time::Instant::now();
@@ -161,36 +139,28 @@ impl PlannerNode {
             if !was_holding {
                 self.events.push(PlannerEvent::HoldingStand { tick });
             }
-            self.planner.restart_from_stand(answer_time);
+            self.planner.restart_from_stand(sim_time);
         } else if was_holding {
             self.events.push(PlannerEvent::TrackingAgain { tick });
         }
         self.stats.gait_restarts = self.supervisor.restarts;
-        if self.plan_ahead && tick == 0 {
-            // Nothing planned tick 0 a tick before: its own set-point first.
-            let setpoint = Setpoint::from_plan(Default::default(), &self.plan(tick, sim_time, &state)?);
-            self.tick0_setpoint = Some(setpoint);
-            out.push(PlannerAnswer { setpoint, tick, sim_time, repeat: false, compute_ns: 0 });
-        }
-        let setpoint = Setpoint::from_plan(Default::default(), &self.plan(tick, answer_time, &state)?);
-        self.last_answer.record(tick, setpoint);
-        out.push(PlannerAnswer { setpoint, tick: answer_tick, sim_time: answer_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 });
-        Ok(())
-    }
-
-    /// The plan for time `t` (s); a target the posture made unreachable keeps the previous plan
-    /// (counted, reported against the estimate's `tick`).
-    fn plan(&mut self, tick: u64, t: f64, state: &crate::estimator::StateEstimate) -> Result<crate::planner::Plan, IkError> {
-        match self.planner.step(&self.robot, t, state, self.dt) {
-            Ok(plan) => Ok(plan),
+        // A target the posture made unreachable keeps the previous plan (counted).
+        let plan = match self.planner.step(&self.robot, sim_time, &state, self.dt) {
+            Ok(plan) => plan,
             Err(e) => {
                 self.stats.ik_failures += 1;
                 if self.stats.ik_failures <= 3 {
                     self.events.push(PlannerEvent::Unreachable { tick, why: e.to_string() });
                 }
-                self.planner.last_plan().copied().ok_or(e)
+                match self.planner.last_plan() {
+                    Some(p) => *p,
+                    None => return Err(e),
+                }
             }
-        }
+        };
+        let setpoint = Setpoint::from_plan(Default::default(), &plan);
+        self.last_answer.record(tick, setpoint);
+        Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 }))
     }
 
     /// The events since the last call, oldest first.
