@@ -33,7 +33,7 @@ pub fn summarise(
     // malformed one is an error like a malformed truth.csv.
     let estimate_path = dir.join("estimate.csv");
     let estimate: Vec<EstimateRow> = match estimate_path.exists() {
-        true => logs::read_estimates(&estimate_path)?.iter().map(|r| EstimateRow { time: r.time_s, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg }).collect(),
+        true => logs::read_estimates(&estimate_path)?.iter().map(|r| EstimateRow { time: r.time_s, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, velocity_xy: [r.velocity_mps[0], r.velocity_mps[1]] }).collect(),
         false => Vec::new(),
     };
     let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
@@ -61,6 +61,7 @@ pub fn summarise(
         "travel_m": f.travel_m,
         "ideal_travel_m": f.ideal_travel_m,
         "estimator_attitude_rmse_deg": f.estimator_attitude_rmse_deg,
+        "estimator_velocity_rmse_mps": { "vx": f.estimator_velocity_rmse_mps[0], "vy": f.estimator_velocity_rmse_mps[1] },
         "latency_us": { "p50": physics.latency_us.p50, "p99": physics.latency_us.p99, "max": physics.latency_us.max },
         "missed_ticks": physics.missed_ticks,
         "seq_gaps": seq_gaps,

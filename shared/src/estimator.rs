@@ -7,10 +7,14 @@
 //! - Height and velocity: from leg kinematics over the feet in contact. With the attitude `R` and
 //!   each stance foot's position `p_B` in the body frame, the body height is the mean of
 //!   `−(R·p_B)_z` (+ foot radius, the foot centres being that high above the ground), and the
-//!   body velocity the mean of `−R·(J·q̇ + ω × p_B)` (stance feet do not move), low-pass filtered.
+//!   body velocity the mean of `−R·(J·q̇ + ω × p_B)` (stance feet do not move), fused with the
+//!   accelerometer: it propagates the velocity between the odometry's corrections.
 
 use crate::robot::{LegId, RobotModel};
 use nalgebra::{UnitQuaternion, Vector3};
+
+/// Gravity, m/s² (the simulator's).
+const GRAVITY: f64 = 9.81;
 
 /// Filter gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -19,7 +23,8 @@ pub struct EstimatorGains {
     pub kp: f64,
     /// Mahony integral gain (bias), rad/s² per unit error.
     pub ki: f64,
-    /// Time constant of the velocity low-pass, s.
+    /// Time constant with which the leg odometry corrects the velocity the accelerometer
+    /// propagates, s (the fusion's crossover: accelerometer above, odometry below).
     pub velocity_time_constant: f64,
     /// Time constant of the accelerometer low-pass, s: foot touch-downs put short spikes of
     /// tens of m/s² into the specific force, which average out over a few tens of ms.
@@ -35,7 +40,7 @@ pub struct EstimatorGains {
 
 impl Default for EstimatorGains {
     fn default() -> Self {
-        EstimatorGains { kp: 0.5, ki: 0.05, velocity_time_constant: 0.05, accel_time_constant: 0.2, accel_gate: 0.5, recovery_kp: 5.0, recovery_time: 0.5 }
+        EstimatorGains { kp: 0.5, ki: 0.05, velocity_time_constant: 0.2, accel_time_constant: 0.2, accel_gate: 0.5, recovery_kp: 5.0, recovery_time: 0.5 }
     }
 }
 
@@ -180,6 +185,14 @@ impl Estimator {
             velocity_sum -= r * foot_velocity_body;
             n += 1;
         }
+        // Velocity, a steady-state Kalman filter: the accelerometer propagates it (world frame:
+        // R·f − g, the touch-down jolts included: they are the body's), and the leg odometry
+        // corrects it with the velocity time constant, which bounds the drift of what attitude
+        // error leaks of gravity into the integral.
+        let acceleration = r * reading.accel - Vector3::new(0.0, 0.0, GRAVITY);
+        if acceleration.iter().all(|v| v.is_finite()) {
+            self.velocity += acceleration * dt;
+        }
         if n > 0 {
             self.height = height_sum / n as f64;
             let alpha = dt / (self.gains.velocity_time_constant + dt);
@@ -209,6 +222,21 @@ mod tests {
 
     fn roll_of(e: &StateEstimate) -> f64 {
         e.attitude.euler_angles().0
+    }
+
+    #[test]
+    fn without_feet_on_the_ground_the_accelerometer_carries_the_velocity() {
+        let robot = robot();
+        let mut estimator = Estimator::new(EstimatorGains::default(), 0.2);
+        // Level at rest, then accelerating forward at 0.5 m/s² for 0.2 s: specific force (0.5, 0, g).
+        estimator.step(&robot, &tilted(0.0, Vector3::zeros()), 1e-3);
+        let reading = SensorReading { accel: Vector3::new(0.5, 0.0, 9.81), ..tilted(0.0, Vector3::zeros()) };
+        let mut e = estimator.step(&robot, &reading, 1e-3);
+        for _ in 1..200 {
+            e = estimator.step(&robot, &reading, 1e-3);
+        }
+        // 0.1 m/s, less what the slow attitude correction has taken for tilt meanwhile.
+        assert!((e.velocity.x - 0.1).abs() < 0.005 && e.velocity.y.abs() < 1e-6 && e.velocity.z.abs() < 1e-3, "{:?}", e.velocity);
     }
 
     #[test]

@@ -13,13 +13,18 @@ pub struct TruthRow {
     pub yaw_deg: f64,
 }
 
-/// One row of the estimate: time (s) and attitude (deg).
+/// One row of the estimate: time (s), attitude (deg) and horizontal velocity (world, m/s).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EstimateRow {
     pub time: f64,
     pub roll_deg: f64,
     pub pitch_deg: f64,
+    pub velocity_xy: [f64; 2],
 }
+
+/// Half the window of the central difference that gives the true velocity from positions, ticks
+/// (±10 at 1 kHz: 20 ms, over which a stance foot's impact has passed).
+pub const VELOCITY_HALF_WINDOW: usize = 10;
 
 /// The attitude and travel figures of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -35,6 +40,9 @@ pub struct RunFigures {
     pub ideal_travel_m: f64,
     /// RMS of the roll and pitch estimate errors together, over the walking phase.
     pub estimator_attitude_rmse_deg: f64,
+    /// RMS of the estimated body velocity's x and y errors, m/s, over the walking phase, against
+    /// the central difference of the true position over ±[`VELOCITY_HALF_WINDOW`] ticks.
+    pub estimator_velocity_rmse_mps: [f64; 2],
 }
 
 /// When a run counts as a fall.
@@ -59,10 +67,12 @@ pub fn run_figures(truth: &[TruthRow], estimate: &[EstimateRow], startup: f64, i
     };
     let max_abs = |f: fn(&TruthRow) -> f64| walking.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
     // Estimate rows are matched to truth rows by time (both one per tick).
-    let mut squared = 0.0;
-    let mut n = 0usize;
+    let (mut squared, mut velocity_squared) = (0.0, [0.0; 2]);
+    let (mut n, mut n_velocity) = (0usize, 0usize);
     let mut j = 0usize;
-    for r in &walking {
+    let w = VELOCITY_HALF_WINDOW;
+    let first_walking = truth.len() - walking.len();
+    for (i, r) in walking.iter().enumerate() {
         while j < estimate.len() && estimate[j].time < r.time - 1e-9 {
             j += 1;
         }
@@ -70,6 +80,15 @@ pub fn run_figures(truth: &[TruthRow], estimate: &[EstimateRow], startup: f64, i
             if (e.time - r.time).abs() < 1e-9 {
                 squared += (e.roll_deg - r.roll_deg).powi(2) + (e.pitch_deg - r.pitch_deg).powi(2);
                 n += 2;
+                let k = first_walking + i;
+                if k >= w && k + w < truth.len() {
+                    let (before, after) = (&truth[k - w], &truth[k + w]);
+                    for a in 0..2 {
+                        let v = (after.position[a] - before.position[a]) / (after.time - before.time);
+                        velocity_squared[a] += (e.velocity_xy[a] - v).powi(2);
+                    }
+                    n_velocity += 1;
+                }
             }
         }
     }
@@ -83,6 +102,7 @@ pub fn run_figures(truth: &[TruthRow], estimate: &[EstimateRow], startup: f64, i
         travel_m: last.position[0] - first.position[0],
         ideal_travel_m: ideal_speed * (last.time - first.time),
         estimator_attitude_rmse_deg: if n > 0 { (squared / n as f64).sqrt() } else { f64::NAN },
+        estimator_velocity_rmse_mps: velocity_squared.map(|s| if n_velocity > 0 { (s / n_velocity as f64).sqrt() } else { f64::NAN }),
     }
 }
 
@@ -118,7 +138,8 @@ mod tests {
     #[test]
     fn figures_of_known_signals() {
         let truth = rows();
-        let estimate: Vec<EstimateRow> = truth.iter().map(|r| EstimateRow { time: r.time, roll_deg: r.roll_deg + 0.3, pitch_deg: r.pitch_deg - 0.4 }).collect();
+        // The body moves at 0.05 m/s along x; the estimate says (0.06, −0.02) m/s.
+        let estimate: Vec<EstimateRow> = truth.iter().map(|r| EstimateRow { time: r.time, roll_deg: r.roll_deg + 0.3, pitch_deg: r.pitch_deg - 0.4, velocity_xy: [0.06, -0.02] }).collect();
         let f = run_figures(&truth, &estimate, 0.5, 0.06, FALL);
         assert!(!f.fell);
         assert!((f.roll_p2p_deg - 1.0).abs() < 1e-3, "{f:?}");
@@ -129,6 +150,8 @@ mod tests {
         assert!((f.ideal_travel_m - 0.06 * 9.5).abs() < 1e-9);
         // sqrt((0.3² + 0.4²) / 2)
         assert!((f.estimator_attitude_rmse_deg - (0.125f64).sqrt()).abs() < 1e-9);
+        let [vx, vy] = f.estimator_velocity_rmse_mps;
+        assert!((vx - 0.01).abs() < 1e-9 && (vy - 0.02).abs() < 1e-9, "{vx} {vy}");
     }
 
     #[test]

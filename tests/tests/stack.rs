@@ -40,9 +40,9 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// The keys every summary.json has.
-const KEYS: [&str; 21] = [
+const KEYS: [&str; 22] = [
     "controller", "clock", "duration_s", "sim_ticks", "fell", "pitch_p2p_deg", "roll_p2p_deg", "yaw_drift_deg", "pitch_max_abs_deg",
-    "roll_max_abs_deg", "travel_m", "ideal_travel_m", "estimator_attitude_rmse_deg", "latency_us", "missed_ticks", "seq_gaps", "wall_s",
+    "roll_max_abs_deg", "travel_m", "ideal_travel_m", "estimator_attitude_rmse_deg", "estimator_velocity_rmse_mps", "latency_us", "missed_ticks", "seq_gaps", "wall_s",
     "realtime_factor", "processes", "safe_mode", "config_sources",
 ];
 
@@ -219,6 +219,12 @@ fn paper_trot_vtc_against_olc() {
     assert!(f(vtc, "yaw_drift_deg").abs() <= 2.0, "{report}");
     assert!(f(vtc, "travel_m") >= 0.8 * f(vtc, "ideal_travel_m"), "{report}");
     assert!(f(vtc, "estimator_attitude_rmse_deg") <= 0.5, "{report}");
+    // The body velocity, against the truth's (its position differenced over 20 ms): within
+    // 0.02 m/s RMS per axis, a sixth of the walking speed (the odometry alone: 0.04-0.05).
+    for axis in ["vx", "vy"] {
+        let rmse = vtc["estimator_velocity_rmse_mps"][axis].as_f64().unwrap_or_else(|| panic!("{axis}: {report}"));
+        assert!(rmse <= 0.02, "velocity {axis} RMS error {rmse} m/s: {report}");
+    }
     assert!(f(vtc, "pitch_p2p_deg") <= 0.7 * f(olc, "pitch_p2p_deg"), "{report}");
     assert!(f(vtc, "roll_p2p_deg") <= 0.7 * f(olc, "roll_p2p_deg"), "{report}");
     assert_eq!(vtc["sim_ticks"], 10000);
