@@ -127,10 +127,10 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         }
 
         // Until the deadline, or, catching up while commands are flowing, part of a period more.
+        // Real time waits for tick 0's answer as lockstep does (see the module documentation).
         let first_tick = clock == Clock::Realtime && tick == 0;
-        let answer_by = if first_tick {
-            sent + schedule.peer_timeout
-        } else if world.drives.ticks_without_command() < u64::from(schedule.watchdog_ticks) {
+        let waits_as_lockstep = clock == Clock::Lockstep || first_tick;
+        let answer_by = if world.drives.ticks_without_command() < u64::from(schedule.watchdog_ticks) {
             deadline.max(sent + Duration::from_secs_f64(LATE_ANSWER_PERIODS * dt))
         } else {
             deadline
@@ -155,9 +155,9 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
             if answered || last_look {
                 break;
             }
-            let wake = match clock {
-                Clock::Lockstep => wait_once(ports.waitset, Duration::from_millis(200))?,
-                Clock::Realtime => wait_precisely(ports.waitset, ports.timer, answer_by)?,
+            let wake = match waits_as_lockstep {
+                true => wait_once(ports.waitset, Duration::from_millis(200))?,
+                false => wait_precisely(ports.waitset, ports.timer, answer_by)?,
             };
             match wake {
                 Wake::Terminate => {
@@ -165,7 +165,7 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
                     break;
                 }
                 Wake::Notified => {}
-                Wake::Timeout if clock == Clock::Lockstep => {
+                Wake::Timeout if waits_as_lockstep => {
                     // A sample lost on the way (seen once at start-up, a connection not yet
                     // established): send this tick's Sensors again.
                     ports.sensors_out.send(sensors, tick, truth.time)?;
@@ -187,11 +187,7 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
             break;
         }
         if first_tick {
-            if !answered {
-                let dead = dead_peers(&schedule.run_id)?;
-                return Err(anyhow!("no answer to the first tick within {:.1} s{}", schedule.peer_timeout.as_secs_f64(), if dead.is_empty() { String::new() } else { format!("; peer(s) died: {}", dead.join(", ")) }));
-            }
-            // Tick 0 ends now; tick 1 is due at once.
+            // Tick 0 ends now (it waited until answered); tick 1 is due at once.
             let elapsed = Instant::now().saturating_duration_since(schedule_origin);
             schedule_origin += elapsed.saturating_sub(Duration::from_secs_f64(dt));
         } else if !answered {
