@@ -30,7 +30,7 @@ pub fn stage_durations_ns(sensors_sent_ns: u64, chain: &ChainStamps, command_sen
 }
 
 /// The accumulator physics keeps over a run.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct ChainProfile {
     stages: Vec<LatencyHistogram>,
     /// Ticks whose chain could not be cut (see [`stage_durations_ns`]).

@@ -345,6 +345,9 @@ mod tests {
         let (out, wake) = step(&mut node, 10 * MS + SETPOINT_WAIT_NS + 1);
         assert_eq!((out.len(), out[0].command.mode), (1, Mode::Walk.wire()));
         assert_eq!(wake, Some(11 * MS + SETPOINT_WAIT_NS), "then by the next tick's deadline, unless a set-point wakes it first");
+        let (out, wake) = step(&mut node, 12 * MS);
+        assert!(out.is_empty());
+        assert_eq!(wake, Some(12 * MS + SETPOINT_WAIT_NS), "physics late: look again a wait from now");
         assert_eq!(node.stats().stale_setpoints, 1);
     }
 
