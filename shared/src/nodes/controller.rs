@@ -186,10 +186,10 @@ impl ControllerNode {
     }
 
     /// Real time, nothing pending: when the next Sensors sample, due a period after the newest,
-    /// must be answered even without its set-point. The service does not wake on Sensors (that
-    /// wake-up, before the estimator's, cost every tick a context switch on the chain's core;
-    /// docs/benchmarks.md), so this is when it reads them if no set-point came. Physics late:
-    /// look again a wait from now.
+    /// must be answered even without its set-point. The service does not wake on Sensors (such
+    /// a wake-up comes before the estimator's and costs every tick a context switch on the
+    /// chain's core; docs/benchmarks.md), so this is when it reads them if no set-point came.
+    /// Physics late: look again a wait from now.
     fn next_answer_deadline_ns(&self, now_ns: u64, wait_ns: u64) -> u64 {
         match self.newest_sensors_ns {
             Some(sent) if sent + self.period_ns + wait_ns > now_ns => sent + self.period_ns + wait_ns,
