@@ -26,10 +26,6 @@ pub struct TimerFloor {
     pub busy_gaps_over_1ms: u64,
 }
 
-fn us(h: &LatencyHistogram) -> LatencyUs {
-    LatencyUs { p50: h.percentile_us(0.5), p99: h.percentile_us(0.99), p999: h.percentile_us(0.999), max: h.percentile_us(1.0) }
-}
-
 /// Probe `cpu` for `seconds` asleep, then `seconds` busy, on a thread of its own.
 pub fn probe(cpu: usize, seconds: f64) -> Result<TimerFloor> {
     std::thread::spawn(move || -> Result<TimerFloor> {
@@ -58,7 +54,7 @@ pub fn probe(cpu: usize, seconds: f64) -> Result<TimerFloor> {
             gaps += u64::from(gap > Duration::from_millis(1));
             previous = now;
         }
-        Ok(TimerFloor { cpu, seconds, ticks: late.count(), wake_late_us: us(&late), wakes_over_1ms: over, busy_max_gap_us: max_gap.as_secs_f64() * 1e6, busy_gaps_over_1ms: gaps })
+        Ok(TimerFloor { cpu, seconds, ticks: late.count(), wake_late_us: late.summary_us(), wakes_over_1ms: over, busy_max_gap_us: max_gap.as_secs_f64() * 1e6, busy_gaps_over_1ms: gaps })
     })
     .join()
     .map_err(|_| anyhow::anyhow!("the timer probe's thread panicked"))?

@@ -6,7 +6,7 @@
 
 use crate::messages::{ChainStamps, Command};
 use crate::metrics::LatencyHistogram;
-use crate::stats::{ChainProfileUs, LatencyUs, SlowTick};
+use crate::stats::{ChainProfileUs, SlowTick};
 
 /// The seven parts of a tick's chain, in order; their durations add up to Sensors→Command.
 pub const STAGES: [&str; 7] = ["to_estimator", "estimator", "to_planner", "planner", "to_controller", "controller", "to_physics"];
@@ -63,9 +63,8 @@ impl ChainProfile {
 
     /// The profile as the stats file carries it.
     pub fn summary(&self) -> ChainProfileUs {
-        let us = |h: &LatencyHistogram| LatencyUs { p50: h.percentile_us(0.5), p99: h.percentile_us(0.99), p999: h.percentile_us(0.999), max: h.percentile_us(1.0) };
         ChainProfileUs {
-            stages: STAGES.iter().zip(&self.stages).map(|(name, h)| (name.to_string(), us(h))).collect(),
+            stages: STAGES.iter().zip(&self.stages).map(|(name, h)| (name.to_string(), h.summary_us())).collect(),
             ticks: self.stages.first().map_or(0, LatencyHistogram::count),
             unstamped: self.unstamped,
             slowest: self.slowest.clone(),

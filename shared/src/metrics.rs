@@ -206,6 +206,11 @@ impl LatencyHistogram {
         self.count
     }
 
+    /// p50, p99, p99.9 and the maximum, µs, as the stats files carry them.
+    pub fn summary_us(&self) -> crate::stats::LatencyUs {
+        crate::stats::LatencyUs { p50: self.percentile_us(0.5), p99: self.percentile_us(0.99), p999: self.percentile_us(0.999), max: self.percentile_us(1.0) }
+    }
+
     /// The `p`-quantile (0..=1), µs: the middle of its 1-µs bin (the exact maximum for p = 1,
     /// and never above it); 0 when empty.
     pub fn percentile_us(&self, p: f64) -> f64 {

@@ -21,7 +21,7 @@ use quadvtc_shared::messages::{Command, Sensors, Truth};
 use quadvtc_shared::chain_profile::ChainProfile;
 use quadvtc_shared::metrics::LatencyHistogram;
 use quadvtc_shared::nodes::{Clock, Drives};
-use quadvtc_shared::stats::{LatencyUs, PhysicsStats};
+use quadvtc_shared::stats::PhysicsStats;
 use std::time::{Duration, Instant};
 
 /// In real time, a tick that starts more than this many periods after its place in the schedule
@@ -224,18 +224,16 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         ports.telemetry.tick(tick, world.sim.time(), step_ns, counters)?;
     }
     world.truth_log.finish()?;
-    let percentile = |p: f64| latencies.percentile_us(p);
     stats.ticks = (world.sim.time() / dt).round() as u64;
     stats.wall_s = wall_start.elapsed().as_secs_f64();
-    stats.latency_us = LatencyUs { p50: percentile(0.5), p99: percentile(0.99), p999: percentile(0.999), max: percentile(1.0) };
+    stats.latency_us = latencies.summary_us();
     stats.slipped_s = slipped.as_secs_f64();
     stats.faults_applied = faults.applied;
     stats.commands_received = ports.command_in.received();
     stats.command_seq_gaps = ports.command_in.seq_gaps();
     stats.mean_compute_us = step_ns_total as f64 / 1e3 / stats.ticks.max(1) as f64;
     stats.chain_us = chain.summary();
-    let late = |p: f64| wake_late.percentile_us(p);
-    stats.wake_late_us = LatencyUs { p50: late(0.5), p99: late(0.99), p999: late(0.999), max: late(1.0) };
+    stats.wake_late_us = wake_late.summary_us();
     stats.drives = *world.drives.stats();
     Ok(stats)
 }
