@@ -28,6 +28,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     }
 
     let mut stack = InProcessStack::new(&robot, &config, controller)?;
+    stack.planner.set_script(quadvtc_shared::command::check_script(&launch.command).map_err(|e| anyhow::anyhow!("{}: {e}", request.launch.display()))?);
     let mut truth_log = TruthLog::create(&dir.join("truth.csv"))?;
     let estimate_path = dir.join("estimate.csv");
     let mut estimate_log = open_estimate_log(&estimate_path, false)?;

@@ -5,6 +5,7 @@
 use crate::run::{timestamp, RunRequest};
 use anyhow::{anyhow, bail, Context, Result};
 use quadvtc_ipc::faults::{check_faults, Fault};
+use quadvtc_shared::command::{check_script, ScriptedCommandFile};
 use quadvtc_shared::config::{describe_toml_error, Config};
 use quadvtc_shared::derived::{self, DerivedConfig, Source};
 use std::collections::BTreeMap;
@@ -33,6 +34,10 @@ pub struct LaunchFile {
     /// Faults to inject (see `quadvtc_ipc::faults`): none by default.
     #[serde(default)]
     pub fault: Vec<Fault>,
+    /// Scripted velocity commands, in time order (`quadvtc_shared::command`): none by default
+    /// (the gait walks straight ahead).
+    #[serde(default)]
+    pub command: Vec<ScriptedCommandFile>,
 }
 
 fn default_viewer() -> ViewerMode {
@@ -137,6 +142,7 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
             bail!("{}: process '{}', field `max_restarts`: value {} is outside the allowed range 0..=100", path.display(), p.name, p.max_restarts);
         }
     }
+    check_script(&launch.command).map_err(|e| anyhow!("{}: {e}", path.display()))?;
     for field in [("peer_timeout_s", launch.peer_timeout_s), ("ready_timeout_s", launch.ready_timeout_s)] {
         if !(field.1.is_finite() && field.1 > 0.0 && field.1 <= 600.0) {
             bail!("{}: field `{}`: value {} is outside the allowed range (0, 600] s", path.display(), field.0, field.1);

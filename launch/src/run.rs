@@ -277,6 +277,11 @@ pub fn run_once(
         std::fs::write(&path, serde_json::to_string_pretty(&launch.fault)?).with_context(|| format!("cannot write {}", path.display()))?;
         common.extend(["--faults".to_string(), path.display().to_string()]);
     }
+    if !launch.command.is_empty() {
+        let path = dir.join("commands.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&launch.command)?).with_context(|| format!("cannot write {}", path.display()))?;
+        common.extend(["--commands".to_string(), path.display().to_string()]);
+    }
     let wall_start = Instant::now();
     let spawn = |spec: &ProcessSpec, append_log: bool| -> Result<Running> {
         let log_path = dir.join(format!("{}.log", spec.name));

@@ -44,6 +44,23 @@ struct RawConfig {
     /// Older files have no `[physics]`: the defaults below.
     #[serde(default)]
     physics: RawPhysics,
+    /// Older files have no `[command]`: the defaults below.
+    #[serde(default)]
+    command: RawCommand,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCommand {
+    timeout_s: f64,
+    ramp_s: f64,
+    max_step_scale: f64,
+}
+
+impl Default for RawCommand {
+    fn default() -> Self {
+        RawCommand { timeout_s: 0.5, ramp_s: 1.0, max_step_scale: 1.5 }
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -253,6 +270,8 @@ pub struct Config {
     pub sensors: SensorConfig,
     pub workspace: WorkspaceConfig,
     pub physics: PhysicsConfig,
+    /// How velocity commands are followed.
+    pub command: crate::command::CommandSettings,
 }
 
 struct Checker<'a> {
@@ -454,6 +473,11 @@ impl Config {
             seed: raw.workspace.seed,
             feasibility_samples: c.count("workspace.feasibility_samples", raw.workspace.feasibility_samples, 1, 10_000_000)?,
         };
+        let command = crate::command::CommandSettings {
+            timeout: c.range("command.timeout_s", raw.command.timeout_s, 0.01, 60.0, "s")?,
+            ramp: c.range("command.ramp_s", raw.command.ramp_s, 0.0, 60.0, "s")?,
+            max_step_scale: c.range("command.max_step_scale", raw.command.max_step_scale, 0.0, 10.0, "(multiples of gait.step_length_mm)")?,
+        };
         if raw.robot.urdf.trim().is_empty() {
             return Err(c.error("robot.urdf", "must name a URDF file".into()));
         }
@@ -496,6 +520,7 @@ impl Config {
             sensors,
             workspace,
             physics,
+            command,
         })
     }
 }

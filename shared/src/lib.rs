@@ -16,6 +16,7 @@
 //! - [`posture`]: posture control from the leg-vector loop (eq. 28–31);
 //! - [`vtc`]: virtual torque control, the per-joint PD law (eq. 32–34);
 //! - [`estimator`]: attitude (Mahony) and leg-odometry height/velocity from sensors only;
+//! - [`command`]: velocity commands (scripted, live), ramped, limited and timed out;
 //! - [`planner`]: trot schedule, start-up, posture control, IK to joint set-points;
 //! - [`controller`]: the VTC step with the safe damping fallback, and the blend back in after an outage;
 //! - [`frozen_sensor`]: telling a hung IMU from a live one;
@@ -33,6 +34,7 @@
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
 
 pub mod chain_profile;
+pub mod command;
 pub mod config;
 pub mod derived;
 pub mod controller;

@@ -21,6 +21,7 @@ pub mod services {
     pub const SETPOINT: &str = "quadvtc/setpoint";
     pub const COMMAND: &str = "quadvtc/command";
     pub const TELEMETRY: &str = "quadvtc/telemetry";
+    pub const VELOCITY_COMMAND: &str = "quadvtc/velocity_command";
 
     /// Samples a late-joining subscriber receives on connect: none — control data is only
     /// meaningful for the tick it belongs to.
@@ -34,6 +35,8 @@ pub mod services {
     /// One publisher per topic, except telemetry (one per service).
     pub const MAX_PUBLISHERS: usize = 1;
     pub const MAX_TELEMETRY_PUBLISHERS: usize = 8;
+    /// Velocity commands: a teleop, a bridge and a tool at once.
+    pub const MAX_COMMAND_PUBLISHERS: usize = 4;
     /// Subscribers per topic: the control consumers, the viewer, the launcher.
     pub const MAX_SUBSCRIBERS: usize = 8;
     /// Processes in one run: five services and the launcher, with room for tools.
@@ -193,6 +196,12 @@ pub struct Setpoint {
     /// Stance-load feed-forward torques the controller adds to its law, N·m.
     pub torque_ff: [f64; 12],
     pub chain: ChainStamps,
+    /// The body velocity the gait steps with (vx, vy in m/s, yaw rate in rad/s; heading frame).
+    pub body_velocity: [f64; 3],
+    /// The heading the posture loop holds, rad.
+    pub heading: f64,
+    /// The command in force was scaled down to what the legs reach (0/1).
+    pub command_clamped: u8,
 }
 
 /// controller → physics.
@@ -208,6 +217,32 @@ pub struct Command {
     /// `header.seq` of the Sensors sample this command answers.
     pub answers_sensors_seq: u64,
     pub chain: ChainStamps,
+}
+
+/// teleop, bridge, tools → planner: what the body is asked to do. Held for the configured
+/// `command.timeout_s`; send it again (e.g. at 10 Hz) to keep it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+#[type_name("quadvtc::VelocityCommand")]
+pub struct VelocityCommand {
+    pub header: Header,
+    /// Heading frame (x forward, y left), m/s.
+    pub vx: f64,
+    pub vy: f64,
+    /// About the vertical, counter-clockwise seen from above, rad/s.
+    pub yaw_rate: f64,
+    /// 1: stand (the velocities are ignored).
+    pub stand: u8,
+}
+
+impl VelocityCommand {
+    pub fn request(&self) -> crate::command::Request {
+        if self.stand != 0 {
+            crate::command::Request::Stand
+        } else {
+            crate::command::Request::Walk(crate::command::BodyVelocity { vx: self.vx, vy: self.vy, yaw_rate: self.yaw_rate })
+        }
+    }
 }
 
 /// every service → launcher, viewer: how the service is keeping up.
@@ -260,6 +295,7 @@ stamped!(
     Setpoint => services::SETPOINT,
     Command => services::COMMAND,
     Telemetry => services::TELEMETRY,
+    VelocityCommand => services::VELOCITY_COMMAND,
 );
 
 /// A field of a received sample that cannot be used.
@@ -377,6 +413,9 @@ impl Setpoint {
             swing: p.swing.map(u8::from),
             torque_ff: p.torque_ff,
             chain: ChainStamps::default(),
+            body_velocity: [p.velocity.vx, p.velocity.vy, p.velocity.yaw_rate],
+            heading: p.heading,
+            command_clamped: u8::from(p.clamped),
         }
     }
 }
@@ -399,7 +438,7 @@ mod tests {
     #[test]
     fn type_names_are_explicit_and_distinct() {
         let names = unsafe {
-            [Sensors::type_name(), Truth::type_name(), Estimate::type_name(), Setpoint::type_name(), Command::type_name(), Telemetry::type_name()]
+            [Sensors::type_name(), Truth::type_name(), Estimate::type_name(), Setpoint::type_name(), Command::type_name(), Telemetry::type_name(), VelocityCommand::type_name()]
         };
         assert_eq!(names[0], "quadvtc::Sensors");
         let unique: std::collections::BTreeSet<_> = names.iter().collect();

@@ -13,14 +13,21 @@
 //! (roll, pitch, and yaw against the heading at the start of the run):
 //! `c = −(kp·e + ki·∫e dt)`, clamped to ±`max_correction`.
 //! The open-loop baseline (OLC) uses the nominal attitude (`R = I`) and no velocity feed-forward.
+//!
+//! Steering ([`crate::command`]): each leg's step is the vector `T_st·(v + ω × r)` in {G} for
+//! the commanded body velocity, the paper's forward step `S` being its special case at the gait's
+//! own speed; the heading the posture loop holds turns at the commanded yaw rate. A stand stops
+//! the gait's clock at the first moment after the velocity came down to zero when no foot is in
+//! the air; a walking command starts it again where it stopped.
 
+use crate::command::{BodyVelocity, CommandFollower};
 use crate::estimator::StateEstimate;
 use crate::kinematics::{IkError, JointAngles};
 use crate::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::robot::{LegId, RobotModel};
 use crate::nodes::ControllerKind;
 use crate::stance_load::StanceLoad;
-use crate::trajectory::GaitSchedule;
+use crate::trajectory::{GaitSchedule, QuinticGait};
 use nalgebra::{Rotation3, Vector3};
 
 /// Posture PI gains.
@@ -51,6 +58,14 @@ pub struct Plan {
     pub walking: bool,
     /// Posture correction (roll, pitch, yaw), rad.
     pub correction: [f64; 3],
+    /// The body velocity the gait steps with this tick (ramped, within the legs' reach).
+    pub velocity: BodyVelocity,
+    /// The command in force was scaled down to what the legs reach.
+    pub clamped: bool,
+    /// Standing on command: the gait's clock is stopped, every foot down.
+    pub standing: bool,
+    /// The heading the posture loop holds, rad.
+    pub heading: f64,
 }
 
 /// The planner's state; call [`Planner::step`] once per tick.
@@ -66,14 +81,42 @@ pub struct Planner {
     /// the first step (0 in a run from the start; later for a planner restarted mid-run).
     origin: Option<f64>,
     integral: [f64; 3],
-    /// Estimated heading when the planner first ran, rad: the heading the posture loop holds.
+    /// The heading the posture loop holds, rad: the estimated heading when the planner first
+    /// ran, turned since at the commanded yaw rate.
     heading: Option<f64>,
+    follower: CommandFollower,
+    /// Time the gait's clock stood still on command, s, and the stand under way: its gait time.
+    stood_for: f64,
+    standing_at: Option<f64>,
+    last_gait_time: Option<f64>,
+    was_standing: bool,
     last_plan: Option<Plan>,
 }
 
 impl Planner {
-    pub fn new(mode: ControllerKind, schedule: GaitSchedule, stance: NominalStance, startup: f64, gains: PostureGains, load: StanceLoad) -> Self {
-        Planner { mode, schedule, stance, startup, gains, load, origin: None, integral: [0.0; 3], heading: None, last_plan: None }
+    pub fn new(mode: ControllerKind, schedule: GaitSchedule, stance: NominalStance, startup: f64, gains: PostureGains, load: StanceLoad, follower: CommandFollower) -> Self {
+        Planner {
+            mode,
+            schedule,
+            stance,
+            startup,
+            gains,
+            load,
+            origin: None,
+            integral: [0.0; 3],
+            heading: None,
+            follower,
+            stood_for: 0.0,
+            standing_at: None,
+            last_gait_time: None,
+            was_standing: false,
+            last_plan: None,
+        }
+    }
+
+    /// The velocity commands it follows (live ones go in here).
+    pub fn follower(&mut self) -> &mut CommandFollower {
+        &mut self.follower
     }
 
     /// Begin the gait again at time `t` (s): the start-up stand, then the trot from its first
@@ -82,6 +125,9 @@ impl Planner {
     pub fn restart_from_stand(&mut self, t: f64) {
         self.origin = Some(t);
         self.integral = [0.0; 3];
+        self.stood_for = 0.0;
+        self.standing_at = None;
+        self.last_gait_time = None;
     }
 
     /// Simulation time at which the current gait began, s.
@@ -94,23 +140,70 @@ impl Planner {
     /// previous plan.
     pub fn step(&mut self, robot: &RobotModel, t: f64, estimate: &StateEstimate, dt: f64) -> Result<Plan, IkError> {
         let origin = *self.origin.get_or_insert(t);
-        let walking = t - origin >= self.startup;
-        let gait_time = t - origin - self.startup;
+        let follow = self.follower.step(t, dt);
+        let running = t - origin >= self.startup;
+        let mut gait_time = t - origin - self.startup - self.stood_for;
+        match self.standing_at {
+            Some(held) if !follow.stand => {
+                // Walk on from where the gait stopped.
+                self.stood_for = t - origin - self.startup - held;
+                self.standing_at = None;
+                gait_time = held;
+            }
+            Some(held) => gait_time = held,
+            None if follow.stand && running => {
+                let after = self.last_gait_time.unwrap_or(gait_time - dt);
+                if let Some(moment) = self.schedule.feet_down_after(after) {
+                    if moment <= gait_time {
+                        self.standing_at = Some(moment);
+                        gait_time = moment;
+                    }
+                }
+            }
+            None => {}
+        }
+        let standing = self.standing_at.is_some();
+        let walking = running && !standing;
+        self.last_gait_time = running.then_some(gait_time);
+        let (_, _, yaw) = estimate.attitude.euler_angles();
+        let heading = self.heading.get_or_insert(yaw);
+        if walking {
+            *heading += follow.velocity.yaw_rate * dt;
+        }
+        let entering_stand = standing && !self.was_standing;
+        let leaving_stand = !standing && self.was_standing;
+        self.was_standing = standing;
         let correction = match self.mode {
             ControllerKind::Olc => [0.0; 3],
             ControllerKind::Vtc => {
                 let (roll, pitch, yaw) = estimate.attitude.euler_angles();
-                let heading = *self.heading.get_or_insert(yaw);
-                let yaw_error = (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-                let error = [roll, pitch, yaw_error];
+                let heading_error = |heading: f64| (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                let mut error = [roll, pitch, heading_error(self.heading.unwrap_or(yaw))];
+                // Standing on command, on its integral alone: on four feet the leg-vector loop
+                // turns the body as a whole with the correction, and the proportional path (gain
+                // kp ≈ 6 through the joints' lag) kept the robot bouncing after a walk
+                // (docs/control.md). The proportional part is folded into the integral at the
+                // change, both ways, so that the correction does not jump.
+                if (entering_stand || leaving_stand) && self.gains.ki > 0.0 {
+                    let sign = if entering_stand { 1.0 } else { -1.0 };
+                    for k in 0..3 {
+                        self.integral[k] += sign * self.gains.kp / self.gains.ki * error[k];
+                    }
+                }
+                if standing {
+                    // Four planted feet cannot turn the body: the heading is wherever it stands.
+                    self.heading = Some(yaw);
+                    error[2] = 0.0;
+                }
                 let mut c = [0.0; 3];
+                let gains = if standing { PostureGains { kp: 0.0, ..self.gains } } else { self.gains };
                 for k in 0..3 {
-                    let unclamped = -(self.gains.kp * error[k] + self.gains.ki * (self.integral[k] + error[k] * dt));
+                    let unclamped = -(gains.kp * error[k] + gains.ki * (self.integral[k] + error[k] * dt));
                     // Anti-windup: integrate only while the correction is not saturated.
                     if unclamped.abs() < self.gains.max_correction {
                         self.integral[k] += error[k] * dt;
                     }
-                    c[k] = (-(self.gains.kp * error[k] + self.gains.ki * self.integral[k])).clamp(-self.gains.max_correction, self.gains.max_correction);
+                    c[k] = (-(gains.kp * error[k] + gains.ki * self.integral[k])).clamp(-self.gains.max_correction, self.gains.max_correction);
                 }
                 c
             }
@@ -121,12 +214,15 @@ impl Planner {
         let mut feet = self.stance.feet;
         let mut feet_velocity = [Vector3::zeros(); 4];
         let mut swing = [false; 4];
-        if walking {
+        if running {
+            let along = |length: f64| GaitSchedule { gait: QuinticGait { step_length: length, ..self.schedule.gait }, ..self.schedule };
             for id in LegId::ALL {
-                let s = self.schedule.sample(id, gait_time);
-                feet[id as usize] += Vector3::new(s.x.pos - self.schedule.gait.step_length / 2.0, 0.0, s.z.pos);
-                feet_velocity[id as usize] = Vector3::new(s.x.vel, 0.0, s.z.vel);
-                swing[id as usize] = s.swing;
+                // The quintic step (eq. 23, 24) along each axis of the leg's step vector.
+                let step = self.follower.limits().step(id, &follow.velocity);
+                let (sx, sy) = (along(step.x).sample(id, gait_time), along(step.y).sample(id, gait_time));
+                feet[id as usize] += Vector3::new(sx.x.pos - step.x / 2.0, sy.x.pos - step.y / 2.0, sx.z.pos);
+                feet_velocity[id as usize] = Vector3::new(sx.x.vel, sy.x.vel, sx.z.vel);
+                swing[id as usize] = sx.swing && !standing;
             }
         }
         let targets = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &feet);
@@ -160,10 +256,14 @@ impl Planner {
             rate_desired,
             foot_targets,
             torque_ff,
-            phase: if walking { self.schedule.leg_phase(LegId::Lf, gait_time) } else { 0.0 },
+            phase: if running { self.schedule.leg_phase(LegId::Lf, gait_time) } else { 0.0 },
             swing,
             walking,
             correction,
+            velocity: follow.velocity,
+            clamped: follow.clamped,
+            standing,
+            heading: self.heading.unwrap_or(yaw),
         };
         self.last_plan = Some(plan);
         Ok(plan)

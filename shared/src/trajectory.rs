@@ -183,6 +183,30 @@ impl GaitSchedule {
         self.gait.sample(self.leg_cycle_time(leg, t))
     }
 
+    /// The first gait time at or after `t` (s) at which no foot is in the air: a swing's start
+    /// or end with every other leg in stance. `None` for a pattern that never has one (every
+    /// moment of its cycle has a foot in the air).
+    pub fn feet_down_after(&self, t: f64) -> Option<f64> {
+        const TOLERANCE: f64 = 1e-9;
+        let (period, swing) = (self.gait.period, self.gait.swing_time());
+        let in_air = |m: f64| LegId::ALL.iter().any(|&leg| {
+            let c = self.leg_cycle_time(leg, m);
+            c > TOLERANCE && c < swing - TOLERANCE
+        });
+        // Every leg's swing starts and ends over the next cycle, in time order.
+        let mut moments: Vec<f64> = Vec::with_capacity(16);
+        for leg in LegId::ALL {
+            let start = (t / period + self.phase_offset(leg)).ceil() * period - self.phase_offset(leg) * period;
+            for m in [start - period, start, start + swing - period, start + swing, start + period] {
+                if m >= t - TOLERANCE {
+                    moments.push(m.max(t));
+                }
+            }
+        }
+        moments.sort_by(f64::total_cmp);
+        moments.into_iter().find(|&m| !in_air(m))
+    }
+
     /// The fewest feet on the ground at any time of the cycle (checked at `samples` instants) and
     /// the gait time at which it first occurs, s.
     pub fn fewest_in_stance(&self, samples: usize) -> (usize, f64) {
@@ -332,5 +356,24 @@ mod tests {
     #[test]
     fn ideal_speed_is_2s_over_t() {
         assert!((paper_gait().ideal_speed() - 0.06).abs() < 1e-15);
+    }
+
+    #[test]
+    fn every_foot_is_down_at_the_trots_half_periods_and_never_in_an_overlapping_pattern() {
+        let trot = GaitSchedule::trot(paper_gait());
+        assert_eq!(trot.feet_down_after(0.0), Some(0.0));
+        let m = trot.feet_down_after(0.2).unwrap();
+        assert!((m - 0.5).abs() < 1e-12, "{m}");
+        assert!((trot.feet_down_after(0.5 + 1e-6).unwrap() - 1.0).abs() < 1e-12);
+        assert!((trot.feet_down_after(7.3).unwrap() - 7.5).abs() < 1e-9);
+        for m in [0.5, 1.0, 7.5] {
+            assert!(LegId::ALL.iter().all(|&leg| trot.sample(leg, m).z.pos.abs() < 1e-12), "at {m}");
+        }
+        let walk = GaitSchedule { gait: QuinticGait { duty: 0.75, ..paper_gait() }, pattern: GaitPattern::Walk };
+        let m = walk.feet_down_after(0.1).unwrap();
+        assert!((m - 0.25).abs() < 1e-12, "{m}");
+        // Swings overlapping by half of each: some foot is always up.
+        let overlap = GaitSchedule { gait: paper_gait(), pattern: GaitPattern::Custom([0.0, 0.25, 0.5, 0.75]) };
+        assert_eq!(overlap.feet_down_after(0.1), None);
     }
 }

@@ -103,6 +103,46 @@ pub fn gait_feasibility(
     Ok(tightest)
 }
 
+/// Whether every leg can take a step of length `step` (m) in every one of `directions` directions
+/// in the ground plane, with the schedule's step height and timing: each foot's planned path
+/// over one cycle (`samples_per_cycle` points), its swing centred on the nominal point, has an
+/// inverse-kinematics solution within the joint limits.
+pub fn steps_fit(robot: &RobotModel, stance: &NominalStance, schedule: &GaitSchedule, step: f64, directions: usize, samples_per_cycle: usize) -> bool {
+    let unit = GaitSchedule { gait: crate::trajectory::QuinticGait { step_length: 1.0, ..schedule.gait }, ..*schedule };
+    (0..directions.max(1)).all(|k| {
+        let angle = std::f64::consts::TAU * k as f64 / directions.max(1) as f64;
+        let d = Vector3::new(angle.cos(), angle.sin(), 0.0) * step;
+        LegId::ALL.iter().all(|&leg_id| {
+            let leg = robot.leg(leg_id);
+            (0..samples_per_cycle.max(1)).all(|i| {
+                let t = schedule.gait.period * i as f64 / samples_per_cycle.max(1) as f64;
+                let s = unit.sample(leg_id, t);
+                let target = stance.foot_in_body(leg_id) + d * (s.x.pos - 0.5) + Vector3::new(0.0, 0.0, s.z.pos);
+                leg.inverse_kinematics_in_body(&target).is_ok()
+            })
+        })
+    })
+}
+
+/// The longest step every leg can take in any direction, up to `cap` (m): [`steps_fit`] by
+/// bisection to 0.1 mm; 0 when not even a step in place fits.
+pub fn longest_step(robot: &RobotModel, stance: &NominalStance, schedule: &GaitSchedule, cap: f64, samples_per_cycle: usize) -> f64 {
+    const DIRECTIONS: usize = 16;
+    let fits = |step: f64| steps_fit(robot, stance, schedule, step, DIRECTIONS, samples_per_cycle);
+    if fits(cap) {
+        return cap;
+    }
+    if !fits(0.0) {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (0.0, cap);
+    while hi - lo > 1e-4 {
+        let mid = 0.5 * (lo + hi);
+        if fits(mid) { lo = mid } else { hi = mid }
+    }
+    lo
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -143,6 +183,19 @@ mod tests {
         // stretched leg at either end of the step bends it less.
         assert_eq!(margin.joint, LegJoint::Knee);
         assert!(margin.margin > 20f64.to_radians() && margin.margin < 30f64.to_radians(), "{margin:?}");
+    }
+
+    #[test]
+    fn the_longest_step_fits_every_direction_and_a_longer_one_does_not() {
+        let robot = robot();
+        let stance = NominalStance::below_hips(&robot, 0.1905256);
+        let schedule = trot(0.030, 0.010);
+        assert_eq!(longest_step(&robot, &stance, &schedule, 0.045, 200), 0.045, "the shipped robot reaches 1.5 S");
+        let reach = longest_step(&robot, &stance, &schedule, 1.0, 200);
+        assert!(steps_fit(&robot, &stance, &schedule, reach, 16, 200) && !steps_fit(&robot, &stance, &schedule, reach + 2e-4, 16, 200), "{reach}");
+        // The forward gait itself agrees: the longest forward step is at least as long.
+        assert!(gait_feasibility(&robot, &stance, &trot(reach, 0.010), 200).is_ok());
+        assert!(reach > 0.045 && reach < 0.4, "{reach}");
     }
 
     #[test]

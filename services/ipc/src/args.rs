@@ -35,6 +35,10 @@ pub struct ServiceArgs {
     /// Faults to inject (JSON written by the launcher from the launch file's [[fault]] tables)
     #[arg(long)]
     pub faults: Option<PathBuf>,
+    /// Scripted velocity commands (JSON written by the launcher from the launch file's
+    /// [[command]] tables)
+    #[arg(long)]
+    pub commands: Option<PathBuf>,
     /// This process replaces one that died (`restart = "on-failure"`): append to the run's
     /// files rather than start them afresh
     #[arg(long)]
@@ -42,6 +46,14 @@ pub struct ServiceArgs {
 }
 
 impl ServiceArgs {
+    /// The scripted velocity commands, checked (none without `--commands`).
+    pub fn script(&self) -> Result<Vec<quadvtc_shared::command::ScriptedCommand>> {
+        let Some(path) = &self.commands else { return Ok(Vec::new()) };
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        let entries: Vec<quadvtc_shared::command::ScriptedCommandFile> = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        quadvtc_shared::command::check_script(&entries).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    }
+
     /// The faults addressed to `process`.
     pub fn faults_for(&self, process: &str) -> Result<faults::Faults> {
         faults::Faults::load(self.faults.as_deref(), process)

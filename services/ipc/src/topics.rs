@@ -26,7 +26,11 @@ fn event_service(node: &Node<Ipc>, topic: &str) -> Result<iceoryx2::service::por
 }
 
 fn pubsub_service<T: Stamped>(node: &Node<Ipc>) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
-    let max_publishers = if T::TOPIC == services::TELEMETRY { services::MAX_TELEMETRY_PUBLISHERS } else { services::MAX_PUBLISHERS };
+    let max_publishers = match T::TOPIC {
+        services::TELEMETRY => services::MAX_TELEMETRY_PUBLISHERS,
+        services::VELOCITY_COMMAND => services::MAX_COMMAND_PUBLISHERS,
+        _ => services::MAX_PUBLISHERS,
+    };
     node.service_builder(&service_name(T::TOPIC)?)
         .publish_subscribe::<T>()
         .history_size(services::HISTORY_SIZE)

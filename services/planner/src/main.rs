@@ -6,7 +6,7 @@
 use anyhow::{anyhow, Result};
 use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
 use quadvtc_ipc::{monotonic_ns, new_waitset, physics_running, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
-use quadvtc_shared::messages::{Command, Estimate, Setpoint};
+use quadvtc_shared::messages::{Command, Estimate, Setpoint, VelocityCommand};
 use quadvtc_shared::nodes::PlannerNode;
 use quadvtc_shared::options::Role;
 use quadvtc_shared::stats::{PlannerServiceStats, ServiceRun};
@@ -16,17 +16,20 @@ fn main() {
 }
 
 fn run(mut s: Service) -> Result<()> {
-    let mut planner = PlannerNode::new(&s.config, &s.robot, s.args.controller);
+    let mut planner = PlannerNode::new(&s.config, &s.robot, s.args.controller).with_script(s.args.script()?);
 
     let mut setpoint_out = Outbox::<Setpoint>::open(&s.node)?;
     let mut telemetry = TelemetryReporter::open(&s.node, "planner", 100)?;
     s.wait_for("the controller to subscribe to Setpoint", || setpoint_out.subscribers() >= 1)?;
     let command_in = Inbox::<Command>::open(&s.node)?;
+    // Read with every estimate: a velocity command takes effect at the next tick, and nothing
+    // is woken for it.
+    let velocity_in = Inbox::<VelocityCommand>::open_polled(&s.node)?;
     let estimate_in = Inbox::<Estimate>::open(&s.node)?;
     let waitset = new_waitset()?;
     let _guards = waitset_on(&waitset, &[estimate_in.listener()])?;
 
-    let (mut estimates, mut commands) = (Vec::with_capacity(16), Vec::with_capacity(16));
+    let (mut estimates, mut commands, mut velocity) = (Vec::with_capacity(16), Vec::with_capacity(16), Vec::with_capacity(16));
     let mut faults = std::mem::take(&mut s.faults);
     // A restarted estimator leaves the Estimate topic without a publisher for a moment: the run
     // is over only when physics, its clock, is gone too.
@@ -38,6 +41,9 @@ fn run(mut s: Service) -> Result<()> {
         let took_ns = monotonic_ns();
         command_in.receive_all(&mut commands)?;
         commands.iter().for_each(|c| planner.command(c));
+        velocity.clear();
+        velocity_in.receive_all(&mut velocity)?;
+        velocity.iter().for_each(|v| planner.velocity_command(v));
         for estimate in &estimates {
             let answer = planner.step(estimate).map_err(|e| anyhow!("the first plan is unreachable: {e}"));
             log_events(planner.drain_events());

@@ -9,9 +9,10 @@
 //! an error.
 
 use super::{LastAnswer, Seen};
+use crate::command::{CommandEvent, CommandFollower, CommandStats, Request, ScriptedCommand, StepLimits};
 use crate::config::Config;
 use crate::kinematics::IkError;
-use crate::messages::{Command, Estimate, Mode, Setpoint};
+use crate::messages::{Command, Estimate, Mode, Setpoint, VelocityCommand};
 use crate::planner::Planner;
 use crate::nodes::ControllerKind;
 use crate::posture::{joint_targets, NominalStance};
@@ -45,6 +46,8 @@ pub enum PlannerEvent {
     TrackingAgain { tick: u64 },
     /// A target the posture made unreachable; the previous plan is kept (the first three).
     Unreachable { tick: u64, why: String },
+    /// A velocity command applied, clamped, timed out or refused.
+    Command(CommandEvent),
 }
 
 impl std::fmt::Display for PlannerEvent {
@@ -55,6 +58,7 @@ impl std::fmt::Display for PlannerEvent {
             PlannerEvent::HoldingStand { tick } => write!(f, "tick {tick}: the stack is not tracking; holding the stand"),
             PlannerEvent::TrackingAgain { tick } => write!(f, "tick {tick}: tracking again; the gait starts from a stand"),
             PlannerEvent::Unreachable { tick, why } => write!(f, "tick {tick}: {why}"),
+            PlannerEvent::Command(e) => e.fmt(f),
         }
     }
 }
@@ -70,6 +74,8 @@ pub struct PlannerStats {
     pub repeated_inputs: u64,
     /// Times the gait began again from a stand.
     pub gait_restarts: u64,
+    /// Velocity commands followed.
+    pub commands: CommandStats,
 }
 
 /// See the module documentation.
@@ -82,6 +88,8 @@ pub struct PlannerNode {
     last_answer: LastAnswer<Setpoint>,
     stats: PlannerStats,
     events: Vec<PlannerEvent>,
+    /// Live velocity commands not yet applied (they take effect at the next tick).
+    live: Vec<Request>,
 }
 
 impl PlannerNode {
@@ -92,15 +100,40 @@ impl PlannerNode {
             .map(|q| robot.urdf_angles(&q))
             .unwrap_or([0.0; 12]);
         let load = StanceLoad::new(robot, &q0, config.stance_load);
+        let follower = CommandFollower::new(config.command, step_limits(config, robot, &stance), Vec::new());
         PlannerNode {
             robot: robot.clone(),
-            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load),
+            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load, follower),
             supervisor: GaitSupervisor::new(),
             dt: 1.0 / config.control_rate,
             last_answer: LastAnswer::default(),
             stats: PlannerStats::default(),
             events: Vec::new(),
+            live: Vec::new(),
         }
+    }
+
+    /// The same node following `script` (a launch file's `[[command]]` tables, in time order).
+    pub fn with_script(mut self, script: Vec<ScriptedCommand>) -> Self {
+        self.set_script(script);
+        self
+    }
+
+    /// Follow `script` from the start (before the first tick).
+    pub fn set_script(&mut self, script: Vec<ScriptedCommand>) {
+        let follower = self.planner.follower();
+        *follower = CommandFollower::new(follower.settings(), *follower.limits(), script);
+    }
+
+    /// What the legs allow a velocity command.
+    pub fn step_limits(&mut self) -> StepLimits {
+        *self.planner.follower().limits()
+    }
+
+    /// A live velocity command (from the `quadvtc/velocity_command` topic): it takes effect at the
+    /// next tick.
+    pub fn velocity_command(&mut self, command: &VelocityCommand) {
+        self.live.push(command.request());
     }
 
     /// A Command seen from the controller (its mode tells whether the stack tracks).
@@ -144,6 +177,9 @@ impl PlannerNode {
             self.events.push(PlannerEvent::TrackingAgain { tick });
         }
         self.stats.gait_restarts = self.supervisor.restarts;
+        for request in self.live.drain(..) {
+            self.planner.follower().live(sim_time, request);
+        }
         // A target the posture made unreachable keeps the previous plan (counted).
         let plan = match self.planner.step(&self.robot, sim_time, &state, self.dt) {
             Ok(plan) => plan,
@@ -158,6 +194,8 @@ impl PlannerNode {
                 }
             }
         };
+        self.stats.commands = *self.planner.follower().stats();
+        self.events.extend(self.planner.follower().drain_events().map(PlannerEvent::Command));
         let setpoint = Setpoint::from_plan(Default::default(), &plan);
         self.last_answer.record(tick, setpoint);
         Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 }))
@@ -170,6 +208,22 @@ impl PlannerNode {
 
     pub fn stats(&self) -> &PlannerStats {
         &self.stats
+    }
+}
+
+/// What the legs of `robot` allow at `stance` with `config`'s gait: steps up to
+/// `command.max_step_scale` times the step length, or as long as the joint limits allow in every
+/// direction if that is less.
+pub fn step_limits(config: &Config, robot: &RobotModel, stance: &NominalStance) -> StepLimits {
+    let schedule = config.gait_schedule();
+    let cap = config.command.max_step_scale * config.gait.step_length;
+    let max_step = crate::workspace::longest_step(robot, stance, &schedule, cap, 200);
+    StepLimits {
+        max_step,
+        step_length: config.gait.step_length,
+        nominal_speed: config.gait.ideal_speed(),
+        stance_time: config.gait.stance_time(),
+        feet: stance.feet.map(|f| f.xy()),
     }
 }
 
