@@ -11,6 +11,7 @@ mod report;
 mod robot_cmd;
 mod run;
 mod soak;
+mod steer;
 mod summary;
 mod timer_floor;
 
@@ -255,6 +256,42 @@ enum Command {
         #[arg(long)]
         cpu: Option<usize>,
     },
+    /// Send a velocity command to a running stack (the newest, or --run ID): once, or held for
+    /// --for-s seconds. With no command for the config's command.timeout_s the robot stands.
+    ///
+    /// Example: `quadvtc send --vx-mps 0.05 --yaw-rate-dps 10 --for-s 5`.
+    Send {
+        /// The run to steer [default: the newest running one]
+        #[arg(long, value_name = "ID")]
+        run: Option<String>,
+        /// Forward speed, m/s (heading frame)
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        vx_mps: f64,
+        /// Sideways speed, m/s, + left
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        vy_mps: f64,
+        /// Yaw rate, deg/s, + counter-clockwise seen from above
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        yaw_rate_dps: f64,
+        /// Stand (no velocity)
+        #[arg(long, conflicts_with_all = ["vx_mps", "vy_mps", "yaw_rate_dps"])]
+        stand: bool,
+        /// Keep sending it this long, s (0: once)
+        #[arg(long, default_value_t = 0.0)]
+        for_s: f64,
+        /// How often to send it meanwhile, Hz
+        #[arg(long, default_value_t = 10.0)]
+        rate_hz: f64,
+    },
+    /// Drive a running stack from the keyboard (the newest, or --run ID): arrows or WASD for
+    /// speed and turn, Q/E sideways, space to stand; shows the command, what the planner steps
+    /// with and the estimate. Quitting (Esc, Ctrl-C) or killing it stands the robot through the
+    /// command timeout.
+    Teleop {
+        /// The run to drive [default: the newest running one]
+        #[arg(long, value_name = "ID")]
+        run: Option<String>,
+    },
     /// Print the model derived from a URDF: legs, leg frames, lengths (mm), joint signs and limits (deg), masses.
     Robot {
         #[command(flatten)]
@@ -366,6 +403,12 @@ fn run(cli: Cli) -> Result<()> {
         Command::Fk { deg, leg, robot } => fk(&deg, &leg, &robot),
         Command::Ik { mm, leg, robot } => ik(&mm, &leg, &robot),
         Command::Workspace { samples, seed, out, leg, config, urdf, packages } => workspace(samples, seed, &out, leg, config, urdf, &packages),
+        Command::Send { run, vx_mps, vy_mps, yaw_rate_dps, stand, for_s, rate_hz } => {
+            let velocity = quadvtc_shared::command::BodyVelocity { vx: vx_mps, vy: vy_mps, yaw_rate: yaw_rate_dps.to_radians() };
+            let request = if stand { quadvtc_shared::command::Request::Stand } else { quadvtc_shared::command::Request::Walk(velocity) };
+            steer::send(run.as_deref(), request, for_s, rate_hz)
+        }
+        Command::Teleop { run } => steer::teleop(run.as_deref()),
         Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref(), &robot.packages)?),
         Command::Report { out, launch, robot } => report::report(&out, &robot.request(launch)),
         Command::Bench { only, realtime_duration, repeats, duration, hop_rounds, out, launch, robot } => {

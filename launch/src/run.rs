@@ -252,6 +252,7 @@ pub fn run_once(
     let run_id = new_run_id();
     remove_run_resources(&run_id);
     claim_run(&run_id)?;
+    quadvtc_ipc::record_run_dir(&run_id, &dir.canonicalize().unwrap_or_else(|_| dir.clone()))?;
 
     let common: Vec<String> = vec![
         "--config".into(),

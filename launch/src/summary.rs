@@ -5,7 +5,7 @@ use crate::run::ProcessOutcome;
 use anyhow::Result;
 use quadvtc_shared::config::Config;
 use quadvtc_shared::logs;
-use quadvtc_shared::metrics::{run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
+use quadvtc_shared::metrics::{path_length, run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
 use quadvtc_shared::options::{Clock, ControllerKind};
 use quadvtc_shared::robot::RobotModel;
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
@@ -47,6 +47,7 @@ pub fn summarise(
     let sim_ticks = if physics.ticks > 0 { physics.ticks } else { truth.len() as u64 };
     let seq_gaps = physics.command_seq_gaps + estimator.sensors_seq_gaps + planner.estimate_seq_gaps + controller_stats.sensors_seq_gaps + controller_stats.setpoint_seq_gaps;
     let sim_seconds = sim_ticks as f64 / config.control_rate;
+    let walk_s = (sim_seconds - config.startup).max(1e-9);
     Ok(serde_json::json!({
         "controller": controller.to_string(),
         "clock": clock.to_string(),
@@ -62,6 +63,20 @@ pub fn summarise(
         "ideal_travel_m": f.ideal_travel_m,
         "estimator_attitude_rmse_deg": f.estimator_attitude_rmse_deg,
         "estimator_velocity_rmse_mps": { "vx": f.estimator_velocity_rmse_mps[0], "vy": f.estimator_velocity_rmse_mps[1] },
+        // What the velocity commands asked of the body over the walk (the planner's integral of
+        // the velocity it stepped with) and what the body did (ground truth; speed = the path's
+        // length sampled once a gait period, over the walk's time).
+        "command": {
+            "heading_change_deg": { "commanded": planner.node.commands.commanded_heading_change_deg, "achieved": f.heading_change_deg },
+            "speed_mps": {
+                "commanded": planner.node.commands.commanded_distance_m / walk_s,
+                "achieved": path_length(&truth, config.startup, config.gait.period) / walk_s,
+            },
+            "scripted": planner.node.commands.scripted,
+            "live": planner.node.commands.live,
+            "clamped": planner.node.commands.clamped,
+            "timeouts": planner.node.commands.timeouts,
+        },
         "latency_us": { "p50": physics.latency_us.p50, "p99": physics.latency_us.p99, "max": physics.latency_us.max },
         "missed_ticks": physics.missed_ticks,
         "seq_gaps": seq_gaps,

@@ -197,9 +197,14 @@ impl std::fmt::Display for CommandEvent {
     }
 }
 
-/// The follower's counters (in `planner.stats.json`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+/// The follower's counters (in `planner.stats.json`), and what the commands asked of the body
+/// over the run.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CommandStats {
+    /// The commanded heading change (the integral of the yaw rate the gait stepped with), deg.
+    pub commanded_heading_change_deg: f64,
+    /// The commanded distance (the integral of the speed the gait stepped with), m.
+    pub commanded_distance_m: f64,
     pub scripted: u64,
     pub live: u64,
     /// Commands scaled down to what the legs reach.
@@ -348,6 +353,12 @@ impl CommandFollower {
         }
         self.started = true;
         Following { velocity: self.velocity, stand: self.request == Request::Stand && self.velocity == BodyVelocity::ZERO, clamped: self.clamped }
+    }
+
+    /// Count `dt` s of the gait stepping with `v` in what the commands asked for.
+    pub fn stepped(&mut self, v: &BodyVelocity, dt: f64) {
+        self.stats.commanded_heading_change_deg += (v.yaw_rate * dt).to_degrees();
+        self.stats.commanded_distance_m += v.vx.hypot(v.vy) * dt;
     }
 
     /// The command in force and where it came from.

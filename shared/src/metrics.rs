@@ -43,6 +43,8 @@ pub struct RunFigures {
     /// RMS of the estimated body velocity's x and y errors, m/s, over the walking phase, against
     /// the central difference of the true position over ±[`VELOCITY_HALF_WINDOW`] ticks.
     pub estimator_velocity_rmse_mps: [f64; 2],
+    /// Yaw at the end of walking minus yaw at its start, unwrapped (a full turn is 360°), deg.
+    pub heading_change_deg: f64,
 }
 
 /// When a run counts as a fall.
@@ -103,7 +105,23 @@ pub fn run_figures(truth: &[TruthRow], estimate: &[EstimateRow], startup: f64, i
         ideal_travel_m: ideal_speed * (last.time - first.time),
         estimator_attitude_rmse_deg: if n > 0 { (squared / n as f64).sqrt() } else { f64::NAN },
         estimator_velocity_rmse_mps: velocity_squared.map(|s| if n_velocity > 0 { (s / n_velocity as f64).sqrt() } else { f64::NAN }),
+        heading_change_deg: walking.windows(2).map(|w| (w[1].yaw_deg - w[0].yaw_deg + 180.0).rem_euclid(360.0) - 180.0).sum(),
     }
+}
+
+/// Length of the body's horizontal path from `from` (s) to the end, m, its position sampled every
+/// `sample` s (a gait period steps over the body's sway within the cycle) and at the end.
+pub fn path_length(truth: &[TruthRow], from: f64, sample: f64) -> f64 {
+    let rows: Vec<&TruthRow> = truth.iter().filter(|r| r.time >= from).collect();
+    let (Some(first), Some(last)) = (rows.first(), rows.last()) else { return 0.0 };
+    let (mut length, mut at) = (0.0, *first);
+    for r in &rows {
+        if r.time - at.time >= sample - 1e-9 || std::ptr::eq(*r, *last) {
+            length += (r.position[0] - at.position[0]).hypot(r.position[1] - at.position[1]);
+            at = r;
+        }
+    }
+    length
 }
 
 /// Percentile `p` in [0, 1] of sorted values (nearest rank); 0 for none.
@@ -152,6 +170,26 @@ mod tests {
         assert!((f.estimator_attitude_rmse_deg - (0.125f64).sqrt()).abs() < 1e-9);
         let [vx, vy] = f.estimator_velocity_rmse_mps;
         assert!((vx - 0.01).abs() < 1e-9 && (vy - 0.02).abs() < 1e-9, "{vx} {vy}");
+    }
+
+    #[test]
+    fn a_turn_through_the_wrap_counts_whole_and_the_path_of_a_circle_is_its_arc() {
+        // 1.5 turns on a circle of 0.5 m radius over 10 s, yaw reported in (−180, 180].
+        let truth: Vec<TruthRow> = (0..=10_000)
+            .map(|k| {
+                let t = k as f64 * 1e-3;
+                let a = 1.5 * std::f64::consts::TAU * t / 10.0;
+                let yaw = (a.to_degrees() + 180.0).rem_euclid(360.0) - 180.0;
+                TruthRow { time: t, position: [0.5 * a.sin(), 0.5 * (1.0 - a.cos()), 0.2], yaw_deg: yaw, ..Default::default() }
+            })
+            .collect();
+        let f = run_figures(&truth, &[], 0.0, 0.06, FALL);
+        assert!((f.heading_change_deg - 540.0).abs() < 1e-6, "{}", f.heading_change_deg);
+        let arc = 0.5 * 1.5 * std::f64::consts::TAU;
+        let length = path_length(&truth, 0.0, 0.1);
+        assert!((length - arc).abs() < 1e-3 * arc, "{length} against {arc}");
+        assert!((path_length(&truth, 5.0, 0.1) - arc / 2.0).abs() < 1e-3 * arc);
+        assert!(f.yaw_drift_deg.abs() <= 180.0, "the plain difference wraps: {}", f.yaw_drift_deg);
     }
 
     #[test]

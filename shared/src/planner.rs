@@ -169,6 +169,7 @@ impl Planner {
         let heading = self.heading.get_or_insert(yaw);
         if walking {
             *heading += follow.velocity.yaw_rate * dt;
+            self.follower.stepped(&follow.velocity, dt);
         }
         let entering_stand = standing && !self.was_standing;
         let leaving_stand = !standing && self.was_standing;

@@ -40,6 +40,7 @@ pub fn remove_run_resources(run_id: &str) -> usize {
     }
     // The launcher's claim on the run goes with it (not counted: it is not iceoryx2's).
     let _ = std::fs::remove_file(run_owner_file(run_id));
+    let _ = std::fs::remove_file(run_dir_file(run_id));
     removed
 }
 
@@ -114,6 +115,21 @@ pub fn run_owner_file(run_id: &str) -> PathBuf {
     PathBuf::from(format!("/tmp/quadvtc-iox2/{run_id}.owner"))
 }
 
+fn run_dir_file(run_id: &str) -> PathBuf {
+    PathBuf::from(format!("/tmp/quadvtc-iox2/{run_id}.dir"))
+}
+
+/// Note where a claimed run writes its files, for tools that join it (`quadvtc teleop`).
+pub fn record_run_dir(run_id: &str, dir: &std::path::Path) -> Result<()> {
+    let path = run_dir_file(run_id);
+    std::fs::write(&path, dir.display().to_string()).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// Where a run writes its files, if its launcher said so.
+pub fn run_dir_of(run_id: &str) -> Option<PathBuf> {
+    std::fs::read_to_string(run_dir_file(run_id)).ok().map(PathBuf::from)
+}
+
 /// Claim a run for this process (see [`run_owner_file`]).
 ///
 /// The run's iceoryx2 root is created here, owner-only (0700), before any node: nothing of the
@@ -148,6 +164,22 @@ pub fn claim_run(run_id: &str) -> Result<()> {
 fn process_alive(pid: i32) -> bool {
     // SAFETY: signal 0 only checks that the process exists.
     pid > 0 && (unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
+}
+
+/// The runs whose launcher is alive, newest first (by when it claimed the run).
+pub fn live_runs() -> Vec<String> {
+    let mut runs: Vec<(std::time::SystemTime, String)> = Vec::new();
+    for entry in std::fs::read_dir("/tmp/quadvtc-iox2").into_iter().flatten().flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let Some(run_id) = name.strip_suffix(".owner") else { continue };
+        let owner = std::fs::read_to_string(entry.path()).ok().and_then(|t| t.trim().parse::<i32>().ok());
+        if owner.is_some_and(process_alive) && iceoryx_config(run_id).is_ok() {
+            let claimed = entry.metadata().and_then(|m| m.modified()).unwrap_or(std::time::UNIX_EPOCH);
+            runs.push((claimed, run_id.to_string()));
+        }
+    }
+    runs.sort_by(|a, b| b.cmp(a));
+    runs.into_iter().map(|(_, id)| id).collect()
 }
 
 /// Remove what runs whose launcher died left behind (a `kill -9` of the launcher): their dead

@@ -64,7 +64,7 @@ impl std::fmt::Display for PlannerEvent {
 }
 
 /// The node's counters (the service adds its ports' counts in `planner.stats.json`).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PlannerStats {
     /// Estimates with a non-finite value, skipped.
     pub invalid_samples: u64,
