@@ -205,6 +205,8 @@ pub struct CommandStats {
     pub commanded_heading_change_deg: f64,
     /// The commanded distance (the integral of the speed the gait stepped with), m.
     pub commanded_distance_m: f64,
+    /// Commands that took effect (a live command repeated only keeps the one in force).
+    pub applied: u64,
     pub scripted: u64,
     pub live: u64,
     /// Commands scaled down to what the legs reach.
@@ -299,6 +301,7 @@ impl CommandFollower {
     fn apply(&mut self, t: f64, source: CommandSource, request: Request) {
         self.request = request;
         self.source = source;
+        self.stats.applied += 1;
         self.events.push(CommandEvent::Applied { at: t, source, request });
         let asked = match request {
             Request::Walk(v) => v,
@@ -359,6 +362,11 @@ impl CommandFollower {
     pub fn stepped(&mut self, v: &BodyVelocity, dt: f64) {
         self.stats.commanded_heading_change_deg += (v.yaw_rate * dt).to_degrees();
         self.stats.commanded_distance_m += v.vx.hypot(v.vy) * dt;
+    }
+
+    /// The velocity the command in force asks, within the legs' reach (zero for a stand).
+    pub fn target(&self) -> BodyVelocity {
+        self.target
     }
 
     /// The command in force and where it came from.

@@ -202,6 +202,13 @@ pub struct Setpoint {
     pub heading: f64,
     /// The command in force was scaled down to what the legs reach (0/1).
     pub command_clamped: u8,
+    /// The command in force: stand (0/1), else this velocity (vx, vy in m/s, yaw rate in rad/s,
+    /// as asked, within the legs' reach); where it came from (0 none yet: the gait's own walk,
+    /// 1 a script, 2 live, 3 a live command's timeout); how many commands took effect so far.
+    pub command_stand: u8,
+    pub command_source: u8,
+    pub command_target: [f64; 3],
+    pub commands_applied: u64,
 }
 
 /// controller → physics.
@@ -416,6 +423,15 @@ impl Setpoint {
             body_velocity: [p.velocity.vx, p.velocity.vy, p.velocity.yaw_rate],
             heading: p.heading,
             command_clamped: u8::from(p.clamped),
+            command_stand: u8::from(p.command == crate::command::Request::Stand),
+            command_source: match p.command_source {
+                crate::command::CommandSource::Gait => 0,
+                crate::command::CommandSource::Script => 1,
+                crate::command::CommandSource::Live => 2,
+                crate::command::CommandSource::Timeout => 3,
+            },
+            command_target: [p.command_target.vx, p.command_target.vy, p.command_target.yaw_rate],
+            commands_applied: p.commands_applied,
         }
     }
 }

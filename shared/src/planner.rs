@@ -66,6 +66,12 @@ pub struct Plan {
     pub standing: bool,
     /// The heading the posture loop holds, rad.
     pub heading: f64,
+    /// The command in force, where it came from, the velocity it asks (within the legs' reach),
+    /// and how many commands took effect so far.
+    pub command: crate::command::Request,
+    pub command_source: crate::command::CommandSource,
+    pub command_target: BodyVelocity,
+    pub commands_applied: u64,
 }
 
 /// The planner's state; call [`Planner::step`] once per tick.
@@ -265,6 +271,10 @@ impl Planner {
             clamped: follow.clamped,
             standing,
             heading: self.heading.unwrap_or(yaw),
+            command: self.follower.request().0,
+            command_source: self.follower.request().1,
+            command_target: self.follower.target(),
+            commands_applied: self.follower.stats().applied,
         };
         self.last_plan = Some(plan);
         Ok(plan)

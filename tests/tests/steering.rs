@@ -56,6 +56,17 @@ fn the_scripted_turn_turns_the_robot_90_degrees_and_stops_it() {
     assert!(stray <= 0.010, "standing, the body strayed {:.1} mm", stray * 1e3);
     let last = rows.last().unwrap();
     assert!(last.roll_deg.abs() < 1.0 && last.pitch_deg.abs() < 1.0, "{last:?}");
+    // The viewer drew the commanded, estimated and true speed and turn, the heading held, and an
+    // event per command: standing, the gait's start, four commands, standing again.
+    let (entities, _) = quadvtc_tests::rrd::entity_rows(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
+    let rows_of = |e: &str| entities.get(e).copied().unwrap_or(0);
+    for axis in ["vx", "vy", "yaw_rate"] {
+        for source in ["command", "estimate", "truth"] {
+            assert!(rows_of(&format!("/velocity/{axis}/{source}")) > 10_000, "/velocity/{axis}/{source}: {entities:?}");
+        }
+    }
+    assert!(rows_of("/attitude/yaw/command") > 10_000);
+    assert!(rows_of("/events") >= 7, "{entities:?}");
 }
 
 /// A live command from another process (`quadvtc send`, a node of its own joining the run's

@@ -139,6 +139,7 @@ fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettin
     let _ = scene.log_scene_static();
     let segments_every = (settings.mode == ViewerMode::Save && settings.segment_s > 0.0).then_some(settings.segment_s);
     let (mut last_mode, mut last_safe, mut segment) = (None::<u32>, false, 1u32);
+    let (mut last_command, mut last_clamped) = (None, false);
     for item in items {
         if let (Some(every), Item::Truth(t)) = (segments_every, &item) {
             if t.header.sim_time >= every * f64::from(segment) {
@@ -157,6 +158,17 @@ fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettin
             Item::Truth(t) => scene.truth(&t),
             Item::Estimate(e) => scene.estimate(&e),
             Item::Setpoint(s) => {
+                if last_command != Some(s.commands_applied) {
+                    if s.commands_applied > 0 {
+                        scene.event(s.header.sim_time, &command_text(&s), false);
+                    }
+                    last_command = Some(s.commands_applied);
+                }
+                let clamped = s.command_clamped != 0;
+                if clamped != last_clamped {
+                    scene.event(s.header.sim_time, if clamped { "command beyond the legs' reach: clamped" } else { "command within reach" }, clamped);
+                    last_clamped = clamped;
+                }
                 if last_mode != Some(s.mode) {
                     let text = if Mode::from_wire(s.mode) == Mode::Walk { "gait starts" } else { "standing" };
                     scene.event(s.header.sim_time, text, false);
@@ -200,4 +212,20 @@ fn open_stream(settings: &LoggerSettings) -> Result<rerun::RecordingStream> {
 
 fn save(builder: rerun::RecordingStreamBuilder, path: &Path) -> Result<rerun::RecordingStream> {
     builder.save(path).map_err(|e| anyhow!("cannot write the recording {}: {e}", path.display()))
+}
+
+/// The command a set-point says took effect, as the viewer's event line says it.
+fn command_text(s: &Setpoint) -> String {
+    let source = match s.command_source {
+        1 => "scripted",
+        2 => "live",
+        3 => "timeout",
+        _ => "gait",
+    };
+    if s.command_stand != 0 {
+        format!("{source} command: stand")
+    } else {
+        let [vx, vy, w] = s.command_target;
+        format!("{source} command: vx {vx:.3} m/s, vy {vy:.3} m/s, yaw rate {:.1} deg/s", w.to_degrees())
+    }
 }

@@ -115,8 +115,14 @@ impl Scene {
         let world = Spatial3DView::new("robot (truth) and foot targets").with_contents(under("world"));
         let joints = LegId::ALL.map(|leg| curves(&format!("joints {leg}: q and q_d (deg)"), &format!("joints/{leg}")).into());
         let torques = curves("torques (N·m)", "torques");
+        let velocity = [
+            curves("forward speed (m/s, heading frame): command, estimate, truth", "velocity/vx"),
+            curves("sideways speed (m/s, + left): command, estimate, truth", "velocity/vy"),
+            curves("yaw rate (deg/s): command, estimate, truth", "velocity/yaw_rate"),
+        ];
         let timing = curves("timing (µs)", "timing");
-        let mut tabs: Vec<rerun::blueprint::ContainerLike> = joints.into_iter().collect();
+        let mut tabs: Vec<rerun::blueprint::ContainerLike> = velocity.into_iter().map(Into::into).collect();
+        tabs.extend(joints);
         tabs.push(torques.into());
         tabs.push(timing.into());
         let blueprint = Blueprint::new(Horizontal::new([
@@ -124,7 +130,7 @@ impl Scene {
             Vertical::new([
                 curves("roll (deg): truth, estimate", "attitude/roll").into(),
                 curves("pitch (deg): truth, estimate", "attitude/pitch").into(),
-                curves("yaw (deg): truth, estimate", "attitude/yaw").into(),
+                curves("yaw (deg): truth, estimate, heading commanded", "attitude/yaw").into(),
                 Tabs::new(tabs).into(),
             ])
             .into(),
@@ -213,6 +219,10 @@ impl Scene {
             self.log("attitude/roll/truth", &rerun::Scalars::single(roll.to_degrees()));
             self.log("attitude/pitch/truth", &rerun::Scalars::single(pitch.to_degrees()));
             self.log("attitude/yaw/truth", &rerun::Scalars::single(yaw.to_degrees()));
+            let [vx, vy] = in_heading_frame(yaw, t.body_linear_velocity);
+            self.log("velocity/vx/truth", &rerun::Scalars::single(vx));
+            self.log("velocity/vy/truth", &rerun::Scalars::single(vy));
+            self.log("velocity/yaw_rate/truth", &rerun::Scalars::single(t.body_angular_velocity[2].to_degrees()));
         }
         if tick.is_multiple_of(self.frame_every) {
             let body = Isometry3::from_parts(Translation3::from(Vector3::from(t.body_position)), attitude);
@@ -261,9 +271,23 @@ impl Scene {
         self.log("attitude/roll/estimate", &rerun::Scalars::single(r.to_degrees()));
         self.log("attitude/pitch/estimate", &rerun::Scalars::single(p.to_degrees()));
         self.log("attitude/yaw/estimate", &rerun::Scalars::single(y.to_degrees()));
+        let [vx, vy] = in_heading_frame(y, e.body_velocity);
+        self.log("velocity/vx/estimate", &rerun::Scalars::single(vx));
+        self.log("velocity/vy/estimate", &rerun::Scalars::single(vy));
+        // The body rate about its own z: within a degree's cosine of the yaw rate on a level body.
+        self.log("velocity/yaw_rate/estimate", &rerun::Scalars::single(e.angular_rate[2].to_degrees()));
     }
 
     pub fn setpoint(&mut self, s: &Setpoint) {
+        if s.header.tick.is_multiple_of(self.curve_every) {
+            // What the planner steps with (the command ramped and within the legs' reach), and
+            // the heading its posture loop holds.
+            self.set_time(s.header.sim_time);
+            self.log("velocity/vx/command", &rerun::Scalars::single(s.body_velocity[0]));
+            self.log("velocity/vy/command", &rerun::Scalars::single(s.body_velocity[1]));
+            self.log("velocity/yaw_rate/command", &rerun::Scalars::single(s.body_velocity[2].to_degrees()));
+            self.log("attitude/yaw/command", &rerun::Scalars::single(s.heading.to_degrees()));
+        }
         if !s.header.tick.is_multiple_of(self.frame_every) {
             return;
         }
@@ -306,4 +330,10 @@ impl Scene {
         let level = if warning { rerun::TextLogLevel::WARN } else { rerun::TextLogLevel::INFO };
         self.log("events", &rerun::TextLog::new(text).with_level(level));
     }
+}
+
+/// A world-frame horizontal velocity in the heading frame of yaw `yaw` (rad): (forward, left), m/s.
+fn in_heading_frame(yaw: f64, v: [f64; 3]) -> [f64; 2] {
+    let (sin, cos) = yaw.sin_cos();
+    [cos * v[0] + sin * v[1], -sin * v[0] + cos * v[1]]
 }
