@@ -88,6 +88,25 @@ pub struct ProcessSpec {
     pub cpus: Vec<usize>,
 }
 
+impl ProcessSpec {
+    /// The network bridge listening on `endpoint` (`quadvtc run --bridge`): not critical, beside
+    /// the viewer (its CPUs, at its niceness), off the control chain's core.
+    pub fn bridge(endpoint: &str, launch: &LaunchFile) -> ProcessSpec {
+        let viewer = launch.process.iter().find(|p| p.name == Role::Viewer);
+        ProcessSpec {
+            name: Role::Bridge,
+            binary: "quadvtc-bridge".into(),
+            args: vec!["--listen".into(), endpoint.into()],
+            critical: false,
+            restart: Restart::Never,
+            max_restarts: 0,
+            fifo_priority: 0,
+            nice: viewer.map_or(10, |v| v.nice),
+            cpus: viewer.map(|v| v.cpus.clone()).unwrap_or_default(),
+        }
+    }
+}
+
 fn default_max_restarts() -> u32 {
     3
 }

@@ -11,6 +11,7 @@ mod report;
 mod robot_cmd;
 mod run;
 mod soak;
+mod remote;
 mod steer;
 mod summary;
 mod timer_floor;
@@ -174,6 +175,10 @@ enum Command {
         /// truth.csv, byte for byte; the baseline of the benchmarks
         #[arg(long, conflicts_with = "compare")]
         in_process: bool,
+        /// Add the network bridge (zenoh), listening on ENDPOINT, e.g. tcp/127.0.0.1:7447: the
+        /// estimate, set-points, telemetry and truth out, velocity commands in (`quadvtc remote`)
+        #[arg(long, value_name = "ENDPOINT", conflicts_with = "in_process")]
+        bridge: Option<String>,
     },
     /// Reproduce the paper's figures (Fig. 11–15, 18–21) with their CSVs and a claims table (report.md).
     ///
@@ -264,33 +269,35 @@ enum Command {
         /// The run to steer [default: the newest running one]
         #[arg(long, value_name = "ID")]
         run: Option<String>,
-        /// Forward speed, m/s (heading frame)
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-        vx_mps: f64,
-        /// Sideways speed, m/s, + left
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-        vy_mps: f64,
-        /// Yaw rate, deg/s, + counter-clockwise seen from above
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
-        yaw_rate_dps: f64,
-        /// Stand (no velocity)
-        #[arg(long, conflicts_with_all = ["vx_mps", "vy_mps", "yaw_rate_dps"])]
-        stand: bool,
-        /// Keep sending it this long, s (0: once)
-        #[arg(long, default_value_t = 0.0)]
-        for_s: f64,
-        /// How often to send it meanwhile, Hz
-        #[arg(long, default_value_t = 10.0)]
-        rate_hz: f64,
+        #[command(flatten)]
+        command: CommandArgs,
     },
     /// Drive a running stack from the keyboard (the newest, or --run ID): arrows or WASD for
     /// speed and turn, Q/E sideways, space to stand; shows the command, what the planner steps
     /// with and the estimate. Quitting (Esc, Ctrl-C) or killing it stands the robot through the
     /// command timeout.
     Teleop {
-        /// The run to drive [default: the newest running one]
+        /// The run to drive [default: the newest running one; with --connect, the bridge's]
         #[arg(long, value_name = "ID")]
         run: Option<String>,
+        /// Drive a stack on another host through its bridge (`quadvtc run --bridge ENDPOINT`),
+        /// e.g. tcp/192.168.1.20:7447
+        #[arg(long, value_name = "ENDPOINT")]
+        connect: Option<String>,
+    },
+    /// A stack reached only through its network bridge (`quadvtc run --bridge ENDPOINT`), on this
+    /// host or another: read its topics, steer it.
+    ///
+    /// Example: `quadvtc remote --connect tcp/127.0.0.1:7447 echo estimate --count 10`.
+    Remote {
+        /// The bridge's endpoint, e.g. tcp/127.0.0.1:7447
+        #[arg(long, value_name = "ENDPOINT")]
+        connect: String,
+        /// The run [default: the first the bridge is heard of]
+        #[arg(long, value_name = "ID")]
+        run: Option<String>,
+        #[command(subcommand)]
+        action: RemoteAction,
     },
     /// Print the model derived from a URDF: legs, leg frames, lengths (mm), joint signs and limits (deg), masses.
     Robot {
@@ -310,6 +317,52 @@ enum Command {
         #[command(flatten)]
         packages: PackagePath,
     },
+}
+
+#[derive(Subcommand)]
+enum RemoteAction {
+    /// Print a topic's samples, one JSON object a line: estimate, setpoint, telemetry or truth
+    Echo {
+        topic: String,
+        /// Stop after this many [default: until the stack ends]
+        #[arg(long)]
+        count: Option<u64>,
+    },
+    /// Send a velocity command (as `quadvtc send`)
+    Send {
+        #[command(flatten)]
+        command: CommandArgs,
+    },
+}
+
+/// A velocity command from the command line.
+#[derive(clap::Args, Debug, Clone)]
+struct CommandArgs {
+    /// Forward speed, m/s (heading frame)
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    vx_mps: f64,
+    /// Sideways speed, m/s, + left
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    vy_mps: f64,
+    /// Yaw rate, deg/s, + counter-clockwise seen from above
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+    yaw_rate_dps: f64,
+    /// Stand (no velocity)
+    #[arg(long, conflicts_with_all = ["vx_mps", "vy_mps", "yaw_rate_dps"])]
+    stand: bool,
+    /// Keep sending it this long, s (0: once)
+    #[arg(long, default_value_t = 0.0)]
+    for_s: f64,
+    /// How often to send it meanwhile, Hz
+    #[arg(long, default_value_t = 10.0)]
+    rate_hz: f64,
+}
+
+impl CommandArgs {
+    fn request(&self) -> quadvtc_shared::command::Request {
+        let velocity = quadvtc_shared::command::BodyVelocity { vx: self.vx_mps, vy: self.vy_mps, yaw_rate: self.yaw_rate_dps.to_radians() };
+        if self.stand { quadvtc_shared::command::Request::Stand } else { quadvtc_shared::command::Request::Walk(velocity) }
+    }
 }
 
 /// Whose robot a run walks: the launch file's config, or one derived from a URDF.
@@ -403,12 +456,14 @@ fn run(cli: Cli) -> Result<()> {
         Command::Fk { deg, leg, robot } => fk(&deg, &leg, &robot),
         Command::Ik { mm, leg, robot } => ik(&mm, &leg, &robot),
         Command::Workspace { samples, seed, out, leg, config, urdf, packages } => workspace(samples, seed, &out, leg, config, urdf, &packages),
-        Command::Send { run, vx_mps, vy_mps, yaw_rate_dps, stand, for_s, rate_hz } => {
-            let velocity = quadvtc_shared::command::BodyVelocity { vx: vx_mps, vy: vy_mps, yaw_rate: yaw_rate_dps.to_radians() };
-            let request = if stand { quadvtc_shared::command::Request::Stand } else { quadvtc_shared::command::Request::Walk(velocity) };
-            steer::send(run.as_deref(), request, for_s, rate_hz)
+        Command::Send { run, command } => steer::send(run.as_deref(), command.request(), command.for_s, command.rate_hz),
+        Command::Teleop { run, connect: None } => steer::teleop_local(run.as_deref()),
+        Command::Teleop { run, connect: Some(endpoint) } => {
+            let mut link = remote::RemoteLink::connect(&endpoint, run.as_deref())?;
+            steer::teleop(&mut link, steer::DEFAULT_INCREMENTS)
         }
-        Command::Teleop { run } => steer::teleop(run.as_deref()),
+        Command::Remote { connect, run, action: RemoteAction::Echo { topic, count } } => remote::echo(&connect, run.as_deref(), &topic, count),
+        Command::Remote { connect, run, action: RemoteAction::Send { command } } => remote::send(&connect, run.as_deref(), command.request(), command.for_s, command.rate_hz),
         Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref(), &robot.packages)?),
         Command::Report { out, launch, robot } => report::report(&out, &robot.request(launch)),
         Command::Bench { only, realtime_duration, repeats, duration, hop_rounds, out, launch, robot } => {
@@ -430,8 +485,11 @@ fn run(cli: Cli) -> Result<()> {
             check_package_paths(&packages.dirs)?;
             robot_cmd::init(&urdf, &out, &packages.dirs)
         }
-        Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process } => {
-            let request = run::RunRequest { controller, clock, duration, out, viewer, ..robot.request(launch) };
+        Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process, bridge } => {
+            if let Some(endpoint) = &bridge {
+                quadvtc_bridge::check_endpoint(endpoint).map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
+            }
+            let request = run::RunRequest { controller, clock, duration, out, viewer, bridge, ..robot.request(launch) };
             if in_process {
                 let result = in_process::run_in_process(&request)?;
                 print_summary(&result.summary);

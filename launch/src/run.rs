@@ -8,7 +8,7 @@
 
 use crate::launch_file::{resolve, ProcessSpec, Restart, ResolvedRun};
 use crate::summary::summarise;
-use anyhow::{bail, Context, Result};
+use anyhow::{anyhow, bail, Context, Result};
 pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
 use quadvtc_ipc::faults::{Fault, FaultKind};
 use quadvtc_ipc::{claim_run, sweep_stale_runs};
@@ -36,12 +36,15 @@ pub struct RunRequest {
     pub config: Option<PathBuf>,
     /// `--package-path`: folders for the URDF's `package://` meshes, before the config's.
     pub package_paths: Vec<PathBuf>,
+    /// `--bridge ENDPOINT`: add the network bridge, listening there (replacing the launch
+    /// file's bridge, if it has one).
+    pub bridge: Option<String>,
 }
 
 impl RunRequest {
     /// A request for `launch` with everything else from the launch file.
     pub fn new(launch: &Path) -> Self {
-        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new() }
+        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None }
     }
 }
 
@@ -243,8 +246,17 @@ pub fn run_once(
     quadvtc_ipc::watch_stop_signals();
     let ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer: viewer_mode, dir } = resolve(request, controller_override, dir_override, "")?;
     let is_viewer = |p: &ProcessSpec| p.name == Role::Viewer;
-    let specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
-    let viewers = specs.iter().filter(|p| is_viewer(p)).count();
+    let mut specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
+    if let Some(endpoint) = &request.bridge {
+        quadvtc_bridge::check_endpoint(endpoint).map_err(|e| anyhow!("--bridge: {e}"))?;
+        specs.retain(|p| p.name != Role::Bridge);
+        specs.push(ProcessSpec::bridge(endpoint, &launch));
+    }
+    // Physics waits for the Truth subscriptions of the processes beside the control loop (the
+    // viewer, the bridge) before tick 0: a subscriber joining later makes the chain's publishers
+    // map its segments in the middle of the first ticks (a bridge joining at tick 0 delayed the
+    // first set-point past the watchdog).
+    let viewers = specs.iter().filter(|p| is_viewer(p) || p.name == Role::Bridge).count();
     // What a killed launcher left behind goes first; then this run is claimed.
     for stale in sweep_stale_runs() {
         eprintln!("quadvtc run: removed the resources of run {stale}, whose launcher is gone");

@@ -77,8 +77,11 @@ pub fn send(run: Option<&str>, request: Request, for_s: f64, rate_hz: f64) -> Re
     Ok(())
 }
 
+/// Key increments when the run's robot is not known (a stack on another host): m/s, rad/s.
+pub const DEFAULT_INCREMENTS: (f64, f64) = (0.02, 0.08726646259971647);
+
 /// Keyboard increments for a run: a fifth of the fastest forward speed and yaw rate the run's
-/// robot can step (from its config), or 0.02 m/s and 5 deg/s when the run's files are not found.
+/// robot can step (from its config), or [`DEFAULT_INCREMENTS`] when the run's files are not found.
 fn increments(run_id: &str) -> (f64, f64) {
     let limits = || -> Option<(f64, f64)> {
         let config = Config::load(&run_dir_of(run_id)?.join("config.toml")).ok()?;
@@ -88,7 +91,7 @@ fn increments(run_id: &str) -> (f64, f64) {
     };
     match limits() {
         Some((vx, yaw)) if vx > 0.0 && yaw > 0.0 => (vx / 5.0, yaw / 5.0),
-        _ => (0.02, 5f64.to_radians()),
+        _ => DEFAULT_INCREMENTS,
     }
 }
 
@@ -148,21 +151,69 @@ impl Drop for Terminal {
     }
 }
 
-/// `quadvtc teleop`: drive a running stack from the keyboard.
-pub fn teleop(run: Option<&str>) -> Result<()> {
+/// Where a teleop reads the stack and sends its commands: this host's iceoryx2, or the network
+/// through a stack's bridge.
+pub trait TeleopLink {
+    fn run_id(&self) -> &str;
+    fn send(&mut self, request: Request) -> Result<()>;
+    /// The newest estimate and set-point since the last call, if any came.
+    fn poll(&mut self) -> Result<(Option<Estimate>, Option<Setpoint>)>;
+    /// Whether the stack is still there (after it has been seen).
+    fn stack_gone(&self) -> bool;
+}
+
+/// A running stack on this host.
+pub struct LocalLink {
+    run_id: String,
+    estimate_in: Inbox<Estimate>,
+    setpoint_in: Inbox<Setpoint>,
+    sender: CommandSender,
+    seen: bool,
+}
+
+impl LocalLink {
+    pub fn join(run: Option<&str>) -> Result<Self> {
+        let run_id = find_run(run)?;
+        let sender = CommandSender::join(&run_id, "teleop")?;
+        let estimate_in = Inbox::<Estimate>::open_polled(sender.node())?;
+        let setpoint_in = Inbox::<Setpoint>::open_polled(sender.node())?;
+        Ok(LocalLink { run_id, estimate_in, setpoint_in, sender, seen: false })
+    }
+}
+
+impl TeleopLink for LocalLink {
+    fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    fn send(&mut self, request: Request) -> Result<()> {
+        self.sender.send(request)
+    }
+
+    fn poll(&mut self) -> Result<(Option<Estimate>, Option<Setpoint>)> {
+        let (mut estimates, mut setpoints) = (Vec::new(), Vec::new());
+        self.estimate_in.receive_all(&mut estimates)?;
+        self.setpoint_in.receive_all(&mut setpoints)?;
+        self.seen |= !estimates.is_empty();
+        Ok((estimates.last().copied(), setpoints.last().copied()))
+    }
+
+    fn stack_gone(&self) -> bool {
+        self.seen && self.estimate_in.publishers() == 0
+    }
+}
+
+/// `quadvtc teleop`: drive a running stack from the keyboard, over `link`; `step` is the key
+/// increments (m/s, rad/s).
+pub fn teleop(link: &mut dyn TeleopLink, step: (f64, f64)) -> Result<()> {
     use crossterm::event::{poll, read, Event, KeyEventKind};
     use std::io::Write;
-    let run_id = find_run(run)?;
-    let step = increments(&run_id);
-    let mut sender = CommandSender::join(&run_id, "teleop")?;
-    let estimate_in = Inbox::<Estimate>::open_polled(sender.node())?;
-    let setpoint_in = Inbox::<Setpoint>::open_polled(sender.node())?;
+    let run_id = link.run_id().to_string();
     let _terminal = Terminal::enter()?;
     // Until a key is pressed the teleop sends nothing: the stack goes on with what it does.
     let mut state = TeleopState { velocity: BodyVelocity::ZERO, stand: false, quit: false };
     let mut driving = false;
     let (mut estimate, mut setpoint) = (None::<Estimate>, None::<Setpoint>);
-    let (mut estimates, mut setpoints) = (Vec::new(), Vec::new());
     let mut last_sent = Instant::now() - Duration::from_secs(1);
     let mut out = std::io::stdout();
     while !state.quit {
@@ -179,16 +230,13 @@ pub fn teleop(run: Option<&str>) -> Result<()> {
             break;
         }
         if driving && last_sent.elapsed() >= Duration::from_millis(100) {
-            sender.send(if state.stand { Request::Stand } else { Request::Walk(state.velocity) })?;
+            link.send(if state.stand { Request::Stand } else { Request::Walk(state.velocity) })?;
             last_sent = Instant::now();
         }
-        estimates.clear();
-        setpoints.clear();
-        estimate_in.receive_all(&mut estimates)?;
-        setpoint_in.receive_all(&mut setpoints)?;
-        estimate = estimates.last().copied().or(estimate);
-        setpoint = setpoints.last().copied().or(setpoint);
-        if estimate_in.publishers() == 0 && estimate.is_some() {
+        let (e, p) = link.poll()?;
+        estimate = e.or(estimate);
+        setpoint = p.or(setpoint);
+        if link.stack_gone() {
             break;
         }
         let lines = screen(&run_id, &state, driving, step, estimate.as_ref(), setpoint.as_ref());
@@ -201,6 +249,13 @@ pub fn teleop(run: Option<&str>) -> Result<()> {
     drop(_terminal);
     eprintln!("quadvtc teleop: left run {run_id}; the robot stands once the planner's command timeout passes");
     Ok(())
+}
+
+/// `quadvtc teleop` on this host.
+pub fn teleop_local(run: Option<&str>) -> Result<()> {
+    let mut link = LocalLink::join(run)?;
+    let step = increments(link.run_id());
+    teleop(&mut link, step)
 }
 
 /// The teleop's screen, one string per line.

@@ -44,7 +44,7 @@ pub mod services {
 }
 
 /// Leading fields of every sample.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 #[type_name("quadvtc::Header")]
 pub struct Header {
@@ -62,7 +62,7 @@ pub struct Header {
 /// 0 where a stage did not stamp, as in one process). Estimate, Setpoint and Command carry it
 /// on, each stage adding its own, so physics can tell where a tick's time went
 /// ([`crate::stats::ChainProfile`]). Index: 0 estimator, 1 planner, 2 controller.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 pub struct ChainStamps {
     /// When the stage woke and took the sample it answers.
@@ -95,7 +95,7 @@ pub struct Sensors {
 }
 
 /// physics → evaluation and viewer only (never a control service): the simulator's truth.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 #[type_name("quadvtc::Truth")]
 pub struct Truth {
@@ -119,7 +119,7 @@ pub struct Truth {
 }
 
 /// estimator → planner, controller.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 #[type_name("quadvtc::Estimate")]
 pub struct Estimate {
@@ -174,7 +174,7 @@ impl Mode {
 }
 
 /// planner → controller.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 #[type_name("quadvtc::Setpoint")]
 pub struct Setpoint {
@@ -228,7 +228,7 @@ pub struct Command {
 
 /// teleop, bridge, tools → planner: what the body is asked to do. Held for the configured
 /// `command.timeout_s`; send it again (e.g. at 10 Hz) to keep it.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 #[type_name("quadvtc::VelocityCommand")]
 pub struct VelocityCommand {
@@ -253,7 +253,7 @@ impl VelocityCommand {
 }
 
 /// every service → launcher, viewer: how the service is keeping up.
-#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend, serde::Serialize, serde::Deserialize)]
 #[repr(C)]
 #[type_name("quadvtc::Telemetry")]
 pub struct Telemetry {

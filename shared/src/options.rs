@@ -137,10 +137,12 @@ pub enum Role {
     Planner,
     Controller,
     Viewer,
+    /// The network bridge (zenoh), optional.
+    Bridge,
 }
 
 impl Role {
-    pub const ALL: [Role; 5] = [Role::Physics, Role::Estimator, Role::Planner, Role::Controller, Role::Viewer];
+    pub const ALL: [Role; 6] = [Role::Physics, Role::Estimator, Role::Planner, Role::Controller, Role::Viewer, Role::Bridge];
     /// The four processes of the control loop, upstream first.
     pub const CONTROL: [Role; 4] = [Role::Physics, Role::Estimator, Role::Planner, Role::Controller];
 
@@ -151,6 +153,7 @@ impl Role {
             Role::Planner => "planner",
             Role::Controller => "controller",
             Role::Viewer => "viewer",
+            Role::Bridge => "bridge",
         }
     }
 
@@ -201,7 +204,7 @@ mod tests {
         assert_eq!("fast".parse::<Clock>().unwrap_err(), "'fast' is not one of lockstep, realtime");
         assert_eq!("pid".parse::<ControllerKind>().unwrap_err(), "'pid' is not one of vtc, olc");
         assert_eq!("connect=".parse::<ViewerMode>().unwrap_err(), "'connect=' is not one of save, spawn, connect=URL, none");
-        assert_eq!("imu".parse::<Role>().unwrap_err(), "'imu' is not one of physics, estimator, planner, controller, viewer");
+        assert_eq!("imu".parse::<Role>().unwrap_err(), "'imu' is not one of physics, estimator, planner, controller, viewer, bridge");
     }
 
     #[test]

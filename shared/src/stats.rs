@@ -187,6 +187,29 @@ pub struct ViewerStats {
     pub memory: Memory,
 }
 
+/// `bridge.stats.json`: what crossed the network bridge, and what it dropped.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct BridgeStats {
+    #[serde(default)]
+    pub ended: String,
+    /// Its zenoh endpoints.
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    /// Samples a second it publishes of the 1-kHz topics.
+    pub rate_hz: f64,
+    /// Samples put on the network, per topic (estimate, setpoint, telemetry, truth).
+    pub published: std::collections::BTreeMap<String, u64>,
+    /// Samples dropped because the network side's queue was full (it never blocks the stack).
+    pub dropped_queue_full: u64,
+    /// Puts the zenoh session refused.
+    pub put_errors: u64,
+    /// Velocity commands from the network passed on to the planner, and those not understood.
+    pub commands_relayed: u64,
+    pub commands_refused: u64,
+    #[serde(flatten)]
+    pub memory: Memory,
+}
+
 /// A stats file, by the role that writes it.
 pub trait StatsFile: Serialize + DeserializeOwned {
     const ROLE: Role;
@@ -206,6 +229,9 @@ impl StatsFile for ControllerServiceStats {
 }
 impl StatsFile for ViewerStats {
     const ROLE: Role = Role::Viewer;
+}
+impl StatsFile for BridgeStats {
+    const ROLE: Role = Role::Bridge;
 }
 
 /// `dir/<role>.stats.json`.

@@ -29,7 +29,8 @@ pub struct ServiceArgs {
     /// How long a service waits for a missing peer before giving up, s
     #[arg(long, default_value_t = 10.0)]
     pub peer_timeout: f64,
-    /// Viewer processes in the run: physics waits for them to subscribe to Truth before tick 0
+    /// Processes beside the control loop that read Truth (viewer, bridge): physics waits for
+    /// them to subscribe to it before tick 0
     #[arg(long, default_value_t = 0)]
     pub expect_viewers: usize,
     /// Faults to inject (JSON written by the launcher from the launch file's [[fault]] tables)

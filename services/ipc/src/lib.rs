@@ -23,7 +23,7 @@ use std::path::PathBuf;
 
 pub use args::ServiceArgs;
 pub use isolation::{claim_run, iceoryx_config, live_runs, open_node, record_run_dir, remove_run_resources, run_dir_of, run_owner_file, run_prefix, run_resources_left, run_root, sweep_stale_runs};
-pub use peers::{alive_node_names, dead_peers, remove_dead_nodes, physics_running, wait_for_optional_peer, wait_until};
+pub use peers::{alive_node_names, dead_peers, remove_dead_nodes, physics_running, wait_for_optional_peers, wait_until};
 pub use quadvtc_shared::nodes::{Clock, ControllerKind, LastAnswer, Seen};
 pub use serve::{new_waitset, serve, wait_once, Ended, Handled, Wake};
 pub use service::{memory, Service};

@@ -67,7 +67,7 @@ pub fn physics_running(run_id: &str) -> bool {
 /// Wait (in steps of `poll`) until `ready()` holds, at most `timeout`; a dead peer or the
 /// timeout is an error naming what was awaited.
 pub fn wait_until(run_id: &str, what: &str, timeout: Duration, ready: impl FnMut() -> bool) -> Result<()> {
-    match wait_for(run_id, what, timeout, None, ready)? {
+    match wait_for(run_id, what, timeout, &[], ready)? {
         true => Ok(()),
         false => Err(anyhow!("gave up after {:.1} s waiting for {what}", timeout.as_secs_f64())),
     }
@@ -76,13 +76,13 @@ pub fn wait_until(run_id: &str, what: &str, timeout: Duration, ready: impl FnMut
 /// Like [`wait_until`], for a peer the run can do without (the viewer): if that peer dies or the
 /// wait times out, the wait ends with `Ok(false)` instead of an error, and the caller goes on
 /// without it. The death of any other peer is still an error.
-pub fn wait_for_optional_peer(run_id: &str, peer: &str, what: &str, timeout: Duration, ready: impl FnMut() -> bool) -> Result<bool> {
-    wait_for(run_id, what, timeout, Some(peer), ready)
+pub fn wait_for_optional_peers(run_id: &str, peers: &[&str], what: &str, timeout: Duration, ready: impl FnMut() -> bool) -> Result<bool> {
+    wait_for(run_id, what, timeout, peers, ready)
 }
 
-/// Poll `ready` until it holds (`true`), the timeout passes or `optional_peer` dies (`false`);
-/// the death of any other peer is an error.
-fn wait_for(run_id: &str, what: &str, timeout: Duration, optional_peer: Option<&str>, mut ready: impl FnMut() -> bool) -> Result<bool> {
+/// Poll `ready` until it holds (`true`), the timeout passes or one of `optional_peers` dies
+/// (`false`); the death of any other peer is an error.
+fn wait_for(run_id: &str, what: &str, timeout: Duration, optional_peers: &[&str], mut ready: impl FnMut() -> bool) -> Result<bool> {
     let start = std::time::Instant::now();
     while !ready() {
         if stop_requested() {
@@ -92,7 +92,7 @@ fn wait_for(run_id: &str, what: &str, timeout: Duration, optional_peer: Option<&
             return Ok(false);
         }
         let dead = dead_peers(run_id)?;
-        if optional_peer.is_some_and(|peer| dead.iter().any(|name| name == peer)) {
+        if dead.iter().any(|name| optional_peers.contains(&name.as_str())) {
             return Ok(false);
         }
         if !dead.is_empty() {

@@ -60,6 +60,7 @@ pub fn run_with<E: Args + FromArgMatches>(role: Role, about: &'static str, body:
         Role::Planner => tracing::info_span!("planner"),
         Role::Controller => tracing::info_span!("controller"),
         Role::Viewer => tracing::info_span!("viewer"),
+        Role::Bridge => tracing::info_span!("bridge"),
     };
     let _entered = span.enter();
     if let Err(e) = Service::start(role, args).and_then(|service| body(service, extra)) {
@@ -128,5 +129,6 @@ fn binary_name(role: Role) -> &'static str {
         Role::Planner => "quadvtc-planner",
         Role::Controller => "quadvtc-controller",
         Role::Viewer => "quadvtc-viewer",
+        Role::Bridge => "quadvtc-bridge",
     }
 }

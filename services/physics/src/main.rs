@@ -4,7 +4,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use quadvtc_ipc::service::{self, memory, waitset_on, Service};
-use quadvtc_ipc::{new_waitset, wait_for_optional_peer, Inbox, Outbox, PreciseTimer, TelemetryReporter};
+use quadvtc_ipc::{new_waitset, wait_for_optional_peers, Inbox, Outbox, PreciseTimer, TelemetryReporter};
 use quadvtc_physics::clocked_loop::{self, Ports, Schedule, World};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::{Simulation, WorldSettings};
@@ -40,10 +40,11 @@ fn run(mut s: Service) -> Result<()> {
     // The estimator and the controller subscribe to Sensors last, after their own downstream
     // peers are connected: two Sensors subscribers mean the whole loop is listening.
     s.wait_for("the estimator and the controller to subscribe to Sensors", || ports.sensors_out.subscribers() >= 2)?;
-    // The viewer is not part of the loop: if it dies (or hangs) before subscribing, run without it.
+    // The viewer and the bridge are not part of the loop: if one dies (or hangs) before
+    // subscribing, run without it.
     let viewers = s.args.expect_viewers;
-    if !wait_for_optional_peer(&s.args.run_id, "viewer", "the viewer to subscribe to Truth", s.peer_timeout, || ports.truth_out.subscribers() >= viewers)? {
-        tracing::warn!("the viewer did not subscribe to Truth (died or timed out); running without it");
+    if !wait_for_optional_peers(&s.args.run_id, &["viewer", "bridge"], "the viewer and the bridge to subscribe to Truth", s.peer_timeout, || ports.truth_out.subscribers() >= viewers)? {
+        tracing::warn!("the viewer or the bridge did not subscribe to Truth (died or timed out); running without it");
     }
     let duration = s.args.duration.unwrap_or(config.duration);
     tracing::info!("ready, {} clock, {duration} s", s.args.clock);

@@ -1,0 +1,156 @@
+//! `quadvtc remote --connect ENDPOINT`: a stack on another host (or this one), reached only
+//! through its network bridge (`quadvtc run --bridge ENDPOINT`) over zenoh. `echo TOPIC` prints
+//! its samples, one JSON object a line; `send` steers it; `quadvtc teleop --connect` drives it.
+
+use crate::steer::TeleopLink;
+use anyhow::{anyhow, bail, Result};
+use quadvtc_bridge::{decode, key, open_session, parse_key, COMMAND_TOPIC, TOPICS};
+use quadvtc_shared::command::Request;
+use quadvtc_shared::messages::{Estimate, Setpoint, VelocityCommand};
+use std::io::Write;
+use std::time::{Duration, Instant};
+use zenoh::handlers::FifoChannelHandler;
+use zenoh::pubsub::Subscriber;
+use zenoh::sample::Sample;
+use zenoh::Wait;
+
+/// How long to wait for a bridge's first sample.
+const FIRST_SAMPLE_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// A session connected to a bridge, and the run it serves.
+pub struct Remote {
+    session: zenoh::Session,
+    endpoint: String,
+    run: String,
+}
+
+impl Remote {
+    /// Connect to the bridge at `endpoint` and find its run: `run` if given, else the first run
+    /// it hears of (from any topic's key).
+    pub fn connect(endpoint: &str, run: Option<&str>) -> Result<Remote> {
+        let session = open_session(&[], &[endpoint.to_string()])?;
+        let probe = session.declare_subscriber(key(run.unwrap_or("*"), "*")).wait().map_err(|e| anyhow!("subscribe: {e}"))?;
+        let sample = next_sample(&probe, FIRST_SAMPLE_TIMEOUT).ok_or_else(|| {
+            anyhow!("nothing from a quadvtc bridge at {endpoint} within {} s{}: is a stack running with `--bridge {endpoint}`?", FIRST_SAMPLE_TIMEOUT.as_secs(), run.map(|r| format!(" for run {r}")).unwrap_or_default())
+        })?;
+        let run = parse_key(sample.key_expr().as_str()).map(|(r, _)| r.to_string()).ok_or_else(|| anyhow!("a sample under an unexpected key {}", sample.key_expr()))?;
+        Ok(Remote { session, endpoint: endpoint.to_string(), run })
+    }
+
+    pub fn run(&self) -> &str {
+        &self.run
+    }
+
+    fn subscribe(&self, topic: &str) -> Result<Subscriber<FifoChannelHandler<Sample>>> {
+        self.session.declare_subscriber(key(&self.run, topic)).wait().map_err(|e| anyhow!("subscribe to {topic}: {e}"))
+    }
+
+    pub fn send(&self, request: Request) -> Result<()> {
+        let command = match request {
+            Request::Walk(v) => VelocityCommand { vx: v.vx, vy: v.vy, yaw_rate: v.yaw_rate, ..Default::default() },
+            Request::Stand => VelocityCommand { stand: 1, ..Default::default() },
+        };
+        let payload = serde_json::to_vec(&command)?;
+        self.session.put(key(&self.run, COMMAND_TOPIC), payload).wait().map_err(|e| anyhow!("send to {}: {e}", self.endpoint))
+    }
+}
+
+fn next_sample(subscriber: &Subscriber<FifoChannelHandler<Sample>>, timeout: Duration) -> Option<Sample> {
+    subscriber.recv_timeout(timeout).ok().flatten()
+}
+
+/// `quadvtc remote echo`: `count` samples of `topic` (or until the stack ends), one JSON line each.
+pub fn echo(endpoint: &str, run: Option<&str>, topic: &str, count: Option<u64>) -> Result<()> {
+    if !TOPICS.contains(&topic) {
+        bail!("topic '{topic}' is not one of {}", TOPICS.join(", "));
+    }
+    let remote = Remote::connect(endpoint, run)?;
+    let subscriber = remote.subscribe(topic)?;
+    let mut out = std::io::stdout().lock();
+    let mut printed = 0u64;
+    while count.is_none_or(|n| printed < n) {
+        let Some(sample) = next_sample(&subscriber, Duration::from_secs(5)) else {
+            if printed == 0 {
+                bail!("no {topic} sample from run {} within 5 s", remote.run);
+            }
+            break; // the stack ended
+        };
+        out.write_all(&sample.payload().to_bytes())?;
+        out.write_all(b"\n")?;
+        printed += 1;
+    }
+    out.flush()?;
+    eprintln!("quadvtc remote: {printed} {topic} sample(s) of run {} from {endpoint}", remote.run);
+    Ok(())
+}
+
+/// `quadvtc remote send`: `request` to the stack, once or every `1/rate_hz` s for `for_s` s.
+pub fn send(endpoint: &str, run: Option<&str>, request: Request, for_s: f64, rate_hz: f64) -> Result<()> {
+    if !(for_s.is_finite() && for_s >= 0.0) {
+        bail!("--for-s {for_s}: must be 0 (send once) or more seconds");
+    }
+    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1000.0) {
+        bail!("--rate-hz {rate_hz}: outside the allowed range (0, 1000]");
+    }
+    let remote = Remote::connect(endpoint, run)?;
+    let (start, period) = (Instant::now(), Duration::from_secs_f64(1.0 / rate_hz));
+    let mut sent = 0u64;
+    loop {
+        remote.send(request)?;
+        sent += 1;
+        if start.elapsed().as_secs_f64() + period.as_secs_f64() > for_s {
+            break;
+        }
+        std::thread::sleep(period);
+    }
+    // Let zenoh's threads put the last one on the wire before the session closes.
+    std::thread::sleep(Duration::from_millis(100));
+    eprintln!("quadvtc remote: {sent} command(s) to run {} through {endpoint} over {:.1} s", remote.run, start.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// A teleop's link to a stack through its bridge.
+pub struct RemoteLink {
+    remote: Remote,
+    estimates: Subscriber<FifoChannelHandler<Sample>>,
+    setpoints: Subscriber<FifoChannelHandler<Sample>>,
+    last_sample: Option<Instant>,
+}
+
+impl RemoteLink {
+    pub fn connect(endpoint: &str, run: Option<&str>) -> Result<Self> {
+        let remote = Remote::connect(endpoint, run)?;
+        let (estimates, setpoints) = (remote.subscribe("estimate")?, remote.subscribe("setpoint")?);
+        Ok(RemoteLink { remote, estimates, setpoints, last_sample: None })
+    }
+
+    fn newest<T: serde::de::DeserializeOwned>(subscriber: &Subscriber<FifoChannelHandler<Sample>>) -> Option<T> {
+        let mut newest = None;
+        while let Ok(Some(sample)) = subscriber.try_recv() {
+            newest = decode(&sample.payload().to_bytes()).ok().or(newest);
+        }
+        newest
+    }
+}
+
+impl TeleopLink for RemoteLink {
+    fn run_id(&self) -> &str {
+        self.remote.run()
+    }
+
+    fn send(&mut self, request: Request) -> Result<()> {
+        self.remote.send(request)
+    }
+
+    fn poll(&mut self) -> Result<(Option<Estimate>, Option<Setpoint>)> {
+        let (e, p) = (Self::newest::<Estimate>(&self.estimates), Self::newest::<Setpoint>(&self.setpoints));
+        if e.is_some() {
+            self.last_sample = Some(Instant::now());
+        }
+        Ok((e, p))
+    }
+
+    fn stack_gone(&self) -> bool {
+        self.last_sample.is_some_and(|t| t.elapsed() > Duration::from_secs(5))
+    }
+}

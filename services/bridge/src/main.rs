@@ -1,0 +1,139 @@
+//! quadvtc-bridge: the stack on the network, through zenoh. Estimate, Setpoint and Truth go out
+//! decimated to `--rate-hz` (Telemetry as it comes, 10 Hz per service) under
+//! `quadvtc/<run id>/<topic>`; velocity commands come in on `quadvtc/<run id>/velocity_command`
+//! and go to the planner on iceoryx2 like a local teleop's.
+//!
+//! It is never on the control path: it reads its topics on a timer without being woken, and
+//! hands the network side (another thread, zenoh's own threads behind it) a bounded queue that
+//! drops, counted, rather than waits. Not critical: killed, the control loop runs on.
+
+use anyhow::{bail, Result};
+use quadvtc_bridge::{decode, key, open_session, COMMAND_TOPIC, TOPICS};
+use quadvtc_ipc::service::{self, memory, Service};
+use quadvtc_ipc::{new_waitset, physics_running, Handled, Inbox, Outbox};
+use quadvtc_shared::messages::{Estimate, Setpoint, Telemetry, Truth, VelocityCommand};
+use quadvtc_shared::options::Role;
+use quadvtc_shared::stats::BridgeStats;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+use zenoh::Wait;
+
+/// How often the bridge reads its topics.
+const POLL_PERIOD: std::time::Duration = std::time::Duration::from_millis(1);
+/// Samples waiting for the network side, at most (about 1 s at the default rate).
+const QUEUE: usize = 256;
+
+/// The bridge's own arguments.
+#[derive(Debug, Clone, clap::Args)]
+struct BridgeArgs {
+    /// A zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (more than once for several)
+    #[arg(long, value_name = "ENDPOINT")]
+    listen: Vec<String>,
+    /// A zenoh endpoint to connect to (a router, or another host's bridge)
+    #[arg(long, value_name = "ENDPOINT")]
+    connect: Vec<String>,
+    /// Samples a second put on the network of each 1-kHz topic (Estimate, Setpoint, Truth)
+    #[arg(long, default_value_t = 50.0)]
+    rate_hz: f64,
+}
+
+fn main() {
+    service::run_with(Role::Bridge, "quadvtc's network bridge over zenoh (started by `quadvtc run --bridge ENDPOINT`)", run);
+}
+
+fn run(s: Service, a: BridgeArgs) -> Result<()> {
+    if !(a.rate_hz.is_finite() && a.rate_hz > 0.0 && a.rate_hz <= s.config.control_rate) {
+        bail!("--rate-hz {}: outside the allowed range (0, {}] (the control rate)", a.rate_hz, s.config.control_rate);
+    }
+    if a.listen.is_empty() && a.connect.is_empty() {
+        bail!("no endpoint: give --listen tcp/HOST:PORT (or --connect)");
+    }
+    let session = open_session(&a.listen, &a.connect)?;
+    let run_id = s.args.run_id.clone();
+    tracing::info!("zenoh session up: listening on {:?}, connecting to {:?}; keys quadvtc/{run_id}/{{{}}}, commands on quadvtc/{run_id}/{COMMAND_TOPIC}", a.listen, a.connect, TOPICS.join(","));
+
+    // The network side: puts from a bounded queue, on a thread of its own.
+    let (queue, from_queue) = std::sync::mpsc::sync_channel::<(usize, Vec<u8>)>(QUEUE);
+    let put_errors = Arc::new(AtomicU64::new(0));
+    let putter = {
+        let (session, errors) = (session.clone(), put_errors.clone());
+        let keys: Vec<String> = TOPICS.iter().map(|t| key(&run_id, t)).collect();
+        std::thread::Builder::new().name("zenoh-put".into()).spawn(move || {
+            for (topic, bytes) in from_queue {
+                if session.put(&keys[topic], bytes).wait().is_err() {
+                    errors.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        })?
+    };
+    let commands_in = session.declare_subscriber(key(&run_id, COMMAND_TOPIC)).wait().map_err(|e| anyhow::anyhow!("cannot subscribe to velocity commands: {e}"))?;
+    let mut command_out = Outbox::<VelocityCommand>::open(&s.node)?;
+
+    let estimate_in = Inbox::<Estimate>::open_polled(&s.node)?;
+    let setpoint_in = Inbox::<Setpoint>::open_polled(&s.node)?;
+    let telemetry_in = Inbox::<Telemetry>::open_polled(&s.node)?;
+    let truth_in = Inbox::<Truth>::open_polled(&s.node)?;
+    let waitset = new_waitset()?;
+    let every = ((s.config.control_rate / a.rate_hz).round() as u64).max(1);
+
+    let (mut estimates, mut setpoints, mut telemetry, mut truths) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut published = [0u64; 4];
+    let (mut dropped, mut relayed, mut refused) = (0u64, 0u64, 0u64);
+    let mut offer = |topic: usize, bytes: serde_json::Result<Vec<u8>>| {
+        let Ok(bytes) = bytes else { return };
+        match queue.try_send((topic, bytes)) {
+            Ok(()) => published[topic] += 1,
+            Err(_) => dropped += 1,
+        }
+    };
+    let ended = s.serve(&waitset, || truth_in.publishers() > 0 || physics_running(&run_id), || {
+        estimate_in.receive_all(&mut estimates)?;
+        setpoint_in.receive_all(&mut setpoints)?;
+        telemetry_in.receive_all(&mut telemetry)?;
+        truth_in.receive_all(&mut truths)?;
+        let got = !truths.is_empty();
+        for e in estimates.drain(..).filter(|e| e.header.tick % every == 0) {
+            offer(0, serde_json::to_vec(&e));
+        }
+        for p in setpoints.drain(..).filter(|p| p.header.tick % every == 0) {
+            offer(1, serde_json::to_vec(&p));
+        }
+        for t in telemetry.drain(..) {
+            offer(2, serde_json::to_vec(&t));
+        }
+        for t in truths.drain(..).filter(|t| t.header.tick % every == 0) {
+            offer(3, serde_json::to_vec(&t));
+        }
+        while let Ok(Some(sample)) = commands_in.try_recv() {
+            match decode::<VelocityCommand>(&sample.payload().to_bytes()) {
+                Ok(c) => {
+                    command_out.send(c, 0, 0.0)?;
+                    relayed += 1;
+                }
+                Err(e) => {
+                    refused += 1;
+                    if refused <= 3 {
+                        tracing::warn!("a velocity command from the network, refused: {e}");
+                    }
+                }
+            }
+        }
+        Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + POLL_PERIOD) })
+    })?;
+    drop(offer);
+    drop(queue);
+    let _ = putter.join();
+    let _ = session.close().wait();
+    s.write_stats(&BridgeStats {
+        ended: format!("{ended:?}"),
+        listen: a.listen,
+        connect: a.connect,
+        rate_hz: a.rate_hz,
+        published: TOPICS.iter().zip(published).map(|(t, n)| (t.to_string(), n)).collect(),
+        dropped_queue_full: dropped,
+        put_errors: put_errors.load(Ordering::Relaxed),
+        commands_relayed: relayed,
+        commands_refused: refused,
+        memory: memory(),
+    })
+}
