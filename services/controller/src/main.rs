@@ -21,7 +21,7 @@ fn run(mut s: Service) -> Result<()> {
 
     let mut command_out = Outbox::<Command>::open(&s.node)?;
     let mut telemetry = TelemetryReporter::open(&s.node, "controller", 100)?;
-    s.wait_for("physics to subscribe to Command", || command_out.subscribers() >= 1)?;
+    s.wait_for("physics to subscribe to Command", || command_out.subscribed_by(&s.args.run_id, "physics"))?;
     let setpoint_in = Inbox::<Setpoint>::open(&s.node)?;
     // Sensors are read when a set-point wakes the controller, or by the node's deadline: a
     // wake-up on Sensors too would come before the estimator's and cost each tick a switch.

@@ -22,7 +22,7 @@ fn run(mut s: Service) -> Result<()> {
 
     let mut estimate_out = Outbox::<Estimate>::open(&s.node)?;
     let mut telemetry = TelemetryReporter::open(&s.node, "estimator", 100)?;
-    s.wait_for("the planner to subscribe to Estimate", || estimate_out.subscribers() >= 1)?;
+    s.wait_for("the planner to subscribe to Estimate", || estimate_out.subscribed_by(&s.args.run_id, "planner"))?;
     let sensors_in = Inbox::<Sensors>::open(&s.node)?;
     let waitset = new_waitset()?;
     let _guards = waitset_on(&waitset, &[sensors_in.listener()])?;

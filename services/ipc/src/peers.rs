@@ -58,6 +58,19 @@ pub fn alive_node_names(run_id: &str) -> Result<Vec<String>> {
     Ok(names)
 }
 
+/// The ids of the run's live nodes named `name`.
+pub fn node_ids_named(run_id: &str, name: &str) -> Result<Vec<iceoryx2::identifiers::UniqueNodeId>> {
+    let mut ids = Vec::new();
+    for_each_node(run_id, |state| {
+        if let NodeState::Alive(view) = state {
+            if view.details().as_ref().is_some_and(|d| d.name().as_str() == name) {
+                ids.push(*view.id());
+            }
+        }
+    })?;
+    Ok(ids)
+}
+
 /// Whether physics — the clock of the run — is still running: the run is over when it is not.
 /// (A service whose direct upstream vanished may only be seeing that peer being restarted.)
 pub fn physics_running(run_id: &str) -> bool {

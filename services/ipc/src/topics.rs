@@ -89,6 +89,19 @@ impl<T: Stamped> Outbox<T> {
     pub fn subscribers(&self) -> usize {
         self.pubsub.dynamic_config().number_of_subscribers()
     }
+
+    /// Whether the run's node named `node` (e.g. `planner`) has subscribed to this topic. A
+    /// count of subscribers is not enough to start on: the viewer, the bridge or a tool may have
+    /// subscribed first, and a first sample sent before the consumer it is for subscribes is lost.
+    pub fn subscribed_by(&self, run_id: &str, node: &str) -> bool {
+        let Ok(ids) = crate::peers::node_ids_named(run_id, node) else { return false };
+        let mut found = false;
+        self.pubsub.dynamic_config().list_subscribers(|details| {
+            found |= ids.contains(&details.node_id);
+            if found { CallbackProgression::Stop } else { CallbackProgression::Continue }
+        });
+        found
+    }
 }
 
 /// The receiving end of a topic: subscriber plus the listener a WaitSet waits on; counts what

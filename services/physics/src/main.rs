@@ -39,7 +39,7 @@ fn run(mut s: Service) -> Result<()> {
     };
     // The estimator and the controller subscribe to Sensors last, after their own downstream
     // peers are connected: two Sensors subscribers mean the whole loop is listening.
-    s.wait_for("the estimator and the controller to subscribe to Sensors", || ports.sensors_out.subscribers() >= 2)?;
+    s.wait_for("the estimator and the controller to subscribe to Sensors", || ["estimator", "controller"].iter().all(|n| ports.sensors_out.subscribed_by(&s.args.run_id, n)))?;
     // The viewer and the bridge are not part of the loop: if one dies (or hangs) before
     // subscribing, run without it.
     let viewers = s.args.expect_viewers;

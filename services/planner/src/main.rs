@@ -20,7 +20,7 @@ fn run(mut s: Service) -> Result<()> {
 
     let mut setpoint_out = Outbox::<Setpoint>::open(&s.node)?;
     let mut telemetry = TelemetryReporter::open(&s.node, "planner", 100)?;
-    s.wait_for("the controller to subscribe to Setpoint", || setpoint_out.subscribers() >= 1)?;
+    s.wait_for("the controller to subscribe to Setpoint", || setpoint_out.subscribed_by(&s.args.run_id, "controller"))?;
     let command_in = Inbox::<Command>::open(&s.node)?;
     // Read with every estimate: a velocity command takes effect at the next tick, and nothing
     // is woken for it.
