@@ -10,7 +10,10 @@
 //!   received) and the physics step alone;
 //! - `viewer`: the lockstep trot with the viewer saving a recording against without a viewer;
 //! - `realtime`: the 1 kHz real-time stack, Sensors → Command latency, deadline misses and
-//!   safe-mode episodes, with and without the viewer.
+//!   safe-mode episodes, with and without the viewer;
+//! - `bridge`: the real-time stack with the network bridge against without, and the loopback
+//!   round trip from a command sent through zenoh to the set-point that carries it, seen back
+//!   through the bridge.
 //!
 //! Each case runs `repeats` times, interleaved with the case it is compared with; a row gives
 //! min / median / max over the repeats and the spread ((max − min) / median). `bench.json` holds
@@ -110,7 +113,11 @@ fn physics_stats(dir: &Path) -> Result<PhysicsStats> {
 }
 
 fn realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
-    let request = RunRequest { clock: Some(Clock::Realtime), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..base.clone() };
+    bridged_realtime_run(base, out, viewer, duration, None, None)
+}
+
+fn bridged_realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64, bridge: Option<String>, bridge_rate_hz: Option<f64>) -> Result<PhysicsStats> {
+    let request = RunRequest { clock: Some(Clock::Realtime), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), bridge, bridge_rate_hz, ..base.clone() };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("real-time run failed: {}", result.failures.join("; "));
@@ -154,8 +161,8 @@ fn chain_parts(runs: &[PhysicsStats]) -> (String, serde_json::Value) {
 pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let which = plan.which.as_str();
-    if !["ipc", "single", "viewer", "realtime", "all"].contains(&which) {
-        bail!("unknown benchmark '{which}'; expected ipc, single, viewer, realtime or all");
+    if !["ipc", "single", "viewer", "realtime", "bridge", "all"].contains(&which) {
+        bail!("unknown benchmark '{which}'; expected ipc, single, viewer, realtime, bridge or all");
     }
     let all = which == "all";
     let repeats = plan.repeats.max(1);
@@ -279,6 +286,34 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
             raw.insert(format!("realtime_viewer_{viewer}"), serde_json::to_value(&runs)?);
         }
     }
+    if which == "bridge" || all {
+        let (mut with, mut without) = (Vec::new(), Vec::new());
+        for r in 0..repeats {
+            without.push(realtime_run(base, &out.join(format!("bridge-none-{r}")), ViewerMode::None, plan.realtime_duration)?);
+            with.push(bridged_realtime_run(base, &out.join(format!("bridge-on-{r}")), ViewerMode::None, plan.realtime_duration, Some(loopback_endpoint()?), None)?);
+        }
+        let f = |runs: &[PhysicsStats], g: &dyn Fn(&PhysicsStats) -> f64| Spread::of(&runs.iter().map(g).collect::<Vec<_>>());
+        for (name, runs) in [("no bridge", &without), ("the bridge at 50 Hz", &with)] {
+            let (p50, p99, misses) = (f(runs, &|s| s.latency_us.p50), f(runs, &|s| s.latency_us.p99), f(runs, &|s| 100.0 * s.missed_ticks as f64 / s.ticks.max(1) as f64));
+            row(
+                format!("real time {} s, viewer none, {name}: Sensors -> Command", plan.realtime_duration),
+                &layout,
+                format!("p50 {}, p99 {}; misses {}", p50.text(0, "µs"), p99.text(0, "µs"), misses.text(3, "%")),
+                serde_json::json!({ "p50_us": p50, "p99_us": p99, "missed_pct": misses }),
+            );
+        }
+        let ratio = f(&with, &|s| s.latency_us.p99).median / f(&without, &|s| s.latency_us.p99).median;
+        row("bridge / no bridge, p99 medians (target <= 1.05)".into(), &layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
+        let trips = round_trips(base, &out.join("bridge-round-trip"), (plan.realtime_duration / 3.0).max(10.0))?;
+        let (p50, p99, max) = (quadvtc_shared::metrics::percentile(&trips, 0.5), quadvtc_shared::metrics::percentile(&trips, 0.99), trips.last().copied().unwrap_or(f64::NAN));
+        row(
+            format!("remote command -> the set-point carrying it, back through the bridge ({} trips, bridge at 1 kHz)", trips.len()),
+            &format!("{layout}; the remote end in the launcher"),
+            format!("p50 {p50:.2} ms, p99 {p99:.2} ms, max {max:.2} ms"),
+            serde_json::json!({ "p50_ms": p50, "p99_ms": p99, "max_ms": max, "trips_ms": trips }),
+        );
+        raw.insert("bridge".into(), serde_json::json!({ "with": with, "without": without }));
+    }
 
     let m = machine();
     println!("quadvtc bench: {} CPUs ({}), {}; {repeats} repeat(s) per case, min / median / max", m.nproc, m.cpu_model, m.kernel);
@@ -291,4 +326,56 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
     println!("wrote {}", path.display());
     Ok(())
+}
+
+/// A free TCP port on loopback, as a zenoh endpoint.
+fn loopback_endpoint() -> Result<String> {
+    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+    Ok(format!("tcp/127.0.0.1:{port}"))
+}
+
+/// A real-time run with the bridge at 1 kHz while this process, as the remote end, sends a
+/// command every 200 ms (each with its own small yaw rate) and times how long until a set-point
+/// carrying it comes back through the bridge; sorted, ms.
+fn round_trips(base: &RunRequest, out: &Path, duration: f64) -> Result<Vec<f64>> {
+    use quadvtc_shared::command::{BodyVelocity, Request};
+    let endpoint = loopback_endpoint()?;
+    let measure = {
+        let endpoint = endpoint.clone();
+        std::thread::spawn(move || -> Result<Vec<f64>> {
+            let remote = crate::remote::Remote::connect(&endpoint, None)?;
+            let setpoints = remote.subscribe("setpoint")?;
+            let mut trips = Vec::new();
+            for k in 1..10_000u32 {
+                // What came before this command is not its answer.
+                while let Ok(Some(_)) = setpoints.try_recv() {}
+                let yaw_rate = 1e-3 * f64::from(k % 50 + 1) * if k % 2 == 0 { 1.0 } else { -1.0 };
+                let sent = std::time::Instant::now();
+                remote.send(Request::Walk(BodyVelocity { vx: 0.0, vy: 0.0, yaw_rate }))?;
+                let mut heard = false;
+                while sent.elapsed() < std::time::Duration::from_secs(1) {
+                    let Ok(Some(sample)) = setpoints.recv_timeout(std::time::Duration::from_millis(100)) else { continue };
+                    heard = true;
+                    let p: quadvtc_shared::messages::Setpoint = quadvtc_bridge::decode(&sample.payload().to_bytes())?;
+                    if p.command_target[2] == yaw_rate {
+                        trips.push(sent.elapsed().as_secs_f64() * 1e3);
+                        break;
+                    }
+                }
+                if !heard {
+                    return Ok(trips); // the stack ended
+                }
+                std::thread::sleep(std::time::Duration::from_millis(200));
+            }
+            Ok(trips)
+        })
+    };
+    let stats = bridged_realtime_run(base, out, ViewerMode::None, duration, Some(endpoint), Some(1000.0));
+    let mut trips = measure.join().map_err(|_| anyhow::anyhow!("the round-trip thread panicked"))??;
+    stats?;
+    if trips.is_empty() {
+        bail!("no command came back through the bridge");
+    }
+    trips.sort_by(f64::total_cmp);
+    Ok(trips)
 }

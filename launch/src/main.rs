@@ -200,7 +200,7 @@ enum Command {
     /// ran on; comparisons are ratios within the run. Prints a table and writes DIR/bench.json
     /// (with the machine: CPUs, model, kernel).
     Bench {
-        /// Which: ipc, single, viewer, realtime or all
+        /// Which: ipc, single, viewer, realtime, bridge or all
         #[arg(long, default_value = "all")]
         only: String,
         /// Simulated seconds of each real-time run

@@ -41,7 +41,7 @@ impl Remote {
         &self.run
     }
 
-    fn subscribe(&self, topic: &str) -> Result<Subscriber<FifoChannelHandler<Sample>>> {
+    pub fn subscribe(&self, topic: &str) -> Result<Subscriber<FifoChannelHandler<Sample>>> {
         self.session.declare_subscriber(key(&self.run, topic)).wait().map_err(|e| anyhow!("subscribe to {topic}: {e}"))
     }
 

@@ -39,12 +39,14 @@ pub struct RunRequest {
     /// `--bridge ENDPOINT`: add the network bridge, listening there (replacing the launch
     /// file's bridge, if it has one).
     pub bridge: Option<String>,
+    /// The bridge's `--rate-hz` [default: its own, 50].
+    pub bridge_rate_hz: Option<f64>,
 }
 
 impl RunRequest {
     /// A request for `launch` with everything else from the launch file.
     pub fn new(launch: &Path) -> Self {
-        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None }
+        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None, bridge_rate_hz: None }
     }
 }
 
@@ -250,7 +252,11 @@ pub fn run_once(
     if let Some(endpoint) = &request.bridge {
         quadvtc_bridge::check_endpoint(endpoint).map_err(|e| anyhow!("--bridge: {e}"))?;
         specs.retain(|p| p.name != Role::Bridge);
-        specs.push(ProcessSpec::bridge(endpoint, &launch));
+        let mut spec = ProcessSpec::bridge(endpoint, &launch);
+        if let Some(rate) = request.bridge_rate_hz {
+            spec.args.extend(["--rate-hz".to_string(), rate.to_string()]);
+        }
+        specs.push(spec);
     }
     // Physics waits for the Truth subscriptions of the processes beside the control loop (the
     // viewer, the bridge) before tick 0: a subscriber joining later makes the chain's publishers

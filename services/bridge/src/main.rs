@@ -18,8 +18,12 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use zenoh::Wait;
 
-/// How often the bridge reads its topics.
-const POLL_PERIOD: std::time::Duration = std::time::Duration::from_millis(1);
+/// How often the bridge reads its topics: twice per sample it puts out, from 0.5 to 10 ms (its
+/// polled subscriptions hold 128 samples). Each wake-up on the other core costs the control
+/// chain's: at a 1-ms poll the real-time p99 rose 10 % (docs/benchmarks.md).
+fn poll_period(rate_hz: f64) -> std::time::Duration {
+    std::time::Duration::from_secs_f64((0.5 / rate_hz).clamp(0.5e-3, 10e-3))
+}
 /// Samples waiting for the network side, at most (about 1 s at the default rate).
 const QUEUE: usize = 256;
 
@@ -75,6 +79,7 @@ fn run(s: Service, a: BridgeArgs) -> Result<()> {
     let truth_in = Inbox::<Truth>::open_polled(&s.node)?;
     let waitset = new_waitset()?;
     let every = ((s.config.control_rate / a.rate_hz).round() as u64).max(1);
+    let poll = poll_period(a.rate_hz);
 
     let (mut estimates, mut setpoints, mut telemetry, mut truths) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut published = [0u64; 4];
@@ -118,7 +123,7 @@ fn run(s: Service, a: BridgeArgs) -> Result<()> {
                 }
             }
         }
-        Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + POLL_PERIOD) })
+        Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + poll) })
     })?;
     drop(offer);
     drop(queue);
