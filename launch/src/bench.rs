@@ -304,7 +304,7 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         }
         let ratio = f(&with, &|s| s.latency_us.p99).median / f(&without, &|s| s.latency_us.p99).median;
         row("bridge / no bridge, p99 medians (target <= 1.05)".into(), &layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
-        let trips = round_trips(base, &out.join("bridge-round-trip"), (plan.realtime_duration / 3.0).max(10.0))?;
+        let trips = round_trips(base, &out.join("bridge-round-trip"), (plan.realtime_duration / 3.0).max(3.0))?;
         let (p50, p99, max) = (quadvtc_shared::metrics::percentile(&trips, 0.5), quadvtc_shared::metrics::percentile(&trips, 0.99), trips.last().copied().unwrap_or(f64::NAN));
         row(
             format!("remote command -> the set-point carrying it, back through the bridge ({} trips, bridge at 1 kHz)", trips.len()),
