@@ -84,28 +84,13 @@ pub fn echo(endpoint: &str, run: Option<&str>, topic: &str, count: Option<u64>) 
     Ok(())
 }
 
-/// `quadvtc remote send`: `request` to the stack, once or every `1/rate_hz` s for `for_s` s.
+/// `quadvtc remote send`: [`crate::steer::hold`] `request` on the stack through its bridge.
 pub fn send(endpoint: &str, run: Option<&str>, request: Request, for_s: f64, rate_hz: f64) -> Result<()> {
-    if !(for_s.is_finite() && for_s >= 0.0) {
-        bail!("--for-s {for_s}: must be 0 (send once) or more seconds");
-    }
-    if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1000.0) {
-        bail!("--rate-hz {rate_hz}: outside the allowed range (0, 1000]");
-    }
     let remote = Remote::connect(endpoint, run)?;
-    let (start, period) = (Instant::now(), Duration::from_secs_f64(1.0 / rate_hz));
-    let mut sent = 0u64;
-    loop {
-        remote.send(request)?;
-        sent += 1;
-        if start.elapsed().as_secs_f64() + period.as_secs_f64() > for_s {
-            break;
-        }
-        std::thread::sleep(period);
-    }
+    let (sent, took) = crate::steer::hold(request, for_s, rate_hz, |r| remote.send(r))?;
     // Let zenoh's threads put the last one on the wire before the session closes.
     std::thread::sleep(Duration::from_millis(100));
-    eprintln!("quadvtc remote: {sent} command(s) to run {} through {endpoint} over {:.1} s", remote.run, start.elapsed().as_secs_f64());
+    eprintln!("quadvtc remote: {sent} command(s) to run {} through {endpoint} over {took:.1} s", remote.run);
     Ok(())
 }
 

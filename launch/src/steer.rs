@@ -48,32 +48,38 @@ impl CommandSender {
     }
 }
 
-/// `quadvtc send`: `request` to the run, once, or every `1/rate_hz` s for `for_s` s (the
-/// planner's timeout then stands the robot, unless another command comes).
-pub fn send(run: Option<&str>, request: Request, for_s: f64, rate_hz: f64) -> Result<()> {
+/// Send `request` with `send` once, or every `1/rate_hz` s for `for_s` s (the planner's
+/// timeout then stands the robot, unless another command comes); the number sent and the time
+/// taken, s.
+pub fn hold(request: Request, for_s: f64, rate_hz: f64, mut send: impl FnMut(Request) -> Result<()>) -> Result<(u64, f64)> {
     if !(for_s.is_finite() && for_s >= 0.0) {
         bail!("--for-s {for_s}: must be 0 (send once) or more seconds");
     }
     if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 1000.0) {
         bail!("--rate-hz {rate_hz}: outside the allowed range (0, 1000]");
     }
-    let run_id = find_run(run)?;
-    let mut sender = CommandSender::join(&run_id, "send")?;
-    // Give the planner's subscriber a moment to see this new publisher: a sample sent before the
-    // connection is made is not delivered (history 0).
-    std::thread::sleep(Duration::from_millis(100));
-    let start = Instant::now();
-    let period = Duration::from_secs_f64(1.0 / rate_hz);
+    let (start, period) = (Instant::now(), Duration::from_secs_f64(1.0 / rate_hz));
     let mut sent = 0u64;
     loop {
-        sender.send(request)?;
+        send(request)?;
         sent += 1;
         if start.elapsed().as_secs_f64() + period.as_secs_f64() > for_s {
             break;
         }
         std::thread::sleep(period);
     }
-    eprintln!("quadvtc send: {sent} command(s) to run {run_id} over {:.1} s", start.elapsed().as_secs_f64());
+    Ok((sent, start.elapsed().as_secs_f64()))
+}
+
+/// `quadvtc send`: [`hold`] `request` on this host's running stack.
+pub fn send(run: Option<&str>, request: Request, for_s: f64, rate_hz: f64) -> Result<()> {
+    let run_id = find_run(run)?;
+    let mut sender = CommandSender::join(&run_id, "send")?;
+    // Give the planner's subscriber a moment to see this new publisher: a sample sent before the
+    // connection is made is not delivered (history 0).
+    std::thread::sleep(Duration::from_millis(100));
+    let (sent, took) = hold(request, for_s, rate_hz, |r| sender.send(r))?;
+    eprintln!("quadvtc send: {sent} command(s) to run {run_id} over {took:.1} s");
     Ok(())
 }
 

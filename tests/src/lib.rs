@@ -109,6 +109,34 @@ pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathB
     path
 }
 
+/// `quadvtc run --clock realtime --viewer none --duration DURATION --out DIR` with `extra`
+/// options, started in the background; returns once it runs (physics has written truth) and at
+/// least `settle` has passed since the start. Its stderr is piped.
+pub fn spawn_realtime_stack(dir: &Path, duration_s: &str, extra: &[&str], settle: std::time::Duration) -> std::process::Child {
+    let child = Command::new(bin("quadvtc"))
+        .args(["run", "--clock", "realtime", "--duration", duration_s, "--viewer", "none", "--out", dir.to_str().unwrap()])
+        .args(extra)
+        .current_dir(repo_root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("quadvtc run starts");
+    let start = std::time::Instant::now();
+    while !std::fs::metadata(dir.join("truth.csv")).is_ok_and(|m| m.len() > 0) || start.elapsed() < settle {
+        assert!(start.elapsed() < std::time::Duration::from_secs(30), "the stack did not start");
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    child
+}
+
+/// Wait for a stack started by [`spawn_realtime_stack`]: whether it succeeded, and what it said.
+pub fn wait_for_stack(mut child: std::process::Child) -> (bool, String) {
+    let status = child.wait().expect("the launcher ends");
+    let mut said = String::new();
+    std::io::Read::read_to_string(child.stderr.as_mut().expect("piped stderr"), &mut said).expect("its stderr reads");
+    (status.success(), said)
+}
+
 /// The pid of a running process whose command line contains both `binary` and `marker`.
 pub fn pid_of(binary: &str, marker: &str) -> Option<i32> {
     std::fs::read_dir("/proc").ok()?.flatten().find_map(|entry| {

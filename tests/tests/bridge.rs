@@ -2,8 +2,7 @@
 //! only through zenoh (`quadvtc run --bridge`, `quadvtc remote --connect`), reads its estimate and
 //! steers it; the bridge killed, the control loop runs on.
 
-use quadvtc_tests::{bin, pid_of, quadvtc, run_json, temp_dir};
-use std::process::{Command, Stdio};
+use quadvtc_tests::{pid_of, quadvtc, run_json, temp_dir};
 use std::time::{Duration, Instant};
 
 fn free_port() -> u16 {
@@ -15,18 +14,8 @@ fn a_second_process_reads_and_steers_the_stack_through_the_bridge_and_the_stack_
     let _slot = quadvtc_tests::realtime_slot();
     let dir = temp_dir("bridge");
     let endpoint = format!("tcp/127.0.0.1:{}", free_port());
-    let mut stack = Command::new(bin("quadvtc"))
-        .args(["run", "--clock", "realtime", "--duration", "14", "--viewer", "none", "--bridge", &endpoint, "--out", dir.to_str().unwrap()])
-        .current_dir(quadvtc_tests::repo_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("quadvtc run starts");
+    let stack = quadvtc_tests::spawn_realtime_stack(&dir, "14", &["--bridge", &endpoint], Duration::ZERO);
     let start = Instant::now();
-    while !std::fs::metadata(dir.join("truth.csv")).is_ok_and(|m| m.len() > 0) {
-        assert!(start.elapsed() < Duration::from_secs(30), "the stack did not start");
-        std::thread::sleep(Duration::from_millis(50));
-    }
 
     // 200 estimates at the bridge's 50 Hz, one JSON object a line, ticks 20 apart.
     let echo = quadvtc(&["remote", "--connect", &endpoint, "echo", "estimate", "--count", "200"]);
@@ -47,10 +36,8 @@ fn a_second_process_reads_and_steers_the_stack_through_the_bridge_and_the_stack_
     let bridge = pid_of("quadvtc-bridge", dir.to_str().unwrap()).expect("the bridge runs as its own process");
     let killed_at = start.elapsed();
     unsafe { kill(bridge, 9) };
-    let status = stack.wait().unwrap();
-    let mut said = String::new();
-    std::io::Read::read_to_string(stack.stderr.as_mut().unwrap(), &mut said).unwrap();
-    assert!(status.success(), "losing the bridge must not fail the run: {said}");
+    let (succeeded, said) = quadvtc_tests::wait_for_stack(stack);
+    assert!(succeeded, "losing the bridge must not fail the run: {said}");
     assert!(killed_at < Duration::from_secs(13), "the bridge was killed before the run's end ({killed_at:?})");
 
     let s = run_json(&dir, "summary.json", &said);

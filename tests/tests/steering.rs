@@ -2,10 +2,9 @@
 //! command from `quadvtc send` into a real-time stack and its timeout, and bad scripts.
 
 use quadvtc_shared::logs::{read_truth, TruthRecord};
-use quadvtc_tests::{bin, quadvtc, repo_file, run_json, temp_dir};
+use quadvtc_tests::{quadvtc, repo_file, run_json, temp_dir};
 use std::path::Path;
-use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 fn truth(dir: &Path) -> Vec<TruthRecord> {
     read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"))
@@ -76,26 +75,12 @@ fn the_scripted_turn_turns_the_robot_90_degrees_and_stops_it() {
 fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
     let _slot = quadvtc_tests::realtime_slot();
     let dir = temp_dir("live-command");
-    let mut stack = Command::new(bin("quadvtc"))
-        .args(["run", "--clock", "realtime", "--duration", "9", "--viewer", "none", "--out", dir.to_str().unwrap()])
-        .current_dir(quadvtc_tests::repo_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("quadvtc run starts");
-    // The stack is running once physics writes its truth (and 2 s have passed); then turn in
-    // place for 2 s.
-    let start = Instant::now();
-    while !std::fs::metadata(dir.join("truth.csv")).is_ok_and(|m| m.len() > 0) || start.elapsed() < Duration::from_secs(2) {
-        assert!(start.elapsed() < Duration::from_secs(30), "the stack did not start");
-        std::thread::sleep(Duration::from_millis(50));
-    }
+    // Once the stack runs (and 2 s have passed), turn in place for 2 s.
+    let stack = quadvtc_tests::spawn_realtime_stack(&dir, "9", &[], Duration::from_secs(2));
     let sent = quadvtc(&["send", "--yaw-rate-dps", "20", "--for-s", "2"]);
     assert!(sent.status.success(), "{}", String::from_utf8_lossy(&sent.stderr));
-    let status = stack.wait().unwrap();
-    let mut said = String::new();
-    std::io::Read::read_to_string(stack.stderr.as_mut().unwrap(), &mut said).unwrap();
-    assert!(status.success(), "{said}");
+    let (succeeded, said) = quadvtc_tests::wait_for_stack(stack);
+    assert!(succeeded, "{said}");
     let s = run_json(&dir, "summary.json", &said);
     assert_eq!(s["fell"], false, "{s}");
     assert!(s["command"]["live"].as_u64().unwrap() >= 15, "about 20 commands sent at 10 Hz: {s}");
