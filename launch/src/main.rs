@@ -194,7 +194,7 @@ enum Command {
         robot: RobotChoice,
     },
     /// Benchmarks: IPC hops (same core, different cores), the lockstep trot in four processes and
-    /// in one, the whole tick, the physics step, the viewer's cost, the real-time stack.
+    /// in one, the whole tick, the physics step, the viewer's cost, the real-time stack, the network bridge's cost and round trip.
     ///
     /// Every case is repeated (--repeats) and shown as min / median / max with the placement it
     /// ran on; comparisons are ratios within the run. Prints a table and writes DIR/bench.json
