@@ -260,8 +260,7 @@ pub fn run_once(
     }
     // Physics waits for the Truth subscriptions of the processes beside the control loop (the
     // viewer, the bridge) before tick 0: a subscriber joining later makes the chain's publishers
-    // map its segments in the middle of the first ticks (a bridge joining at tick 0 delayed the
-    // first set-point past the watchdog).
+    // map its segments in the middle of the first ticks, which can put tick 0 past the watchdog.
     let viewers = specs.iter().filter(|p| is_viewer(p) || p.name == Role::Bridge).count();
     // What a killed launcher left behind goes first; then this run is claimed.
     for stale in sweep_stale_runs() {

@@ -171,24 +171,24 @@ impl Planner {
         let standing = self.standing_at.is_some();
         let walking = running && !standing;
         self.last_gait_time = running.then_some(gait_time);
-        let (_, _, yaw) = estimate.attitude.euler_angles();
+        let (roll, pitch, yaw) = estimate.attitude.euler_angles();
         let heading = self.heading.get_or_insert(yaw);
         if walking {
             *heading += follow.velocity.yaw_rate * dt;
             self.follower.stepped(&follow.velocity, dt);
         }
+        let heading = *heading;
         let entering_stand = standing && !self.was_standing;
         let leaving_stand = !standing && self.was_standing;
         self.was_standing = standing;
         let correction = match self.mode {
             ControllerKind::Olc => [0.0; 3],
             ControllerKind::Vtc => {
-                let (roll, pitch, yaw) = estimate.attitude.euler_angles();
-                let heading_error = |heading: f64| (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-                let mut error = [roll, pitch, heading_error(self.heading.unwrap_or(yaw))];
+                let heading_error = (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                let mut error = [roll, pitch, heading_error];
                 // Standing on command, on its integral alone: on four feet the leg-vector loop
                 // turns the body as a whole with the correction, and the proportional path (gain
-                // kp ≈ 6 through the joints' lag) kept the robot bouncing after a walk
+                // kp ≈ 6 through the joints' lag) keeps a robot that a walk left moving bouncing
                 // (docs/control.md). The proportional part is folded into the integral at the
                 // change, both ways, so that the correction does not jump.
                 if (entering_stand || leaving_stand) && self.gains.ki > 0.0 {

@@ -19,8 +19,8 @@ use std::sync::Arc;
 use zenoh::Wait;
 
 /// How often the bridge reads its topics: twice per sample it puts out, from 0.5 to 10 ms (its
-/// polled subscriptions hold 128 samples). Each wake-up on the other core costs the control
-/// chain's: at a 1-ms poll the real-time p99 rose 10 % (docs/benchmarks.md).
+/// polled subscriptions hold 128 samples). Each wake-up on the other core shows in the control
+/// chain's real-time p99 (docs/benchmarks.md).
 fn poll_period(rate_hz: f64) -> std::time::Duration {
     std::time::Duration::from_secs_f64((0.5 / rate_hz).clamp(0.5e-3, 10e-3))
 }
