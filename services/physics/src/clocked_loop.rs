@@ -101,7 +101,9 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
                 schedule_origin += behind;
                 slipped += behind;
                 stats.schedule_slips += 1;
-                if stats.schedule_slips <= 3 {
+                // Each one, up to 100 (a stall a few times a minute on a VM): the log tells a
+                // stall of the machine from one of the stack.
+                if stats.schedule_slips <= 100 {
                     tracing::warn!("tick {tick}: {:.1} ms behind schedule; the schedule moves (slip {})", behind.as_secs_f64() * 1e3, stats.schedule_slips);
                 }
             }
