@@ -46,10 +46,7 @@ impl Remote {
     }
 
     pub fn send(&self, request: Request) -> Result<()> {
-        let command = match request {
-            Request::Walk(v) => VelocityCommand { vx: v.vx, vy: v.vy, yaw_rate: v.yaw_rate, ..Default::default() },
-            Request::Stand => VelocityCommand { stand: 1, ..Default::default() },
-        };
+        let command = VelocityCommand::from_request(request);
         let payload = serde_json::to_vec(&command)?;
         self.session.put(key(&self.run, COMMAND_TOPIC), payload).wait().map_err(|e| anyhow!("send to {}: {e}", self.endpoint))
     }

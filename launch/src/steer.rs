@@ -36,10 +36,7 @@ impl CommandSender {
     }
 
     pub fn send(&mut self, request: Request) -> Result<()> {
-        let command = match request {
-            Request::Walk(v) => VelocityCommand { vx: v.vx, vy: v.vy, yaw_rate: v.yaw_rate, ..Default::default() },
-            Request::Stand => VelocityCommand { stand: 1, ..Default::default() },
-        };
+        let command = VelocityCommand::from_request(request);
         self.outbox.send(command, 0, 0.0)
     }
 

@@ -243,6 +243,14 @@ pub struct VelocityCommand {
 }
 
 impl VelocityCommand {
+    /// The sample that asks for `request` (header left for the sender to stamp).
+    pub fn from_request(request: crate::command::Request) -> Self {
+        match request {
+            crate::command::Request::Walk(v) => VelocityCommand { vx: v.vx, vy: v.vy, yaw_rate: v.yaw_rate, ..Default::default() },
+            crate::command::Request::Stand => VelocityCommand { stand: 1, ..Default::default() },
+        }
+    }
+
     pub fn request(&self) -> crate::command::Request {
         if self.stand != 0 {
             crate::command::Request::Stand

@@ -125,11 +125,6 @@ impl PlannerNode {
         *follower = CommandFollower::new(follower.settings(), *follower.limits(), script);
     }
 
-    /// What the legs allow a velocity command.
-    pub fn step_limits(&mut self) -> StepLimits {
-        *self.planner.follower().limits()
-    }
-
     /// A live velocity command (from the `quadvtc/velocity_command` topic): it takes effect at the
     /// next tick.
     pub fn velocity_command(&mut self, command: &VelocityCommand) {
