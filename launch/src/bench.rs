@@ -9,6 +9,7 @@
 //!   process (`quadvtc run --in-process`); with them the whole tick (Sensors sent → Command
 //!   received) and the physics step alone;
 //! - `viewer`: the lockstep trot with the viewer saving a recording against without a viewer;
+//! - `record`: the lockstep trot with the control path recorded (`RUN_DIR/record/`) against not;
 //! - `realtime`: the 1 kHz real-time stack, Sensors → Command latency, deadline misses and
 //!   safe-mode episodes, with and without the viewer;
 //! - `bridge`: the real-time stack with the network bridge against without, and the loopback
@@ -128,7 +129,7 @@ fn bridged_realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, durat
 /// What to measure and how much.
 #[derive(Debug, Clone)]
 pub struct BenchPlan {
-    /// ipc, single, viewer, realtime or all.
+    /// ipc, single, viewer, record, realtime, bridge or all.
     pub which: String,
     pub repeats: usize,
     /// Simulated seconds of each lockstep run.
@@ -161,8 +162,8 @@ fn chain_parts(runs: &[PhysicsStats]) -> (String, serde_json::Value) {
 pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let which = plan.which.as_str();
-    if !["ipc", "single", "viewer", "realtime", "bridge", "all"].contains(&which) {
-        bail!("unknown benchmark '{which}'; expected ipc, single, viewer, realtime, bridge or all");
+    if !["ipc", "single", "viewer", "record", "realtime", "bridge", "all"].contains(&which) {
+        bail!("unknown benchmark '{which}'; expected ipc, single, viewer, record, realtime, bridge or all");
     }
     let all = which == "all";
     let repeats = plan.repeats.max(1);
@@ -242,6 +243,21 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         row("lockstep loop wall time, no viewer".into(), &layout, wo.text(3, "s"), serde_json::json!({ "wall_s": wo }));
         let overhead = (w.median / wo.median - 1.0) * 100.0;
         row("viewer overhead, medians (target <= 5 %)".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": w.median / wo.median }));
+    }
+    if which == "record" || all {
+        // Interleaved, the recording off then on: the machine's drift hits both alike.
+        let (mut on, mut off) = (Vec::new(), Vec::new());
+        for r in 0..repeats {
+            let base_off = RunRequest { record: Some(false), ..base.clone() };
+            off.push(stack_run(&base_off, &out.join(format!("record-off-{r}")), ViewerMode::None, plan.duration)?.wall_s);
+            let base_on = RunRequest { record: Some(true), ..base.clone() };
+            on.push(stack_run(&base_on, &out.join(format!("record-on-{r}")), ViewerMode::None, plan.duration)?.wall_s);
+        }
+        let (w, wo) = (Spread::of(&on), Spread::of(&off));
+        row("lockstep loop wall time, control path recorded".into(), &layout, w.text(3, "s"), serde_json::json!({ "wall_s": w }));
+        row("lockstep loop wall time, not recorded".into(), &layout, wo.text(3, "s"), serde_json::json!({ "wall_s": wo }));
+        let overhead = (w.median / wo.median - 1.0) * 100.0;
+        row("recording overhead, medians (target <= 3 %)".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": w.median / wo.median }));
     }
     if which == "realtime" || all {
         // The floor first, with nothing else running: the chain's CPU asleep and busy at 1 kHz.

@@ -12,11 +12,13 @@ use quadvtc_physics::truth_log::TruthLog;
 use quadvtc_shared::logs::open_estimate_log;
 use quadvtc_shared::options::{Clock, ViewerMode};
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats, ServiceRun};
+use quadvtc_shared::params::{self, Tunable};
+use quadvtc_shared::record::ControlPathRecorder;
 use std::io::Write;
 use std::time::Instant;
 
 pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
-    let ResolvedRun { launch, config, sources, robot, clock, controller, duration, viewer, dir, .. } = resolve(request, None, None, "-in-process")?;
+    let ResolvedRun { launch, config, sources, robot, clock, controller, duration, viewer, dir, params, .. } = resolve(request, None, None, "-in-process")?;
     if clock != Clock::Lockstep {
         bail!("--in-process steps the nodes one after the other: it runs the lockstep clock only (got {clock}; pass --clock lockstep)");
     }
@@ -29,6 +31,14 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
 
     let mut stack = InProcessStack::new(&robot, &config, controller)?;
     stack.planner.set_script(quadvtc_shared::command::check_script(&launch.command).map_err(|e| anyhow::anyhow!("{}: {e}", request.launch.display()))?);
+    stack.estimator.set_param_script(&params);
+    stack.planner.set_param_script(&params);
+    stack.controller.set_param_script(&params);
+    let params_log = dir.join("params.log");
+    let _ = std::fs::remove_file(&params_log);
+    if request.record.unwrap_or(launch.record) {
+        stack.record_into(ControlPathRecorder::create(&dir, "in-process").map_err(|e| anyhow::anyhow!("{e}"))?);
+    }
     let mut truth_log = TruthLog::create(&dir.join("truth.csv"))?;
     let estimate_path = dir.join("estimate.csv");
     let mut estimate_log = open_estimate_log(&estimate_path, false)?;
@@ -39,7 +49,13 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
         let t = stack.step()?;
         truth_log.write(t.tick, &t.truth)?;
         t.estimate.record().write_row(&mut estimate_log)?;
+        let mut changes = stack.estimator.take_param_changes();
+        changes.extend(stack.planner.take_param_changes());
+        changes.extend(stack.controller.take_param_changes());
+        params::append_log(&params_log, &changes).with_context(|| format!("cannot write {}", params_log.display()))?;
     }
+    stack.finish_recording().map_err(|e| anyhow::anyhow!("{e}"))?;
+    crate::launch_file::write_end_config(&dir, &config)?;
     truth_log.finish()?;
     estimate_log.flush().with_context(|| format!("cannot write {}", estimate_path.display()))?;
     let wall_s = start.elapsed().as_secs_f64();

@@ -6,6 +6,7 @@ use crate::run::{timestamp, RunRequest};
 use anyhow::{anyhow, bail, Context, Result};
 use quadvtc_ipc::faults::{check_faults, Fault};
 use quadvtc_shared::command::{check_script, ScriptedCommandFile};
+use quadvtc_shared::params::ScriptedParam;
 use quadvtc_shared::config::{describe_toml_error, Config};
 use quadvtc_shared::derived::{self, DerivedConfig, Source};
 use std::collections::BTreeMap;
@@ -38,6 +39,38 @@ pub struct LaunchFile {
     /// (the gait walks straight ahead).
     #[serde(default)]
     pub command: Vec<ScriptedCommandFile>,
+    /// Record the control path (Sensors, Estimate, Setpoint, Command) into `RUN_DIR/record/`,
+    /// for `quadvtc replay`: on by default.
+    #[serde(default = "default_true")]
+    pub record: bool,
+    /// Scripted parameter changes, in time order (`quadvtc_shared::params`): none by default.
+    #[serde(default)]
+    pub param: Vec<ScriptedParamFile>,
+}
+
+/// A `[[param]]` table: at simulation time `at_s`, set live `key` to `value` (a number or an
+/// array, in the config file's units).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScriptedParamFile {
+    pub at_s: f64,
+    pub key: String,
+    pub value: toml::Value,
+}
+
+impl ScriptedParamFile {
+    pub fn script(entries: &[ScriptedParamFile]) -> Vec<ScriptedParam> {
+        entries.iter().map(|p| ScriptedParam { at_s: p.at_s, key: p.key.clone(), value: p.value.to_string() }).collect()
+    }
+}
+
+/// The config at the end of a run: `config` with each change of `RUN_DIR/params.log` applied,
+/// written to `RUN_DIR/config.end.toml` beside the start one.
+pub fn write_end_config(dir: &Path, config: &Config) -> Result<()> {
+    let log = quadvtc_shared::params::read_log(&dir.join("params.log")).map_err(|e| anyhow!(e))?;
+    let end = quadvtc_shared::params::apply_log(config, &log).map_err(|e| anyhow!("{}: {e}", dir.join("params.log").display()))?;
+    let path = dir.join("config.end.toml");
+    std::fs::write(&path, &end.text).with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn default_viewer() -> ViewerMode {
@@ -187,6 +220,8 @@ pub struct ResolvedRun {
     pub duration: f64,
     pub viewer: ViewerMode,
     pub dir: PathBuf,
+    /// The launch file's `[[param]]` changes, checked against the config.
+    pub params: Vec<ScriptedParam>,
 }
 
 /// Resolve `request`; `controller` and `dir` override it (a comparison's runs), and a run
@@ -195,6 +230,8 @@ pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Op
     let launch = load_launch_file(&request.launch)?;
     let launch_config = request.launch.parent().unwrap_or(Path::new(".")).join(&launch.config);
     let (document, config) = configuration(request, &launch_config)?;
+    let params = ScriptedParamFile::script(&launch.param);
+    quadvtc_shared::params::check_script(&config, &params).map_err(|e| anyhow!("{}: {e}", request.launch.display()))?;
     let robot = config.load_robot()?;
     let clock = request.clock.unwrap_or(launch.clock);
     let controller = controller.or(request.controller).unwrap_or(launch.controller);
@@ -214,7 +251,7 @@ pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Op
             (d.write_and_load(&config_path)?, d.sources)
         }
     };
-    Ok(ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer, dir })
+    Ok(ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer, dir, params })
 }
 
 

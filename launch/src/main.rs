@@ -12,6 +12,8 @@ mod robot_cmd;
 mod run;
 mod soak;
 mod remote;
+mod param_cmd;
+mod replay_cmd;
 mod steer;
 mod summary;
 mod timer_floor;
@@ -179,6 +181,10 @@ enum Command {
         /// estimate, set-points, telemetry and truth out, velocity commands in (`quadvtc remote`)
         #[arg(long, value_name = "ENDPOINT", conflicts_with = "in_process")]
         bridge: Option<String>,
+        /// Do not record the control path into RUN_DIR/record/ (the launch file's `record`;
+        /// on by default, ~1.3 MB per simulated second, for `quadvtc replay`)
+        #[arg(long)]
+        no_record: bool,
     },
     /// Reproduce the paper's figures (Fig. 11–15, 18–21) with their CSVs and a claims table (report.md).
     ///
@@ -200,7 +206,7 @@ enum Command {
     /// ran on; comparisons are ratios within the run. Prints a table and writes DIR/bench.json
     /// (with the machine: CPUs, model, kernel).
     Bench {
-        /// Which: ipc, single, viewer, realtime, bridge or all
+        /// Which: ipc, single, viewer, record, realtime, bridge or all
         #[arg(long, default_value = "all")]
         only: String,
         /// Simulated seconds of each real-time run
@@ -299,6 +305,44 @@ enum Command {
         #[command(subcommand)]
         action: RemoteAction,
     },
+    /// Replay a run's recorded control path through the nodes (estimator, planner, controller)
+    /// in one process, open loop: with the run's own config every stream comes back bit for bit;
+    /// with another config (or code) DIR/replay.json says which fields differ, by how much and
+    /// from which tick, and DIR/replay.rrd shows the recorded and replayed curves side by side.
+    ///
+    /// Example: `quadvtc replay runs/X --out /tmp/kp2 --config kp2.toml` with kp2.toml holding
+    /// `[estimator]` `kp = 2.0`.
+    Replay {
+        /// The recorded run's directory (its record/, config.toml, summary.json, params.log)
+        run_dir: PathBuf,
+        /// Where to write the replay (record/, replay.json, replay.rrd, config.toml)
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// A config file over the run's own; it may hold only what it changes
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// The first node replayed: estimator (from the recorded Sensors), planner (from the
+        /// recorded Estimates) or controller (from the recorded Set-points)
+        #[arg(long, default_value = "estimator")]
+        from: quadvtc_shared::replay::ReplayFrom,
+        /// Controller [default: the run's, from its summary.json]
+        #[arg(long)]
+        controller: Option<quadvtc_shared::nodes::ControllerKind>,
+    },
+    /// Read and change a running stack's live parameters (the newest run, or --run ID): posture
+    /// gains, VTC/OLC gains, estimator gains, step length and height, by their config-file keys
+    /// and units. A change is checked by the config file's rules and takes effect at the node's
+    /// next tick; each is a line of RUN_DIR/params.log and an event in the viewer.
+    ///
+    /// Examples: `quadvtc param list`, `quadvtc param get control.posture.kp`,
+    /// `quadvtc param set control.posture.kp 7.5`, `quadvtc param set control.vtc.kp "[20, 25, 25]"`.
+    Param {
+        #[command(subcommand)]
+        action: ParamAction,
+        /// The run [default: the newest running one]
+        #[arg(long, value_name = "ID", global = true)]
+        run: Option<String>,
+    },
     /// Print the model derived from a URDF: legs, leg frames, lengths (mm), joint signs and limits (deg), masses.
     Robot {
         #[command(flatten)]
@@ -317,6 +361,16 @@ enum Command {
         #[command(flatten)]
         packages: PackagePath,
     },
+}
+
+#[derive(Subcommand)]
+enum ParamAction {
+    /// Every live key with its value and the node that owns it
+    List,
+    /// One key's value
+    Get { key: String },
+    /// Set a key (a number, or an array "[a, b, c]"; one number sets every element)
+    Set { key: String, value: String },
 }
 
 #[derive(Subcommand)]
@@ -464,6 +518,17 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Remote { connect, run, action: RemoteAction::Echo { topic, count } } => remote::echo(&connect, run.as_deref(), &topic, count),
         Command::Remote { connect, run, action: RemoteAction::Send { command } } => remote::send(&connect, run.as_deref(), command.request(), command.for_s, command.rate_hz),
+        Command::Replay { run_dir, out, config, from, controller } => {
+            let summary = replay_cmd::replay(&replay_cmd::ReplayRequest { run_dir, out: out.clone(), config, from, controller })?;
+            println!("{}", summary["summary"].as_str().unwrap_or_default());
+            println!("wrote {} (replay.json, replay.rrd, record/)", out.display());
+            Ok(())
+        }
+        Command::Param { action, run } => match action {
+            ParamAction::List => param_cmd::list(run.as_deref()),
+            ParamAction::Get { key } => param_cmd::get(run.as_deref(), &key),
+            ParamAction::Set { key, value } => param_cmd::set(run.as_deref(), &key, &value),
+        },
         Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref(), &robot.packages)?),
         Command::Report { out, launch, robot } => report::report(&out, &robot.request(launch)),
         Command::Bench { only, realtime_duration, repeats, duration, hop_rounds, out, launch, robot } => {
@@ -485,11 +550,12 @@ fn run(cli: Cli) -> Result<()> {
             check_package_paths(&packages.dirs)?;
             robot_cmd::init(&urdf, &out, &packages.dirs)
         }
-        Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process, bridge } => {
+        Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process, bridge, no_record } => {
             if let Some(endpoint) = &bridge {
                 quadvtc_bridge::check_endpoint(endpoint).map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
             }
-            let request = run::RunRequest { controller, clock, duration, out, viewer, bridge, ..robot.request(launch) };
+            let record = no_record.then_some(false);
+            let request = run::RunRequest { controller, clock, duration, out, viewer, bridge, record, ..robot.request(launch) };
             if in_process {
                 let result = in_process::run_in_process(&request)?;
                 print_summary(&result.summary);

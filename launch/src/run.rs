@@ -41,12 +41,14 @@ pub struct RunRequest {
     pub bridge: Option<String>,
     /// The bridge's `--rate-hz` [default: its own, 50].
     pub bridge_rate_hz: Option<f64>,
+    /// Record the control path (overriding the launch file's `record`).
+    pub record: Option<bool>,
 }
 
 impl RunRequest {
     /// A request for `launch` with everything else from the launch file.
     pub fn new(launch: &Path) -> Self {
-        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None, bridge_rate_hz: None }
+        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None, bridge_rate_hz: None, record: None }
     }
 }
 
@@ -62,7 +64,7 @@ pub struct ProcessOutcome {
 
 
 /// An executable: beside this one (a cargo build puts all binaries in one folder), else as given.
-fn resolve_binary(binary: &str) -> PathBuf {
+pub fn resolve_binary(binary: &str) -> PathBuf {
     if binary.contains('/') {
         return PathBuf::from(binary);
     }
@@ -246,7 +248,7 @@ pub fn run_once(
     // The services' stop flag: iceoryx2, which the launcher uses too, would otherwise put its own
     // handlers over a launcher's.
     quadvtc_ipc::watch_stop_signals();
-    let ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer: viewer_mode, dir } = resolve(request, controller_override, dir_override, "")?;
+    let ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer: viewer_mode, dir, params } = resolve(request, controller_override, dir_override, "")?;
     let is_viewer = |p: &ProcessSpec| p.name == Role::Viewer;
     let mut specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
     if let Some(endpoint) = &request.bridge {
@@ -299,6 +301,16 @@ pub fn run_once(
         let path = dir.join("commands.json");
         std::fs::write(&path, serde_json::to_string_pretty(&launch.command)?).with_context(|| format!("cannot write {}", path.display()))?;
         common.extend(["--commands".to_string(), path.display().to_string()]);
+    }
+    // A run directory used again: its changes are this run's alone.
+    let _ = std::fs::remove_file(dir.join("params.log"));
+    if !params.is_empty() {
+        let path = dir.join("params.json");
+        std::fs::write(&path, serde_json::to_string_pretty(&params)?).with_context(|| format!("cannot write {}", path.display()))?;
+        common.extend(["--params".to_string(), path.display().to_string()]);
+    }
+    if request.record.unwrap_or(launch.record) {
+        common.push("--record".into());
     }
     let wall_start = Instant::now();
     let spawn = |spec: &ProcessSpec, append_log: bool| -> Result<Running> {
@@ -477,6 +489,7 @@ pub fn run_once(
     let resources_left = run_resources_left(&run_id);
     eprintln!("quadvtc run: removed {} iceoryx2 file(s) of run {run_id}; {} left", resources_removed.len(), resources_left.len());
 
+    crate::launch_file::write_end_config(&dir, &config)?;
     let summary = match summarise(&dir, &config, &sources, &robot, controller, clock, duration, wall_s, &outcomes) {
         Ok(s) => s,
         Err(e) if !failures.is_empty() => bail!("{}; and no summary: {e:#}", failures.join("; ")),

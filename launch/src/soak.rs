@@ -92,6 +92,8 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode) ->
         out: Some(out.to_path_buf()),
         viewer: Some(viewer.clone()),
         rss_every: Some(sample_every),
+        // ~1.3 MB per simulated second (780 MB in 10 min): the soak measures the stack, not a disk.
+        record: Some(false),
         ..base.clone()
     };
     let result = run_once(&request, None, None, None)?;

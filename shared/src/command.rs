@@ -314,6 +314,26 @@ impl CommandFollower {
         }
         self.target = target;
         self.clamped = clamped;
+        self.ramp_to_target();
+    }
+
+    /// Other step limits (a live change of the step length): the command in force is held to
+    /// them, and the gait's own walk becomes the new step's speed, each reached by the ramp.
+    pub fn set_limits(&mut self, limits: StepLimits) {
+        self.limits = limits;
+        if self.source == CommandSource::Gait {
+            self.request = Request::Walk(BodyVelocity { vx: limits.nominal_speed, ..BodyVelocity::ZERO });
+        }
+        let asked = match self.request {
+            Request::Walk(v) => v,
+            Request::Stand => BodyVelocity::ZERO,
+        };
+        (self.target, self.clamped) = self.limits.clamp(&asked);
+        self.ramp_to_target();
+    }
+
+    fn ramp_to_target(&mut self) {
+        let target = self.target;
         if !self.started {
             // The run's first command: the gait starts with it, no ramp.
             self.velocity = target;

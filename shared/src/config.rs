@@ -272,6 +272,9 @@ pub struct Config {
     pub physics: PhysicsConfig,
     /// How velocity commands are followed.
     pub command: crate::command::CommandSettings,
+    /// The text it was read from: a live parameter change edits it and checks it again
+    /// ([`crate::params`]).
+    pub text: String,
 }
 
 struct Checker<'a> {
@@ -521,6 +524,7 @@ impl Config {
             workspace,
             physics,
             command,
+            text: text.to_string(),
         })
     }
 }

@@ -314,7 +314,7 @@ mod tests {
         let mut expected = shipped.clone();
         expected.vtc.kd = config.vtc.kd;
         expected.olc.kd = config.olc.kd;
-        assert_eq!(Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), ..config }, expected);
+        assert_eq!(Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), text: shipped.text.clone(), ..config }, expected);
         assert_eq!(derived.sources["stance.body_height_mm"], Source::Urdf);
         assert_eq!(derived.sources["estimator.kp"], Source::Default);
         assert!(derived.text().contains("# Virtual torque control"), "the comments are kept");

@@ -102,6 +102,11 @@ impl Estimator {
         }
     }
 
+    /// Go on with other gains (a live parameter change): the state is kept.
+    pub fn set_gains(&mut self, gains: EstimatorGains) {
+        self.gains = gains;
+    }
+
     /// An estimator started on a robot that is already moving (a restarted estimator process)
     /// does not level itself on its first reading: in a trot that reading may be a touch-down
     /// spike, and even a 50-ms mean of the specific force was seen 19° off after a restart. It

@@ -25,6 +25,7 @@
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`logs`]: `truth.csv` and `estimate.csv`, typed rows written and read by column name;
+//! - [`record`]: the control path recorded (Sensors, Estimate, Setpoint, Command), for replay;
 //! - [`stats`]: each service's stats file, typed once;
 //! - [`chain_profile`]: where a tick's time goes, cut into its hand-offs and stages;
 //! - [`metrics`]: the summary figures of a run, from ground truth;
@@ -48,6 +49,9 @@ pub mod nodes;
 pub mod options;
 pub mod planner;
 pub mod posture;
+pub mod params;
+pub mod record;
+pub mod replay;
 pub mod recovery;
 pub mod rng;
 pub mod stance_load;

@@ -120,6 +120,22 @@ impl Planner {
         }
     }
 
+    /// Go on with other posture gains and step (a live parameter change), and with `limits`
+    /// when the step changed. The posture integral is rescaled so that its share of the
+    /// correction, `ki·∫e`, does not jump; the period, duty and pattern are start-up settings.
+    pub fn set_params(&mut self, gains: PostureGains, schedule: GaitSchedule, limits: Option<crate::command::StepLimits>) {
+        if gains.ki > 0.0 && self.gains.ki > 0.0 {
+            for k in 0..3 {
+                self.integral[k] *= self.gains.ki / gains.ki;
+            }
+        }
+        self.gains = gains;
+        self.schedule = schedule;
+        if let Some(limits) = limits {
+            self.follower.set_limits(limits);
+        }
+    }
+
     /// The velocity commands it follows (live ones go in here).
     pub fn follower(&mut self) -> &mut CommandFollower {
         &mut self.follower

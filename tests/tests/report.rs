@@ -56,10 +56,11 @@ fn report_writes_every_figure_and_its_data_agrees_with_the_runs() {
 fn every_benchmark_prints_its_rows_and_writes_bench_json() {
     let _slot = quadvtc_tests::realtime_slot();
     let dir = temp_dir("bench");
-    let cases: [(&str, &[&str], &[&str]); 5] = [
+    let cases: [(&str, &[&str], &[&str]); 6] = [
         ("ipc", &["--hop-rounds", "200"], &["hop    64 B, iceoryx2", "same core (CPU", "iceoryx2 / socket p50"]),
         ("single", &["--duration", "0.5"], &["four processes: loop wall time", "the same nodes in one process", "whole tick, Sensors sent -> Command received", "where it goes: p50 of each part", "to_estimator", "physics step alone"]),
         ("viewer", &["--duration", "0.5"], &["viewer overhead"]),
+        ("record", &["--duration", "0.5"], &["control path recorded", "recording overhead"]),
         ("realtime", &["--realtime-duration", "0.5"], &["machine floor, no stack", "real time 0.5 s, viewer none", "real time 0.5 s, viewer save", "physics woke late for its tick"]),
         ("bridge", &["--realtime-duration", "0.5"], &["viewer none, the bridge at 50 Hz", "bridge / no bridge, p99 medians", "remote command -> the set-point carrying it"]),
     ];

@@ -8,7 +8,9 @@ use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
 use quadvtc_ipc::{monotonic_ns, new_waitset, Handled, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::messages::{Command, Sensors, Setpoint};
 use quadvtc_shared::nodes::ControllerNode;
+use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
+use quadvtc_shared::params::Owner;
 use quadvtc_shared::stats::{ControllerServiceStats, ServiceRun};
 use std::time::{Duration, Instant};
 
@@ -17,10 +19,15 @@ fn main() {
 }
 
 fn run(mut s: Service) -> Result<()> {
-    let mut controller = ControllerNode::new(&s.config, &s.robot, s.config.gains(s.args.controller), s.args.clock);
+    let mut controller = ControllerNode::new(&s.config, &s.robot, s.args.controller, s.args.clock);
+    controller.set_param_script(&s.args.param_script()?);
 
     let mut command_out = Outbox::<Command>::open(&s.node)?;
+    if let Some(recorder) = s.args.recorder::<Command>("controller")? {
+        command_out.record_into(recorder);
+    }
     let mut telemetry = TelemetryReporter::open(&s.node, "controller", 100)?;
+    let mut params = ParamPort::open(&s.node, Owner::Controller, &s.args.run_dir)?;
     s.wait_for("physics to subscribe to Command", || command_out.subscribed_by(&s.args.run_id, "physics"))?;
     let setpoint_in = Inbox::<Setpoint>::open(&s.node)?;
     // Sensors are read when a set-point wakes the controller, or by the node's deadline: a
@@ -60,9 +67,11 @@ fn run(mut s: Service) -> Result<()> {
             let counters = TelemetryCounters { received, late: stats.stale_setpoints, seq_gaps, safe: stats.safe_ticks, ..Default::default() };
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
         }
+        params.tend(&mut controller)?;
         let wake_by = wake_by_ns.map(|at| Instant::now() + Duration::from_nanos(at.saturating_sub(monotonic_ns())));
         Ok(Handled { progressed: !sensors.is_empty() || !setpoints.is_empty() || !answers.is_empty(), wake_by })
     })?;
+    command_out.finish_recording()?;
     s.write_stats(&ControllerServiceStats {
         run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },
         sensors_received: sensors_in.received(),

@@ -8,7 +8,9 @@ use quadvtc_ipc::{monotonic_ns, new_waitset, Inbox, Outbox, TelemetryCounters, T
 use quadvtc_shared::logs::open_estimate_log;
 use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::nodes::EstimatorNode;
+use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
+use quadvtc_shared::params::Owner;
 use quadvtc_shared::stats::{EstimatorServiceStats, ServiceRun};
 use std::io::Write;
 
@@ -18,10 +20,15 @@ fn main() {
 
 fn run(mut s: Service) -> Result<()> {
     let mut estimator = EstimatorNode::new(&s.config, &s.robot);
+    estimator.set_param_script(&s.args.param_script()?);
     let mut log = open_estimate_log(&s.args.run_dir.join("estimate.csv"), s.args.restarted)?;
 
     let mut estimate_out = Outbox::<Estimate>::open(&s.node)?;
+    if let Some(recorder) = s.args.recorder::<Estimate>("estimator")? {
+        estimate_out.record_into(recorder);
+    }
     let mut telemetry = TelemetryReporter::open(&s.node, "estimator", 100)?;
+    let mut params = ParamPort::open(&s.node, Owner::Estimator, &s.args.run_dir)?;
     s.wait_for("the planner to subscribe to Estimate", || estimate_out.subscribed_by(&s.args.run_id, "planner"))?;
     let sensors_in = Inbox::<Sensors>::open(&s.node)?;
     let waitset = new_waitset()?;
@@ -47,9 +54,11 @@ fn run(mut s: Service) -> Result<()> {
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
             a.record().write_row(&mut log)?;
         }
+        params.tend(&mut estimator)?;
         Ok(!samples.is_empty())
     })?;
     log.flush()?;
+    estimate_out.finish_recording()?;
     s.write_stats(&EstimatorServiceStats {
         run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },
         sensors_received: sensors_in.received(),

@@ -44,6 +44,13 @@ pub struct ServiceArgs {
     /// files rather than start them afresh
     #[arg(long)]
     pub restarted: bool,
+    /// Scripted parameter changes (JSON written by the launcher from the launch file's [[param]]
+    /// tables)
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Record what this process publishes on the control path into RUN_DIR/record/
+    #[arg(long)]
+    pub record: bool,
 }
 
 impl ServiceArgs {
@@ -53,6 +60,22 @@ impl ServiceArgs {
         let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
         let entries: Vec<quadvtc_shared::command::ScriptedCommandFile> = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         quadvtc_shared::command::check_script(&entries).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+    }
+
+    /// The recorder of `T`'s stream in the run directory, if this run records (a restarted
+    /// process carries on its predecessor's file).
+    pub fn recorder<T: quadvtc_shared::record::Recorded>(&self, writer: &str) -> Result<Option<quadvtc_shared::record::Recorder<T>>> {
+        if !self.record {
+            return Ok(None);
+        }
+        Ok(Some(quadvtc_shared::record::Recorder::create(&self.run_dir, writer, self.restarted).map_err(|e| anyhow::anyhow!("{e}"))?))
+    }
+
+    /// The scripted parameter changes (none without `--params`).
+    pub fn param_script(&self) -> Result<Vec<quadvtc_shared::params::ScriptedParam>> {
+        let Some(path) = &self.params else { return Ok(Vec::new()) };
+        let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 
     /// The faults addressed to `process`.

@@ -10,6 +10,7 @@
 pub mod args;
 pub mod faults;
 pub mod isolation;
+pub mod params;
 pub mod peers;
 pub mod serve;
 pub mod service;

@@ -29,6 +29,8 @@ fn pubsub_service<T: Stamped>(node: &Node<Ipc>) -> Result<iceoryx2::service::por
     let max_publishers = match T::TOPIC {
         services::TELEMETRY => services::MAX_TELEMETRY_PUBLISHERS,
         services::VELOCITY_COMMAND => services::MAX_COMMAND_PUBLISHERS,
+        // One per node that takes live parameters.
+        services::PARAM_CHANGE => services::MAX_TELEMETRY_PUBLISHERS,
         _ => services::MAX_PUBLISHERS,
     };
     node.service_builder(&service_name(T::TOPIC)?)
@@ -49,6 +51,23 @@ pub struct Outbox<T: Stamped> {
     notifier: Notifier<Ipc>,
     pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
     next_seq: u64,
+    /// Where each sent sample is also recorded (`RUN_DIR/record/`), if anywhere.
+    recorder: Option<Box<dyn SampleSink<T>>>,
+}
+
+/// A recording of what an [`Outbox`] sends.
+pub trait SampleSink<T> {
+    fn write(&mut self, sample: &T) -> Result<(), quadvtc_shared::record::RecordError>;
+    fn finish(&mut self) -> Result<(), quadvtc_shared::record::RecordError>;
+}
+
+impl<T: quadvtc_shared::record::Recorded> SampleSink<T> for quadvtc_shared::record::Recorder<T> {
+    fn write(&mut self, sample: &T) -> Result<(), quadvtc_shared::record::RecordError> {
+        quadvtc_shared::record::Recorder::write(self, sample)
+    }
+    fn finish(&mut self) -> Result<(), quadvtc_shared::record::RecordError> {
+        quadvtc_shared::record::Recorder::finish(self)
+    }
 }
 
 impl<T: Stamped> Outbox<T> {
@@ -56,7 +75,7 @@ impl<T: Stamped> Outbox<T> {
         let pubsub = pubsub_service::<T>(node)?;
         let publisher = pubsub.publisher_builder().create().map_err(|e| anyhow!("publisher on {}: {e:?}", T::TOPIC))?;
         let notifier = event_service(node, T::TOPIC)?.notifier_builder().create().map_err(|e| anyhow!("notifier on {}: {e:?}", T::TOPIC))?;
-        Ok(Outbox { publisher, notifier, pubsub, next_seq: 0 })
+        Ok(Outbox { publisher, notifier, pubsub, next_seq: 0, recorder: None })
     }
 
     /// Stamp `value` (sequence number, tick, sim time, send time), publish it and wake the subscribers.
@@ -67,9 +86,29 @@ impl<T: Stamped> Outbox<T> {
         header.sim_time = sim_time;
         header.send_time_ns = monotonic_ns();
         self.next_seq += 1;
+        if let Some(recorder) = &mut self.recorder {
+            // A recording that cannot be written (a full disk) ends; the control loop goes on.
+            if let Err(e) = recorder.write(&value) {
+                tracing::error!("the recording of {} stops: {e}", T::TOPIC);
+                self.recorder = None;
+            }
+        }
         let sample = self.publisher.loan_uninit().map_err(|e| anyhow!("loan on {}: {e:?}", T::TOPIC))?;
         sample.write_payload(value).send().map_err(|e| anyhow!("send on {}: {e:?}", T::TOPIC))?;
         self.notifier.notify().map_err(|e| anyhow!("notify on {}: {e:?}", T::TOPIC))?;
+        Ok(())
+    }
+
+    /// Record every sample sent from now on, as sent (stamped), into `recorder`.
+    pub fn record_into(&mut self, recorder: impl SampleSink<T> + 'static) {
+        self.recorder = Some(Box::new(recorder));
+    }
+
+    /// Write out what the recording has buffered (at the end of the run).
+    pub fn finish_recording(&mut self) -> Result<()> {
+        if let Some(r) = &mut self.recorder {
+            r.finish().map_err(|e| anyhow!("{e}"))?;
+        }
         Ok(())
     }
 

@@ -11,6 +11,7 @@ use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Command, Header, Sensors, Setpoint, Stamped};
 use quadvtc_shared::nodes::{Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode};
 use quadvtc_shared::nodes::ControllerKind;
+use quadvtc_shared::record::{ControlPathRecorder, RecordError};
 use quadvtc_shared::robot::RobotModel;
 
 /// Why a tick could not be answered (in the four-process stack the loop would stall on it).
@@ -20,6 +21,8 @@ pub enum InProcessError {
     NoEstimate { tick: u64 },
     /// The planner's first plan is unreachable, or it had no answer.
     NoSetpoint { tick: u64, why: String },
+    /// The recording could not be written.
+    Record(String),
 }
 
 impl std::fmt::Display for InProcessError {
@@ -27,6 +30,7 @@ impl std::fmt::Display for InProcessError {
         match self {
             InProcessError::NoEstimate { tick } => write!(f, "tick {tick}: the estimator had no estimate (no finite sensor sample yet)"),
             InProcessError::NoSetpoint { tick, why } => write!(f, "tick {tick}: the planner had no set-point: {why}"),
+            InProcessError::Record(why) => write!(f, "the recording: {why}"),
         }
     }
 }
@@ -58,6 +62,8 @@ pub struct InProcessStack {
     tick: u64,
     /// Wall time spent in the physics steps, ns.
     physics_ns: u64,
+    /// Where the control path is recorded, if anywhere.
+    recorder: Option<ControlPathRecorder>,
 }
 
 impl InProcessStack {
@@ -70,20 +76,30 @@ impl InProcessStack {
     pub fn with_world(robot: &RobotModel, config: &Config, mode: ControllerKind, world: WorldSettings) -> Result<Self, BuildError> {
         let dt = 1.0 / config.control_rate;
         let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
-        let gains = config.gains(mode);
         Ok(InProcessStack {
             sim: Simulation::new(robot, world, config.body_height, &q0)?,
             sensor_model: SensorModel::new(config.sensors, dt),
             estimator: EstimatorNode::new(config, robot),
             planner: PlannerNode::new(config, robot, mode),
-            controller: ControllerNode::new(config, robot, gains, Clock::Lockstep),
+            controller: ControllerNode::new(config, robot, mode, Clock::Lockstep),
             drives: Drives::new(config, robot),
             commands_for_planner: Vec::with_capacity(1),
             answers: Vec::with_capacity(1),
             seq: [0; 4],
             tick: 0,
             physics_ns: 0,
+            recorder: None,
         })
+    }
+
+    /// Record the control path from now on, as the four processes record it.
+    pub fn record_into(&mut self, recorder: ControlPathRecorder) {
+        self.recorder = Some(recorder);
+    }
+
+    /// Write out what the recording has buffered.
+    pub fn finish_recording(&mut self) -> Result<(), RecordError> {
+        self.recorder.as_mut().map_or(Ok(()), |r| r.finish())
     }
 
     /// The mean wall time of one physics (rapier) step so far, µs.
@@ -125,6 +141,11 @@ impl InProcessStack {
         let planned = self.planner.step(&estimate).map_err(|e| InProcessError::NoSetpoint { tick, why: e.to_string() })?;
         let planned = planned.ok_or_else(|| InProcessError::NoSetpoint { tick, why: "an invalid estimate".into() })?;
         let setpoint = self.stamp(2, planned.setpoint, truth.time);
+        let applied: Vec<_> = self.planner.drain_applied_commands().collect();
+        if let Some(r) = &mut self.recorder {
+            r.sensors.write(&sensors).and_then(|_| r.estimate.write(&estimate)).and_then(|_| r.setpoint.write(&setpoint)).map_err(|e| InProcessError::Record(e.to_string()))?;
+            applied.iter().try_for_each(|v| r.velocity_command.write(v)).map_err(|e| InProcessError::Record(e.to_string()))?;
+        }
 
         if controller_alive {
             self.controller.sensors(sensors);
@@ -133,6 +154,9 @@ impl InProcessStack {
             self.controller.step(0, &mut self.answers, &mut |_, _| {});
             // Lockstep: the matching set-point is there, so the controller answers this tick.
             let command = self.stamp(3, self.answers[0].command, truth.time);
+            if let Some(r) = &mut self.recorder {
+                r.command.write(&command).map_err(|e| InProcessError::Record(e.to_string()))?;
+            }
             self.commands_for_planner.push(command);
             self.drives.command(&command);
         }

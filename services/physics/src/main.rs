@@ -9,6 +9,7 @@ use quadvtc_physics::clocked_loop::{self, Ports, Schedule, World};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::{Simulation, WorldSettings};
 use quadvtc_physics::truth_log::TruthLog;
+use quadvtc_shared::messages::Sensors;
 use quadvtc_shared::nodes::Drives;
 use quadvtc_shared::options::Role;
 
@@ -37,6 +38,9 @@ fn run(mut s: Service) -> Result<()> {
         truth_out: Outbox::open(&s.node)?,
         telemetry: TelemetryReporter::open(&s.node, "physics", 100)?,
     };
+    if let Some(recorder) = s.args.recorder::<Sensors>("physics")? {
+        ports.sensors_out.record_into(recorder);
+    }
     // The estimator and the controller subscribe to Sensors last, after their own downstream
     // peers are connected: two Sensors subscribers mean the whole loop is listening.
     s.wait_for("the estimator and the controller to subscribe to Sensors", || ["estimator", "controller"].iter().all(|n| ports.sensors_out.subscribed_by(&s.args.run_id, n)))?;
@@ -59,6 +63,7 @@ fn run(mut s: Service) -> Result<()> {
     };
     let mut faults = std::mem::take(&mut s.faults);
     let mut stats = clocked_loop::run(&mut world, &mut ports, &schedule, &mut faults)?;
+    ports.sensors_out.finish_recording()?;
     stats.memory = memory();
     s.write_stats(&stats).context("physics stats")?;
     tracing::info!("done, {} ticks in {:.3} s", stats.ticks, stats.wall_s);

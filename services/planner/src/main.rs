@@ -8,7 +8,9 @@ use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
 use quadvtc_ipc::{monotonic_ns, new_waitset, physics_running, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::messages::{Command, Estimate, Setpoint, VelocityCommand};
 use quadvtc_shared::nodes::PlannerNode;
+use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
+use quadvtc_shared::params::Owner;
 use quadvtc_shared::stats::{PlannerServiceStats, ServiceRun};
 
 fn main() {
@@ -17,9 +19,16 @@ fn main() {
 
 fn run(mut s: Service) -> Result<()> {
     let mut planner = PlannerNode::new(&s.config, &s.robot, s.args.controller).with_script(s.args.script()?);
+    planner.set_param_script(&s.args.param_script()?);
 
     let mut setpoint_out = Outbox::<Setpoint>::open(&s.node)?;
+    if let Some(recorder) = s.args.recorder::<Setpoint>("planner")? {
+        setpoint_out.record_into(recorder);
+    }
+    // The live velocity commands as they took effect: a replay applies them at the same ticks.
+    let mut applied_record = s.args.recorder::<VelocityCommand>("planner")?;
     let mut telemetry = TelemetryReporter::open(&s.node, "planner", 100)?;
+    let mut params = ParamPort::open(&s.node, Owner::Planner, &s.args.run_dir)?;
     s.wait_for("the controller to subscribe to Setpoint", || setpoint_out.subscribed_by(&s.args.run_id, "controller"))?;
     let command_in = Inbox::<Command>::open(&s.node)?;
     // Read with every estimate: a velocity command takes effect at the next tick, and nothing
@@ -47,6 +56,11 @@ fn run(mut s: Service) -> Result<()> {
         for estimate in &estimates {
             let answer = planner.step(estimate).map_err(|e| anyhow!("the first plan is unreachable: {e}"));
             log_events(planner.drain_events());
+            for applied in planner.drain_applied_commands() {
+                if let Some(r) = &mut applied_record {
+                    r.write(&applied).map_err(|e| anyhow!("{e}"))?;
+                }
+            }
             let Some(mut a) = answer? else { continue };
             a.setpoint.chain = estimate.chain;
             a.setpoint.chain.sent_ns[0] = estimate.header.send_time_ns;
@@ -59,8 +73,13 @@ fn run(mut s: Service) -> Result<()> {
             let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
         }
+        params.tend(&mut planner)?;
         Ok(!estimates.is_empty())
     })?;
+    setpoint_out.finish_recording()?;
+    if let Some(r) = &mut applied_record {
+        r.finish().map_err(|e| anyhow!("{e}"))?;
+    }
     s.write_stats(&PlannerServiceStats {
         run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },
         estimates_received: estimate_in.received(),

@@ -7,7 +7,7 @@
 
 use crate::scene::Scene;
 use anyhow::{anyhow, Result};
-use quadvtc_shared::messages::{Command, Estimate, Mode, Setpoint, Telemetry, Truth};
+use quadvtc_shared::messages::{Command, Estimate, Mode, ParamChangeEvent, Setpoint, Telemetry, Truth};
 use quadvtc_shared::options::ViewerMode;
 use quadvtc_shared::robot::RobotModel;
 use std::path::{Path, PathBuf};
@@ -24,6 +24,7 @@ pub enum Item {
     Setpoint(Setpoint),
     Command(Command),
     Telemetry(Telemetry),
+    ParamChange(ParamChangeEvent),
 }
 
 /// The viewer's own arguments.
@@ -185,6 +186,7 @@ fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettin
                 scene.command(&c)
             }
             Item::Telemetry(t) => scene.telemetry(&t),
+            Item::ParamChange(p) => scene.event(p.header.sim_time, &p.describe(), false),
         }
     }
     segment

@@ -14,7 +14,7 @@ use anyhow::Result;
 use logger::{Item, Logger, ViewerArgs};
 use quadvtc_ipc::service::{self, memory, Service};
 use quadvtc_ipc::{new_waitset, Handled, Inbox};
-use quadvtc_shared::messages::{Command, Estimate, Setpoint, Telemetry, Truth};
+use quadvtc_shared::messages::{Command, Estimate, ParamChangeEvent, Setpoint, Telemetry, Truth};
 use quadvtc_shared::options::{Role, ViewerMode};
 use quadvtc_shared::stats::{ViewerDrops, ViewerStats};
 
@@ -35,12 +35,13 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
     let setpoint_in = Inbox::<Setpoint>::open_polled(&s.node)?;
     let command_in = Inbox::<Command>::open_polled(&s.node)?;
     let telemetry_in = Inbox::<Telemetry>::open_polled(&s.node)?;
+    let params_in = Inbox::<ParamChangeEvent>::open_polled(&s.node)?;
     // Truth last: physics starts stepping once it sees this subscriber, so everything else is
     // ready by then and the first samples are not lost to a viewer still opening its topics.
     let truth_in = Inbox::<Truth>::open_polled(&s.node)?;
     let waitset = new_waitset()?;
 
-    let (mut truths, mut estimates, mut setpoints, mut commands, mut telemetry) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut truths, mut estimates, mut setpoints, mut commands, mut telemetry, mut params) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut queue_drops = 0u64;
     // Physics re-sends a tick's Sensors when its answer went missing (lockstep), and every
     // service answers it again from its cache: such a repeat is drawn once.
@@ -51,6 +52,7 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
         setpoint_in.receive_all(&mut setpoints)?;
         command_in.receive_all(&mut commands)?;
         telemetry_in.receive_all(&mut telemetry)?;
+        params_in.receive_all(&mut params)?;
         let before = estimates.len() + setpoints.len() + commands.len();
         estimates.retain(|e| first_time(&mut newest_ticks[0], e.header.tick));
         setpoints.retain(|p| first_time(&mut newest_ticks[1], p.header.tick));
@@ -61,7 +63,8 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
             .chain(estimates.drain(..).map(Item::Estimate))
             .chain(setpoints.drain(..).map(Item::Setpoint))
             .chain(commands.drain(..).map(Item::Command))
-            .chain(telemetry.drain(..).map(Item::Telemetry));
+            .chain(telemetry.drain(..).map(Item::Telemetry))
+            .chain(params.drain(..).map(Item::ParamChange));
         for item in items {
             queue_drops += u64::from(logger.queue.try_send(item).is_err());
         }

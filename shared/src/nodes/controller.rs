@@ -8,8 +8,9 @@
 //! bit-identical IMU repeat (a hung sensor board, [`FrozenSensorDetector`]) gets it too. In
 //! lockstep the node waits for the matching set-point however long it takes.
 
-use super::{Clock, LastAnswer, Seen};
-use crate::config::{Config, JointGains};
+use super::{Clock, ControllerKind, LastAnswer, Seen};
+use crate::config::Config;
+use crate::params::{NodeParams, Owner, ParamChange, ParamError};
 use crate::controller::{Controller, RecoveryBlend};
 use crate::frozen_sensor::FrozenSensorDetector;
 use crate::messages::{ChainStamps, Command, Mode, Sensors, Setpoint};
@@ -39,10 +40,12 @@ pub struct ControllerAnswer {
 }
 
 /// Something worth a line in the service's log.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum ControllerEvent {
     /// The node went into (`true`) or out of safe damping at `tick`.
     SafeMode { tick: u64, entered: bool },
+    /// A scripted parameter change its rules refused (skipped).
+    ParamRefused(ParamError),
     /// After an outage, the set-point is blended in from where the joints are, over `over_s` s.
     Blended { tick: u64, over_s: f64 },
 }
@@ -75,6 +78,8 @@ pub struct ControllerStats {
 /// See the module documentation.
 pub struct ControllerNode {
     clock: Clock,
+    kind: ControllerKind,
+    params: NodeParams,
     robot: RobotModel,
     controller: Controller,
     blend: RecoveryBlend,
@@ -99,11 +104,14 @@ pub struct ControllerNode {
 }
 
 impl ControllerNode {
-    /// A node tracking with `gains` (the config's `vtc` or `olc`).
-    pub fn new(config: &Config, robot: &RobotModel, gains: JointGains, clock: Clock) -> Self {
+    /// A node tracking with `kind`'s gains (the config's `vtc` or `olc`).
+    pub fn new(config: &Config, robot: &RobotModel, kind: ControllerKind, clock: Clock) -> Self {
+        let gains = config.gains(kind);
         let effort: [f64; JOINT_COUNT] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
         ControllerNode {
             clock,
+            kind,
+            params: NodeParams::new(Owner::Controller, config),
             robot: robot.clone(),
             controller: Controller::new(VtcGains::per_joint_kind(gains.kp, gains.kd, effort), std::array::from_fn(|i| config.safe_kd[i % 3])),
             blend: RecoveryBlend::new(config.recovery_blend),
@@ -172,6 +180,7 @@ impl ControllerNode {
             // Watchdog (real time): no set-point at all, or one `watchdog_ticks` or more old.
             let setpoint = setpoint.filter(|p| self.clock == Clock::Lockstep || tick.saturating_sub(p.header.tick) < self.watchdog_ticks);
             self.pending.pop_front();
+            self.take_params(tick, sensors.header.sim_time);
             let start = std::time::Instant::now();
             let command = self.answer(&sensors, setpoint, now_ns, corrupt);
             self.last_answer.record(tick, command);
@@ -183,6 +192,36 @@ impl ControllerNode {
             Clock::Lockstep => None,
             Clock::Realtime => Some(self.next_answer_deadline_ns(now_ns, wait_ns)),
         }
+    }
+
+    /// A live parameter change (`control.vtc.*`, `control.olc.*`), checked now, tracked from the
+    /// next tick answered. Returns the old and new values (TOML text).
+    pub fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
+        self.params.set(key, value)
+    }
+
+    /// Follow a launch file's `[[param]]` entries (this node's keys among them).
+    pub fn set_param_script(&mut self, script: &[crate::params::ScriptedParam]) {
+        self.params.set_script(script);
+    }
+
+    /// The config as it stands (live changes included).
+    pub fn config(&self) -> &Config {
+        self.params.config()
+    }
+
+    /// The parameter changes applied since the last call.
+    pub fn drain_param_changes(&mut self) -> std::vec::Drain<'_, ParamChange> {
+        self.params.drain_applied()
+    }
+
+    fn take_params(&mut self, tick: u64, t: f64) {
+        let (changed, errors) = self.params.take_due(tick, t);
+        if let Some(config) = changed {
+            let gains = config.gains(self.kind);
+            self.controller.gains = VtcGains::per_joint_kind(gains.kp, gains.kd, self.controller.gains.effort_limit);
+        }
+        self.events.extend(errors.into_iter().map(ControllerEvent::ParamRefused));
     }
 
     /// Real time, nothing pending: when the next Sensors sample, due a period after the newest,
@@ -274,7 +313,23 @@ impl std::fmt::Display for ControllerEvent {
             ControllerEvent::SafeMode { tick, entered: true } => write!(f, "tick {tick}: safe damping mode (stale or bad inputs)"),
             ControllerEvent::SafeMode { tick, entered: false } => write!(f, "tick {tick}: tracking again"),
             ControllerEvent::Blended { tick, over_s } => write!(f, "tick {tick}: set-point blended in from the joints over {over_s} s"),
+            ControllerEvent::ParamRefused(e) => write!(f, "a scripted parameter change is refused: {e}"),
         }
+    }
+}
+
+impl crate::params::Tunable for ControllerNode {
+    fn owner(&self) -> Owner {
+        Owner::Controller
+    }
+    fn config(&self) -> &crate::config::Config {
+        self.params.config()
+    }
+    fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
+        self.params.set(key, value)
+    }
+    fn take_param_changes(&mut self) -> Vec<ParamChange> {
+        self.params.drain_applied().collect()
     }
 }
 
@@ -290,7 +345,7 @@ mod tests {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
         let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
         let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
-        (ControllerNode::new(&config, &robot, config.vtc, clock), config)
+        (ControllerNode::new(&config, &robot, ControllerKind::Vtc, clock), config)
     }
 
     /// Sensors of `tick`, sent at `tick` ms, the joints at `q` and still, a live (noisy) IMU.

@@ -13,6 +13,7 @@ use crate::estimator::{Estimator, SensorReading};
 use crate::frozen_sensor::FrozenSensorDetector;
 use crate::logs::EstimateRecord;
 use crate::messages::{Estimate, Sensors};
+use crate::params::{NodeParams, Owner, ParamChange, ParamError, ScriptedParam};
 use crate::robot::RobotModel;
 
 /// The answer to one Sensors sample.
@@ -52,6 +53,8 @@ pub enum EstimatorEvent {
     InvalidSample(String),
     /// The first sample was `tick`, not 0: a restarted estimator, starting level.
     JoinedMidRun { tick: u64 },
+    /// A scripted parameter change its rules refused (skipped).
+    ParamRefused(ParamError),
 }
 
 impl std::fmt::Display for EstimatorEvent {
@@ -59,6 +62,7 @@ impl std::fmt::Display for EstimatorEvent {
         match self {
             EstimatorEvent::InvalidSample(why) => f.write_str(why),
             EstimatorEvent::JoinedMidRun { tick } => write!(f, "joined the run at tick {tick}: starting from a level attitude"),
+            EstimatorEvent::ParamRefused(e) => write!(f, "a scripted parameter change is refused: {e}"),
         }
     }
 }
@@ -83,6 +87,7 @@ pub struct EstimatorNode {
     frozen: FrozenSensorDetector,
     last_reading: Option<SensorReading>,
     last_answer: LastAnswer<Estimate>,
+    params: NodeParams,
     stats: EstimatorStats,
     events: Vec<EstimatorEvent>,
 }
@@ -96,6 +101,7 @@ impl EstimatorNode {
             frozen: FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0),
             last_reading: None,
             last_answer: LastAnswer::default(),
+            params: NodeParams::new(Owner::Estimator, config),
             stats: EstimatorStats::default(),
             events: Vec::new(),
         }
@@ -129,6 +135,11 @@ impl EstimatorNode {
             self.estimator.joining_mid_run();
         }
         self.last_reading = Some(reading);
+        let (changed, refused) = self.params.take_due(tick, sim_time);
+        if let Some(config) = changed {
+            self.estimator.set_gains(config.estimator);
+        }
+        self.events.extend(refused.into_iter().map(EstimatorEvent::ParamRefused));
         let start = std::time::Instant::now();
         // A bit-identical IMU repeat (a hung board) carries no news: hold the attitude.
         let state = if self.frozen.frozen(&sensors.gyro, &sensors.accel) {
@@ -142,6 +153,27 @@ impl EstimatorNode {
         Some(EstimatorAnswer { estimate, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 })
     }
 
+    /// A live parameter change (`estimator.*`), checked now, used from the next tick. Returns
+    /// the old and new values (TOML text).
+    pub fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
+        self.params.set(key, value)
+    }
+
+    /// Follow a launch file's `[[param]]` entries (this node's keys among them).
+    pub fn set_param_script(&mut self, script: &[ScriptedParam]) {
+        self.params.set_script(script);
+    }
+
+    /// The config as it stands (live changes included).
+    pub fn config(&self) -> &crate::config::Config {
+        self.params.config()
+    }
+
+    /// The parameter changes applied since the last call.
+    pub fn drain_param_changes(&mut self) -> std::vec::Drain<'_, ParamChange> {
+        self.params.drain_applied()
+    }
+
     /// The events since the last call, oldest first.
     pub fn drain_events(&mut self) -> std::vec::Drain<'_, EstimatorEvent> {
         self.events.drain(..)
@@ -149,6 +181,21 @@ impl EstimatorNode {
 
     pub fn stats(&self) -> &EstimatorStats {
         &self.stats
+    }
+}
+
+impl crate::params::Tunable for EstimatorNode {
+    fn owner(&self) -> Owner {
+        Owner::Estimator
+    }
+    fn config(&self) -> &crate::config::Config {
+        self.params.config()
+    }
+    fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
+        self.params.set(key, value)
+    }
+    fn take_param_changes(&mut self) -> Vec<ParamChange> {
+        self.params.drain_applied().collect()
     }
 }
 

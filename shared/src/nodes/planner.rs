@@ -9,10 +9,11 @@
 //! an error.
 
 use super::{LastAnswer, Seen};
-use crate::command::{CommandEvent, CommandFollower, CommandStats, Request, ScriptedCommand, StepLimits};
+use crate::command::{CommandEvent, CommandFollower, CommandStats, ScriptedCommand, StepLimits};
 use crate::config::Config;
 use crate::kinematics::IkError;
 use crate::messages::{Command, Estimate, Mode, Setpoint, VelocityCommand};
+use crate::params::{NodeParams, Owner, ParamChange, ParamError, ScriptedParam};
 use crate::planner::Planner;
 use crate::nodes::ControllerKind;
 use crate::posture::{joint_targets, NominalStance};
@@ -48,6 +49,8 @@ pub enum PlannerEvent {
     Unreachable { tick: u64, why: String },
     /// A velocity command applied, clamped, timed out or refused.
     Command(CommandEvent),
+    /// A scripted parameter change its rules refused (skipped).
+    ParamRefused(ParamError),
 }
 
 impl std::fmt::Display for PlannerEvent {
@@ -59,6 +62,7 @@ impl std::fmt::Display for PlannerEvent {
             PlannerEvent::TrackingAgain { tick } => write!(f, "tick {tick}: tracking again; the gait starts from a stand"),
             PlannerEvent::Unreachable { tick, why } => write!(f, "tick {tick}: {why}"),
             PlannerEvent::Command(e) => e.fmt(f),
+            PlannerEvent::ParamRefused(e) => write!(f, "a scripted parameter change is refused: {e}"),
         }
     }
 }
@@ -89,7 +93,14 @@ pub struct PlannerNode {
     stats: PlannerStats,
     events: Vec<PlannerEvent>,
     /// Live velocity commands not yet applied (they take effect at the next tick).
-    live: Vec<Request>,
+    live: Vec<VelocityCommand>,
+    /// Live velocity commands applied, each stamped with the tick and time it took effect at
+    /// (what a replay hands the planner again).
+    applied: Vec<VelocityCommand>,
+    params: NodeParams,
+    stance: NominalStance,
+    /// The step planned with (its length decides the legs' reach).
+    gait: crate::trajectory::QuinticGait,
 }
 
 impl PlannerNode {
@@ -103,13 +114,17 @@ impl PlannerNode {
         let follower = CommandFollower::new(config.command, step_limits(config, robot, &stance), Vec::new());
         PlannerNode {
             robot: robot.clone(),
-            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load, follower),
+            planner: Planner::new(mode, config.gait_schedule(), stance.clone(), config.startup, config.posture, load, follower),
             supervisor: GaitSupervisor::new(),
             dt: 1.0 / config.control_rate,
             last_answer: LastAnswer::default(),
             stats: PlannerStats::default(),
             events: Vec::new(),
             live: Vec::new(),
+            applied: Vec::new(),
+            params: NodeParams::new(Owner::Planner, config),
+            stance,
+            gait: config.gait,
         }
     }
 
@@ -128,7 +143,7 @@ impl PlannerNode {
     /// A live velocity command (from the `quadvtc/velocity_command` topic): it takes effect at the
     /// next tick.
     pub fn velocity_command(&mut self, command: &VelocityCommand) {
-        self.live.push(command.request());
+        self.live.push(*command);
     }
 
     /// A Command seen from the controller (its mode tells whether the stack tracks).
@@ -172,8 +187,18 @@ impl PlannerNode {
             self.events.push(PlannerEvent::TrackingAgain { tick });
         }
         self.stats.gait_restarts = self.supervisor.restarts;
-        for request in self.live.drain(..) {
-            self.planner.follower().live(sim_time, request);
+        let (changed, refused) = self.params.take_due(tick, sim_time);
+        if let Some(config) = changed {
+            // The legs' reach is worked out again only for another step (it takes milliseconds).
+            let limits = (config.gait != self.gait).then(|| step_limits(config, &self.robot, &self.stance));
+            self.gait = config.gait;
+            self.planner.set_params(config.posture, config.gait_schedule(), limits);
+        }
+        self.events.extend(refused.into_iter().map(PlannerEvent::ParamRefused));
+        for mut command in self.live.drain(..) {
+            self.planner.follower().live(sim_time, command.request());
+            (command.header.tick, command.header.sim_time) = (tick, sim_time);
+            self.applied.push(command);
         }
         // A target the posture made unreachable keeps the previous plan (counted).
         let plan = match self.planner.step(&self.robot, sim_time, &state, self.dt) {
@@ -194,6 +219,34 @@ impl PlannerNode {
         let setpoint = Setpoint::from_plan(Default::default(), &plan);
         self.last_answer.record(tick, setpoint);
         Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 }))
+    }
+
+    /// A live parameter change (posture gains, step length and height), checked now, planned
+    /// with from the next tick. Returns the old and new values (TOML text).
+    pub fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
+        self.params.set(key, value)
+    }
+
+    /// Follow a launch file's `[[param]]` entries (this node's keys among them).
+    pub fn set_param_script(&mut self, script: &[ScriptedParam]) {
+        self.params.set_script(script);
+    }
+
+    /// The config as it stands (live changes included).
+    pub fn config(&self) -> &Config {
+        self.params.config()
+    }
+
+    /// The parameter changes applied since the last call.
+    pub fn drain_param_changes(&mut self) -> std::vec::Drain<'_, ParamChange> {
+        self.params.drain_applied()
+    }
+
+    /// The live velocity commands applied since the last call, oldest first, each with the tick
+    /// and simulation time it took effect at in its header (sender's sequence number and send
+    /// time kept).
+    pub fn drain_applied_commands(&mut self) -> std::vec::Drain<'_, VelocityCommand> {
+        self.applied.drain(..)
     }
 
     /// The events since the last call, oldest first.
@@ -219,6 +272,21 @@ pub fn step_limits(config: &Config, robot: &RobotModel, stance: &NominalStance) 
         nominal_speed: config.gait.ideal_speed(),
         stance_time: config.gait.stance_time(),
         feet: stance.feet.map(|f| f.xy()),
+    }
+}
+
+impl crate::params::Tunable for PlannerNode {
+    fn owner(&self) -> Owner {
+        Owner::Planner
+    }
+    fn config(&self) -> &crate::config::Config {
+        self.params.config()
+    }
+    fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
+        self.params.set(key, value)
+    }
+    fn take_param_changes(&mut self) -> Vec<ParamChange> {
+        self.params.drain_applied().collect()
     }
 }
 
