@@ -112,7 +112,12 @@ struct Encoder<'a> {
 }
 
 impl Encoder<'_> {
+    #[inline(always)]
     fn scalar(&mut self, kind: Kind, bytes: &[u8]) {
+        if self.schema.is_none() {
+            self.out.extend_from_slice(bytes);
+            return;
+        }
         if let Some(schema) = self.schema.as_deref_mut() {
             let mut name = String::new();
             for s in &self.path {
@@ -152,18 +157,22 @@ impl<'b, 'a> ser::Serializer for &'b mut Encoder<'a> {
     type SerializeStruct = Compound<'b, 'a>;
     type SerializeStructVariant = ser::Impossible<(), CodecError>;
 
+    #[inline(always)]
     fn serialize_u8(self, v: u8) -> Result<(), CodecError> {
         self.scalar(Kind::U8, &[v]);
         Ok(())
     }
+    #[inline(always)]
     fn serialize_u32(self, v: u32) -> Result<(), CodecError> {
         self.scalar(Kind::U32, &v.to_le_bytes());
         Ok(())
     }
+    #[inline(always)]
     fn serialize_u64(self, v: u64) -> Result<(), CodecError> {
         self.scalar(Kind::U64, &v.to_le_bytes());
         Ok(())
     }
+    #[inline(always)]
     fn serialize_f64(self, v: f64) -> Result<(), CodecError> {
         self.scalar(Kind::F64, &v.to_le_bytes());
         Ok(())
@@ -203,6 +212,10 @@ impl ser::SerializeTuple for Compound<'_, '_> {
     type Ok = ();
     type Error = CodecError;
     fn serialize_element<T: ?Sized + Serialize>(&mut self, value: &T) -> Result<(), CodecError> {
+        // The path only names fields for a schema: an encoding per tick skips it.
+        if self.encoder.schema.is_none() {
+            return value.serialize(&mut *self.encoder);
+        }
         self.encoder.path.push(Segment::Index(self.index));
         self.index += 1;
         let r = value.serialize(&mut *self.encoder);
@@ -218,6 +231,9 @@ impl ser::SerializeStruct for Compound<'_, '_> {
     type Ok = ();
     type Error = CodecError;
     fn serialize_field<T: ?Sized + Serialize>(&mut self, key: &'static str, value: &T) -> Result<(), CodecError> {
+        if self.encoder.schema.is_none() {
+            return value.serialize(&mut *self.encoder);
+        }
         self.encoder.path.push(Segment::Name(key));
         let r = value.serialize(&mut *self.encoder);
         self.encoder.path.pop();

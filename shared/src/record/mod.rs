@@ -28,8 +28,9 @@ pub const MAGIC: [u8; 8] = *b"QVTCREC\0";
 pub const FORMAT_VERSION: u32 = 1;
 /// Where a run's recording lives, inside its directory.
 pub const FOLDER: &str = "record";
-/// Bytes of the writer's buffer: a `write(2)` every ~0.9 s of the Sensors stream at 1 kHz.
-const BUFFER_BYTES: usize = 256 * 1024;
+/// Bytes of the writer's buffer: a `write(2)` every 57 ticks of Set-points, 115 of Sensors. A
+/// larger one saves no time (the cost is copying the bytes) and stalls the loop longer per write.
+const BUFFER_BYTES: usize = 32 * 1024;
 /// The magic, the version and the header length.
 const PREFIX_BYTES: usize = 16;
 
