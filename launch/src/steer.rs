@@ -17,7 +17,7 @@ pub fn find_run(run: Option<&str>) -> Result<String> {
     match run {
         Some(id) if live.iter().any(|r| r == id) => Ok(id.to_string()),
         Some(id) => bail!("run {id} is not running (running: {})", if live.is_empty() { "none".to_string() } else { live.join(", ") }),
-        None => live.into_iter().next().ok_or_else(|| anyhow!("no running stack to steer: start one, e.g. `quadvtc run --clock realtime --duration 600`")),
+        None => live.into_iter().next().ok_or_else(|| anyhow!("no running stack: start one, e.g. `quadvtc run --clock realtime --duration 600`")),
     }
 }
 

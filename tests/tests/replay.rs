@@ -157,6 +157,13 @@ fn scripted_parameter_changes_are_deterministic_logged_and_replayed() {
     let r = json(&out.join("replay.json"));
     assert!(r["identical"] == true && r["param_changes_applied"] == 3, "{r}");
 
+    // Each change is an event in the viewer's recording.
+    let viewed = dir.join("viewed");
+    ok(&quadvtc(&["run", "--launch", launch.to_str().unwrap(), "--viewer", "save", "--duration", "3.5", "--out", viewed.to_str().unwrap()]));
+    let printed = std::process::Command::new("rerun").args(["rrd", "print", "-vvv"]).arg(viewed.join("run.rrd")).output().expect("the rerun CLI (scripts/install-rerun-cli.sh)");
+    let printed = String::from_utf8_lossy(&printed.stdout);
+    assert!(printed.contains("scripted parameter change (planner): control.posture.kp 6.0 → 7.5"), "no event in the recording");
+
     // A bad entry is refused before anything starts, naming the file and the entry.
     for (entry, expected) in [
         ("\n[[param]]\nat_s = 1.0\nkey = \"control.posture.kp\"\nvalue = 500\n", "param[0]: control.posture.kp = 500: value 500 is outside the allowed range [0, 100]"),

@@ -104,7 +104,8 @@ impl ParamPort {
         }
         params::append_log(&self.log, &changes).with_context(|| format!("cannot write {}", self.log.display()))?;
         for c in &changes {
-            tracing::info!("tick {}: parameter {} = {} (was {}, {:?})", c.tick, c.key, c.new, c.old, c.source);
+            let source = if c.source == params::ChangeSource::Script { "scripted" } else { "live" };
+            tracing::info!("tick {}: parameter {} = {} (was {}, {source})", c.tick, c.key, c.new, c.old);
             self.changes.send(ParamChangeEvent::from_change(c), c.tick, c.time_s)?;
         }
         Ok(())
