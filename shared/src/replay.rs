@@ -14,7 +14,7 @@
 use crate::config::Config;
 use crate::messages::{Command, Estimate, Header, Sensors, Setpoint, Stamped, VelocityCommand};
 use crate::nodes::{Clock, ControllerAnswer, ControllerKind, ControllerNode, EstimatorNode, PlannerNode};
-use crate::params::{LoggedChange, Owner};
+use crate::params::{LoggedChange, Owner, Tunable};
 use crate::record::{self, RecordError, StreamFile, StreamHeader};
 use crate::robot::RobotModel;
 use std::collections::BTreeMap;

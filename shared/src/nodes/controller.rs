@@ -10,7 +10,7 @@
 
 use super::{Clock, ControllerKind, LastAnswer, Seen};
 use crate::config::Config;
-use crate::params::{NodeParams, Owner, ParamChange, ParamError};
+use crate::params::{NodeParams, Owner, ParamError};
 use crate::controller::{Controller, RecoveryBlend};
 use crate::frozen_sensor::FrozenSensorDetector;
 use crate::messages::{ChainStamps, Command, Mode, Sensors, Setpoint};
@@ -194,25 +194,9 @@ impl ControllerNode {
         }
     }
 
-    /// A live parameter change (`control.vtc.*`, `control.olc.*`), checked now, tracked from the
-    /// next tick answered. Returns the old and new values (TOML text).
-    pub fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
-        self.params.set(key, value)
-    }
-
     /// Follow a launch file's `[[param]]` entries (this node's keys among them).
     pub fn set_param_script(&mut self, script: &[crate::params::ScriptedParam]) {
         self.params.set_script(script);
-    }
-
-    /// The config as it stands (live changes included).
-    pub fn config(&self) -> &Config {
-        self.params.config()
-    }
-
-    /// The parameter changes applied since the last call.
-    pub fn drain_param_changes(&mut self) -> std::vec::Drain<'_, ParamChange> {
-        self.params.drain_applied()
     }
 
     fn take_params(&mut self, tick: u64, t: f64) {
@@ -318,20 +302,7 @@ impl std::fmt::Display for ControllerEvent {
     }
 }
 
-impl crate::params::Tunable for ControllerNode {
-    fn owner(&self) -> Owner {
-        Owner::Controller
-    }
-    fn config(&self) -> &crate::config::Config {
-        self.params.config()
-    }
-    fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
-        self.params.set(key, value)
-    }
-    fn take_param_changes(&mut self) -> Vec<ParamChange> {
-        self.params.drain_applied().collect()
-    }
-}
+super::tunable!(ControllerNode, Controller);
 
 #[cfg(test)]
 mod tests {

@@ -13,7 +13,7 @@ use crate::estimator::{Estimator, SensorReading};
 use crate::frozen_sensor::FrozenSensorDetector;
 use crate::logs::EstimateRecord;
 use crate::messages::{Estimate, Sensors};
-use crate::params::{NodeParams, Owner, ParamChange, ParamError, ScriptedParam};
+use crate::params::{NodeParams, Owner, ParamError, ScriptedParam};
 use crate::robot::RobotModel;
 
 /// The answer to one Sensors sample.
@@ -153,25 +153,9 @@ impl EstimatorNode {
         Some(EstimatorAnswer { estimate, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 })
     }
 
-    /// A live parameter change (`estimator.*`), checked now, used from the next tick. Returns
-    /// the old and new values (TOML text).
-    pub fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
-        self.params.set(key, value)
-    }
-
     /// Follow a launch file's `[[param]]` entries (this node's keys among them).
     pub fn set_param_script(&mut self, script: &[ScriptedParam]) {
         self.params.set_script(script);
-    }
-
-    /// The config as it stands (live changes included).
-    pub fn config(&self) -> &crate::config::Config {
-        self.params.config()
-    }
-
-    /// The parameter changes applied since the last call.
-    pub fn drain_param_changes(&mut self) -> std::vec::Drain<'_, ParamChange> {
-        self.params.drain_applied()
     }
 
     /// The events since the last call, oldest first.
@@ -184,20 +168,7 @@ impl EstimatorNode {
     }
 }
 
-impl crate::params::Tunable for EstimatorNode {
-    fn owner(&self) -> Owner {
-        Owner::Estimator
-    }
-    fn config(&self) -> &crate::config::Config {
-        self.params.config()
-    }
-    fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
-        self.params.set(key, value)
-    }
-    fn take_param_changes(&mut self) -> Vec<ParamChange> {
-        self.params.drain_applied().collect()
-    }
-}
+super::tunable!(EstimatorNode, Estimator);
 
 #[cfg(test)]
 mod tests {

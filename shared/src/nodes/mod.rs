@@ -15,6 +15,27 @@ pub use estimator::{EstimatorAnswer, EstimatorEvent, EstimatorNode, EstimatorSta
 pub use planner::{PlannerAnswer, PlannerEvent, PlannerNode, PlannerStats};
 pub use crate::options::{Clock, ControllerKind};
 
+/// The node's live parameters ([`crate::params::Tunable`]) through its `params` field.
+macro_rules! tunable {
+    ($node:ty, $owner:ident) => {
+        impl crate::params::Tunable for $node {
+            fn owner(&self) -> crate::params::Owner {
+                crate::params::Owner::$owner
+            }
+            fn config(&self) -> &crate::config::Config {
+                self.params.config()
+            }
+            fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), crate::params::ParamError> {
+                self.params.set(key, value)
+            }
+            fn take_param_changes(&mut self) -> Vec<crate::params::ParamChange> {
+                self.params.drain_applied().collect()
+            }
+        }
+    };
+}
+pub(crate) use tunable;
+
 /// The last tick a node answered and its answer, so that a repeated tick is answered from the
 /// cache — never with a second filter or planner step — and a lockstep run stays deterministic.
 #[derive(Debug, Clone, Copy, Default)]

@@ -13,7 +13,7 @@ use crate::command::{CommandEvent, CommandFollower, CommandStats, ScriptedComman
 use crate::config::Config;
 use crate::kinematics::IkError;
 use crate::messages::{Command, Estimate, Mode, Setpoint, VelocityCommand};
-use crate::params::{NodeParams, Owner, ParamChange, ParamError, ScriptedParam};
+use crate::params::{NodeParams, Owner, ParamError, ScriptedParam};
 use crate::planner::Planner;
 use crate::nodes::ControllerKind;
 use crate::posture::{joint_targets, NominalStance};
@@ -221,25 +221,9 @@ impl PlannerNode {
         Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 }))
     }
 
-    /// A live parameter change (posture gains, step length and height), checked now, planned
-    /// with from the next tick. Returns the old and new values (TOML text).
-    pub fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
-        self.params.set(key, value)
-    }
-
     /// Follow a launch file's `[[param]]` entries (this node's keys among them).
     pub fn set_param_script(&mut self, script: &[ScriptedParam]) {
         self.params.set_script(script);
-    }
-
-    /// The config as it stands (live changes included).
-    pub fn config(&self) -> &Config {
-        self.params.config()
-    }
-
-    /// The parameter changes applied since the last call.
-    pub fn drain_param_changes(&mut self) -> std::vec::Drain<'_, ParamChange> {
-        self.params.drain_applied()
     }
 
     /// The live velocity commands applied since the last call, oldest first, each with the tick
@@ -275,20 +259,7 @@ pub fn step_limits(config: &Config, robot: &RobotModel, stance: &NominalStance) 
     }
 }
 
-impl crate::params::Tunable for PlannerNode {
-    fn owner(&self) -> Owner {
-        Owner::Planner
-    }
-    fn config(&self) -> &crate::config::Config {
-        self.params.config()
-    }
-    fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError> {
-        self.params.set(key, value)
-    }
-    fn take_param_changes(&mut self) -> Vec<ParamChange> {
-        self.params.drain_applied().collect()
-    }
-}
+super::tunable!(PlannerNode, Planner);
 
 #[cfg(test)]
 mod tests {
