@@ -14,13 +14,13 @@
 //! moment, and a restarted process carries on at the end of its predecessor's last whole record.
 
 pub mod codec;
+pub mod writer;
 
 use crate::messages::{Command, Estimate, Sensors, Setpoint, Stamped, VelocityCommand};
 use codec::{Field, Kind, Schema};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::fmt;
 use std::io::{Read, Seek, SeekFrom, Write};
-use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
 
 pub const MAGIC: [u8; 8] = *b"QVTCREC\0";
@@ -28,14 +28,11 @@ pub const MAGIC: [u8; 8] = *b"QVTCREC\0";
 pub const FORMAT_VERSION: u32 = 1;
 /// Where a run's recording lives, inside its directory.
 pub const FOLDER: &str = "record";
-/// Bytes of the writer's buffer: a `write(2)` every 57 ticks of Set-points, 115 of Sensors. A
-/// larger one saves no time (the cost is copying the bytes) and stalls the loop longer per write.
-const BUFFER_BYTES: usize = 32 * 1024;
 /// The magic, the version and the header length.
 const PREFIX_BYTES: usize = 16;
 
 /// A message type that is recorded: its stream (file) name and type name.
-pub trait Recorded: Stamped + Serialize + DeserializeOwned {
+pub trait Recorded: Stamped + Serialize + DeserializeOwned + Send {
     /// The file's stem and the stream's name (`sensors`).
     const STREAM: &'static str;
     /// The type's name, as its iceoryx2 type name (`quadvtc::Sensors`).
@@ -145,10 +142,9 @@ pub fn stream_path(dir: &Path, stream: &str) -> PathBuf {
 /// Appends samples of `T` to its stream file.
 pub struct Recorder<T: Recorded> {
     path: PathBuf,
-    out: std::io::BufWriter<std::fs::File>,
-    payload: Vec<u8>,
+    /// Encoded and written by a thread of its own, off the control loop's CPUs.
+    out: writer::Background<T>,
     records: u64,
-    _type: PhantomData<T>,
 }
 
 impl<T: Recorded> Recorder<T> {
@@ -182,14 +178,20 @@ impl<T: Recorded> Recorder<T> {
             file.write_all(&prefix).map_err(io(&path))?;
             0
         };
-        Ok(Recorder { path, out: std::io::BufWriter::with_capacity(BUFFER_BYTES, file), payload: Vec::with_capacity(header.payload_size), records, _type: PhantomData })
+        let mut payload = Vec::with_capacity(header.record_size);
+        let encode: writer::Encode<T> = Box::new(move |value: &T, out: &mut dyn Write| {
+            codec::encode(value, &mut payload).expect("every recorded message encodes");
+            let crc = crc32fast::hash(&payload);
+            payload.extend_from_slice(&crc.to_le_bytes());
+            out.write_all(&payload)
+        });
+        let out = writer::Background::new(file, path.clone(), encode).map_err(io(&path))?;
+        Ok(Recorder { path, out, records })
     }
 
     /// Append one sample (as it was published).
     pub fn write(&mut self, value: &T) -> Result<(), RecordError> {
-        codec::encode(value, &mut self.payload).expect("every recorded message encodes");
-        let crc = crc32fast::hash(&self.payload);
-        self.out.write_all(&self.payload).and_then(|_| self.out.write_all(&crc.to_le_bytes())).map_err(io(&self.path))?;
+        self.out.push(*value).map_err(io(&self.path))?;
         self.records += 1;
         Ok(())
     }
@@ -199,9 +201,10 @@ impl<T: Recorded> Recorder<T> {
         self.records
     }
 
-    /// Write out what is buffered.
+    /// Write out what is buffered and wait for it (the end of the run; nothing can be written
+    /// afterwards).
     pub fn finish(&mut self) -> Result<(), RecordError> {
-        self.out.flush().map_err(io(&self.path))
+        self.out.finish().map_err(io(&self.path))
     }
 }
 
