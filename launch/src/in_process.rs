@@ -14,7 +14,6 @@ use quadvtc_shared::options::{Clock, ViewerMode};
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats, ServiceRun};
 use quadvtc_shared::params::{self, Tunable};
 use quadvtc_shared::record::ControlPathRecorder;
-use std::io::Write;
 use std::time::Instant;
 
 pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
@@ -48,7 +47,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     for _ in 0..ticks {
         let t = stack.step()?;
         truth_log.write(t.tick, &t.truth)?;
-        t.estimate.record().write_row(&mut estimate_log)?;
+        estimate_log.push(t.estimate.record())?;
         let mut changes = stack.estimator.take_param_changes();
         changes.extend(stack.planner.take_param_changes());
         changes.extend(stack.controller.take_param_changes());
@@ -57,7 +56,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     stack.finish_recording().map_err(|e| anyhow::anyhow!("{e}"))?;
     crate::launch_file::write_end_config(&dir, &config)?;
     truth_log.finish()?;
-    estimate_log.flush().with_context(|| format!("cannot write {}", estimate_path.display()))?;
+    estimate_log.finish().with_context(|| format!("cannot write {}", estimate_path.display()))?;
     let wall_s = start.elapsed().as_secs_f64();
 
     // The services' stats files, with what only processes count (ports, memory) left at zero.

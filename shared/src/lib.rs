@@ -25,6 +25,7 @@
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`logs`]: `truth.csv` and `estimate.csv`, typed rows written and read by column name;
+//! - [`background`]: those files and the recording written by a thread off the control loop;
 //! - [`record`]: the control path recorded (Sensors, Estimate, Setpoint, Command), for replay;
 //! - [`stats`]: each service's stats file, typed once;
 //! - [`chain_profile`]: where a tick's time goes, cut into its hand-offs and stages;
@@ -34,6 +35,7 @@
 //! - [`derived`]: a configuration for any robot, its robot-dependent values derived from the URDF;
 //! - [`rng`]: a small seedable generator so every random thing is reproducible.
 
+pub mod background;
 pub mod chain_profile;
 pub mod command;
 pub mod config;

@@ -9,6 +9,7 @@
 //! that is not a number or a missing column is an error that names the file, the line and the
 //! column, never a panic.
 
+use crate::background::Background;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -152,18 +153,19 @@ impl EstimateRecord {
 /// Open `estimate.csv` for writing. `carry_on` (a restarted estimator) appends to the log the
 /// process it replaces left, cut back to its last whole line (that process was killed mid-write);
 /// otherwise the file starts afresh with its header.
-pub fn open_estimate_log(path: &Path, carry_on: bool) -> Result<std::io::BufWriter<std::fs::File>, LogError> {
+/// Rows are formatted and written by a thread of its own ([`Background`]): `push` each row,
+/// `finish` at the end.
+pub fn open_estimate_log(path: &Path, carry_on: bool) -> Result<Background<EstimateRecord>, LogError> {
     let io = |source| LogError::Io { path: path.to_path_buf(), source };
-    let file = std::fs::OpenOptions::new().create(true).read(true).write(true).append(carry_on).truncate(!carry_on).open(path).map_err(io)?;
+    let mut file = std::fs::OpenOptions::new().create(true).read(true).write(true).append(carry_on).truncate(!carry_on).open(path).map_err(io)?;
     if carry_on {
         drop_partial_last_line(&file).map_err(io)?;
     }
     let fresh = file.metadata().map(|m| m.len() == 0).unwrap_or(true);
-    let mut log = std::io::BufWriter::new(file);
     if fresh {
-        EstimateRecord::write_header(&mut log).map_err(io)?;
+        EstimateRecord::write_header(&mut file).map_err(io)?;
     }
-    Ok(log)
+    Background::new(file, path.to_path_buf(), Box::new(|row: &EstimateRecord, out: &mut dyn Write| row.write_row(&mut &mut *out))).map_err(io)
 }
 
 /// Cut `file` back to its last whole line.
@@ -335,14 +337,15 @@ mod tests {
         let row = |tick: u64| EstimateRecord { tick, time_s: tick as f64 * 1e-3, height_m: 0.19, ..Default::default() };
         {
             let mut log = open_estimate_log(&path, false).unwrap();
-            row(0).write_row(&mut log).unwrap();
-            row(1).write_row(&mut log).unwrap();
+            log.push(row(0)).unwrap();
+            log.push(row(1)).unwrap();
+            log.finish().unwrap();
         }
         let text = std::fs::read_to_string(&path).unwrap();
         std::fs::write(&path, &text[..text.len() - 5]).unwrap();
         {
             let mut log = open_estimate_log(&path, true).unwrap();
-            row(7).write_row(&mut log).unwrap();
+            log.push(row(7)).unwrap();
         }
         assert_eq!(read_estimates(&path).unwrap().iter().map(|r| r.tick).collect::<Vec<_>>(), [0, 7]);
         std::fs::remove_dir_all(dir).unwrap();

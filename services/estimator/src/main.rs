@@ -12,7 +12,6 @@ use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
 use quadvtc_shared::params::Owner;
 use quadvtc_shared::stats::{EstimatorServiceStats, ServiceRun};
-use std::io::Write;
 
 fn main() {
     service::run(Role::Estimator, "quadvtc's state estimator process (started by `quadvtc run`)", run);
@@ -52,12 +51,12 @@ fn run(mut s: Service) -> Result<()> {
             estimate_out.send_unless_dropped(a.estimate, a.tick, a.sim_time, &mut faults)?;
             let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
-            a.record().write_row(&mut log)?;
+            log.push(a.record())?;
         }
         params.tend(&mut estimator)?;
         Ok(!samples.is_empty())
     })?;
-    log.flush()?;
+    log.finish()?;
     estimate_out.finish_recording()?;
     s.write_stats(&EstimatorServiceStats {
         run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },

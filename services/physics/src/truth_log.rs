@@ -3,13 +3,15 @@
 
 use crate::sim::TruthState;
 use anyhow::{Context, Result};
+use quadvtc_shared::background::Background;
 use quadvtc_shared::logs::TruthRecord;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
+/// Rows are formatted and written by a thread of its own, off the loop ([`Background`]).
 pub struct TruthLog {
     path: PathBuf,
-    out: std::io::BufWriter<std::fs::File>,
+    out: Background<TruthRecord>,
 }
 
 /// Contact threshold for the log's contact columns, N.
@@ -32,17 +34,17 @@ pub fn truth_record(tick: u64, t: &TruthState) -> TruthRecord {
 
 impl TruthLog {
     pub fn create(path: &Path) -> Result<Self> {
-        let file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-        let mut out = std::io::BufWriter::new(file);
-        TruthRecord::write_header(&mut out).with_context(|| format!("writing {}", path.display()))?;
+        let mut file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
+        TruthRecord::write_header(&mut file).with_context(|| format!("writing {}", path.display()))?;
+        let out = Background::new(file, path.to_path_buf(), Box::new(|row: &TruthRecord, out: &mut dyn Write| row.write_row(&mut &mut *out))).with_context(|| format!("writing {}", path.display()))?;
         Ok(TruthLog { path: path.to_path_buf(), out })
     }
 
     pub fn write(&mut self, tick: u64, t: &TruthState) -> Result<()> {
-        truth_record(tick, t).write_row(&mut self.out).with_context(|| format!("writing {}", self.path.display()))
+        self.out.push(truth_record(tick, t)).with_context(|| format!("writing {}", self.path.display()))
     }
 
     pub fn finish(&mut self) -> Result<()> {
-        self.out.flush().with_context(|| format!("writing {}", self.path.display()))
+        self.out.finish().with_context(|| format!("writing {}", self.path.display()))
     }
 }

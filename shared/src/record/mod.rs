@@ -14,9 +14,9 @@
 //! moment, and a restarted process carries on at the end of its predecessor's last whole record.
 
 pub mod codec;
-pub mod writer;
 
 use crate::messages::{Command, Estimate, Sensors, Setpoint, Stamped, VelocityCommand};
+use crate::background::{Background, Encode};
 use codec::{Field, Kind, Schema};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::fmt;
@@ -143,7 +143,7 @@ pub fn stream_path(dir: &Path, stream: &str) -> PathBuf {
 pub struct Recorder<T: Recorded> {
     path: PathBuf,
     /// Encoded and written by a thread of its own, off the control loop's CPUs.
-    out: writer::Background<T>,
+    out: Background<T>,
     records: u64,
 }
 
@@ -179,13 +179,13 @@ impl<T: Recorded> Recorder<T> {
             0
         };
         let mut payload = Vec::with_capacity(header.record_size);
-        let encode: writer::Encode<T> = Box::new(move |value: &T, out: &mut dyn Write| {
+        let encode: Encode<T> = Box::new(move |value: &T, out: &mut dyn Write| {
             codec::encode(value, &mut payload).expect("every recorded message encodes");
             let crc = crc32fast::hash(&payload);
             payload.extend_from_slice(&crc.to_le_bytes());
             out.write_all(&payload)
         });
-        let out = writer::Background::new(file, path.clone(), encode).map_err(io(&path))?;
+        let out = Background::new(file, path.clone(), encode).map_err(io(&path))?;
         Ok(Recorder { path, out, records })
     }
 

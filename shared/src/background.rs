@@ -1,5 +1,6 @@
-//! A file written from a thread of its own, off the control loop: the loop hands over its values
-//! as they are (a copy into a batch); the writer thread, at normal priority on the CPUs the
+//! Files written from a thread of their own, off the control loop (the recording, `truth.csv`,
+//! `estimate.csv`): the loop hands over its values as they are (a copy into a batch); the writer
+//! thread, at normal priority on the CPUs the
 //! process is *not* pinned to (if there are any), turns them into bytes and writes them. The loop
 //! then pays for one copy per value and one hand-off per [`BATCH`] values — never for the
 //! encoding, the checksum, the kernel's copy into the page cache, nor a write that blocks on a
@@ -38,7 +39,7 @@ impl<T: Send + 'static> Background<T> {
     pub fn new(file: std::fs::File, path: PathBuf, mut encode: Encode<T>) -> std::io::Result<Self> {
         let (to_writer, from_loop) = mpsc::sync_channel::<Vec<T>>(QUEUED_BATCHES);
         let (to_loop, returned) = mpsc::sync_channel::<Vec<T>>(QUEUED_BATCHES + 2);
-        let name = format!("rec-{}", path.file_stem().and_then(|s| s.to_str()).unwrap_or("file"));
+        let name = format!("write-{}", path.file_stem().and_then(|s| s.to_str()).unwrap_or("file"));
         let thread = std::thread::Builder::new().name(name).spawn(move || {
             off_the_loop();
             let mut out = std::io::BufWriter::with_capacity(WRITE_BUFFER_BYTES, file);
