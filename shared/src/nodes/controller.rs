@@ -65,6 +65,10 @@ pub struct ControllerStats {
     pub repeated_inputs: u64,
     /// Ticks answered by the watchdog: no set-point, or one `watchdog_ticks` or more old.
     pub watchdog_safe_ticks: u64,
+    /// Real time: Sensors ticks left unanswered because a newer one was already waiting (the
+    /// controller fell behind; physics has stepped past them).
+    #[serde(default)]
+    pub skipped_ticks: u64,
     /// Entries into and exits from safe damping.
     pub mode_changes: u64,
     /// Ticks from the newest set-point to the last entry into safe mode.
@@ -152,6 +156,16 @@ impl ControllerNode {
     pub fn step(&mut self, now_ns: u64, out: &mut Vec<ControllerAnswer>, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Option<u64> {
         // Before the first set-point, wait up to the watchdog's ticks for it.
         let wait_ns = if self.setpoints.is_empty() { self.first_setpoint_wait_ns } else { SETPOINT_WAIT_NS };
+        // Real time, behind: physics has stepped past every tick but the newest, so only the
+        // newest is answered. Answering each in turn would keep a slowed controller behind long
+        // after the slowness ended (a 100-ms slowdown of 5 ms a tick kept the drives damping for
+        // 510 ms, and the body sagged 77 mm).
+        if self.clock == Clock::Realtime {
+            while self.pending.len() > 1 {
+                self.pending.pop_front();
+                self.stats.skipped_ticks += 1;
+            }
+        }
         while let Some(sensors) = self.pending.front().copied() {
             let tick = sensors.header.tick;
             match self.last_answer.check(tick) {
