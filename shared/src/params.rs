@@ -258,16 +258,34 @@ pub struct NodeParams {
     /// Live changes accepted, applied at the next tick: (key, old, new).
     pending: Vec<(String, String, String)>,
     applied: Vec<ParamChange>,
+    /// The config was taken over from a predecessor's log: the node takes it at its next tick.
+    resumed: bool,
 }
 
 impl NodeParams {
     pub fn new(owner: Owner, config: &Config) -> Self {
-        NodeParams { owner, config: config.clone(), script: Default::default(), pending: Vec::new(), applied: Vec::new() }
+        NodeParams { owner, config: config.clone(), script: Default::default(), pending: Vec::new(), applied: Vec::new(), resumed: false }
     }
 
     /// Follow `script`'s entries for this owner (the others are the other nodes').
     pub fn set_script(&mut self, script: &[ScriptedParam]) {
         self.script = script.iter().filter(|p| owner_of(&p.key).ok() == Some(self.owner)).cloned().collect();
+    }
+
+    /// A restarted node: carry on with the changes its predecessor applied (`log`, the run's
+    /// `params.log`; the other nodes' lines are left), and drop the scripted ones it applied
+    /// already. Not logged again; the node takes the config at its next tick.
+    pub fn resume(&mut self, log: &[ParamChange]) -> Result<(), ParamError> {
+        for change in log.iter().filter(|c| c.owner == self.owner) {
+            self.config = set(&self.config, &change.key, &change.new)?.0;
+            if change.source == ChangeSource::Script {
+                if let Some(k) = self.script.iter().position(|p| p.key == change.key) {
+                    self.script.remove(k);
+                }
+            }
+            self.resumed = true;
+        }
+        Ok(())
     }
 
     /// The config as it stands, pending live changes included.
@@ -292,7 +310,7 @@ impl NodeParams {
     /// skipped and returned as an error beside.
     pub fn take_due(&mut self, tick: u64, t: f64) -> (Option<&Config>, Vec<ParamError>) {
         let mut errors = Vec::new();
-        let mut changed = false;
+        let mut changed = std::mem::take(&mut self.resumed);
         for (key, old, new) in self.pending.drain(..) {
             self.applied.push(ParamChange { tick, time_s: t, owner: self.owner, key, old, new, source: ChangeSource::Live });
             changed = true;
@@ -326,6 +344,8 @@ pub trait Tunable {
     fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), ParamError>;
     /// The changes applied since the last call.
     fn take_param_changes(&mut self) -> Vec<ParamChange>;
+    /// A restarted node: carry on with the changes its predecessor applied ([`NodeParams::resume`]).
+    fn resume_params(&mut self, log: &[ParamChange]) -> Result<(), ParamError>;
 }
 
 /// Append `changes` to `params.log` at `path`, one JSON line each, one write per line (the three
@@ -429,6 +449,32 @@ mod tests {
         let line = serde_json::to_string(&log[1]).unwrap();
         assert!(line.contains("\"node\":\"planner\"") && line.contains("\"key\":\"control.posture.ki\""), "{line}");
         assert_eq!(apply_log(&c, &log).unwrap().posture, node.config().posture);
+    }
+
+    #[test]
+    fn a_restarted_node_carries_on_with_what_its_predecessor_applied() {
+        let c = shipped();
+        let script = [
+            ScriptedParam { at_s: 1.0, key: "control.posture.ki".into(), value: "20".into() },
+            ScriptedParam { at_s: 5.0, key: "control.posture.ki".into(), value: "25".into() },
+        ];
+        let mut before = NodeParams::new(Owner::Planner, &c);
+        before.set_script(&script);
+        before.set("control.posture.kp", "7.5").unwrap();
+        before.take_due(1000, 1.0);
+        let mut log: Vec<ParamChange> = before.drain_applied().collect();
+        log.push(ParamChange { tick: 1200, time_s: 1.2, owner: Owner::Estimator, key: "estimator.kp".into(), old: "0.5".into(), new: "1.0".into(), source: ChangeSource::Live });
+        // The process dies; its successor starts from the start config and the log.
+        let mut after = NodeParams::new(Owner::Planner, &c);
+        after.set_script(&script);
+        after.resume(&log).unwrap();
+        let (config, _) = after.take_due(3000, 3.0);
+        let config = config.expect("taken at the first tick");
+        assert_eq!((config.posture.kp, config.posture.ki, config.estimator.kp), (7.5, 20.0, 0.5));
+        assert!(after.drain_applied().next().is_none(), "not logged again");
+        // The scripted change still to come comes; the one applied before does not come again.
+        assert!(after.take_due(4000, 4.0).0.is_none());
+        assert_eq!(after.take_due(5000, 5.0).0.unwrap().posture.ki, 25.0);
     }
 
     #[test]

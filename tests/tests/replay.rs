@@ -210,3 +210,43 @@ fn param_set_changes_a_running_stacks_gain_and_refuses_a_value_out_of_range() {
     let none = quadvtc(&["param", "get", "control.posture.kp"]);
     assert!(!none.status.success(), "{}", String::from_utf8_lossy(&none.stdout));
 }
+
+#[test]
+fn a_restarted_planner_keeps_the_gain_set_before_its_predecessor_died() {
+    let _slot = quadvtc_tests::realtime_slot();
+    let dir = temp_dir("param-restart");
+    let launch = quadvtc_tests::launch_file(&dir, "duration_s = 7.0\nviewer = \"none\"", &[("planner", "restart = \"on-failure\"")]);
+    let out = dir.join("run");
+    let stack = std::process::Command::new(quadvtc_tests::bin("quadvtc"))
+        .args(["run", "--launch", launch.to_str().unwrap(), "--out", out.to_str().unwrap()])
+        .current_dir(quadvtc_tests::repo_root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let first = quadvtc_tests::wait_for_pid("quadvtc-planner", out.to_str().unwrap(), Duration::from_secs(10));
+    std::thread::sleep(Duration::from_millis(1500));
+    ok(&quadvtc(&["param", "set", "control.posture.kp", "7.5"]));
+    std::thread::sleep(Duration::from_millis(200));
+    assert_eq!(unsafe { libc::kill(first, libc::SIGKILL) }, 0);
+    // The new planner, once it answers, has the gain its predecessor had taken.
+    let start = std::time::Instant::now();
+    let got = loop {
+        let second = quadvtc_tests::pid_of("quadvtc-planner", out.to_str().unwrap());
+        if second.is_some_and(|p| p != first) {
+            let answer = quadvtc(&["param", "get", "control.posture.kp"]);
+            if answer.status.success() {
+                break String::from_utf8_lossy(&answer.stdout).trim().to_string();
+            }
+        }
+        assert!(start.elapsed() < Duration::from_secs(5), "no restarted planner answering");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    assert_eq!(got, "7.5");
+    let (succeeded, said) = quadvtc_tests::wait_for_stack(stack);
+    assert!(succeeded, "{said}");
+    // One change in the log: the restarted planner took it over without logging it again.
+    let log = quadvtc_shared::params::read_log(&out.join("params.log")).unwrap();
+    assert_eq!(log.iter().map(|c| (c.key.as_str(), c.new.as_str())).collect::<Vec<_>>(), [("control.posture.kp", "7.5")]);
+    assert!(std::fs::read_to_string(out.join("config.end.toml")).unwrap().contains("kp = 7.5"));
+}

@@ -10,7 +10,6 @@ use quadvtc_shared::messages::{Command, Sensors, Setpoint};
 use quadvtc_shared::nodes::ControllerNode;
 use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
-use quadvtc_shared::params::Owner;
 use quadvtc_shared::stats::{ControllerServiceStats, ServiceRun};
 use std::time::{Duration, Instant};
 
@@ -27,7 +26,7 @@ fn run(mut s: Service) -> Result<()> {
         command_out.record_into(recorder);
     }
     let mut telemetry = TelemetryReporter::open(&s.node, "controller", 100)?;
-    let mut params = ParamPort::open(&s.node, Owner::Controller, &s.args.run_dir)?;
+    let mut params = ParamPort::open(&s.node, &mut controller, &s.args.run_dir, s.args.restarted)?;
     s.wait_for("physics to subscribe to Command", || command_out.subscribed_by(&s.args.run_id, "physics"))?;
     let setpoint_in = Inbox::<Setpoint>::open(&s.node)?;
     // Sensors are read when a set-point wakes the controller, or by the node's deadline: a

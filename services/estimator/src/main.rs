@@ -10,7 +10,6 @@ use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::nodes::EstimatorNode;
 use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
-use quadvtc_shared::params::Owner;
 use quadvtc_shared::stats::{EstimatorServiceStats, ServiceRun};
 
 fn main() {
@@ -27,7 +26,7 @@ fn run(mut s: Service) -> Result<()> {
         estimate_out.record_into(recorder);
     }
     let mut telemetry = TelemetryReporter::open(&s.node, "estimator", 100)?;
-    let mut params = ParamPort::open(&s.node, Owner::Estimator, &s.args.run_dir)?;
+    let mut params = ParamPort::open(&s.node, &mut estimator, &s.args.run_dir, s.args.restarted)?;
     s.wait_for("the planner to subscribe to Estimate", || estimate_out.subscribed_by(&s.args.run_id, "planner"))?;
     let sensors_in = Inbox::<Sensors>::open(&s.node)?;
     let waitset = new_waitset()?;

@@ -43,18 +43,30 @@ fn param_service(node: &Node<Ipc>, owner: Owner, create: bool) -> Result<ParamSe
 /// A node's side: its server, the change topic and `params.log`.
 pub struct ParamPort {
     owner: Owner,
-    server: Server<Ipc, ParamRequest, (), ParamResponse, ()>,
-    _service: ParamService,
+    /// None when it could not be made (the node runs on without live parameters).
+    server: Option<(Server<Ipc, ParamRequest, (), ParamResponse, ()>, ParamService)>,
     changes: Outbox<ParamChangeEvent>,
     log: PathBuf,
     wakes: u64,
 }
 
 impl ParamPort {
-    pub fn open(node: &Node<Ipc>, owner: Owner, run_dir: &std::path::Path) -> Result<Self> {
-        let service = param_service(node, owner, true)?;
-        let server = service.server_builder().create().map_err(|e| anyhow!("parameter server of the {owner}: {e:?}"))?;
-        Ok(ParamPort { owner, server, _service: service, changes: Outbox::open(node)?, log: run_dir.join("params.log"), wakes: 0 })
+    /// A restarted node (`restarted`) first carries on with the changes in the run's
+    /// `params.log`. Live parameters are not part of the control loop: a server that cannot be
+    /// made (a dead predecessor's not yet cleaned up) is a warning, and the node runs without.
+    pub fn open(node: &Node<Ipc>, tunable: &mut impl Tunable, run_dir: &std::path::Path, restarted: bool) -> Result<Self> {
+        let owner = tunable.owner();
+        let log = run_dir.join("params.log");
+        if restarted {
+            let changes = params::read_log(&log).map_err(|e| anyhow!(e))?;
+            tunable.resume_params(&changes).map_err(|e| anyhow!("{}: {e}", log.display()))?;
+        }
+        let server = param_service(node, owner, true).and_then(|service| {
+            let server = service.server_builder().create().map_err(|e| anyhow!("parameter server of the {owner}: {e:?}"))?;
+            Ok((server, service))
+        });
+        let server = server.map_err(|e| tracing::warn!("no live parameters in this process: {e:#}")).ok();
+        Ok(ParamPort { owner, server, changes: Outbox::open(node)?, log, wakes: 0 })
     }
 
     /// At a wake-up: answer the requests waiting (every [`POLL_EVERY`] wake-ups), then log and
@@ -68,7 +80,8 @@ impl ParamPort {
     }
 
     fn answer(&mut self, node: &mut impl Tunable) -> Result<()> {
-        while let Some(request) = self.server.receive().map_err(|e| anyhow!("parameter requests of the {}: {e:?}", self.owner))? {
+        let Some((server, _)) = &self.server else { return Ok(()) };
+        while let Some(request) = server.receive().map_err(|e| anyhow!("parameter requests of the {}: {e:?}", self.owner))? {
             let (key, value) = (text_of(&request.key), text_of(&request.value));
             let response = match request.op() {
                 ParamOp::List => {

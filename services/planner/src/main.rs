@@ -10,7 +10,6 @@ use quadvtc_shared::messages::{Command, Estimate, Setpoint, VelocityCommand};
 use quadvtc_shared::nodes::PlannerNode;
 use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
-use quadvtc_shared::params::Owner;
 use quadvtc_shared::stats::{PlannerServiceStats, ServiceRun};
 
 fn main() {
@@ -28,7 +27,7 @@ fn run(mut s: Service) -> Result<()> {
     // The live velocity commands as they took effect: a replay applies them at the same ticks.
     let mut applied_record = s.args.recorder::<VelocityCommand>("planner")?;
     let mut telemetry = TelemetryReporter::open(&s.node, "planner", 100)?;
-    let mut params = ParamPort::open(&s.node, Owner::Planner, &s.args.run_dir)?;
+    let mut params = ParamPort::open(&s.node, &mut planner, &s.args.run_dir, s.args.restarted)?;
     s.wait_for("the controller to subscribe to Setpoint", || setpoint_out.subscribed_by(&s.args.run_id, "controller"))?;
     let command_in = Inbox::<Command>::open(&s.node)?;
     // Read with every estimate: a velocity command takes effect at the next tick, and nothing

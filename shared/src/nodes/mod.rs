@@ -31,6 +31,9 @@ macro_rules! tunable {
             fn take_param_changes(&mut self) -> Vec<crate::params::ParamChange> {
                 self.params.drain_applied().collect()
             }
+            fn resume_params(&mut self, log: &[crate::params::ParamChange]) -> Result<(), crate::params::ParamError> {
+                self.params.resume(log)
+            }
         }
     };
 }
