@@ -84,9 +84,6 @@ pub struct ParamChange {
     pub source: ChangeSource,
 }
 
-/// A change as read back from `params.log`.
-pub type LoggedChange = ParamChange;
-
 /// A change refused; nothing changed.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamError {

@@ -14,7 +14,7 @@
 use crate::config::Config;
 use crate::messages::{Command, Estimate, Header, Sensors, Setpoint, Stamped, VelocityCommand};
 use crate::nodes::{Clock, ControllerAnswer, ControllerKind, ControllerNode, EstimatorNode, PlannerNode};
-use crate::params::{LoggedChange, Owner, Tunable};
+use crate::params::{Owner, ParamChange, Tunable};
 use crate::record::{self, RecordError, StreamFile, StreamHeader};
 use crate::robot::RobotModel;
 use std::collections::BTreeMap;
@@ -125,7 +125,7 @@ impl Stamper {
 /// Replay `recorded` through the nodes of `robot` with `config` (`mode`'s controller), from
 /// `from`, applying `params` (a run's logged parameter changes) at their ticks. Returns the
 /// replayed streams (Sensors as recorded; upstream of `from`, the recorded streams).
-pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: ControllerKind, from: ReplayFrom, params: &[LoggedChange]) -> Result<Streams, ReplayError> {
+pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: ControllerKind, from: ReplayFrom, params: &[ParamChange]) -> Result<Streams, ReplayError> {
     if recorded.sensors.is_empty() {
         return Err(ReplayError::NoSensors);
     }

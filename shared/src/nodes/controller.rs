@@ -157,9 +157,8 @@ impl ControllerNode {
         // Before the first set-point, wait up to the watchdog's ticks for it.
         let wait_ns = if self.setpoints.is_empty() { self.first_setpoint_wait_ns } else { SETPOINT_WAIT_NS };
         // Real time, behind: physics has stepped past every tick but the newest, so only the
-        // newest is answered. Answering each in turn would keep a slowed controller behind long
-        // after the slowness ended (a 100-ms slowdown of 5 ms a tick kept the drives damping for
-        // 510 ms, and the body sagged 77 mm).
+        // newest is answered; answering each in turn keeps a slowed controller behind long after
+        // the slowness ends, while the drives damp (docs/reliability.md).
         if self.clock == Clock::Realtime {
             while self.pending.len() > 1 {
                 self.pending.pop_front();

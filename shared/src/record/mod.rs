@@ -17,7 +17,7 @@ pub mod codec;
 
 use crate::messages::{Command, Estimate, Sensors, Setpoint, Stamped, VelocityCommand};
 use crate::background::{Background, Encode};
-use codec::{Field, Kind, Schema};
+use codec::{Field, Schema};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::fmt;
 use std::io::{Read, Seek, SeekFrom, Write};
@@ -348,17 +348,9 @@ impl ControlPathRecorder {
     }
 }
 
-/// The recorded streams, by name, in the order of the chain.
-pub const STREAMS: [&str; 5] = ["sensors", "estimate", "setpoint", "command", "velocity_command"];
-
 /// `T`'s stream of the recording in `dir`.
 pub fn read<T: Recorded>(dir: &Path) -> Result<Vec<T>, RecordError> {
     StreamFile::open(&stream_path(dir, T::STREAM))?.samples()
-}
-
-/// Whether a field's kind is an integer (compared exactly; floats by their bits too).
-pub fn is_integer(kind: Kind) -> bool {
-    kind != Kind::F64
 }
 
 #[cfg(test)]
