@@ -5,7 +5,8 @@
 //! are the URDF's (rad, rad/s); torques N·m about each joint's URDF axis.
 //!
 //! Choices that matter for the dynamics (see `../shared/field-notes.md`):
-//! - reduced-coordinate multibody joints, self-contacts off (the joints hold the legs together);
+//! - reduced-coordinate multibody joints, self-contacts off (the joints hold the legs together;
+//!   the robot's colliders touch only the ground);
 //! - the multibody's default joint damping is set to zero, or it silently eats torque;
 //! - sleeping off: a sleeping, motor-driven multibody would freeze;
 //! - torques are applied as equal and opposite body torques about the joint axis, and clamped to
@@ -125,6 +126,14 @@ pub struct Simulation {
 fn to_na(v: Vector) -> Vector3<f64> {
     Vector3::new(v.x as f64, v.y as f64, v.z as f64)
 }
+
+/// The robot's colliders touch the ground only. A joint's own two bodies are kept apart by the
+/// joint (`set_contacts_enabled(false)`), but links two joints apart are not: on Unitree B1
+/// (motor-rotor cylinders fixed to the trunk and hips) the front-left side-swing and hip joints
+/// stayed at their start angles through a whole 10-s run, saturated, and the robot trotted in
+/// place.
+const ROBOT_COLLIDERS: InteractionGroups = InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
+const GROUND_COLLIDER: InteractionGroups = InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
 
 fn pose_of(origin: &urdf_rs::Pose) -> Pose {
     let [x, y, z] = *origin.xyz;
@@ -254,7 +263,7 @@ impl Simulation {
                     urdf_rs::Geometry::Sphere { radius } => ColliderBuilder::ball(*radius as Real).position(*pose),
                     urdf_rs::Geometry::Mesh { .. } => continue, // dynamics do not need meshes
                 };
-                let collider = colliders.insert_with_parent(builder.density(0.0).friction(settings.friction as Real), handle, &mut bodies);
+                let collider = colliders.insert_with_parent(builder.density(0.0).friction(settings.friction as Real).collision_groups(ROBOT_COLLIDERS), handle, &mut bodies);
                 // The foot: a sphere on the shank's body (the shank or a link fixed below it).
                 if let urdf_rs::Geometry::Sphere { .. } = geometry {
                     if let Some(leg) = robot.legs.iter().find(|l| &l.link_names[2] == group) {
@@ -281,10 +290,10 @@ impl Simulation {
             let (group, offset) = group_of(&leg.link_names[2]);
             let Some(&(handle, _)) = handles.get(&group) else { continue };
             let at = offset * Pose::from_translation(Vector::new(leg.foot_in_shank.x as Real, leg.foot_in_shank.y as Real, leg.foot_in_shank.z as Real));
-            let ball = ColliderBuilder::ball(leg.foot_radius as Real).position(at).density(0.0).friction(settings.friction as Real);
+            let ball = ColliderBuilder::ball(leg.foot_radius as Real).position(at).density(0.0).friction(settings.friction as Real).collision_groups(ROBOT_COLLIDERS);
             feet[leg.id as usize] = colliders.insert_with_parent(ball, handle, &mut bodies);
         }
-        colliders.insert(ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z)).friction(settings.friction as Real));
+        colliders.insert(ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z)).friction(settings.friction as Real).collision_groups(GROUND_COLLIDER));
 
         let mut joints = Vec::with_capacity(JOINT_COUNT);
         for id in LegId::ALL {
@@ -452,6 +461,32 @@ mod tests {
             assert!((got - expected).norm() < 1e-5, "{id}: {got:?} vs {expected:?}");
             assert!((truth.foot_positions[id as usize].z - robot.leg(id).foot_radius).abs() < 1e-5);
         }
+    }
+
+    /// The robot's own colliders do not touch one another: with its body's collision box grown to
+    /// swallow the thighs and shanks (links two joints away from it), a leg held in the air moves
+    /// exactly as with the shipped box (collision shapes carry no mass here).
+    #[test]
+    fn links_do_not_collide_with_one_another() {
+        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/quadvtc.urdf")).unwrap();
+        let shipped_box = r#"<collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.26 0.10 0.05"/>"#;
+        assert!(text.contains(shipped_box));
+        let big_box = shipped_box.replace("0.26 0.10 0.05", "0.5 0.4 0.3");
+        let swallowing = RobotModel::from_urdf_str(&text.replacen(shipped_box, &big_box, 1), Path::new("big_body.urdf")).unwrap();
+        let run = |robot: &RobotModel| {
+            // High in the air, so that nothing but the links themselves could touch.
+            let mut sim = Simulation::new(robot, WorldSettings::default(), 1.0, &nominal()).unwrap();
+            let mut torques = [0.0; JOINT_COUNT];
+            torques[1] = 0.02; // lf hip, N·m
+            torques[2] = -0.01; // lf knee
+            for _ in 0..100 {
+                sim.step(&torques);
+            }
+            sim.truth().joint_angles
+        };
+        let (free, swallowed) = (run(&robot()), run(&swallowing));
+        assert!((free[1] - nominal()[1]).abs() > 0.05, "the torque moved the hip: {free:?}");
+        assert_eq!(free, swallowed);
     }
 
     #[test]
