@@ -5,9 +5,10 @@ use crate::run::ProcessOutcome;
 use anyhow::Result;
 use quadvtc_shared::config::Config;
 use quadvtc_shared::logs;
-use quadvtc_shared::metrics::{path_length, run_figures, EstimateRow, FallCriteria, RunFigures, TruthRow};
+use quadvtc_shared::metrics::{path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow};
 use quadvtc_shared::options::{Clock, ControllerKind};
-use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::robot::{LegId, RobotModel};
+use quadvtc_shared::trajectory::GaitSchedule;
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
 use quadvtc_shared::derived::Source;
 use std::collections::BTreeMap;
@@ -25,7 +26,8 @@ pub fn summarise(
     wall_s: f64,
     outcomes: &[ProcessOutcome],
 ) -> Result<serde_json::Value> {
-    let truth: Vec<TruthRow> = logs::read_truth(&dir.join("truth.csv"))?
+    let truth_rows = logs::read_truth(&dir.join("truth.csv"))?;
+    let truth: Vec<TruthRow> = truth_rows
         .iter()
         .map(|r| TruthRow { time: r.time_s, position: r.position_m, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, yaw_deg: r.yaw_deg })
         .collect();
@@ -47,6 +49,13 @@ pub fn summarise(
     let sim_ticks = if physics.ticks > 0 { physics.ticks } else { truth.len() as u64 };
     let seq_gaps = physics.command_seq_gaps + estimator.sensors_seq_gaps + planner.estimate_seq_gaps + controller_stats.sensors_seq_gaps + controller_stats.setpoint_seq_gaps;
     let sim_seconds = sim_ticks as f64 / config.control_rate;
+    // Swing windows follow the gait's clock from the start: a command (it may stand the robot
+    // and stop the clock) or a restarted gait moves them, and then there is no figure.
+    let swing_lift = if planner.node.commands.scripted + planner.node.commands.live + planner.node.gait_restarts == 0 {
+        swing_lift_figures(&truth_rows, config)
+    } else {
+        serde_json::Value::Null
+    };
     let walk_s = (sim_seconds - config.startup).max(1e-9);
     Ok(serde_json::json!({
         "controller": controller.to_string(),
@@ -61,6 +70,7 @@ pub fn summarise(
         "roll_max_abs_deg": f.roll_max_abs_deg,
         "travel_m": f.travel_m,
         "ideal_travel_m": f.ideal_travel_m,
+        "swing_lift": swing_lift,
         "estimator_attitude_rmse_deg": f.estimator_attitude_rmse_deg,
         "estimator_velocity_rmse_mps": { "vx": f.estimator_velocity_rmse_mps[0], "vy": f.estimator_velocity_rmse_mps[1] },
         // What the velocity commands asked of the body over the walk (the planner's integral of
@@ -99,3 +109,22 @@ pub fn summarise(
     }))
 }
 
+/// Each leg's swing lifts (`metrics::swing_lifts`) as shares of the planned step height: the
+/// smallest, median and largest over the run's swings, and how many.
+fn swing_lift_figures(truth: &[logs::TruthRecord], config: &Config) -> serde_json::Value {
+    let times: Vec<f64> = truth.iter().map(|r| r.time_s).collect();
+    let heights: Vec<[f64; 4]> = truth.iter().map(|r| r.feet_m.map(|p| p[2])).collect();
+    let schedule = GaitSchedule { gait: config.gait, pattern: config.pattern.clone() };
+    let lifts = swing_lifts(&times, &heights, &schedule, config.startup);
+    let mut legs = serde_json::Map::new();
+    for (leg, lifts) in LegId::ALL.iter().zip(lifts) {
+        let mut shares: Vec<f64> = lifts.iter().map(|l| l / config.gait.step_height).collect();
+        shares.sort_by(f64::total_cmp);
+        let figures = match (shares.first(), shares.last()) {
+            (Some(min), Some(max)) => serde_json::json!({ "swings": shares.len(), "min": min, "median": percentile(&shares, 0.5), "max": max }),
+            _ => serde_json::json!({ "swings": 0 }),
+        };
+        legs.insert(leg.name().to_string(), figures);
+    }
+    serde_json::json!({ "step_height_mm": config.gait.step_height * 1e3, "share_of_step_height": legs })
+}

@@ -5,12 +5,19 @@
 //!
 //! The defaults are the shipped configuration (`assets/quadvtc.toml`, its comments kept, so
 //! `quadvtc init` writes a commented file). The robot-dependent values scale from the shipped
-//! robot (leg `L = L2 + L3` = 0.22 m, mass `m` = 1.885 kg), for which they reproduce its file
-//! but for the damping (the cap below gives 0.243 instead of the tuned 0.3 N·m·s/rad):
-//! - stance height: the paper's check pose (hip 30°, knee −60°), `L·cos 30°`;
-//! - step length and height: 30 mm and 10 mm × `L / 0.22 m`, shrunk until the planned gait
-//!   keeps inside the joint limits (the Monte Carlo feasibility check);
-//! - gait period: 1 s × `√(L / 0.22 m)` (equal Froude number: a dynamically similar gait);
+//! robot (leg `L = L2 + L3` = 0.22 m, mass `m` = 1.885 kg), for which they reproduce its file's
+//! stance, step length and gains (but the damping: the cap below gives 0.243 instead of the tuned
+//! 0.3 N·m·s/rad). The gait is not the paper's slow one but a trot that walks (docs/robots.md):
+//! - stance height `h`: the paper's check pose (hip 30°, knee −60°), `L·cos 30°` (plus a hip
+//!   axis's drop below the side-swing axis);
+//! - step length: 30 mm × `L / 0.22 m`; step height: `0.12·h`; both shrunk until the planned
+//!   gait keeps inside the joint limits (the Monte Carlo feasibility check);
+//! - gait period: a stance of `1.2·√(h/g)`, i.e. `T = 1.2·√(h/g) / duty`. On two feet the body
+//!   is an inverted pendulum about the stance diagonal with time constant `√(h/g)`: the longer
+//!   the stance against it, the more the body turns toward a swing foot before it lands (the
+//!   paper's 1-s period is 3.6 of them on its robot, 0.5 s of stance);
+//! - the stance-load feed-forward on (`control.stance_load = 1`): the stance legs carry the
+//!   weight, so that the swing legs come off the ground;
 //! - joint stiffness (both controllers): 20 N·m/rad × `m·L / (1.885 kg · 0.22 m)` (the torque
 //!   that holds the weight grows with both), damping and the safe damping likewise times
 //!   `√(L / 0.22 m)` (the leg's time constant), at most `I/dt` (`I` the lightest joint's
@@ -31,6 +38,13 @@ const DEFAULTS: &str = include_str!("../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
 const OPTIONAL_FIELDS: [&str; 3] = ["robot.foot_radius_mm", "robot.package_path", "gait.phase_offsets"];
+
+/// The derived trot's stance time in units of the body's pendulum time `√(h/g)`, and its step
+/// height per stance height. Swept on Go1, A1, Go2, Solo-12, the shipped robot and a test
+/// fixture (docs/robots.md): 1.1–1.2 and 0.11–0.12 walk every one; at 1.4 Go2 fell, at 1.3 with
+/// 0.12 Go1 pitched 12°.
+const STANCE_PER_PENDULUM_TIME: f64 = 1.2;
+const STEP_HEIGHT_PER_STANCE_HEIGHT: f64 = 0.12;
 
 /// The shipped robot the rules scale from.
 const REFERENCE_LEG_M: f64 = 0.22;
@@ -147,11 +161,11 @@ impl DerivedConfig {
         // A hip axis below the side-swing axis (a1 > 0) stands the body higher by as much.
         let hip_drop = robot.legs.iter().map(|l| l.lengths.a1).fold(f64::INFINITY, f64::min);
         let body_height = hip_drop + leg * 30f64.to_radians().cos();
-        let (mut step_length, mut step_height) = (0.030 * s_l, 0.010 * s_l);
-        let period = s_l.sqrt();
+        let duty = 0.5;
+        let (mut step_length, mut step_height) = (0.030 * s_l, STEP_HEIGHT_PER_STANCE_HEIGHT * body_height);
+        let period = round3(STANCE_PER_PENDULUM_TIME * (body_height / crate::stance_load::GRAVITY).sqrt() / duty);
         // The planned gait must stay inside the joint limits: shrink the step until it does.
         let stance = NominalStance::below_hips(robot, body_height);
-        let duty = 0.5;
         let mut fits = false;
         for _ in 0..12 {
             let schedule = GaitSchedule::trot(QuinticGait { step_length, step_height, period, duty });
@@ -178,12 +192,13 @@ impl DerivedConfig {
         let stiffness = round3(20.0 * s_m * s_l);
         let damping = round3((0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap));
         let safe_damping = round3((0.2 * s_m * s_l * s_l.sqrt()).min(damping_cap));
-        let derived: [(&str, Item); 13] = [
+        let derived: [(&str, Item); 14] = [
             ("robot.urdf", value(urdf.display().to_string())),
             ("stance.body_height_mm", value((body_height * 1e7).round() / 1e4)),
             ("gait.step_length_mm", value(round3(step_length * 1e3))),
             ("gait.step_height_mm", value(round3(step_height * 1e3))),
-            ("gait.period_s", value(round3(period))),
+            ("gait.period_s", value(period)),
+            ("control.stance_load", value(1.0)),
             ("control.vtc.kp", triple(stiffness)),
             ("control.vtc.kd", triple(damping)),
             ("control.olc.kp", triple(stiffness)),
@@ -301,9 +316,11 @@ mod tests {
     }
 
     /// The rules reproduce the shipped robot's own file, value for value, but for the damping,
-    /// which the discrete-stability cap lowers to its knee's `I/dt`.
+    /// which the discrete-stability cap lowers to its knee's `I/dt`, and the gait: the derived
+    /// trot (a stance of 1.2 pendulum times, steps 0.12 of the stance height, the stance load
+    /// carried) instead of the paper's.
     #[test]
-    fn the_shipped_robot_gets_its_shipped_configuration() {
+    fn the_shipped_robot_gets_its_shipped_configuration_but_the_gait() {
         let derived = DerivedConfig::for_urdf(&shipped_urdf()).unwrap();
         let dir = std::env::temp_dir().join(format!("quadvtc-derived-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -311,9 +328,14 @@ mod tests {
         let shipped = Config::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.toml")).unwrap();
         assert_eq!(config.vtc.kd, [0.243; 3]);
         assert_eq!(config.olc.kd, [0.243; 3]);
+        // h = 190.5256 mm: T = 1.2·√(h/g)/0.5 = 0.3345 s, H = 0.12·h = 22.86 mm.
+        assert_eq!((config.gait.period, config.gait.step_height, config.stance_load), (0.334, 0.0229, 1.0));
+        assert_eq!((shipped.gait.period, shipped.gait.step_height, shipped.stance_load), (1.0, 0.010, 0.0));
         let mut expected = shipped.clone();
         expected.vtc.kd = config.vtc.kd;
         expected.olc.kd = config.olc.kd;
+        expected.gait = config.gait;
+        expected.stance_load = config.stance_load;
         assert_eq!(Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), text: shipped.text.clone(), ..config }, expected);
         assert_eq!(derived.sources["stance.body_height_mm"], Source::Urdf);
         assert_eq!(derived.sources["estimator.kp"], Source::Default);

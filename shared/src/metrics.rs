@@ -3,6 +3,9 @@
 //! Attitude figures are taken over the walking phase (time ≥ start-up), in degrees; travel along
 //! the world x axis in metres.
 
+use crate::robot::LegId;
+use crate::trajectory::GaitSchedule;
+
 /// One row of ground truth: time (s), body position (m) and attitude (deg).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct TruthRow {
@@ -124,6 +127,40 @@ pub fn path_length(truth: &[TruthRow], from: f64, sample: f64) -> f64 {
     length
 }
 
+/// How high each swing lifted its foot, per leg (lf, rf, lh, rh) in the order of the swings, m:
+/// the highest the foot-sphere centre rose over a swing window of `schedule` above the lowest
+/// it was over the stance before it (the start-up stand included). On flat ground that is the
+/// foot's clearance. Windows are at gait time `time − startup` (s), so this holds for a run
+/// whose gait's clock ran on from the start (no stand, no restart); a swing needs its whole
+/// window in the rows.
+pub fn swing_lifts(times: &[f64], foot_heights: &[[f64; 4]], schedule: &GaitSchedule, startup: f64) -> [Vec<f64>; 4] {
+    let swing_time = schedule.gait.swing_time();
+    let mut lifts: [Vec<f64>; 4] = Default::default();
+    for leg in LegId::ALL {
+        let i = leg as usize;
+        let (mut stance_low, mut swing_high, mut in_swing) = (f64::INFINITY, f64::NEG_INFINITY, false);
+        for (&t, z) in times.iter().zip(foot_heights) {
+            let z = z[i];
+            let gait_time = t - startup;
+            // A millionth of a tick's rounding decides the window a tick falls in.
+            let swinging = gait_time >= -1e-9 && schedule.leg_cycle_time(leg, gait_time.max(0.0) + 1e-9) < swing_time;
+            match (in_swing, swinging) {
+                (false, true) => swing_high = z,
+                (true, true) => swing_high = swing_high.max(z),
+                (true, false) => {
+                    if stance_low.is_finite() {
+                        lifts[i].push(swing_high - stance_low);
+                    }
+                    stance_low = z;
+                }
+                (false, false) => stance_low = stance_low.min(z),
+            }
+            in_swing = swinging;
+        }
+    }
+    lifts
+}
+
 /// Percentile `p` in [0, 1] of sorted values (nearest rank); 0 for none.
 pub fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {
@@ -200,6 +237,32 @@ mod tests {
         let mut truth = rows();
         truth[10].roll_deg = -31.0;
         assert!(run_figures(&truth, &[], 0.5, 0.06, FALL).fell);
+    }
+
+    /// A foot that rises 10 mm on a sine over each swing window and rests at 20 mm between is
+    /// measured at 10 mm a swing, each swing once; the swing under way at the end is left out.
+    #[test]
+    fn swing_lifts_of_a_known_trot() {
+        use crate::trajectory::QuinticGait;
+        let schedule = GaitSchedule::trot(QuinticGait { step_length: 0.03, step_height: 0.01, period: 0.4, duty: 0.5 });
+        let times: Vec<f64> = (0..=2100).map(|k| k as f64 * 1e-3).collect();
+        let heights: Vec<[f64; 4]> = times
+            .iter()
+            .map(|&t| {
+                std::array::from_fn(|i| {
+                    let c = if t < 0.5 { 1.0 } else { schedule.leg_cycle_time(LegId::ALL[i], t - 0.5) };
+                    0.02 + if c < 0.2 { 0.01 * (std::f64::consts::PI * c / 0.2).sin() } else { 0.0 }
+                })
+            })
+            .collect();
+        let lifts = swing_lifts(&times, &heights, &schedule, 0.5);
+        // 1.6 s of gait: lf and rh swing at 0, 0.4, 0.8, 1.2 (whole), rf and lh at 0.2 … 1.4 (the last ends at 1.6 = the end).
+        assert_eq!(lifts.each_ref().map(Vec::len), [4, 4, 4, 4], "{lifts:?}");
+        for l in lifts.iter().flatten() {
+            assert!((l - 0.01).abs() < 1e-6, "{l}");
+        }
+        let cut = swing_lifts(&times[..2000], &heights[..2000], &schedule, 0.5);
+        assert_eq!(cut.each_ref().map(Vec::len), [4, 3, 3, 4], "a swing cut short is not counted");
     }
 
     #[test]

@@ -53,9 +53,9 @@ fn a_partial_config_changes_only_what_it_holds() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = summary(&run_dir);
     assert_eq!((s["config_sources"]["gait.step_length_mm"].as_str(), s["config_sources"]["gait.step_height_mm"].as_str()), (Some("file"), Some("urdf")));
-    // The ideal travel follows the shorter step: S/(duty·T) = 0.04 m/s over the 0.5 s of walking
-    // (to within the last tick's 0.04 mm).
-    assert!((s["ideal_travel_m"].as_f64().unwrap() - 0.020).abs() < 1e-4, "{s}");
+    // The ideal travel follows the shorter step: S/(duty·T) with the derived T = 0.334 s, over the
+    // 0.499 s from the start of walking to the last tick.
+    assert!((s["ideal_travel_m"].as_f64().unwrap() - 0.020 / (0.5 * 0.334) * 0.499).abs() < 1e-9, "{s}");
     std::fs::write(&partial, "[gait]\nstep_lenght_mm = 20.0\n").unwrap();
     let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--urdf", urdf.to_str().unwrap(), "--config", partial.to_str().unwrap(), "--out", dir.join("bad").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
@@ -148,23 +148,58 @@ fn leg_foot_in_link(urdf: &urdf_rs::Robot, leg: &quadvtc_shared::robot::LegModel
     (pose.inverse() * nalgebra::Point3::from(leg.foot_in_shank)).coords
 }
 
-/// Go1, A1 and Go2 trot 10 s with nothing but `--urdf`: no fall, the body's attitude within
-/// |pitch| ≤ 3° and |roll| ≤ 2° over the walk, the estimator within 0.5° RMS. (Solo-12's VTC
-/// trot falls with the derived damping, and none of them yet travels 80 % of its ideal
-/// distance: docs/robots.md.)
+/// Point 7's bounds for a 10-s lockstep VTC trot from a URDF alone, from its `summary.json`:
+/// no fall, travel ≥ 80 % of the ideal `2S/T·(duration − startup)`, |pitch| ≤ 3° and |roll| ≤ 2°
+/// over the walk, every swing of every foot lifting it at least half the step height, the
+/// estimator within 0.5° RMS. Returns each leg's (smallest, largest) lift as a share of the step.
+fn assert_trots(name: &str, s: &serde_json::Value) -> Vec<(f64, f64)> {
+    let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{name}: no {k} in {s}"));
+    let lifts: Vec<(f64, f64)> = ["lf", "rf", "lh", "rh"]
+        .iter()
+        .map(|leg| {
+            let l = &s["swing_lift"]["share_of_step_height"][leg];
+            assert!(l["swings"].as_u64().unwrap_or(0) >= 10, "{name}: {leg} swung too few times: {s}");
+            (l["min"].as_f64().unwrap(), l["max"].as_f64().unwrap())
+        })
+        .collect();
+    println!(
+        "{name}: travel {:.3} of {:.3} m, pitch {:.2}, roll {:.2}, rmse {:.2} deg, lifts {lifts:.2?} of {} mm",
+        f("travel_m"), f("ideal_travel_m"), f("pitch_max_abs_deg"), f("roll_max_abs_deg"), f("estimator_attitude_rmse_deg"), s["swing_lift"]["step_height_mm"]
+    );
+    assert_eq!(s["fell"], false, "{name}: {s}");
+    assert!(f("travel_m") >= 0.8 * f("ideal_travel_m"), "{name}: travel {} of {} m", f("travel_m"), f("ideal_travel_m"));
+    assert!(f("pitch_max_abs_deg") <= 3.0 && f("roll_max_abs_deg") <= 2.0, "{name}: pitch {}, roll {} deg", f("pitch_max_abs_deg"), f("roll_max_abs_deg"));
+    assert!(f("estimator_attitude_rmse_deg") <= 0.5, "{name}: estimator {} deg RMS", f("estimator_attitude_rmse_deg"));
+    for (leg, (min, _)) in ["lf", "rf", "lh", "rh"].iter().zip(&lifts) {
+        assert!(*min >= 0.5, "{name}: a swing of {leg} lifted its foot {min:.2} of the step height");
+    }
+    lifts
+}
+
+fn trot_from_urdf(urdf: &Path, out_dir: &Path) -> serde_json::Value {
+    let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "10", "--urdf", urdf.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}: {}", urdf.display(), String::from_utf8_lossy(&out.stderr));
+    summary(out_dir)
+}
+
+/// Go1, A1, Go2 and Solo-12 trot 10 s with nothing but `--urdf`, within point 7's bounds.
 #[test]
-fn go1_a1_and_go2_trot_from_their_urdf_alone() {
+fn go1_a1_go2_and_solo12_trot_from_their_urdf_alone() {
     let dir = temp_dir("robots-trot");
-    for (name, path) in &ROBOTS[..3] {
-        let file = example_robot(path);
-        let out_dir = dir.join(name);
-        let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "10", "--urdf", file.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
-        assert!(out.status.success(), "{name}: {}", String::from_utf8_lossy(&out.stderr));
-        let s = summary(&out_dir);
-        let (pitch, roll, rmse) = (s["pitch_max_abs_deg"].as_f64().unwrap(), s["roll_max_abs_deg"].as_f64().unwrap(), s["estimator_attitude_rmse_deg"].as_f64().unwrap());
-        println!("{name}: pitch {pitch:.2}, roll {roll:.2}, rmse {rmse:.2} deg, travel {} of {} m", s["travel_m"], s["ideal_travel_m"]);
-        assert_eq!(s["fell"], false, "{name}: {s}");
-        assert!(pitch <= 3.0 && roll <= 2.0 && rmse <= 0.5, "{name}: pitch {pitch}, roll {roll}, estimator {rmse} deg");
+    for (name, path) in ROBOTS {
+        assert_trots(name, &trot_from_urdf(&example_robot(path), &dir.join(name)));
+    }
+}
+
+/// The shipped robot's derived trot (`--urdf assets/quadvtc.urdf`): point 7's bounds, and every
+/// swing of every foot, hind feet included, lifts it within ±30 % of the step height. (The
+/// paper's own gait, 1 s and 10 mm, does not: docs/robots.md.)
+#[test]
+fn the_shipped_robot_lifts_every_foot_as_planned_in_its_derived_trot() {
+    let dir = temp_dir("robots-shipped");
+    let s = trot_from_urdf(&repo_file("assets/quadvtc.urdf"), &dir.join("run"));
+    for (leg, (min, max)) in ["lf", "rf", "lh", "rh"].iter().zip(assert_trots("shipped", &s)) {
+        assert!((0.7..=1.3).contains(&min) && (0.7..=1.3).contains(&max), "{leg}: lifts {min:.2}–{max:.2} of the step height");
     }
 }
 
@@ -226,13 +261,5 @@ fn package_meshes_are_found_by_package_path_and_drawn_by_the_viewer() {
 fn a_robot_with_offset_legs_trots_from_its_urdf_alone() {
     let dir = temp_dir("robots-offset");
     let urdf = quadvtc_tests::offset_legs_urdf(dir.path());
-    let out_dir = dir.join("run");
-    let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "10", "--urdf", urdf.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let s = summary(&out_dir);
-    let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("no {k} in {s}"));
-    println!("offset legs: pitch {:.2}, roll {:.2}, rmse {:.2} deg, travel {:.3} of {:.3} m", f("pitch_max_abs_deg"), f("roll_max_abs_deg"), f("estimator_attitude_rmse_deg"), f("travel_m"), f("ideal_travel_m"));
-    assert_eq!(s["fell"], false, "{s}");
-    assert!(f("pitch_max_abs_deg") <= 3.0 && f("roll_max_abs_deg") <= 2.0 && f("estimator_attitude_rmse_deg") <= 0.5, "{s}");
-    assert!(f("travel_m") >= 0.8 * f("ideal_travel_m"), "{s}");
+    assert_trots("offset legs", &trot_from_urdf(&urdf, &dir.join("run")));
 }
