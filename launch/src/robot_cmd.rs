@@ -32,6 +32,9 @@ pub fn describe(robot: &RobotModel) -> Result<()> {
             leg.joint_sign, lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, leg.effort_limit, leg.foot_radius * 1e3
         );
         let l = &leg.lengths;
+        if l.knee == quadvtc_shared::kinematics::KneeBend::Positive {
+            println!("         knee bends to positive angles (its whole range is there): inverse kinematics takes that solution");
+        }
         if !l.is_straight() {
             println!(
                 "         offsets (general D-H): hip axis a1 {:.2} mm along the leg from the side-swing axis, thigh at {:.3} deg, shank {:.3} deg from the thigh at zero angles",

@@ -50,7 +50,8 @@ impl fmt::Display for LegJoint {
 /// side-swing axis along `x1`, m; `offset2` and `offset3`, constant angles added to `θ2` and `θ3`
 /// (rad) — the thigh's direction at zero angles, and the shank's relative to the thigh's, in the
 /// leg plane. All three are 0 for the paper's chain. Offsets across the leg plane (along the hip
-/// axis) of the hip, knee or foot all add up into `L1`.
+/// axis) of the hip, knee or foot all add up into `L1`. `knee` is the way the knee bends, which
+/// picks one of inverse kinematics' two solutions.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LegLengths {
     pub l1: f64,
@@ -59,6 +60,17 @@ pub struct LegLengths {
     pub a1: f64,
     pub offset2: f64,
     pub offset3: f64,
+    pub knee: KneeBend,
+}
+
+/// Which of the two knee solutions a leg takes: the sign of the shank's angle from the thigh
+/// (`θ3 + offset3`, the paper's convention). The paper's legs bend at `θ3 < 0` (−60° in its check
+/// pose); HyQ's hind legs, whose knees point the other way, at `θ3 > 0`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum KneeBend {
+    #[default]
+    Negative,
+    Positive,
 }
 
 impl LegLengths {
@@ -67,7 +79,7 @@ impl LegLengths {
 
     /// The paper's chain with these lengths, m (no offsets).
     pub const fn straight(l1: f64, l2: f64, l3: f64) -> LegLengths {
-        LegLengths { l1, l2, l3, a1: 0.0, offset2: 0.0, offset3: 0.0 }
+        LegLengths { l1, l2, l3, a1: 0.0, offset2: 0.0, offset3: 0.0, knee: KneeBend::Negative }
     }
 
     /// Whether the leg has none of the offsets (the paper's chain).
@@ -263,7 +275,7 @@ pub fn wrap_angle(a: f64) -> f64 {
 /// same holds of the knee's D-H angle `θ3 + offset3`, and the planar triangle is taken from the
 /// hip axis, `a1` along `x1`.
 pub fn inverse_kinematics_unlimited(lengths: &LegLengths, target: &Vector3<f64>) -> Result<JointAngles, IkError> {
-    let LegLengths { l1, l2, l3, a1, offset2, offset3 } = *lengths;
+    let LegLengths { l1, l2, l3, a1, offset2, offset3, knee } = *lengths;
     if !target.iter().all(|c| c.is_finite()) {
         return Err(IkError::NonFinite { target: *target });
     }
@@ -297,12 +309,15 @@ pub fn inverse_kinematics_unlimited(lengths: &LegLengths, target: &Vector3<f64>)
         return Err(out_of_reach());
     }
     cos_knee = cos_knee.clamp(-1.0, 1.0);
-    let knee_dh = -cos_knee.acos();
+    let knee_dh = match knee {
+        KneeBend::Negative => -cos_knee.acos(),
+        KneeBend::Positive => cos_knee.acos(),
+    };
     // Eq. (16)–(18): hip angle = direction of the foot in the leg plane minus the knee's share.
     let (s3, c3) = knee_dh.sin_cos();
     let hip_dh = (-pz).atan2(along) - (l3 * s3).atan2(l2 + l3 * c3);
-    // knee_dh is in [−π, 0]: without an offset it needs no wrapping (and wrapping would change
-    // its last bit, which a 10-s trot amplifies into a different run).
+    // knee_dh is in [−π, 0] (or [0, π]): without an offset it needs no wrapping (and wrapping
+    // would change its last bit, which a 10-s trot amplifies into a different run).
     let theta3 = if offset3 == 0.0 { knee_dh } else { wrap_angle(knee_dh - offset3) };
     Ok(Vector3::new(theta1, wrap_angle(hip_dh - offset2), theta3))
 }
@@ -374,7 +389,7 @@ mod tests {
         assert!((q - deg(45.0, 60.0, -30.0)).abs().max() < 1e-6);
     }
 
-    /// Joint angles drawn within the paper's limits on the IK branch (knee strictly bent, leg
+    /// Joint angles drawn within the paper's limits on the leg's IK branch (knee strictly bent, leg
     /// pointing along +x1), so that IK(FK(q)) = q is well defined.
     fn random_branch_angles(rng: &mut SplitMix64, lengths: &LegLengths, limits: &JointLimits) -> JointAngles {
         loop {
@@ -384,7 +399,11 @@ mod tests {
                 rng.uniform(limits.lower[2], limits.upper[2]),
             );
             let (u, ..) = in_leg_plane(lengths, &q);
-            if u > 1e-3 && q[2] + lengths.offset3 < (-1f64).to_radians() {
+            let bend = match lengths.knee {
+                KneeBend::Negative => -(q[2] + lengths.offset3),
+                KneeBend::Positive => q[2] + lengths.offset3,
+            };
+            if u > 1e-3 && bend > 1f64.to_radians() {
                 return q;
             }
         }
@@ -392,7 +411,9 @@ mod tests {
 
     /// A leg built otherwise: hip axis 20 mm below the side-swing axis, thigh leaning forward,
     /// shank back, longer L1.
-    const OFFSET: LegLengths = LegLengths { l1: 0.05, l2: 0.21, l3: 0.23, a1: 0.02, offset2: -0.12, offset3: 0.2 };
+    const OFFSET: LegLengths = LegLengths { l1: 0.05, l2: 0.21, l3: 0.23, a1: 0.02, offset2: -0.12, offset3: 0.2, knee: KneeBend::Negative };
+    /// The same leg with its knee bent the other way (HyQ's hind legs).
+    const OFFSET_KNEE_POSITIVE: LegLengths = LegLengths { knee: KneeBend::Positive, ..OFFSET };
 
     #[test]
     fn offsets_closed_form_equals_the_dh_product_and_zero_offsets_are_the_papers() {
@@ -412,7 +433,7 @@ mod tests {
 
     #[test]
     fn round_trip_over_100k_random_configurations() {
-        for (lengths, seed) in [(LegLengths::PAPER, 2024), (OFFSET, 2025)] {
+        for (lengths, seed) in [(LegLengths::PAPER, 2024), (OFFSET, 2025), (OFFSET_KNEE_POSITIVE, 2026)] {
             round_trip(lengths, seed);
         }
     }
@@ -436,7 +457,7 @@ mod tests {
 
     #[test]
     fn jacobian_matches_central_differences() {
-        for lengths in [LegLengths::PAPER, OFFSET] {
+        for lengths in [LegLengths::PAPER, OFFSET, OFFSET_KNEE_POSITIVE] {
             jacobian_against_differences(lengths);
         }
     }

@@ -263,3 +263,27 @@ fn a_robot_with_offset_legs_trots_from_its_urdf_alone() {
     let urdf = quadvtc_tests::offset_legs_urdf(dir.path());
     assert_trots("offset legs", &trot_from_urdf(&urdf, &dir.join("run")));
 }
+
+/// A robot whose hind knees bend the other way (HyQ's layout: the shipped URDF with the hind
+/// knees' range moved to 20–138°, paper convention): the loader takes the IK's other solution for
+/// those legs, and it trots from its URDF alone within point 7's bounds.
+#[test]
+fn a_robot_with_hind_knees_bent_the_other_way_trots_from_its_urdf_alone() {
+    let dir = temp_dir("robots-knees");
+    let shipped = std::fs::read_to_string(repo_file("assets/quadvtc.urdf")).unwrap();
+    let mut text = shipped.clone();
+    for knee in ["lh_knee", "rh_knee"] {
+        let start = text.find(&format!("<joint name=\"{knee}\"")).unwrap();
+        let at = start + text[start..].find(r#"lower="-1.570796" upper="1.221730""#).unwrap();
+        text.replace_range(at..at + r#"lower="-1.570796" upper="1.221730""#.len(), r#"lower="0.35" upper="2.4""#);
+    }
+    let urdf = dir.join("hind_knees.urdf");
+    std::fs::write(&urdf, text).unwrap();
+    let robot = quadvtc_shared::robot::RobotModel::from_urdf_file(&urdf).unwrap();
+    use quadvtc_shared::kinematics::KneeBend;
+    use quadvtc_shared::robot::LegId;
+    assert_eq!(LegId::ALL.map(|id| robot.leg(id).lengths.knee), [KneeBend::Negative, KneeBend::Negative, KneeBend::Positive, KneeBend::Positive]);
+    let described = quadvtc(&["robot", "--urdf", urdf.to_str().unwrap()]);
+    assert_eq!(String::from_utf8_lossy(&described.stdout).matches("knee bends to positive angles").count(), 2, "{}", String::from_utf8_lossy(&described.stdout));
+    assert_trots("hind knees bent the other way", &trot_from_urdf(&urdf, &dir.join("run")));
+}

@@ -5,7 +5,7 @@
 use super::poses::{pose_to_isometry, ros_package_path, MeshFinder};
 use super::urdf_lint::check_numeric_attributes;
 use super::{LegFrame, LegId, LegModel, RobotError, RobotModel};
-use crate::kinematics::{wrap_angle, JointLimits, LegLengths};
+use crate::kinematics::{wrap_angle, JointLimits, KneeBend, LegLengths};
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
@@ -412,13 +412,14 @@ impl RobotModel {
         let thigh_angle = (-thigh_z).atan2(thigh_x);
         let shank_angle = (-shank_z).atan2(shank_x);
         let small = |a: f64| if a.abs() <= FIT_TOLERANCE { 0.0 } else { a };
-        let lengths = LegLengths {
+        let mut lengths = LegLengths {
             l1,
             l2,
             l3,
             a1: small(a1),
             offset2: small(thigh_angle),
             offset3: small(wrap_angle(shank_angle - thigh_angle)),
+            knee: KneeBend::Negative,
         };
         // The paper's angles turn right-handedly about z0 (side swing) and y0 (hip, knee) of a
         // right-handed frame; in a mirrored frame the same angles turn about −z0 and −y0... as
@@ -438,6 +439,11 @@ impl RobotModel {
             let (lo, hi) = if sign > 0.0 { (lo, hi) } else { (-hi, -lo) };
             limits.lower[k] = lo;
             limits.upper[k] = hi;
+        }
+        // A knee whose whole range bends the shank to the positive side (HyQ's hind legs) takes
+        // that solution of the IK; a range on both sides keeps the paper's.
+        if limits.lower[2] + lengths.offset3 > 0.0 {
+            lengths.knee = KneeBend::Positive;
         }
         let hip_in_body = origin;
         let id = match (hip_in_body.x > 0.0, hip_in_body.y > 0.0) {
