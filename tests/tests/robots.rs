@@ -182,13 +182,19 @@ fn trot_from_urdf(urdf: &Path, out_dir: &Path) -> serde_json::Value {
     summary(out_dir)
 }
 
-/// Go1, A1, Go2 and Solo-12 trot 10 s with nothing but `--urdf`, within point 7's bounds.
+/// Go1, A1, Go2 and Solo-12 trot 10 s with nothing but `--urdf`, within point 7's bounds (in
+/// one process; Go1's run in four processes is the same, byte for byte).
 #[test]
 fn go1_a1_go2_and_solo12_trot_from_their_urdf_alone() {
     let dir = temp_dir("robots-trot");
     for (name, path) in ROBOTS {
         assert_trots(name, &trot_from_urdf(&example_robot(path), &dir.join(name)));
     }
+    let four = dir.join("Go1-four-processes");
+    let out = quadvtc(&["run", "--viewer", "none", "--duration", "10", "--urdf", example_robot(ROBOTS[0].1).to_str().unwrap(), "--out", four.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(summary(&four)["processes"].as_array().map(Vec::len), Some(4), "{}", summary(&four));
+    assert!(std::fs::read(four.join("truth.csv")).unwrap() == std::fs::read(dir.join("Go1").join("truth.csv")).unwrap(), "Go1's truth.csv differs between four processes and one");
 }
 
 /// The shipped robot's derived trot (`--urdf assets/quadvtc.urdf`): point 7's bounds, and every
