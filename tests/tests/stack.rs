@@ -40,9 +40,9 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// The keys every summary.json has.
-const KEYS: [&str; 23] = [
+const KEYS: [&str; 24] = [
     "controller", "clock", "duration_s", "sim_ticks", "fell", "pitch_p2p_deg", "roll_p2p_deg", "yaw_drift_deg", "pitch_max_abs_deg",
-    "roll_max_abs_deg", "travel_m", "ideal_travel_m", "estimator_attitude_rmse_deg", "estimator_velocity_rmse_mps", "latency_us", "missed_ticks", "seq_gaps", "wall_s",
+    "roll_max_abs_deg", "travel_m", "ideal_travel_m", "swing_lift", "estimator_attitude_rmse_deg", "estimator_velocity_rmse_mps", "latency_us", "missed_ticks", "seq_gaps", "wall_s",
     "realtime_factor", "processes", "safe_mode", "config_sources", "command",
 ];
 
