@@ -170,13 +170,19 @@ struct RawWorkspace {
 #[serde(deny_unknown_fields)]
 struct RawPhysics {
     solver_iterations: usize,
+    #[serde(default = "default_stabilization_iterations")]
+    stabilization_iterations: usize,
     friction: f64,
+}
+
+fn default_stabilization_iterations() -> usize {
+    PhysicsConfig::SHIPPED.stabilization_iterations
 }
 
 impl Default for RawPhysics {
     fn default() -> Self {
-        let PhysicsConfig { solver_iterations, friction } = PhysicsConfig::SHIPPED;
-        RawPhysics { solver_iterations, friction }
+        let PhysicsConfig { solver_iterations, stabilization_iterations, friction } = PhysicsConfig::SHIPPED;
+        RawPhysics { solver_iterations, stabilization_iterations, friction }
     }
 }
 
@@ -209,15 +215,18 @@ pub struct SensorConfig {
 /// The simulated world (rapier3d), for the physics process and the in-process stack.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PhysicsConfig {
-    /// Velocity-solver iterations per step (rapier's `num_solver_iterations`).
+    /// Velocity-solver iterations per step (rapier's `num_solver_iterations`: its substeps).
     pub solver_iterations: usize,
+    /// Position-stabilization iterations per solver iteration (rapier's
+    /// `num_internal_stabilization_iterations`).
+    pub stabilization_iterations: usize,
     /// Coulomb friction coefficient of the feet on the ground.
     pub friction: f64,
 }
 
 impl PhysicsConfig {
     /// `assets/quadvtc.toml`'s `[physics]` (and the values of a file without one).
-    pub const SHIPPED: PhysicsConfig = PhysicsConfig { solver_iterations: 2, friction: 0.9 };
+    pub const SHIPPED: PhysicsConfig = PhysicsConfig { solver_iterations: 2, stabilization_iterations: 1, friction: 0.9 };
 }
 
 /// Monte Carlo workspace settings.
@@ -469,6 +478,7 @@ impl Config {
         };
         let physics = PhysicsConfig {
             solver_iterations: c.count("physics.solver_iterations", raw.physics.solver_iterations, 1, 64)?,
+            stabilization_iterations: c.count("physics.stabilization_iterations", raw.physics.stabilization_iterations, 1, 64)?,
             friction: c.range("physics.friction", raw.physics.friction, 0.0, 10.0, "")?,
         };
         let workspace = WorkspaceConfig {
@@ -596,6 +606,8 @@ mod tests {
         assert_eq!(e.field, "sensors.encoder_counts_per_rev");
         let e = parse_modified("urdf = \"quadvtc.urdf\"", "urdf = \"\"").unwrap_err();
         assert_eq!(e.field, "robot.urdf");
+        let e = parse_modified("stabilization_iterations = 1", "stabilization_iterations = 0").unwrap_err();
+        assert_eq!(e.field, "physics.stabilization_iterations");
     }
 
     #[test]

@@ -28,8 +28,10 @@ pub struct WorldSettings {
     pub dt: f64,
     /// Coulomb friction coefficient of feet on ground.
     pub friction: f64,
-    /// Solver iterations per step.
+    /// Solver iterations (substeps) per step.
     pub solver_iterations: usize,
+    /// Position-stabilization iterations per solver iteration.
+    pub stabilization_iterations: usize,
     /// Where the body starts on the ground, (x, y) in {W}, m: the origin, but for tests of how
     /// the simulation behaves far from it.
     pub start_xy: [f64; 2],
@@ -38,7 +40,13 @@ pub struct WorldSettings {
 impl Default for WorldSettings {
     fn default() -> Self {
         let shipped = quadvtc_shared::config::PhysicsConfig::SHIPPED;
-        WorldSettings { dt: 0.001, friction: shipped.friction, solver_iterations: shipped.solver_iterations, start_xy: [0.0, 0.0] }
+        WorldSettings {
+            dt: 0.001,
+            friction: shipped.friction,
+            solver_iterations: shipped.solver_iterations,
+            stabilization_iterations: shipped.stabilization_iterations,
+            start_xy: [0.0, 0.0],
+        }
     }
 }
 
@@ -49,6 +57,7 @@ impl WorldSettings {
             dt: 1.0 / config.control_rate,
             friction: config.physics.friction,
             solver_iterations: config.physics.solver_iterations,
+            stabilization_iterations: config.physics.stabilization_iterations,
             start_xy: [0.0, 0.0],
         }
     }
@@ -310,6 +319,7 @@ impl Simulation {
         let params = IntegrationParameters {
             dt: settings.dt as Real,
             num_solver_iterations: settings.solver_iterations,
+            num_internal_stabilization_iterations: settings.stabilization_iterations,
             ..IntegrationParameters::default()
         };
 

@@ -213,14 +213,14 @@ fn a_controller_dead_for_48_ticks_at_the_worst_phase_lets_the_damping_tilt_the_b
     assert_eq!(stack.drives.stats().safe_ticks, 49 - u64::from(config.watchdog_ticks) + 1);
 }
 
-/// The stand's height after 2 s of the start-up stand with `solver_iterations`, m: its mean
-/// and its range over 2.0–2.9 s.
-fn settled_stand(solver_iterations: usize) -> (f64, f64) {
+/// The stand's height after 2 s of the start-up stand with `solver_iterations` (and
+/// `stabilization_iterations` each), m: its mean and its range over 2.0–2.9 s.
+fn settled_stand(solver_iterations: usize, stabilization_iterations: usize) -> (f64, f64) {
     use quadvtc_physics::in_process::InProcessStack;
     use quadvtc_physics::sim::WorldSettings;
     let (mut config, robot) = shipped_for(3.5);
     config.startup = 3.0;
-    let world = WorldSettings { solver_iterations, ..WorldSettings::of(&config) };
+    let world = WorldSettings { solver_iterations, stabilization_iterations, ..WorldSettings::of(&config) };
     let mut stack = InProcessStack::with_world(&robot, &config, ControllerKind::Vtc, world).unwrap();
     let mut heights = Vec::new();
     for tick in 0..2900 {
@@ -236,15 +236,21 @@ fn settled_stand(solver_iterations: usize) -> (f64, f64) {
 
 /// The shipped solver setting (`physics.solver_iterations`, chosen for speed) settles the stand
 /// where a solver with four times the iterations does, to 0.1 mm, and holds it still; one
-/// iteration does neither (the stand bounces), which is why the default is not 1.
+/// iteration does neither (the stand bounces) unless it corrects positions twice
+/// (`physics.stabilization_iterations = 2`), which settles it as well.
 #[test]
 fn the_shipped_solver_setting_stands_the_robot_as_a_converged_one_does() {
     let (config, _) = shipped_for(3.5);
-    let shipped = config.physics.solver_iterations;
-    let (height, range) = settled_stand(shipped);
-    let (reference, reference_range) = settled_stand(4 * shipped);
-    let (one, one_range) = settled_stand(1);
-    println!("stand height {height:.5} m (range {:.3} mm) with {shipped} iterations, {reference:.5} m ({:.3} mm) with {}, {one:.5} m ({:.3} mm) with 1", range * 1e3, reference_range * 1e3, 4 * shipped, one_range * 1e3);
+    let (shipped, stabilization) = (config.physics.solver_iterations, config.physics.stabilization_iterations);
+    let (height, range) = settled_stand(shipped, stabilization);
+    let (reference, reference_range) = settled_stand(4 * shipped, stabilization);
+    let (one, one_range) = settled_stand(1, 1);
+    let (one_twice, one_twice_range) = settled_stand(1, 2);
+    println!(
+        "stand height {height:.5} m (range {:.3} mm) with {shipped} iterations, {reference:.5} m ({:.3} mm) with {}, {one:.5} m ({:.3} mm) with 1, {one_twice:.5} m ({:.3} mm) with 1 and 2 stabilization passes",
+        range * 1e3, reference_range * 1e3, 4 * shipped, one_range * 1e3, one_twice_range * 1e3
+    );
     assert!((height - reference).abs() < 1e-4 && range < 1e-4 && reference_range < 1e-4, "{height} vs {reference}, ranges {range}, {reference_range}");
     assert!(one_range > 1e-3, "one iteration was seen to bounce by 3.8 mm: {one_range}");
+    assert!((one_twice - reference).abs() < 1e-4 && one_twice_range < 1e-4, "one iteration, two stabilization passes: {one_twice} ({one_twice_range}) vs {reference}");
 }
