@@ -334,7 +334,28 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
         (Some(d), None) => d.load(&d.urdf())?,
         (None, _) => Config::load(launch_config)?,
     };
+    check_gait_fits(&config)?;
     Ok((document, config))
+}
+
+/// The planned gait inside every leg's joint limits, or an error that says where it is not: a
+/// step or stance a file set, or a knee bend it chose, that the legs cannot follow would
+/// otherwise show only as the planner's IK failures once the robot is walking.
+fn check_gait_fits(config: &Config) -> Result<()> {
+    let robot = config.load_robot()?;
+    let stance = quadvtc_shared::posture::NominalStance::below_hips(&robot, config.body_height);
+    if let Err(e) = quadvtc_shared::workspace::gait_feasibility(&robot, &stance, &config.gait_schedule(), config.workspace.feasibility_samples) {
+        anyhow::bail!(
+            "{}: {e} (step {:.1} × {:.1} mm, stance height {:.1} mm, period {} s): set gait.step_length_mm, gait.step_height_mm or stance.body_height_mm{}",
+            config.file.display(),
+            config.gait.step_length * 1e3,
+            config.gait.step_height * 1e3,
+            config.body_height * 1e3,
+            config.gait.period,
+            if config.knee_bend.is_some() { ", or check robot.knee_bend" } else { "" }
+        );
+    }
+    Ok(())
 }
 
 /// The configuration `request` runs with (see [`resolve`]), without making a run directory.

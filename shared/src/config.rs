@@ -4,6 +4,7 @@
 //! The file speaks the paper's units (mm, degrees) because people write it; [`Config`] holds SI.
 //! Every error names the file, the field, the bad value and the allowed range.
 
+use crate::kinematics::KneeBend;
 use crate::trajectory::{GaitPattern, GaitSchedule, QuinticGait};
 use serde::Deserialize;
 use std::fmt;
@@ -75,6 +76,17 @@ struct RawRobot {
     /// `ROS_PACKAGE_PATH`'s).
     #[serde(default)]
     package_path: Option<Vec<String>>,
+    /// Which way each knee bends, "negative" or "positive" (one for all legs or one per leg, lf,
+    /// rf, lh, rh; default: from the knee's range in the URDF).
+    #[serde(default)]
+    knee_bend: Option<KneeBendSetting>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum KneeBendSetting {
+    All(String),
+    PerLeg(Vec<String>),
 }
 
 #[derive(Debug, Deserialize)]
@@ -250,6 +262,8 @@ pub struct Config {
     pub foot_radius: Option<f64>,
     /// Folders searched for `package://` meshes, resolved relative to the config file.
     pub package_paths: Vec<PathBuf>,
+    /// Which way each leg's knee bends (lf, rf, lh, rh; `None`: the loader's, from the URDF).
+    pub knee_bend: Option<[KneeBend; 4]>,
     pub gait: QuinticGait,
     /// Which leg swings when.
     pub pattern: GaitPattern,
@@ -383,6 +397,11 @@ impl Config {
         if let Some(r) = self.foot_radius {
             robot.set_contact_radius(r);
         }
+        if let Some(bends) = self.knee_bend {
+            for (leg, bend) in robot.legs.iter_mut().zip(bends) {
+                leg.lengths.knee = bend;
+            }
+        }
         Ok(robot)
     }
 
@@ -500,6 +519,25 @@ impl Config {
             Some(r) => Some(c.range("robot.foot_radius_mm", r, 0.1, 500.0, "mm")? * 1e-3),
             None => None,
         };
+        let bend = |field: &str, text: &str| match text {
+            "negative" => Ok(KneeBend::Negative),
+            "positive" => Ok(KneeBend::Positive),
+            _ => Err(c.error(field, format!("'{text}' is not a knee bend: \"negative\" (the paper's legs) or \"positive\"; one for all legs or four (lf, rf, lh, rh)"))),
+        };
+        let knee_bend = match &raw.robot.knee_bend {
+            None => None,
+            Some(KneeBendSetting::All(text)) => Some([bend("robot.knee_bend", text)?; 4]),
+            Some(KneeBendSetting::PerLeg(list)) if list.len() == 4 => {
+                let mut bends = [KneeBend::Negative; 4];
+                for (k, text) in list.iter().enumerate() {
+                    bends[k] = bend(&format!("robot.knee_bend[{k}]"), text)?;
+                }
+                Some(bends)
+            }
+            Some(KneeBendSetting::PerLeg(list)) => {
+                return Err(c.error("robot.knee_bend", format!("has {} entries: give one for all legs or four (lf, rf, lh, rh)", list.len())))
+            }
+        };
         let mut package_paths = Vec::new();
         for (k, dir) in raw.robot.package_path.iter().flatten().enumerate() {
             if dir.trim().is_empty() {
@@ -515,6 +553,7 @@ impl Config {
             file: file.to_path_buf(),
             urdf,
             foot_radius,
+            knee_bend,
             package_paths,
             gait: QuinticGait { step_length, step_height, period, duty },
             pattern,

@@ -37,7 +37,7 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 3] = ["robot.foot_radius_mm", "robot.package_path", "gait.phase_offsets"];
+const OPTIONAL_FIELDS: [&str; 4] = ["robot.foot_radius_mm", "robot.package_path", "robot.knee_bend", "gait.phase_offsets"];
 
 /// The derived trot's stance time in units of the body's pendulum time `√(h/g)`, and its step
 /// height per stance height. Swept on Go1, A1, Go2, Solo-12, the shipped robot and a test

@@ -293,3 +293,39 @@ fn a_robot_with_hind_knees_bent_the_other_way_trots_from_its_urdf_alone() {
     assert_eq!(String::from_utf8_lossy(&described.stdout).matches("knee bends to positive angles").count(), 2, "{}", String::from_utf8_lossy(&described.stdout));
     assert_trots("hind knees bent the other way", &trot_from_urdf(&urdf, &dir.join("run")));
 }
+
+/// `robot.knee_bend` chooses the knees' way where the URDF's range allows both (the shipped
+/// robot's is −90° to 70°): the hind knees bent to positive angles walk there; a gait the chosen
+/// knees cannot follow, a word that is not a bend, or a list of the wrong length is refused before
+/// anything runs, by file and field.
+#[test]
+fn a_config_chooses_which_way_the_knees_bend() {
+    let dir = temp_dir("robots-knee-bend");
+    let urdf = repo_file("assets/quadvtc.urdf");
+    let config = dir.join("knees.toml");
+    let run = |text: &str, out: &str| {
+        std::fs::write(&config, text).unwrap();
+        quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "2", "--urdf", urdf.to_str().unwrap(), "--config", config.to_str().unwrap(), "--out", dir.join(out).to_str().unwrap()])
+    };
+    let bends = "[robot]\nknee_bend = [\"negative\", \"negative\", \"positive\", \"positive\"]\n";
+    // The derived 22.9-mm step needs the hind knees at 70.04° on the positive side: 0.04° too many.
+    let out = run(bends, "too-high");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("knees.toml") && err.contains("leg lh") && err.contains("knee joint") && err.contains("robot.knee_bend"), "{err}");
+    assert!(!dir.join("too-high").join("truth.csv").exists(), "nothing ran");
+
+    let out = run(&format!("{bends}[stance]\nbody_height_mm = 200.0\n[gait]\nstep_height_mm = 12.0\n"), "walks");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let sensors = quadvtc_shared::record::read::<quadvtc_shared::messages::Sensors>(&dir.join("walks")).unwrap();
+    for s in &sensors[500..] {
+        let knees = [s.joint_angles[2], s.joint_angles[5], s.joint_angles[8], s.joint_angles[11]];
+        assert!(knees[0] < 0.0 && knees[1] < 0.0 && knees[2] > 0.0 && knees[3] > 0.0, "tick {}: knees {knees:?}", s.header.tick);
+    }
+    assert_eq!(summary(&dir.join("walks"))["fell"], false);
+
+    for (text, says) in [("[robot]\nknee_bend = \"backward\"\n", "'backward' is not a knee bend"), ("[robot]\nknee_bend = [\"negative\", \"positive\"]\n", "has 2 entries")] {
+        let out = run(text, "bad");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains("knees.toml") && err.contains("robot.knee_bend") && err.contains(says), "{err}");
+    }
+}
