@@ -8,7 +8,6 @@ use quadvtc_shared::logs;
 use quadvtc_shared::metrics::{path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow};
 use quadvtc_shared::options::{Clock, ControllerKind};
 use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::trajectory::GaitSchedule;
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
 use quadvtc_shared::derived::Source;
 use std::collections::BTreeMap;
@@ -114,8 +113,7 @@ pub fn summarise(
 fn swing_lift_figures(truth: &[logs::TruthRecord], config: &Config) -> serde_json::Value {
     let times: Vec<f64> = truth.iter().map(|r| r.time_s).collect();
     let heights: Vec<[f64; 4]> = truth.iter().map(|r| r.feet_m.map(|p| p[2])).collect();
-    let schedule = GaitSchedule { gait: config.gait, pattern: config.pattern.clone() };
-    let lifts = swing_lifts(&times, &heights, &schedule, config.startup);
+    let lifts = swing_lifts(&times, &heights, &config.gait_schedule(), config.startup);
     let mut legs = serde_json::Map::new();
     for (leg, lifts) in LegId::ALL.iter().zip(lifts) {
         let mut shares: Vec<f64> = lifts.iter().map(|l| l / config.gait.step_height).collect();

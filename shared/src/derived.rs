@@ -40,9 +40,8 @@ const DEFAULTS: &str = include_str!("../../assets/quadvtc.toml");
 const OPTIONAL_FIELDS: [&str; 4] = ["robot.foot_radius_mm", "robot.package_path", "robot.knee_bend", "gait.phase_offsets"];
 
 /// The derived trot's stance time in units of the body's pendulum time `√(h/g)`, and its step
-/// height per stance height. Swept on Go1, A1, Go2, Solo-12, the shipped robot and a test
-/// fixture (docs/robots.md): 1.1–1.2 and 0.11–0.12 walk every one; at 1.4 Go2 fell, at 1.3 with
-/// 0.12 Go1 pitched 12°.
+/// height per stance height: from a sweep over six robots (docs/robots.md), inside the range
+/// that walked every one.
 const STANCE_PER_PENDULUM_TIME: f64 = 1.2;
 const STEP_HEIGHT_PER_STANCE_HEIGHT: f64 = 0.12;
 

@@ -137,10 +137,9 @@ fn to_na(v: Vector) -> Vector3<f64> {
 }
 
 /// The robot's colliders touch the ground only. A joint's own two bodies are kept apart by the
-/// joint (`set_contacts_enabled(false)`), but links two joints apart are not: on Unitree B1
-/// (motor-rotor cylinders fixed to the trunk and hips) the front-left side-swing and hip joints
-/// stayed at their start angles through a whole 10-s run, saturated, and the robot trotted in
-/// place.
+/// joint (`set_contacts_enabled(false)`), links two joints apart would not be: URDFs such as
+/// Unitree B1's put motor-rotor cylinders, fixed to the trunk and hips, where the thighs are,
+/// and the contact jams the joint between.
 const ROBOT_COLLIDERS: InteractionGroups = InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
 const GROUND_COLLIDER: InteractionGroups = InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
 
