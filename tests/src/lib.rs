@@ -110,7 +110,7 @@ pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathB
 }
 
 /// `quadvtc run --clock realtime --viewer none --duration DURATION --out DIR` with `extra`
-/// options, started in the background; returns once it runs (physics has written truth) and at
+/// options, started in the background; returns once it runs ([`wait_until_running`]) and at
 /// least `settle` has passed since the start. Its stderr is piped.
 pub fn spawn_realtime_stack(dir: &Path, duration_s: &str, extra: &[&str], settle: std::time::Duration) -> std::process::Child {
     let child = Command::new(bin("quadvtc"))
@@ -122,11 +122,21 @@ pub fn spawn_realtime_stack(dir: &Path, duration_s: &str, extra: &[&str], settle
         .spawn()
         .expect("quadvtc run starts");
     let start = std::time::Instant::now();
-    while !std::fs::metadata(dir.join("truth.csv")).is_ok_and(|m| m.len() > 0) || start.elapsed() < settle {
-        assert!(start.elapsed() < std::time::Duration::from_secs(30), "the stack did not start");
-        std::thread::sleep(std::time::Duration::from_millis(50));
-    }
+    wait_until_running(dir);
+    std::thread::sleep(settle.saturating_sub(start.elapsed()));
     child
+}
+
+/// Wait until the stack writing into run directory `dir` runs: its physics logged that every
+/// peer is connected and the clock started. A process can take a second or more to come up (its
+/// binary paged in from a slow disk), so a test that acts "one second into the run" counts from
+/// here, not from the processes' start.
+pub fn wait_until_running(dir: &Path) {
+    let start = std::time::Instant::now();
+    while !std::fs::read_to_string(dir.join("physics.log")).is_ok_and(|log| log.contains("physics: ready, ")) {
+        assert!(start.elapsed() < std::time::Duration::from_secs(30), "the stack in {} did not start within 30 s", dir.display());
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
 }
 
 /// Wait for a stack started by [`spawn_realtime_stack`]: whether it succeeded, and what it said.

@@ -1,7 +1,7 @@
 //! Reliability: two stacks side by side, the watchdogs when a process dies, restarts, and a
 //! launcher killed outright.
 
-use quadvtc_tests::{assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, run_json, stack_slot, temp_dir, wait_for_pid, TestDir};
+use quadvtc_tests::{assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, run_json, stack_slot, temp_dir, wait_for_pid, wait_until_running, TestDir};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -47,6 +47,7 @@ fn kill_mid_run(victim: &str, dir: &Path) -> String {
         .spawn()
         .unwrap();
     let pid = wait_for_pid(victim, dir.to_str().unwrap(), Duration::from_secs(10));
+    wait_until_running(dir);
     std::thread::sleep(Duration::from_millis(1000));
     let ret = unsafe { libc::kill(pid, libc::SIGKILL) };
     assert_eq!(ret, 0);
@@ -117,6 +118,7 @@ fn killed_and_restarted(victim: &str) -> (TestDir, PathBuf, String) {
         .spawn()
         .unwrap();
     let pid = wait_for_pid(&format!("quadvtc-{victim}"), out.to_str().unwrap(), Duration::from_secs(10));
+    wait_until_running(&out);
     std::thread::sleep(Duration::from_millis(2000));
     assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
     let killed_at = Instant::now();
@@ -195,6 +197,7 @@ fn killing_the_launcher_leaves_no_service_running_and_the_next_run_starts_clean(
         .unwrap();
     let marker = out.to_str().unwrap();
     wait_for_pid("quadvtc-physics", marker, Duration::from_secs(10));
+    wait_until_running(&out);
     std::thread::sleep(Duration::from_millis(1000));
     assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGKILL) }, 0);
     let killed = Instant::now();

@@ -225,6 +225,7 @@ fn a_restarted_planner_keeps_the_gain_set_before_its_predecessor_died() {
         .spawn()
         .unwrap();
     let first = quadvtc_tests::wait_for_pid("quadvtc-planner", out.to_str().unwrap(), Duration::from_secs(10));
+    quadvtc_tests::wait_until_running(&out);
     std::thread::sleep(Duration::from_millis(1500));
     ok(&quadvtc(&["param", "set", "control.posture.kp", "7.5"]));
     std::thread::sleep(Duration::from_millis(200));

@@ -104,6 +104,7 @@ fn ctrl_c_stops_every_process_and_cleans_up() {
         .spawn()
         .unwrap();
     // Let it run a little, then Ctrl-C the launcher.
+    quadvtc_tests::wait_until_running(dir.path());
     std::thread::sleep(Duration::from_millis(1500));
     unsafe { libc_kill(child.id() as i32, 2) };
     let start = Instant::now();

@@ -122,6 +122,7 @@ fn ctrl_c_leaves_a_complete_recording() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
+    quadvtc_tests::wait_until_running(dir.path());
     std::thread::sleep(Duration::from_millis(2000));
     unsafe { libc::kill(child.id() as i32, libc::SIGINT) };
     let start = Instant::now();
