@@ -14,6 +14,7 @@ const NUMERIC_ATTRIBUTES: &[&str] = &[
 /// line, the element and the bad value (urdf-rs would say only "expected 3 found 2"), and so that
 /// NaN and infinities — which Rust's float parser accepts — are refused.
 pub(super) fn check_numeric_attributes(text: &str, file: &Path) -> Result<(), RobotError> {
+    let text = blank_comments(text);
     let mut owner = String::new();
     for (line_index, line) in text.lines().enumerate() {
         for tag in ["<link", "<joint"] {
@@ -54,6 +55,23 @@ pub(super) fn check_numeric_attributes(text: &str, file: &Path) -> Result<(), Ro
     Ok(())
 }
 
+/// `text` with every XML comment (`<!-- … -->`, over lines or not) blanked out, line breaks
+/// kept so that line numbers stay: what a comment holds (a commented-out xacro property, say)
+/// is not part of the robot. An unclosed comment runs to the end, as an XML parser reads it.
+fn blank_comments(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    let mut rest = text;
+    while let Some(start) = rest.find("<!--") {
+        out.push_str(&rest[..start]);
+        let body = &rest[start..];
+        let end = body[4..].find("-->").map_or(body.len(), |e| e + 4 + 3);
+        out.extend(body[..end].chars().map(|c| if c == '\n' { '\n' } else { ' ' }));
+        rest = &body[end..];
+    }
+    out.push_str(rest);
+    out
+}
+
 /// The value of `name="..."` in `text`, where `name` stands as a whole attribute name.
 fn attribute_value<'a>(text: &'a str, name: &str) -> Option<&'a str> {
     let key = format!("{name}=\"");
@@ -87,5 +105,23 @@ mod tests {
         assert_eq!(attribute_value(r#"<origin xyz="1 2 3" rpy="0 0 0"/>"#, "xyz"), Some("1 2 3"));
         assert_eq!(attribute_value(r#"<origin rpy="0 0 0"/>"#, "xyz"), None);
         assert_eq!(element_before(r#"  <origin xyz="1 2 3"/>"#, "xyz"), Some("origin"));
+    }
+
+    #[test]
+    fn numbers_in_comments_are_not_checked_and_line_numbers_stay() {
+        let file = Path::new("robot.urdf");
+        // Unitree-style and Bolt-style commented-out xacro, on one line and over three.
+        let commented = "<robot>\n  <!-- <origin xyz=\"${x} 0 0\"/> -->\n  <!--xacro:property name=\"a\" value=\"${2 * 0.001}\" />\n  <xacro:property name=\"b\" value=\"${c}\" /-->\n  <link name=\"base\"><inertial><mass value=\"1.5\"/></inertial></link>\n</robot>\n";
+        assert!(check_numeric_attributes(commented, file).is_ok());
+        // A bad number after a comment on the same line, and one after a multi-line comment.
+        let after = "<robot>\n  <!-- x --> <origin xyz=\"1 nan 0\"/>\n</robot>\n";
+        let err = check_numeric_attributes(after, file).unwrap_err();
+        assert!(err.problem.starts_with("line 2: attribute xyz=\"1 nan 0\""), "{}", err.problem);
+        let below = "<robot>\n<!--\n\n-->\n<link name=\"base\">\n<origin rpy=\"0 0 ${yaw}\"/>\n</link>\n</robot>\n";
+        let err = check_numeric_attributes(below, file).unwrap_err();
+        assert!(err.problem.starts_with("line 6: attribute rpy="), "{}", err.problem);
+        assert_eq!(err.element, "link 'base' <origin>");
+        // A comment that never closes hides the rest, as it does from an XML parser.
+        assert!(check_numeric_attributes("<robot>\n<!-- <origin xyz=\"a\"/>\n", file).is_ok());
     }
 }
