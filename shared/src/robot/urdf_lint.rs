@@ -57,7 +57,7 @@ pub(super) fn check_numeric_attributes(text: &str, file: &Path) -> Result<(), Ro
 
 /// `text` with every XML comment (`<!-- … -->`, over lines or not) blanked out, line breaks
 /// kept so that line numbers stay: what a comment holds (a commented-out xacro property, say)
-/// is not part of the robot. An unclosed comment runs to the end, as an XML parser reads it.
+/// is not part of the robot. An unclosed comment runs to the end; urdf-rs then refuses the file.
 fn blank_comments(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
     let mut rest = text;
@@ -121,7 +121,7 @@ mod tests {
         let err = check_numeric_attributes(below, file).unwrap_err();
         assert!(err.problem.starts_with("line 6: attribute rpy="), "{}", err.problem);
         assert_eq!(err.element, "link 'base' <origin>");
-        // A comment that never closes hides the rest, as it does from an XML parser.
+        // A comment that never closes hides the rest from this check (the XML parser refuses it).
         assert!(check_numeric_attributes("<robot>\n<!-- <origin xyz=\"a\"/>\n", file).is_ok());
     }
 }
