@@ -63,6 +63,25 @@ fn run_with_progress(request: &RunRequest, kind: ControllerKind, dir: &Path, tic
     Ok(result.summary)
 }
 
+/// The VTC run's lift of each foot, smallest–largest over its swings as a share of the step
+/// height `H`, and whether every swing is within ±30 % of `H` (issue 11's band).
+fn swing_lift_claim(vtc: &serde_json::Value) -> String {
+    let shares = &vtc["swing_lift"]["share_of_step_height"];
+    let mut parts = Vec::new();
+    let mut outside = Vec::new();
+    for leg in ["lf", "rf", "lh", "rh"] {
+        let (Some(min), Some(max)) = (shares[leg]["min"].as_f64(), shares[leg]["max"].as_f64()) else {
+            return "not measured: a command or a gait restart moved the swing windows".to_string();
+        };
+        parts.push(format!("{leg} {min:.2}–{max:.2}"));
+        if min < 0.7 || max > 1.3 {
+            outside.push(leg);
+        }
+    }
+    let verdict = if outside.is_empty() { "every swing within the band".to_string() } else { format!("outside the band: {} (docs/control.md)", outside.join(", ")) };
+    format!("{} of H = {} mm (VTC run); {verdict}", parts.join(", "), vtc["swing_lift"]["step_height_mm"])
+}
+
 fn git_revision() -> String {
     std::process::Command::new("git")
         .args(["rev-parse", "--short", "HEAD"])
@@ -254,6 +273,7 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
     writeln!(md, "| VTC/OLC roll p2p | < 1 (\"especially significant\") | {:.2} ({:.2}° / {:.2}°) |", f(&vtc, "roll_p2p_deg") / f(&olc, "roll_p2p_deg"), f(&vtc, "roll_p2p_deg"), f(&olc, "roll_p2p_deg"))?;
     writeln!(md, "| walks steadily forward | no visible deviation | travel {:.3} m of ideal {:.3} m (VTC), {:.3} m (OLC) |", f(&vtc, "travel_m"), f(&vtc, "ideal_travel_m"), f(&olc, "travel_m"))?;
     writeln!(md, "| (ours) estimator attitude error | — | {:.2}° RMS (VTC run) |", f(&vtc, "estimator_attitude_rmse_deg"))?;
+    writeln!(md, "| (ours) every swing lifts its foot H ± 30 % | — | {} |", swing_lift_claim(&vtc))?;
     writeln!(md, "\n## Figures\n")?;
     for fig in ["fig11_workspace", "fig12_foot_trajectory", "fig13_displacement", "fig14_velocity", "fig15_acceleration", "fig18_trot", "fig19_pitch", "fig20_roll", "fig21_yaw"] {
         writeln!(md, "- `{fig}.png` (data: `{fig}.csv`)\n\n  ![{fig}]({fig}.png)\n")?;

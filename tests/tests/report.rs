@@ -48,6 +48,15 @@ fn report_writes_every_figure_and_its_data_agrees_with_the_runs() {
     let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
     assert!(report.contains("(190.5256, 43.9000, 0.0000) mm"), "{report}");
     assert!(report.contains(&format!("{:.2}°", f(&vtc, "roll_max_abs_deg"))), "{report}");
+    // The lift row is the summary's, and its verdict follows the ±30 % band.
+    let mut inside = true;
+    for leg in ["lf", "rf", "lh", "rh"] {
+        let share = &vtc["swing_lift"]["share_of_step_height"][leg];
+        let (min, max) = (f(share, "min"), f(share, "max"));
+        assert!(report.contains(&format!("{leg} {min:.2}–{max:.2}")), "{leg}: {report}");
+        inside &= (0.7..=1.3).contains(&min) && (0.7..=1.3).contains(&max);
+    }
+    assert_eq!(report.contains("every swing within the band"), inside, "{report}");
 }
 
 /// Every benchmark, briefly (no timing asserted): its rows, named with where they ran, and the

@@ -10,7 +10,12 @@ fn quadvtc(args: &[&str]) -> Output {
 }
 
 fn summary(dir: &Path) -> serde_json::Value {
-    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+    summary_at(&dir.join("summary.json"))
+}
+
+fn summary_at(path: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
 /// `init` writes the derived config; running it unchanged is the `--urdf` run, byte for byte.
@@ -197,16 +202,27 @@ fn go1_a1_go2_and_solo12_trot_from_their_urdf_alone() {
     assert!(std::fs::read(four.join("truth.csv")).unwrap() == std::fs::read(dir.join("Go1").join("truth.csv")).unwrap(), "Go1's truth.csv differs between four processes and one");
 }
 
-/// The shipped robot's derived trot (`--urdf assets/quadvtc.urdf`): point 7's bounds, and every
-/// swing of every foot, hind feet included, lifts it within ±30 % of the step height. (The
-/// paper's own gait, 1 s and 10 mm, does not: docs/robots.md.)
+/// The shipped robot's derived trot (`quadvtc report --urdf assets/quadvtc.urdf`, VTC and OLC
+/// in four processes): point 7's bounds, the paper's figures (VTC pitch within 3°, roll within
+/// 1°, VTC/OLC peak to peak ≤ 0.7 in both), and every swing of every foot, hind feet included,
+/// lifting it within ±30 % of the step height, as report.md says. (The paper's own gait, 1 s and
+/// 10 mm, does not lift evenly: docs/control.md.)
 #[test]
 fn the_shipped_robot_lifts_every_foot_as_planned_in_its_derived_trot() {
     let dir = temp_dir("robots-shipped");
-    let s = trot_from_urdf(&repo_file("assets/quadvtc.urdf"), &dir.join("run"));
-    for (leg, (min, max)) in ["lf", "rf", "lh", "rh"].iter().zip(assert_trots("shipped", &s)) {
+    let out = quadvtc(&["report", "--urdf", repo_file("assets/quadvtc.urdf").to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (vtc, olc) = (summary_at(&dir.join("summary_vtc.json")), summary_at(&dir.join("summary_olc.json")));
+    for (leg, (min, max)) in ["lf", "rf", "lh", "rh"].iter().zip(assert_trots("shipped", &vtc)) {
         assert!((0.7..=1.3).contains(&min) && (0.7..=1.3).contains(&max), "{leg}: lifts {min:.2}–{max:.2} of the step height");
     }
+    let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or_else(|| panic!("no {k} in {s}"));
+    assert!(f(&vtc, "pitch_max_abs_deg") <= 3.0 && f(&vtc, "roll_max_abs_deg") <= 1.0, "VTC pitch {}, roll {} deg", f(&vtc, "pitch_max_abs_deg"), f(&vtc, "roll_max_abs_deg"));
+    for k in ["pitch_p2p_deg", "roll_p2p_deg"] {
+        assert!(f(&vtc, k) <= 0.7 * f(&olc, k), "{k}: VTC {} against OLC {}", f(&vtc, k), f(&olc, k));
+    }
+    let report = std::fs::read_to_string(dir.join("report.md")).unwrap();
+    assert!(report.contains("every swing within the band"), "{report}");
 }
 
 /// A URDF moved away from its package finds its `package://` meshes through `--package-path`
