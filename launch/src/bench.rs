@@ -138,6 +138,8 @@ pub struct BenchPlan {
     pub realtime_duration: f64,
     /// Measured round trips per hop case.
     pub hop_rounds: usize,
+    /// An earlier run to set each figure beside (`--against`).
+    pub against: Option<crate::bench_against::Earlier>,
 }
 
 /// Run the benchmarks of `plan` on `base`'s launch file; print the table and write
@@ -337,7 +339,12 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     for r in &rows {
         println!("  {:<cw$}  {:<lw$}  {}", r.case, r.layout, r.text);
     }
-    let report = serde_json::json!({ "machine": m, "repeats": repeats, "launch": base.launch, "placement": layout, "rows": rows, "runs": raw });
+    let mut report = serde_json::json!({ "machine": m, "repeats": repeats, "launch": base.launch, "placement": layout, "rows": rows, "runs": raw });
+    if let Some(earlier) = &plan.against {
+        let changes = crate::bench_against::compare(report["rows"].as_array().map(Vec::as_slice).unwrap_or(&[]), earlier);
+        crate::bench_against::print(&changes, earlier, &m.cpu_model);
+        report["against"] = serde_json::json!({ "file": earlier.file, "holds_within_pct": crate::bench_against::HOLDS_WITHIN_PCT, "figures": changes });
+    }
     let path: PathBuf = out.join("bench.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
     println!("wrote {}", path.display());

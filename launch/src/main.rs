@@ -3,6 +3,7 @@
 //! Paper units at this edge: millimetres and degrees in, millimetres and degrees out. Inside, SI.
 
 mod bench;
+mod bench_against;
 mod in_process;
 mod ipc_bench;
 mod launch_file;
@@ -204,7 +205,8 @@ enum Command {
     ///
     /// Every case is repeated (--repeats) and shown as min / median / max with the placement it
     /// ran on; comparisons are ratios within the run. Prints a table and writes DIR/bench.json
-    /// (with the machine: CPUs, model, kernel).
+    /// (with the machine: CPUs, model, kernel). With --against an earlier bench.json it also says
+    /// which figures held on this second run.
     Bench {
         /// Which: ipc, single, viewer, record, realtime, bridge or all
         #[arg(long, default_value = "all")]
@@ -227,6 +229,10 @@ enum Command {
         /// Launch file [default: launch/trot.toml]
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
+        /// An earlier run's bench.json: after the table, each figure's median against that run's
+        /// (same case, same placement), and which moved by more than 15 %
+        #[arg(long, value_name = "FILE")]
+        against: Option<PathBuf>,
         #[command(flatten)]
         robot: RobotChoice,
     },
@@ -531,8 +537,9 @@ fn run(cli: Cli) -> Result<()> {
         },
         Command::Robot { robot } => robot_cmd::describe(&load_robot(robot.urdf.as_deref(), &robot.packages)?),
         Command::Report { out, launch, robot } => report::report(&out, &robot.request(launch)),
-        Command::Bench { only, realtime_duration, repeats, duration, hop_rounds, out, launch, robot } => {
-            let plan = bench::BenchPlan { which: only, repeats, duration, realtime_duration, hop_rounds };
+        Command::Bench { only, realtime_duration, repeats, duration, hop_rounds, out, launch, against, robot } => {
+            let against = against.as_deref().map(bench_against::Earlier::read).transpose()?;
+            let plan = bench::BenchPlan { which: only, repeats, duration, realtime_duration, hop_rounds, against };
             bench::bench(&robot.request(launch), &out, &plan)
         }
         Command::Soak { minutes, out, viewer, launch, robot } => {

@@ -89,4 +89,33 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
     }
     let bad = quadvtc(&["bench", "--only", "nonsense", "--out", dir.join("bad").to_str().unwrap()]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unknown benchmark 'nonsense'"));
+
+    // A second run against the first: every figure beside its median there, the change computed
+    // here again from the two files.
+    let first = dir.join("single").join("bench.json");
+    let second_dir = dir.join("single-again");
+    let out = quadvtc(&["bench", "--only", "single", "--repeats", "2", "--duration", "0.5", "--out", second_dir.to_str().unwrap(), "--against", first.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains(&format!("against {}", first.display())) && text.contains("figures hold within ±15 %"), "{text}");
+    let (then, now) = (json(&first), json(&second_dir.join("bench.json")));
+    let figures = now["against"]["figures"].as_array().unwrap();
+    assert!(figures.len() >= 10, "{figures:?}");
+    let median = |report: &serde_json::Value, c: &serde_json::Value| {
+        let row = report["rows"].as_array().unwrap().iter().find(|r| r["case"] == c["case"] && r["layout"] == c["layout"]).unwrap();
+        let v = &row["figures"][c["figure"].as_str().unwrap()];
+        v.get("median").unwrap_or(v).as_f64().unwrap()
+    };
+    for c in figures {
+        let (a, b) = (median(&then, c), median(&now, c));
+        if a == 0.0 {
+            continue;
+        }
+        let pct = 100.0 * (b - a) / a.abs();
+        assert!((c["change_pct"].as_f64().unwrap() - pct).abs() < 1e-9 && c["holds"].as_bool().unwrap() == (pct.abs() <= 15.0), "{c}: {a} -> {b}");
+    }
+    let missing = dir.join("no-such-bench.json");
+    let bad = quadvtc(&["bench", "--only", "single", "--out", dir.join("bad2").to_str().unwrap(), "--against", missing.to_str().unwrap()]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("no-such-bench.json: cannot read it"), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert!(!dir.join("bad2").join("bench.json").exists(), "refused before anything ran");
 }
