@@ -39,7 +39,12 @@ impl Earlier {
 /// One figure of one row, then and now.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Change {
+    /// The row's case; an indented row (a detail of the row above it, e.g. "where it goes") is
+    /// named after that row too, `parent › detail`.
     pub case: String,
+    /// The row's index in this run's `rows` and in the earlier run's.
+    pub now_row: usize,
+    pub then_row: usize,
     pub layout: String,
     pub figure: String,
     pub then: f64,
@@ -54,22 +59,40 @@ fn value_of(v: &serde_json::Value) -> Option<f64> {
     v.get("median").and_then(|m| m.as_f64()).or_else(|| v.as_f64()).filter(|x| x.is_finite())
 }
 
+/// Each row's name and placement: an indented row's case (the details printed under a row,
+/// whose cases repeat from one row to the next) is prefixed with the row above it.
+fn keyed(rows: &[serde_json::Value]) -> Vec<(String, &str)> {
+    let mut parent = String::new();
+    rows.iter()
+        .map(|r| {
+            let case = r["case"].as_str().unwrap_or("");
+            let key = if case.starts_with(' ') {
+                format!("{parent} › {}", case.trim())
+            } else {
+                parent = case.to_string();
+                case.to_string()
+            };
+            (key, r["layout"].as_str().unwrap_or(""))
+        })
+        .collect()
+}
+
 /// Each figure of `now_rows` (rows as `bench.json` writes them) beside the same row's figure in
 /// `earlier`; rows or figures only one of the runs has are left out.
 pub fn compare(now_rows: &[serde_json::Value], earlier: &Earlier) -> Vec<Change> {
     let then_rows = earlier.report["rows"].as_array().map(Vec::as_slice).unwrap_or(&[]);
+    let then_keys = keyed(then_rows);
     let mut changes = Vec::new();
-    for row in now_rows {
-        let (case, layout) = (row["case"].as_str().unwrap_or(""), row["layout"].as_str().unwrap_or(""));
-        let Some(then_row) = then_rows.iter().find(|r| r["case"] == row["case"] && r["layout"] == row["layout"]) else { continue };
+    for (now_row, (row, (case, layout))) in now_rows.iter().zip(keyed(now_rows)).enumerate() {
+        let Some(then_row) = then_keys.iter().position(|k| k.0 == case && k.1 == layout) else { continue };
         let Some(figures) = row["figures"].as_object() else { continue };
         for (figure, value) in figures {
             if SETTINGS.contains(&figure.as_str()) {
                 continue;
             }
-            let (Some(now), Some(then)) = (value_of(value), value_of(&then_row["figures"][figure])) else { continue };
+            let (Some(now), Some(then)) = (value_of(value), value_of(&then_rows[then_row]["figures"][figure])) else { continue };
             let change_pct = if then == 0.0 { if now == 0.0 { 0.0 } else { f64::INFINITY } } else { 100.0 * (now - then) / then.abs() };
-            changes.push(Change { case: case.to_string(), layout: layout.to_string(), figure: figure.clone(), then, now, change_pct, holds: change_pct.abs() <= HOLDS_WITHIN_PCT });
+            changes.push(Change { case: case.clone(), now_row, then_row, layout: layout.to_string(), figure: figure.clone(), then, now, change_pct, holds: change_pct.abs() <= HOLDS_WITHIN_PCT });
         }
     }
     changes
@@ -127,6 +150,27 @@ mod tests {
         // A setting is not a figure; another placement or a case only one run has is not compared.
         assert!(by("hop", "rounds").is_none());
         assert_eq!(changes.len(), 3, "{changes:?}");
+    }
+
+    #[test]
+    fn a_detail_row_is_compared_with_the_same_detail_of_the_same_row() {
+        // The earlier run had only the real-time case; this one has the lockstep case first,
+        // whose detail row has the same name and placement.
+        let then = earlier(json!([
+            { "case": "real time", "layout": "CPU 0", "figures": { "p50_us": { "median": 150.0 } } },
+            { "case": "  where it goes", "layout": "CPU 0", "figures": { "to_estimator_p50_us": 36.0 } },
+        ]));
+        let now = [
+            json!({ "case": "lockstep", "layout": "CPU 0", "figures": { "wall_s": { "median": 2.0 } } }),
+            json!({ "case": "  where it goes", "layout": "CPU 0", "figures": { "to_estimator_p50_us": 18.0 } }),
+            json!({ "case": "real time", "layout": "CPU 0", "figures": { "p50_us": { "median": 150.0 } } }),
+            json!({ "case": "  where it goes", "layout": "CPU 0", "figures": { "to_estimator_p50_us": 37.0 } }),
+        ];
+        let changes = compare(&now, &then);
+        assert_eq!(changes.len(), 2, "{changes:?}");
+        let detail = &changes[1];
+        assert_eq!((detail.case.as_str(), detail.now_row, detail.then_row), ("real time › where it goes", 3, 1));
+        assert!((detail.then - 36.0).abs() < 1e-12 && (detail.now - 37.0).abs() < 1e-12 && detail.holds, "{detail:?}");
     }
 
     #[test]

@@ -101,13 +101,14 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
     let (then, now) = (json(&first), json(&second_dir.join("bench.json")));
     let figures = now["against"]["figures"].as_array().unwrap();
     assert!(figures.len() >= 10, "{figures:?}");
-    let median = |report: &serde_json::Value, c: &serde_json::Value| {
-        let row = report["rows"].as_array().unwrap().iter().find(|r| r["case"] == c["case"] && r["layout"] == c["layout"]).unwrap();
+    let median = |report: &serde_json::Value, index: &serde_json::Value, c: &serde_json::Value| {
+        let row = &report["rows"][index.as_u64().unwrap() as usize];
+        assert!(c["case"].as_str().unwrap().ends_with(row["case"].as_str().unwrap().trim()) && row["layout"] == c["layout"], "{c} is not row {row}");
         let v = &row["figures"][c["figure"].as_str().unwrap()];
         v.get("median").unwrap_or(v).as_f64().unwrap()
     };
     for c in figures {
-        let (a, b) = (median(&then, c), median(&now, c));
+        let (a, b) = (median(&then, &c["then_row"], c), median(&now, &c["now_row"], c));
         if a == 0.0 {
             continue;
         }
