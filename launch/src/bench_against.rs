@@ -6,7 +6,7 @@ use anyhow::{bail, Context, Result};
 use serde::Serialize;
 use std::path::Path;
 
-/// How far a median may move between two runs and still hold, % (issue 12's ±15 %).
+/// How far a median may move between two runs and still hold, %.
 pub const HOLDS_WITHIN_PCT: f64 = 15.0;
 
 /// Figures that are settings of the case, not measurements.

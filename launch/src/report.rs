@@ -64,7 +64,7 @@ fn run_with_progress(request: &RunRequest, kind: ControllerKind, dir: &Path, tic
 }
 
 /// The VTC run's lift of each foot, smallest–largest over its swings as a share of the step
-/// height `H`, and whether every swing is within ±30 % of `H` (issue 11's band).
+/// height `H`, and whether every swing is within ±30 % of `H`.
 fn swing_lift_claim(vtc: &serde_json::Value) -> String {
     let shares = &vtc["swing_lift"]["share_of_step_height"];
     let mut parts = Vec::new();
