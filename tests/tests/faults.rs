@@ -134,22 +134,24 @@ fn delayed_commands_in_real_time_are_counted_and_physics_damps() {
 }
 
 #[test]
-fn the_real_time_clock_starts_once_the_first_tick_is_answered() {
+fn the_real_time_clock_starts_once_the_warm_up_ticks_are_answered() {
     let _slot = realtime_slot();
-    // The first Command 20 ms late (a cold start): physics waits for it before its clock runs,
-    // so the drives' 3-tick watchdog does not damp a stack that has not begun.
-    let dir = run_with("first-tick", "realtime", "1", "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 0.0\nuntil_s = 0.0005\ndelay_us = 20000\n");
-    assert_eq!(n(&stats(&dir, "controller"), "faults_applied"), 1);
+    // The first four Commands 20 ms late each (a cold start): physics waits for each before its
+    // clock runs, so the drives' 3-tick watchdog does not damp a stack that has not begun.
+    let dir = run_with("first-ticks", "realtime", "1", "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 0.0\nuntil_s = 0.0035\ndelay_us = 20000\n");
+    assert_eq!(n(&stats(&dir, "controller"), "faults_applied"), 4);
     let physics = stats(&dir, "physics");
     assert_eq!(n(&physics, "ticks"), 1000, "{physics}");
     let log = std::fs::read_to_string(dir.join("physics.log")).unwrap();
     let early: Vec<&str> = log.lines().filter(|l| l.contains("no command for") && l.split("tick ").nth(1).and_then(|t| t.split(':').next()).and_then(|t| t.parse::<u64>().ok()).is_some_and(|t| t < 25)).collect();
     assert!(early.is_empty(), "the watchdog damped at start-up: {early:?}");
-    assert!(physics["wall_s"].as_f64().unwrap() >= 1.015, "the 20-ms wait comes before the 1-s clock: {physics}");
+    assert!(physics["wall_s"].as_f64().unwrap() >= 1.075, "the 4 × 20-ms waits come before the 1-s clock: {physics}");
     // And the chain profile puts the 20 ms where they were spent: in the controller.
-    let slowest = &physics["chain_us"]["slowest"][0];
-    assert_eq!(slowest["tick"], 0, "{slowest}");
-    assert!(slowest["stages_us"][5].as_f64().unwrap() >= 20_000.0, "{slowest}");
+    let slowest: Vec<&serde_json::Value> = physics["chain_us"]["slowest"].as_array().unwrap().iter().take(4).collect();
+    let mut ticks: Vec<u64> = slowest.iter().map(|s| s["tick"].as_u64().unwrap()).collect();
+    ticks.sort();
+    assert_eq!(ticks, [0, 1, 2, 3], "{slowest:?}");
+    assert!(slowest.iter().all(|s| s["stages_us"][5].as_f64().unwrap() >= 20_000.0), "{slowest:?}");
 }
 
 #[test]
@@ -159,7 +161,7 @@ fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     let stderr = &dir.stderr;
     assert!(stderr.contains("fault: paused planner") && stderr.contains("fault: resumed planner"), "{stderr}");
     let controller = stats(&dir, "controller");
-    assert!(n(&controller, "safe_reaction_ticks") <= 3, "{controller}");
+    assert!(n(&controller, "safe_reaction_answered_ticks") <= 3 && n(&controller, "safe_reaction_ticks") <= 3 + n(&controller, "skipped_ticks"), "{controller}");
     assert!(n(&controller, "watchdog_safe_ticks") >= 250, "about 300 ticks without a fresh set-point: {controller}");
     let summary = dir.json("summary.json");
     assert!(summary["safe_mode"]["gait_restarts"].as_u64().unwrap() >= 1, "{summary}");

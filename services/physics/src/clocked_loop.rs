@@ -7,9 +7,9 @@
 //! is due at `origin + k·dt`; the wait ends at the deadline, to the µs, and a tick stepped
 //! without its Command is a missed one. A physics that fell far behind its schedule moves the
 //! schedule (a counted slip) rather than racing through missed deadlines. The real-time clock
-//! starts once the chain has answered tick 0 (waited for as in lockstep): the first tick of
-//! every process is slow (first touches of shared memory, cold caches), and a robot whose
-//! controller has not yet answered once has no control loop to keep time for.
+//! starts once the chain has answered its first [`REALTIME_WARMUP_TICKS`] (each waited for as
+//! in lockstep): the first ticks of every process are slow (first touches of shared memory,
+//! cold caches), and a control loop that has not yet run warm has no schedule to keep.
 
 use crate::sensors::SensorModel;
 use crate::sim::Simulation;
@@ -20,7 +20,7 @@ use quadvtc_ipc::{dead_peers, monotonic_ns, stop_requested, wait_once, wait_prec
 use quadvtc_shared::messages::{Command, Sensors, Truth};
 use quadvtc_shared::chain_profile::ChainProfile;
 use quadvtc_shared::metrics::LatencyHistogram;
-use quadvtc_shared::nodes::{Clock, Drives};
+use quadvtc_shared::nodes::{Clock, Drives, REALTIME_WARMUP_TICKS};
 use quadvtc_shared::stats::PhysicsStats;
 use std::time::{Duration, Instant};
 
@@ -129,9 +129,10 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         }
 
         // Until the deadline, or, catching up while commands are flowing, part of a period more.
-        // Real time waits for tick 0's answer as lockstep does (see the module documentation).
-        let first_tick = clock == Clock::Realtime && tick == 0;
-        let waits_as_lockstep = clock == Clock::Lockstep || first_tick;
+        // Real time waits for its warm-up ticks' answers as lockstep does (see the module
+        // documentation).
+        let warming_up = clock == Clock::Realtime && tick < REALTIME_WARMUP_TICKS;
+        let waits_as_lockstep = clock == Clock::Lockstep || warming_up;
         let answer_by = if world.drives.ticks_without_command() < u64::from(schedule.watchdog_ticks) {
             deadline.max(sent + Duration::from_secs_f64(LATE_ANSWER_PERIODS * dt))
         } else {
@@ -188,10 +189,10 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         if stats.terminated_early {
             break;
         }
-        if first_tick {
-            // Tick 0 ends now (it waited until answered); tick 1 is due at once.
+        if warming_up {
+            // This tick ends now (it waited until answered); the next is due at once.
             let elapsed = Instant::now().saturating_duration_since(schedule_origin);
-            schedule_origin += elapsed.saturating_sub(Duration::from_secs_f64(dt));
+            schedule_origin += elapsed.saturating_sub(Duration::from_secs_f64((tick + 1) as f64 * dt));
         } else if !answered {
             stats.missed_ticks += 1;
         } else if clock == Clock::Realtime && Instant::now() > deadline {

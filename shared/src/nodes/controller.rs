@@ -6,9 +6,10 @@
 //! [`SETPOINT_WAIT_NS`] of the Sensors' send is replaced by the newest one, and a newest one
 //! `watchdog_ticks` or more old, or none at all, gets the safe damping torque (the watchdog). A
 //! bit-identical IMU repeat (a hung sensor board, [`FrozenSensorDetector`]) gets it too. In
-//! lockstep the node waits for the matching set-point however long it takes.
+//! lockstep, and in a real-time run's first [`REALTIME_WARMUP_TICKS`], the node waits for the
+//! matching set-point however long it takes.
 
-use super::{Clock, ControllerKind, LastAnswer, Seen};
+use super::{Clock, ControllerKind, LastAnswer, Seen, REALTIME_WARMUP_TICKS};
 use crate::config::Config;
 use crate::params::{NodeParams, Owner, ParamError};
 use crate::controller::{Controller, RecoveryBlend};
@@ -73,6 +74,11 @@ pub struct ControllerStats {
     pub mode_changes: u64,
     /// Ticks from the newest set-point to the last entry into safe mode.
     pub safe_reaction_ticks: Option<u64>,
+    /// Ticks the node answered after the newest set-point's, up to the last entry into safe
+    /// mode, that entry included: the watchdog's own reaction. A tick physics stepped past while
+    /// this process did not run (a stall of the machine) counts in `safe_reaction_ticks` only.
+    #[serde(default)]
+    pub safe_reaction_answered_ticks: Option<u64>,
     /// Ticks answered with the damping torque because the IMU repeated itself bit for bit.
     pub frozen_sensor_ticks: u64,
     /// Times the set-point was blended in after an outage.
@@ -91,8 +97,9 @@ pub struct ControllerNode {
     blend_s: f64,
     frozen: FrozenSensorDetector,
     watchdog_ticks: u64,
-    /// How long the very first set-point may take, ns: the planner's first tick is slow (cold
-    /// caches, first touches of shared memory), and before it there is no plan to go stale.
+    /// How long the first set-point of a controller joining a running stack (a restart) may take,
+    /// ns: its first ticks are slow (cold caches, first touches of shared memory), and before
+    /// that set-point there is no plan to go stale.
     first_setpoint_wait_ns: u64,
     pending: VecDeque<Sensors>,
     /// Send time of the newest Sensors sample seen, ns: in real time the service reads Sensors
@@ -103,6 +110,9 @@ pub struct ControllerNode {
     setpoints: VecDeque<Setpoint>,
     last_answer: LastAnswer<Command>,
     in_safe_mode: bool,
+    /// The newest set-point's tick when the last tick was answered, and how many ticks past it
+    /// have been answered since.
+    answered_past_newest: (Option<u64>, u64),
     stats: ControllerStats,
     events: Vec<ControllerEvent>,
 }
@@ -129,6 +139,7 @@ impl ControllerNode {
             setpoints: VecDeque::with_capacity(SETPOINTS_KEPT),
             last_answer: LastAnswer::default(),
             in_safe_mode: false,
+            answered_past_newest: (None, 0),
             stats: ControllerStats::default(),
             events: Vec::new(),
         }
@@ -180,18 +191,19 @@ impl ControllerNode {
                 }
                 Seen::New => {}
             }
-            let waited_out = self.clock == Clock::Realtime && now_ns.saturating_sub(sensors.header.send_time_ns) > wait_ns;
+            let on_deadline = self.clock == Clock::Realtime && tick >= REALTIME_WARMUP_TICKS;
+            let waited_out = on_deadline && now_ns.saturating_sub(sensors.header.send_time_ns) > wait_ns;
             let setpoint = match self.setpoints.iter().rev().find(|p| p.header.tick == tick) {
                 Some(p) => Some(*p),
                 None if waited_out => {
                     self.stats.stale_setpoints += 1;
                     self.setpoints.back().copied()
                 }
-                None if self.clock == Clock::Realtime => return Some(sensors.header.send_time_ns + wait_ns),
+                None if on_deadline => return Some(sensors.header.send_time_ns + wait_ns),
                 None => return None,
             };
             // Watchdog (real time): no set-point at all, or one `watchdog_ticks` or more old.
-            let setpoint = setpoint.filter(|p| self.clock == Clock::Lockstep || tick.saturating_sub(p.header.tick) < self.watchdog_ticks);
+            let setpoint = setpoint.filter(|p| !on_deadline || tick.saturating_sub(p.header.tick) < self.watchdog_ticks);
             self.pending.pop_front();
             self.take_params(tick, sensors.header.sim_time);
             let start = std::time::Instant::now();
@@ -258,6 +270,13 @@ impl ControllerNode {
                 (self.controller.safe_torque(&sensors.joint_rates), true)
             }
         };
+        let newest = self.setpoints.back().map(|p| p.header.tick);
+        if newest != self.answered_past_newest.0 {
+            self.answered_past_newest = (newest, 0);
+        }
+        if newest.is_some_and(|n| tick > n) {
+            self.answered_past_newest.1 += 1;
+        }
         if safe != self.in_safe_mode {
             self.in_safe_mode = safe;
             self.stats.mode_changes += 1;
@@ -266,6 +285,7 @@ impl ControllerNode {
             if safe {
                 if let Some(newest) = self.setpoints.back() {
                     self.stats.safe_reaction_ticks = Some(tick.saturating_sub(newest.header.tick));
+                    self.stats.safe_reaction_answered_ticks = Some(self.answered_past_newest.1);
                 }
             }
             self.events.push(ControllerEvent::SafeMode { tick, entered: safe });
@@ -405,21 +425,70 @@ mod tests {
         }
         let s = node.stats();
         assert_eq!((s.watchdog_safe_ticks, s.safe_ticks, s.safe_reaction_ticks), (1, 1, Some(u64::from(config.watchdog_ticks))));
+        assert_eq!(s.safe_reaction_answered_ticks, Some(1), "only tick 10 was answered past set-point {old}");
         assert_eq!(node.drain_events().collect::<Vec<_>>(), vec![ControllerEvent::SafeMode { tick: 10, entered: true }]);
     }
 
     #[test]
-    fn the_first_set_point_may_take_the_watchdogs_ticks() {
+    fn a_stalled_controller_that_skips_a_tick_still_damps_on_the_first_tick_past_the_watchdog() {
         let (mut node, config) = setup(Clock::Realtime);
-        node.sensors(sensors(0, Q));
-        let first_wait = u64::from(config.watchdog_ticks) * MS;
-        let (out, wake) = step(&mut node, SETPOINT_WAIT_NS * 2);
+        let w = u64::from(config.watchdog_ticks);
+        let newest = 100;
+        node.setpoint(setpoint(newest, Q));
+        node.sensors(sensors(newest, Q));
+        step(&mut node, newest * MS + 1);
+        // Set-points stop; ticks newest+1 .. newest+w-1 are answered on the newest (stale), then
+        // the process stalls and finds two Sensors waiting: it answers only the newer one.
+        for tick in newest + 1..newest + w {
+            node.sensors(sensors(tick, Q));
+            let (out, _) = step(&mut node, tick * MS + SETPOINT_WAIT_NS + 1);
+            assert_eq!(out[0].command.mode, Mode::Walk.wire(), "tick {tick}");
+        }
+        node.sensors(sensors(newest + w, Q));
+        node.sensors(sensors(newest + w + 1, Q));
+        let (out, _) = step(&mut node, (newest + w + 1) * MS + SETPOINT_WAIT_NS + 1);
+        assert_eq!((out.len(), out[0].tick, out[0].command.mode), (1, newest + w + 1, Mode::Safe.wire()));
+        let s = node.stats();
+        assert_eq!((s.skipped_ticks, s.safe_reaction_ticks, s.safe_reaction_answered_ticks), (1, Some(w + 1), Some(w)));
+    }
+
+    #[test]
+    fn a_real_time_runs_first_ticks_wait_for_their_own_set_points_without_deadline_or_watchdog() {
+        let (mut node, _) = setup(Clock::Realtime);
+        let late = 20 * MS;
+        for tick in 0..REALTIME_WARMUP_TICKS {
+            node.sensors(sensors(tick, Q));
+            let (out, wake) = step(&mut node, tick * MS + late);
+            assert!(out.is_empty() && wake.is_none(), "tick {tick}: waits for its set-point, on no deadline");
+            node.setpoint(setpoint(tick, Q));
+            let (out, _) = step(&mut node, tick * MS + late + 1);
+            assert_eq!((out.len(), out[0].tick, out[0].command.mode), (1, tick, Mode::Walk.wire()));
+        }
+        let s = *node.stats();
+        assert_eq!((s.safe_ticks, s.stale_setpoints, s.recovery_blends), (0, 0, 0), "a slow start is not an outage");
+        // From then on, real time: the deadline, then the newest set-point.
+        let tick = REALTIME_WARMUP_TICKS;
+        node.sensors(sensors(tick, Q));
+        let (out, wake) = step(&mut node, tick * MS + 1);
         assert!(out.is_empty());
-        assert_eq!(wake, Some(first_wait));
-        node.setpoint(setpoint(0, Q));
-        let (out, _) = step(&mut node, first_wait - 1);
+        assert_eq!(wake, Some(tick * MS + SETPOINT_WAIT_NS));
+        let (out, _) = step(&mut node, tick * MS + SETPOINT_WAIT_NS + 1);
+        assert_eq!((out[0].command.mode, node.stats().stale_setpoints), (Mode::Walk.wire(), 1));
+    }
+
+    #[test]
+    fn the_first_set_point_of_a_controller_joining_a_run_may_take_the_watchdogs_ticks() {
+        let (mut node, config) = setup(Clock::Realtime);
+        let joined = 500;
+        node.sensors(sensors(joined, Q));
+        let first_wait = u64::from(config.watchdog_ticks) * MS;
+        let (out, wake) = step(&mut node, joined * MS + SETPOINT_WAIT_NS * 2);
+        assert!(out.is_empty());
+        assert_eq!(wake, Some(joined * MS + first_wait));
+        node.setpoint(setpoint(joined, Q));
+        let (out, _) = step(&mut node, joined * MS + first_wait - 1);
         assert_eq!(out[0].command.mode, Mode::Walk.wire());
-        assert_eq!(node.stats().recovery_blends, 0, "a healthy start is not an outage");
+        assert_eq!(node.stats().safe_ticks, 0);
     }
 
     #[test]
