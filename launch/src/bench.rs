@@ -212,24 +212,35 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         let step = Spread::of(&single.iter().map(|s| s.mean_compute_us).collect::<Vec<_>>());
         let iterations = crate::launch_file::resolve_config(base).map(|c| c.physics.solver_iterations).unwrap_or(0);
         row(format!("physics step alone (rapier, {iterations} solver iterations), mean"), "one process, the launcher's CPUs", step.text(1, "µs"), serde_json::json!({ "step_us": step, "solver_iterations": iterations }));
-        // Per-tick compute of each service and memory of each process, from the last run.
-        let last = out.join(format!("multi-{}", repeats - 1));
-        let physics = physics_stats(&last)?;
-        let estimator = stats::read::<EstimatorServiceStats>(&last)?.unwrap_or_default();
-        let planner = stats::read::<PlannerServiceStats>(&last)?.unwrap_or_default();
-        let controller = stats::read::<ControllerServiceStats>(&last)?.unwrap_or_default();
-        let services: [(&str, f64, Memory); 4] = [
-            ("physics", physics.mean_compute_us, physics.memory),
-            ("estimator", estimator.run.mean_compute_us, estimator.memory),
-            ("planner", planner.run.mean_compute_us, planner.memory),
-            ("controller", controller.run.mean_compute_us, controller.memory),
-        ];
-        for (service, compute_us, memory) in services {
+        // Per-tick compute of each service and memory of each process, over the repeats: one
+        // run's figure does not hold on a second run (a slow repeat's compute is 30–45 % above
+        // its neighbours').
+        let mut per_service: [(&str, Vec<f64>, Vec<f64>, Vec<f64>); 4] = ["physics", "estimator", "planner", "controller"].map(|name| (name, Vec::new(), Vec::new(), Vec::new()));
+        for r in 0..repeats {
+            let dir = out.join(format!("multi-{r}"));
+            let physics = physics_stats(&dir)?;
+            let estimator = stats::read::<EstimatorServiceStats>(&dir)?.unwrap_or_default();
+            let planner = stats::read::<PlannerServiceStats>(&dir)?.unwrap_or_default();
+            let controller = stats::read::<ControllerServiceStats>(&dir)?.unwrap_or_default();
+            let measured: [(f64, Memory); 4] = [
+                (physics.mean_compute_us, physics.memory),
+                (estimator.run.mean_compute_us, estimator.memory),
+                (planner.run.mean_compute_us, planner.memory),
+                (controller.run.mean_compute_us, controller.memory),
+            ];
+            for ((_, compute, peak, last), (compute_us, memory)) in per_service.iter_mut().zip(measured) {
+                compute.push(compute_us);
+                peak.push(memory.rss_peak_kib as f64);
+                last.push(memory.rss_final_kib as f64);
+            }
+        }
+        for (service, compute, peak, last) in per_service {
+            let (compute, peak, last) = (Spread::of(&compute), Spread::of(&peak), Spread::of(&last));
             row(
-                format!("  {service}: mean compute per tick, peak / final RSS (last run)"),
+                format!("  {service}: mean compute per tick, peak / final RSS (medians over repeats)"),
                 &layout,
-                format!("{compute_us:.1} µs, {} / {} KiB", memory.rss_peak_kib, memory.rss_final_kib),
-                serde_json::json!({ "compute_us": compute_us, "rss_peak_kib": memory.rss_peak_kib, "rss_final_kib": memory.rss_final_kib }),
+                format!("{}, {:.0} / {:.0} KiB", compute.text(1, "µs"), peak.median, last.median),
+                serde_json::json!({ "compute_us": compute, "rss_peak_kib": peak.median, "rss_final_kib": last.median }),
             );
         }
         raw.insert("single_vs_multi".into(), serde_json::json!({ "duration_s": plan.duration, "single": single, "multi": multi }));

@@ -1,6 +1,7 @@
 //! `quadvtc bench --against FILE`: does each figure hold on a second run? Every figure of this
 //! run's rows is set beside the same row's (same case, same placement) in an earlier run's
-//! `bench.json`, as the change of its median; a figure holds within ±[`HOLDS_WITHIN_PCT`].
+//! `bench.json`, as the change of its median; a figure holds within ±[`HOLDS_WITHIN_PCT`], or,
+//! for a time in µs, within [`RESOLUTION_US`].
 
 use anyhow::{bail, Context, Result};
 use serde::Serialize;
@@ -8,6 +9,11 @@ use std::path::Path;
 
 /// How far a median may move between two runs and still hold, %.
 pub const HOLDS_WITHIN_PCT: f64 = 15.0;
+
+/// A time (a figure in µs) that moved by no more than this still holds, whatever the per cent:
+/// the stack's latency histograms have 1-µs bins, so a 1.5-µs stage that reads 2.5 µs on the
+/// next run has moved by one bin, not by 67 %.
+pub const RESOLUTION_US: f64 = 1.0;
 
 /// Figures that are settings of the case, not measurements.
 const SETTINGS: [&str; 2] = ["rounds", "solver_iterations"];
@@ -92,7 +98,8 @@ pub fn compare(now_rows: &[serde_json::Value], earlier: &Earlier) -> Vec<Change>
             }
             let (Some(now), Some(then)) = (value_of(value), value_of(&then_rows[then_row]["figures"][figure])) else { continue };
             let change_pct = if then == 0.0 { if now == 0.0 { 0.0 } else { f64::INFINITY } } else { 100.0 * (now - then) / then.abs() };
-            changes.push(Change { case: case.clone(), now_row, then_row, layout: layout.to_string(), figure: figure.clone(), then, now, change_pct, holds: change_pct.abs() <= HOLDS_WITHIN_PCT });
+            let holds = change_pct.abs() <= HOLDS_WITHIN_PCT || (figure.ends_with("_us") && (now - then).abs() <= RESOLUTION_US);
+            changes.push(Change { case: case.clone(), now_row, then_row, layout: layout.to_string(), figure: figure.clone(), then, now, change_pct, holds });
         }
     }
     changes
@@ -102,7 +109,7 @@ pub fn compare(now_rows: &[serde_json::Value], earlier: &Earlier) -> Vec<Change>
 pub fn print(changes: &[Change], earlier: &Earlier, cpu_model: &str) {
     let moved: Vec<&Change> = changes.iter().filter(|c| !c.holds).collect();
     println!(
-        "against {} ({}): {} of {} figures hold within ±{HOLDS_WITHIN_PCT:.0} % of that run's medians, {} moved",
+        "against {} ({}): {} of {} figures hold within ±{HOLDS_WITHIN_PCT:.0} % of that run's medians (times: or within {RESOLUTION_US} µs), {} moved",
         earlier.file.display(),
         earlier.cpu_model(),
         changes.len() - moved.len(),
@@ -171,6 +178,19 @@ mod tests {
         let detail = &changes[1];
         assert_eq!((detail.case.as_str(), detail.now_row, detail.then_row), ("real time › where it goes", 3, 1));
         assert!((detail.then - 36.0).abs() < 1e-12 && (detail.now - 37.0).abs() < 1e-12 && detail.holds, "{detail:?}");
+    }
+
+    #[test]
+    fn a_time_that_moved_by_one_histogram_bin_holds_and_other_figures_do_not_get_that_floor() {
+        let then = earlier(json!([
+            { "case": "  where it goes", "layout": "CPU 0", "figures": { "controller_p50_us": 1.5, "planner_p50_us": 6.5, "ratio": 1.5 } },
+        ]));
+        let now = [json!({ "case": "  where it goes", "layout": "CPU 0", "figures": { "controller_p50_us": 2.5, "planner_p50_us": 8.0, "ratio": 2.5 } })];
+        let changes = compare(&now, &then);
+        let holds = |figure: &str| changes.iter().find(|c| c.figure == figure).unwrap().holds;
+        assert!(holds("controller_p50_us"), "+1 µs, one bin: {changes:?}");
+        assert!(!holds("planner_p50_us"), "+1.5 µs and +23 %: {changes:?}");
+        assert!(!holds("ratio"), "+1 is not a time: {changes:?}");
     }
 
     #[test]
