@@ -113,7 +113,9 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
             continue;
         }
         let pct = 100.0 * (b - a) / a.abs();
-        assert!((c["change_pct"].as_f64().unwrap() - pct).abs() < 1e-9 && c["holds"].as_bool().unwrap() == (pct.abs() <= 15.0), "{c}: {a} -> {b}");
+        // Within ±15 %, or, for a time in µs, within the latency histograms' 1-µs bin.
+        let holds = pct.abs() <= 15.0 || (c["figure"].as_str().unwrap().ends_with("_us") && (b - a).abs() <= 1.0);
+        assert!((c["change_pct"].as_f64().unwrap() - pct).abs() < 1e-9 && c["holds"].as_bool().unwrap() == holds, "{c}: {a} -> {b}");
     }
     let missing = dir.join("no-such-bench.json");
     let bad = quadvtc(&["bench", "--only", "single", "--out", dir.join("bad2").to_str().unwrap(), "--against", missing.to_str().unwrap()]);
