@@ -212,9 +212,8 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         let step = Spread::of(&single.iter().map(|s| s.mean_compute_us).collect::<Vec<_>>());
         let iterations = crate::launch_file::resolve_config(base).map(|c| c.physics.solver_iterations).unwrap_or(0);
         row(format!("physics step alone (rapier, {iterations} solver iterations), mean"), "one process, the launcher's CPUs", step.text(1, "µs"), serde_json::json!({ "step_us": step, "solver_iterations": iterations }));
-        // Per-tick compute of each service and memory of each process, over the repeats: one
-        // run's figure does not hold on a second run (a slow repeat's compute is 30–45 % above
-        // its neighbours').
+        // Per-tick compute of each service and memory of each process, medians over the
+        // repeats: one run's figure is as slow or as fast as that run.
         let mut per_service: [(&str, Vec<f64>, Vec<f64>, Vec<f64>); 4] = ["physics", "estimator", "planner", "controller"].map(|name| (name, Vec::new(), Vec::new(), Vec::new()));
         for r in 0..repeats {
             let dir = out.join(format!("multi-{r}"));

@@ -17,10 +17,9 @@ pub use crate::options::{Clock, ControllerKind};
 
 /// A real-time run's first ticks run as lockstep ones do: physics waits for each Command and the
 /// controller for each tick's own set-point, with no deadline and no watchdog; the real-time
-/// schedule starts at this tick. Every process's first ticks are slow (first touches of shared
-/// memory and code, cold caches; a fresh-clone CI run once saw the controller take 12.8 ms over
-/// tick 0 and the planner's set-points for ticks 1–3 come late), and a control loop that has not
-/// yet run warm has no schedule worth keeping. 10 ms at 1 kHz.
+/// schedule starts at this tick. Every process's first ticks are slow, over more than one tick
+/// (first touches of shared memory and code, cold caches), and a control loop that has not yet
+/// run warm has no schedule worth keeping. 10 ms at 1 kHz.
 pub const REALTIME_WARMUP_TICKS: u64 = 10;
 
 /// The node's live parameters ([`crate::params::Tunable`]) through its `params` field.
