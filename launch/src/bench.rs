@@ -353,7 +353,7 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     if let Some(earlier) = &plan.against {
         let changes = crate::bench_against::compare(report["rows"].as_array().map(Vec::as_slice).unwrap_or(&[]), earlier);
         crate::bench_against::print(&changes, earlier, &m.cpu_model);
-        report["against"] = serde_json::json!({ "file": earlier.file, "holds_within_pct": crate::bench_against::HOLDS_WITHIN_PCT, "figures": changes });
+        report["against"] = serde_json::json!({ "file": earlier.file, "holds_within_pct": crate::bench_against::HOLDS_WITHIN_PCT, "resolution_us": crate::bench_against::RESOLUTION_US, "figures": changes });
     }
     let path: PathBuf = out.join("bench.json");
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
