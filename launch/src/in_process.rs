@@ -64,7 +64,10 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     stats::write(&dir, &EstimatorServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.estimator.stats(), ..Default::default() })?;
     stats::write(&dir, &PlannerServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.planner.stats(), ..Default::default() })?;
     stats::write(&dir, &ControllerServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.controller.stats(), ..Default::default() })?;
-    let mut summary = summarise(&dir, &config, &sources, &robot, controller, Clock::Lockstep, duration, wall_s, &[])?;
+    let mut summary = summarise(&dir, &config, &sources, &robot, controller, Clock::Lockstep, duration, wall_s, &[], &[]);
+    if let Some(e) = summary.get("figures_error").and_then(|e| e.as_str()) {
+        anyhow::bail!("{e}");
+    }
     if let Some(s) = summary.as_object_mut() {
         s.insert("in_process".into(), serde_json::json!(true));
     }

@@ -254,6 +254,11 @@ enum Command {
         /// Launch file [default: launch/trot.toml]
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
+        /// A CPU hog beside the stack for the whole soak (a busy loop at normal priority):
+        /// `viewer-cpu` pinned to the CPUs the launch file gives the viewer, `unpinned` wherever
+        /// the kernel puts it
+        #[arg(long, value_name = "WHERE")]
+        hog: Option<soak::Hog>,
         #[command(flatten)]
         robot: RobotChoice,
     },
@@ -542,8 +547,8 @@ fn run(cli: Cli) -> Result<()> {
             let plan = bench::BenchPlan { which: only, repeats, duration, realtime_duration, hop_rounds, against };
             bench::bench(&robot.request(launch), &out, &plan)
         }
-        Command::Soak { minutes, out, viewer, launch, robot } => {
-            if soak::soak(&robot.request(launch), minutes, &out, &viewer)? {
+        Command::Soak { minutes, out, viewer, launch, hog, robot } => {
+            if soak::soak(&robot.request(launch), minutes, &out, &viewer, hog)? {
                 Ok(())
             } else {
                 anyhow::bail!("the soak failed a criterion; see {}", out.join("soak.md").display())

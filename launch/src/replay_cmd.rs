@@ -36,7 +36,8 @@ pub fn replay(r: &ReplayRequest) -> Result<serde_json::Value> {
         bail!("--out {}: that is the recorded run's own directory; give a new one", r.out.display());
     }
     // Every input first: nothing is written if one is bad.
-    let recorded = Streams::read(run).map_err(|e| anyhow!("{e}"))?;
+    let (recorded, ends) = Streams::read(run).map_err(|e| anyhow!("{e}"))?;
+    let chain_end = recorded.chain_end();
     let run_config = run.join("config.toml");
     if !run_config.is_file() {
         bail!("{}: no config.toml (the run's resolved config is needed to replay it)", run.display());
@@ -71,10 +72,11 @@ pub fn replay(r: &ReplayRequest) -> Result<serde_json::Value> {
 
     let mut streams = BTreeMap::new();
     for stream in OUTPUTS {
-        let a = StreamFile::open(&stream_path(run, stream)).map_err(|e| anyhow!("{e}"))?;
+        let (a, _) = StreamFile::open_up_to_cut(&stream_path(run, stream)).map_err(|e| anyhow!("{e}"))?;
         let b = StreamFile::open(&stream_path(&r.out, stream)).map_err(|e| anyhow!("{e}"))?;
-        streams.insert(stream, replay::compare(&a, &b));
+        streams.insert(stream, replay::compare(&a, &b, chain_end.unwrap_or(u64::MAX)));
     }
+    eprintln!("quadvtc replay: {}", describe_ends(&ends, chain_end));
     let identical = streams.values().all(|d| d.identical);
     let line = describe(identical, &streams);
     let summary = serde_json::json!({
@@ -85,6 +87,9 @@ pub fn replay(r: &ReplayRequest) -> Result<serde_json::Value> {
         "controller": controller.to_string(),
         "config": r.config.as_ref().map(|c| c.display().to_string()),
         "sensors_ticks": recorded.sensors.len(),
+        // Where each recorded stream ends, and the tick replayed and compared up to.
+        "stream_ends": ends,
+        "replayed_up_to_tick": chain_end,
         "param_changes_applied": log.len(),
         "streams": streams,
     });
@@ -101,6 +106,22 @@ pub fn replay(r: &ReplayRequest) -> Result<serde_json::Value> {
         bail!("{} failed ({status}): no {}", view.display(), rrd.display());
     }
     Ok(summary)
+}
+
+/// Where the recording's streams end, as one line: `sensors 9999, estimate 9999, ...; replayed up
+/// to tick 9999`, with the bytes of a record cut short.
+fn describe_ends(ends: &BTreeMap<&str, replay::StreamEnd>, chain_end: Option<u64>) -> String {
+    let parts: Vec<String> = ["sensors", "estimate", "setpoint", "command", "velocity_command"]
+        .iter()
+        .filter_map(|name| ends.get(name).map(|e| (name, e)))
+        .map(|(name, e)| {
+            let last = e.last_tick.map(|t| format!("tick {t}")).unwrap_or_else(|| "empty".into());
+            let cut = if e.dropped_bytes > 0 { format!(" (+{} bytes of a record cut short, left out)", e.dropped_bytes) } else { String::new() };
+            format!("{name} ends at {last}{cut}")
+        })
+        .collect();
+    let end = chain_end.map(|t| format!("replayed and compared up to tick {t}, the last the whole chain recorded")).unwrap_or_else(|| "nothing to replay".into());
+    format!("{}; {end}", parts.join(", "))
 }
 
 /// The controller the run was made with, from its summary.

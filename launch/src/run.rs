@@ -8,7 +8,7 @@
 
 use crate::launch_file::{resolve, ProcessSpec, Restart, ResolvedRun};
 use crate::summary::summarise;
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{anyhow, Context, Result};
 pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
 use quadvtc_ipc::faults::{Fault, FaultKind};
 use quadvtc_ipc::{claim_run, sweep_stale_runs};
@@ -60,6 +60,8 @@ pub struct ProcessOutcome {
     pub exit_code: Option<i32>,
     /// What ended it, when not a normal exit (signal).
     pub signal: Option<i32>,
+    /// The launcher killed it (SIGKILL), as it did not stop within the grace after SIGTERM.
+    pub killed_by_launcher: bool,
 }
 
 
@@ -105,6 +107,8 @@ struct Running {
     outcome: Option<ProcessOutcome>,
     /// How many times this process was restarted before this incarnation.
     restarts: u32,
+    /// The launcher sent it SIGKILL.
+    killed: bool,
 }
 
 /// The launch file's scheduling for a started process: SCHED_FIFO (real-time clock only) and
@@ -176,14 +180,15 @@ impl Running {
         if self.outcome.is_none() {
             if let Ok(Some(status)) = self.child.try_wait() {
                 use std::os::unix::process::ExitStatusExt;
-                self.outcome = Some(ProcessOutcome { name: self.spec.name, pid: self.child.id(), exit_code: status.code(), signal: status.signal() });
+                self.outcome = Some(ProcessOutcome { name: self.spec.name, pid: self.child.id(), exit_code: status.code(), signal: status.signal(), killed_by_launcher: self.killed });
             }
         }
         self.outcome.as_ref()
     }
 
-    fn signal(&self, sig: libc::c_int) {
+    fn signal(&mut self, sig: libc::c_int) {
         if self.outcome.is_none() {
+            self.killed |= sig == libc::SIGKILL;
             // SAFETY: kill with a pid we own (our child, not yet reaped).
             unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
         }
@@ -191,26 +196,66 @@ impl Running {
 }
 
 fn describe(outcome: &ProcessOutcome) -> String {
-    match (outcome.exit_code, outcome.signal) {
-        (Some(code), _) => format!("{} (pid {}) exited with code {code}", outcome.name, outcome.pid),
-        (None, Some(sig)) => format!("{} (pid {}) was killed by signal {sig}", outcome.name, outcome.pid),
-        _ => format!("{} (pid {}) ended", outcome.name, outcome.pid),
+    format!("{} (pid {}) {}", outcome.name, outcome.pid, outcome.how())
+}
+
+impl ProcessOutcome {
+    /// How it ended, as a phrase: `exited with code 1`, `was killed by signal 9 (SIGKILL)`.
+    pub fn how(&self) -> String {
+        match (self.exit_code, self.signal) {
+            (Some(code), _) => format!("exited with code {code}"),
+            (None, Some(sig)) if self.killed_by_launcher => format!("was killed by the launcher (signal {sig}, {}) after it did not stop in time", signal_name(sig)),
+            (None, Some(sig)) => format!("was killed by signal {sig} ({})", signal_name(sig)),
+            _ => "ended".into(),
+        }
     }
 }
 
-/// Stop every process still running: SIGTERM, then SIGKILL after `grace`.
+/// The usual name of a Linux signal.
+pub fn signal_name(sig: i32) -> &'static str {
+    match sig {
+        libc::SIGHUP => "SIGHUP",
+        libc::SIGINT => "SIGINT",
+        libc::SIGQUIT => "SIGQUIT",
+        libc::SIGILL => "SIGILL",
+        libc::SIGABRT => "SIGABRT",
+        libc::SIGBUS => "SIGBUS",
+        libc::SIGFPE => "SIGFPE",
+        libc::SIGKILL => "SIGKILL",
+        libc::SIGSEGV => "SIGSEGV",
+        libc::SIGPIPE => "SIGPIPE",
+        libc::SIGTERM => "SIGTERM",
+        _ => "a signal",
+    }
+}
+
+/// How long a process may take to stop after SIGTERM before it is killed: the viewer closes its
+/// recording files then, which may take longer after a run it fell behind in (it has released its
+/// iceoryx2 resources first).
+fn stop_grace(role: Role, grace: Duration) -> Duration {
+    match role {
+        Role::Viewer => grace.max(VIEWER_CLOSE_GRACE),
+        _ => grace,
+    }
+}
+
+/// See [`stop_grace`].
+pub const VIEWER_CLOSE_GRACE: Duration = Duration::from_secs(20);
+
+/// Stop every process still running: SIGTERM, then SIGKILL after `grace` (the viewer's own, longer
+/// one: [`stop_grace`]).
 fn stop_all(processes: &mut [Running], grace: Duration) {
-    for p in processes.iter() {
+    for p in processes.iter_mut() {
         // A paused process (fault injection) must run to see its SIGTERM.
         p.signal(libc::SIGCONT);
         p.signal(libc::SIGTERM);
     }
     let start = Instant::now();
     while processes.iter_mut().any(|p| p.poll().is_none()) {
-        if start.elapsed() > grace {
-            for p in processes.iter() {
-                p.signal(libc::SIGKILL);
-            }
+        for p in processes.iter_mut().filter(|p| !p.killed && start.elapsed() > stop_grace(p.spec.name, grace)) {
+            p.signal(libc::SIGKILL);
+        }
+        if processes.iter_mut().all(|p| p.killed || p.poll().is_some()) {
             for p in processes.iter_mut() {
                 let _ = p.child.wait();
                 p.poll();
@@ -264,7 +309,9 @@ pub fn run_once(
     // viewer, the bridge) before tick 0: a subscriber joining later makes the chain's publishers
     // map its segments in the middle of the first ticks, which can put tick 0 past the watchdog.
     let viewers = specs.iter().filter(|p| is_viewer(p) || p.name == Role::Bridge).count();
-    // What a killed launcher left behind goes first; then this run is claimed.
+    // What a killed launcher left behind goes first (its files finished, its iceoryx2 removed);
+    // then this run is claimed.
+    finish_left_over_files(None);
     for stale in sweep_stale_runs() {
         eprintln!("quadvtc run: removed the resources of run {stale}, whose launcher is gone");
     }
@@ -341,7 +388,7 @@ pub fn run_once(
         if let Some(warning) = apply_scheduling(child.id(), spec, clock) {
             eprintln!("quadvtc run: warning: {warning}");
         }
-        Ok(Running { spec: spec.clone(), child, outcome: None, restarts: 0 })
+        Ok(Running { spec: spec.clone(), child, outcome: None, restarts: 0, killed: false })
     };
     let mut processes: Vec<Running> = Vec::new();
     for spec in &specs {
@@ -416,7 +463,7 @@ pub fn run_once(
             }
             let since_ready = ready_at.elapsed().as_secs_f64();
             for (fault, stopped, done) in pauses.iter_mut().filter(|p| !p.2) {
-                let Some(target) = processes.iter().find(|p| p.spec.name.name() == fault.process && p.outcome.is_none()) else { continue };
+                let Some(target) = processes.iter_mut().find(|p| p.spec.name.name() == fault.process && p.outcome.is_none()) else { continue };
                 if !*stopped && since_ready >= fault.from_s {
                     target.signal(libc::SIGSTOP);
                     *stopped = true;
@@ -489,14 +536,43 @@ pub fn run_once(
     let resources_left = run_resources_left(&run_id);
     eprintln!("quadvtc run: removed {} iceoryx2 file(s) of run {run_id}; {} left", resources_removed.len(), resources_left.len());
 
-    crate::launch_file::write_end_config(&dir, &config)?;
-    let summary = match summarise(&dir, &config, &sources, &robot, controller, clock, duration, wall_s, &outcomes) {
-        Ok(s) => s,
-        Err(e) if !failures.is_empty() => bail!("{}; and no summary: {e:#}", failures.join("; ")),
-        Err(e) => return Err(e),
-    };
+    // What a process that died had handed to its files' writers and they had not yet written
+    // (every process has ended: nobody writes these files any more).
+    let recovered = finish_left_over_files(Some(&dir));
+
+    let end_config = crate::launch_file::write_end_config(&dir, &config);
+    // A summary always, whatever died: the figures if the logs allow them, else what is known.
+    let summary = summarise(&dir, &config, &sources, &robot, controller, clock, duration, wall_s, &outcomes, &recovered);
+    if let Some(e) = summary.get("figures_error").and_then(|e| e.as_str()) {
+        failures.push(format!("the summary has no figures: {e}"));
+    }
     std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")
         .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
+    end_config?;
     Ok(RunResult { dir, run_id, resources_removed, resources_left, summary, failures })
+}
+
+/// Write out what dead writers left in their rings ([`quadvtc_shared::leftovers`]), for the files
+/// inside `dir` (any, with `None`), saying so on stderr; returns what was finished.
+pub fn finish_left_over_files(dir: Option<&Path>) -> Vec<quadvtc_shared::leftovers::Drained> {
+    let mut finished = Vec::new();
+    for result in quadvtc_shared::leftovers::drain_orphans(dir) {
+        match result {
+            Ok(d) => {
+                if d.recovered > 0 || d.cut_bytes > 0 {
+                    eprintln!(
+                        "quadvtc run: {}: {} value(s) that process {} had handed over and not written, now written{}",
+                        d.file.display(),
+                        d.recovered,
+                        d.writer_pid,
+                        if d.cut_bytes > 0 { format!(" (after removing the {} bytes of its interrupted last write)", d.cut_bytes) } else { String::new() }
+                    );
+                }
+                finished.push(d);
+            }
+            Err(e) => eprintln!("quadvtc run: warning: cannot finish a dead writer's file: {e} (the ring is kept)"),
+        }
+    }
+    finished
 }
 

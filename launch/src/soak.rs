@@ -3,7 +3,9 @@
 //!
 //! Criteria: no sequence gap on the control path; deadline misses ≤ 0.1 % of ticks;
 //! every process's resident memory flat (the last sample within 5 % of the first one after the
-//! warm-up); no iceoryx2 file of the run left after exit. Latency (Sensors → Command) p50, p99,
+//! warm-up); no iceoryx2 file of the run left after exit, none left by the processes; every
+//! recording file complete. `--hog` runs it beside a busy loop (on the viewer's CPU, or
+//! unpinned). Latency (Sensors → Command) p50, p99,
 //! p99.9 and max are reported beside them. Writes DIR/soak.json and DIR/soak.md.
 
 use crate::launch_file::{load_launch_file, placement};
@@ -73,12 +75,78 @@ pub fn rss_trends(csv: &str, warmup_s: f64) -> Result<Vec<RssTrend>> {
     Ok(trends)
 }
 
+/// Where `--hog` puts its busy loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Hog {
+    /// Pinned to the CPUs the launch file gives the viewer.
+    ViewerCpu,
+    /// Wherever the kernel puts it.
+    Unpinned,
+}
+
+/// A busy loop in a process of its own (`sh`), at normal priority; killed when dropped.
+struct HogProcess {
+    child: std::process::Child,
+    cpus: Vec<usize>,
+}
+
+impl HogProcess {
+    fn start(cpus: Vec<usize>) -> Result<HogProcess> {
+        use std::os::unix::process::CommandExt;
+        let mut command = std::process::Command::new("sh");
+        command.args(["-c", "while :; do :; done"]).stdin(std::process::Stdio::null());
+        if !cpus.is_empty() {
+            let pinned = cpus.clone();
+            // SAFETY: after the fork only sched_setaffinity, an async-signal-safe system call.
+            unsafe {
+                command.pre_exec(move || {
+                    let mut set: libc::cpu_set_t = std::mem::zeroed();
+                    for &cpu in &pinned {
+                        libc::CPU_SET(cpu, &mut set);
+                    }
+                    if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                        return Err(std::io::Error::last_os_error());
+                    }
+                    Ok(())
+                });
+            }
+        }
+        let child = command.spawn().context("cannot start the CPU hog (sh)")?;
+        Ok(HogProcess { child, cpus })
+    }
+}
+
+impl Drop for HogProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
 /// Run the soak; returns whether every criterion held.
-pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode) -> Result<bool> {
+pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, hog: Option<Hog>) -> Result<bool> {
     if !(minutes.is_finite() && minutes > 0.0 && minutes <= 60.0) {
         return Err(anyhow!("--minutes {minutes} is outside the allowed range (0, 60]"));
     }
-    let layout = placement(&load_launch_file(&base.launch)?);
+    let launch = load_launch_file(&base.launch)?;
+    let layout = placement(&launch);
+    let hog_process = match hog {
+        None => None,
+        Some(Hog::Unpinned) => Some(HogProcess::start(Vec::new())?),
+        Some(Hog::ViewerCpu) => {
+            let cpus = launch.process.iter().find(|p| p.name == quadvtc_shared::options::Role::Viewer).map(|p| p.cpus.clone()).unwrap_or_default();
+            if cpus.is_empty() {
+                return Err(anyhow!("--hog viewer-cpu: {} gives the viewer no CPUs of its own (`cpus` of its [[process]]); use --hog unpinned", base.launch.display()));
+            }
+            Some(HogProcess::start(cpus)?)
+        }
+    };
+    let hog_said = match &hog_process {
+        None => "none".to_string(),
+        Some(h) if h.cpus.is_empty() => format!("a busy loop (pid {}), unpinned", h.child.id()),
+        Some(h) => format!("a busy loop (pid {}) on CPU {}", h.child.id(), crate::launch_file::cpu_list(&h.cpus)),
+    };
     let duration = minutes * 60.0;
     // Warm-up: the first tenth of the run, at least 40 s, at most 60 s (and at most half the
     // run): start-up allocations, and the viewer's first recording file closing at 30 s, when
@@ -97,6 +165,7 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode) ->
         ..base.clone()
     };
     let result = run_once(&request, None, None, None)?;
+    drop(hog_process);
     let s = &result.summary;
     let physics = stats::read::<PhysicsStats>(out)?.ok_or_else(|| anyhow!("{}: physics wrote no stats", out.display()))?;
     let ticks = s["sim_ticks"].as_u64().unwrap_or(0);
@@ -110,6 +179,15 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode) ->
     // configuration; anything else a process left behind is a leak.
     let root = quadvtc_ipc::run_root(&result.run_id).display().to_string();
     let leaked: Vec<&String> = result.resources_removed.iter().filter(|f| !f.ends_with(".global_mgmt") && **f != root).collect();
+    // Every recording file the viewer wrote must be complete (footer included): `rerun rrd
+    // verify` where the CLI is installed, else the footer's presence read from the file.
+    let recordings: Vec<(String, Result<(), String>)> = match viewer {
+        ViewerMode::Save => quadvtc_shared::rerun_cli::recording_files(out).iter().map(|f| (f.display().to_string(), quadvtc_shared::rerun_cli::verify(f))).collect(),
+        _ => Vec::new(),
+    };
+    let bad_recordings: Vec<String> = recordings.iter().filter_map(|(f, r)| r.as_ref().err().map(|e| format!("{f}: {e}"))).collect();
+    let viewer_stats = stats::read::<quadvtc_shared::stats::ViewerStats>(out).ok().flatten();
+    let viewer_dropped = viewer_stats.as_ref().map(|v| v.dropped.clone());
 
     let checks = [
         ("sequence gaps on the control path", seq_gaps == 0, format!("{seq_gaps}")),
@@ -122,12 +200,17 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode) ->
         ("iceoryx2 files left after exit", result.resources_left.is_empty(), format!("{}", result.resources_left.len())),
         ("iceoryx2 files leaked by the processes", leaked.is_empty(), format!("{} (besides iceoryx2's empty root directory and global management segment)", leaked.len())),
         ("no service failed", result.failures.is_empty(), result.failures.join("; ")),
+        (
+            "every recording file complete",
+            bad_recordings.is_empty() && (*viewer != ViewerMode::Save || !recordings.is_empty()),
+            if bad_recordings.is_empty() { format!("{} file(s), each verified by `rerun rrd verify`", recordings.len()) } else { bad_recordings.join("; ") },
+        ),
         ("the robot stood", s["fell"] == false, format!("fell: {}", s["fell"])),
     ];
     let passed = checks.iter().all(|c| c.1);
     let latency = physics.latency_us;
     let mut md = format!(
-        "# Soak: {minutes} min, real time, viewer {viewer}\n\n{layout}\n\nrun id {}, {} ticks, wall {:.1} s\n\n\
+        "# Soak: {minutes} min, real time, viewer {viewer}\n\n{layout}\n\nCPU hog: {hog_said}\n\nrun id {}, {} ticks, wall {:.1} s\n\n\
          Sensors → Command latency: p50 {} µs, p99 {} µs, p99.9 {} µs, max {} µs\n\n| criterion | holds | measured |\n|---|---|---|\n",
         result.run_id, ticks, s["wall_s"].as_f64().unwrap_or(0.0), latency.p50, latency.p99, latency.p999, latency.max
     );
@@ -139,13 +222,17 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode) ->
         md += &format!("| {} | {} | {} | {} | {} | {} | {:+.2} % |\n", t.name, t.pid, t.samples, t.after_warmup_kib, t.final_kib, t.peak_kib, t.growth() * 100.0);
     }
     md += &format!(
-        "\nsafe mode: {}\n",
-        serde_json::to_string(&s["safe_mode"]).unwrap_or_default()
+        "\nsafe mode: {}\n\nviewer drops (samples it never logged; allowed, counted): {}\n",
+        serde_json::to_string(&s["safe_mode"]).unwrap_or_default(),
+        viewer_dropped.as_ref().map(|d| serde_json::to_string(d).unwrap_or_default()).unwrap_or_else(|| "no viewer stats".into())
     );
     let json = serde_json::json!({
         "minutes": minutes,
         "viewer": viewer,
         "placement": layout,
+        "hog": hog_said,
+        "recordings": recordings.iter().map(|(f, r)| serde_json::json!({ "file": f, "verified": r.is_ok(), "error": r.as_ref().err() })).collect::<Vec<_>>(),
+        "viewer_dropped": viewer_dropped,
         "run_id": result.run_id,
         "sim_ticks": ticks,
         "missed_ticks": missed,

@@ -1,17 +1,24 @@
 //! `summary.json`: a run's figures from its ground truth and estimate (`truth.csv`,
-//! `estimate.csv`) and its services' stats files, read as their types.
+//! `estimate.csv`) and its services' stats files, read as their types; which processes died,
+//! how and at which tick; how far each log and recorded stream reaches.
+//!
+//! A run always gets one: logs cut short at their end are read up to their last whole row (the
+//! bytes left out are named), and a run whose logs give no figures (physics never started) gets
+//! the rest, with `figures_error` saying why.
 
 use crate::run::ProcessOutcome;
 use anyhow::Result;
 use quadvtc_shared::config::Config;
 use quadvtc_shared::logs;
 use quadvtc_shared::metrics::{path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow};
-use quadvtc_shared::options::{Clock, ControllerKind};
+use quadvtc_shared::options::{Clock, ControllerKind, Role};
 use quadvtc_shared::robot::{LegId, RobotModel};
 use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
 use quadvtc_shared::derived::Source;
 use std::collections::BTreeMap;
 use std::path::Path;
+use quadvtc_shared::leftovers::Drained;
+use quadvtc_shared::record::{stream_path, StreamFile};
 
 #[allow(clippy::too_many_arguments)]
 pub fn summarise(
@@ -24,18 +31,149 @@ pub fn summarise(
     duration: f64,
     wall_s: f64,
     outcomes: &[ProcessOutcome],
+    recovered: &[Drained],
+) -> serde_json::Value {
+    let (files, truth, estimate) = read_logs(dir);
+    let mut summary = match figures(dir, config, sources, robot, controller, clock, duration, wall_s, truth, estimate) {
+        Ok(figures) => figures,
+        Err(e) => serde_json::json!({
+            "controller": controller.to_string(),
+            "clock": clock.to_string(),
+            "duration_s": duration,
+            "wall_s": wall_s,
+            "figures_error": format!("{e:#}"),
+        }),
+    };
+    summary["processes"] = outcomes
+        .iter()
+        .map(|o| serde_json::json!({ "name": o.name.name(), "pid": o.pid, "exit_code": o.exit_code, "signal": o.signal }))
+        .collect();
+    summary["deaths"] = deaths(dir, outcomes).into();
+    summary["files"] = files;
+    summary["recovered_from_rings"] = recovered
+        .iter()
+        .filter(|d| d.recovered > 0 || d.cut_bytes > 0)
+        .map(|d| serde_json::json!({ "file": relative(dir, &d.file), "writer_pid": d.writer_pid, "values": d.recovered, "cut_bytes": d.cut_bytes }))
+        .collect();
+    summary
+}
+
+/// `path` inside `dir` as a relative path, for the summary.
+fn relative(dir: &Path, path: &Path) -> String {
+    let dir = dir.canonicalize().unwrap_or_else(|_| dir.to_path_buf());
+    path.strip_prefix(&dir).unwrap_or(path).display().to_string()
+}
+
+type LogResult<T> = Result<logs::LogRead<T>, logs::LogError>;
+
+/// The two logs read up to a cut at their end, and what each file holds (rows, bytes left out,
+/// the last tick; the recorded streams too).
+fn read_logs(dir: &Path) -> (serde_json::Value, LogResult<logs::TruthRecord>, Option<LogResult<logs::EstimateRecord>>) {
+    let truth = logs::read_truth_up_to_cut(&dir.join("truth.csv"));
+    // No estimate.csv (an estimator that never started) leaves the estimator's figures empty.
+    let estimate_path = dir.join("estimate.csv");
+    let estimate = estimate_path.exists().then(|| logs::read_estimates_up_to_cut(&estimate_path));
+    let mut files = serde_json::Map::new();
+    fn entry<T>(read: &LogResult<T>, tick: impl Fn(&T) -> u64) -> serde_json::Value {
+        match read {
+            Ok(r) => serde_json::json!({ "rows": r.rows.len(), "dropped_bytes": r.dropped_bytes, "last_tick": r.rows.last().map(tick) }),
+            Err(e) => serde_json::json!({ "error": e.to_string() }),
+        }
+    }
+    files.insert("truth.csv".into(), entry(&truth, |r| r.tick));
+    if let Some(e) = &estimate {
+        files.insert("estimate.csv".into(), entry(e, |r| r.tick));
+    }
+    for stream in ["sensors", "estimate", "setpoint", "command", "velocity_command"] {
+        let path = stream_path(dir, stream);
+        if !path.exists() {
+            continue;
+        }
+        let value = match StreamFile::open_up_to_cut(&path) {
+            Ok((f, dropped)) => serde_json::json!({ "records": f.len(), "dropped_bytes": dropped, "last_tick": (!f.is_empty()).then(|| f.tick(f.len() - 1)) }),
+            Err(e) => serde_json::json!({ "error": e.to_string() }),
+        };
+        files.insert(format!("record/{stream}.qrec"), value);
+    }
+    (files.into(), truth, estimate)
+}
+
+/// The stream that tells the last tick a process published, and the log that does when nothing
+/// is recorded.
+fn evidence_of(role: Role) -> Option<(&'static str, Option<&'static str>)> {
+    match role {
+        Role::Physics => Some(("sensors", Some("truth.csv"))),
+        Role::Estimator => Some(("estimate", Some("estimate.csv"))),
+        Role::Planner => Some(("setpoint", None)),
+        Role::Controller => Some(("command", None)),
+        Role::Viewer | Role::Bridge => None,
+    }
+}
+
+/// Every process that did not end cleanly: how, and the last tick it published (its recorded
+/// stream, split into the incarnations of a restarted process; else its log).
+fn deaths(dir: &Path, outcomes: &[ProcessOutcome]) -> Vec<serde_json::Value> {
+    let mut out = Vec::new();
+    for (i, o) in outcomes.iter().enumerate() {
+        if o.exit_code == Some(0) {
+            continue;
+        }
+        // Which incarnation of its role this was (restarted ones come first in `outcomes`).
+        let incarnation = outcomes[..i].iter().filter(|p| p.name == o.name).count();
+        let (tick, from) = match evidence_of(o.name) {
+            None => (None, "not on the control path".to_string()),
+            Some((stream, log)) => {
+                let path = stream_path(dir, stream);
+                match StreamFile::open_up_to_cut(&path) {
+                    Ok((f, _)) => (f.last_tick_per_incarnation().get(incarnation).copied(), format!("record/{stream}.qrec")),
+                    Err(_) => match log {
+                        Some(name) if name == "truth.csv" => (logs::read_truth_up_to_cut(&dir.join(name)).ok().and_then(|r| r.rows.last().map(|r| r.tick)), name.to_string()),
+                        Some(name) => (logs::read_estimates_up_to_cut(&dir.join(name)).ok().and_then(|r| r.rows.last().map(|r| r.tick)), name.to_string()),
+                        None => (None, "nothing (the run was not recorded)".to_string()),
+                    },
+                }
+            }
+        };
+        out.push(serde_json::json!({
+            "name": o.name.name(),
+            "pid": o.pid,
+            "how": o.how(),
+            "exit_code": o.exit_code,
+            "signal": o.signal,
+            "killed_by_launcher": o.killed_by_launcher,
+            "last_tick_published": tick,
+            "last_tick_from": from,
+        }));
+    }
+    out
+}
+
+/// The figures from the logs and the stats files.
+#[allow(clippy::too_many_arguments)]
+fn figures(
+    dir: &Path,
+    config: &Config,
+    sources: &BTreeMap<String, Source>,
+    robot: &RobotModel,
+    controller: ControllerKind,
+    clock: Clock,
+    duration: f64,
+    wall_s: f64,
+    truth: LogResult<logs::TruthRecord>,
+    estimate: Option<LogResult<logs::EstimateRecord>>,
 ) -> Result<serde_json::Value> {
-    let truth_rows = logs::read_truth(&dir.join("truth.csv"))?;
+    let truth_rows = truth?.rows;
+    if truth_rows.is_empty() {
+        anyhow::bail!("{}: no rows (physics never stepped)", dir.join("truth.csv").display());
+    }
     let truth: Vec<TruthRow> = truth_rows
         .iter()
         .map(|r| TruthRow { time: r.time_s, position: r.position_m, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, yaw_deg: r.yaw_deg })
         .collect();
-    // No estimate.csv (an estimator that never started) leaves the estimator's figures empty; a
-    // malformed one is an error like a malformed truth.csv.
-    let estimate_path = dir.join("estimate.csv");
-    let estimate: Vec<EstimateRow> = match estimate_path.exists() {
-        true => logs::read_estimates(&estimate_path)?.iter().map(|r| EstimateRow { time: r.time_s, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, velocity_xy: [r.velocity_mps[0], r.velocity_mps[1]] }).collect(),
-        false => Vec::new(),
+    // A malformed estimate.csv is an error like a malformed truth.csv.
+    let estimate: Vec<EstimateRow> = match estimate {
+        Some(read) => read?.rows.iter().map(|r| EstimateRow { time: r.time_s, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, velocity_xy: [r.velocity_mps[0], r.velocity_mps[1]] }).collect(),
+        None => Vec::new(),
     };
     let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
     let fall = FallCriteria { min_height: 0.5 * (config.body_height + foot_radius), max_tilt_deg: 30.0 };
@@ -104,7 +242,6 @@ pub fn summarise(
         "realtime_factor": if wall_s > 0.0 { sim_seconds / wall_s } else { 0.0 },
         // Where each configuration value came from: the URDF, the defaults, or a file.
         "config_sources": sources,
-        "processes": outcomes.iter().map(|o| serde_json::json!({ "name": o.name.name(), "pid": o.pid, "exit_code": o.exit_code })).collect::<Vec<_>>(),
     }))
 }
 

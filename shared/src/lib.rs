@@ -25,7 +25,9 @@
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
 //!   types; this crate links iceoryx2 for the derive, and opens no IPC itself);
 //! - [`logs`]: `truth.csv` and `estimate.csv`, typed rows written and read by column name;
-//! - [`background`]: those files and the recording written by a thread off the control loop;
+//! - [`background`]: those files and the recording written by a thread off the control loop,
+//!   through a ring in shared memory that outlives the process;
+//! - [`leftovers`]: what a dead writer's ring still held, written to its file by another process;
 //! - [`record`]: the control path recorded (Sensors, Estimate, Setpoint, Command), for replay;
 //! - [`stats`]: each service's stats file, typed once;
 //! - [`chain_profile`]: where a tick's time goes, cut into its hand-offs and stages;
@@ -33,7 +35,8 @@
 //! - [`options`]: the choices a run is started with (clock, control law, viewer, process role);
 //! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
 //! - [`derived`]: a configuration for any robot, its robot-dependent values derived from the URDF;
-//! - [`rng`]: a small seedable generator so every random thing is reproducible.
+//! - [`rng`]: a small seedable generator so every random thing is reproducible;
+//! - [`rerun_cli`]: the rerun command line, to check the recordings the viewer writes.
 
 pub mod background;
 pub mod chain_profile;
@@ -44,6 +47,7 @@ pub mod controller;
 pub mod estimator;
 pub mod frozen_sensor;
 pub mod kinematics;
+pub mod leftovers;
 pub mod logs;
 pub mod messages;
 pub mod metrics;
@@ -55,6 +59,7 @@ pub mod params;
 pub mod record;
 pub mod replay;
 pub mod recovery;
+pub mod rerun_cli;
 pub mod rng;
 pub mod stance_load;
 pub mod stats;

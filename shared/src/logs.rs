@@ -9,7 +9,7 @@
 //! that is not a number or a missing column is an error that names the file, the line and the
 //! column, never a panic.
 
-use crate::background::Background;
+use crate::background::{Background, Encode, Plain};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -48,6 +48,25 @@ pub struct EstimateRecord {
     pub velocity_mps: [f64; 3],
     /// Estimated body origin above the ground, m.
     pub height_m: f64,
+}
+
+// SAFETY: numbers, arrays of numbers and bools, written and read back by this type only.
+unsafe impl Plain for TruthRecord {}
+unsafe impl Plain for EstimateRecord {}
+
+/// What a ring of `truth.csv` rows holds (see [`crate::leftovers`]).
+pub const TRUTH_KIND: &str = "csv:truth";
+/// What a ring of `estimate.csv` rows holds.
+pub const ESTIMATE_KIND: &str = "csv:estimate";
+
+/// How a `truth.csv` row is written.
+pub fn truth_encoder() -> Encode<TruthRecord> {
+    Box::new(|row: &TruthRecord, out: &mut dyn Write| row.write_row(&mut &mut *out))
+}
+
+/// How an `estimate.csv` row is written.
+pub fn estimate_encoder() -> Encode<EstimateRecord> {
+    Box::new(|row: &EstimateRecord, out: &mut dyn Write| row.write_row(&mut &mut *out))
 }
 
 /// Why a log could not be read.
@@ -157,6 +176,10 @@ impl EstimateRecord {
 /// `finish` at the end.
 pub fn open_estimate_log(path: &Path, carry_on: bool) -> Result<Background<EstimateRecord>, LogError> {
     let io = |source| LogError::Io { path: path.to_path_buf(), source };
+    if carry_on {
+        // What the predecessor had handed over and not yet written, first.
+        crate::leftovers::drain_file(path).map_err(|e| io(std::io::Error::other(e.to_string())))?;
+    }
     let mut file = std::fs::OpenOptions::new().create(true).read(true).write(true).append(carry_on).truncate(!carry_on).open(path).map_err(io)?;
     if carry_on {
         drop_partial_last_line(&file).map_err(io)?;
@@ -165,7 +188,15 @@ pub fn open_estimate_log(path: &Path, carry_on: bool) -> Result<Background<Estim
     if fresh {
         EstimateRecord::write_header(&mut file).map_err(io)?;
     }
-    Background::new(file, path.to_path_buf(), Box::new(|row: &EstimateRecord, out: &mut dyn Write| row.write_row(&mut &mut *out))).map_err(io)
+    Background::new(file, path.to_path_buf(), ESTIMATE_KIND, estimate_encoder()).map_err(io)
+}
+
+/// Create `truth.csv` with its header; rows are written as for [`open_estimate_log`].
+pub fn open_truth_log(path: &Path) -> Result<Background<TruthRecord>, LogError> {
+    let io = |source| LogError::Io { path: path.to_path_buf(), source };
+    let mut file = std::fs::File::create(path).map_err(io)?;
+    TruthRecord::write_header(&mut file).map_err(io)?;
+    Background::new(file, path.to_path_buf(), TRUTH_KIND, truth_encoder()).map_err(io)
 }
 
 /// Cut `file` back to its last whole line.
@@ -195,6 +226,41 @@ pub fn read_truth(path: &Path) -> Result<Vec<TruthRecord>, LogError> {
 /// Every row of an `estimate.csv`.
 pub fn read_estimates(path: &Path) -> Result<Vec<EstimateRecord>, LogError> {
     read_rows(path, EstimateRecord::from_row)
+}
+
+/// A log read up to its last whole row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogRead<T> {
+    pub rows: Vec<T>,
+    /// Bytes after the last whole row (a writer that died in the middle of a row), left out.
+    pub dropped_bytes: u64,
+}
+
+/// The rows of a `truth.csv` that may have been cut short at its end (its writer died): the
+/// last line, if it has no newline, is left out and counted. A short row anywhere else is
+/// still an error naming the line.
+pub fn read_truth_up_to_cut(path: &Path) -> Result<LogRead<TruthRecord>, LogError> {
+    read_rows_up_to_cut(path, TruthRecord::from_row)
+}
+
+/// [`read_truth_up_to_cut`] for an `estimate.csv`.
+pub fn read_estimates_up_to_cut(path: &Path) -> Result<LogRead<EstimateRecord>, LogError> {
+    read_rows_up_to_cut(path, EstimateRecord::from_row)
+}
+
+fn read_rows_up_to_cut<T>(path: &Path, parse: impl Fn(&Row) -> Result<T, LogError>) -> Result<LogRead<T>, LogError> {
+    let text = std::fs::read(path).map_err(|source| LogError::Io { path: path.into(), source })?;
+    let whole = match text.iter().rposition(|&b| b == b'\n') {
+        Some(i) => i + 1,
+        None => 0,
+    };
+    let dropped_bytes = (text.len() - whole) as u64;
+    // A cut can fall inside a multi-byte character only in a corrupt file; it is dropped anyway.
+    let kept = String::from_utf8(text[..whole].to_vec()).map_err(|e| LogError::Io { path: path.into(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })?;
+    if kept.is_empty() {
+        return Err(LogError::Empty { path: path.into() });
+    }
+    Ok(LogRead { rows: parse_rows(path, &kept, parse)?, dropped_bytes })
 }
 
 /// One data line with the header's column positions.
@@ -229,6 +295,10 @@ impl Row<'_> {
 
 fn read_rows<T>(path: &Path, parse: impl Fn(&Row) -> Result<T, LogError>) -> Result<Vec<T>, LogError> {
     let text = std::fs::read_to_string(path).map_err(|source| LogError::Io { path: path.into(), source })?;
+    parse_rows(path, &text, parse)
+}
+
+fn parse_rows<T>(path: &Path, text: &str, parse: impl Fn(&Row) -> Result<T, LogError>) -> Result<Vec<T>, LogError> {
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().ok_or_else(|| LogError::Empty { path: path.into() })?.split(',').map(str::trim).collect();
     lines
@@ -311,6 +381,16 @@ mod tests {
         std::fs::write(&path, &text[..text.len() - 40]).unwrap();
         let e = read_truth(&path).unwrap_err().to_string();
         assert!(e.contains(&path.display().to_string()) && e.contains("line 4") && e.contains("where the header has 24"), "{e}");
+        // Read up to the cut: the whole rows, and the bytes left out.
+        let read = read_truth_up_to_cut(&path).unwrap();
+        assert_eq!(read.rows, (0..2).map(truth).collect::<Vec<_>>());
+        let whole = text[..text.len() - 40].rfind('\n').unwrap() + 1;
+        assert_eq!(read.dropped_bytes as usize, text.len() - 40 - whole);
+        // A short row in the middle of a file is no cut: still the error naming its line.
+        let lines: Vec<&str> = text.lines().collect();
+        std::fs::write(&path, format!("{}\n{}\n{}\n{}\n", lines[0], lines[1], &lines[2][..30], lines[3])).unwrap();
+        let e = read_truth_up_to_cut(&path).unwrap_err().to_string();
+        assert!(e.contains("line 3") && e.contains("a row cut short"), "{e}");
         std::fs::remove_dir_all(dir).unwrap();
     }
 

@@ -70,18 +70,46 @@ fn first_per_tick<T: Stamped>(samples: Vec<T>) -> Vec<T> {
     samples.into_iter().filter(|s| seen.insert(s.header().tick)).collect()
 }
 
+/// Where one recorded stream ends.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct StreamEnd {
+    pub records: usize,
+    pub last_tick: Option<u64>,
+    /// Bytes after its last whole record (a writer that died mid-record), left out.
+    pub dropped_bytes: u64,
+}
+
+fn read_up_to_cut<T: record::Recorded>(dir: &Path, ends: &mut BTreeMap<&'static str, StreamEnd>) -> Result<Vec<T>, RecordError> {
+    let (file, dropped_bytes) = StreamFile::open_up_to_cut(&record::stream_path(dir, T::STREAM))?;
+    let last_tick = (!file.is_empty()).then(|| file.tick(file.len() - 1));
+    ends.insert(T::STREAM, StreamEnd { records: file.len(), last_tick, dropped_bytes });
+    file.samples()
+}
+
 impl Streams {
     /// The recording in `dir` (a run directory, or a replay's output directory), every file
-    /// checked first.
-    pub fn read(dir: &Path) -> Result<Streams, RecordError> {
-        Ok(Streams {
-            sensors: first_per_tick(record::read(dir)?),
-            estimate: first_per_tick(record::read(dir)?),
-            setpoint: first_per_tick(record::read(dir)?),
-            command: first_per_tick(record::read(dir)?),
+    /// checked first. A file cut short at its end (its writer died) is read up to its last
+    /// whole record; where each stream ends is returned beside it.
+    pub fn read(dir: &Path) -> Result<(Streams, BTreeMap<&'static str, StreamEnd>), RecordError> {
+        let mut ends = BTreeMap::new();
+        let streams = Streams {
+            sensors: first_per_tick(read_up_to_cut(dir, &mut ends)?),
+            estimate: first_per_tick(read_up_to_cut(dir, &mut ends)?),
+            setpoint: first_per_tick(read_up_to_cut(dir, &mut ends)?),
+            command: first_per_tick(read_up_to_cut(dir, &mut ends)?),
             // Several commands may take effect at one tick: all are kept.
-            velocity_command: record::read(dir)?,
-        })
+            velocity_command: read_up_to_cut(dir, &mut ends)?,
+        };
+        Ok((streams, ends))
+    }
+
+    /// The last tick the whole chain recorded: the earliest end of the Sensors, Estimate,
+    /// Setpoint and Command streams. A run in which a process died has its streams end at
+    /// different ticks (the others ran on a moment, in real time); past this tick there is no
+    /// chain to replay.
+    pub fn chain_end(&self) -> Option<u64> {
+        let ends = [self.sensors.last().map(|s| s.header.tick), self.estimate.last().map(|s| s.header.tick), self.setpoint.last().map(|s| s.header.tick), self.command.last().map(|s| s.header.tick)];
+        ends.into_iter().try_fold(u64::MAX, |end, last| last.map(|t| end.min(t)))
     }
 }
 
@@ -129,6 +157,16 @@ pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: Con
     if recorded.sensors.is_empty() {
         return Err(ReplayError::NoSensors);
     }
+    // Up to the chain's end: a stream that goes on past it (the others ran on after a process
+    // died) has nothing upstream to replay it from.
+    let end = recorded.chain_end().unwrap_or(u64::MAX);
+    let recorded = &Streams {
+        sensors: recorded.sensors.iter().filter(|s| s.header.tick <= end).copied().collect(),
+        estimate: recorded.estimate.iter().filter(|s| s.header.tick <= end).copied().collect(),
+        setpoint: recorded.setpoint.iter().filter(|s| s.header.tick <= end).copied().collect(),
+        command: recorded.command.iter().filter(|s| s.header.tick <= end).copied().collect(),
+        velocity_command: recorded.velocity_command.iter().filter(|s| s.header.tick <= end).copied().collect(),
+    };
     let mut estimator = EstimatorNode::new(config, robot);
     let mut planner = PlannerNode::new(config, robot, mode);
     let mut controller = ControllerNode::new(config, robot, mode, Clock::Lockstep);
@@ -230,11 +268,12 @@ pub struct StreamDiff {
     pub fields: BTreeMap<String, FieldDiff>,
 }
 
-/// Compare two files of one stream, tick by tick: a field is identical when its bits are.
-pub fn compare(recorded: &StreamFile, replayed: &StreamFile) -> StreamDiff {
+/// Compare two files of one stream, tick by tick up to `up_to_tick`: a field is identical when
+/// its bits are.
+pub fn compare(recorded: &StreamFile, replayed: &StreamFile, up_to_tick: u64) -> StreamDiff {
     let by_tick = |f: &StreamFile| -> BTreeMap<u64, usize> {
         let mut m = BTreeMap::new();
-        for k in 0..f.len() {
+        for k in (0..f.len()).filter(|&k| f.tick(k) <= up_to_tick) {
             m.entry(f.tick(k)).or_insert(k);
         }
         m
@@ -270,8 +309,8 @@ pub fn compare(recorded: &StreamFile, replayed: &StreamFile) -> StreamDiff {
     let only_b = b.keys().filter(|t| !a.contains_key(t)).count();
     StreamDiff {
         identical: out.is_empty() && only_a == 0 && only_b == 0,
-        recorded: recorded.len(),
-        replayed: replayed.len(),
+        recorded: a.len(),
+        replayed: b.len(),
         ticks_only_recorded: only_a,
         ticks_only_replayed: only_b,
         fields_compared: fields.len(),

@@ -161,6 +161,10 @@ pub struct ViewerDrops {
     pub telemetry: u64,
     #[serde(rename = "log_queue")]
     pub log_queue: u64,
+    /// Items still queued when the run ended and the viewer had spent its closing time
+    /// ([`ViewerStats`]'s files still close, with their footers).
+    #[serde(default, rename = "at_close")]
+    pub at_close: u64,
 }
 
 /// `viewer.stats.json`.

@@ -24,29 +24,5 @@ pub fn entity_rows(path: &Path) -> Result<(BTreeMap<String, usize>, usize), Stri
 /// `rerun rrd verify` of the same release (0.36.3): checks the whole file, footer included (a
 /// recording whose stream was never closed has none).
 pub fn verify(path: &Path) -> Result<(), String> {
-    let scratch = std::env::temp_dir().join("quadvtc-rerun-cli");
-    let version = std::process::Command::new("rerun")
-        .arg("--version")
-        .env("CI", "1")
-        .env("XDG_CONFIG_HOME", &scratch)
-        .env("XDG_DATA_HOME", &scratch)
-        .output()
-        .map_err(|e| format!("the rerun CLI is not installed ({e}); run scripts/install-rerun-cli.sh"))?;
-    let version = String::from_utf8_lossy(&version.stdout).into_owned();
-    if !version.contains("rerun-cli 0.36.3") {
-        return Err(format!("rerun CLI 0.36.3 needed, found '{}'; run scripts/install-rerun-cli.sh", version.trim()));
-    }
-    let out = std::process::Command::new("rerun")
-        .args(["rrd", "verify"])
-        .arg(path)
-        .env("CI", "1")
-        .env("XDG_CONFIG_HOME", &scratch)
-        .env("XDG_DATA_HOME", &scratch)
-        .output()
-        .map_err(|e| format!("rerun rrd verify: {e}"))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err(format!("rerun rrd verify {}: {}{}", path.display(), String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)))
-    }
+    quadvtc_shared::rerun_cli::verify(path)
 }

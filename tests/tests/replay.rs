@@ -85,7 +85,7 @@ fn a_lockstep_run_replays_bit_for_bit_and_a_changed_estimator_gain_shows_as_a_di
 }
 
 #[test]
-fn a_truncated_corrupt_or_newer_recording_is_refused_naming_file_and_offset_and_nothing_is_written() {
+fn a_recording_cut_short_replays_to_its_cut_and_a_corrupt_or_newer_one_is_refused_naming_file_and_offset() {
     // Never beside the real-time test: its stack would miss deadlines.
     let _slot = quadvtc_tests::stack_slot();
     let dir = temp_dir("replay-broken");
@@ -93,8 +93,20 @@ fn a_truncated_corrupt_or_newer_recording_is_refused_naming_file_and_offset_and_
     lockstep_run(&run, &["--duration", "1"]);
     let setpoints = stream_path(&run, "setpoint");
     let good = std::fs::read(&setpoints).unwrap();
-    let cases: [(&str, Vec<u8>, &str); 3] = [
-        ("truncated", good[..good.len() - 100].to_vec(), "truncated at offset"),
+    // Cut short at its end (a planner killed mid-write, its ring lost too): replayed up to the
+    // last whole record, and said where each stream ends.
+    std::fs::write(&setpoints, &good[..good.len() - 100]).unwrap();
+    let out = dir.join("cut");
+    let said = quadvtc(&["replay", run.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&said.stderr);
+    let r = json(&out.join("replay.json"));
+    let ends = &r["stream_ends"];
+    let setpoint_end = ends["setpoint"]["last_tick"].as_u64().unwrap();
+    assert!(said.status.success() && err.contains(&format!("setpoint ends at tick {setpoint_end} (+")) && err.contains("bytes of a record cut short"), "{err}");
+    assert_eq!(ends["sensors"]["last_tick"].as_u64().unwrap(), setpoint_end + 1, "{ends}");
+    assert_eq!(r["replayed_up_to_tick"].as_u64(), Some(setpoint_end), "{r}");
+    assert_eq!(r["identical"], true, "up to the cut, the replay is the run: {r}");
+    let cases: [(&str, Vec<u8>, &str); 2] = [
         ("corrupt", { let mut b = good.clone(); let at = b.len() - 1000; b[at] ^= 0x10; b }, "is corrupt (its checksum does not match)"),
         ("newer", { let mut b = good.clone(); b[8] = 9; b }, "format version 9; this quadvtc reads version 1"),
     ];

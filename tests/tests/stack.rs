@@ -40,10 +40,10 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// The keys every summary.json has.
-const KEYS: [&str; 24] = [
+const KEYS: [&str; 27] = [
     "controller", "clock", "duration_s", "sim_ticks", "fell", "pitch_p2p_deg", "roll_p2p_deg", "yaw_drift_deg", "pitch_max_abs_deg",
     "roll_max_abs_deg", "travel_m", "ideal_travel_m", "swing_lift", "estimator_attitude_rmse_deg", "estimator_velocity_rmse_mps", "latency_us", "missed_ticks", "seq_gaps", "wall_s",
-    "realtime_factor", "processes", "safe_mode", "config_sources", "command",
+    "realtime_factor", "processes", "safe_mode", "config_sources", "command", "deaths", "files", "recovered_from_rings",
 ];
 
 #[test]
@@ -78,6 +78,9 @@ fn four_processes_lockstep_deterministic_and_clean() {
     pids.dedup();
     assert_eq!(pids.len(), 5, "{processes:?}");
     assert!(processes.iter().all(|p| p["exit_code"] == 0), "{processes:?}");
+    assert_eq!(s["deaths"], serde_json::json!([]), "{s}");
+    assert_eq!(s["files"]["truth.csv"], serde_json::json!({ "rows": 2000, "dropped_bytes": 0, "last_tick": 1999 }), "{s}");
+    assert_eq!(s["files"]["record/command.qrec"]["records"], 2000, "{s}");
     // Every sample crossed iceoryx2: the controller answered every tick's Sensors.
     let controller: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(a.join("controller.stats.json")).unwrap()).unwrap();
     assert_eq!(controller["commands_sent"], 2000);

@@ -5,7 +5,6 @@ use crate::sim::TruthState;
 use anyhow::{Context, Result};
 use quadvtc_shared::background::Background;
 use quadvtc_shared::logs::TruthRecord;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 /// Rows are formatted and written by a thread of its own, off the loop ([`Background`]).
@@ -34,9 +33,7 @@ pub fn truth_record(tick: u64, t: &TruthState) -> TruthRecord {
 
 impl TruthLog {
     pub fn create(path: &Path) -> Result<Self> {
-        let mut file = std::fs::File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-        TruthRecord::write_header(&mut file).with_context(|| format!("writing {}", path.display()))?;
-        let out = Background::new(file, path.to_path_buf(), Box::new(|row: &TruthRecord, out: &mut dyn Write| row.write_row(&mut &mut *out))).with_context(|| format!("writing {}", path.display()))?;
+        let out = quadvtc_shared::logs::open_truth_log(path)?;
         Ok(TruthLog { path: path.to_path_buf(), out })
     }
 

@@ -4,6 +4,13 @@
 //! by a bounded queue: the IPC side always drains its subscriptions and sees SIGTERM. With `save`
 //! the recording is cut into files every `segment_s` of simulated time: rerun's file sink holds
 //! every chunk's metadata in memory until its file closes.
+//!
+//! Memory is bounded at every stage, so a viewer that cannot keep up (a CPU hog beside it) drops
+//! and counts instead of growing: the queue ([`LOG_QUEUE`] items; the IPC side drops what does
+//! not fit), rerun's batcher ([`BATCHER_BYTES_IN_FLIGHT`]: `log()` waits past it), and the file
+//! sink's queue, which the logging thread lets drain every [`SINK_FLUSH_EVERY_S`] of simulated
+//! time (it waits for the file to be written). At the end the queue gets [`CLOSE_LOG_S`] more;
+//! what is still queued then is dropped (counted) and the file closes with its footer.
 
 use crate::scene::Scene;
 use anyhow::{anyhow, Result};
@@ -11,11 +18,18 @@ use quadvtc_shared::messages::{Command, Estimate, Mode, ParamChangeEvent, Setpoi
 use quadvtc_shared::options::ViewerMode;
 use quadvtc_shared::robot::RobotModel;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc;
-use std::time::Duration;
+use std::sync::{mpsc, Arc, OnceLock};
+use std::time::{Duration, Instant};
 
 /// Samples the IPC thread may hand to the logging thread before it starts dropping them.
 pub const LOG_QUEUE: usize = 8192;
+/// rerun's batcher: bytes of logged data in its channels before `log()` waits.
+pub const BATCHER_BYTES_IN_FLIGHT: u64 = 16 << 20;
+/// `save`: the logging thread waits until the file sink has written what it was given, every
+/// this many seconds of simulated time (the sink's own queue holds up to 1024 chunks).
+pub const SINK_FLUSH_EVERY_S: f64 = 2.0;
+/// At the end, how long the logging thread goes on with what is queued before it drops the rest.
+pub const CLOSE_LOG_S: f64 = 2.0;
 
 /// One sample on its way from the IPC thread to the logging thread.
 pub enum Item {
@@ -83,11 +97,22 @@ pub struct LoggerSettings {
     pub segment_s: f64,
 }
 
-/// The running logging thread: send [`Item`]s into `queue`; drop it to finish.
+/// What the logging thread did, once its stream is closed.
+#[derive(Debug, Clone, Copy)]
+pub struct Finished {
+    pub log_calls: u64,
+    pub files: u32,
+    /// Items dropped at the end ([`CLOSE_LOG_S`]).
+    pub dropped_at_close: u64,
+}
+
+/// The running logging thread: send [`Item`]s into `queue`; [`Logger::finish`] to close.
 pub struct Logger {
     pub queue: mpsc::SyncSender<Item>,
-    /// Log calls made and files written, sent once the stream is closed.
-    done: mpsc::Receiver<(u64, u32)>,
+    /// When the end was asked for (unset: still running); the logging thread reads it.
+    closing: Arc<OnceLock<Instant>>,
+    mode: ViewerMode,
+    done: mpsc::Receiver<Finished>,
     thread: std::thread::JoinHandle<()>,
 }
 
@@ -99,39 +124,53 @@ impl Logger {
         let rec = open_stream(&settings)?;
         let (queue, items) = mpsc::sync_channel::<Item>(LOG_QUEUE);
         let (done_tx, done) = mpsc::channel();
+        let closing = Arc::new(OnceLock::new());
         let robot = robot.clone();
-        let thread = std::thread::spawn(move || {
-            let mut scene = Scene::new(rec.clone(), &robot, &settings.prefix, settings.frame_every.max(1), settings.curve_every.max(1));
-            let segment = draw(&mut scene, &rec, &settings, items);
-            let calls = scene.log_calls();
-            drop(scene);
-            // Dropping the last handle writes the recording's footer.
-            let _ = rec.flush_with_timeout(Duration::from_millis(1000));
-            drop(rec);
-            let _ = done_tx.send((calls, segment));
-        });
-        Ok(Logger { queue, done, thread })
+        let mode = settings.mode.clone();
+        let thread = {
+            let closing = closing.clone();
+            std::thread::spawn(move || {
+                let mut scene = Scene::new(rec.clone(), &robot, &settings.prefix, settings.frame_every.max(1), settings.curve_every.max(1));
+                let (files, dropped_at_close) = draw(&mut scene, &rec, &settings, items, &closing);
+                let log_calls = scene.log_calls();
+                drop(scene);
+                // Dropping the last handle writes the recording's footer; a file sink is given
+                // the time it takes (the launcher's grace for the viewer bounds it).
+                let wait = if settings.mode == ViewerMode::Save { Duration::from_secs(3600) } else { Duration::from_millis(1000) };
+                let _ = rec.flush_with_timeout(wait);
+                drop(rec);
+                let _ = done_tx.send(Finished { log_calls, files, dropped_at_close });
+            })
+        };
+        Ok(Logger { queue, closing, mode, done, thread })
     }
 
-    /// Close the queue and let the stream close: the log calls made and the files written, or
-    /// `None` if the sink did not let go within 1.5 s (a viewer that vanished; abandoned).
-    pub fn finish(self) -> Option<(u64, u32)> {
+    /// Close the queue and let the stream close. A file sink is waited for (its last file gets
+    /// its footer however far behind the viewer was); a viewer or server on the other end is
+    /// given 1.5 s and then abandoned (`None`): it may have vanished.
+    pub fn finish(self) -> Option<Finished> {
+        let _ = self.closing.set(Instant::now());
         drop(self.queue);
-        match self.done.recv_timeout(Duration::from_millis(1500)) {
+        let wait = match self.mode {
+            ViewerMode::Save => Duration::from_secs(3600),
+            _ => Duration::from_millis(1500) + Duration::from_secs_f64(CLOSE_LOG_S),
+        };
+        match self.done.recv_timeout(wait) {
             Ok(result) => {
                 let _ = self.thread.join();
                 Some(result)
             }
             Err(_) => {
-                tracing::warn!("the rerun sink did not close within 1.5 s; exiting without it");
+                tracing::warn!("the rerun sink did not close within {:.1} s; exiting without it", wait.as_secs_f64());
                 None
             }
         }
     }
 }
 
-/// Draw every item until the queue closes; returns the number of files written.
-fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettings, items: mpsc::Receiver<Item>) -> u32 {
+/// Draw every item until the queue closes, or until [`CLOSE_LOG_S`] after the end was asked for
+/// (the rest is dropped); returns the number of files written and the items dropped at the end.
+fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettings, items: mpsc::Receiver<Item>, closing: &OnceLock<Instant>) -> (u32, u64) {
     // The layout goes in the first file only: rerun 0.36's Blueprint::send leaks the stream it
     // builds (two threads and ~0.8 MB a call).
     if let Err(e) = scene.send_blueprint() {
@@ -141,7 +180,21 @@ fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettin
     let segments_every = (settings.mode == ViewerMode::Save && settings.segment_s > 0.0).then_some(settings.segment_s);
     let (mut last_mode, mut last_safe, mut segment) = (None::<u32>, false, 1u32);
     let (mut last_command, mut last_clamped) = (None, false);
-    for item in items {
+    let mut next_sink_flush = SINK_FLUSH_EVERY_S;
+    for item in items.iter() {
+        if closing.get().is_some_and(|t| t.elapsed().as_secs_f64() > CLOSE_LOG_S) {
+            let dropped = 1 + items.try_iter().count() as u64;
+            tracing::warn!("the run ended with {dropped} items not yet logged; dropped after {CLOSE_LOG_S} s, the recording closes without them");
+            return (segment, dropped);
+        }
+        if let (ViewerMode::Save, Item::Truth(t)) = (&settings.mode, &item) {
+            if t.header.sim_time >= next_sink_flush {
+                next_sink_flush = t.header.sim_time + SINK_FLUSH_EVERY_S;
+                // The file sink's queue drains before more is logged: a starved viewer waits
+                // here, and its IPC side drops what no longer fits the queue (counted).
+                let _ = rec.flush_with_timeout(Duration::from_secs(60));
+            }
+        }
         if let (Some(every), Item::Truth(t)) = (segments_every, &item) {
             if t.header.sim_time >= every * f64::from(segment) {
                 segment += 1;
@@ -189,7 +242,7 @@ fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettin
             Item::ParamChange(p) => scene.event(p.header.sim_time, &p.describe(), false),
         }
     }
-    segment
+    (segment, 0)
 }
 
 fn open_stream(settings: &LoggerSettings) -> Result<rerun::RecordingStream> {
@@ -202,14 +255,19 @@ fn open_stream(settings: &LoggerSettings) -> Result<rerun::RecordingStream> {
             // A file sink keeps every chunk's metadata in memory for the footer until the end:
             // fewer, larger chunks (a 2-s flush instead of 0.2 s) keep the viewer's memory
             // growth over a long run ten times smaller (a 10-s flush held 180 MB of pending rows).
-            let batching = rerun::log::ChunkBatcherConfig { flush_tick: Duration::from_secs(2), flush_num_bytes: 8 << 20, ..Default::default() };
+            let batching = rerun::log::ChunkBatcherConfig { flush_tick: Duration::from_secs(2), flush_num_bytes: 8 << 20, max_bytes_in_flight: BATCHER_BYTES_IN_FLIGHT, ..Default::default() };
             builder = builder.batcher_config(batching);
             save(builder, &settings.first_file)?
         }
-        ViewerMode::Spawn => builder.spawn().map_err(|e| anyhow!("cannot spawn a rerun viewer (is `rerun` 0.36.3 on PATH? see README): {e}"))?,
-        ViewerMode::Connect(url) => builder.connect_grpc_opts(url.clone()).map_err(|e| anyhow!("cannot connect to the viewer at {url}: {e}"))?,
+        // Spawn and connect: the default batching, but as little in flight as with a file.
+        ViewerMode::Spawn => builder.batcher_config(bounded_batching()).spawn().map_err(|e| anyhow!("cannot spawn a rerun viewer (is `rerun` 0.36.3 on PATH? see README): {e}"))?,
+        ViewerMode::Connect(url) => builder.batcher_config(bounded_batching()).connect_grpc_opts(url.clone()).map_err(|e| anyhow!("cannot connect to the viewer at {url}: {e}"))?,
         ViewerMode::None => return Err(anyhow!("--viewer none: a viewer process needs a sink (save, spawn or connect=URL)")),
     })
+}
+
+fn bounded_batching() -> rerun::log::ChunkBatcherConfig {
+    rerun::log::ChunkBatcherConfig { max_bytes_in_flight: BATCHER_BYTES_IN_FLIGHT, ..Default::default() }
 }
 
 fn save(builder: rerun::RecordingStreamBuilder, path: &Path) -> Result<rerun::RecordingStream> {

@@ -72,26 +72,34 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
         // buffer holds 16 samples.
         Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + POLL_PERIOD) })
     })?;
-    let finished = logger.finish();
     // Every sample published that the viewer never logged: lost before the first one it read
     // (a slow start) and between the ones it read (a full buffer).
     let lost = |missed: u64, gaps: u64| missed + gaps;
-    let dropped = ViewerDrops {
+    let mut dropped = ViewerDrops {
         truth: lost(truth_in.missed_before_first(), truth_in.seq_gaps()),
         estimate: lost(estimate_in.missed_before_first(), estimate_in.seq_gaps()),
         setpoint: lost(setpoint_in.missed_before_first(), setpoint_in.seq_gaps()),
         command: lost(command_in.missed_before_first(), command_in.seq_gaps()),
         telemetry: telemetry_in.seq_gaps(),
         log_queue: queue_drops,
+        at_close: 0,
     };
-    s.write_stats(&ViewerStats {
+    let truth_received = truth_in.received();
+    // The run's iceoryx2 resources go before the recording closes, which can take a while after
+    // a run the viewer fell behind in: killed then, it leaves nothing behind in shared memory.
+    drop((waitset, truth_in, estimate_in, setpoint_in, command_in, telemetry_in, params_in));
+    let run_dir = s.args.run_dir.clone();
+    drop(s);
+    let finished = logger.finish();
+    dropped.at_close = finished.map(|f| f.dropped_at_close).unwrap_or(0);
+    quadvtc_shared::stats::write(&run_dir, &ViewerStats {
         ended: format!("{ended:?}"),
         mode: a.viewer.to_string(),
-        truth_received: truth_in.received(),
+        truth_received,
         repeated_ticks_skipped: repeats_skipped,
         dropped,
-        log_calls: finished.map(|f| f.0),
-        recording_files: finished.filter(|_| a.viewer == ViewerMode::Save).map(|f| f.1),
+        log_calls: finished.map(|f| f.log_calls),
+        recording_files: finished.filter(|_| a.viewer == ViewerMode::Save).map(|f| f.files),
         meshes_drawn,
         meshes_not_drawn,
         memory: memory(),

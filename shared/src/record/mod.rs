@@ -16,7 +16,7 @@
 pub mod codec;
 
 use crate::messages::{Command, Estimate, Sensors, Setpoint, Stamped, VelocityCommand};
-use crate::background::{Background, Encode};
+use crate::background::{Background, Encode, Plain};
 use codec::{Field, Schema};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::fmt;
@@ -32,7 +32,7 @@ pub const FOLDER: &str = "record";
 const PREFIX_BYTES: usize = 16;
 
 /// A message type that is recorded: its stream (file) name and type name.
-pub trait Recorded: Stamped + Serialize + DeserializeOwned + Send {
+pub trait Recorded: Stamped + Serialize + DeserializeOwned + Plain {
     /// The file's stem and the stream's name (`sensors`).
     const STREAM: &'static str;
     /// The type's name, as its iceoryx2 type name (`quadvtc::Sensors`).
@@ -41,6 +41,9 @@ pub trait Recorded: Stamped + Serialize + DeserializeOwned + Send {
 
 macro_rules! recorded {
     ($($t:ty => $stream:expr, $name:expr);* $(;)?) => {$(
+        // SAFETY: `#[repr(C)]` messages of numbers and arrays of numbers (iceoryx2's
+        // `ZeroCopySend`, which already asks as much of them).
+        unsafe impl Plain for $t {}
         impl Recorded for $t {
             const STREAM: &'static str = $stream;
             const TYPE_NAME: &'static str = $name;
@@ -134,6 +137,22 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> RecordError + '_ {
     move |source| RecordError::Io { path: path.to_path_buf(), source }
 }
 
+/// What a ring of `T`'s stream holds (see [`crate::leftovers`]).
+pub fn kind<T: Recorded>() -> String {
+    format!("qrec:{}", T::STREAM)
+}
+
+/// How a record of `T` is written: its payload ([`codec`]) and the payload's CRC-32.
+pub fn encoder<T: Recorded>() -> Encode<T> {
+    let mut payload = Vec::new();
+    Box::new(move |value: &T, out: &mut dyn Write| {
+        codec::encode(value, &mut payload).expect("every recorded message encodes");
+        let crc = crc32fast::hash(&payload);
+        payload.extend_from_slice(&crc.to_le_bytes());
+        out.write_all(&payload)
+    })
+}
+
 /// The file of `stream` in the run directory `dir`.
 pub fn stream_path(dir: &Path, stream: &str) -> PathBuf {
     dir.join(FOLDER).join(format!("{stream}.qrec"))
@@ -156,6 +175,10 @@ impl<T: Recorded> Recorder<T> {
             std::fs::create_dir_all(parent).map_err(io(&path))?;
         }
         let header = StreamHeader::of::<T>(writer);
+        if carry_on {
+            // What the predecessor had handed over and not yet written, first.
+            crate::leftovers::drain_file(&path).map_err(|e| RecordError::Io { path: path.clone(), source: std::io::Error::other(e.to_string()) })?;
+        }
         let existing = carry_on && path.metadata().map(|m| m.len() > 0).unwrap_or(false);
         let mut file = std::fs::OpenOptions::new().create(true).read(true).write(true).truncate(!existing).open(&path).map_err(io(&path))?;
         let records = if existing {
@@ -178,14 +201,7 @@ impl<T: Recorded> Recorder<T> {
             file.write_all(&prefix).map_err(io(&path))?;
             0
         };
-        let mut payload = Vec::with_capacity(header.record_size);
-        let encode: Encode<T> = Box::new(move |value: &T, out: &mut dyn Write| {
-            codec::encode(value, &mut payload).expect("every recorded message encodes");
-            let crc = crc32fast::hash(&payload);
-            payload.extend_from_slice(&crc.to_le_bytes());
-            out.write_all(&payload)
-        });
-        let out = Background::new(file, path.clone(), encode).map_err(io(&path))?;
+        let out = Background::new(file, path.clone(), &kind::<T>(), encoder::<T>()).map_err(io(&path))?;
         Ok(Recorder { path, out, records })
     }
 
@@ -258,16 +274,29 @@ impl StreamFile {
     /// Read and check `path`: the magic, the version, the header, every record's length and
     /// checksum. Any fault is an error naming the file and the offset.
     pub fn open(path: &Path) -> Result<StreamFile, RecordError> {
+        Self::read(path, false).map(|(file, _)| file)
+    }
+
+    /// [`StreamFile::open`] for a file whose writer may have died in the middle of a record: it
+    /// is read up to its last whole record, and the bytes after it are counted, not refused.
+    /// A corrupt record is still an error.
+    pub fn open_up_to_cut(path: &Path) -> Result<(StreamFile, u64), RecordError> {
+        Self::read(path, true)
+    }
+
+    fn read(path: &Path, up_to_cut: bool) -> Result<(StreamFile, u64), RecordError> {
         let mut file = std::fs::File::open(path).map_err(io(path))?;
         let (header, data_offset) = read_header(&mut file, path)?;
         let mut data = Vec::new();
         file.read_to_end(&mut data).map_err(io(path))?;
         let size = header.record_size;
         let whole = data.len() / size;
-        if data.len() % size != 0 {
+        let dropped = (data.len() % size) as u64;
+        if dropped != 0 && !up_to_cut {
             let offset = data_offset + (whole * size) as u64;
-            return Err(RecordError::Truncated { path: path.to_path_buf(), offset, record_size: size, left: (data.len() % size) as u64 });
+            return Err(RecordError::Truncated { path: path.to_path_buf(), offset, record_size: size, left: dropped });
         }
+        data.truncate(whole * size);
         let file = StreamFile { path: path.to_path_buf(), header, data_offset, data };
         for k in 0..whole {
             let record = &file.data[k * size..(k + 1) * size];
@@ -276,7 +305,7 @@ impl StreamFile {
                 return Err(RecordError::Checksum { path: path.to_path_buf(), record: k as u64, offset: file.offset_of(k) });
             }
         }
-        Ok(file)
+        Ok((file, dropped))
     }
 
     pub fn len(&self) -> usize {
@@ -316,6 +345,26 @@ impl StreamFile {
     /// The tick of record `k` (`header.tick`).
     pub fn tick(&self, k: usize) -> u64 {
         u64::from_le_bytes(self.payload(k)[8..16].try_into().expect("8 bytes"))
+    }
+
+    /// The sequence number of record `k` (`header.seq`: from 0 in each incarnation of its writer).
+    pub fn seq(&self, k: usize) -> u64 {
+        u64::from_le_bytes(self.payload(k)[0..8].try_into().expect("8 bytes"))
+    }
+
+    /// The last tick each incarnation of the writer recorded, in order: a restarted writer
+    /// carries the file on with its sequence numbers from 0 again.
+    pub fn last_tick_per_incarnation(&self) -> Vec<u64> {
+        let mut out = Vec::new();
+        for k in 0..self.len() {
+            if k > 0 && self.seq(k) <= self.seq(k - 1) {
+                out.push(self.tick(k - 1));
+            }
+        }
+        if !self.is_empty() {
+            out.push(self.tick(self.len() - 1));
+        }
+        out
     }
 }
 
@@ -405,6 +454,8 @@ mod tests {
         std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
         let e = StreamFile::open(&path).unwrap_err().to_string();
         assert!(e.contains("sensors.qrec") && e.contains(&format!("truncated at offset {}", data_offset + 3 * size)) && e.contains(&format!("{} are left", size - 10)), "{e}");
+        let (cut, dropped) = StreamFile::open_up_to_cut(&path).unwrap();
+        assert_eq!((cut.len(), dropped), (3, (size - 10) as u64), "read up to the last whole record");
 
         let mut flipped = bytes.clone();
         flipped[data_offset + 2 * size + 40] ^= 1;

@@ -59,7 +59,8 @@ fn run(args: Args) -> Result<()> {
     let rec = rerun::RecordingStreamBuilder::new("quadvtc-replay").save(&args.out).map_err(|e| anyhow!("cannot write {}: {e}", args.out.display()))?;
     for (side, dir) in [("recorded", &args.recorded), ("replayed", &args.replayed)] {
         for stream in ["estimate", "setpoint", "command"] {
-            let file = StreamFile::open(&stream_path(dir, stream)).map_err(|e| anyhow!("{e}"))?;
+            // A recording cut short by a dead writer is drawn up to its last whole record.
+            let (file, _) = StreamFile::open_up_to_cut(&stream_path(dir, stream)).map_err(|e| anyhow!("{e}"))?;
             let time = file.header.fields.iter().find(|f| f.name == "header.sim_time").context("no header.sim_time")?.clone();
             let curves: Vec<_> = CURVES
                 .iter()
