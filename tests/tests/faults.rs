@@ -3,6 +3,7 @@
 
 use quadvtc_tests::{assert_recovered, bin, launch_file, realtime_slot, repo_root, run_json, stack_slot, temp_dir, TestDir};
 use std::path::{Path, PathBuf};
+use quadvtc_shared::messages::{Command as CommandSample, Mode};
 use std::process::Command;
 
 /// A finished run: the test's directory (kept if the test fails), the run directory in it, and
@@ -162,7 +163,22 @@ fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     assert!(stderr.contains("fault: paused planner") && stderr.contains("fault: resumed planner"), "{stderr}");
     let controller = stats(&dir, "controller");
     assert!(n(&controller, "safe_reaction_answered_ticks") <= 3 && n(&controller, "safe_reaction_ticks") <= 3 + n(&controller, "skipped_ticks"), "{controller}");
-    assert!(n(&controller, "watchdog_safe_ticks") >= 250, "about 300 ticks without a fresh set-point: {controller}");
+    // About 300 ticks without a fresh set-point, all answered in safe mode: counted on the
+    // recorded commands as a stretch of ticks, not as the ticks the controller answered. A
+    // controller the machine stalls skips the ticks physics stepped past meanwhile
+    // (`skipped_ticks`: this VM stalls a process ~10 ms at a time; 81 skipped in one run, which
+    // left 224 answered of the pause's ~300 while the watchdog held throughout).
+    let commands: Vec<CommandSample> = quadvtc_shared::record::read(&dir.out).unwrap();
+    let (mut longest, mut from) = (0u64, None::<u64>);
+    for c in &commands {
+        match (Mode::from_wire(c.mode) == Mode::Safe, from) {
+            (true, None) => from = Some(c.header.tick),
+            (true, Some(f)) => longest = longest.max(c.header.tick - f + 1),
+            (false, _) => from = None,
+        }
+    }
+    assert!((250..=400).contains(&longest), "safe for {longest} ticks in a row, about 300 expected: {controller}");
+    assert!(n(&controller, "watchdog_safe_ticks") + n(&controller, "skipped_ticks") >= 250, "{controller}");
     let summary = dir.json("summary.json");
     assert!(summary["safe_mode"]["gait_restarts"].as_u64().unwrap() >= 1, "{summary}");
     assert_eq!(summary["fell"], false, "{summary}");

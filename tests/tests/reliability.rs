@@ -134,7 +134,7 @@ fn killed_and_restarted(victim: &str) -> (TestDir, PathBuf, String) {
     let status = child.wait().unwrap();
     let stderr = read_stderr(&mut child);
     assert!(status.success(), "a restarted process does not fail the run: {stderr}");
-    assert!(stderr.contains(&format!("{victim} (pid {pid}) was killed by signal 9; restarting it (1 of at most 3)")), "{stderr}");
+    assert!(stderr.contains(&format!("{victim} (pid {pid}) was killed by signal 9 (SIGKILL); restarting it (1 of at most 3)")), "{stderr}");
     assert!(killed_at.elapsed() > Duration::from_secs(2), "the run went on after the kill");
 
     let summary = run_json(&out, "summary.json", &stderr);
