@@ -124,6 +124,18 @@ impl Drop for HogProcess {
     }
 }
 
+/// Time the hypervisor gave each CPU to someone else so far (`steal` in /proc/stat), s: a VM's
+/// stalls that no process of the stack can cause or avoid.
+fn steal_s() -> Vec<f64> {
+    // SAFETY: sysconf has no preconditions.
+    let tick = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
+    let stat = std::fs::read_to_string("/proc/stat").unwrap_or_default();
+    stat.lines()
+        .filter(|l| l.starts_with("cpu") && l.as_bytes().get(3).is_some_and(u8::is_ascii_digit))
+        .map(|l| l.split_whitespace().nth(8).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0) / tick)
+        .collect()
+}
+
 /// Run the soak; returns whether every criterion held.
 pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, hog: Option<Hog>) -> Result<bool> {
     if !(minutes.is_finite() && minutes > 0.0 && minutes <= 60.0) {
@@ -164,8 +176,10 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
         record: Some(false),
         ..base.clone()
     };
+    let steal_before = steal_s();
     let result = run_once(&request, None, None, None)?;
     drop(hog_process);
+    let steal: Vec<f64> = steal_s().iter().zip(&steal_before).map(|(after, before)| after - before).collect();
     let s = &result.summary;
     let physics = stats::read::<PhysicsStats>(out)?.ok_or_else(|| anyhow!("{}: physics wrote no stats", out.display()))?;
     let ticks = s["sim_ticks"].as_u64().unwrap_or(0);
@@ -222,15 +236,23 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
         md += &format!("| {} | {} | {} | {} | {} | {} | {:+.2} % |\n", t.name, t.pid, t.samples, t.after_warmup_kib, t.final_kib, t.peak_kib, t.growth() * 100.0);
     }
     md += &format!(
-        "\nsafe mode: {}\n\nviewer drops (samples it never logged; allowed, counted): {}\n",
+        "\nsafe mode: {}\n\nviewer drops (samples it never logged; allowed, counted): {}\n\n\
+         the host: physics's schedule slipped {} times ({:.2} s in all; a tick started more than 10 periods late), \
+         and the hypervisor took {} from this VM (steal time, per CPU)\n",
         serde_json::to_string(&s["safe_mode"]).unwrap_or_default(),
-        viewer_dropped.as_ref().map(|d| serde_json::to_string(d).unwrap_or_default()).unwrap_or_else(|| "no viewer stats".into())
+        viewer_dropped.as_ref().map(|d| serde_json::to_string(d).unwrap_or_default()).unwrap_or_else(|| "no viewer stats".into()),
+        physics.schedule_slips,
+        physics.slipped_s,
+        steal.iter().enumerate().map(|(cpu, s)| format!("CPU {cpu} {s:.2} s")).collect::<Vec<_>>().join(", ")
     );
     let json = serde_json::json!({
         "minutes": minutes,
         "viewer": viewer,
         "placement": layout,
         "hog": hog_said,
+        "schedule_slips": physics.schedule_slips,
+        "slipped_s": physics.slipped_s,
+        "steal_s": steal,
         "recordings": recordings.iter().map(|(f, r)| serde_json::json!({ "file": f, "verified": r.is_ok(), "error": r.as_ref().err() })).collect::<Vec<_>>(),
         "viewer_dropped": viewer_dropped,
         "run_id": result.run_id,

@@ -1,8 +1,10 @@
-//! The 60-s soak CI runs: `quadvtc soak --minutes 1`, real time, the viewer saving, pinned.
+//! The 60-s soak CI runs: `quadvtc soak --minutes 1 --hog viewer-cpu`, real time, the viewer
+//! saving, pinned, a busy loop on the viewer's CPU.
 //!
 //! What must hold on any machine is asserted: no sequence gap on the control path, no service
-//! failure, the robot standing, the control processes' memory flat, no iceoryx2 file left, and a
-//! verdict (exit status, soak.json) that agrees with the figures. The deadline-miss target
+//! failure, the robot standing, the control processes' memory flat, no iceoryx2 file left or
+//! leaked, every recording file complete (`rerun rrd verify`) however far behind the starved
+//! viewer was, and a verdict (exit status, soak.json) that agrees with the figures. The deadline-miss target
 //! (≤ 0.1 %) is reported by the soak, not asserted here: on a shared 2-core machine it is not met
 //! (docs/benchmarks.md has the figures).
 
@@ -12,7 +14,7 @@ use quadvtc_tests::{quadvtc, realtime_slot, temp_dir};
 fn a_one_minute_soak_reports_every_criterion() {
     let _slot = realtime_slot();
     let dir = temp_dir("soak");
-    let out = quadvtc(&["soak", "--minutes", "1", "--out", dir.to_str().unwrap()]);
+    let out = quadvtc(&["soak", "--minutes", "1", "--hog", "viewer-cpu", "--out", dir.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     let text = std::fs::read_to_string(dir.join("soak.json")).unwrap_or_else(|e| panic!("no soak.json ({e}): {stderr}"));
     let soak: serde_json::Value = serde_json::from_str(&text).unwrap();
@@ -26,6 +28,11 @@ fn a_one_minute_soak_reports_every_criterion() {
     let checks = soak["checks"].as_array().unwrap();
     let holds = |what: &str| checks.iter().find(|c| c["criterion"].as_str().unwrap().starts_with(what)).unwrap_or_else(|| panic!("no check {what}"))["holds"] == true;
     assert!(holds("iceoryx2 files leaked"), "{soak}");
+    assert!(soak["hog"].as_str().unwrap().contains("on CPU 1"), "{soak}");
+    assert!(holds("every recording file complete"), "{soak}");
+    let files = soak["recordings"].as_array().unwrap();
+    assert!(files.len() >= 2 && files.iter().all(|f| f["verified"] == true), "a 60-s run in 30-s files: {soak}");
+    assert!(soak["viewer_dropped"]["log_queue"].is_u64(), "what the starved viewer dropped is counted: {soak}");
     assert!(holds("the robot stood"), "{soak}");
     // Real-time capacity is the soak's verdict (the exit status above) and depends on the
     // machine; what this test asserts is that the verdict reports what was measured.

@@ -443,6 +443,20 @@ mod tests {
     }
 
     #[test]
+    fn each_incarnation_of_a_restarted_writer_ends_where_its_sequence_numbers_start_again() {
+        let dir = tempdir();
+        let stamped = |seq: u64, tick: u64| Sensors { header: Header { seq, tick, sim_time: 0.0, send_time_ns: 0 }, ..Default::default() };
+        let mut r = Recorder::<Sensors>::create(&dir, "estimator", false).unwrap();
+        for (seq, tick) in [(0, 0), (1, 1), (2, 2), (0, 30), (1, 31), (0, 80)] {
+            r.write(&stamped(seq, tick)).unwrap();
+        }
+        r.finish().unwrap();
+        let file = StreamFile::open(&stream_path(&dir, "sensors")).unwrap();
+        assert_eq!(file.last_tick_per_incarnation(), [2, 31, 80]);
+        assert_eq!((file.seq(3), file.tick(3)), (0, 30));
+    }
+
+    #[test]
     fn a_truncated_corrupt_foreign_or_newer_file_is_an_error_naming_file_and_offset() {
         let dir = tempdir();
         written(&dir, 0..4, false);
