@@ -238,9 +238,11 @@ enum Command {
     },
     /// Soak: the real-time stack with the viewer saving, each process on the CPUs its launch file names, for N minutes.
     ///
-    /// Reports sequence gaps, deadline misses, latency, each process's RSS over time and the
-    /// iceoryx2 files left after exit; writes DIR/soak.json and DIR/soak.md. Exits non-zero when a
-    /// criterion fails (gaps > 0, misses > 0.1 %, RSS growth > 5 %, files left).
+    /// Reports sequence gaps, deadline misses, latency, each process's RSS over time, the
+    /// iceoryx2 files left after exit, whether every recording file verifies (`rerun rrd
+    /// verify`), and what the host took (physics's schedule slips, steal time); writes
+    /// DIR/soak.json and DIR/soak.md. Exits non-zero when a criterion fails (gaps > 0, misses >
+    /// 0.1 %, RSS growth > 5 %, files left, a recording file incomplete).
     Soak {
         /// Minutes of real time
         #[arg(long, default_value_t = 10.0)]

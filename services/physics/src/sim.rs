@@ -4,7 +4,7 @@
 //! link plus every link fixed below it), posed in its root link's frame. Joint angles and rates
 //! are the URDF's (rad, rad/s); torques N·m about each joint's URDF axis.
 //!
-//! Choices that matter for the dynamics (see `../shared/field-notes.md`):
+//! Choices that matter for the dynamics (see `docs/field-notes.md`):
 //! - reduced-coordinate multibody joints, self-contacts off (the joints hold the legs together;
 //!   the robot's colliders touch only the ground);
 //! - the multibody's default joint damping is set to zero, or it silently eats torque;
