@@ -87,6 +87,9 @@ pub struct Ring {
     file: File,
     base: *mut u8,
     len: usize,
+    /// Slots and bytes between them, read from the header once (the loop's push uses them).
+    capacity: u64,
+    stride: usize,
 }
 
 // SAFETY: the mapping is shared memory; the header's fields that change are atomics, and the
@@ -155,7 +158,14 @@ impl Ring {
         if base == libc::MAP_FAILED {
             return Err(os_error("cannot map", &path));
         }
-        Ok(Ring { path, file, base: base.cast(), len })
+        Ok(Ring { path, file, base: base.cast(), len, capacity: CAPACITY, stride: 0 })
+    }
+
+    /// Take the slot layout from the header (once it is filled in or checked).
+    fn with_layout(mut self) -> Ring {
+        let h = self.header();
+        (self.capacity, self.stride) = (h.capacity.max(1), slot_stride(h.slot_size as usize));
+        self
     }
 
     /// A new ring for `target`, locked by this process, replacing one a dead writer left (whose
@@ -203,7 +213,7 @@ impl Ring {
         }
         std::fs::rename(&temp, &path).map_err(|e| std::io::Error::new(e.kind(), format!("cannot rename {} to {}: {e}", temp.display(), path.display())))?;
         ring.path = path;
-        Ok(ring)
+        Ok(ring.with_layout())
     }
 
     /// The ring at `path` if its writer is gone (its lock taken by this process), or `None` if
@@ -221,10 +231,10 @@ impl Ring {
         let h = ring.header();
         let stride = slot_stride(h.slot_size as usize) as u64;
         let fits = h.capacity.checked_mul(stride).and_then(|s| s.checked_add(HEADER_BYTES as u64)).is_some_and(|need| need <= len as u64);
-        if h.magic != MAGIC || !fits || h.kind_len as usize > KIND_BYTES || h.target_len as usize > TARGET_BYTES {
+        if h.magic != MAGIC || h.capacity == 0 || !fits || h.kind_len as usize > KIND_BYTES || h.target_len as usize > TARGET_BYTES {
             return Err(std::io::Error::other(format!("{}: not a quadvtc ring (or one cut short)", path.display())));
         }
-        Ok(Some(ring))
+        Ok(Some(ring.with_layout()))
     }
 
     fn header(&self) -> &RingHeader {
@@ -286,9 +296,9 @@ impl Ring {
     }
 
     fn slot(&self, k: u64) -> *mut u8 {
-        let h = self.header();
-        // SAFETY: `k % capacity` slots of `stride` bytes after the header are inside the mapping.
-        unsafe { self.base.add(HEADER_BYTES + (k % h.capacity) as usize * slot_stride(h.slot_size as usize)) }
+        // SAFETY: `k % capacity` slots of `stride` bytes after the header are inside the mapping
+        // (checked against its length when it was opened).
+        unsafe { self.base.add(HEADER_BYTES + (k % self.capacity) as usize * self.stride) }
     }
 
     /// Value `k` (which must be one of this ring's, as `T`).

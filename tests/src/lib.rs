@@ -127,6 +127,31 @@ pub fn spawn_realtime_stack(dir: &Path, duration_s: &str, extra: &[&str], settle
     child
 }
 
+/// `quadvtc run ARGS --viewer none --out DIR`, started in the background; its stderr is piped
+/// (read it with [`wait_for_stack`]).
+pub fn start_run(dir: &Path, args: &[&str]) -> std::process::Child {
+    Command::new(bin("quadvtc"))
+        .arg("run")
+        .args(args)
+        .args(["--viewer", "none", "--out", dir.to_str().unwrap()])
+        .current_dir(repo_root())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("quadvtc run starts")
+}
+
+/// SIGKILL the process of binary `victim` (`quadvtc-planner`) of the run writing into `dir`,
+/// `after` the stack runs ([`wait_until_running`]); returns its pid.
+pub fn sigkill_when_running(victim: &str, dir: &Path, after: std::time::Duration) -> i32 {
+    let pid = wait_for_pid(victim, dir.to_str().unwrap(), std::time::Duration::from_secs(10));
+    wait_until_running(dir);
+    std::thread::sleep(after);
+    // SAFETY: a signal to a process of the test's own run.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0, "kill -9 {victim} ({pid})");
+    pid
+}
+
 /// Wait until the stack writing into run directory `dir` runs: its physics logged that every
 /// peer is connected and the clock started. A process can take a second or more to come up (its
 /// binary paged in from a slow disk), so a test that acts "one second into the run" counts from

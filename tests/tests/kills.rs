@@ -7,9 +7,8 @@
 use quadvtc_shared::logs;
 use quadvtc_shared::messages::{Command, Estimate, Mode, Sensors, Setpoint};
 use quadvtc_shared::record;
-use quadvtc_tests::{bin, quadvtc, realtime_slot, repo_root, run_json, temp_dir, wait_for_pid, wait_until_running};
+use quadvtc_tests::{quadvtc, realtime_slot, run_json, sigkill_when_running, start_run, temp_dir, wait_for_stack};
 use std::path::Path;
-use std::process::Stdio;
 use std::time::Duration;
 
 /// The physics watchdog of the shipped config (`control.watchdog_ticks`): ticks without a command
@@ -25,22 +24,10 @@ struct Killed {
 /// stack runs, and wait for the launcher.
 fn run_and_kill(dir: &Path, clock: &str, duration: &str, victim: &str, after: Duration) -> Killed {
     let _slot = realtime_slot();
-    let mut child = std::process::Command::new(bin("quadvtc"))
-        .args(["run", "--clock", clock, "--duration", duration, "--viewer", "none", "--out", dir.to_str().unwrap()])
-        .current_dir(repo_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = wait_for_pid(victim, dir.to_str().unwrap(), Duration::from_secs(10));
-    wait_until_running(dir);
-    std::thread::sleep(after);
-    // SAFETY: a signal to a process of this test's own run.
-    assert_eq!(unsafe { libc::kill(pid, libc::SIGKILL) }, 0);
-    let status = child.wait().unwrap();
-    let mut said = String::new();
-    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut said).unwrap();
-    assert!(!status.success(), "a dead control process fails the run: {said}");
+    let child = start_run(dir, &["--clock", clock, "--duration", duration]);
+    let pid = sigkill_when_running(victim, dir, after);
+    let (succeeded, said) = wait_for_stack(child);
+    assert!(!succeeded, "a dead control process fails the run: {said}");
     let summary = run_json(dir, "summary.json", &said);
     let role = victim.trim_start_matches("quadvtc-");
     let deaths = summary["deaths"].as_array().unwrap_or_else(|| panic!("no deaths in the summary: {summary}"));

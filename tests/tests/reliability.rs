@@ -39,22 +39,10 @@ fn two_stacks_at_once_do_not_see_each_other() {
 /// Start a real-time run, kill -9 `victim` after a second; returns the launcher's stderr.
 fn kill_mid_run(victim: &str, dir: &Path) -> String {
     let _slot = realtime_slot();
-    let mut child = Command::new(bin("quadvtc"))
-        .args(["run", "--clock", "realtime", "--duration", "5", "--viewer", "none", "--out", dir.to_str().unwrap()])
-        .current_dir(repo_root())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let pid = wait_for_pid(victim, dir.to_str().unwrap(), Duration::from_secs(10));
-    wait_until_running(dir);
-    std::thread::sleep(Duration::from_millis(1000));
-    let ret = unsafe { libc::kill(pid, libc::SIGKILL) };
-    assert_eq!(ret, 0);
-    let status = child.wait().unwrap();
-    let mut stderr = String::new();
-    std::io::Read::read_to_string(child.stderr.as_mut().unwrap(), &mut stderr).unwrap();
-    assert!(!status.success(), "a dead control process fails the run: {stderr}");
+    let child = quadvtc_tests::start_run(dir, &["--clock", "realtime", "--duration", "5"]);
+    let pid = quadvtc_tests::sigkill_when_running(victim, dir, Duration::from_millis(1000));
+    let (succeeded, stderr) = quadvtc_tests::wait_for_stack(child);
+    assert!(!succeeded, "a dead control process fails the run: {stderr}");
     let name = victim.trim_start_matches("quadvtc-");
     assert!(stderr.contains(&format!("{name} (pid {pid}) was killed by signal 9")), "the launcher says which and how: {stderr}");
     stderr
