@@ -114,11 +114,43 @@ fn physics_stats(dir: &Path) -> Result<PhysicsStats> {
 }
 
 fn realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
-    bridged_realtime_run(base, out, viewer, duration, None, None)
+    bridged_realtime_run(base, out, viewer, duration, None)
 }
 
-fn bridged_realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64, bridge: Option<String>, bridge_rate_hz: Option<f64>) -> Result<PhysicsStats> {
-    let request = RunRequest { clock: Some(Clock::Realtime), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), bridge, bridge_rate_hz, ..base.clone() };
+/// A bridge for a benchmark run: where it listens, its rate, its security file.
+#[derive(Debug, Clone)]
+struct BenchBridge {
+    endpoint: String,
+    rate_hz: Option<f64>,
+    config: Option<PathBuf>,
+}
+
+impl BenchBridge {
+    /// On a free loopback port: plain TCP, or TLS with the keys in `keys` (mutual TLS, one
+    /// peer, "bench").
+    fn loopback(keys: Option<&Path>, rate_hz: Option<f64>) -> Result<BenchBridge> {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
+        Ok(match keys {
+            Some(dir) => BenchBridge { endpoint: format!("tls/127.0.0.1:{port}"), rate_hz, config: Some(dir.join("bridge").join("bridge.toml")) },
+            None => BenchBridge { endpoint: format!("tcp/127.0.0.1:{port}"), rate_hz, config: None },
+        })
+    }
+}
+
+/// The keys of the TLS bridge runs, made once under `out`.
+fn bench_keys(out: &Path) -> Result<PathBuf> {
+    let dir = out.join("bridge-keys");
+    if !dir.join("bridge").join("bridge.toml").is_file() {
+        let _ = std::fs::remove_dir_all(&dir);
+        let peers = vec![quadvtc_bridge::keys::parse_peer("bench")?];
+        quadvtc_bridge::keys::make_keys(&quadvtc_bridge::keys::KeysRequest { out: dir.clone(), peers, hosts: Vec::new(), auth: quadvtc_bridge::keys::Auth::Mtls, days: 2 })?;
+    }
+    Ok(dir)
+}
+
+fn bridged_realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64, bridge: Option<BenchBridge>) -> Result<PhysicsStats> {
+    let (bridge, bridge_rate_hz, bridge_config) = bridge.map_or((None, None, None), |b| (Some(b.endpoint), b.rate_hz, b.config));
+    let request = RunRequest { clock: Some(Clock::Realtime), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), bridge, bridge_rate_hz, bridge_config, ..base.clone() };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("real-time run failed: {}", result.failures.join("; "));
@@ -315,13 +347,14 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         }
     }
     if which == "bridge" || all {
+        let keys = bench_keys(out)?;
         let (mut with, mut without) = (Vec::new(), Vec::new());
         for r in 0..repeats {
             without.push(realtime_run(base, &out.join(format!("bridge-none-{r}")), ViewerMode::None, plan.realtime_duration)?);
-            with.push(bridged_realtime_run(base, &out.join(format!("bridge-on-{r}")), ViewerMode::None, plan.realtime_duration, Some(loopback_endpoint()?), None)?);
+            with.push(bridged_realtime_run(base, &out.join(format!("bridge-on-{r}")), ViewerMode::None, plan.realtime_duration, Some(BenchBridge::loopback(Some(&keys), None)?))?);
         }
         let f = |runs: &[PhysicsStats], g: &dyn Fn(&PhysicsStats) -> f64| Spread::of(&runs.iter().map(g).collect::<Vec<_>>());
-        for (name, runs) in [("no bridge", &without), ("the bridge at 50 Hz", &with)] {
+        for (name, runs) in [("no bridge", &without), ("the TLS bridge (mutual TLS, access control) at 50 Hz", &with)] {
             let (p50, p99, misses) = (f(runs, &|s| s.latency_us.p50), f(runs, &|s| s.latency_us.p99), f(runs, &|s| 100.0 * s.missed_ticks as f64 / s.ticks.max(1) as f64));
             row(
                 format!("real time {} s, viewer none, {name}: Sensors -> Command", plan.realtime_duration),
@@ -331,15 +364,19 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
             );
         }
         let ratio = f(&with, &|s| s.latency_us.p99).median / f(&without, &|s| s.latency_us.p99).median;
-        row("bridge / no bridge, p99 medians (target <= 1.05)".into(), &layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
-        let trips = round_trips(base, &out.join("bridge-round-trip"), (plan.realtime_duration / 3.0).max(3.0))?;
-        let (p50, p99, max) = (quadvtc_shared::metrics::percentile(&trips, 0.5), quadvtc_shared::metrics::percentile(&trips, 0.99), trips.last().copied().unwrap_or(f64::NAN));
-        row(
-            format!("remote command -> the set-point carrying it, back through the bridge ({} trips, bridge at 1 kHz)", trips.len()),
-            &format!("{layout}; the remote end in the launcher"),
-            format!("p50 {p50:.2} ms, p99 {p99:.2} ms, max {max:.2} ms"),
-            serde_json::json!({ "p50_ms": p50, "p99_ms": p99, "max_ms": max, "trips_ms": trips }),
-        );
+        row("TLS bridge / no bridge, p99 medians (target <= 1.05)".into(), &layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
+        for (name, tls) in [("TLS", true), ("plain TCP", false)] {
+            let bridge = BenchBridge::loopback(tls.then_some(keys.as_path()), Some(1000.0))?;
+            let identity = if tls { quadvtc_bridge::security::Identity::load(&keys.join("bench"))? } else { quadvtc_bridge::security::Identity::anonymous() };
+            let trips = round_trips(base, &out.join(format!("bridge-round-trip-{}", if tls { "tls" } else { "tcp" })), (plan.realtime_duration / 3.0).max(3.0), bridge, identity)?;
+            let (p50, p99, max) = (quadvtc_shared::metrics::percentile(&trips, 0.5), quadvtc_shared::metrics::percentile(&trips, 0.99), trips.last().copied().unwrap_or(f64::NAN));
+            row(
+                format!("remote command -> the set-point carrying it, back through the bridge over {name} ({} trips, bridge at 1 kHz)", trips.len()),
+                &format!("{layout}; the remote end in the launcher"),
+                format!("p50 {p50:.2} ms, p99 {p99:.2} ms, max {max:.2} ms"),
+                serde_json::json!({ "p50_ms": p50, "p99_ms": p99, "max_ms": max, "trips_ms": trips }),
+            );
+        }
         raw.insert("bridge".into(), serde_json::json!({ "with": with, "without": without }));
     }
 
@@ -361,22 +398,15 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     Ok(())
 }
 
-/// A free TCP port on loopback, as a zenoh endpoint.
-fn loopback_endpoint() -> Result<String> {
-    let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
-    Ok(format!("tcp/127.0.0.1:{port}"))
-}
-
 /// A real-time run with the bridge at 1 kHz while this process, as the remote end, sends a
 /// command every 200 ms (each with its own small yaw rate) and times how long until a set-point
 /// carrying it comes back through the bridge; sorted, ms.
-fn round_trips(base: &RunRequest, out: &Path, duration: f64) -> Result<Vec<f64>> {
+fn round_trips(base: &RunRequest, out: &Path, duration: f64, bridge: BenchBridge, identity: quadvtc_bridge::security::Identity) -> Result<Vec<f64>> {
     use quadvtc_shared::command::{BodyVelocity, Request};
-    let endpoint = loopback_endpoint()?;
     let measure = {
-        let endpoint = endpoint.clone();
+        let endpoint = bridge.endpoint.clone();
         std::thread::spawn(move || -> Result<Vec<f64>> {
-            let remote = crate::remote::Remote::connect(&endpoint, None)?;
+            let remote = crate::remote::Remote::connect(&endpoint, None, &identity)?;
             let setpoints = remote.subscribe("setpoint")?;
             let mut trips = Vec::new();
             for k in 1..10_000u32 {
@@ -403,7 +433,7 @@ fn round_trips(base: &RunRequest, out: &Path, duration: f64) -> Result<Vec<f64>>
             Ok(trips)
         })
     };
-    let stats = bridged_realtime_run(base, out, ViewerMode::None, duration, Some(endpoint), Some(1000.0));
+    let stats = bridged_realtime_run(base, out, ViewerMode::None, duration, Some(bridge));
     let mut trips = measure.join().map_err(|_| anyhow::anyhow!("the round-trip thread panicked"))??;
     stats?;
     if trips.is_empty() {

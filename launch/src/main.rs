@@ -178,10 +178,20 @@ enum Command {
         /// truth.csv, byte for byte; the baseline of the benchmarks
         #[arg(long, conflicts_with = "compare")]
         in_process: bool,
-        /// Add the network bridge (zenoh), listening on ENDPOINT, e.g. tcp/127.0.0.1:7447: the
-        /// estimate, set-points, telemetry and truth out, velocity commands in (`quadvtc remote`)
+        /// Add the network bridge (zenoh), listening on ENDPOINT: the estimate, set-points,
+        /// telemetry and truth out, velocity commands in (`quadvtc remote`). tcp/127.0.0.1:PORT
+        /// serves this host only; for other hosts tls/0.0.0.0:PORT with --bridge-config
+        /// (docs/security.md)
         #[arg(long, value_name = "ENDPOINT", conflicts_with = "in_process")]
         bridge: Option<String>,
+        /// The bridge's security: its certificate, how peers authenticate, who may read and
+        /// steer (made by `quadvtc bridge keys --out DIR`: DIR/bridge/bridge.toml)
+        #[arg(long, value_name = "FILE", requires = "bridge")]
+        bridge_config: Option<PathBuf>,
+        /// Let the bridge listen beyond loopback without TLS or without peer authentication:
+        /// anyone who reaches the port may read and steer (said in the log and the summary)
+        #[arg(long, requires = "bridge")]
+        insecure: bool,
         /// Do not record the control path into RUN_DIR/record/ (the launch file's `record`;
         /// on by default, ~1.3 MB per simulated second, for `quadvtc replay`)
         #[arg(long)]
@@ -300,18 +310,30 @@ enum Command {
         #[arg(long, value_name = "ID")]
         run: Option<String>,
         /// Drive a stack on another host through its bridge (`quadvtc run --bridge ENDPOINT`),
-        /// e.g. tcp/192.168.1.20:7447
+        /// e.g. tls/192.168.1.20:7447
         #[arg(long, value_name = "ENDPOINT")]
         connect: Option<String>,
+        /// This peer's identity for the bridge (a directory made by `quadvtc bridge keys`)
+        #[arg(long, value_name = "DIR", requires = "connect")]
+        identity: Option<PathBuf>,
+    },
+    /// The network bridge's keys and certificates (docs/security.md).
+    Bridge {
+        #[command(subcommand)]
+        action: BridgeAction,
     },
     /// A stack reached only through its network bridge (`quadvtc run --bridge ENDPOINT`), on this
     /// host or another: read its topics, steer it.
     ///
     /// Example: `quadvtc remote --connect tcp/127.0.0.1:7447 echo estimate --count 10`.
     Remote {
-        /// The bridge's endpoint, e.g. tcp/127.0.0.1:7447
+        /// The bridge's endpoint, e.g. tls/192.168.1.20:7447 or tcp/127.0.0.1:7447
         #[arg(long, value_name = "ENDPOINT")]
         connect: String,
+        /// This peer's identity for the bridge (a directory made by `quadvtc bridge keys`,
+        /// copied to this host); none for a loopback or --insecure bridge
+        #[arg(long, value_name = "DIR")]
+        identity: Option<PathBuf>,
         /// The run [default: the first the bridge is heard of]
         #[arg(long, value_name = "ID")]
         run: Option<String>,
@@ -384,6 +406,33 @@ enum ParamAction {
     Get { key: String },
     /// Set a key (a number, or an array "[a, b, c]"; one number sets every element)
     Set { key: String, value: String },
+}
+
+#[derive(Subcommand)]
+enum BridgeAction {
+    /// Make a CA, the bridge's certificate and config, and each peer's identity, every file
+    /// owner-only: DIR/bridge/ goes to the robot, DIR/<peer>/ to that peer, DIR/ca.key stays
+    /// off the robot (docs/security.md).
+    ///
+    /// Example: `quadvtc bridge keys --out keys --peer laptop --peer dashboard:read --host robot.local`.
+    Keys {
+        /// A new (or empty) directory
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// A peer: NAME (read and steer), NAME:read or NAME:steer; more than once for several
+        #[arg(long, value_name = "NAME[:RIGHTS]", required = true)]
+        peer: Vec<String>,
+        /// A name or address peers reach the bridge by (beside localhost and 127.0.0.1); more
+        /// than once for several
+        #[arg(long, value_name = "HOST")]
+        host: Vec<String>,
+        /// How peers prove who they are
+        #[arg(long, value_enum, default_value = "mtls")]
+        auth: quadvtc_bridge::keys::Auth,
+        /// Days the certificates are valid
+        #[arg(long, default_value_t = 365)]
+        days: u32,
+    },
 }
 
 #[derive(Subcommand)]
@@ -524,13 +573,25 @@ fn run(cli: Cli) -> Result<()> {
         Command::Ik { mm, leg, robot } => ik(&mm, &leg, &robot),
         Command::Workspace { samples, seed, out, leg, config, urdf, packages } => workspace(samples, seed, &out, leg, config, urdf, &packages),
         Command::Send { run, command } => steer::send(run.as_deref(), command.request(), command.for_s, command.rate_hz),
-        Command::Teleop { run, connect: None } => steer::teleop_local(run.as_deref()),
-        Command::Teleop { run, connect: Some(endpoint) } => {
-            let mut link = remote::RemoteLink::connect(&endpoint, run.as_deref())?;
+        Command::Teleop { run, connect: None, .. } => steer::teleop_local(run.as_deref()),
+        Command::Teleop { run, connect: Some(endpoint), identity } => {
+            let mut link = remote::RemoteLink::connect(&endpoint, run.as_deref(), &remote::identity(identity.as_deref())?)?;
             steer::teleop(&mut link, steer::DEFAULT_INCREMENTS)
         }
-        Command::Remote { connect, run, action: RemoteAction::Echo { topic, count } } => remote::echo(&connect, run.as_deref(), &topic, count),
-        Command::Remote { connect, run, action: RemoteAction::Send { command } } => remote::send(&connect, run.as_deref(), command.request(), command.for_s, command.rate_hz),
+        Command::Remote { connect, run, identity, action: RemoteAction::Echo { topic, count } } => remote::echo(&connect, run.as_deref(), &remote::identity(identity.as_deref())?, &topic, count),
+        Command::Remote { connect, run, identity, action: RemoteAction::Send { command } } => {
+            remote::send(&connect, run.as_deref(), &remote::identity(identity.as_deref())?, command.request(), command.for_s, command.rate_hz)
+        }
+        Command::Bridge { action: BridgeAction::Keys { out, peer, host, auth, days } } => {
+            let peers = peer.iter().map(|p| quadvtc_bridge::keys::parse_peer(p)).collect::<Result<Vec<_>>>()?;
+            let made = quadvtc_bridge::keys::make_keys(&quadvtc_bridge::keys::KeysRequest { out: out.clone(), peers, hosts: host, auth, days })?;
+            println!("wrote {}: the CA (keep {} off the robot)", out.display(), out.join("ca.key").display());
+            println!("  {}  -> the robot: quadvtc run --clock realtime --bridge tls/0.0.0.0:7447 --bridge-config {}", made.bridge_dir.display(), made.bridge_dir.join("bridge.toml").display());
+            for dir in &made.peer_dirs {
+                println!("  {}  -> that peer: quadvtc remote --connect tls/ROBOT:7447 --identity {} echo estimate", dir.display(), dir.display());
+            }
+            Ok(())
+        }
         Command::Replay { run_dir, out, config, from, controller } => {
             let summary = replay_cmd::replay(&replay_cmd::ReplayRequest { run_dir, out: out.clone(), config, from, controller })?;
             println!("{}", summary["summary"].as_str().unwrap_or_default());
@@ -564,12 +625,10 @@ fn run(cli: Cli) -> Result<()> {
             check_package_paths(&packages.dirs)?;
             robot_cmd::init(&urdf, &out, &packages.dirs)
         }
-        Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process, bridge, no_record } => {
-            if let Some(endpoint) = &bridge {
-                quadvtc_bridge::check_endpoint(endpoint).map_err(|e| anyhow::anyhow!("--bridge: {e}"))?;
-            }
+        Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process, bridge, bridge_config, insecure, no_record } => {
             let record = no_record.then_some(false);
-            let request = run::RunRequest { controller, clock, duration, out, viewer, bridge, record, ..robot.request(launch) };
+            let request = run::RunRequest { controller, clock, duration, out, viewer, bridge, bridge_config, insecure, record, ..robot.request(launch) };
+            run::check_bridge(&request)?;
             if in_process {
                 let result = in_process::run_in_process(&request)?;
                 print_summary(&result.summary);

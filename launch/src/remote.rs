@@ -1,10 +1,12 @@
-//! `quadvtc remote --connect ENDPOINT`: a stack on another host (or this one), reached only
-//! through its network bridge (`quadvtc run --bridge ENDPOINT`) over zenoh. `echo TOPIC` prints
-//! its samples, one JSON object a line; `send` steers it; `quadvtc teleop --connect` drives it.
+//! `quadvtc remote --connect ENDPOINT [--identity DIR]`: a stack on another host (or this one),
+//! reached only through its network bridge (`quadvtc run --bridge ENDPOINT`) over zenoh, as the
+//! peer the identity names (docs/security.md). `echo TOPIC` prints its samples, one JSON object
+//! a line; `send` steers it; `quadvtc teleop --connect` drives it.
 
 use crate::steer::TeleopLink;
 use anyhow::{anyhow, bail, Result};
-use quadvtc_bridge::{decode, key, open_session, parse_key, COMMAND_TOPIC, TOPICS};
+use quadvtc_bridge::security::{peer_config, Identity};
+use quadvtc_bridge::{command_key, decode, key, open_session, parse_key, TOPICS};
 use quadvtc_shared::command::Request;
 use quadvtc_shared::messages::{Estimate, Setpoint, VelocityCommand};
 use std::io::Write;
@@ -22,19 +24,27 @@ pub struct Remote {
     session: zenoh::Session,
     endpoint: String,
     run: String,
+    /// The key this peer steers on.
+    commands: String,
 }
 
 impl Remote {
-    /// Connect to the bridge at `endpoint` and find its run: `run` if given, else the first run
-    /// it hears of (from any topic's key).
-    pub fn connect(endpoint: &str, run: Option<&str>) -> Result<Remote> {
-        let session = open_session(&[], &[endpoint.to_string()])?;
-        let probe = session.declare_subscriber(key(run.unwrap_or("*"), "*")).wait().map_err(|e| anyhow!("subscribe: {e}"))?;
+    /// Connect to the bridge at `endpoint` as `identity` and find its run: `run` if given, else
+    /// the first run it hears of (from its estimates, which every peer allowed to read gets).
+    pub fn connect(endpoint: &str, run: Option<&str>, identity: &Identity) -> Result<Remote> {
+        let session = open_session(peer_config(endpoint, identity)?, &format!("connect {endpoint}"))?;
+        let probe = session.declare_subscriber(key(run.unwrap_or("*"), "estimate")).wait().map_err(|e| anyhow!("subscribe: {e}"))?;
         let sample = next_sample(&probe, FIRST_SAMPLE_TIMEOUT).ok_or_else(|| {
-            anyhow!("nothing from a quadvtc bridge at {endpoint} within {} s{}: is a stack running with `--bridge {endpoint}`?", FIRST_SAMPLE_TIMEOUT.as_secs(), run.map(|r| format!(" for run {r}")).unwrap_or_default())
+            anyhow!(
+                "nothing from a quadvtc bridge at {endpoint} within {} s{}: is a stack running with `--bridge {endpoint}`, and may peer '{}' read it (its identity, the bridge's [[peer]] list; the bridge's log names refused peers)?",
+                FIRST_SAMPLE_TIMEOUT.as_secs(),
+                run.map(|r| format!(" for run {r}")).unwrap_or_default(),
+                identity.name
+            )
         })?;
         let run = parse_key(sample.key_expr().as_str()).map(|(r, _)| r.to_string()).ok_or_else(|| anyhow!("a sample under an unexpected key {}", sample.key_expr()))?;
-        Ok(Remote { session, endpoint: endpoint.to_string(), run })
+        let commands = command_key(&run, &identity.name);
+        Ok(Remote { session, endpoint: endpoint.to_string(), run, commands })
     }
 
     pub fn run(&self) -> &str {
@@ -48,7 +58,7 @@ impl Remote {
     pub fn send(&self, request: Request) -> Result<()> {
         let command = VelocityCommand::from_request(request);
         let payload = serde_json::to_vec(&command)?;
-        self.session.put(key(&self.run, COMMAND_TOPIC), payload).wait().map_err(|e| anyhow!("send to {}: {e}", self.endpoint))
+        self.session.put(&self.commands, payload).wait().map_err(|e| anyhow!("send to {}: {e}", self.endpoint))
     }
 }
 
@@ -57,11 +67,11 @@ fn next_sample(subscriber: &Subscriber<FifoChannelHandler<Sample>>, timeout: Dur
 }
 
 /// `quadvtc remote echo`: `count` samples of `topic` (or until the stack ends), one JSON line each.
-pub fn echo(endpoint: &str, run: Option<&str>, topic: &str, count: Option<u64>) -> Result<()> {
+pub fn echo(endpoint: &str, run: Option<&str>, identity: &Identity, topic: &str, count: Option<u64>) -> Result<()> {
     if !TOPICS.contains(&topic) {
         bail!("topic '{topic}' is not one of {}", TOPICS.join(", "));
     }
-    let remote = Remote::connect(endpoint, run)?;
+    let remote = Remote::connect(endpoint, run, identity)?;
     let subscriber = remote.subscribe(topic)?;
     let mut out = std::io::stdout().lock();
     let mut printed = 0u64;
@@ -82,12 +92,12 @@ pub fn echo(endpoint: &str, run: Option<&str>, topic: &str, count: Option<u64>) 
 }
 
 /// `quadvtc remote send`: [`crate::steer::hold`] `request` on the stack through its bridge.
-pub fn send(endpoint: &str, run: Option<&str>, request: Request, for_s: f64, rate_hz: f64) -> Result<()> {
-    let remote = Remote::connect(endpoint, run)?;
+pub fn send(endpoint: &str, run: Option<&str>, identity: &Identity, request: Request, for_s: f64, rate_hz: f64) -> Result<()> {
+    let remote = Remote::connect(endpoint, run, identity)?;
     let (sent, took) = crate::steer::hold(request, for_s, rate_hz, |r| remote.send(r))?;
     // Let zenoh's threads put the last one on the wire before the session closes.
     std::thread::sleep(Duration::from_millis(100));
-    eprintln!("quadvtc remote: {sent} command(s) to run {} through {endpoint} over {took:.1} s", remote.run);
+    eprintln!("quadvtc remote: {sent} command(s) to run {} through {endpoint} as peer '{}' over {took:.1} s", remote.run, identity.name);
     Ok(())
 }
 
@@ -100,8 +110,8 @@ pub struct RemoteLink {
 }
 
 impl RemoteLink {
-    pub fn connect(endpoint: &str, run: Option<&str>) -> Result<Self> {
-        let remote = Remote::connect(endpoint, run)?;
+    pub fn connect(endpoint: &str, run: Option<&str>, identity: &Identity) -> Result<Self> {
+        let remote = Remote::connect(endpoint, run, identity)?;
         let (estimates, setpoints) = (remote.subscribe("estimate")?, remote.subscribe("setpoint")?);
         Ok(RemoteLink { remote, estimates, setpoints, last_sample: None })
     }
@@ -135,4 +145,9 @@ impl TeleopLink for RemoteLink {
     fn stack_gone(&self) -> bool {
         self.last_sample.is_some_and(|t| t.elapsed() > Duration::from_secs(5))
     }
+}
+
+/// The identity `--identity PATH` names, or none (a loopback or `--insecure` bridge).
+pub fn identity(path: Option<&std::path::Path>) -> Result<Identity> {
+    path.map_or_else(|| Ok(Identity::anonymous()), Identity::load)
 }

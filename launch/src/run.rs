@@ -8,7 +8,7 @@
 
 use crate::launch_file::{resolve, ProcessSpec, Restart, ResolvedRun};
 use crate::summary::summarise;
-use anyhow::{anyhow, Context, Result};
+use anyhow::{Context, Result};
 pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
 use quadvtc_ipc::faults::{Fault, FaultKind};
 use quadvtc_ipc::{claim_run, sweep_stale_runs};
@@ -41,6 +41,10 @@ pub struct RunRequest {
     pub bridge: Option<String>,
     /// The bridge's `--rate-hz` [default: its own, 50].
     pub bridge_rate_hz: Option<f64>,
+    /// `--bridge-config FILE`: the bridge's security (docs/security.md).
+    pub bridge_config: Option<PathBuf>,
+    /// `--insecure`: the bridge may listen beyond loopback without TLS and peer authentication.
+    pub insecure: bool,
     /// Record the control path (overriding the launch file's `record`).
     pub record: Option<bool>,
 }
@@ -48,7 +52,7 @@ pub struct RunRequest {
 impl RunRequest {
     /// A request for `launch` with everything else from the launch file.
     pub fn new(launch: &Path) -> Self {
-        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None, bridge_rate_hz: None, record: None }
+        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None, bridge_rate_hz: None, bridge_config: None, insecure: false, record: None }
     }
 }
 
@@ -297,9 +301,15 @@ pub fn run_once(
     let is_viewer = |p: &ProcessSpec| p.name == Role::Viewer;
     let mut specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
     if let Some(endpoint) = &request.bridge {
-        quadvtc_bridge::check_endpoint(endpoint).map_err(|e| anyhow!("--bridge: {e}"))?;
+        check_bridge(request)?;
         specs.retain(|p| p.name != Role::Bridge);
         let mut spec = ProcessSpec::bridge(endpoint, &launch);
+        if let Some(file) = &request.bridge_config {
+            spec.args.extend(["--security".to_string(), absolute(file).display().to_string()]);
+        }
+        if request.insecure {
+            spec.args.push("--insecure".to_string());
+        }
         if let Some(rate) = request.bridge_rate_hz {
             spec.args.extend(["--rate-hz".to_string(), rate.to_string()]);
         }
@@ -576,3 +586,20 @@ pub fn finish_left_over_files(dir: Option<&Path>) -> Vec<quadvtc_shared::leftove
     finished
 }
 
+
+/// `--bridge` with its `--bridge-config` and `--insecure`, checked before anything starts: a
+/// bad endpoint, a bad config, or a listen beyond loopback that is not secured, named with
+/// what to do (the bridge checks again itself, for launch files that start it).
+pub fn check_bridge(request: &RunRequest) -> Result<()> {
+    let Some(endpoint) = &request.bridge else { return Ok(()) };
+    let security = request.bridge_config.as_deref().map(quadvtc_bridge::security::BridgeSecurity::load).transpose()?;
+    quadvtc_bridge::security::check_listen(endpoint, security.as_ref(), request.insecure)?;
+    if request.insecure {
+        eprintln!("quadvtc run: warning: --insecure: anyone who reaches {endpoint} may read every topic and steer the robot");
+    }
+    Ok(())
+}
+
+fn absolute(path: &Path) -> PathBuf {
+    std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())
+}

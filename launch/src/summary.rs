@@ -13,7 +13,7 @@ use quadvtc_shared::logs;
 use quadvtc_shared::metrics::{path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow};
 use quadvtc_shared::options::{Clock, ControllerKind, Role};
 use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
+use quadvtc_shared::stats::{self, BridgeStats, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
 use quadvtc_shared::derived::Source;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -44,6 +44,19 @@ pub fn summarise(
             "figures_error": format!("{e:#}"),
         }),
     };
+    if let Ok(Some(b)) = stats::read::<BridgeStats>(dir) {
+        summary["bridge"] = serde_json::json!({
+            "listen": b.listen,
+            "security": b.security,
+            "insecure": b.insecure,
+            "peers": b.peers,
+            "commands_relayed": b.commands_relayed,
+            "commands_refused": b.commands_refused,
+            "commands_by_peer": b.commands_by_peer,
+            "acl_denied_puts": b.acl_denied_puts,
+            "acl_unlisted_sessions": b.acl_unlisted_sessions,
+        });
+    }
     summary["processes"] = outcomes
         .iter()
         .map(|o| serde_json::json!({ "name": o.name.name(), "pid": o.pid, "exit_code": o.exit_code, "signal": o.signal }))

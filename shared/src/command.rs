@@ -140,9 +140,14 @@ impl StepLimits {
         translation + Vector2::new(-r.y, r.x) * (v.yaw_rate * self.stance_time)
     }
 
+    /// The longest of the four legs' steps for `v`, m.
+    fn longest_step(&self, v: &BodyVelocity) -> f64 {
+        LegId::ALL.iter().map(|&leg| self.step(leg, v).norm()).fold(0.0, f64::max)
+    }
+
     /// `v` scaled down as a whole until every leg's step fits, and whether it had to be.
     pub fn clamp(&self, v: &BodyVelocity) -> (BodyVelocity, bool) {
-        let longest = LegId::ALL.iter().map(|&leg| self.step(leg, v).norm()).fold(0.0, f64::max);
+        let longest = self.longest_step(v);
         if longest <= self.max_step * (1.0 + 1e-12) {
             (*v, false)
         } else if self.max_step <= 0.0 {
@@ -152,9 +157,22 @@ impl StepLimits {
         }
     }
 
+    /// The longest step `v` asks for, as a multiple of what the legs reach (1 at the limit;
+    /// infinite when nothing is in reach and `v` moves).
+    pub fn over_reach(&self, v: &BodyVelocity) -> f64 {
+        let longest = self.longest_step(v);
+        if longest == 0.0 {
+            0.0
+        } else if self.max_step > 0.0 {
+            longest / self.max_step
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// The fastest forward speed and yaw rate (alone) that fit, m/s and rad/s.
     pub fn fastest(&self) -> (f64, f64) {
-        let unit = |v: BodyVelocity| LegId::ALL.iter().map(|&leg| self.step(leg, &v).norm()).fold(0.0, f64::max);
+        let unit = |v: BodyVelocity| self.longest_step(&v);
         let per = |v: BodyVelocity| if unit(v) > 0.0 { self.max_step / unit(v) } else { 0.0 };
         (per(BodyVelocity { vx: 1.0, ..BodyVelocity::ZERO }), per(BodyVelocity { yaw_rate: 1.0, ..BodyVelocity::ZERO }))
     }

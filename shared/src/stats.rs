@@ -207,11 +207,44 @@ pub struct BridgeStats {
     pub dropped_queue_full: u64,
     /// Puts the zenoh session refused.
     pub put_errors: u64,
-    /// Velocity commands from the network passed on to the planner, and those not understood.
+    /// Velocity commands from the network passed on to the planner, and those refused at the
+    /// edge (malformed, oversized, not finite, out of range, too fast: `commands_by_peer`).
     pub commands_relayed: u64,
     pub commands_refused: u64,
+    /// How peers authenticate ("mutual TLS", "TLS + user/password"), or "none" (loopback) or
+    /// "none (--insecure)".
+    #[serde(default)]
+    pub security: String,
+    #[serde(default)]
+    pub insecure: bool,
+    /// The peers the bridge config names, with their rights ("laptop: read+steer").
+    #[serde(default)]
+    pub peers: Vec<String>,
+    /// Per peer (its command key's last part): "relayed" and each refusal's count.
+    #[serde(default)]
+    pub commands_by_peer: std::collections::BTreeMap<String, std::collections::BTreeMap<String, u64>>,
+    /// Puts zenoh's access control dropped (a peer not allowed to steer), in all and per peer.
+    #[serde(default)]
+    pub acl_denied_puts: u64,
+    #[serde(default)]
+    pub acl_denied: Vec<AclDenied>,
+    /// Sessions that authenticated but are no listed peer: zenoh denied them everything.
+    #[serde(default)]
+    pub acl_unlisted_sessions: u64,
     #[serde(flatten)]
     pub memory: Memory,
+}
+
+/// One peer's puts that zenoh's access control dropped.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct AclDenied {
+    /// Its certificate's common name or user name (else its zenoh id), and what zenoh said of
+    /// its first session denied (interface, name, link, zenoh id).
+    pub peer: String,
+    pub who: String,
+    /// The key of its first dropped put, and how many were dropped.
+    pub first_key: String,
+    pub puts: u64,
 }
 
 /// A stats file, by the role that writes it.

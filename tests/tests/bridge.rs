@@ -1,8 +1,11 @@
 //! The network bridge on loopback: a second `quadvtc` process reaches a running real-time stack
 //! only through zenoh (`quadvtc run --bridge`, `quadvtc remote --connect`), reads its estimate and
-//! steers it; the bridge killed, the control loop runs on.
+//! steers it; the bridge killed, the control loop runs on. Secured (TLS, `quadvtc bridge keys`):
+//! only a certified peer with the right reads, only a steer peer steers, and bad commands are
+//! refused at the edge and counted.
 
 use quadvtc_tests::{pid_of, quadvtc, run_json, temp_dir};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 fn free_port() -> u16 {
@@ -70,6 +73,99 @@ fn a_second_process_reads_and_steers_the_stack_through_the_bridge_and_the_stack_
     assert!(processes.iter().filter(|p| p["name"] != "bridge").all(|p| p["exit_code"] == 0), "{processes:?}");
 }
 
+/// The yaw of one estimate through the bridge, degrees.
+fn yaw_deg(endpoint: &str, identity: &Path) -> f64 {
+    let out = quadvtc(&["remote", "--connect", endpoint, "--identity", identity.to_str().unwrap(), "echo", "estimate", "--count", "1"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let e: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    e["roll_pitch_yaw"][2].as_f64().unwrap().to_degrees()
+}
+
+#[test]
+fn over_tls_only_certified_peers_read_only_steer_peers_steer_and_bad_commands_are_refused_and_counted() {
+    use quadvtc_bridge::security::{peer_config, Identity};
+    use std::os::unix::fs::PermissionsExt;
+    use zenoh::Wait;
+
+    let dir = temp_dir("bridge-tls");
+    let keys = dir.join("keys");
+    let made = quadvtc(&["bridge", "keys", "--out", keys.to_str().unwrap(), "--peer", "laptop", "--peer", "dash:read"]);
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    for file in ["ca.key", "bridge/key.pem", "bridge/bridge.toml", "laptop/key.pem", "dash/identity.toml"] {
+        let mode = std::fs::metadata(keys.join(file)).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600, "{file}");
+    }
+    let (laptop, dash) = (keys.join("laptop"), keys.join("dash"));
+
+    let _slot = quadvtc_tests::realtime_slot();
+    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let config = keys.join("bridge").join("bridge.toml");
+    let run_dir = dir.join("run");
+    let stack = quadvtc_tests::spawn_realtime_stack(&run_dir, "16", &["--bridge", &endpoint, "--bridge-config", config.to_str().unwrap()], Duration::ZERO);
+
+    // The steer peer reads 200 estimates at the bridge's 50 Hz.
+    let echo = quadvtc(&["remote", "--connect", &endpoint, "--identity", laptop.to_str().unwrap(), "echo", "estimate", "--count", "200"]);
+    assert!(echo.status.success(), "{}", String::from_utf8_lossy(&echo.stderr));
+    assert_eq!(String::from_utf8_lossy(&echo.stdout).lines().count(), 200);
+
+    // No identity: named at once. (Plain TCP to the TLS port, no client certificate, another
+    // CA's and wrong passwords get no sample: services/bridge/tests/access.rs.)
+    let out = quadvtc(&["remote", "--connect", &endpoint, "echo", "estimate", "--count", "1"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("TLS needs the CA"), "{}", String::from_utf8_lossy(&out.stderr));
+
+    // The read peer reads, and its turn never reaches the planner: the robot keeps its heading.
+    let before = yaw_deg(&endpoint, &dash);
+    let send = quadvtc(&["remote", "--connect", &endpoint, "--identity", dash.to_str().unwrap(), "send", "--yaw-rate-dps", "20", "--for-s", "2"]);
+    assert!(send.status.success(), "{}", String::from_utf8_lossy(&send.stderr));
+    let after = yaw_deg(&endpoint, &dash);
+    assert!((after - before).abs() < 3.0, "the read peer turned the robot from {before:.1}° to {after:.1}°");
+
+    // The steer peer, sending what `quadvtc remote` never would: NaN as text, 2 kB, and a flood
+    // of 1000 Hz for 0.5 s (of the turn it then asks for properly).
+    let id = Identity::load(&laptop).unwrap();
+    let session = zenoh::open(peer_config(&endpoint, &id).unwrap()).wait().unwrap();
+    let probe = session.declare_subscriber("quadvtc/*/estimate").wait().unwrap();
+    let run = probe.recv_timeout(Duration::from_secs(10)).unwrap().unwrap().key_expr().as_str().split('/').nth(1).unwrap().to_string();
+    let key = quadvtc_bridge::command_key(&run, "laptop");
+    let header = r#""header":{"seq":0,"tick":0,"sim_time":0.0,"send_time_ns":0}"#;
+    session.put(&key, format!(r#"{{{header},"vx":NaN,"vy":0,"yaw_rate":0,"stand":0}}"#)).wait().unwrap();
+    session.put(&key, vec![b' '; 2048]).wait().unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    let turn = format!(r#"{{{header},"vx":0.0,"vy":0.0,"yaw_rate":{},"stand":0}}"#, 20f64.to_radians());
+    for _ in 0..500 {
+        session.put(&key, turn.clone()).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let _ = session.close().wait();
+    let send = quadvtc(&["remote", "--connect", &endpoint, "--identity", laptop.to_str().unwrap(), "send", "--yaw-rate-dps", "20", "--for-s", "2"]);
+    assert!(send.status.success(), "{}", String::from_utf8_lossy(&send.stderr));
+
+    let (succeeded, said) = quadvtc_tests::wait_for_stack(stack);
+    assert!(succeeded, "{said}");
+    let s = run_json(&run_dir, "summary.json", &said);
+    let b = &s["bridge"];
+    assert_eq!(b["security"], "mutual TLS", "{b}");
+    assert_eq!(b["insecure"], false);
+    let laptop_counts = &b["commands_by_peer"]["laptop"];
+    assert!(laptop_counts["malformed"].as_u64().unwrap() >= 1, "the NaN: {b}");
+    assert!(laptop_counts["oversized"].as_u64().unwrap() >= 1, "the 2 kB: {b}");
+    let too_fast = laptop_counts["too_fast"].as_u64().unwrap();
+    assert!(too_fast >= 250, "a flood of ~500 in ~0.5 s against 100 a second: {too_fast} refused: {b}");
+    assert!(b["commands_by_peer"].get("dash").is_none(), "nothing of the read peer got past zenoh: {b}");
+    assert!(b["acl_denied_puts"].as_u64().unwrap() >= 20, "the read peer's ~40 puts, dropped by zenoh and counted: {b}");
+    let relayed = laptop_counts["relayed"].as_u64().unwrap();
+    assert_eq!(b["commands_relayed"].as_u64().unwrap(), relayed, "{b}");
+    // The planner followed exactly what the gate let through.
+    assert_eq!(s["command"]["live"].as_u64().unwrap(), relayed, "{s}");
+    let turned = s["command"]["heading_change_deg"]["achieved"].as_f64().unwrap();
+    assert!(turned > 20.0, "the steer peer turned the robot {turned:.1}°: {s}");
+    let log = std::fs::read_to_string(run_dir.join("bridge.log")).unwrap();
+    assert_eq!(log.matches("zenoh's access control dropped a put").count(), 1, "logged once per peer: {log}");
+    assert!(log.contains("dash"), "the log names the peer: {log}");
+    assert_eq!(log.matches("refused (too_fast)").count(), 1, "{log}");
+}
+
 #[test]
 fn a_bad_endpoint_is_named_before_anything_starts() {
     let out = quadvtc(&["run", "--bridge", "udp/127.0.0.1:7447", "--duration", "1", "--viewer", "none"]);
@@ -80,6 +176,29 @@ fn a_bad_endpoint_is_named_before_anything_starts() {
     assert!(!out.status.success() && err.contains("nothing from a quadvtc bridge"), "{err}");
     let out = quadvtc(&["remote", "--connect", "tcp/127.0.0.1:1", "echo", "pose"]);
     assert!(String::from_utf8_lossy(&out.stderr).contains("topic 'pose' is not one of estimate, setpoint, telemetry, truth"));
+}
+
+#[test]
+fn a_bridge_other_hosts_can_reach_needs_tls_or_says_insecure() {
+    let out = quadvtc(&["run", "--bridge", "tcp/0.0.0.0:7447", "--duration", "1", "--viewer", "none"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("tls/0.0.0.0:7447") && err.contains("quadvtc bridge keys") && err.contains("--insecure"), "{err}");
+    let out = quadvtc(&["run", "--bridge", "tls/0.0.0.0:7447", "--duration", "1", "--viewer", "none"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--bridge-config"));
+    let out = quadvtc(&["run", "--bridge", "tls/0.0.0.0:7447", "--bridge-config", "no/such.toml", "--duration", "1"]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("no/such.toml"));
+
+    // --insecure: it runs, warns, and the summary says so.
+    let _slot = quadvtc_tests::stack_slot();
+    let dir = temp_dir("bridge-insecure");
+    let endpoint = format!("tcp/0.0.0.0:{}", free_port());
+    let out = quadvtc(&["run", "--bridge", &endpoint, "--insecure", "--duration", "1", "--viewer", "none", "--no-record", "--out", dir.to_str().unwrap()]);
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{said}");
+    assert!(said.contains("--insecure: anyone who reaches"), "{said}");
+    let s = run_json(&dir, "summary.json", &said);
+    assert_eq!(s["bridge"]["insecure"], true, "{s}");
+    assert_eq!(s["bridge"]["security"], "none (--insecure)", "{s}");
 }
 
 extern "C" {

@@ -8,7 +8,13 @@
 //! field names as in the structs, SI units): readable by any zenoh client in any language.
 //!
 //! Sessions are zenoh peers with multicast scouting off: they find each other only through the
-//! endpoints given (`tcp/HOST:PORT`), the bridge listening, the remote end connecting.
+//! endpoints given (`tcp/HOST:PORT`, `tls/HOST:PORT`), the bridge listening, the remote end
+//! connecting. Who may connect and what each peer may do: [`security`].
+
+pub mod denials;
+pub mod edge;
+pub mod keys;
+pub mod security;
 
 use anyhow::{anyhow, Result};
 use zenoh::Wait;
@@ -16,7 +22,7 @@ use zenoh::Wait;
 /// The topics the bridge publishes, as the key's last part.
 pub const TOPICS: [&str; 4] = ["estimate", "setpoint", "telemetry", "truth"];
 
-/// The topic velocity commands come in on.
+/// The topic velocity commands come in on, one key a peer below it ([`command_key`]).
 pub const COMMAND_TOPIC: &str = "velocity_command";
 
 /// `quadvtc/<run>/<topic>`; `run` may be `*` to match every run.
@@ -33,30 +39,23 @@ pub fn parse_key(key: &str) -> Option<(&str, &str)> {
     }
 }
 
-/// An endpoint as zenoh takes it (`tcp/127.0.0.1:7447`), checked here so that a typo is named.
-pub fn check_endpoint(endpoint: &str) -> Result<()> {
-    let rest = endpoint.strip_prefix("tcp/").ok_or_else(|| anyhow!("endpoint '{endpoint}': only tcp/HOST:PORT is built in (e.g. tcp/127.0.0.1:7447)"))?;
-    let (host, port) = rest.rsplit_once(':').ok_or_else(|| anyhow!("endpoint '{endpoint}': no port (tcp/HOST:PORT)"))?;
-    if host.is_empty() || port.parse::<u16>().is_err() {
-        return Err(anyhow!("endpoint '{endpoint}': want tcp/HOST:PORT with a port 0-65535"));
-    }
-    Ok(())
+/// A zenoh session from `config` ([`security::bridge_config`], [`security::peer_config`]).
+pub fn open_session(config: zenoh::Config, what: &str) -> Result<zenoh::Session> {
+    zenoh::open(config).wait().map_err(|e| anyhow!("cannot open a zenoh session ({what}): {e}"))
 }
 
-/// A zenoh peer session listening on `listen` and connecting to `connect`, multicast scouting
-/// off.
-pub fn open_session(listen: &[String], connect: &[String]) -> Result<zenoh::Session> {
-    for e in listen.iter().chain(connect) {
-        check_endpoint(e)?;
+/// The key a peer named `peer` steers on: `quadvtc/<run>/velocity_command/<peer>`.
+pub fn command_key(run: &str, peer: &str) -> String {
+    format!("quadvtc/{run}/{COMMAND_TOPIC}/{peer}")
+}
+
+/// The peer a command key belongs to.
+pub fn command_peer(key: &str) -> Option<&str> {
+    let mut parts = key.split('/');
+    match (parts.next(), parts.next(), parts.next(), parts.next(), parts.next()) {
+        (Some("quadvtc"), Some(_), Some(COMMAND_TOPIC), Some(peer), None) => Some(peer),
+        _ => None,
     }
-    let mut config = zenoh::Config::default();
-    let json = |v: &[String]| serde_json::to_string(v).expect("strings serialise");
-    let set = |config: &mut zenoh::Config, key: &str, value: String| config.insert_json5(key, &value).map_err(|e| anyhow!("zenoh config {key} = {value}: {e}"));
-    set(&mut config, "mode", "\"peer\"".into())?;
-    set(&mut config, "scouting/multicast/enabled", "false".into())?;
-    set(&mut config, "listen/endpoints", json(listen))?;
-    set(&mut config, "connect/endpoints", json(connect))?;
-    zenoh::open(config).wait().map_err(|e| anyhow!("cannot open a zenoh session (listen {listen:?}, connect {connect:?}): {e}"))
 }
 
 /// A sample's payload as one of the message types.
@@ -70,14 +69,13 @@ mod tests {
     use quadvtc_shared::messages::{Estimate, VelocityCommand};
 
     #[test]
-    fn keys_read_back_and_bad_endpoints_are_named() {
+    fn keys_read_back() {
         assert_eq!(key("ab12", "estimate"), "quadvtc/ab12/estimate");
         assert_eq!(parse_key("quadvtc/ab12/estimate"), Some(("ab12", "estimate")));
         assert_eq!(parse_key("quadvtc/ab12"), None);
-        assert!(check_endpoint("tcp/127.0.0.1:7447").is_ok());
-        assert!(check_endpoint("udp/127.0.0.1:7447").unwrap_err().to_string().contains("only tcp/HOST:PORT"));
-        assert!(check_endpoint("tcp/127.0.0.1").unwrap_err().to_string().contains("no port"));
-        assert!(check_endpoint("tcp/127.0.0.1:99999").is_err());
+        assert_eq!(command_peer(&command_key("ab12", "laptop")), Some("laptop"));
+        assert_eq!(command_peer("quadvtc/ab12/estimate/laptop"), None);
+        assert_eq!(command_peer("quadvtc/ab12/velocity_command"), None);
     }
 
     #[test]
@@ -97,8 +95,8 @@ mod tests {
     fn a_sample_crosses_between_two_sessions_on_loopback() {
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let endpoint = format!("tcp/127.0.0.1:{port}");
-        let bridge = open_session(std::slice::from_ref(&endpoint), &[]).unwrap();
-        let remote = open_session(&[], std::slice::from_ref(&endpoint)).unwrap();
+        let bridge = open_session(security::bridge_config(std::slice::from_ref(&endpoint), &[], None).unwrap(), "bridge").unwrap();
+        let remote = open_session(security::peer_config(&endpoint, &security::Identity::anonymous()).unwrap(), "remote").unwrap();
         let subscriber = remote.declare_subscriber(key("*", "estimate")).wait().unwrap();
         let start = std::time::Instant::now();
         loop {

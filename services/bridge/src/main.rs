@@ -1,19 +1,25 @@
 //! quadvtc-bridge: the stack on the network, through zenoh. Estimate, Setpoint and Truth go out
 //! decimated to `--rate-hz` (Telemetry as it comes, 10 Hz per service) under
-//! `quadvtc/<run id>/<topic>`; velocity commands come in on `quadvtc/<run id>/velocity_command`
-//! and go to the planner on iceoryx2 like a local teleop's.
+//! `quadvtc/<run id>/<topic>`; velocity commands come in on
+//! `quadvtc/<run id>/velocity_command/<peer>`, are checked at the edge, and go to the planner on
+//! iceoryx2 like a local teleop's. Who may connect, read and steer: `--security FILE`
+//! (docs/security.md).
 //!
 //! It is never on the control path: it reads its topics on a timer without being woken, and
 //! hands the network side (another thread, zenoh's own threads behind it) a bounded queue that
 //! drops, counted, rather than waits. Not critical: killed, the control loop runs on.
 
 use anyhow::{bail, Result};
-use quadvtc_bridge::{decode, key, open_session, COMMAND_TOPIC, TOPICS};
+use quadvtc_bridge::denials::Denials;
+use quadvtc_bridge::edge::CommandGate;
+use quadvtc_bridge::security::{bridge_config, check_listen, BridgeSecurity, CommandLimits, Right};
+use quadvtc_bridge::{command_key, command_peer, key, open_session, TOPICS};
 use quadvtc_ipc::service::{self, memory, Service};
 use quadvtc_ipc::{new_waitset, physics_running, Handled, Inbox, Outbox};
 use quadvtc_shared::messages::{Estimate, Setpoint, Telemetry, Truth, VelocityCommand};
 use quadvtc_shared::options::Role;
-use quadvtc_shared::stats::BridgeStats;
+use quadvtc_shared::posture::NominalStance;
+use quadvtc_shared::stats::{AclDenied, BridgeStats};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use zenoh::Wait;
@@ -39,22 +45,49 @@ struct BridgeArgs {
     /// Samples a second put on the network of each 1-kHz topic (Estimate, Setpoint, Truth)
     #[arg(long, default_value_t = 50.0)]
     rate_hz: f64,
+    /// The bridge's security: TLS certificate, how peers authenticate, who may read and steer
+    /// (made by `quadvtc bridge keys`)
+    #[arg(long, value_name = "FILE")]
+    security: Option<std::path::PathBuf>,
+    /// Allow plain TCP beyond loopback, or TLS without peer authentication: anyone who reaches
+    /// the port may read and steer
+    #[arg(long)]
+    insecure: bool,
 }
 
 fn main() {
-    service::run_with(Role::Bridge, "quadvtc's network bridge over zenoh (started by `quadvtc run --bridge ENDPOINT`)", run);
+    let denials = Denials::default();
+    let layer: service::ExtraLayer = Box::new(denials.layer());
+    service::run_with_layer(Role::Bridge, "quadvtc's network bridge over zenoh (started by `quadvtc run --bridge ENDPOINT`)", Some(layer), |s, a| run(s, a, denials));
 }
 
-fn run(s: Service, a: BridgeArgs) -> Result<()> {
+fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
     if !(a.rate_hz.is_finite() && a.rate_hz > 0.0 && a.rate_hz <= s.config.control_rate) {
         bail!("--rate-hz {}: outside the allowed range (0, {}] (the control rate)", a.rate_hz, s.config.control_rate);
     }
     if a.listen.is_empty() && a.connect.is_empty() {
         bail!("no endpoint: give --listen tcp/HOST:PORT (or --connect)");
     }
-    let session = open_session(&a.listen, &a.connect)?;
+    let security = a.security.as_deref().map(BridgeSecurity::load).transpose()?;
+    for endpoint in &a.listen {
+        check_listen(endpoint, security.as_ref(), a.insecure)?;
+    }
+    let described = match (&security, a.insecure) {
+        (Some(s), _) => s.describe(),
+        (None, true) => "none (--insecure)".to_string(),
+        (None, false) => "none (loopback)".to_string(),
+    };
+    if a.insecure {
+        tracing::warn!("--insecure: {}anyone who reaches {:?} may read every topic and steer the robot", if security.is_some() { "" } else { "no authentication and no encryption; " }, a.listen);
+    }
+    let session = open_session(bridge_config(&a.listen, &a.connect, security.as_ref())?, &format!("listen {:?}, connect {:?}", a.listen, a.connect))?;
     let run_id = s.args.run_id.clone();
-    tracing::info!("zenoh session up: listening on {:?}, connecting to {:?}; keys quadvtc/{run_id}/{{{}}}, commands on quadvtc/{run_id}/{COMMAND_TOPIC}", a.listen, a.connect, TOPICS.join(","));
+    let peers: Vec<String> = security.iter().flat_map(|s| &s.peers).map(|p| format!("{}: {}", p.name, p.rights.iter().map(|r| if *r == Right::Read { "read" } else { "steer" }).collect::<Vec<_>>().join("+"))).collect();
+    tracing::info!("zenoh session up: listening on {:?}, connecting to {:?}; peers authenticate by {described}{}; keys quadvtc/{run_id}/{{{}}}, commands on {}", a.listen, a.connect, if peers.is_empty() { String::new() } else { format!(" ({})", peers.join(", ")) }, TOPICS.join(","), command_key(&run_id, "<peer>"));
+    let limits = security.as_ref().map_or(CommandLimits::default(), |s| s.commands);
+    let reach = quadvtc_shared::nodes::planner::step_limits(&s.config, &s.robot, &NominalStance::below_hips(&s.robot, s.config.body_height));
+    let mut gate = CommandGate::new(limits, reach);
+    let clock = std::time::Instant::now();
 
     // The network side: puts from a bounded queue, on a thread of its own.
     let (queue, from_queue) = std::sync::mpsc::sync_channel::<(usize, Vec<u8>)>(QUEUE);
@@ -70,7 +103,7 @@ fn run(s: Service, a: BridgeArgs) -> Result<()> {
             }
         })?
     };
-    let commands_in = session.declare_subscriber(key(&run_id, COMMAND_TOPIC)).wait().map_err(|e| anyhow::anyhow!("cannot subscribe to velocity commands: {e}"))?;
+    let commands_in = session.declare_subscriber(command_key(&run_id, "*")).wait().map_err(|e| anyhow::anyhow!("cannot subscribe to velocity commands: {e}"))?;
     let mut command_out = Outbox::<VelocityCommand>::open(&s.node)?;
 
     let estimate_in = Inbox::<Estimate>::open_polled(&s.node)?;
@@ -83,7 +116,7 @@ fn run(s: Service, a: BridgeArgs) -> Result<()> {
 
     let (mut estimates, mut setpoints, mut telemetry, mut truths) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut published = [0u64; 4];
-    let (mut dropped, mut relayed, mut refused) = (0u64, 0u64, 0u64);
+    let mut dropped = 0u64;
     let mut offer = |topic: usize, bytes: serde_json::Result<Vec<u8>>| {
         let Ok(bytes) = bytes else { return };
         match queue.try_send((topic, bytes)) {
@@ -110,18 +143,21 @@ fn run(s: Service, a: BridgeArgs) -> Result<()> {
             offer(3, serde_json::to_vec(&t));
         }
         while let Ok(Some(sample)) = commands_in.try_recv() {
-            match decode::<VelocityCommand>(&sample.payload().to_bytes()) {
-                Ok(c) => {
-                    command_out.send(c, 0, 0.0)?;
-                    relayed += 1;
-                }
-                Err(e) => {
-                    refused += 1;
-                    if refused <= 3 {
-                        tracing::warn!("a velocity command from the network, refused: {e}");
+            let peer = command_peer(sample.key_expr().as_str()).unwrap_or("?").to_string();
+            match gate.check(&peer, &sample.payload().to_bytes(), clock.elapsed().as_secs_f64()) {
+                Ok(c) => command_out.send(c, 0, 0.0)?,
+                Err((refusal, why)) => {
+                    if gate.first_of_its_kind(&peer, refusal) {
+                        tracing::warn!("a velocity command from peer '{peer}' refused ({}): {why}; the rest of its kind are counted in bridge.stats.json", refusal.name());
                     }
                 }
             }
+        }
+        for zid in denials.newly_unlisted() {
+            tracing::warn!("a session (zenoh id {zid}) authenticated but is no [[peer]] of the bridge config: zenoh denies it everything");
+        }
+        for (peer, d) in denials.newly_denied() {
+            tracing::warn!("zenoh's access control dropped a put on {} from peer '{peer}' ({}): it may not steer there; the rest are counted in bridge.stats.json", d.first_key, d.who);
         }
         Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + poll) })
     })?;
@@ -129,6 +165,7 @@ fn run(s: Service, a: BridgeArgs) -> Result<()> {
     drop(queue);
     let _ = putter.join();
     let _ = session.close().wait();
+    let acl: Vec<AclDenied> = denials.snapshot().into_iter().map(|(peer, d)| AclDenied { peer, who: d.who, first_key: d.first_key, puts: d.puts }).collect();
     s.write_stats(&BridgeStats {
         ended: format!("{ended:?}"),
         listen: a.listen,
@@ -137,8 +174,15 @@ fn run(s: Service, a: BridgeArgs) -> Result<()> {
         published: TOPICS.iter().zip(published).map(|(t, n)| (t.to_string(), n)).collect(),
         dropped_queue_full: dropped,
         put_errors: put_errors.load(Ordering::Relaxed),
-        commands_relayed: relayed,
-        commands_refused: refused,
+        commands_relayed: gate.relayed_total(),
+        commands_refused: gate.refused_total(),
+        security: described,
+        insecure: a.insecure,
+        peers,
+        commands_by_peer: gate.peers.iter().map(|(name, c)| (name.clone(), std::iter::once(("relayed".to_string(), c.relayed)).chain(c.refused.clone()).collect())).collect(),
+        acl_denied_puts: acl.iter().map(|d| d.puts).sum(),
+        acl_unlisted_sessions: denials.unlisted() as u64,
+        acl_denied: acl,
         memory: memory(),
     })
 }

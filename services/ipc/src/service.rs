@@ -48,11 +48,20 @@ pub fn run(role: Role, about: &'static str, body: impl FnOnce(Service) -> Result
 
 /// [`run`] for a service with arguments of its own (`E`, parsed beside the common ones).
 pub fn run_with<E: Args + FromArgMatches>(role: Role, about: &'static str, body: impl FnOnce(Service, E) -> Result<()>) {
+    run_with_layer(role, about, None, body)
+}
+
+/// A tracing layer beside the log lines, with its own filter (the bridge counts zenoh's
+/// access-control decisions with one).
+pub type ExtraLayer = Box<dyn tracing_subscriber::Layer<tracing_subscriber::Registry> + Send + Sync>;
+
+/// [`run_with`], with `extra` added to the process's tracing subscriber.
+pub fn run_with_layer<E: Args + FromArgMatches>(role: Role, about: &'static str, layer: Option<ExtraLayer>, body: impl FnOnce(Service, E) -> Result<()>) {
     let command = E::augment_args(ServiceArgs::augment_args(clap::Command::new(binary_name(role)).about(about)));
     let matches = command.get_matches();
     let parsed = ServiceArgs::from_arg_matches(&matches).and_then(|a| Ok((a, E::from_arg_matches(&matches)?)));
     let (args, extra) = parsed.unwrap_or_else(|e| e.exit());
-    init_logging();
+    init_logging(layer);
     // Span names are static: one per role, so every line starts with the service's name.
     let span = match role {
         Role::Physics => tracing::info_span!("physics"),
@@ -70,9 +79,13 @@ pub fn run_with<E: Args + FromArgMatches>(role: Role, about: &'static str, body:
 }
 
 /// Plain lines on stderr: time, level, message; `RUST_LOG` filters (default `info`).
-fn init_logging() {
+fn init_logging(extra: Option<ExtraLayer>) {
+    use tracing_subscriber::layer::SubscriberExt;
+    use tracing_subscriber::util::SubscriberInitExt;
+    use tracing_subscriber::Layer;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(false).with_target(false).try_init();
+    let lines = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_ansi(false).with_target(false).with_filter(filter);
+    let _ = tracing_subscriber::registry().with(extra).with(lines).try_init();
 }
 
 impl Service {
