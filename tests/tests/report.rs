@@ -71,7 +71,7 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
         ("viewer", &["--duration", "0.5"], &["viewer overhead"]),
         ("record", &["--duration", "0.5"], &["control path recorded", "recording overhead"]),
         ("realtime", &["--realtime-duration", "0.5"], &["machine floor, no stack", "real time 0.5 s, viewer none", "real time 0.5 s, viewer save", "physics woke late for its tick"]),
-        ("bridge", &["--realtime-duration", "0.5"], &["viewer none, the bridge at 50 Hz", "bridge / no bridge, p99 medians", "remote command -> the set-point carrying it"]),
+        ("bridge", &["--realtime-duration", "0.5"], &["viewer none, the TLS bridge (mutual TLS, access control) at 50 Hz", "TLS bridge / no bridge, p99 medians", "back through the bridge over TLS", "back through the bridge over plain TCP"]),
     ];
     for (only, extra, expected) in cases {
         let out_dir = dir.join(only);
