@@ -188,7 +188,7 @@ enum Command {
         /// steer (made by `quadvtc bridge keys --out DIR`: DIR/bridge/bridge.toml)
         #[arg(long, value_name = "FILE", requires = "bridge")]
         bridge_config: Option<PathBuf>,
-        /// Let the bridge listen beyond loopback without TLS or without peer authentication:
+        /// Let the bridge listen on plain TCP beyond loopback (no encryption, no authentication):
         /// anyone who reaches the port may read and steer (said in the log and the summary)
         #[arg(long, requires = "bridge")]
         insecure: bool,

@@ -161,7 +161,7 @@ pub fn make_keys(request: &KeysRequest) -> Result<KeysMade> {
             identity.push_str("password_file = \"password\"\n");
         }
         write_secret(&dir.join(IDENTITY_FILE), &identity)?;
-        let may: Vec<String> = rights.iter().map(|r| format!("\"{}\"", if *r == Right::Read { "read" } else { "steer" })).collect();
+        let may: Vec<String> = rights.iter().map(|r| format!("\"{}\"", r.name())).collect();
         peers_toml.push_str(&format!("\n[[peer]]\nname = \"{name}\"\nmay = [{}]\n", may.join(", ")));
         peer_dirs.push(dir);
     }

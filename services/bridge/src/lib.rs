@@ -3,7 +3,8 @@
 //!
 //! The bridge (`quadvtc-bridge`, a process of the stack) publishes a run's Estimate, Setpoint,
 //! Telemetry and Truth under `quadvtc/<run id>/<topic>` and subscribes
-//! `quadvtc/<run id>/velocity_command`; `quadvtc remote` and `quadvtc teleop --connect` are the
+//! `quadvtc/<run id>/velocity_command/*` (one key per peer); `quadvtc remote` and
+//! `quadvtc teleop --connect` are the
 //! other end. Payloads are the message types of `quadvtc_shared::messages` as JSON (one object,
 //! field names as in the structs, SI units): readable by any zenoh client in any language.
 //!

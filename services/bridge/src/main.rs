@@ -12,7 +12,7 @@
 use anyhow::{bail, Result};
 use quadvtc_bridge::denials::Denials;
 use quadvtc_bridge::edge::CommandGate;
-use quadvtc_bridge::security::{bridge_config, check_listen, BridgeSecurity, CommandLimits, Right};
+use quadvtc_bridge::security::{bridge_config, check_listen, BridgeSecurity, CommandLimits};
 use quadvtc_bridge::{command_key, command_peer, key, open_session, TOPICS};
 use quadvtc_ipc::service::{self, memory, Service};
 use quadvtc_ipc::{new_waitset, physics_running, Handled, Inbox, Outbox};
@@ -49,8 +49,8 @@ struct BridgeArgs {
     /// (made by `quadvtc bridge keys`)
     #[arg(long, value_name = "FILE")]
     security: Option<std::path::PathBuf>,
-    /// Allow plain TCP beyond loopback, or TLS without peer authentication: anyone who reaches
-    /// the port may read and steer
+    /// Allow plain TCP beyond loopback (no encryption, no authentication): anyone who reaches the
+    /// port may read and steer
     #[arg(long)]
     insecure: bool,
 }
@@ -82,7 +82,7 @@ fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
     }
     let session = open_session(bridge_config(&a.listen, &a.connect, security.as_ref())?, &format!("listen {:?}, connect {:?}", a.listen, a.connect))?;
     let run_id = s.args.run_id.clone();
-    let peers: Vec<String> = security.iter().flat_map(|s| &s.peers).map(|p| format!("{}: {}", p.name, p.rights.iter().map(|r| if *r == Right::Read { "read" } else { "steer" }).collect::<Vec<_>>().join("+"))).collect();
+    let peers: Vec<String> = security.iter().flat_map(|s| &s.peers).map(|p| format!("{}: {}", p.name, p.rights.iter().map(|r| r.name()).collect::<Vec<_>>().join("+"))).collect();
     tracing::info!("zenoh session up: listening on {:?}, connecting to {:?}; peers authenticate by {described}{}; keys quadvtc/{run_id}/{{{}}}, commands on {}", a.listen, a.connect, if peers.is_empty() { String::new() } else { format!(" ({})", peers.join(", ")) }, TOPICS.join(","), command_key(&run_id, "<peer>"));
     let limits = security.as_ref().map_or(CommandLimits::default(), |s| s.commands);
     let reach = quadvtc_shared::nodes::planner::step_limits(&s.config, &s.robot, &NominalStance::below_hips(&s.robot, s.config.body_height));

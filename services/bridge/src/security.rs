@@ -26,6 +26,16 @@ pub enum Right {
     Steer,
 }
 
+impl Right {
+    /// As in the config: `read`, `steer`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Right::Read => "read",
+            Right::Steer => "steer",
+        }
+    }
+}
+
 /// One peer the bridge knows.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Peer {

@@ -84,6 +84,11 @@ fn init_logging(extra: Option<ExtraLayer>) {
     use tracing_subscriber::util::SubscriberInitExt;
     use tracing_subscriber::Layer;
     let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let Some(extra) = extra else {
+        // A global filter: callsites it disables cost nothing (the control services).
+        let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(false).with_target(false).try_init();
+        return;
+    };
     let lines = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_ansi(false).with_target(false).with_filter(filter);
     let _ = tracing_subscriber::registry().with(extra).with(lines).try_init();
 }
