@@ -23,8 +23,6 @@ pub enum Refusal {
 }
 
 impl Refusal {
-    pub const ALL: [Refusal; 5] = [Refusal::Oversized, Refusal::Malformed, Refusal::NotFinite, Refusal::OutOfRange, Refusal::TooFast];
-
     pub fn name(self) -> &'static str {
         match self {
             Refusal::Oversized => "oversized",
@@ -37,7 +35,7 @@ impl Refusal {
 }
 
 /// One peer's counts.
-#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct PeerCommands {
     pub relayed: u64,
     /// Refused, by reason ([`Refusal::name`]).
