@@ -11,6 +11,7 @@ mod plot;
 mod report;
 mod robot_cmd;
 mod run;
+mod sim_clock;
 mod soak;
 mod remote;
 mod param_cmd;

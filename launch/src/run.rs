@@ -422,8 +422,10 @@ pub fn run_once(
         None => None,
     };
     let mut next_rss = Instant::now();
-    // Pauses (SIGSTOP/SIGCONT), timed from the moment the stack is ready: (fault, stopped, done).
-    let mut pauses: Vec<(Fault, bool, bool)> = launch.fault.iter().filter(|f| f.kind == FaultKind::Pause).map(|f| (f.clone(), false, false)).collect();
+    // Pauses (SIGSTOP/SIGCONT): each stops its process when the simulation reaches `from_s` and
+    // lets it go on `until_s - from_s` of wall time later (in lockstep the simulated world waits
+    // for a stopped process, so its clock would never reach `until_s`): (fault, stopped at, done).
+    let mut pauses: Vec<(Fault, Option<Instant>, bool)> = launch.fault.iter().filter(|f| f.kind == FaultKind::Pause).map(|f| (f.clone(), None, false)).collect();
     eprintln!(
         "quadvtc run: {} processes started (run id {run_id}, {clock} clock, {controller} controller, {duration} s) -> {}",
         processes.len(),
@@ -452,7 +454,13 @@ pub fn run_once(
 
     // Run: physics owns the clock; the others end when their upstream leaves.
     let mut warned: Vec<Role> = Vec::new();
-    let ready_at = Instant::now();
+    let mut sim_clock = None;
+    if !pauses.is_empty() && failures.is_empty() {
+        match crate::sim_clock::SimClock::join(&run_id, clock, config.dt()) {
+            Ok(c) => sim_clock = Some(c),
+            Err(e) => failures.push(format!("cannot follow the simulation's clock for the pause faults: {e:#}")),
+        }
+    }
     if failures.is_empty() {
         loop {
             if quadvtc_ipc::stop_requested() {
@@ -471,17 +479,28 @@ pub fn run_once(
                     }
                 }
             }
-            let since_ready = ready_at.elapsed().as_secs_f64();
-            for (fault, stopped, done) in pauses.iter_mut().filter(|p| !p.2) {
+            let sim_now = match sim_clock.as_mut().map(|c| c.now_s()) {
+                Some(Ok(t)) => t,
+                Some(Err(e)) => {
+                    failures.push(format!("lost the simulation's clock for the pause faults: {e:#}"));
+                    break;
+                }
+                None => None,
+            };
+            for (fault, stopped_at, done) in pauses.iter_mut().filter(|p| !p.2) {
                 let Some(target) = processes.iter_mut().find(|p| p.spec.name.name() == fault.process && p.outcome.is_none()) else { continue };
-                if !*stopped && since_ready >= fault.from_s {
-                    target.signal(libc::SIGSTOP);
-                    *stopped = true;
-                    eprintln!("quadvtc run: fault: paused {} (pid {}) at {since_ready:.3} s", fault.process, target.child.id());
-                } else if *stopped && since_ready >= fault.until_s {
-                    target.signal(libc::SIGCONT);
-                    *done = true;
-                    eprintln!("quadvtc run: fault: resumed {} (pid {}) at {since_ready:.3} s", fault.process, target.child.id());
+                match *stopped_at {
+                    None if sim_now.is_some_and(|t| t >= fault.from_s) => {
+                        target.signal(libc::SIGSTOP);
+                        *stopped_at = Some(Instant::now());
+                        eprintln!("quadvtc run: fault: paused {} (pid {}) at simulation time {:.3} s", fault.process, target.child.id(), sim_now.unwrap_or_default());
+                    }
+                    Some(at) if at.elapsed().as_secs_f64() >= fault.until_s - fault.from_s => {
+                        target.signal(libc::SIGCONT);
+                        *done = true;
+                        eprintln!("quadvtc run: fault: resumed {} (pid {}) after {:.3} s", fault.process, target.child.id(), at.elapsed().as_secs_f64());
+                    }
+                    _ => {}
                 }
             }
             let mut physics_done = false;
@@ -524,6 +543,8 @@ pub fn run_once(
             std::thread::sleep(Duration::from_millis(5));
         }
     }
+    // The launcher's own node leaves before the run's iceoryx2 files are counted.
+    drop(sim_clock.take());
     // Let the downstream services see physics leave and finish by themselves, then stop the rest.
     let grace_start = Instant::now();
     while failures.is_empty() && processes.iter_mut().any(|p| p.poll().is_none()) && grace_start.elapsed() < Duration::from_secs(3) {

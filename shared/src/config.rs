@@ -382,6 +382,11 @@ pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
 }
 
 impl Config {
+    /// The control period, s: one tick of the run.
+    pub fn dt(&self) -> f64 {
+        1.0 / self.control_rate
+    }
+
     /// The joint gains of `kind`'s controller.
     pub fn gains(&self, kind: crate::nodes::ControllerKind) -> JointGains {
         match kind {

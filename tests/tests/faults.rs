@@ -169,15 +169,20 @@ fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     // (`skipped_ticks`: this VM stalls a process ~10 ms at a time; 81 skipped in one run, which
     // left 224 answered of the pause's ~300 while the watchdog held throughout).
     let commands: Vec<CommandSample> = quadvtc_shared::record::read(&dir.out).unwrap();
-    let (mut longest, mut from) = (0u64, None::<u64>);
+    let (mut longest, mut longest_from, mut from) = (0u64, 0u64, None::<u64>);
     for c in &commands {
         match (Mode::from_wire(c.mode) == Mode::Safe, from) {
             (true, None) => from = Some(c.header.tick),
-            (true, Some(f)) => longest = longest.max(c.header.tick - f + 1),
+            (true, Some(f)) if c.header.tick - f + 1 > longest => (longest, longest_from) = (c.header.tick - f + 1, f),
+            (true, Some(_)) => {}
             (false, _) => from = None,
         }
     }
     assert!((250..=400).contains(&longest), "safe for {longest} ticks in a row, about 300 expected: {controller}");
+    // The pause is timed in simulation time: it starts at tick 1500 (1.5 s at 1 kHz), the
+    // watchdog's few ticks later, and a stretch that begins elsewhere was timed on another clock
+    // (on the wall clock from readiness it began anywhere in 471-1402; docs/reliability.md).
+    assert!((1500..=1530).contains(&longest_from), "the safe stretch began at tick {longest_from}, expected 1500-1530: {stderr}");
     assert!(n(&controller, "watchdog_safe_ticks") + n(&controller, "skipped_ticks") >= 250, "{controller}");
     let summary = dir.json("summary.json");
     assert!(summary["safe_mode"]["gait_restarts"].as_u64().unwrap() >= 1, "{summary}");

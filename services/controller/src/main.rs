@@ -25,7 +25,7 @@ fn run(mut s: Service) -> Result<()> {
     if let Some(recorder) = s.args.recorder::<Command>("controller")? {
         command_out.record_into(recorder);
     }
-    let mut telemetry = TelemetryReporter::open(&s.node, "controller", 100)?;
+    let mut telemetry = TelemetryReporter::open(&s.node, "controller", quadvtc_ipc::TELEMETRY_EVERY_TICKS)?;
     let mut params = ParamPort::open(&s.node, &mut controller, &s.args.run_dir, s.args.restarted)?;
     s.wait_for("physics to subscribe to Command", || command_out.subscribed_by(&s.args.run_id, "physics"))?;
     let setpoint_in = Inbox::<Setpoint>::open(&s.node)?;

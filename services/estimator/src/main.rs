@@ -25,7 +25,7 @@ fn run(mut s: Service) -> Result<()> {
     if let Some(recorder) = s.args.recorder::<Estimate>("estimator")? {
         estimate_out.record_into(recorder);
     }
-    let mut telemetry = TelemetryReporter::open(&s.node, "estimator", 100)?;
+    let mut telemetry = TelemetryReporter::open(&s.node, "estimator", quadvtc_ipc::TELEMETRY_EVERY_TICKS)?;
     let mut params = ParamPort::open(&s.node, &mut estimator, &s.args.run_dir, s.args.restarted)?;
     s.wait_for("the planner to subscribe to Estimate", || estimate_out.subscribed_by(&s.args.run_id, "planner"))?;
     let sensors_in = Inbox::<Sensors>::open(&s.node)?;

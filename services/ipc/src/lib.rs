@@ -29,7 +29,7 @@ pub use quadvtc_shared::nodes::{Clock, ControllerKind, LastAnswer, Seen};
 pub use serve::{new_waitset, serve, wait_once, Ended, Handled, Wake};
 pub use service::{memory, Service};
 pub use stop_signals::{stop_requested, watch_stop_signals};
-pub use telemetry::{TelemetryCounters, TelemetryReporter};
+pub use telemetry::{TelemetryCounters, TelemetryReporter, TELEMETRY_EVERY_TICKS};
 pub use timer::{wait_precisely, PreciseTimer};
 pub use topics::{Inbox, Outbox};
 

@@ -5,6 +5,9 @@ use anyhow::Result;
 use iceoryx2::prelude::*;
 
 /// A service's running counters, published as Telemetry every `every` ticks.
+/// Every service publishes its counters once per this many handled ticks.
+pub const TELEMETRY_EVERY_TICKS: u64 = 100;
+
 pub struct TelemetryReporter {
     outbox: Outbox<quadvtc_shared::messages::Telemetry>,
     service: [u8; 16],

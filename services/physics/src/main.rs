@@ -36,7 +36,7 @@ fn run(mut s: Service) -> Result<()> {
         timer: &timer,
         sensors_out: Outbox::open(&s.node)?,
         truth_out: Outbox::open(&s.node)?,
-        telemetry: TelemetryReporter::open(&s.node, "physics", 100)?,
+        telemetry: TelemetryReporter::open(&s.node, "physics", quadvtc_ipc::TELEMETRY_EVERY_TICKS)?,
     };
     if let Some(recorder) = s.args.recorder::<Sensors>("physics")? {
         ports.sensors_out.record_into(recorder);

@@ -26,7 +26,7 @@ fn run(mut s: Service) -> Result<()> {
     }
     // The live velocity commands as they took effect: a replay applies them at the same ticks.
     let mut applied_record = s.args.recorder::<VelocityCommand>("planner")?;
-    let mut telemetry = TelemetryReporter::open(&s.node, "planner", 100)?;
+    let mut telemetry = TelemetryReporter::open(&s.node, "planner", quadvtc_ipc::TELEMETRY_EVERY_TICKS)?;
     let mut params = ParamPort::open(&s.node, &mut planner, &s.args.run_dir, s.args.restarted)?;
     s.wait_for("the controller to subscribe to Setpoint", || setpoint_out.subscribed_by(&s.args.run_id, "controller"))?;
     let command_in = Inbox::<Command>::open(&s.node)?;
