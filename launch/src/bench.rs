@@ -9,7 +9,9 @@
 //!   process (`quadvtc run --in-process`); with them the whole tick (Sensors sent → Command
 //!   received) and the physics step alone;
 //! - `viewer`: the lockstep trot with the viewer saving a recording against without a viewer;
-//! - `record`: the lockstep trot with the control path recorded (`RUN_DIR/record/`) against not;
+//! - `record`: the lockstep trot with the control path recorded (`RUN_DIR/record/`) against not,
+//!   also over each run's own physics-step time, and a recorded and an unrecorded in-process
+//!   stack by turns in one thread ([`crate::bench_record`]);
 //! - `realtime`: the 1 kHz real-time stack, Sensors → Command latency, deadline misses and
 //!   safe-mode episodes, with and without the viewer;
 //! - `bridge`: the real-time stack with the network bridge against without, and the loopback
@@ -107,6 +109,12 @@ fn in_process_run(base: &RunRequest, out: &Path, duration: f64) -> Result<Physic
     let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(ViewerMode::None), ..base.clone() };
     crate::in_process::run_in_process(&request)?;
     physics_stats(out)
+}
+
+/// A run's wall time over the time its physics steps took (`ticks` x mean step): the run in
+/// units of the host's speed during it.
+fn wall_per_physics_step(stats: &PhysicsStats) -> f64 {
+    stats.wall_s / (stats.mean_compute_us * 1e-6 * stats.ticks.max(1) as f64)
 }
 
 fn physics_stats(dir: &Path) -> Result<PhysicsStats> {
@@ -293,15 +301,43 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         let (mut on, mut off) = (Vec::new(), Vec::new());
         for r in 0..repeats {
             let base_off = RunRequest { record: Some(false), ..base.clone() };
-            off.push(stack_run(&base_off, &out.join(format!("record-off-{r}")), ViewerMode::None, plan.duration)?.wall_s);
+            off.push(stack_run(&base_off, &out.join(format!("record-off-{r}")), ViewerMode::None, plan.duration)?);
             let base_on = RunRequest { record: Some(true), ..base.clone() };
-            on.push(stack_run(&base_on, &out.join(format!("record-on-{r}")), ViewerMode::None, plan.duration)?.wall_s);
+            on.push(stack_run(&base_on, &out.join(format!("record-on-{r}")), ViewerMode::None, plan.duration)?);
         }
-        let (w, wo) = (Spread::of(&on), Spread::of(&off));
+        let wall = |runs: &[PhysicsStats]| Spread::of(&runs.iter().map(|s| s.wall_s).collect::<Vec<_>>());
+        let (w, wo) = (wall(&on), wall(&off));
         row("lockstep loop wall time, control path recorded".into(), &layout, w.text(3, "s"), serde_json::json!({ "wall_s": w }));
         row("lockstep loop wall time, not recorded".into(), &layout, wo.text(3, "s"), serde_json::json!({ "wall_s": wo }));
         let overhead = (w.median / wo.median - 1.0) * 100.0;
-        row("recording overhead, medians (target <= 3 %)".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": w.median / wo.median }));
+        row("recording overhead, medians of wall times".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": w.median / wo.median }));
+        // The host's speed moves from run to run (the same run took 1.8 s and 3.1 s a minute
+        // apart on a shared VM, its physics step 149 µs and 215 µs): each run's wall time over the
+        // time its own physics steps took, which the recording does not touch (physics times
+        // the step alone), takes the host's speed out.
+        let per_step = |runs: &[PhysicsStats]| Spread::of(&runs.iter().map(wall_per_physics_step).collect::<Vec<_>>());
+        let (n, no) = (per_step(&on), per_step(&off));
+        row("  wall time per physics-step time, recorded".into(), &layout, n.text(3, "x"), serde_json::json!({ "ratio": n }));
+        row("  wall time per physics-step time, not recorded".into(), &layout, no.text(3, "x"), serde_json::json!({ "ratio": no }));
+        let overhead = (n.median / no.median - 1.0) * 100.0;
+        row("recording overhead, host speed taken out (target <= 3 %)".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": n.median / no.median }));
+        // The same cost in one thread, a recorded and an unrecorded stack by turns.
+        let resolved = crate::launch_file::resolve(base, None, Some(out.join("record-interleaved")), "")?;
+        let cpu = chain_cpu(&resolved.launch);
+        let mut runs = Vec::new();
+        for r in 0..repeats {
+            let dir = out.join("record-interleaved").join(format!("run-{r}"));
+            runs.push(crate::bench_record::run(&resolved.robot, &resolved.config, resolved.controller, plan.duration, cpu, &dir)?);
+        }
+        let o = Spread::of(&runs.iter().map(|r| r.overhead_pct()).collect::<Vec<_>>());
+        row(
+            format!("recording overhead in one thread, blocks of {} ticks by turns (median of pairs)", crate::bench_record::BLOCK_TICKS),
+            &format!("one thread on CPU {cpu}"),
+            // Not `Spread::text`: a spread relative to a median near 0 % says nothing.
+            format!("{:+.1} / {:+.1} / {:+.1} %", o.min, o.median, o.max),
+            serde_json::json!({ "overhead_pct": o }),
+        );
+        raw.insert("record_interleaved".into(), serde_json::to_value(&runs)?);
     }
     if which == "realtime" || all {
         // The floor first, with nothing else running: the chain's CPU asleep and busy at 1 kHz.

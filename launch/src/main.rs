@@ -4,6 +4,7 @@
 
 mod bench;
 mod bench_against;
+mod bench_record;
 mod in_process;
 mod ipc_bench;
 mod launch_file;

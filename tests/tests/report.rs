@@ -69,7 +69,7 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
         ("ipc", &["--hop-rounds", "200"], &["hop    64 B, iceoryx2", "same core (CPU", "iceoryx2 / socket p50"]),
         ("single", &["--duration", "0.5"], &["four processes: loop wall time", "the same nodes in one process", "whole tick, Sensors sent -> Command received", "where it goes: p50 of each part", "to_estimator", "physics step alone"]),
         ("viewer", &["--duration", "0.5"], &["viewer overhead"]),
-        ("record", &["--duration", "0.5"], &["control path recorded", "recording overhead"]),
+        ("record", &["--duration", "0.5"], &["control path recorded", "recording overhead", "host speed taken out", "recording overhead in one thread"]),
         ("realtime", &["--realtime-duration", "0.5"], &["machine floor, no stack", "real time 0.5 s, viewer none", "real time 0.5 s, viewer save", "physics woke late for its tick"]),
         ("bridge", &["--realtime-duration", "0.5"], &["viewer none, the TLS bridge (mutual TLS, access control) at 50 Hz", "TLS bridge / no bridge, p99 medians", "back through the bridge over TLS", "back through the bridge over plain TCP"]),
     ];
