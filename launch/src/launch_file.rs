@@ -2,7 +2,7 @@
 //! value checked with an error that names the file, the process and the field; and resolving a
 //! run from one (the command line's overrides, the config, the robot).
 
-use crate::run::{timestamp, RunRequest};
+use crate::request::{timestamp, RunRequest};
 use anyhow::{anyhow, bail, Context, Result};
 use quadvtc_ipc::faults::{check_faults, Fault};
 use quadvtc_shared::command::{check_script, ScriptedCommandFile};

@@ -96,7 +96,7 @@ pub fn replay(r: &ReplayRequest) -> Result<serde_json::Value> {
     let json_path = r.out.join("replay.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&summary)? + "\n").with_context(|| format!("cannot write {}", json_path.display()))?;
 
-    let view = crate::run::resolve_binary("quadvtc-replay-view");
+    let view = crate::processes::resolve_binary("quadvtc-replay-view");
     let rrd = r.out.join("replay.rrd");
     let status = std::process::Command::new(&view)
         .args(["--recorded".as_ref(), run.as_os_str(), "--replayed".as_ref(), r.out.as_os_str(), "--out".as_ref(), rrd.as_os_str(), "--summary".as_ref(), line.as_ref()])

@@ -7,6 +7,8 @@
 //! rest, removes the run's iceoryx2 files and writes `summary.json` ([`crate::summary`]).
 
 use crate::launch_file::{resolve, ProcessSpec, Restart, ResolvedRun};
+use crate::processes::{apply_scheduling, describe, die_with_launcher, pin_child, resolve_binary, rss_kib, stop_all, Running};
+pub use crate::processes::ProcessOutcome;
 use crate::summary::summarise;
 use anyhow::{Context, Result};
 pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
@@ -14,260 +16,14 @@ use quadvtc_ipc::faults::{Fault, FaultKind};
 use quadvtc_ipc::{claim_run, sweep_stale_runs};
 use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// What the user asked for on the command line (overrides the launch file).
-#[derive(Debug, Clone)]
-pub struct RunRequest {
-    pub launch: PathBuf,
-    pub controller: Option<ControllerKind>,
-    pub clock: Option<Clock>,
-    pub duration: Option<f64>,
-    pub out: Option<PathBuf>,
-    /// Viewer mode, overriding the launch file's.
-    pub viewer: Option<ViewerMode>,
-    /// Sample every process's resident memory this often into RUN_DIR/rss.csv (the soak).
-    pub rss_every: Option<Duration>,
-    /// A robot of the user's: the config derived from it (`quadvtc_shared::derived`) replaces
-    /// the launch file's.
-    pub urdf: Option<PathBuf>,
-    /// A config file over the derived one (it may hold only what it changes).
-    pub config: Option<PathBuf>,
-    /// `--package-path`: folders for the URDF's `package://` meshes, before the config's.
-    pub package_paths: Vec<PathBuf>,
-    /// `--bridge ENDPOINT`: add the network bridge, listening there (replacing the launch
-    /// file's bridge, if it has one).
-    pub bridge: Option<String>,
-    /// The bridge's `--rate-hz` [default: its own, 50].
-    pub bridge_rate_hz: Option<f64>,
-    /// `--bridge-config FILE`: the bridge's security (docs/security.md).
-    pub bridge_config: Option<PathBuf>,
-    /// `--insecure`: the bridge may listen beyond loopback without TLS and peer authentication.
-    pub insecure: bool,
-    /// Record the control path (overriding the launch file's `record`).
-    pub record: Option<bool>,
-}
-
-impl RunRequest {
-    /// A request for `launch` with everything else from the launch file.
-    pub fn new(launch: &Path) -> Self {
-        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None, bridge_rate_hz: None, bridge_config: None, insecure: false, record: None }
-    }
-}
-
-/// How one process ended.
-#[derive(Debug, Clone)]
-pub struct ProcessOutcome {
-    pub name: Role,
-    pub pid: u32,
-    pub exit_code: Option<i32>,
-    /// What ended it, when not a normal exit (signal).
-    pub signal: Option<i32>,
-    /// The launcher killed it (SIGKILL), as it did not stop within the grace after SIGTERM.
-    pub killed_by_launcher: bool,
-}
-
-
-/// An executable: beside this one (a cargo build puts all binaries in one folder), else as given.
-pub fn resolve_binary(binary: &str) -> PathBuf {
-    if binary.contains('/') {
-        return PathBuf::from(binary);
-    }
-    if let Some(dir) = std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf)) {
-        let candidate = dir.join(binary);
-        if candidate.exists() {
-            return candidate;
-        }
-    }
-    PathBuf::from(binary)
-}
-
-/// `YYYYmmdd-HHMMSS` in UTC.
-pub(crate) fn timestamp() -> String {
-    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs()).unwrap_or(0);
-    let (days, rem) = (secs / 86_400, secs % 86_400);
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days as i64 + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!("{year:04}{month:02}{day:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
-}
+pub use crate::request::RunRequest;
 
 fn new_run_id() -> String {
     let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     format!("{:04x}{:04x}", std::process::id() & 0xffff, (nanos >> 8) & 0xffff)
-}
-
-struct Running {
-    spec: ProcessSpec,
-    child: Child,
-    outcome: Option<ProcessOutcome>,
-    /// How many times this process was restarted before this incarnation.
-    restarts: u32,
-    /// The launcher sent it SIGKILL.
-    killed: bool,
-}
-
-/// The launch file's scheduling for a started process: SCHED_FIFO (real-time clock only) and
-/// nice. Returns a warning when the system refused.
-fn apply_scheduling(pid: u32, spec: &ProcessSpec, clock: Clock) -> Option<String> {
-    let pid = pid as libc::pid_t;
-    let mut refused = Vec::new();
-    if spec.fifo_priority > 0 && clock == Clock::Realtime {
-        let param = libc::sched_param { sched_priority: i32::from(spec.fifo_priority) };
-        // SAFETY: sched_setscheduler on our own child with a valid parameter.
-        if unsafe { libc::sched_setscheduler(pid, libc::SCHED_FIFO, &param) } != 0 {
-            refused.push(format!("SCHED_FIFO priority {} ({})", spec.fifo_priority, std::io::Error::last_os_error()));
-        }
-    }
-    // SAFETY: setpriority on our own child.
-    if spec.nice != 0 && unsafe { libc::setpriority(libc::PRIO_PROCESS, pid as libc::id_t, spec.nice) } != 0 {
-        refused.push(format!("nice {} ({})", spec.nice, std::io::Error::last_os_error()));
-    }
-    (!refused.is_empty()).then(|| format!("{}: {} refused; it runs under the normal scheduler", spec.name, refused.join(", ")))
-}
-
-/// The child runs on `cpus` from its first instruction: set between fork and exec, so that no
-/// thread it starts (the viewer's rerun threads start at once) escapes to other cores.
-fn pin_child(command: &mut Command, cpus: &[usize]) {
-    use std::os::unix::process::CommandExt;
-    if cpus.is_empty() {
-        return;
-    }
-    let set = crate::launch_file::cpu_set(cpus);
-    // SAFETY: after the fork only sched_setaffinity, an async-signal-safe system call.
-    unsafe {
-        command.pre_exec(move || {
-            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
-    }
-}
-
-/// Resident memory of a process, KiB (VmRSS), if it is running.
-fn rss_kib(pid: u32) -> Option<u64> {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
-}
-
-/// The child gets SIGTERM when the launcher dies, however it dies (even `kill -9`): no service
-/// outlives the launcher. (A launcher that died before the child set this up is caught by the
-/// parent-pid check.)
-fn die_with_launcher(command: &mut Command) {
-    use std::os::unix::process::CommandExt;
-    // SAFETY: getpid before the fork; after it, only async-signal-safe calls (prctl, getppid, kill).
-    let launcher = unsafe { libc::getpid() };
-    unsafe {
-        command.pre_exec(move || {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong, 0, 0, 0) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            if libc::getppid() != launcher {
-                libc::kill(libc::getpid(), libc::SIGTERM);
-            }
-            Ok(())
-        });
-    }
-}
-
-impl Running {
-    fn poll(&mut self) -> Option<&ProcessOutcome> {
-        if self.outcome.is_none() {
-            if let Ok(Some(status)) = self.child.try_wait() {
-                use std::os::unix::process::ExitStatusExt;
-                self.outcome = Some(ProcessOutcome { name: self.spec.name, pid: self.child.id(), exit_code: status.code(), signal: status.signal(), killed_by_launcher: self.killed });
-            }
-        }
-        self.outcome.as_ref()
-    }
-
-    fn signal(&mut self, sig: libc::c_int) {
-        if self.outcome.is_none() {
-            self.killed |= sig == libc::SIGKILL;
-            // SAFETY: kill with a pid we own (our child, not yet reaped).
-            unsafe { libc::kill(self.child.id() as libc::pid_t, sig) };
-        }
-    }
-}
-
-fn describe(outcome: &ProcessOutcome) -> String {
-    format!("{} (pid {}) {}", outcome.name, outcome.pid, outcome.how())
-}
-
-impl ProcessOutcome {
-    /// How it ended, as a phrase: `exited with code 1`, `was killed by signal 9 (SIGKILL)`.
-    pub fn how(&self) -> String {
-        match (self.exit_code, self.signal) {
-            (Some(code), _) => format!("exited with code {code}"),
-            (None, Some(sig)) if self.killed_by_launcher => format!("was killed by the launcher (signal {sig}, {}) after it did not stop in time", signal_name(sig)),
-            (None, Some(sig)) => format!("was killed by signal {sig} ({})", signal_name(sig)),
-            _ => "ended".into(),
-        }
-    }
-}
-
-/// The usual name of a Linux signal.
-pub fn signal_name(sig: i32) -> &'static str {
-    match sig {
-        libc::SIGHUP => "SIGHUP",
-        libc::SIGINT => "SIGINT",
-        libc::SIGQUIT => "SIGQUIT",
-        libc::SIGILL => "SIGILL",
-        libc::SIGABRT => "SIGABRT",
-        libc::SIGBUS => "SIGBUS",
-        libc::SIGFPE => "SIGFPE",
-        libc::SIGKILL => "SIGKILL",
-        libc::SIGSEGV => "SIGSEGV",
-        libc::SIGPIPE => "SIGPIPE",
-        libc::SIGTERM => "SIGTERM",
-        _ => "a signal",
-    }
-}
-
-/// How long a process may take to stop after SIGTERM before it is killed: the viewer closes its
-/// recording files then, which may take longer after a run it fell behind in (it has released its
-/// iceoryx2 resources first).
-fn stop_grace(role: Role, grace: Duration) -> Duration {
-    match role {
-        Role::Viewer => grace.max(VIEWER_CLOSE_GRACE),
-        _ => grace,
-    }
-}
-
-/// See [`stop_grace`].
-pub const VIEWER_CLOSE_GRACE: Duration = Duration::from_secs(20);
-
-/// Stop every process still running: SIGTERM, then SIGKILL after `grace` (the viewer's own, longer
-/// one: [`stop_grace`]).
-fn stop_all(processes: &mut [Running], grace: Duration) {
-    for p in processes.iter_mut() {
-        // A paused process (fault injection) must run to see its SIGTERM.
-        p.signal(libc::SIGCONT);
-        p.signal(libc::SIGTERM);
-    }
-    let start = Instant::now();
-    while processes.iter_mut().any(|p| p.poll().is_none()) {
-        for p in processes.iter_mut().filter(|p| !p.killed && start.elapsed() > stop_grace(p.spec.name, grace)) {
-            p.signal(libc::SIGKILL);
-        }
-        if processes.iter_mut().all(|p| p.killed || p.poll().is_some()) {
-            for p in processes.iter_mut() {
-                let _ = p.child.wait();
-                p.poll();
-            }
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
 }
 
 /// The result of one run.
@@ -442,7 +198,9 @@ pub fn run_once(
             break;
         }
         if let Some(dead) = processes.iter_mut().find_map(|p| p.poll().cloned()) {
-            failures.push(format!("{} before the stack was ready", describe(&dead)));
+            let log = dir.join(format!("{}.log", dead.name));
+            let said = crate::processes::last_log_line(&log).map(|l| format!(": {l} ({})", log.display())).unwrap_or_default();
+            failures.push(format!("{} before the stack was ready{said}", describe(&dead)));
             break;
         }
         if ready_start.elapsed().as_secs_f64() > launch.ready_timeout_s || quadvtc_ipc::stop_requested() {

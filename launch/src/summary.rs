@@ -6,7 +6,7 @@
 //! bytes left out are named), and a run whose logs give no figures (physics never started) gets
 //! the rest, with `figures_error` saying why.
 
-use crate::run::ProcessOutcome;
+use crate::processes::ProcessOutcome;
 use anyhow::Result;
 use quadvtc_shared::config::Config;
 use quadvtc_shared::logs;

@@ -178,6 +178,21 @@ fn a_bad_endpoint_is_named_before_anything_starts() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("topic 'pose' is not one of estimate, setpoint, telemetry, truth"));
 }
 
+/// A process that dies before the stack is ready is named with the last thing it said: a
+/// bridge whose port is taken says so, not only "exited with code 1".
+#[test]
+fn a_bridge_whose_port_is_taken_says_so_in_the_launchers_error() {
+    let _slot = quadvtc_tests::stack_slot();
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let endpoint = format!("tcp/127.0.0.1:{}", taken.local_addr().unwrap().port());
+    let dir = temp_dir("bridge-port-taken");
+    let out = quadvtc(&["run", "--bridge", &endpoint, "--duration", "1", "--viewer", "none", "--no-record", "--out", dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("bridge (pid") && err.contains("before the stack was ready: cannot open a zenoh session"), "{err}");
+    assert!(err.contains("Address already in use") && err.contains("bridge.log"), "{err}");
+}
+
 #[test]
 fn a_bridge_other_hosts_can_reach_needs_tls_or_says_insecure() {
     let out = quadvtc(&["run", "--bridge", "tcp/0.0.0.0:7447", "--duration", "1", "--viewer", "none"]);
