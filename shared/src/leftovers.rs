@@ -4,42 +4,15 @@
 //!
 //! A ring names its file and what its values are (its kind); each kind is decoded here as the
 //! type the writer pushed and encoded as that writer would have: the recording's streams with
-//! their checksums, the CSV logs row by row. The file is first cut back to the length its writer
-//! last committed (a `write(2)` the death interrupted), then every value from the committed one
-//! to the ring's head is appended.
+//! their checksums, the CSV logs row by row ([`crate::drain`] writes one out).
 
-use crate::background::{ring_dir, Encode, Plain, Ring};
+use crate::background::{ring_dir, Ring};
+pub use crate::drain::{DrainError, Drained};
+use crate::drain::finish_ring_as;
 use crate::logs::{self, EstimateRecord, TruthRecord};
 use crate::messages::{Command, Estimate, Sensors, Setpoint, VelocityCommand};
 use crate::record;
-use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
-
-/// One ring written out.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct Drained {
-    /// The file finished.
-    pub file: PathBuf,
-    /// The process that had written it.
-    pub writer_pid: u64,
-    /// Values it had handed over and not yet written, now appended.
-    pub recovered: u64,
-    /// Bytes of an interrupted write removed from the file's end first.
-    pub cut_bytes: u64,
-}
-
-/// A ring that could not be written out; it stays where it is (nothing is thrown away).
-#[derive(Debug, Clone, PartialEq)]
-pub struct DrainError {
-    pub ring: PathBuf,
-    pub problem: String,
-}
-
-impl std::fmt::Display for DrainError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}: {}", self.ring.display(), self.problem)
-    }
-}
 
 /// Write out every ring whose writer is gone and whose file is inside `dir` (any file, with
 /// `None`). Rings of live writers are left alone. A ring whose file no longer exists is removed
@@ -72,80 +45,23 @@ pub fn drain_orphans(dir: Option<&Path>) -> Vec<Result<Drained, DrainError>> {
     out
 }
 
-/// Write out the ring of `file` if its writer is gone (a restarted writer, before it carries the
-/// file on): `None` when there is no such ring.
-pub fn drain_file(file: &Path) -> Result<Option<Drained>, DrainError> {
-    let path = crate::background::ring_path(file);
-    // Locked for a moment by another process draining it (a launcher sweeping orphans), or for
-    // good by a live writer: the second is an error once the wait is over.
-    let start = std::time::Instant::now();
-    loop {
-        match Ring::open_orphan(&path) {
-            Ok(Some(ring)) => return finish_ring(&ring).map(Some),
-            Ok(None) if start.elapsed() < std::time::Duration::from_secs(2) => std::thread::sleep(std::time::Duration::from_millis(10)),
-            Ok(None) => return Err(DrainError { ring: path, problem: format!("{} is still being written by a live process", file.display()) }),
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
-            Err(e) => return Err(DrainError { ring: path, problem: e.to_string() }),
-        }
-    }
-}
-
 fn finish_ring(ring: &Ring) -> Result<Drained, DrainError> {
-    let target = ring.target();
-    if !target.exists() {
-        // Its run directory was removed: nothing to finish.
-        ring.remove();
-        return Ok(Drained { file: target, writer_pid: ring.writer_pid(), recovered: 0, cut_bytes: 0 });
+    match ring.kind().as_str() {
+        logs::TRUTH_KIND => finish_ring_as::<TruthRecord>(ring, logs::truth_encoder()),
+        logs::ESTIMATE_KIND => finish_ring_as::<EstimateRecord>(ring, logs::estimate_encoder()),
+        k if k == record::kind::<Sensors>() => finish_ring_as::<Sensors>(ring, record::encoder()),
+        k if k == record::kind::<Estimate>() => finish_ring_as::<Estimate>(ring, record::encoder()),
+        k if k == record::kind::<Setpoint>() => finish_ring_as::<Setpoint>(ring, record::encoder()),
+        k if k == record::kind::<Command>() => finish_ring_as::<Command>(ring, record::encoder()),
+        k if k == record::kind::<VelocityCommand>() => finish_ring_as::<VelocityCommand>(ring, record::encoder()),
+        other => Err(DrainError { ring: ring.path().to_path_buf(), problem: format!("holds '{other}' values, which this quadvtc does not know (for {})", ring.target().display()) }),
     }
-    let result = match ring.kind().as_str() {
-        "csv:truth" => write_out::<TruthRecord>(ring, &target, logs::truth_encoder()),
-        "csv:estimate" => write_out::<EstimateRecord>(ring, &target, logs::estimate_encoder()),
-        k if k == record::kind::<Sensors>() => write_out::<Sensors>(ring, &target, record::encoder()),
-        k if k == record::kind::<Estimate>() => write_out::<Estimate>(ring, &target, record::encoder()),
-        k if k == record::kind::<Setpoint>() => write_out::<Setpoint>(ring, &target, record::encoder()),
-        k if k == record::kind::<Command>() => write_out::<Command>(ring, &target, record::encoder()),
-        k if k == record::kind::<VelocityCommand>() => write_out::<VelocityCommand>(ring, &target, record::encoder()),
-        other => Err(format!("holds '{other}' values, which this quadvtc does not know")),
-    };
-    match result {
-        Ok(drained) => {
-            ring.remove();
-            Ok(drained)
-        }
-        Err(problem) => Err(DrainError { ring: ring.path().to_path_buf(), problem: format!("{problem} (for {})", target.display()) }),
-    }
-}
-
-fn write_out<T: Plain>(ring: &Ring, target: &Path, mut encode: Encode<T>) -> Result<Drained, String> {
-    if ring.slot_size() != std::mem::size_of::<T>() {
-        return Err(format!("holds {}-byte values of '{}'; this quadvtc's are {} bytes (another build wrote it)", ring.slot_size(), ring.kind(), std::mem::size_of::<T>()));
-    }
-    let (written, committed_len) = ring.committed();
-    let head = ring.head();
-    if head < written || head - written > crate::background::CAPACITY {
-        return Err(format!("inconsistent: head {head}, written {written}"));
-    }
-    let io = |e: std::io::Error| format!("{}: {e}", target.display());
-    let mut file = std::fs::File::options().read(true).write(true).open(target).map_err(io)?;
-    let len = file.metadata().map_err(io)?.len();
-    let cut_bytes = len.saturating_sub(committed_len);
-    if cut_bytes > 0 {
-        file.set_len(committed_len).map_err(io)?;
-    }
-    file.seek(SeekFrom::End(0)).map_err(io)?;
-    let mut out = Vec::new();
-    for k in written..head {
-        // SAFETY: the ring's kind says it holds T, its slot size matches, and k < head was pushed.
-        let value: T = unsafe { ring.read(k) };
-        encode(&value, &mut out).map_err(io)?;
-    }
-    file.write_all(&out).map_err(io)?;
-    Ok(Drained { file: target.to_path_buf(), writer_pid: ring.writer_pid(), recovered: head - written, cut_bytes })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::io::Write;
     use crate::messages::Header;
 
     /// A child process (this test binary again) that records `N` Sensors and `N` estimate rows,

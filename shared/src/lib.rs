@@ -43,6 +43,7 @@ pub mod chain_profile;
 pub mod command;
 pub mod config;
 pub mod derived;
+pub mod drain;
 pub mod controller;
 pub mod estimator;
 pub mod frozen_sensor;

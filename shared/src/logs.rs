@@ -178,7 +178,7 @@ pub fn open_estimate_log(path: &Path, carry_on: bool) -> Result<Background<Estim
     let io = |source| LogError::Io { path: path.to_path_buf(), source };
     if carry_on {
         // What the predecessor had handed over and not yet written, first.
-        crate::leftovers::drain_file(path).map_err(|e| io(std::io::Error::other(e.to_string())))?;
+        crate::drain::drain_file_as::<EstimateRecord>(path, ESTIMATE_KIND, estimate_encoder()).map_err(|e| io(std::io::Error::other(e.to_string())))?;
     }
     let mut file = std::fs::OpenOptions::new().create(true).read(true).write(true).append(carry_on).truncate(!carry_on).open(path).map_err(io)?;
     if carry_on {

@@ -25,7 +25,7 @@ use crate::estimator::StateEstimate;
 use crate::kinematics::{IkError, JointAngles};
 use crate::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::robot::{LegId, RobotModel};
-use crate::nodes::ControllerKind;
+use crate::options::ControllerKind;
 use crate::stance_load::StanceLoad;
 use crate::trajectory::{GaitSchedule, QuinticGait};
 use nalgebra::{Rotation3, Vector3};

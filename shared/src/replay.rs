@@ -199,7 +199,7 @@ pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: Con
         }
         let estimate = match from {
             ReplayFrom::Estimator => estimator.step(sensors).filter(|a| !a.repeat).map(|a| {
-                let e = stamper.stamp(0, a.estimate, tick, sim_time);
+                let e = stamper.stamp(0, a.sample, tick, sim_time);
                 out.estimate.push(e);
                 e
             }),
@@ -219,7 +219,7 @@ pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: Con
                 out.velocity_command.extend(planner.drain_applied_commands());
                 planner.drain_events().for_each(drop);
                 answer.filter(|a| !a.repeat).map(|a| {
-                    let p = stamper.stamp(1, a.setpoint, tick, sim_time);
+                    let p = stamper.stamp(1, a.sample, tick, sim_time);
                     out.setpoint.push(p);
                     p
                 })
@@ -233,7 +233,7 @@ pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: Con
             controller.step(0, &mut answers, &mut |_, _| {});
             controller.drain_events().for_each(drop);
             for a in answers.iter().filter(|a| !a.repeat) {
-                let c = stamper.stamp(2, a.command, a.tick, a.sim_time);
+                let c = stamper.stamp(2, a.sample, a.tick, a.sim_time);
                 out.command.push(c);
                 previous_command = Some(c);
             }

@@ -54,13 +54,13 @@ fn run(mut s: Service) -> Result<()> {
         log_events(controller.drain_events());
         for a in &answers {
             if a.repeat {
-                command_out.send(a.command, a.tick, a.sim_time)?;
+                command_out.send(a.sample, a.tick, a.sim_time)?;
                 continue;
             }
             if let Some(delay) = faults.delay_now(a.sim_time) {
                 std::thread::sleep(delay);
             }
-            command_out.send_unless_dropped(a.command, a.tick, a.sim_time, &mut faults)?;
+            command_out.send_unless_dropped(a.sample, a.tick, a.sim_time, &mut faults)?;
             let stats = controller.stats();
             let (received, seq_gaps) = (sensors_in.received() + setpoint_in.received(), sensors_in.seq_gaps() + setpoint_in.seq_gaps());
             let counters = TelemetryCounters { received, late: stats.stale_setpoints, seq_gaps, safe: stats.safe_ticks, ..Default::default() };

@@ -42,12 +42,12 @@ fn run(mut s: Service) -> Result<()> {
             let answer = estimator.step(sensors);
             log_events(estimator.drain_events());
             let Some(mut a) = answer else { continue };
-            a.estimate.chain.took_ns[0] = took_ns;
+            a.sample.chain.took_ns[0] = took_ns;
             if a.repeat {
-                estimate_out.send(a.estimate, a.tick, a.sim_time)?;
+                estimate_out.send(a.sample, a.tick, a.sim_time)?;
                 continue;
             }
-            estimate_out.send_unless_dropped(a.estimate, a.tick, a.sim_time, &mut faults)?;
+            estimate_out.send_unless_dropped(a.sample, a.tick, a.sim_time, &mut faults)?;
             let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
             log.push(a.record())?;

@@ -3,22 +3,13 @@
 //! left behind.
 
 use crate::peers::{alive_node_names, remove_dead_nodes};
+pub use crate::run_space::{iceoryx_config, run_prefix, run_root};
 use crate::stop_signals::watch_stop_signals;
 use crate::Ipc;
 use anyhow::{anyhow, Context, Result};
 use iceoryx2::prelude::*;
 use std::path::PathBuf;
 use std::time::Duration;
-
-/// Where a run's iceoryx2 files live: short, as iceoryx2 wants (< ~64 characters).
-pub fn run_root(run_id: &str) -> PathBuf {
-    PathBuf::from(format!("/tmp/quadvtc-iox2/{run_id}"))
-}
-
-/// The prefix of a run's shared-memory files in /dev/shm.
-pub fn run_prefix(run_id: &str) -> String {
-    format!("qv{run_id}_")
-}
 
 /// Remove every iceoryx2 file of the run (its root directory and its /dev/shm segments);
 /// returns how many remained to be removed.
@@ -78,23 +69,6 @@ pub fn run_resources_left(run_id: &str) -> Vec<String> {
         }
     }
     left
-}
-
-/// The iceoryx2 configuration of one run: its own root directory and file prefix, so that two
-/// stacks on one machine never see each other's samples.
-pub fn iceoryx_config(run_id: &str) -> Result<Config> {
-    if run_id.is_empty() || run_id.len() > 24 || !run_id.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-') {
-        return Err(anyhow!("run id '{run_id}' must be 1 to 24 characters of [A-Za-z0-9-]"));
-    }
-    let mut config = Config::default();
-    let root = run_root(run_id);
-    let root_text = format!("{}/", root.display());
-    config
-        .global
-        .set_root_path(&Path::new(root_text.as_bytes()).map_err(|e| anyhow!("iceoryx2 root path {root_text}: {e:?}"))?);
-    let prefix = run_prefix(run_id);
-    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("iceoryx2 prefix {prefix}: {e:?}"))?;
-    Ok(config)
 }
 
 /// This process's node in the run.

@@ -1,6 +1,6 @@
 //! Watching the run's other processes: which nodes are alive or dead, and waiting for a peer.
 
-use crate::{isolation::iceoryx_config, stop_signals::stop_requested, Ipc};
+use crate::{run_space::iceoryx_config, stop_signals::stop_requested, Ipc};
 use anyhow::{anyhow, Result};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;

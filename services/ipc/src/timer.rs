@@ -5,7 +5,8 @@
 //! attached to the same WaitSet ends the wait at the instant asked for (hrtimer resolution),
 //! while a sample's notification still ends it at once.
 
-use crate::{Ipc, Wake};
+use crate::wait::Wake;
+use crate::Ipc;
 use anyhow::{anyhow, Result};
 use iceoryx2::prelude::WaitSet;
 use iceoryx2_bb_posix::file_descriptor::{FileDescriptor, FileDescriptorBased};
@@ -60,7 +61,7 @@ pub fn wait_precisely(waitset: &WaitSet<Ipc>, timer: &PreciseTimer, until: Insta
     }
     timer.set(remaining)?;
     // The epoll timeout is only a fallback (rounded up a millisecond): the timer ends the wait.
-    let wake = crate::wait_once(waitset, remaining + Duration::from_millis(1));
+    let wake = crate::wait::wait_once(waitset, remaining + Duration::from_millis(1));
     timer.set(Duration::ZERO)?;
     Ok(match wake? {
         Wake::Terminate => Wake::Terminate,
@@ -75,7 +76,7 @@ mod tests {
 
     #[test]
     fn a_sub_millisecond_wait_ends_near_its_instant_not_a_millisecond_later() {
-        let waitset = crate::new_waitset().unwrap();
+        let waitset = crate::wait::new_waitset().unwrap();
         let timer = PreciseTimer::new().unwrap();
         let _guard = waitset.attach_notification(&timer).unwrap();
         let median = |wait: &dyn Fn()| {
@@ -90,7 +91,7 @@ mod tests {
             waited
         };
         let precise = median(&|| assert_eq!(wait_precisely(&waitset, &timer, Instant::now() + Duration::from_micros(300)).unwrap(), Wake::Timeout));
-        let epoll = median(&|| assert_eq!(crate::wait_once(&waitset, Duration::from_micros(300)).unwrap(), Wake::Timeout));
+        let epoll = median(&|| assert_eq!(crate::wait::wait_once(&waitset, Duration::from_micros(300)).unwrap(), Wake::Timeout));
         // Never early; shorter than epoll's wait for the same timeout, which rounds up to 1 ms.
         assert!(precise[0] >= Duration::from_micros(300), "{precise:?}");
         assert!(epoll[7] >= Duration::from_millis(1), "epoll no longer rounds up: {epoll:?}");
@@ -99,7 +100,7 @@ mod tests {
 
     #[test]
     fn a_past_instant_does_not_wait() {
-        let waitset = crate::new_waitset().unwrap();
+        let waitset = crate::wait::new_waitset().unwrap();
         let timer = PreciseTimer::new().unwrap();
         let _guard = waitset.attach_notification(&timer).unwrap();
         let start = Instant::now();

@@ -134,13 +134,13 @@ impl InProcessStack {
         let sensors = self.stamp(0, sensors, truth.time);
 
         let answer = self.estimator.step(&sensors).ok_or(InProcessError::NoEstimate { tick })?;
-        let estimate = self.stamp(1, answer.estimate, truth.time);
+        let estimate = self.stamp(1, answer.sample, truth.time);
         for c in self.commands_for_planner.drain(..) {
             self.planner.command(&c);
         }
         let planned = self.planner.step(&estimate).map_err(|e| InProcessError::NoSetpoint { tick, why: e.to_string() })?;
         let planned = planned.ok_or_else(|| InProcessError::NoSetpoint { tick, why: "an invalid estimate".into() })?;
-        let setpoint = self.stamp(2, planned.setpoint, truth.time);
+        let setpoint = self.stamp(2, planned.sample, truth.time);
         let applied: Vec<_> = self.planner.drain_applied_commands().collect();
         if let Some(r) = &mut self.recorder {
             r.sensors.write(&sensors).and_then(|_| r.estimate.write(&estimate)).and_then(|_| r.setpoint.write(&setpoint)).map_err(|e| InProcessError::Record(e.to_string()))?;
@@ -153,7 +153,7 @@ impl InProcessStack {
             self.answers.clear();
             self.controller.step(0, &mut self.answers, &mut |_, _| {});
             // Lockstep: the matching set-point is there, so the controller answers this tick.
-            let command = self.stamp(3, self.answers[0].command, truth.time);
+            let command = self.stamp(3, self.answers[0].sample, truth.time);
             if let Some(r) = &mut self.recorder {
                 r.command.write(&command).map_err(|e| InProcessError::Record(e.to_string()))?;
             }

@@ -61,14 +61,14 @@ fn run(mut s: Service) -> Result<()> {
                 }
             }
             let Some(mut a) = answer? else { continue };
-            a.setpoint.chain = estimate.chain;
-            a.setpoint.chain.sent_ns[0] = estimate.header.send_time_ns;
-            a.setpoint.chain.took_ns[1] = took_ns;
+            a.sample.chain = estimate.chain;
+            a.sample.chain.sent_ns[0] = estimate.header.send_time_ns;
+            a.sample.chain.took_ns[1] = took_ns;
             if a.repeat {
-                setpoint_out.send(a.setpoint, a.tick, a.sim_time)?;
+                setpoint_out.send(a.sample, a.tick, a.sim_time)?;
                 continue;
             }
-            setpoint_out.send_unless_dropped(a.setpoint, a.tick, a.sim_time, &mut faults)?;
+            setpoint_out.send_unless_dropped(a.sample, a.tick, a.sim_time, &mut faults)?;
             let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
         }

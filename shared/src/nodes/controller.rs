@@ -19,26 +19,17 @@ use crate::robot::RobotModel;
 use crate::vtc::{VtcGains, JOINT_COUNT};
 use std::collections::VecDeque;
 
-/// In real time, a Sensors sample whose set-point has not come this long (ns, CLOCK_MONOTONIC)
-/// after it was sent is answered with the newest set-point: short enough that the answer and
-/// the physics step still fit in a 1 ms tick.
-pub const SETPOINT_WAIT_NS: u64 = 300_000;
+/// In real time, a Sensors sample whose set-point has not come this many control periods after
+/// it was sent is answered with the newest set-point: short enough that the answer and the
+/// physics step still fit in the tick (0.3 ms at 1 kHz; a fixed 0.3 ms was longer than a tick
+/// at 5 kHz).
+pub const SETPOINT_WAIT_PERIODS: f64 = 0.3;
 
 /// How many set-points the node keeps to match against Sensors ticks.
 const SETPOINTS_KEPT: usize = 16;
 
 /// One Command to send.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ControllerAnswer {
-    pub command: Command,
-    /// The Sensors tick and simulation time (s) it answers.
-    pub tick: u64,
-    pub sim_time: f64,
-    /// The answer to a tick answered before (a re-sent Sensors sample), from the cache.
-    pub repeat: bool,
-    /// Time spent computing it, ns (0 for a repeat).
-    pub compute_ns: u64,
-}
+pub type ControllerAnswer = super::Answer<Command>;
 
 /// Something worth a line in the service's log.
 #[derive(Debug, Clone, PartialEq)]
@@ -107,6 +98,8 @@ pub struct ControllerNode {
     newest_sensors_ns: Option<u64>,
     /// The control period, ns.
     period_ns: u64,
+    /// [`SETPOINT_WAIT_PERIODS`] of it, ns.
+    setpoint_wait_ns: u64,
     setpoints: VecDeque<Setpoint>,
     last_answer: LastAnswer<Command>,
     in_safe_mode: bool,
@@ -132,10 +125,11 @@ impl ControllerNode {
             blend_s: config.recovery_blend,
             frozen: FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0),
             watchdog_ticks: u64::from(config.watchdog_ticks),
-            first_setpoint_wait_ns: (f64::from(config.watchdog_ticks) / config.control_rate * 1e9) as u64,
+            first_setpoint_wait_ns: (f64::from(config.watchdog_ticks) * config.dt() * 1e9) as u64,
             pending: VecDeque::with_capacity(SETPOINTS_KEPT),
             newest_sensors_ns: None,
-            period_ns: (1e9 / config.control_rate) as u64,
+            period_ns: (config.dt() * 1e9) as u64,
+            setpoint_wait_ns: (SETPOINT_WAIT_PERIODS * config.dt() * 1e9).round() as u64,
             setpoints: VecDeque::with_capacity(SETPOINTS_KEPT),
             last_answer: LastAnswer::default(),
             in_safe_mode: false,
@@ -166,7 +160,7 @@ impl ControllerNode {
     /// step again then at the latest.
     pub fn step(&mut self, now_ns: u64, out: &mut Vec<ControllerAnswer>, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Option<u64> {
         // Before the first set-point, wait up to the watchdog's ticks for it.
-        let wait_ns = if self.setpoints.is_empty() { self.first_setpoint_wait_ns } else { SETPOINT_WAIT_NS };
+        let wait_ns = if self.setpoints.is_empty() { self.first_setpoint_wait_ns } else { self.setpoint_wait_ns };
         // Real time, behind: physics has stepped past every tick but the newest, so only the
         // newest is answered; answering each in turn keeps a slowed controller behind long after
         // the slowness ends, while the drives damp (docs/reliability.md).
@@ -182,7 +176,7 @@ impl ControllerNode {
                 Seen::Repeat(command) => {
                     self.pending.pop_front();
                     self.stats.repeated_inputs += 1;
-                    out.push(ControllerAnswer { command, tick, sim_time: sensors.header.sim_time, repeat: true, compute_ns: 0 });
+                    out.push(ControllerAnswer { sample: command, tick, sim_time: sensors.header.sim_time, repeat: true, compute_ns: 0 });
                     continue;
                 }
                 Seen::Old => {
@@ -211,7 +205,7 @@ impl ControllerNode {
             self.last_answer.record(tick, command);
             self.stats.commands_sent += 1;
             let compute_ns = start.elapsed().as_nanos() as u64;
-            out.push(ControllerAnswer { command, tick, sim_time: sensors.header.sim_time, repeat: false, compute_ns });
+            out.push(ControllerAnswer { sample: command, tick, sim_time: sensors.header.sim_time, repeat: false, compute_ns });
         }
         match self.clock {
             Clock::Lockstep => None,
@@ -344,6 +338,20 @@ mod tests {
     use std::path::Path;
 
     const MS: u64 = 1_000_000;
+    /// The set-point wait of the shipped config's 1 kHz.
+    const SETPOINT_WAIT_NS: u64 = 300_000;
+
+    #[test]
+    fn the_set_point_wait_is_a_part_of_the_period_at_any_rate() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
+        let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+        for (rate_hz, wait_ns) in [(1000.0, SETPOINT_WAIT_NS), (250.0, 1_200_000), (5000.0, 60_000)] {
+            let node = ControllerNode::new(&Config { control_rate: rate_hz, ..config.clone() }, &robot, ControllerKind::Vtc, Clock::Realtime);
+            assert_eq!(node.setpoint_wait_ns, wait_ns, "at {rate_hz} Hz");
+            assert!(node.setpoint_wait_ns < node.period_ns);
+        }
+    }
 
     fn setup(clock: Clock) -> (ControllerNode, Config) {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -380,7 +388,7 @@ mod tests {
         node.setpoint(setpoint(0, q_d));
         let (out, wake) = step(&mut node, 10 * MS);
         assert_eq!((out.len(), wake), (1, None));
-        let c = out[0].command;
+        let c = out[0].sample;
         assert_eq!(c.mode, Mode::Walk.wire());
         // kp·Δq − kd·q̇ on the hip-pitch joint (eq. 32–34), same as the law stepped alone.
         let mut law = node.controller;
@@ -389,7 +397,7 @@ mod tests {
         assert!(c.torques[1] > 0.0);
         node.sensors(sensors(0, Q));
         let (again, _) = step(&mut node, 11 * MS);
-        assert_eq!((again[0].command, again[0].repeat), (c, true));
+        assert_eq!((again[0].sample, again[0].repeat), (c, true));
         assert_eq!((node.stats().commands_sent, node.stats().repeated_inputs), (1, 1));
     }
 
@@ -402,7 +410,7 @@ mod tests {
         assert!(out.is_empty());
         assert_eq!(wake, Some(10 * MS + SETPOINT_WAIT_NS));
         let (out, wake) = step(&mut node, 10 * MS + SETPOINT_WAIT_NS + 1);
-        assert_eq!((out.len(), out[0].command.mode), (1, Mode::Walk.wire()));
+        assert_eq!((out.len(), out[0].sample.mode), (1, Mode::Walk.wire()));
         assert_eq!(wake, Some(11 * MS + SETPOINT_WAIT_NS), "then by the next tick's deadline, unless a set-point wakes it first");
         let (out, wake) = step(&mut node, 12 * MS);
         assert!(out.is_empty());
@@ -417,7 +425,7 @@ mod tests {
         node.setpoint(setpoint(old, Q));
         node.sensors(sensors(10, Q));
         let (out, _) = step(&mut node, 11 * MS);
-        let c = out[0].command;
+        let c = out[0].sample;
         assert_eq!(c.mode, Mode::Safe.wire());
         // τ = −Kd·q̇ per joint kind.
         for i in 0..12 {
@@ -442,12 +450,12 @@ mod tests {
         for tick in newest + 1..newest + w {
             node.sensors(sensors(tick, Q));
             let (out, _) = step(&mut node, tick * MS + SETPOINT_WAIT_NS + 1);
-            assert_eq!(out[0].command.mode, Mode::Walk.wire(), "tick {tick}");
+            assert_eq!(out[0].sample.mode, Mode::Walk.wire(), "tick {tick}");
         }
         node.sensors(sensors(newest + w, Q));
         node.sensors(sensors(newest + w + 1, Q));
         let (out, _) = step(&mut node, (newest + w + 1) * MS + SETPOINT_WAIT_NS + 1);
-        assert_eq!((out.len(), out[0].tick, out[0].command.mode), (1, newest + w + 1, Mode::Safe.wire()));
+        assert_eq!((out.len(), out[0].tick, out[0].sample.mode), (1, newest + w + 1, Mode::Safe.wire()));
         let s = node.stats();
         assert_eq!((s.skipped_ticks, s.safe_reaction_ticks, s.safe_reaction_answered_ticks), (1, Some(w + 1), Some(w)));
     }
@@ -462,7 +470,7 @@ mod tests {
             assert!(out.is_empty() && wake.is_none(), "tick {tick}: waits for its set-point, on no deadline");
             node.setpoint(setpoint(tick, Q));
             let (out, _) = step(&mut node, tick * MS + late + 1);
-            assert_eq!((out.len(), out[0].tick, out[0].command.mode), (1, tick, Mode::Walk.wire()));
+            assert_eq!((out.len(), out[0].tick, out[0].sample.mode), (1, tick, Mode::Walk.wire()));
         }
         let s = *node.stats();
         assert_eq!((s.safe_ticks, s.stale_setpoints, s.recovery_blends), (0, 0, 0), "a slow start is not an outage");
@@ -473,7 +481,7 @@ mod tests {
         assert!(out.is_empty());
         assert_eq!(wake, Some(tick * MS + SETPOINT_WAIT_NS));
         let (out, _) = step(&mut node, tick * MS + SETPOINT_WAIT_NS + 1);
-        assert_eq!((out[0].command.mode, node.stats().stale_setpoints), (Mode::Walk.wire(), 1));
+        assert_eq!((out[0].sample.mode, node.stats().stale_setpoints), (Mode::Walk.wire(), 1));
     }
 
     #[test]
@@ -487,7 +495,7 @@ mod tests {
         assert_eq!(wake, Some(joined * MS + first_wait));
         node.setpoint(setpoint(joined, Q));
         let (out, _) = step(&mut node, joined * MS + first_wait - 1);
-        assert_eq!(out[0].command.mode, Mode::Walk.wire());
+        assert_eq!(out[0].sample.mode, Mode::Walk.wire());
         assert_eq!(node.stats().safe_ticks, 0);
     }
 
@@ -501,7 +509,7 @@ mod tests {
             node.sensors(s);
             node.setpoint(setpoint(tick, Q));
             let (out, _) = step(&mut node, tick * MS);
-            if out[0].command.mode == Mode::Safe.wire() && safe_from.is_none() {
+            if out[0].sample.mode == Mode::Safe.wire() && safe_from.is_none() {
                 safe_from = Some(tick);
             }
         }
@@ -520,8 +528,8 @@ mod tests {
         // At the blend's start the set-point is where the joints are: no pull towards `far`.
         let mut law = node.controller;
         let (at_the_joints, _) = law.step(&Q, &[0.0; 12], &[0.0; 12], &Q, &[0.1; 12]);
-        for (got, want) in out[0].command.torques.iter().zip(&at_the_joints) {
-            assert!((got - want).abs() < 1e-6, "{:?} against {at_the_joints:?}", out[0].command.torques);
+        for (got, want) in out[0].sample.torques.iter().zip(&at_the_joints) {
+            assert!((got - want).abs() < 1e-6, "{:?} against {at_the_joints:?}", out[0].sample.torques);
         }
         assert_eq!(node.stats().recovery_blends, 1);
         assert!(matches!(node.drain_events().next(), Some(ControllerEvent::Blended { tick: 500, .. })));
@@ -534,7 +542,7 @@ mod tests {
         node.setpoint(setpoint(0, Q));
         let mut out = Vec::new();
         node.step(0, &mut out, &mut |_, p| p.q_desired[0] = f64::NAN);
-        assert_eq!(out[0].command.mode, Mode::Safe.wire());
+        assert_eq!(out[0].sample.mode, Mode::Safe.wire());
         assert_eq!((node.stats().non_finite_ticks, node.stats().safe_ticks), (1, 1));
     }
 }

@@ -16,32 +16,21 @@ use crate::messages::{Estimate, Sensors};
 use crate::params::{NodeParams, Owner, ParamError, ScriptedParam};
 use crate::robot::RobotModel;
 
-/// The answer to one Sensors sample.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct EstimatorAnswer {
-    pub estimate: Estimate,
-    /// The Sensors tick and simulation time (s) it answers.
-    pub tick: u64,
-    pub sim_time: f64,
-    /// The answer to a tick answered before (a re-sent Sensors sample), from the cache: not
-    /// logged again.
-    pub repeat: bool,
-    /// Time spent computing it, ns (0 for a repeat).
-    pub compute_ns: u64,
-}
+/// The answer to one Sensors sample (a repeat is not logged again).
+pub type EstimatorAnswer = super::Answer<Estimate>;
 
-impl EstimatorAnswer {
+impl super::Answer<Estimate> {
     /// Its row of `estimate.csv` (degrees, as the log is written).
     pub fn record(&self) -> EstimateRecord {
-        let [r, p, y] = self.estimate.roll_pitch_yaw;
+        let [r, p, y] = self.sample.roll_pitch_yaw;
         EstimateRecord {
             tick: self.tick,
             time_s: self.sim_time,
             roll_deg: r.to_degrees(),
             pitch_deg: p.to_degrees(),
             yaw_deg: y.to_degrees(),
-            velocity_mps: self.estimate.body_velocity,
-            height_m: self.estimate.body_height,
+            velocity_mps: self.sample.body_velocity,
+            height_m: self.sample.body_height,
         }
     }
 }
@@ -114,7 +103,7 @@ impl EstimatorNode {
         match self.last_answer.check(tick) {
             Seen::Repeat(estimate) => {
                 self.stats.repeated_inputs += 1;
-                return Some(EstimatorAnswer { estimate, tick, sim_time, repeat: true, compute_ns: 0 });
+                return Some(EstimatorAnswer { sample: estimate, tick, sim_time, repeat: true, compute_ns: 0 });
             }
             Seen::Old => return None,
             Seen::New => {}
@@ -150,7 +139,7 @@ impl EstimatorNode {
         };
         let estimate = Estimate { drives_damping_ticks: sensors.drives_damping_ticks, ..Estimate::from_state(Default::default(), &state) };
         self.last_answer.record(tick, estimate);
-        Some(EstimatorAnswer { estimate, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 })
+        Some(EstimatorAnswer { sample: estimate, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 })
     }
 
     /// Follow a launch file's `[[param]]` entries (this node's keys among them).
@@ -208,8 +197,8 @@ mod tests {
         let mut broken = standing(1);
         broken.gyro[1] = f64::NAN;
         let answer = n.step(&broken).unwrap();
-        assert!(answer.estimate.roll_pitch_yaw.iter().all(|v| v.is_finite()));
-        assert!((answer.estimate.body_height - good.estimate.body_height).abs() < 1e-3);
+        assert!(answer.sample.roll_pitch_yaw.iter().all(|v| v.is_finite()));
+        assert!((answer.sample.body_height - good.sample.body_height).abs() < 1e-3);
         assert_eq!(n.stats().invalid_samples, 1);
         assert!(matches!(n.drain_events().next(), Some(EstimatorEvent::InvalidSample(why)) if why.contains("gyro")));
     }
@@ -229,7 +218,7 @@ mod tests {
         for tick in 0..8 {
             let mut s = standing(tick);
             s.gyro = [0.3, 0.0, 0.0];
-            held.push(n.step(&s).unwrap().estimate.roll_pitch_yaw[0]);
+            held.push(n.step(&s).unwrap().sample.roll_pitch_yaw[0]);
         }
         // From the third repeat on, no new information: the roll estimate stops moving.
         assert_eq!(n.stats().frozen_sensor_ticks, 5);
@@ -242,8 +231,8 @@ mod tests {
         let mut n = node();
         let answer = n.step(&standing(700)).unwrap();
         assert_eq!(n.drain_events().collect::<Vec<_>>(), vec![EstimatorEvent::JoinedMidRun { tick: 700 }]);
-        assert!(answer.estimate.roll_pitch_yaw[0].abs() < 1e-3);
+        assert!(answer.sample.roll_pitch_yaw[0].abs() < 1e-3);
         // Its log row is the estimate in degrees.
-        assert!((answer.record().roll_deg - answer.estimate.roll_pitch_yaw[0].to_degrees()).abs() < 1e-12);
+        assert!((answer.record().roll_deg - answer.sample.roll_pitch_yaw[0].to_degrees()).abs() < 1e-12);
     }
 }

@@ -15,6 +15,19 @@ pub use estimator::{EstimatorAnswer, EstimatorEvent, EstimatorNode, EstimatorSta
 pub use planner::{PlannerAnswer, PlannerEvent, PlannerNode, PlannerStats};
 pub use crate::options::{Clock, ControllerKind};
 
+/// A node's answer to one tick's input: the sample to send, and which tick it answers.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Answer<T> {
+    pub sample: T,
+    /// The input's tick and simulation time (s).
+    pub tick: u64,
+    pub sim_time: f64,
+    /// The answer to a tick answered before (a re-sent input), from the cache.
+    pub repeat: bool,
+    /// Time spent computing it, ns (0 for a repeat).
+    pub compute_ns: u64,
+}
+
 /// A real-time run's first ticks run as lockstep ones do: physics waits for each Command and the
 /// controller for each tick's own set-point, with no deadline and no watchdog; the real-time
 /// schedule starts at this tick. Every process's first ticks are slow, over more than one tick

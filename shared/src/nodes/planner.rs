@@ -22,17 +22,7 @@ use crate::robot::RobotModel;
 use crate::stance_load::StanceLoad;
 
 /// The answer to one Estimate.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlannerAnswer {
-    pub setpoint: Setpoint,
-    /// The Estimate's tick and simulation time (s).
-    pub tick: u64,
-    pub sim_time: f64,
-    /// The answer to a tick answered before, from the cache.
-    pub repeat: bool,
-    /// Time spent computing it, ns (0 for a repeat).
-    pub compute_ns: u64,
-}
+pub type PlannerAnswer = super::Answer<Setpoint>;
 
 /// Something worth a line in the service's log.
 #[derive(Debug, Clone, PartialEq)]
@@ -158,7 +148,7 @@ impl PlannerNode {
         match self.last_answer.check(tick) {
             Seen::Repeat(setpoint) => {
                 self.stats.repeated_inputs += 1;
-                return Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: true, compute_ns: 0 }));
+                return Ok(Some(PlannerAnswer { sample: setpoint, tick, sim_time, repeat: true, compute_ns: 0 }));
             }
             Seen::Old => return Ok(None),
             Seen::New => {}
@@ -218,7 +208,7 @@ impl PlannerNode {
         self.events.extend(self.planner.follower().drain_events().map(PlannerEvent::Command));
         let setpoint = Setpoint::from_plan(Default::default(), &plan);
         self.last_answer.record(tick, setpoint);
-        Ok(Some(PlannerAnswer { setpoint, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 }))
+        Ok(Some(PlannerAnswer { sample: setpoint, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 }))
     }
 
     /// Follow a launch file's `[[param]]` entries (this node's keys among them).
@@ -288,11 +278,11 @@ mod tests {
     fn a_level_stand_plans_the_nominal_stance_and_a_repeat_comes_from_the_cache() {
         let (mut n, config) = node();
         let first = n.step(&level(0, 0, config.body_height)).unwrap().unwrap();
-        assert_eq!(first.setpoint.mode, Mode::Stand.wire());
-        assert!(first.setpoint.q_desired.iter().all(|q| q.is_finite()));
+        assert_eq!(first.sample.mode, Mode::Stand.wire());
+        assert!(first.sample.q_desired.iter().all(|q| q.is_finite()));
         let again = n.step(&level(1, 0, config.body_height)).unwrap().unwrap();
         assert!(again.repeat);
-        assert_eq!(again.setpoint, first.setpoint);
+        assert_eq!(again.sample, first.sample);
         assert_eq!(n.stats().repeated_inputs, 1);
     }
 

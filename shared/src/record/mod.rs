@@ -177,7 +177,7 @@ impl<T: Recorded> Recorder<T> {
         let header = StreamHeader::of::<T>(writer);
         if carry_on {
             // What the predecessor had handed over and not yet written, first.
-            crate::leftovers::drain_file(&path).map_err(|e| RecordError::Io { path: path.clone(), source: std::io::Error::other(e.to_string()) })?;
+            crate::drain::drain_file_as::<T>(&path, &kind::<T>(), encoder::<T>()).map_err(|e| RecordError::Io { path: path.clone(), source: std::io::Error::other(e.to_string()) })?;
         }
         let existing = carry_on && path.metadata().map(|m| m.len() > 0).unwrap_or(false);
         let mut file = std::fs::OpenOptions::new().create(true).read(true).write(true).truncate(!existing).open(&path).map_err(io(&path))?;
