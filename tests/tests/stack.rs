@@ -242,6 +242,58 @@ fn paper_trot_vtc_against_olc() {
     }
 }
 
+/// The shipped config at another control rate, as a file of its own in `dir`.
+fn shipped_config_at(dir: &Path, rate_hz: u32) -> std::path::PathBuf {
+    let text = std::fs::read_to_string(repo_file("assets/quadvtc.toml")).unwrap();
+    assert!(text.contains("rate_hz = 1000.0") && text.contains("urdf = \"quadvtc.urdf\""), "the shipped config changed");
+    let urdf = repo_file("assets/quadvtc.urdf");
+    let text = text.replace("rate_hz = 1000.0", &format!("rate_hz = {rate_hz}.0")).replace("urdf = \"quadvtc.urdf\"", &format!("urdf = {:?}", urdf.display().to_string()));
+    let path = dir.join(format!("rate-{rate_hz}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Everything timed in ticks or periods scales with the control rate (the controller's set-point
+/// wait was a fixed 0.3 ms, longer than a tick past 3.3 kHz). At 4 kHz the four processes walk
+/// the trot upright in lockstep. At 250 Hz, in real time, the schedule, the set-point waits and
+/// the watchdogs hold: no safe mode, no gait restart, few misses. The shipped gains do not walk
+/// at 250 Hz (a joint damping of 0.3 N·m·s/rad held for 4 ms over the light legs' inertia is
+/// past the explicit step's stability; docs/control.md, "Other control rates"), so that run
+/// asserts the timing only.
+#[test]
+fn at_4_khz_the_stack_walks_upright_in_lockstep() {
+    let _slot = quadvtc_tests::stack_slot();
+    let (s, _) = run_at(4000, "lockstep");
+    assert_eq!(s["fell"], false, "{s}");
+    let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{k} in {s}"));
+    assert!(f("pitch_max_abs_deg") <= 3.0 && f("roll_max_abs_deg") <= 1.0, "{s}");
+}
+
+#[test]
+fn at_250_hz_in_real_time_the_schedule_and_watchdogs_hold() {
+    let _slot = quadvtc_tests::realtime_slot();
+    let (s, physics) = run_at(250, "realtime");
+    let missed = physics["missed_ticks"].as_u64().unwrap();
+    assert!(missed * 100 <= 6 * 250, "{missed} ticks missed: {physics}");
+    assert_eq!(physics["safe_episodes"], 0, "{physics}");
+    assert_eq!(s["safe_mode"]["gait_restarts"], 0, "{s}");
+}
+
+/// Six seconds of the shipped trot at `rate_hz` on `clock`: the summary and physics's stats, the
+/// tick count checked.
+fn run_at(rate_hz: u32, clock: &str) -> (serde_json::Value, serde_json::Value) {
+    let dir = temp_dir(&format!("stack-rate-{rate_hz}-{clock}"));
+    let config = shipped_config_at(dir.path(), rate_hz);
+    let run_dir = dir.join("run");
+    let args = ["--config", config.to_str().unwrap(), "--clock", clock, "--duration", "6", "--viewer", "none", "--no-record", "--out", run_dir.to_str().unwrap()];
+    let out = run(&args);
+    let said = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{rate_hz} Hz {clock}: {said}");
+    let s = summary(&run_dir);
+    assert_eq!(s["sim_ticks"], 6 * u64::from(rate_hz), "{s}");
+    (s, quadvtc_tests::run_json(&run_dir, "physics.stats.json", &said))
+}
+
 #[test]
 fn the_same_nodes_in_one_process_write_the_same_truth_byte_for_byte() {
     let _slot = quadvtc_tests::stack_slot();
