@@ -26,7 +26,9 @@ use crate::launch_file::{launcher_cpus, load_launch_file, placement};
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Result};
 use quadvtc_shared::options::{Clock, Role, ViewerMode};
-use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, Memory, PhysicsStats, PlannerServiceStats, ViewerStats};
+use quadvtc_shared::stats::{
+    self, ControllerServiceStats, EstimatorServiceStats, Memory, PhysicsStats, PlannerServiceStats, ViewerStats,
+};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -36,7 +38,11 @@ fn median(mut v: Vec<f64>) -> f64 {
         return f64::NAN;
     }
     let n = v.len();
-    if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) }
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
 }
 
 /// One figure over the repeats of a case.
@@ -64,7 +70,10 @@ impl Spread {
         if self.values.len() == 1 {
             return format!("{:.*} {unit}", decimals, self.median);
         }
-        format!("{:.*} / {:.*} / {:.*} {unit} (spread {:.0} %)", decimals, self.min, decimals, self.median, decimals, self.max, self.spread_pct)
+        format!(
+            "{:.*} / {:.*} / {:.*} {unit} (spread {:.0} %)",
+            decimals, self.min, decimals, self.median, decimals, self.max, self.spread_pct
+        )
     }
 }
 
@@ -89,14 +98,30 @@ struct Machine {
 
 fn machine() -> Machine {
     let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
-    let cpu_model = cpuinfo.lines().find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, m)| m.trim().to_string())).unwrap_or_else(|| "unknown".into());
-    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").map(|k| format!("Linux {}", k.trim())).unwrap_or_else(|_| "unknown".into());
-    Machine { nproc: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0), cpus: crate::launch_file::cpu_list(&launcher_cpus()), cpu_model, kernel }
+    let cpu_model = cpuinfo
+        .lines()
+        .find_map(|l| l.strip_prefix("model name").and_then(|r| r.split_once(':')).map(|(_, m)| m.trim().to_string()))
+        .unwrap_or_else(|| "unknown".into());
+    let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease")
+        .map(|k| format!("Linux {}", k.trim()))
+        .unwrap_or_else(|_| "unknown".into());
+    Machine {
+        nproc: std::thread::available_parallelism().map(|n| n.get()).unwrap_or(0),
+        cpus: crate::launch_file::cpu_list(&launcher_cpus()),
+        cpu_model,
+        kernel,
+    }
 }
 
 /// A lockstep run of the four processes: its physics stats (loop time, latency, step time).
 fn stack_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
-    let request = RunRequest { clock: Some(Clock::Lockstep), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), ..base.clone() };
+    let request = RunRequest {
+        clock: Some(Clock::Lockstep),
+        duration: Some(duration),
+        out: Some(out.to_path_buf()),
+        viewer: Some(viewer),
+        ..base.clone()
+    };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("benchmark run failed: {}", result.failures.join("; "));
@@ -106,7 +131,12 @@ fn stack_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -
 
 /// `quadvtc run --in-process` of the same launch file: its physics stats.
 fn in_process_run(base: &RunRequest, out: &Path, duration: f64) -> Result<PhysicsStats> {
-    let request = RunRequest { duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(ViewerMode::None), ..base.clone() };
+    let request = RunRequest {
+        duration: Some(duration),
+        out: Some(out.to_path_buf()),
+        viewer: Some(ViewerMode::None),
+        ..base.clone()
+    };
     crate::in_process::run_in_process(&request)?;
     physics_stats(out)
 }
@@ -139,7 +169,11 @@ impl BenchBridge {
     fn loopback(keys: Option<&Path>, rate_hz: Option<f64>) -> Result<BenchBridge> {
         let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
         Ok(match keys {
-            Some(dir) => BenchBridge { endpoint: format!("tls/127.0.0.1:{port}"), rate_hz, config: Some(dir.join("bridge").join("bridge.toml")) },
+            Some(dir) => BenchBridge {
+                endpoint: format!("tls/127.0.0.1:{port}"),
+                rate_hz,
+                config: Some(dir.join("bridge").join("bridge.toml")),
+            },
             None => BenchBridge { endpoint: format!("tcp/127.0.0.1:{port}"), rate_hz, config: None },
         })
     }
@@ -151,14 +185,36 @@ fn bench_keys(out: &Path) -> Result<PathBuf> {
     if !dir.join("bridge").join("bridge.toml").is_file() {
         let _ = std::fs::remove_dir_all(&dir);
         let peers = vec![quadvtc_bridge::keys::parse_peer("bench")?];
-        quadvtc_bridge::keys::make_keys(&quadvtc_bridge::keys::KeysRequest { out: dir.clone(), peers, hosts: Vec::new(), auth: quadvtc_bridge::keys::Auth::Mtls, days: 2 })?;
+        quadvtc_bridge::keys::make_keys(&quadvtc_bridge::keys::KeysRequest {
+            out: dir.clone(),
+            peers,
+            hosts: Vec::new(),
+            auth: quadvtc_bridge::keys::Auth::Mtls,
+            days: 2,
+        })?;
     }
     Ok(dir)
 }
 
-fn bridged_realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64, bridge: Option<BenchBridge>) -> Result<PhysicsStats> {
-    let (bridge, bridge_rate_hz, bridge_config) = bridge.map_or((None, None, None), |b| (Some(b.endpoint), b.rate_hz, b.config));
-    let request = RunRequest { clock: Some(Clock::Realtime), duration: Some(duration), out: Some(out.to_path_buf()), viewer: Some(viewer), bridge, bridge_rate_hz, bridge_config, ..base.clone() };
+fn bridged_realtime_run(
+    base: &RunRequest,
+    out: &Path,
+    viewer: ViewerMode,
+    duration: f64,
+    bridge: Option<BenchBridge>,
+) -> Result<PhysicsStats> {
+    let (bridge, bridge_rate_hz, bridge_config) =
+        bridge.map_or((None, None, None), |b| (Some(b.endpoint), b.rate_hz, b.config));
+    let request = RunRequest {
+        clock: Some(Clock::Realtime),
+        duration: Some(duration),
+        out: Some(out.to_path_buf()),
+        viewer: Some(viewer),
+        bridge,
+        bridge_rate_hz,
+        bridge_config,
+        ..base.clone()
+    };
     let result = run_once(&request, None, None, None)?;
     if !result.failures.is_empty() {
         bail!("real-time run failed: {}", result.failures.join("; "));
@@ -186,7 +242,12 @@ pub struct BenchPlan {
 /// `out/bench.json`.
 /// The first CPU the physics process is pinned to, else the launcher's first.
 fn chain_cpu(launch: &crate::launch_file::LaunchFile) -> usize {
-    launch.process.iter().find(|p| p.name == Role::Physics).and_then(|p| p.cpus.first().copied()).unwrap_or_else(|| launcher_cpus()[0])
+    launch
+        .process
+        .iter()
+        .find(|p| p.name == Role::Physics)
+        .and_then(|p| p.cpus.first().copied())
+        .unwrap_or_else(|| launcher_cpus()[0])
 }
 
 /// The median over runs of each chain part's p50 ([`quadvtc_shared::chain_profile::STAGES`]).
@@ -212,7 +273,9 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     let layout = placement(&load_launch_file(&base.launch)?);
     let mut rows: Vec<Row> = Vec::new();
     let mut raw = serde_json::Map::new();
-    let mut row = |case: String, layout: &str, text: String, figures: serde_json::Value| rows.push(Row { case, layout: layout.to_string(), text, figures });
+    let mut row = |case: String, layout: &str, text: String, figures: serde_json::Value| {
+        rows.push(Row { case, layout: layout.to_string(), text, figures })
+    };
 
     if which == "ipc" || all {
         let cpus = launcher_cpus();
@@ -223,11 +286,21 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         let cases = crate::ipc_bench::bench_ipc(plan.hop_rounds, repeats, &layouts)?;
         for case in &cases {
             let (p50, p99) = (Spread::of(&case.p50_us), Spread::of(&case.p99_us));
-            row(format!("hop {:>5} B, {}", case.bytes, case.transport), &case.layout, format!("p50 {}, p99 {}", p50.text(1, "µs"), p99.text(1, "µs")), serde_json::json!({ "p50_us": p50, "p99_us": p99, "rounds": case.rounds }));
+            row(
+                format!("hop {:>5} B, {}", case.bytes, case.transport),
+                &case.layout,
+                format!("p50 {}, p99 {}", p50.text(1, "µs"), p99.text(1, "µs")),
+                serde_json::json!({ "p50_us": p50, "p99_us": p99, "rounds": case.rounds }),
+            );
         }
         for pair in cases.chunks(2) {
             let ratio = median(pair[0].p50_us.clone()) / median(pair[1].p50_us.clone());
-            row(format!("hop {:>5} B, iceoryx2 / socket p50", pair[0].bytes), &pair[0].layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
+            row(
+                format!("hop {:>5} B, iceoryx2 / socket p50", pair[0].bytes),
+                &pair[0].layout,
+                format!("{ratio:.2}"),
+                serde_json::json!({ "ratio": ratio }),
+            );
         }
         raw.insert("ipc_hop".into(), serde_json::to_value(&cases)?);
     }
@@ -240,21 +313,47 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         let wall = |v: &[PhysicsStats]| Spread::of(&v.iter().map(|s| s.wall_s).collect::<Vec<_>>());
         let (s, m) = (wall(&single), wall(&multi));
         let rtf = |w: &Spread| plan.duration / w.median;
-        row(format!("lockstep {} s trot, four processes: loop wall time", plan.duration), &layout, format!("{}, {:.1}x real time", m.text(3, "s"), rtf(&m)), serde_json::json!({ "wall_s": m }));
-        row(format!("lockstep {} s trot, the same nodes in one process", plan.duration), "one process, the launcher's CPUs", format!("{}, {:.1}x real time", s.text(3, "s"), rtf(&s)), serde_json::json!({ "wall_s": s }));
+        row(
+            format!("lockstep {} s trot, four processes: loop wall time", plan.duration),
+            &layout,
+            format!("{}, {:.1}x real time", m.text(3, "s"), rtf(&m)),
+            serde_json::json!({ "wall_s": m }),
+        );
+        row(
+            format!("lockstep {} s trot, the same nodes in one process", plan.duration),
+            "one process, the launcher's CPUs",
+            format!("{}, {:.1}x real time", s.text(3, "s"), rtf(&s)),
+            serde_json::json!({ "wall_s": s }),
+        );
         let ratio = m.median / s.median;
-        row("four processes / one process, medians (target <= 1.15)".into(), &layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
+        row(
+            "four processes / one process, medians (target <= 1.15)".into(),
+            &layout,
+            format!("{ratio:.2}"),
+            serde_json::json!({ "ratio": ratio }),
+        );
         let tick_p50 = Spread::of(&multi.iter().map(|s| s.latency_us.p50).collect::<Vec<_>>());
         let tick_p99 = Spread::of(&multi.iter().map(|s| s.latency_us.p99).collect::<Vec<_>>());
-        row("whole tick, Sensors sent -> Command received (lockstep)".into(), &layout, format!("p50 {}, p99 {}", tick_p50.text(1, "µs"), tick_p99.text(1, "µs")), serde_json::json!({ "p50_us": tick_p50, "p99_us": tick_p99 }));
+        row(
+            "whole tick, Sensors sent -> Command received (lockstep)".into(),
+            &layout,
+            format!("p50 {}, p99 {}", tick_p50.text(1, "µs"), tick_p99.text(1, "µs")),
+            serde_json::json!({ "p50_us": tick_p50, "p99_us": tick_p99 }),
+        );
         let (text, figures) = chain_parts(&multi);
         row("  where it goes: p50 of each part, µs (medians over repeats)".into(), &layout, text, figures);
         let step = Spread::of(&single.iter().map(|s| s.mean_compute_us).collect::<Vec<_>>());
         let iterations = crate::launch_file::resolve_config(base).map(|c| c.physics.solver_iterations).unwrap_or(0);
-        row(format!("physics step alone (rapier, {iterations} solver iterations), mean"), "one process, the launcher's CPUs", step.text(1, "µs"), serde_json::json!({ "step_us": step, "solver_iterations": iterations }));
+        row(
+            format!("physics step alone (rapier, {iterations} solver iterations), mean"),
+            "one process, the launcher's CPUs",
+            step.text(1, "µs"),
+            serde_json::json!({ "step_us": step, "solver_iterations": iterations }),
+        );
         // Per-tick compute of each service and memory of each process, medians over the
         // repeats: one run's figure is as slow or as fast as that run.
-        let mut per_service: [(&str, Vec<f64>, Vec<f64>, Vec<f64>); 4] = ["physics", "estimator", "planner", "controller"].map(|name| (name, Vec::new(), Vec::new(), Vec::new()));
+        let mut per_service: [(&str, Vec<f64>, Vec<f64>, Vec<f64>); 4] =
+            ["physics", "estimator", "planner", "controller"].map(|name| (name, Vec::new(), Vec::new(), Vec::new()));
         for r in 0..repeats {
             let dir = out.join(format!("multi-{r}"));
             let physics = physics_stats(&dir)?;
@@ -282,19 +381,33 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
                 serde_json::json!({ "compute_us": compute, "rss_peak_kib": peak.median, "rss_final_kib": last.median }),
             );
         }
-        raw.insert("single_vs_multi".into(), serde_json::json!({ "duration_s": plan.duration, "single": single, "multi": multi }));
+        raw.insert(
+            "single_vs_multi".into(),
+            serde_json::json!({ "duration_s": plan.duration, "single": single, "multi": multi }),
+        );
     }
     if which == "viewer" || all {
         let (mut with, mut without) = (Vec::new(), Vec::new());
         for r in 0..repeats {
-            without.push(stack_run(base, &out.join(format!("viewer-none-{r}")), ViewerMode::None, plan.duration)?.wall_s);
+            without
+                .push(stack_run(base, &out.join(format!("viewer-none-{r}")), ViewerMode::None, plan.duration)?.wall_s);
             with.push(stack_run(base, &out.join(format!("viewer-save-{r}")), ViewerMode::Save, plan.duration)?.wall_s);
         }
         let (w, wo) = (Spread::of(&with), Spread::of(&without));
-        row("lockstep loop wall time, viewer saving".into(), &layout, w.text(3, "s"), serde_json::json!({ "wall_s": w }));
+        row(
+            "lockstep loop wall time, viewer saving".into(),
+            &layout,
+            w.text(3, "s"),
+            serde_json::json!({ "wall_s": w }),
+        );
         row("lockstep loop wall time, no viewer".into(), &layout, wo.text(3, "s"), serde_json::json!({ "wall_s": wo }));
         let overhead = (w.median / wo.median - 1.0) * 100.0;
-        row("viewer overhead, medians (target <= 5 %)".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": w.median / wo.median }));
+        row(
+            "viewer overhead, medians (target <= 5 %)".into(),
+            &layout,
+            format!("{overhead:+.1} %"),
+            serde_json::json!({ "ratio": w.median / wo.median }),
+        );
     }
     if which == "record" || all {
         // Interleaved, the recording off then on: the machine's drift hits both alike.
@@ -307,31 +420,71 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         }
         let wall = |runs: &[PhysicsStats]| Spread::of(&runs.iter().map(|s| s.wall_s).collect::<Vec<_>>());
         let (w, wo) = (wall(&on), wall(&off));
-        row("lockstep loop wall time, control path recorded".into(), &layout, w.text(3, "s"), serde_json::json!({ "wall_s": w }));
-        row("lockstep loop wall time, not recorded".into(), &layout, wo.text(3, "s"), serde_json::json!({ "wall_s": wo }));
+        row(
+            "lockstep loop wall time, control path recorded".into(),
+            &layout,
+            w.text(3, "s"),
+            serde_json::json!({ "wall_s": w }),
+        );
+        row(
+            "lockstep loop wall time, not recorded".into(),
+            &layout,
+            wo.text(3, "s"),
+            serde_json::json!({ "wall_s": wo }),
+        );
         let overhead = (w.median / wo.median - 1.0) * 100.0;
-        row("recording overhead, medians of wall times".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": w.median / wo.median }));
+        row(
+            "recording overhead, medians of wall times".into(),
+            &layout,
+            format!("{overhead:+.1} %"),
+            serde_json::json!({ "ratio": w.median / wo.median }),
+        );
         // The host's speed moves from run to run (the same run took 1.8 s and 3.1 s a minute
         // apart on a shared VM, its physics step 149 µs and 215 µs): each run's wall time over the
         // time its own physics steps took, which the recording does not touch (physics times
         // the step alone), takes the host's speed out.
         let per_step = |runs: &[PhysicsStats]| Spread::of(&runs.iter().map(wall_per_physics_step).collect::<Vec<_>>());
         let (n, no) = (per_step(&on), per_step(&off));
-        row("  wall time per physics-step time, recorded".into(), &layout, n.text(3, "x"), serde_json::json!({ "ratio": n }));
-        row("  wall time per physics-step time, not recorded".into(), &layout, no.text(3, "x"), serde_json::json!({ "ratio": no }));
+        row(
+            "  wall time per physics-step time, recorded".into(),
+            &layout,
+            n.text(3, "x"),
+            serde_json::json!({ "ratio": n }),
+        );
+        row(
+            "  wall time per physics-step time, not recorded".into(),
+            &layout,
+            no.text(3, "x"),
+            serde_json::json!({ "ratio": no }),
+        );
         let overhead = (n.median / no.median - 1.0) * 100.0;
-        row("recording overhead, host speed taken out (target <= 3 %)".into(), &layout, format!("{overhead:+.1} %"), serde_json::json!({ "ratio": n.median / no.median }));
+        row(
+            "recording overhead, host speed taken out (target <= 3 %)".into(),
+            &layout,
+            format!("{overhead:+.1} %"),
+            serde_json::json!({ "ratio": n.median / no.median }),
+        );
         // The same cost in one thread, a recorded and an unrecorded stack by turns.
         let resolved = crate::launch_file::resolve(base, None, Some(out.join("record-interleaved")), "")?;
         let cpu = chain_cpu(&resolved.launch);
         let mut runs = Vec::new();
         for r in 0..repeats {
             let dir = out.join("record-interleaved").join(format!("run-{r}"));
-            runs.push(crate::bench_record::run(&resolved.robot, &resolved.config, resolved.controller, plan.duration, cpu, &dir)?);
+            runs.push(crate::bench_record::run(
+                &resolved.robot,
+                &resolved.config,
+                resolved.controller,
+                plan.duration,
+                cpu,
+                &dir,
+            )?);
         }
         let o = Spread::of(&runs.iter().map(|r| r.overhead_pct()).collect::<Vec<_>>());
         row(
-            format!("recording overhead in one thread, blocks of {} ticks by turns (median of pairs)", crate::bench_record::BLOCK_TICKS),
+            format!(
+                "recording overhead in one thread, blocks of {} ticks by turns (median of pairs)",
+                crate::bench_record::BLOCK_TICKS
+            ),
             &format!("one thread on CPU {cpu}"),
             // Not `Spread::text`: a spread relative to a median near 0 % says nothing.
             format!("{:+.1} / {:+.1} / {:+.1} %", o.min, o.median, o.max),
@@ -342,42 +495,84 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     if which == "realtime" || all {
         // The floor first, with nothing else running: the chain's CPU asleep and busy at 1 kHz.
         let cpu = chain_cpu(&load_launch_file(&base.launch)?);
-        let floors: Vec<_> = (0..repeats).map(|_| crate::timer_floor::probe(cpu, (plan.realtime_duration / 2.0).min(15.0))).collect::<Result<_>>()?;
-        let f = |g: &dyn Fn(&crate::timer_floor::TimerFloor) -> f64| Spread::of(&floors.iter().map(g).collect::<Vec<_>>());
-        let (p50, p99, max, gap) = (f(&|x| x.wake_late_us.p50), f(&|x| x.wake_late_us.p99), f(&|x| x.wake_late_us.max), f(&|x| x.busy_max_gap_us));
+        let floors: Vec<_> = (0..repeats)
+            .map(|_| crate::timer_floor::probe(cpu, (plan.realtime_duration / 2.0).min(15.0)))
+            .collect::<Result<_>>()?;
+        let f =
+            |g: &dyn Fn(&crate::timer_floor::TimerFloor) -> f64| Spread::of(&floors.iter().map(g).collect::<Vec<_>>());
+        let (p50, p99, max, gap) = (
+            f(&|x| x.wake_late_us.p50),
+            f(&|x| x.wake_late_us.p99),
+            f(&|x| x.wake_late_us.max),
+            f(&|x| x.busy_max_gap_us),
+        );
         row(
-            format!("machine floor, no stack: a bare 1-kHz sleep loop woke late / busy loop's longest gap ({:.0} s each)", floors[0].seconds),
+            format!(
+                "machine floor, no stack: a bare 1-kHz sleep loop woke late / busy loop's longest gap ({:.0} s each)",
+                floors[0].seconds
+            ),
             &format!("CPU {cpu}"),
-            format!("p50 {}, p99 {}, max {}; gap {}", p50.text(0, "µs"), p99.text(0, "µs"), max.text(0, "µs"), gap.text(0, "µs")),
+            format!(
+                "p50 {}, p99 {}, max {}; gap {}",
+                p50.text(0, "µs"),
+                p99.text(0, "µs"),
+                max.text(0, "µs"),
+                gap.text(0, "µs")
+            ),
             serde_json::json!({ "wake_late_p50_us": p50, "wake_late_p99_us": p99, "wake_late_max_us": max, "busy_max_gap_us": gap }),
         );
         raw.insert("timer_floor".into(), serde_json::to_value(&floors)?);
         for viewer in [ViewerMode::None, ViewerMode::Save] {
             let mut runs = Vec::new();
             for r in 0..repeats {
-                runs.push(realtime_run(base, &out.join(format!("realtime-{viewer}-{r}")), viewer.clone(), plan.realtime_duration)?);
+                runs.push(realtime_run(
+                    base,
+                    &out.join(format!("realtime-{viewer}-{r}")),
+                    viewer.clone(),
+                    plan.realtime_duration,
+                )?);
             }
             let f = |g: &dyn Fn(&PhysicsStats) -> f64| Spread::of(&runs.iter().map(g).collect::<Vec<_>>());
-            let (p50, p99, misses) = (f(&|s| s.latency_us.p50), f(&|s| s.latency_us.p99), f(&|s| 100.0 * s.missed_ticks as f64 / s.ticks.max(1) as f64));
+            let (p50, p99, misses) = (
+                f(&|s| s.latency_us.p50),
+                f(&|s| s.latency_us.p99),
+                f(&|s| 100.0 * s.missed_ticks as f64 / s.ticks.max(1) as f64),
+            );
             let safe: u64 = runs.iter().map(|s| s.drives.safe_episodes).sum();
             row(
                 format!("real time {} s, viewer {viewer}: Sensors -> Command", plan.realtime_duration),
                 &layout,
-                format!("p50 {}, p99 {}; misses {}; physics safe-mode episodes {safe}", p50.text(0, "µs"), p99.text(0, "µs"), misses.text(3, "%")),
+                format!(
+                    "p50 {}, p99 {}; misses {}; physics safe-mode episodes {safe}",
+                    p50.text(0, "µs"),
+                    p99.text(0, "µs"),
+                    misses.text(3, "%")
+                ),
                 serde_json::json!({ "p50_us": p50, "p99_us": p99, "missed_pct": misses, "safe_episodes": safe }),
             );
             let (text, figures) = chain_parts(&runs);
             row("  where it goes: p50 of each part, µs (medians over repeats)".into(), &layout, text, figures);
-            let (late_p50, late_p99, late_max) = (f(&|s| s.wake_late_us.p50), f(&|s| s.wake_late_us.p99), f(&|s| s.wake_late_us.max));
+            let (late_p50, late_p99, late_max) =
+                (f(&|s| s.wake_late_us.p50), f(&|s| s.wake_late_us.p99), f(&|s| s.wake_late_us.max));
             row(
                 "  physics woke late for its tick (the machine's timer floor)".into(),
                 &layout,
-                format!("p50 {}, p99 {}, max {}", late_p50.text(0, "µs"), late_p99.text(0, "µs"), late_max.text(0, "µs")),
+                format!(
+                    "p50 {}, p99 {}, max {}",
+                    late_p50.text(0, "µs"),
+                    late_p99.text(0, "µs"),
+                    late_max.text(0, "µs")
+                ),
                 serde_json::json!({ "p50_us": late_p50, "p99_us": late_p99, "max_us": late_max }),
             );
             let last = out.join(format!("realtime-{viewer}-{}", repeats - 1));
             if let (ViewerMode::Save, Some(v)) = (&viewer, stats::read::<ViewerStats>(&last)?) {
-                row("  viewer process peak / final RSS (last run)".into(), &layout, format!("{} / {} KiB", v.memory.rss_peak_kib, v.memory.rss_final_kib), serde_json::json!({ "rss_peak_kib": v.memory.rss_peak_kib }));
+                row(
+                    "  viewer process peak / final RSS (last run)".into(),
+                    &layout,
+                    format!("{} / {} KiB", v.memory.rss_peak_kib, v.memory.rss_final_kib),
+                    serde_json::json!({ "rss_peak_kib": v.memory.rss_peak_kib }),
+                );
             }
             raw.insert(format!("realtime_viewer_{viewer}"), serde_json::to_value(&runs)?);
         }
@@ -386,12 +581,29 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         let keys = bench_keys(out)?;
         let (mut with, mut without) = (Vec::new(), Vec::new());
         for r in 0..repeats {
-            without.push(realtime_run(base, &out.join(format!("bridge-none-{r}")), ViewerMode::None, plan.realtime_duration)?);
-            with.push(bridged_realtime_run(base, &out.join(format!("bridge-on-{r}")), ViewerMode::None, plan.realtime_duration, Some(BenchBridge::loopback(Some(&keys), None)?))?);
+            without.push(realtime_run(
+                base,
+                &out.join(format!("bridge-none-{r}")),
+                ViewerMode::None,
+                plan.realtime_duration,
+            )?);
+            with.push(bridged_realtime_run(
+                base,
+                &out.join(format!("bridge-on-{r}")),
+                ViewerMode::None,
+                plan.realtime_duration,
+                Some(BenchBridge::loopback(Some(&keys), None)?),
+            )?);
         }
-        let f = |runs: &[PhysicsStats], g: &dyn Fn(&PhysicsStats) -> f64| Spread::of(&runs.iter().map(g).collect::<Vec<_>>());
+        let f = |runs: &[PhysicsStats], g: &dyn Fn(&PhysicsStats) -> f64| {
+            Spread::of(&runs.iter().map(g).collect::<Vec<_>>())
+        };
         for (name, runs) in [("no bridge", &without), ("the TLS bridge (mutual TLS, access control) at 50 Hz", &with)] {
-            let (p50, p99, misses) = (f(runs, &|s| s.latency_us.p50), f(runs, &|s| s.latency_us.p99), f(runs, &|s| 100.0 * s.missed_ticks as f64 / s.ticks.max(1) as f64));
+            let (p50, p99, misses) = (
+                f(runs, &|s| s.latency_us.p50),
+                f(runs, &|s| s.latency_us.p99),
+                f(runs, &|s| 100.0 * s.missed_ticks as f64 / s.ticks.max(1) as f64),
+            );
             row(
                 format!("real time {} s, viewer none, {name}: Sensors -> Command", plan.realtime_duration),
                 &layout,
@@ -400,12 +612,31 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
             );
         }
         let ratio = f(&with, &|s| s.latency_us.p99).median / f(&without, &|s| s.latency_us.p99).median;
-        row("TLS bridge / no bridge, p99 medians (target <= 1.05)".into(), &layout, format!("{ratio:.2}"), serde_json::json!({ "ratio": ratio }));
+        row(
+            "TLS bridge / no bridge, p99 medians (target <= 1.05)".into(),
+            &layout,
+            format!("{ratio:.2}"),
+            serde_json::json!({ "ratio": ratio }),
+        );
         for (name, tls) in [("TLS", true), ("plain TCP", false)] {
             let bridge = BenchBridge::loopback(tls.then_some(keys.as_path()), Some(1000.0))?;
-            let identity = if tls { quadvtc_bridge::security::Identity::load(&keys.join("bench"))? } else { quadvtc_bridge::security::Identity::anonymous() };
-            let trips = round_trips(base, &out.join(format!("bridge-round-trip-{}", if tls { "tls" } else { "tcp" })), (plan.realtime_duration / 3.0).max(3.0), bridge, identity)?;
-            let (p50, p99, max) = (quadvtc_shared::metrics::percentile(&trips, 0.5), quadvtc_shared::metrics::percentile(&trips, 0.99), trips.last().copied().unwrap_or(f64::NAN));
+            let identity = if tls {
+                quadvtc_bridge::security::Identity::load(&keys.join("bench"))?
+            } else {
+                quadvtc_bridge::security::Identity::anonymous()
+            };
+            let trips = round_trips(
+                base,
+                &out.join(format!("bridge-round-trip-{}", if tls { "tls" } else { "tcp" })),
+                (plan.realtime_duration / 3.0).max(3.0),
+                bridge,
+                identity,
+            )?;
+            let (p50, p99, max) = (
+                quadvtc_shared::metrics::percentile(&trips, 0.5),
+                quadvtc_shared::metrics::percentile(&trips, 0.99),
+                trips.last().copied().unwrap_or(f64::NAN),
+            );
             row(
                 format!("remote command -> the set-point carrying it, back through the bridge over {name} ({} trips, bridge at 1 kHz)", trips.len()),
                 &format!("{layout}; the remote end in the launcher"),
@@ -417,14 +648,21 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     }
 
     let m = machine();
-    println!("quadvtc bench: {} CPUs ({}), {}; {repeats} repeat(s) per case, min / median / max", m.nproc, m.cpu_model, m.kernel);
-    let (cw, lw) = (rows.iter().map(|r| r.case.chars().count()).max().unwrap_or(0), rows.iter().map(|r| r.layout.chars().count()).max().unwrap_or(0));
+    println!(
+        "quadvtc bench: {} CPUs ({}), {}; {repeats} repeat(s) per case, min / median / max",
+        m.nproc, m.cpu_model, m.kernel
+    );
+    let (cw, lw) = (
+        rows.iter().map(|r| r.case.chars().count()).max().unwrap_or(0),
+        rows.iter().map(|r| r.layout.chars().count()).max().unwrap_or(0),
+    );
     for r in &rows {
         println!("  {:<cw$}  {:<lw$}  {}", r.case, r.layout, r.text);
     }
     let mut report = serde_json::json!({ "machine": m, "repeats": repeats, "launch": base.launch, "placement": layout, "rows": rows, "runs": raw });
     if let Some(earlier) = &plan.against {
-        let changes = crate::bench_against::compare(report["rows"].as_array().map(Vec::as_slice).unwrap_or(&[]), earlier);
+        let changes =
+            crate::bench_against::compare(report["rows"].as_array().map(Vec::as_slice).unwrap_or(&[]), earlier);
         crate::bench_against::print(&changes, earlier, &m.cpu_model);
         report["against"] = serde_json::json!({ "file": earlier.file, "holds_within_pct": crate::bench_against::HOLDS_WITHIN_PCT, "resolution_us": crate::bench_against::RESOLUTION_US, "figures": changes });
     }
@@ -437,7 +675,13 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
 /// A real-time run with the bridge at 1 kHz while this process, as the remote end, sends a
 /// command every 200 ms (each with its own small yaw rate) and times how long until a set-point
 /// carrying it comes back through the bridge; sorted, ms.
-fn round_trips(base: &RunRequest, out: &Path, duration: f64, bridge: BenchBridge, identity: quadvtc_bridge::security::Identity) -> Result<Vec<f64>> {
+fn round_trips(
+    base: &RunRequest,
+    out: &Path,
+    duration: f64,
+    bridge: BenchBridge,
+    identity: quadvtc_bridge::security::Identity,
+) -> Result<Vec<f64>> {
     use quadvtc_shared::command::{BodyVelocity, Request};
     let measure = {
         let endpoint = bridge.endpoint.clone();
@@ -453,7 +697,9 @@ fn round_trips(base: &RunRequest, out: &Path, duration: f64, bridge: BenchBridge
                 remote.send(Request::Walk(BodyVelocity { vx: 0.0, vy: 0.0, yaw_rate }))?;
                 let mut heard = false;
                 while sent.elapsed() < std::time::Duration::from_secs(1) {
-                    let Ok(Some(sample)) = setpoints.recv_timeout(std::time::Duration::from_millis(100)) else { continue };
+                    let Ok(Some(sample)) = setpoints.recv_timeout(std::time::Duration::from_millis(100)) else {
+                        continue;
+                    };
                     heard = true;
                     let p: quadvtc_shared::messages::Setpoint = quadvtc_bridge::decode(&sample.payload().to_bytes())?;
                     if p.command_target[2] == yaw_rate {

@@ -28,8 +28,10 @@ pub struct Earlier {
 
 impl Earlier {
     pub fn read(file: &Path) -> Result<Earlier> {
-        let text = std::fs::read_to_string(file).with_context(|| format!("--against {}: cannot read it", file.display()))?;
-        let report: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("--against {}: not JSON", file.display()))?;
+        let text =
+            std::fs::read_to_string(file).with_context(|| format!("--against {}: cannot read it", file.display()))?;
+        let report: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("--against {}: not JSON", file.display()))?;
         if !report["rows"].is_array() {
             bail!("--against {}: not a bench.json (it has no `rows` array)", file.display());
         }
@@ -96,10 +98,31 @@ pub fn compare(now_rows: &[serde_json::Value], earlier: &Earlier) -> Vec<Change>
             if SETTINGS.contains(&figure.as_str()) {
                 continue;
             }
-            let (Some(now), Some(then)) = (value_of(value), value_of(&then_rows[then_row]["figures"][figure])) else { continue };
-            let change_pct = if then == 0.0 { if now == 0.0 { 0.0 } else { f64::INFINITY } } else { 100.0 * (now - then) / then.abs() };
-            let holds = change_pct.abs() <= HOLDS_WITHIN_PCT || (figure.ends_with("_us") && (now - then).abs() <= RESOLUTION_US);
-            changes.push(Change { case: case.clone(), now_row, then_row, layout: layout.to_string(), figure: figure.clone(), then, now, change_pct, holds });
+            let (Some(now), Some(then)) = (value_of(value), value_of(&then_rows[then_row]["figures"][figure])) else {
+                continue;
+            };
+            let change_pct = if then == 0.0 {
+                if now == 0.0 {
+                    0.0
+                } else {
+                    f64::INFINITY
+                }
+            } else {
+                100.0 * (now - then) / then.abs()
+            };
+            let holds = change_pct.abs() <= HOLDS_WITHIN_PCT
+                || (figure.ends_with("_us") && (now - then).abs() <= RESOLUTION_US);
+            changes.push(Change {
+                case: case.clone(),
+                now_row,
+                then_row,
+                layout: layout.to_string(),
+                figure: figure.clone(),
+                then,
+                now,
+                change_pct,
+                holds,
+            });
         }
     }
     changes
@@ -119,9 +142,15 @@ pub fn print(changes: &[Change], earlier: &Earlier, cpu_model: &str) {
     if earlier.cpu_model() != cpu_model {
         println!("  (that run was on another CPU model; this one is {cpu_model})");
     }
-    let (cw, fw) = (moved.iter().map(|c| c.case.chars().count()).max().unwrap_or(0), moved.iter().map(|c| c.figure.chars().count()).max().unwrap_or(0));
+    let (cw, fw) = (
+        moved.iter().map(|c| c.case.chars().count()).max().unwrap_or(0),
+        moved.iter().map(|c| c.figure.chars().count()).max().unwrap_or(0),
+    );
     for c in moved {
-        println!("  moved: {:<cw$}  {:<fw$}  {:.4} -> {:.4} ({:+.1} %)  [{}]", c.case, c.figure, c.then, c.now, c.change_pct, c.layout);
+        println!(
+            "  moved: {:<cw$}  {:<fw$}  {:.4} -> {:.4} ({:+.1} %)  [{}]",
+            c.case, c.figure, c.then, c.now, c.change_pct, c.layout
+        );
     }
 }
 
@@ -185,7 +214,9 @@ mod tests {
         let then = earlier(json!([
             { "case": "  where it goes", "layout": "CPU 0", "figures": { "controller_p50_us": 1.5, "planner_p50_us": 6.5, "ratio": 1.5 } },
         ]));
-        let now = [json!({ "case": "  where it goes", "layout": "CPU 0", "figures": { "controller_p50_us": 2.5, "planner_p50_us": 8.0, "ratio": 2.5 } })];
+        let now = [
+            json!({ "case": "  where it goes", "layout": "CPU 0", "figures": { "controller_p50_us": 2.5, "planner_p50_us": 8.0, "ratio": 2.5 } }),
+        ];
         let changes = compare(&now, &then);
         let holds = |figure: &str| changes.iter().find(|c| c.figure == figure).unwrap().holds;
         assert!(holds("controller_p50_us"), "+1 µs, one bin: {changes:?}");

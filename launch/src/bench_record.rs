@@ -44,7 +44,14 @@ impl Interleaved {
 
 /// `duration_s` of the trot of `robot` under `controller`, on `cpu`, the recorded stack writing
 /// into `dir`.
-pub fn run(robot: &RobotModel, config: &Config, controller: ControllerKind, duration_s: f64, cpu: usize, dir: &Path) -> Result<Interleaved> {
+pub fn run(
+    robot: &RobotModel,
+    config: &Config,
+    controller: ControllerKind,
+    duration_s: f64,
+    cpu: usize,
+    dir: &Path,
+) -> Result<Interleaved> {
     let (robot, config, dir) = (robot.clone(), config.clone(), dir.to_path_buf());
     // On a thread of its own, pinned before the recorder starts: its writer threads then go to
     // the other CPUs, as they do in a service.
@@ -60,7 +67,8 @@ pub fn run(robot: &RobotModel, config: &Config, controller: ControllerKind, dura
         while done < ticks {
             let n = BLOCK_TICKS.min(ticks - done);
             // Which stack goes first alternates: neither always finds the other's caches.
-            let (a, b) = if pair_ratios.len() % 2 == 0 { (&mut recorded, &mut plain) } else { (&mut plain, &mut recorded) };
+            let (a, b) =
+                if pair_ratios.len() % 2 == 0 { (&mut recorded, &mut plain) } else { (&mut plain, &mut recorded) };
             let first = block(a, n)?;
             let second = block(b, n)?;
             let (with, without) = if pair_ratios.len() % 2 == 0 { (first, second) } else { (second, first) };
@@ -91,7 +99,12 @@ mod tests {
 
     #[test]
     fn the_overhead_is_the_median_pair_less_one() {
-        let i = Interleaved { ticks: 250, pair_ratios: vec![1.10, 0.90, 1.02, 5.0, 1.01], recorded_s: 0.0, not_recorded_s: 0.0 };
+        let i = Interleaved {
+            ticks: 250,
+            pair_ratios: vec![1.10, 0.90, 1.02, 5.0, 1.01],
+            recorded_s: 0.0,
+            not_recorded_s: 0.0,
+        };
         // One slow pair (a stall) does not move it.
         assert!((i.overhead_pct() - 2.0).abs() < 1e-9, "{}", i.overhead_pct());
         let none = Interleaved { ticks: 0, pair_ratios: vec![], recorded_s: 0.0, not_recorded_s: 0.0 };

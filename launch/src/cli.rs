@@ -3,13 +3,17 @@
 //! body is in a file of its own (`leg_cmd.rs`, `workspace_cmd.rs`, `run_cmd.rs`, ...).
 
 use crate::{run, soak};
+use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
 use quadvtc_shared::robot::{LegId, RobotModel};
 use std::path::{Path, PathBuf};
-use anyhow::Result;
 
 #[derive(Parser)]
-#[command(name = "quadvtc", version, about = "Quadruped trot with virtual torque control: leg kinematics, workspace and the control stack")]
+#[command(
+    name = "quadvtc",
+    version,
+    about = "Quadruped trot with virtual torque control: leg kinematics, workspace and the control stack"
+)]
 pub(crate) struct Cli {
     #[command(subcommand)]
     pub(crate) command: Command,
@@ -453,8 +457,16 @@ pub(crate) struct CommandArgs {
 
 impl CommandArgs {
     pub(crate) fn request(&self) -> quadvtc_shared::command::Request {
-        let velocity = quadvtc_shared::command::BodyVelocity { vx: self.vx_mps, vy: self.vy_mps, yaw_rate: self.yaw_rate_dps.to_radians() };
-        if self.stand { quadvtc_shared::command::Request::Stand } else { quadvtc_shared::command::Request::Walk(velocity) }
+        let velocity = quadvtc_shared::command::BodyVelocity {
+            vx: self.vx_mps,
+            vy: self.vy_mps,
+            yaw_rate: self.yaw_rate_dps.to_radians(),
+        };
+        if self.stand {
+            quadvtc_shared::command::Request::Stand
+        } else {
+            quadvtc_shared::command::Request::Walk(velocity)
+        }
     }
 }
 
@@ -476,7 +488,12 @@ impl RobotChoice {
     /// A run request for `launch` (default `launch/trot.toml`) with this robot.
     pub(crate) fn request(self, launch: Option<PathBuf>) -> run::RunRequest {
         let launch = launch.unwrap_or_else(|| default_asset("launch/trot.toml"));
-        run::RunRequest { urdf: self.urdf, config: self.config, package_paths: self.packages.dirs, ..run::RunRequest::new(&launch) }
+        run::RunRequest {
+            urdf: self.urdf,
+            config: self.config,
+            package_paths: self.packages.dirs,
+            ..run::RunRequest::new(&launch)
+        }
     }
 }
 
@@ -511,4 +528,3 @@ pub(crate) fn check_package_paths(dirs: &[PathBuf]) -> Result<()> {
         None => Ok(()),
     }
 }
-

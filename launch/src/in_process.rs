@@ -11,13 +11,16 @@ use quadvtc_physics::in_process::InProcessStack;
 use quadvtc_physics::truth_log::TruthLog;
 use quadvtc_shared::logs::open_estimate_log;
 use quadvtc_shared::options::{Clock, ViewerMode};
-use quadvtc_shared::stats::{self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats, ServiceRun};
 use quadvtc_shared::params::{self, Tunable};
 use quadvtc_shared::record::ControlPathRecorder;
+use quadvtc_shared::stats::{
+    self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats, ServiceRun,
+};
 use std::time::Instant;
 
 pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
-    let ResolvedRun { launch, config, sources, robot, clock, controller, duration, viewer, dir, params, .. } = resolve(request, None, None, "-in-process")?;
+    let ResolvedRun { launch, config, sources, robot, clock, controller, duration, viewer, dir, params, .. } =
+        resolve(request, None, None, "-in-process")?;
     if clock != Clock::Lockstep {
         bail!("--in-process steps the nodes one after the other: it runs the lockstep clock only (got {clock}; pass --clock lockstep)");
     }
@@ -29,7 +32,10 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     }
 
     let mut stack = InProcessStack::new(&robot, &config, controller)?;
-    stack.planner.set_script(quadvtc_shared::command::check_script(&launch.command).map_err(|e| anyhow::anyhow!("{}: {e}", request.launch.display()))?);
+    stack.planner.set_script(
+        quadvtc_shared::command::check_script(&launch.command)
+            .map_err(|e| anyhow::anyhow!("{}: {e}", request.launch.display()))?,
+    );
     stack.estimator.set_param_script(&params);
     stack.planner.set_param_script(&params);
     stack.controller.set_param_script(&params);
@@ -60,17 +66,57 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     let wall_s = start.elapsed().as_secs_f64();
 
     // The services' stats files, with what only processes count (ports, memory) left at zero.
-    stats::write(&dir, &PhysicsStats { in_process: true, ticks, wall_s, mean_compute_us: stack.mean_physics_step_us(), drives: *stack.drives.stats(), ..Default::default() })?;
-    stats::write(&dir, &EstimatorServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.estimator.stats(), ..Default::default() })?;
-    stats::write(&dir, &PlannerServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.planner.stats(), ..Default::default() })?;
-    stats::write(&dir, &ControllerServiceStats { run: ServiceRun { in_process: true, ..Default::default() }, node: *stack.controller.stats(), ..Default::default() })?;
-    let mut summary = summarise(&dir, &config, &sources, &robot, controller, Clock::Lockstep, duration, wall_s, &[], &[]);
+    stats::write(
+        &dir,
+        &PhysicsStats {
+            in_process: true,
+            ticks,
+            wall_s,
+            mean_compute_us: stack.mean_physics_step_us(),
+            drives: *stack.drives.stats(),
+            ..Default::default()
+        },
+    )?;
+    stats::write(
+        &dir,
+        &EstimatorServiceStats {
+            run: ServiceRun { in_process: true, ..Default::default() },
+            node: *stack.estimator.stats(),
+            ..Default::default()
+        },
+    )?;
+    stats::write(
+        &dir,
+        &PlannerServiceStats {
+            run: ServiceRun { in_process: true, ..Default::default() },
+            node: *stack.planner.stats(),
+            ..Default::default()
+        },
+    )?;
+    stats::write(
+        &dir,
+        &ControllerServiceStats {
+            run: ServiceRun { in_process: true, ..Default::default() },
+            node: *stack.controller.stats(),
+            ..Default::default()
+        },
+    )?;
+    let mut summary =
+        summarise(&dir, &config, &sources, &robot, controller, Clock::Lockstep, duration, wall_s, &[], &[]);
     if let Some(e) = summary.get("figures_error").and_then(|e| e.as_str()) {
         anyhow::bail!("{e}");
     }
     if let Some(s) = summary.as_object_mut() {
         s.insert("in_process".into(), serde_json::json!(true));
     }
-    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n").with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
-    Ok(RunResult { dir, run_id: "in-process".into(), resources_removed: Vec::new(), resources_left: Vec::new(), summary, failures: Vec::new() })
+    std::fs::write(dir.join("summary.json"), serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("cannot write {}", dir.join("summary.json").display()))?;
+    Ok(RunResult {
+        dir,
+        run_id: "in-process".into(),
+        resources_removed: Vec::new(),
+        resources_left: Vec::new(),
+        summary,
+        failures: Vec::new(),
+    })
 }

@@ -83,7 +83,9 @@ impl<const N: usize> IoxEnd<N> {
             if start.elapsed() > timeout {
                 return Ok(None);
             }
-            waitset.wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout).map_err(|e| anyhow!("{e:?}"))?;
+            waitset
+                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
+                .map_err(|e| anyhow!("{e:?}"))?;
         }
     }
 }
@@ -137,7 +139,21 @@ fn iox_peer<const N: usize>(count: usize, run_id: &str) -> Result<()> {
 fn spawn_peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &str, cpu: usize) -> Result<Child> {
     let exe = std::env::current_exe()?;
     Command::new(exe)
-        .args(["ipc-peer", "--transport", transport, "--size", &size.to_string(), "--count", &count.to_string(), "--run-id", run_id, "--socket", socket, "--cpu", &cpu.to_string()])
+        .args([
+            "ipc-peer",
+            "--transport",
+            transport,
+            "--size",
+            &size.to_string(),
+            "--count",
+            &count.to_string(),
+            "--run-id",
+            run_id,
+            "--socket",
+            socket,
+            "--cpu",
+            &cpu.to_string(),
+        ])
         .stdin(Stdio::null())
         .spawn()
         .context("cannot start the benchmark peer process")
@@ -181,7 +197,13 @@ fn measure(transport: &str, size: usize, rounds: usize, run_id: &str, pong_cpu: 
     Ok(hops)
 }
 
-fn iox_measure<const N: usize>(hops: &mut Vec<f64>, warmup: usize, total: usize, run_id: &str, pong_cpu: usize) -> Result<()> {
+fn iox_measure<const N: usize>(
+    hops: &mut Vec<f64>,
+    warmup: usize,
+    total: usize,
+    run_id: &str,
+    pong_cpu: usize,
+) -> Result<()> {
     let node = iox_node(run_id, "bench")?;
     let end = iox_end::<N>(&node, &format!("bench/ping/{N}"), &format!("bench/pong/{N}"))?;
     let waitset = WaitSetBuilder::new().create::<Ipc>().map_err(|e| anyhow!("{e:?}"))?;
@@ -265,7 +287,15 @@ pub fn bench_ipc(rounds: usize, repeats: usize, layouts: &[HopLayout]) -> Result
             crate::launch_file::pin_current_thread(&[layout.ping_cpu])?;
             for size in SIZES {
                 for transport in ["iox", "uds"] {
-                    cases.push(HopCase { layout: layout.name(), bytes: size, transport: if transport == "iox" { "iceoryx2" } else { "Unix socket" }, rounds, p50_us: vec![], p99_us: vec![], max_us: vec![] });
+                    cases.push(HopCase {
+                        layout: layout.name(),
+                        bytes: size,
+                        transport: if transport == "iox" { "iceoryx2" } else { "Unix socket" },
+                        rounds,
+                        p50_us: vec![],
+                        p99_us: vec![],
+                        max_us: vec![],
+                    });
                 }
             }
             let first = cases.len() - SIZES.len() * 2;

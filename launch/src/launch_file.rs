@@ -6,13 +6,13 @@ use crate::request::{timestamp, RunRequest};
 use anyhow::{anyhow, bail, Context, Result};
 use quadvtc_ipc::faults::{check_faults, Fault};
 use quadvtc_shared::command::{check_script, ScriptedCommandFile};
-use quadvtc_shared::params::ScriptedParam;
 use quadvtc_shared::config::{describe_toml_error, Config};
 use quadvtc_shared::derived::{self, DerivedConfig, Source};
-use std::collections::BTreeMap;
 use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
+use quadvtc_shared::params::ScriptedParam;
 use quadvtc_shared::robot::RobotModel;
 use serde::Deserialize;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// A launch file: which processes, with which settings.
@@ -68,7 +68,8 @@ impl ScriptedParamFile {
 /// written to `RUN_DIR/config.end.toml` beside the start one.
 pub fn write_end_config(dir: &Path, config: &Config) -> Result<()> {
     let log = quadvtc_shared::params::read_log(&dir.join("params.log")).map_err(|e| anyhow!(e))?;
-    let end = quadvtc_shared::params::apply_log(config, &log).map_err(|e| anyhow!("{}: {e}", dir.join("params.log").display()))?;
+    let end = quadvtc_shared::params::apply_log(config, &log)
+        .map_err(|e| anyhow!("{}: {e}", dir.join("params.log").display()))?;
     let path = dir.join("config.end.toml");
     std::fs::write(&path, &end.text).with_context(|| format!("cannot write {}", path.display()))
 }
@@ -154,8 +155,10 @@ pub enum Restart {
 }
 
 pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the launch file {}", path.display()))?;
-    let launch: LaunchFile = toml::from_str(&text).map_err(|e| anyhow!("{}: {}", path.display(), describe_toml_error(&text, &e)))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read the launch file {}", path.display()))?;
+    let launch: LaunchFile =
+        toml::from_str(&text).map_err(|e| anyhow!("{}: {}", path.display(), describe_toml_error(&text, &e)))?;
     if launch.process.is_empty() {
         bail!("{}: field `process`: no processes to start", path.display());
     }
@@ -172,7 +175,12 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
     check_faults(&launch.fault).map_err(|e| anyhow!("{}: {e}", path.display()))?;
     for f in &launch.fault {
         if !launch.process.iter().any(|p| p.name.name() == f.process) {
-            bail!("{}: a {:?} fault names process '{}', which the launch file does not start", path.display(), f.kind, f.process);
+            bail!(
+                "{}: a {:?} fault names process '{}', which the launch file does not start",
+                path.display(),
+                f.kind,
+                f.process
+            );
         }
     }
     for p in &launch.process {
@@ -184,14 +192,30 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
             );
         }
         if p.fifo_priority > 99 {
-            bail!("{}: process '{}', field `fifo_priority`: value {} is outside the allowed range 0..=99", path.display(), p.name, p.fifo_priority);
+            bail!(
+                "{}: process '{}', field `fifo_priority`: value {} is outside the allowed range 0..=99",
+                path.display(),
+                p.name,
+                p.fifo_priority
+            );
         }
         if !(-20..=19).contains(&p.nice) {
-            bail!("{}: process '{}', field `nice`: value {} is outside the allowed range -20..=19", path.display(), p.name, p.nice);
+            bail!(
+                "{}: process '{}', field `nice`: value {} is outside the allowed range -20..=19",
+                path.display(),
+                p.name,
+                p.nice
+            );
         }
-        check_cpus(&p.cpus, &launcher_cpus()).map_err(|e| anyhow!("{}: process '{}', field `cpus`: {e}", path.display(), p.name))?;
+        check_cpus(&p.cpus, &launcher_cpus())
+            .map_err(|e| anyhow!("{}: process '{}', field `cpus`: {e}", path.display(), p.name))?;
         if p.max_restarts > 100 {
-            bail!("{}: process '{}', field `max_restarts`: value {} is outside the allowed range 0..=100", path.display(), p.name, p.max_restarts);
+            bail!(
+                "{}: process '{}', field `max_restarts`: value {} is outside the allowed range 0..=100",
+                path.display(),
+                p.name,
+                p.max_restarts
+            );
         }
     }
     check_script(&launch.command).map_err(|e| anyhow!("{}: {e}", path.display()))?;
@@ -226,7 +250,12 @@ pub struct ResolvedRun {
 
 /// Resolve `request`; `controller` and `dir` override it (a comparison's runs), and a run
 /// directory named by default ends in `dir_suffix` (e.g. `-in-process`).
-pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Option<PathBuf>, dir_suffix: &str) -> Result<ResolvedRun> {
+pub fn resolve(
+    request: &RunRequest,
+    controller: Option<ControllerKind>,
+    dir: Option<PathBuf>,
+    dir_suffix: &str,
+) -> Result<ResolvedRun> {
     let launch = load_launch_file(&request.launch)?;
     let launch_config = request.launch.parent().unwrap_or(Path::new(".")).join(&launch.config);
     let (document, config) = configuration(request, &launch_config)?;
@@ -240,7 +269,9 @@ pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Op
         bail!("--duration {duration} is outside the allowed range (0, 3600] s");
     }
     let viewer = request.viewer.clone().unwrap_or_else(|| launch.viewer.clone());
-    let dir = dir.or_else(|| request.out.clone()).unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-{controller}{dir_suffix}", timestamp())));
+    let dir = dir
+        .or_else(|| request.out.clone())
+        .unwrap_or_else(|| PathBuf::from("runs").join(format!("{}-{controller}{dir_suffix}", timestamp())));
     std::fs::create_dir_all(&dir).with_context(|| format!("cannot create the run directory {}", dir.display()))?;
     // The run directory keeps the configuration the services read (its URDF path absolute).
     let config_path = dir.join("config.toml");
@@ -253,7 +284,6 @@ pub fn resolve(request: &RunRequest, controller: Option<ControllerKind>, dir: Op
     };
     Ok(ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer, dir, params })
 }
-
 
 /// The CPUs this launcher may run on (its affinity mask), ascending.
 pub fn launcher_cpus() -> Vec<usize> {
@@ -296,7 +326,10 @@ pub fn check_cpus(cpus: &[usize], available: &[usize]) -> Result<()> {
             bail!("CPU {cpu} is named twice");
         }
         if !available.contains(cpu) {
-            bail!("CPU {cpu} is not one this launcher may run on ({}); pick from those or leave `cpus` out", cpu_list(available));
+            bail!(
+                "CPU {cpu} is not one this launcher may run on ({}); pick from those or leave `cpus` out",
+                cpu_list(available)
+            );
         }
     }
     Ok(())
@@ -321,7 +354,11 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
             (None, None) => Config::load(launch_config)?.urdf,
         };
         // Without --urdf or --config, the launch file's config as it is (not re-derived).
-        let base = if request.urdf.is_none() && request.config.is_none() { DerivedConfig::from_file(launch_config)? } else { DerivedConfig::for_urdf(&urdf)? };
+        let base = if request.urdf.is_none() && request.config.is_none() {
+            DerivedConfig::from_file(launch_config)?
+        } else {
+            DerivedConfig::for_urdf(&urdf)?
+        };
         let with_file = match &request.config {
             Some(f) => base.with_file(f)?,
             None => base,
@@ -344,7 +381,12 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
 fn check_gait_fits(config: &Config) -> Result<()> {
     let robot = config.load_robot()?;
     let stance = quadvtc_shared::posture::NominalStance::below_hips(&robot, config.body_height);
-    if let Err(e) = quadvtc_shared::workspace::gait_feasibility(&robot, &stance, &config.gait_schedule(), config.workspace.feasibility_samples) {
+    if let Err(e) = quadvtc_shared::workspace::gait_feasibility(
+        &robot,
+        &stance,
+        &config.gait_schedule(),
+        config.workspace.feasibility_samples,
+    ) {
         anyhow::bail!(
             "{}: {e} (step {:.1} × {:.1} mm, stance height {:.1} mm, period {} s): set gait.step_length_mm, gait.step_height_mm or stance.body_height_mm{}",
             config.file.display(),
@@ -370,7 +412,9 @@ pub fn resolve_config(request: &RunRequest) -> Result<Config> {
 pub fn placement(launch: &LaunchFile) -> String {
     let mut groups: Vec<(String, Vec<&str>)> = Vec::new();
     for p in &launch.process {
-        let cpus = if p.cpus.is_empty() { format!("the launcher's CPUs ({})", cpu_list(&launcher_cpus())) } else {
+        let cpus = if p.cpus.is_empty() {
+            format!("the launcher's CPUs ({})", cpu_list(&launcher_cpus()))
+        } else {
             let mut sorted = p.cpus.clone();
             sorted.sort_unstable();
             format!("CPU {}", cpu_list(&sorted))
@@ -481,7 +525,13 @@ mod tests {
         let path = dir.path().join("far.toml");
         std::fs::write(&path, text).unwrap();
         let e = load_launch_file(&path).unwrap_err().to_string();
-        assert!(e.starts_with(&format!("{}: process 'viewer', field `cpus`: CPU 4096 is not one this launcher may run on", path.display())), "{e}");
+        assert!(
+            e.starts_with(&format!(
+                "{}: process 'viewer', field `cpus`: CPU 4096 is not one this launcher may run on",
+                path.display()
+            )),
+            "{e}"
+        );
     }
 
     #[test]
@@ -489,7 +539,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("trot.toml");
         std::fs::write(&path, shipped()).unwrap();
-        assert_eq!(placement(&load_launch_file(&path).unwrap()), "physics, estimator, planner, controller on CPU 0; viewer on CPU 1");
+        assert_eq!(
+            placement(&load_launch_file(&path).unwrap()),
+            "physics, estimator, planner, controller on CPU 0; viewer on CPU 1"
+        );
     }
 
     #[test]
@@ -506,7 +559,10 @@ mod tests {
             let path = dir.path().join("bad.toml");
             std::fs::write(&path, text).unwrap();
             let e = load_launch_file(&path).unwrap_err().to_string();
-            assert!(e.starts_with(&path.display().to_string()) && e.contains(&format!("`{to}`")) && e.contains(allowed), "{field}: {e}");
+            assert!(
+                e.starts_with(&path.display().to_string()) && e.contains(&format!("`{to}`")) && e.contains(allowed),
+                "{field}: {e}"
+            );
         }
     }
 }

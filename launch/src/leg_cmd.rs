@@ -10,7 +10,6 @@ use quadvtc_shared::robot::LegModel;
 /// An error the user caused with a reachable-or-not question: exit code 2, one line.
 pub struct Unreachable(pub String);
 
-
 impl std::fmt::Debug for Unreachable {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(&self.0)
@@ -93,4 +92,3 @@ pub fn ik(mm: &[f64], args: &LegArgs, robot: &RobotArgs) -> Result<()> {
     }
     Ok(())
 }
-

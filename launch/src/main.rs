@@ -53,29 +53,56 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Fk { deg, leg, robot } => leg_cmd::fk(&deg, &leg, &robot),
         Command::Ik { mm, leg, robot } => leg_cmd::ik(&mm, &leg, &robot),
-        Command::Workspace { samples, seed, out, leg, config, urdf, packages } => workspace_cmd::workspace(samples, seed, &out, leg, config, urdf, &packages),
-        Command::Send { run, command } => steer::send(run.as_deref(), command.request(), command.for_s, command.rate_hz),
+        Command::Workspace { samples, seed, out, leg, config, urdf, packages } => {
+            workspace_cmd::workspace(samples, seed, &out, leg, config, urdf, &packages)
+        }
+        Command::Send { run, command } => {
+            steer::send(run.as_deref(), command.request(), command.for_s, command.rate_hz)
+        }
         Command::Teleop { run, connect: None, .. } => steer::teleop_local(run.as_deref()),
         Command::Teleop { run, connect: Some(endpoint), identity } => {
-            let mut link = remote::RemoteLink::connect(&endpoint, run.as_deref(), &remote::identity(identity.as_deref())?)?;
+            let mut link =
+                remote::RemoteLink::connect(&endpoint, run.as_deref(), &remote::identity(identity.as_deref())?)?;
             steer::teleop(&mut link, steer::DEFAULT_INCREMENTS)
         }
-        Command::Remote { connect, run, identity, action: RemoteAction::Echo { topic, count } } => remote::echo(&connect, run.as_deref(), &remote::identity(identity.as_deref())?, &topic, count),
-        Command::Remote { connect, run, identity, action: RemoteAction::Send { command } } => {
-            remote::send(&connect, run.as_deref(), &remote::identity(identity.as_deref())?, command.request(), command.for_s, command.rate_hz)
+        Command::Remote { connect, run, identity, action: RemoteAction::Echo { topic, count } } => {
+            remote::echo(&connect, run.as_deref(), &remote::identity(identity.as_deref())?, &topic, count)
         }
+        Command::Remote { connect, run, identity, action: RemoteAction::Send { command } } => remote::send(
+            &connect,
+            run.as_deref(),
+            &remote::identity(identity.as_deref())?,
+            command.request(),
+            command.for_s,
+            command.rate_hz,
+        ),
         Command::Bridge { action: BridgeAction::Keys { out, peer, host, auth, days } } => {
             let peers = peer.iter().map(|p| quadvtc_bridge::keys::parse_peer(p)).collect::<Result<Vec<_>>>()?;
-            let made = quadvtc_bridge::keys::make_keys(&quadvtc_bridge::keys::KeysRequest { out: out.clone(), peers, hosts: host, auth, days })?;
+            let made = quadvtc_bridge::keys::make_keys(&quadvtc_bridge::keys::KeysRequest {
+                out: out.clone(),
+                peers,
+                hosts: host,
+                auth,
+                days,
+            })?;
             println!("wrote {}: the CA (keep {} off the robot)", out.display(), out.join("ca.key").display());
-            println!("  {}  -> the robot: quadvtc run --clock realtime --bridge tls/0.0.0.0:7447 --bridge-config {}", made.bridge_dir.display(), made.bridge_dir.join("bridge.toml").display());
+            println!(
+                "  {}  -> the robot: quadvtc run --clock realtime --bridge tls/0.0.0.0:7447 --bridge-config {}",
+                made.bridge_dir.display(),
+                made.bridge_dir.join("bridge.toml").display()
+            );
             for dir in &made.peer_dirs {
-                println!("  {}  -> that peer: quadvtc remote --connect tls/ROBOT:7447 --identity {} echo estimate", dir.display(), dir.display());
+                println!(
+                    "  {}  -> that peer: quadvtc remote --connect tls/ROBOT:7447 --identity {} echo estimate",
+                    dir.display(),
+                    dir.display()
+                );
             }
             Ok(())
         }
         Command::Replay { run_dir, out, config, from, controller } => {
-            let summary = replay_cmd::replay(&replay_cmd::ReplayRequest { run_dir, out: out.clone(), config, from, controller })?;
+            let summary =
+                replay_cmd::replay(&replay_cmd::ReplayRequest { run_dir, out: out.clone(), config, from, controller })?;
             println!("{}", summary["summary"].as_str().unwrap_or_default());
             println!("wrote {} (replay.json, replay.rrd, record/)", out.display());
             Ok(())
@@ -107,9 +134,34 @@ fn run(cli: Cli) -> Result<()> {
             check_package_paths(&packages.dirs)?;
             robot_cmd::init(&urdf, &out, &packages.dirs)
         }
-        Command::Run { launch, controller, robot, clock, duration, out, compare, viewer, in_process, bridge, bridge_config, insecure, no_record } => {
+        Command::Run {
+            launch,
+            controller,
+            robot,
+            clock,
+            duration,
+            out,
+            compare,
+            viewer,
+            in_process,
+            bridge,
+            bridge_config,
+            insecure,
+            no_record,
+        } => {
             let record = no_record.then_some(false);
-            let request = run::RunRequest { controller, clock, duration, out, viewer, bridge, bridge_config, insecure, record, ..robot.request(launch) };
+            let request = run::RunRequest {
+                controller,
+                clock,
+                duration,
+                out,
+                viewer,
+                bridge,
+                bridge_config,
+                insecure,
+                record,
+                ..robot.request(launch)
+            };
             run_cmd::run_command(&request, compare, in_process)
         }
     }

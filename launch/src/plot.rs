@@ -31,7 +31,12 @@ const PATH: RGBColor = RGBColor(220, 40, 30);
 
 /// The paper's Fig. 11: the Monte Carlo workspace of one leg in four views (3D projection, XY,
 /// XZ, YZ) of its leg frame {0}, in mm, with the configured gait's foot path over it.
-pub fn workspace_figure(path: &Path, points_m: &[Vector3<f64>], foot_path_m: &[Vector3<f64>], leg: LegId) -> Result<()> {
+pub fn workspace_figure(
+    path: &Path,
+    points_m: &[Vector3<f64>],
+    foot_path_m: &[Vector3<f64>],
+    leg: LegId,
+) -> Result<()> {
     register_font();
     let to_mm = |p: &Vector3<f64>| (p.x * 1e3, p.y * 1e3, p.z * 1e3);
     let pts: Vec<(f64, f64, f64)> = points_m.iter().map(to_mm).collect();
@@ -69,12 +74,8 @@ pub fn workspace_figure(path: &Path, points_m: &[Vector3<f64>], foot_path_m: &[V
             .z_formatter(&|v| format!("y0 {v:.0}"))
             .draw()
             .map_err(err)?;
-        chart
-            .draw_series(pts.iter().map(|&(x, y, z)| Pixel::new((x, z, y), CLOUD.mix(0.5))))
-            .map_err(err)?;
-        chart
-            .draw_series(foot.iter().map(|&(x, y, z)| Circle::new((x, z, y), 2, PATH.filled())))
-            .map_err(err)?;
+        chart.draw_series(pts.iter().map(|&(x, y, z)| Pixel::new((x, z, y), CLOUD.mix(0.5)))).map_err(err)?;
+        chart.draw_series(foot.iter().map(|&(x, y, z)| Circle::new((x, z, y), 2, PATH.filled()))).map_err(err)?;
     }
 
     // (b)–(d): planar views.
@@ -133,7 +134,13 @@ pub struct Series<'a> {
 }
 
 /// A labelled line chart of one or more series into `area`.
-fn draw_lines<DB: DrawingBackend>(area: &DrawingArea<DB, plotters::coord::Shift>, title: &str, x_label: &str, y_label: &str, series: &[Series]) -> Result<()>
+fn draw_lines<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<()>
 where
     DB::ErrorType: 'static,
 {
@@ -188,7 +195,11 @@ fn range_of_tight(values: impl Iterator<Item = f64>) -> (f64, f64) {
     if !(lo.is_finite() && hi.is_finite()) {
         return (0.0, 1.0);
     }
-    if hi - lo < 1e-12 { (lo - 0.5, hi + 0.5) } else { (lo, hi) }
+    if hi - lo < 1e-12 {
+        (lo - 0.5, hi + 0.5)
+    } else {
+        (lo, hi)
+    }
 }
 
 fn range_of_padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
@@ -198,7 +209,12 @@ fn range_of_padded(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// A figure of stacked panels (each a line chart), with an overall title.
-pub fn line_figure(path: &Path, title: &str, panels: &[(&str, &str, &str, Vec<Series>)], size: (u32, u32)) -> Result<()> {
+pub fn line_figure(
+    path: &Path,
+    title: &str,
+    panels: &[(&str, &str, &str, Vec<Series>)],
+    size: (u32, u32),
+) -> Result<()> {
     register_font();
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("drawing {}: {e}", path.display()))?;

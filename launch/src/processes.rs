@@ -19,7 +19,6 @@ pub struct ProcessOutcome {
     pub killed_by_launcher: bool,
 }
 
-
 /// An executable: beside this one (a cargo build puts all binaries in one folder), else as given.
 pub fn resolve_binary(binary: &str) -> PathBuf {
     if binary.contains('/') {
@@ -60,7 +59,8 @@ pub(crate) fn apply_scheduling(pid: u32, spec: &ProcessSpec, clock: Clock) -> Op
     if spec.nice != 0 && unsafe { libc::setpriority(libc::PRIO_PROCESS, pid as libc::id_t, spec.nice) } != 0 {
         refused.push(format!("nice {} ({})", spec.nice, std::io::Error::last_os_error()));
     }
-    (!refused.is_empty()).then(|| format!("{}: {} refused; it runs under the normal scheduler", spec.name, refused.join(", ")))
+    (!refused.is_empty())
+        .then(|| format!("{}: {} refused; it runs under the normal scheduler", spec.name, refused.join(", ")))
 }
 
 /// The child runs on `cpus` from its first instruction: set between fork and exec, so that no
@@ -85,7 +85,10 @@ pub(crate) fn pin_child(command: &mut Command, cpus: &[usize]) {
 /// Resident memory of a process, KiB (VmRSS), if it is running.
 pub(crate) fn rss_kib(pid: u32) -> Option<u64> {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
-    status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmRSS:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
 }
 
 /// The child gets SIGTERM when the launcher dies, however it dies (even `kill -9`): no service
@@ -113,7 +116,13 @@ impl Running {
         if self.outcome.is_none() {
             if let Ok(Some(status)) = self.child.try_wait() {
                 use std::os::unix::process::ExitStatusExt;
-                self.outcome = Some(ProcessOutcome { name: self.spec.name, pid: self.child.id(), exit_code: status.code(), signal: status.signal(), killed_by_launcher: self.killed });
+                self.outcome = Some(ProcessOutcome {
+                    name: self.spec.name,
+                    pid: self.child.id(),
+                    exit_code: status.code(),
+                    signal: status.signal(),
+                    killed_by_launcher: self.killed,
+                });
             }
         }
         self.outcome.as_ref()
@@ -137,7 +146,9 @@ impl ProcessOutcome {
     pub fn how(&self) -> String {
         match (self.exit_code, self.signal) {
             (Some(code), _) => format!("exited with code {code}"),
-            (None, Some(sig)) if self.killed_by_launcher => format!("was killed by the launcher (signal {sig}, {}) after it did not stop in time", signal_name(sig)),
+            (None, Some(sig)) if self.killed_by_launcher => {
+                format!("was killed by the launcher (signal {sig}, {}) after it did not stop in time", signal_name(sig))
+            }
             (None, Some(sig)) => format!("was killed by signal {sig} ({})", signal_name(sig)),
             _ => "ended".into(),
         }
@@ -199,14 +210,17 @@ pub(crate) fn stop_all(processes: &mut [Running], grace: Duration) {
     }
 }
 
-
 /// The last non-empty line of a process's log (what a process that died early said last), without
 /// the log's timestamp and level when they are there; `None` for a missing or empty log.
 pub(crate) fn last_log_line(log: &Path) -> Option<String> {
     let text = std::fs::read(log).ok()?;
     let text = String::from_utf8_lossy(&text);
     // A panic's last line is Rust's hint about backtraces; the panic message is the line before.
-    let line = text.lines().rev().map(str::trim).find(|l| !l.is_empty() && !l.starts_with("note: run with `RUST_BACKTRACE"))?;
+    let line = text
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with("note: run with `RUST_BACKTRACE"))?;
     // tracing's format: `2026-12-21T14:00:00.123456Z ERROR physics: why`.
     let message = match line.split_once(": ") {
         Some((head, rest)) if head.contains("ERROR") || head.contains("WARN") || head.contains("INFO") => rest,

@@ -33,7 +33,10 @@ impl Remote {
     /// the first run it hears of (from its estimates, which every peer allowed to read gets).
     pub fn connect(endpoint: &str, run: Option<&str>, identity: &Identity) -> Result<Remote> {
         let session = open_session(peer_config(endpoint, identity)?, &format!("connect {endpoint}"))?;
-        let probe = session.declare_subscriber(key(run.unwrap_or("*"), "estimate")).wait().map_err(|e| anyhow!("subscribe: {e}"))?;
+        let probe = session
+            .declare_subscriber(key(run.unwrap_or("*"), "estimate"))
+            .wait()
+            .map_err(|e| anyhow!("subscribe: {e}"))?;
         let sample = next_sample(&probe, FIRST_SAMPLE_TIMEOUT).ok_or_else(|| {
             anyhow!(
                 "nothing from a quadvtc bridge at {endpoint} within {} s{}: is a stack running with `--bridge {endpoint}`, and may peer '{}' read it (its identity, the bridge's [[peer]] list; the bridge's log names refused peers)?",
@@ -42,7 +45,9 @@ impl Remote {
                 identity.name
             )
         })?;
-        let run = parse_key(sample.key_expr().as_str()).map(|(r, _)| r.to_string()).ok_or_else(|| anyhow!("a sample under an unexpected key {}", sample.key_expr()))?;
+        let run = parse_key(sample.key_expr().as_str())
+            .map(|(r, _)| r.to_string())
+            .ok_or_else(|| anyhow!("a sample under an unexpected key {}", sample.key_expr()))?;
         let commands = command_key(&run, &identity.name);
         Ok(Remote { session, endpoint: endpoint.to_string(), run, commands })
     }
@@ -92,12 +97,22 @@ pub fn echo(endpoint: &str, run: Option<&str>, identity: &Identity, topic: &str,
 }
 
 /// `quadvtc remote send`: [`crate::steer::hold`] `request` on the stack through its bridge.
-pub fn send(endpoint: &str, run: Option<&str>, identity: &Identity, request: Request, for_s: f64, rate_hz: f64) -> Result<()> {
+pub fn send(
+    endpoint: &str,
+    run: Option<&str>,
+    identity: &Identity,
+    request: Request,
+    for_s: f64,
+    rate_hz: f64,
+) -> Result<()> {
     let remote = Remote::connect(endpoint, run, identity)?;
     let (sent, took) = crate::steer::hold(request, for_s, rate_hz, |r| remote.send(r))?;
     // Let zenoh's threads put the last one on the wire before the session closes.
     std::thread::sleep(Duration::from_millis(100));
-    eprintln!("quadvtc remote: {sent} command(s) to run {} through {endpoint} as peer '{}' over {took:.1} s", remote.run, identity.name);
+    eprintln!(
+        "quadvtc remote: {sent} command(s) to run {} through {endpoint} as peer '{}' over {took:.1} s",
+        remote.run, identity.name
+    );
     Ok(())
 }
 

@@ -55,10 +55,12 @@ pub fn replay(r: &ReplayRequest) -> Result<serde_json::Value> {
     };
     let log = params::read_log(&run.join("params.log")).map_err(|e| anyhow!(e))?;
 
-    let replayed = replay::replay(&recorded, &config, &robot, controller, r.from, &log).map_err(|e| anyhow!("{}: {e}", run.display()))?;
+    let replayed = replay::replay(&recorded, &config, &robot, controller, r.from, &log)
+        .map_err(|e| anyhow!("{}: {e}", run.display()))?;
 
     std::fs::create_dir_all(&r.out).with_context(|| format!("cannot create {}", r.out.display()))?;
-    std::fs::write(r.out.join("config.toml"), derived.text()).with_context(|| format!("cannot write {}", r.out.join("config.toml").display()))?;
+    std::fs::write(r.out.join("config.toml"), derived.text())
+        .with_context(|| format!("cannot write {}", r.out.join("config.toml").display()))?;
     let mut out = ControlPathRecorder::create(&r.out, "replay").map_err(|e| anyhow!("{e}"))?;
     let write = |out: &mut ControlPathRecorder| -> Result<(), quadvtc_shared::record::RecordError> {
         replayed.sensors.iter().try_for_each(|s| out.sensors.write(s))?;
@@ -94,12 +96,22 @@ pub fn replay(r: &ReplayRequest) -> Result<serde_json::Value> {
         "streams": streams,
     });
     let json_path = r.out.join("replay.json");
-    std::fs::write(&json_path, serde_json::to_string_pretty(&summary)? + "\n").with_context(|| format!("cannot write {}", json_path.display()))?;
+    std::fs::write(&json_path, serde_json::to_string_pretty(&summary)? + "\n")
+        .with_context(|| format!("cannot write {}", json_path.display()))?;
 
     let view = crate::processes::resolve_binary("quadvtc-replay-view");
     let rrd = r.out.join("replay.rrd");
     let status = std::process::Command::new(&view)
-        .args(["--recorded".as_ref(), run.as_os_str(), "--replayed".as_ref(), r.out.as_os_str(), "--out".as_ref(), rrd.as_os_str(), "--summary".as_ref(), line.as_ref()])
+        .args([
+            "--recorded".as_ref(),
+            run.as_os_str(),
+            "--replayed".as_ref(),
+            r.out.as_os_str(),
+            "--out".as_ref(),
+            rrd.as_os_str(),
+            "--summary".as_ref(),
+            line.as_ref(),
+        ])
         .status()
         .with_context(|| format!("cannot start {}", view.display()))?;
     if !status.success() {
@@ -116,20 +128,31 @@ fn describe_ends(ends: &BTreeMap<&str, replay::StreamEnd>, chain_end: Option<u64
         .filter_map(|name| ends.get(name).map(|e| (name, e)))
         .map(|(name, e)| {
             let last = e.last_tick.map(|t| format!("tick {t}")).unwrap_or_else(|| "empty".into());
-            let cut = if e.dropped_bytes > 0 { format!(" (+{} bytes of a record cut short, left out)", e.dropped_bytes) } else { String::new() };
+            let cut = if e.dropped_bytes > 0 {
+                format!(" (+{} bytes of a record cut short, left out)", e.dropped_bytes)
+            } else {
+                String::new()
+            };
             format!("{name} ends at {last}{cut}")
         })
         .collect();
-    let end = chain_end.map(|t| format!("replayed and compared up to tick {t}, the last the whole chain recorded")).unwrap_or_else(|| "nothing to replay".into());
+    let end = chain_end
+        .map(|t| format!("replayed and compared up to tick {t}, the last the whole chain recorded"))
+        .unwrap_or_else(|| "nothing to replay".into());
     format!("{}; {end}", parts.join(", "))
 }
 
 /// The controller the run was made with, from its summary.
 fn controller_of(run: &Path) -> Result<ControllerKind> {
     let path = run.join("summary.json");
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read it to learn the run's controller (or pass --controller)", path.display()))?;
-    let json: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
-    let name = json["controller"].as_str().ok_or_else(|| anyhow!("{}: no \"controller\" (pass --controller)", path.display()))?;
+    let text = std::fs::read_to_string(&path).with_context(|| {
+        format!("{}: cannot read it to learn the run's controller (or pass --controller)", path.display())
+    })?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+    let name = json["controller"]
+        .as_str()
+        .ok_or_else(|| anyhow!("{}: no \"controller\" (pass --controller)", path.display()))?;
     name.parse().map_err(|e| anyhow!("{}: controller: {e}", path.display()))
 }
 
@@ -141,8 +164,15 @@ pub fn describe(identical: bool, streams: &BTreeMap<&str, StreamDiff>) -> String
     let mut parts = Vec::new();
     for (name, d) in streams.iter().filter(|(_, d)| !d.identical) {
         let worst = d.fields.iter().max_by(|a, b| a.1.rms.total_cmp(&b.1.rms));
-        let worst = worst.map(|(f, x)| format!("; largest RMS {f} {:.3e} (max {:.3e}, from tick {})", x.rms, x.max, x.first_differing_tick)).unwrap_or_default();
-        parts.push(format!("{name}: {} of {} fields differ, {} / {} ticks only recorded / replayed{worst}", d.fields_differing, d.fields_compared, d.ticks_only_recorded, d.ticks_only_replayed));
+        let worst = worst
+            .map(|(f, x)| {
+                format!("; largest RMS {f} {:.3e} (max {:.3e}, from tick {})", x.rms, x.max, x.first_differing_tick)
+            })
+            .unwrap_or_default();
+        parts.push(format!(
+            "{name}: {} of {} fields differ, {} / {} ticks only recorded / replayed{worst}",
+            d.fields_differing, d.fields_compared, d.ticks_only_recorded, d.ticks_only_replayed
+        ));
     }
     format!("differs: {}", parts.join(" | "))
 }

@@ -8,8 +8,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::Vector3;
 use plotters::style::RGBColor;
 use quadvtc_ipc::ControllerKind;
-use quadvtc_shared::logs::{self, EstimateRecord, TruthRecord};
 use quadvtc_shared::kinematics::{foot_position_in_leg_frame, LegLengths};
+use quadvtc_shared::logs::{self, EstimateRecord, TruthRecord};
 use quadvtc_shared::posture::NominalStance;
 use quadvtc_shared::robot::LegId;
 use quadvtc_shared::trajectory::QuinticGait;
@@ -37,7 +37,11 @@ fn write_csv(path: &Path, header: &str, rows: impl IntoIterator<Item = Vec<f64>>
 /// A run of the stack with a progress bar that follows its truth.csv.
 fn run_with_progress(request: &RunRequest, kind: ControllerKind, dir: &Path, ticks: u64) -> Result<serde_json::Value> {
     let bar = ProgressBar::new(ticks);
-    bar.set_style(ProgressStyle::with_template("{prefix:>4} [{bar:40}] {pos}/{len} ticks {elapsed}").unwrap_or_else(|_| ProgressStyle::default_bar()).progress_chars("=> "));
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>4} [{bar:40}] {pos}/{len} ticks {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
     bar.set_prefix(kind.to_string());
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let watcher = {
@@ -78,7 +82,11 @@ fn swing_lift_claim(vtc: &serde_json::Value) -> String {
             outside.push(leg);
         }
     }
-    let verdict = if outside.is_empty() { "every swing within the band".to_string() } else { format!("outside the band: {} (docs/control.md)", outside.join(", ")) };
+    let verdict = if outside.is_empty() {
+        "every swing within the band".to_string()
+    } else {
+        format!("outside the band: {} (docs/control.md)", outside.join(", "))
+    };
     format!("{} of H = {} mm (VTC run); {verdict}", parts.join(", "), vtc["swing_lift"]["step_height_mm"])
 }
 
@@ -111,15 +119,21 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
         })
         .collect();
     workspace_figure(&out.join("fig11_workspace.png"), &points, &path, LegId::Rf)?;
-    write_csv(&out.join("fig11_workspace.csv"), "x_mm,y_mm,z_mm", points.iter().map(|p| vec![p.x * 1e3, p.y * 1e3, p.z * 1e3]))?;
+    write_csv(
+        &out.join("fig11_workspace.csv"),
+        "x_mm,y_mm,z_mm",
+        points.iter().map(|p| vec![p.x * 1e3, p.y * 1e3, p.z * 1e3]),
+    )?;
     eprintln!("report: fig11 done ({} samples)", points.len());
 
     // Fig. 12–15: the quintic trajectory at the paper's section-3.3 setting (S 30 mm, H 10 mm, T 2 s).
     let gait = QuinticGait { period: 2.0, ..config.gait };
-    let samples: Vec<(f64, quadvtc_shared::trajectory::FootSample)> = (0..=400).map(|k| {
-        let t = gait.period * k as f64 / 400.0;
-        (t, if k == 400 { gait.sample(gait.period - 1e-9) } else { gait.sample(t) })
-    }).collect();
+    let samples: Vec<(f64, quadvtc_shared::trajectory::FootSample)> = (0..=400)
+        .map(|k| {
+            let t = gait.period * k as f64 / 400.0;
+            (t, if k == 400 { gait.sample(gait.period - 1e-9) } else { gait.sample(t) })
+        })
+        .collect();
     for (name, header, columns) in [
         ("fig12_foot_trajectory", "t_s,x_mm,z_mm", [0usize, 1, 2]),
         ("fig13_displacement", "t_s,x_mm,z_mm", [0, 1, 2]),
@@ -141,25 +155,44 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
     line_figure(
         &out.join("fig12_foot_trajectory.png"),
         "Fig. 12 Foot trajectory (S = 30 mm, H = 10 mm, T = 2 s)",
-        &[("swing and stance", "x (mm)", "z (mm)", vec![Series { name: "foot path", color: BLUE, dashed: false, points: samples.iter().map(|(_, s)| (s.x.pos * 1e3, s.z.pos * 1e3)).collect() }])],
+        &[(
+            "swing and stance",
+            "x (mm)",
+            "z (mm)",
+            vec![Series {
+                name: "foot path",
+                color: BLUE,
+                dashed: false,
+                points: samples.iter().map(|(_, s)| (s.x.pos * 1e3, s.z.pos * 1e3)).collect(),
+            }],
+        )],
         (1000, 600),
     )?;
     line_figure(
         &out.join("fig13_displacement.png"),
         "Fig. 13 Foot displacement",
-        &[("(a) X direction", "t (s)", "x (mm)", vec![series(|s| s.x.pos, "x", BLUE)]), ("(b) Z direction", "t (s)", "z (mm)", vec![series(|s| s.z.pos, "z", ORANGE)])],
+        &[
+            ("(a) X direction", "t (s)", "x (mm)", vec![series(|s| s.x.pos, "x", BLUE)]),
+            ("(b) Z direction", "t (s)", "z (mm)", vec![series(|s| s.z.pos, "z", ORANGE)]),
+        ],
         (1000, 900),
     )?;
     line_figure(
         &out.join("fig14_velocity.png"),
         "Fig. 14 Foot velocity",
-        &[("(a) X direction", "t (s)", "vx (mm/s)", vec![series(|s| s.x.vel, "vx", BLUE)]), ("(b) Z direction", "t (s)", "vz (mm/s)", vec![series(|s| s.z.vel, "vz", ORANGE)])],
+        &[
+            ("(a) X direction", "t (s)", "vx (mm/s)", vec![series(|s| s.x.vel, "vx", BLUE)]),
+            ("(b) Z direction", "t (s)", "vz (mm/s)", vec![series(|s| s.z.vel, "vz", ORANGE)]),
+        ],
         (1000, 900),
     )?;
     line_figure(
         &out.join("fig15_acceleration.png"),
         "Fig. 15 Foot acceleration",
-        &[("(a) X direction", "t (s)", "ax (mm/s²)", vec![series(|s| s.x.acc, "ax", BLUE)]), ("(b) Z direction", "t (s)", "az (mm/s²)", vec![series(|s| s.z.acc, "az", ORANGE)])],
+        &[
+            ("(a) X direction", "t (s)", "ax (mm/s²)", vec![series(|s| s.x.acc, "ax", BLUE)]),
+            ("(b) Z direction", "t (s)", "az (mm/s²)", vec![series(|s| s.z.acc, "az", ORANGE)]),
+        ],
         (1000, 900),
     )?;
     eprintln!("report: fig12-15 done");
@@ -205,7 +238,17 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
         "Fig. 18 Trot, first 5 s (VTC, side view, from ground truth)",
         &[
             ("body origin", "x (m)", "z (mm)", vec![side(None, "body", BLUE)]),
-            ("feet (sphere centres)", "x (m)", "z (mm)", vec![side(Some(0), "lf", RED), side(Some(1), "rf", ORANGE), side(Some(2), "lh", GREEN), side(Some(3), "rh", PURPLE)]),
+            (
+                "feet (sphere centres)",
+                "x (m)",
+                "z (mm)",
+                vec![
+                    side(Some(0), "lf", RED),
+                    side(Some(1), "rf", ORANGE),
+                    side(Some(2), "lh", GREEN),
+                    side(Some(3), "rh", PURPLE),
+                ],
+            ),
         ],
         (1200, 900),
     )?;
@@ -222,18 +265,48 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
         write_csv(
             &out.join(format!("fig{fig}_{name}.csv")),
             &format!("t_s,vtc_truth_{name}_deg,vtc_estimate_{name}_deg,olc_truth_{name}_deg,olc_estimate_{name}_deg"),
-            (0..n).map(|i| vec![vt[i].time_s, truth_angle(&vt[i]), estimate_angle(&ve[i]), truth_angle(&ot[i]), estimate_angle(&oe[i])]),
+            (0..n).map(|i| {
+                vec![
+                    vt[i].time_s,
+                    truth_angle(&vt[i]),
+                    estimate_angle(&ve[i]),
+                    truth_angle(&ot[i]),
+                    estimate_angle(&oe[i]),
+                ]
+            }),
         )?;
-        let t = |rows: &[TruthRecord], label: &'static str, color| Series { name: label, color, dashed: false, points: rows.iter().take(n).map(|r| (r.time_s, truth_angle(r))).collect() };
-        let e = |rows: &[EstimateRecord], label: &'static str, color| Series { name: label, color, dashed: true, points: rows.iter().take(n).map(|r| (r.time_s, estimate_angle(r))).collect() };
+        let t = |rows: &[TruthRecord], label: &'static str, color| Series {
+            name: label,
+            color,
+            dashed: false,
+            points: rows.iter().take(n).map(|r| (r.time_s, truth_angle(r))).collect(),
+        };
+        let e = |rows: &[EstimateRecord], label: &'static str, color| Series {
+            name: label,
+            color,
+            dashed: true,
+            points: rows.iter().take(n).map(|r| (r.time_s, estimate_angle(r))).collect(),
+        };
         line_figure(
             &out.join(format!("fig{fig}_{name}.png")),
-            &format!("Fig. {fig} {} angle: VTC against OLC (10-s trot)", [("pitch", "Pitch"), ("roll", "Roll"), ("yaw", "Yaw")].iter().find(|p| p.0 == name).map(|p| p.1).unwrap_or(name)),
+            &format!(
+                "Fig. {fig} {} angle: VTC against OLC (10-s trot)",
+                [("pitch", "Pitch"), ("roll", "Roll"), ("yaw", "Yaw")]
+                    .iter()
+                    .find(|p| p.0 == name)
+                    .map(|p| p.1)
+                    .unwrap_or(name)
+            ),
             &[(
                 "truth solid, estimate dashed",
                 "t (s)",
                 &format!("{name} (deg)"),
-                vec![t(&vt, "VTC truth", BLUE), e(&ve, "VTC estimate", BLUE), t(&ot, "OLC truth", RED), e(&oe, "OLC estimate", RED)],
+                vec![
+                    t(&vt, "VTC truth", BLUE),
+                    e(&ve, "VTC estimate", BLUE),
+                    t(&ot, "OLC truth", RED),
+                    e(&oe, "OLC estimate", RED),
+                ],
             )],
             (1200, 650),
         )?;
@@ -241,16 +314,30 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
     eprintln!("report: fig18-21 done");
 
     // report.md: the paper's claims beside ours.
-    let fk1 = foot_position_in_leg_frame(&LegLengths::PAPER, &Vector3::new(0.0, 30f64.to_radians(), -60f64.to_radians())) * 1e3;
-    let fk2 = foot_position_in_leg_frame(&LegLengths::PAPER, &Vector3::new(45f64.to_radians(), 60f64.to_radians(), -30f64.to_radians())) * 1e3;
+    let fk1 =
+        foot_position_in_leg_frame(&LegLengths::PAPER, &Vector3::new(0.0, 30f64.to_radians(), -60f64.to_radians()))
+            * 1e3;
+    let fk2 = foot_position_in_leg_frame(
+        &LegLengths::PAPER,
+        &Vector3::new(45f64.to_radians(), 60f64.to_radians(), -30f64.to_radians()),
+    ) * 1e3;
     let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or(f64::NAN);
     let mut md = String::new();
     writeln!(md, "# quadvtc report\n")?;
     let config_from = match &base.urdf {
-        Some(urdf) => format!("derived from `{}`{}", urdf.display(), base.config.as_ref().map(|c| format!(" with `{}` over it", c.display())).unwrap_or_default()),
+        Some(urdf) => format!(
+            "derived from `{}`{}",
+            urdf.display(),
+            base.config.as_ref().map(|c| format!(" with `{}` over it", c.display())).unwrap_or_default()
+        ),
         None => format!("`{}`", config.file.display()),
     };
-    writeln!(md, "Revision `{}`; launch file `{}`; config {config_from} (each run's `config.toml` beside its summary).\n", git_revision(), base.launch.display())?;
+    writeln!(
+        md,
+        "Revision `{}`; launch file `{}`; config {config_from} (each run's `config.toml` beside its summary).\n",
+        git_revision(),
+        base.launch.display()
+    )?;
     writeln!(
         md,
         "Run settings: S = {:.0} mm, H = {:.0} mm, T = {} s, duty {}, {} s with {} s start-up, {} Hz, lockstep clock, four processes over iceoryx2; \
@@ -265,20 +352,75 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
     )?;
     writeln!(md, "| claim | paper | ours |\n|---|---|---|")?;
     writeln!(md, "| FK (0°, 30°, −60°) | (190.5256, 43.9, 0) mm | ({:.4}, {:.4}, {:.4}) mm |", fk1.x, fk1.y, fk1.z)?;
-    writeln!(md, "| FK (45°, 60°, −30°) | (75.2099, 137.2938, −150.2628) mm | ({:.4}, {:.4}, {:.4}) mm |", fk2.x, fk2.y, fk2.z)?;
-    writeln!(md, "| VTC pitch within 3° (Fig. 19) | ≤ 3° | max \\|pitch\\| {:.2}°, p2p {:.2}° |", f(&vtc, "pitch_max_abs_deg"), f(&vtc, "pitch_p2p_deg"))?;
-    writeln!(md, "| VTC roll within 0–1° (Fig. 20) | ≤ 1° | max \\|roll\\| {:.2}°, p2p {:.2}° |", f(&vtc, "roll_max_abs_deg"), f(&vtc, "roll_p2p_deg"))?;
-    writeln!(md, "| VTC yaw change minimal (Fig. 21) | smallest of the three | drift {:.2}° (OLC {:.2}°) |", f(&vtc, "yaw_drift_deg"), f(&olc, "yaw_drift_deg"))?;
-    writeln!(md, "| VTC/OLC pitch p2p | < 1 (\"significant\") | {:.2} ({:.2}° / {:.2}°) |", f(&vtc, "pitch_p2p_deg") / f(&olc, "pitch_p2p_deg"), f(&vtc, "pitch_p2p_deg"), f(&olc, "pitch_p2p_deg"))?;
-    writeln!(md, "| VTC/OLC roll p2p | < 1 (\"especially significant\") | {:.2} ({:.2}° / {:.2}°) |", f(&vtc, "roll_p2p_deg") / f(&olc, "roll_p2p_deg"), f(&vtc, "roll_p2p_deg"), f(&olc, "roll_p2p_deg"))?;
-    writeln!(md, "| walks steadily forward | no visible deviation | travel {:.3} m of ideal {:.3} m (VTC), {:.3} m (OLC) |", f(&vtc, "travel_m"), f(&vtc, "ideal_travel_m"), f(&olc, "travel_m"))?;
-    writeln!(md, "| (ours) estimator attitude error | — | {:.2}° RMS (VTC run) |", f(&vtc, "estimator_attitude_rmse_deg"))?;
+    writeln!(
+        md,
+        "| FK (45°, 60°, −30°) | (75.2099, 137.2938, −150.2628) mm | ({:.4}, {:.4}, {:.4}) mm |",
+        fk2.x, fk2.y, fk2.z
+    )?;
+    writeln!(
+        md,
+        "| VTC pitch within 3° (Fig. 19) | ≤ 3° | max \\|pitch\\| {:.2}°, p2p {:.2}° |",
+        f(&vtc, "pitch_max_abs_deg"),
+        f(&vtc, "pitch_p2p_deg")
+    )?;
+    writeln!(
+        md,
+        "| VTC roll within 0–1° (Fig. 20) | ≤ 1° | max \\|roll\\| {:.2}°, p2p {:.2}° |",
+        f(&vtc, "roll_max_abs_deg"),
+        f(&vtc, "roll_p2p_deg")
+    )?;
+    writeln!(
+        md,
+        "| VTC yaw change minimal (Fig. 21) | smallest of the three | drift {:.2}° (OLC {:.2}°) |",
+        f(&vtc, "yaw_drift_deg"),
+        f(&olc, "yaw_drift_deg")
+    )?;
+    writeln!(
+        md,
+        "| VTC/OLC pitch p2p | < 1 (\"significant\") | {:.2} ({:.2}° / {:.2}°) |",
+        f(&vtc, "pitch_p2p_deg") / f(&olc, "pitch_p2p_deg"),
+        f(&vtc, "pitch_p2p_deg"),
+        f(&olc, "pitch_p2p_deg")
+    )?;
+    writeln!(
+        md,
+        "| VTC/OLC roll p2p | < 1 (\"especially significant\") | {:.2} ({:.2}° / {:.2}°) |",
+        f(&vtc, "roll_p2p_deg") / f(&olc, "roll_p2p_deg"),
+        f(&vtc, "roll_p2p_deg"),
+        f(&olc, "roll_p2p_deg")
+    )?;
+    writeln!(
+        md,
+        "| walks steadily forward | no visible deviation | travel {:.3} m of ideal {:.3} m (VTC), {:.3} m (OLC) |",
+        f(&vtc, "travel_m"),
+        f(&vtc, "ideal_travel_m"),
+        f(&olc, "travel_m")
+    )?;
+    writeln!(
+        md,
+        "| (ours) estimator attitude error | — | {:.2}° RMS (VTC run) |",
+        f(&vtc, "estimator_attitude_rmse_deg")
+    )?;
     writeln!(md, "| (ours) every swing lifts its foot H ± 30 % | — | {} |", swing_lift_claim(&vtc))?;
     writeln!(md, "\n## Figures\n")?;
-    for fig in ["fig11_workspace", "fig12_foot_trajectory", "fig13_displacement", "fig14_velocity", "fig15_acceleration", "fig18_trot", "fig19_pitch", "fig20_roll", "fig21_yaw"] {
+    for fig in [
+        "fig11_workspace",
+        "fig12_foot_trajectory",
+        "fig13_displacement",
+        "fig14_velocity",
+        "fig15_acceleration",
+        "fig18_trot",
+        "fig19_pitch",
+        "fig20_roll",
+        "fig21_yaw",
+    ] {
         writeln!(md, "- `{fig}.png` (data: `{fig}.csv`)\n\n  ![{fig}]({fig}.png)\n")?;
     }
-    writeln!(md, "Fig. 12–15 use T = 2 s, as the paper's section 3.3 does; the walk uses the configured T = {} s.", config.gait.period)?;
+    writeln!(
+        md,
+        "Fig. 12–15 use T = 2 s, as the paper's section 3.3 does; the walk uses the configured T = {} s.",
+        config.gait.period
+    )?;
     let md_path: PathBuf = out.join("report.md");
     std::fs::write(&md_path, md)?;
     println!("wrote {}", md_path.display());

@@ -40,7 +40,23 @@ pub struct RunRequest {
 impl RunRequest {
     /// A request for `launch` with everything else from the launch file.
     pub fn new(launch: &Path) -> Self {
-        RunRequest { launch: launch.to_path_buf(), controller: None, clock: None, duration: None, out: None, viewer: None, rss_every: None, urdf: None, config: None, package_paths: Vec::new(), bridge: None, bridge_rate_hz: None, bridge_config: None, insecure: false, record: None }
+        RunRequest {
+            launch: launch.to_path_buf(),
+            controller: None,
+            clock: None,
+            duration: None,
+            out: None,
+            viewer: None,
+            rss_every: None,
+            urdf: None,
+            config: None,
+            package_paths: Vec::new(),
+            bridge: None,
+            bridge_rate_hz: None,
+            bridge_config: None,
+            insecure: false,
+            record: None,
+        }
     }
 }
 
@@ -60,4 +76,3 @@ pub fn timestamp() -> String {
     let year = yoe + era * 400 + i64::from(month <= 2);
     format!("{year:04}{month:02}{day:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
 }
-

@@ -62,6 +62,10 @@ pub fn init(urdf: &Path, out: &Path, package_paths: &[PathBuf]) -> Result<()> {
     derived.load(out)?;
     std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
     let from_urdf: Vec<&String> = derived.sources.iter().filter(|(_, s)| **s == Source::Urdf).map(|(k, _)| k).collect();
-    eprintln!("quadvtc init: wrote {}; derived from the URDF: {}", out.display(), from_urdf.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", "));
+    eprintln!(
+        "quadvtc init: wrote {}; derived from the URDF: {}",
+        out.display(),
+        from_urdf.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", ")
+    );
     Ok(())
 }

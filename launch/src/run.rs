@@ -6,13 +6,15 @@
 //! process that died, when the launch file allows it; applying pause faults), then stops the
 //! rest, removes the run's iceoryx2 files and writes `summary.json` ([`crate::summary`]).
 
-use crate::launch_file::{resolve, ProcessSpec, Restart, ResolvedRun};
-use crate::processes::{apply_scheduling, describe, die_with_launcher, pin_child, resolve_binary, rss_kib, stop_all, Running};
+use crate::launch_file::{resolve, ProcessSpec, ResolvedRun, Restart};
 pub use crate::processes::ProcessOutcome;
+use crate::processes::{
+    apply_scheduling, describe, die_with_launcher, pin_child, resolve_binary, rss_kib, stop_all, Running,
+};
 use crate::summary::summarise;
 use anyhow::{Context, Result};
-pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
 use quadvtc_ipc::faults::{Fault, FaultKind};
+pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
 use quadvtc_ipc::{claim_run, sweep_stale_runs};
 use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
 use std::path::{Path, PathBuf};
@@ -22,7 +24,8 @@ use std::time::{Duration, Instant};
 pub use crate::request::RunRequest;
 
 fn new_run_id() -> String {
-    let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
+    let nanos =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.subsec_nanos()).unwrap_or(0);
     format!("{:04x}{:04x}", std::process::id() & 0xffff, (nanos >> 8) & 0xffff)
 }
 
@@ -53,9 +56,22 @@ pub fn run_once(
     // The services' stop flag: iceoryx2, which the launcher uses too, would otherwise put its own
     // handlers over a launcher's.
     quadvtc_ipc::watch_stop_signals();
-    let ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer: viewer_mode, dir, params } = resolve(request, controller_override, dir_override, "")?;
+    let ResolvedRun {
+        launch,
+        config_path,
+        sources,
+        config,
+        robot,
+        clock,
+        controller,
+        duration,
+        viewer: viewer_mode,
+        dir,
+        params,
+    } = resolve(request, controller_override, dir_override, "")?;
     let is_viewer = |p: &ProcessSpec| p.name == Role::Viewer;
-    let mut specs: Vec<ProcessSpec> = launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
+    let mut specs: Vec<ProcessSpec> =
+        launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
     if let Some(endpoint) = &request.bridge {
         check_bridge(request)?;
         specs.retain(|p| p.name != Role::Bridge);
@@ -107,19 +123,22 @@ pub fn run_once(
     let mut common = common;
     if !launch.fault.is_empty() {
         let path = dir.join("faults.json");
-        std::fs::write(&path, serde_json::to_string_pretty(&launch.fault)?).with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&launch.fault)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
         common.extend(["--faults".to_string(), path.display().to_string()]);
     }
     if !launch.command.is_empty() {
         let path = dir.join("commands.json");
-        std::fs::write(&path, serde_json::to_string_pretty(&launch.command)?).with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&launch.command)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
         common.extend(["--commands".to_string(), path.display().to_string()]);
     }
     // A run directory used again: its changes are this run's alone.
     let _ = std::fs::remove_file(dir.join("params.log"));
     if !params.is_empty() {
         let path = dir.join("params.json");
-        std::fs::write(&path, serde_json::to_string_pretty(&params)?).with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&params)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
         common.extend(["--params".to_string(), path.display().to_string()]);
     }
     if request.record.unwrap_or(launch.record) {
@@ -143,14 +162,20 @@ pub fn run_once(
         if is_viewer(spec) {
             extra.extend(["--viewer".to_string(), viewer_mode.to_string()]);
             if let Some(j) = join {
-                extra.extend(["--recording-id".to_string(), j.recording_id.clone(), "--prefix".to_string(), j.prefix.clone()]);
+                extra.extend([
+                    "--recording-id".to_string(),
+                    j.recording_id.clone(),
+                    "--prefix".to_string(),
+                    j.prefix.clone(),
+                ]);
             }
         }
         let mut command = Command::new(&binary);
         command.args(&common).args(&extra).args(&spec.args).stdin(Stdio::null()).stdout(log.try_clone()?).stderr(log);
         die_with_launcher(&mut command);
         pin_child(&mut command, &spec.cpus);
-        let child = command.spawn().with_context(|| format!("cannot start process '{}' ({})", spec.name, binary.display()))?;
+        let child =
+            command.spawn().with_context(|| format!("cannot start process '{}' ({})", spec.name, binary.display()))?;
         if let Some(warning) = apply_scheduling(child.id(), spec, clock) {
             eprintln!("quadvtc run: warning: {warning}");
         }
@@ -181,7 +206,8 @@ pub fn run_once(
     // Pauses (SIGSTOP/SIGCONT): each stops its process when the simulation reaches `from_s` and
     // lets it go on `until_s - from_s` of wall time later (in lockstep the simulated world waits
     // for a stopped process, so its clock would never reach `until_s`): (fault, stopped at, done).
-    let mut pauses: Vec<(Fault, Option<Instant>, bool)> = launch.fault.iter().filter(|f| f.kind == FaultKind::Pause).map(|f| (f.clone(), None, false)).collect();
+    let mut pauses: Vec<(Fault, Option<Instant>, bool)> =
+        launch.fault.iter().filter(|f| f.kind == FaultKind::Pause).map(|f| (f.clone(), None, false)).collect();
     eprintln!(
         "quadvtc run: {} processes started (run id {run_id}, {clock} clock, {controller} controller, {duration} s) -> {}",
         processes.len(),
@@ -199,7 +225,8 @@ pub fn run_once(
         }
         if let Some(dead) = processes.iter_mut().find_map(|p| p.poll().cloned()) {
             let log = dir.join(format!("{}.log", dead.name));
-            let said = crate::processes::last_log_line(&log).map(|l| format!(": {l} ({})", log.display())).unwrap_or_default();
+            let said =
+                crate::processes::last_log_line(&log).map(|l| format!(": {l} ({})", log.display())).unwrap_or_default();
             failures.push(format!("{} before the stack was ready{said}", describe(&dead)));
             break;
         }
@@ -232,7 +259,10 @@ pub fn run_once(
                     let t = wall_start.elapsed().as_secs_f64();
                     for p in processes.iter_mut().filter(|p| p.outcome.is_none()) {
                         if let Some(kib) = rss_kib(p.child.id()) {
-                            std::io::Write::write_all(log, format!("{t:.3},{},{},{kib}\n", p.spec.name, p.child.id()).as_bytes())?;
+                            std::io::Write::write_all(
+                                log,
+                                format!("{t:.3},{},{},{kib}\n", p.spec.name, p.child.id()).as_bytes(),
+                            )?;
                         }
                     }
                 }
@@ -246,17 +276,31 @@ pub fn run_once(
                 None => None,
             };
             for (fault, stopped_at, done) in pauses.iter_mut().filter(|p| !p.2) {
-                let Some(target) = processes.iter_mut().find(|p| p.spec.name.name() == fault.process && p.outcome.is_none()) else { continue };
+                let Some(target) =
+                    processes.iter_mut().find(|p| p.spec.name.name() == fault.process && p.outcome.is_none())
+                else {
+                    continue;
+                };
                 match *stopped_at {
                     None if sim_now.is_some_and(|t| t >= fault.from_s) => {
                         target.signal(libc::SIGSTOP);
                         *stopped_at = Some(Instant::now());
-                        eprintln!("quadvtc run: fault: paused {} (pid {}) at simulation time {:.3} s", fault.process, target.child.id(), sim_now.unwrap_or_default());
+                        eprintln!(
+                            "quadvtc run: fault: paused {} (pid {}) at simulation time {:.3} s",
+                            fault.process,
+                            target.child.id(),
+                            sim_now.unwrap_or_default()
+                        );
                     }
                     Some(at) if at.elapsed().as_secs_f64() >= fault.until_s - fault.from_s => {
                         target.signal(libc::SIGCONT);
                         *done = true;
-                        eprintln!("quadvtc run: fault: resumed {} (pid {}) after {:.3} s", fault.process, target.child.id(), at.elapsed().as_secs_f64());
+                        eprintln!(
+                            "quadvtc run: fault: resumed {} (pid {}) after {:.3} s",
+                            fault.process,
+                            target.child.id(),
+                            at.elapsed().as_secs_f64()
+                        );
                     }
                     _ => {}
                 }
@@ -266,9 +310,17 @@ pub fn run_once(
                 let critical = p.spec.critical;
                 if let Some(outcome) = p.poll().cloned() {
                     let failed = outcome.exit_code != Some(0);
-                    if failed && p.spec.restart == Restart::OnFailure && clock == Clock::Realtime && p.restarts < p.spec.max_restarts {
+                    if failed
+                        && p.spec.restart == Restart::OnFailure
+                        && clock == Clock::Realtime
+                        && p.restarts < p.spec.max_restarts
+                    {
                         let restarts = p.restarts + 1;
-                        eprintln!("quadvtc run: {}; restarting it ({restarts} of at most {})", describe(&outcome), p.spec.max_restarts);
+                        eprintln!(
+                            "quadvtc run: {}; restarting it ({restarts} of at most {})",
+                            describe(&outcome),
+                            p.spec.max_restarts
+                        );
                         match spawn(&p.spec, true) {
                             Ok(mut fresh) => {
                                 fresh.restarts = restarts;
@@ -305,12 +357,16 @@ pub fn run_once(
     drop(sim_clock.take());
     // Let the downstream services see physics leave and finish by themselves, then stop the rest.
     let grace_start = Instant::now();
-    while failures.is_empty() && processes.iter_mut().any(|p| p.poll().is_none()) && grace_start.elapsed() < Duration::from_secs(3) {
+    while failures.is_empty()
+        && processes.iter_mut().any(|p| p.poll().is_none())
+        && grace_start.elapsed() < Duration::from_secs(3)
+    {
         std::thread::sleep(Duration::from_millis(5));
     }
     stop_all(&mut processes, Duration::from_secs(2));
     let wall_s = wall_start.elapsed().as_secs_f64();
-    let last: Vec<ProcessOutcome> = processes.iter_mut().map(|p| p.poll().cloned().expect("every process has ended")).collect();
+    let last: Vec<ProcessOutcome> =
+        processes.iter_mut().map(|p| p.poll().cloned().expect("every process has ended")).collect();
     for (o, p) in last.iter().zip(&processes) {
         if o.exit_code != Some(0) && p.spec.critical && !failures.iter().any(|f| f.starts_with(o.name.name())) {
             failures.push(describe(o));
@@ -323,7 +379,11 @@ pub fn run_once(
     let resources_removed = run_resources_left(&run_id);
     remove_run_resources(&run_id);
     let resources_left = run_resources_left(&run_id);
-    eprintln!("quadvtc run: removed {} iceoryx2 file(s) of run {run_id}; {} left", resources_removed.len(), resources_left.len());
+    eprintln!(
+        "quadvtc run: removed {} iceoryx2 file(s) of run {run_id}; {} left",
+        resources_removed.len(),
+        resources_left.len()
+    );
 
     // What a process that died had handed to its files' writers and they had not yet written
     // (every process has ended: nobody writes these files any more).
@@ -331,7 +391,8 @@ pub fn run_once(
 
     let end_config = crate::launch_file::write_end_config(&dir, &config);
     // A summary always, whatever died: the figures if the logs allow them, else what is known.
-    let summary = summarise(&dir, &config, &sources, &robot, controller, clock, duration, wall_s, &outcomes, &recovered);
+    let summary =
+        summarise(&dir, &config, &sources, &robot, controller, clock, duration, wall_s, &outcomes, &recovered);
     if let Some(e) = summary.get("figures_error").and_then(|e| e.as_str()) {
         failures.push(format!("the summary has no figures: {e}"));
     }
@@ -354,7 +415,11 @@ pub fn finish_left_over_files(dir: Option<&Path>) -> Vec<quadvtc_shared::leftove
                         d.file.display(),
                         d.recovered,
                         d.writer_pid,
-                        if d.cut_bytes > 0 { format!(" (after removing the {} bytes of its interrupted last write)", d.cut_bytes) } else { String::new() }
+                        if d.cut_bytes > 0 {
+                            format!(" (after removing the {} bytes of its interrupted last write)", d.cut_bytes)
+                        } else {
+                            String::new()
+                        }
                     );
                 }
                 finished.push(d);
@@ -365,7 +430,6 @@ pub fn finish_left_over_files(dir: Option<&Path>) -> Vec<quadvtc_shared::leftove
     finished
 }
 
-
 /// `--bridge` with its `--bridge-config` and `--insecure`, checked before anything starts: a
 /// bad endpoint, a bad config, or a listen beyond loopback that is not secured, named with
 /// what to do (the bridge checks again itself, for launch files that start it).
@@ -374,7 +438,9 @@ pub fn check_bridge(request: &RunRequest) -> Result<()> {
     let security = request.bridge_config.as_deref().map(quadvtc_bridge::security::BridgeSecurity::load).transpose()?;
     quadvtc_bridge::security::check_listen(endpoint, security.as_ref(), request.insecure)?;
     if request.insecure {
-        eprintln!("quadvtc run: warning: --insecure: anyone who reaches {endpoint} may read every topic and steer the robot");
+        eprintln!(
+            "quadvtc run: warning: --insecure: anyone who reaches {endpoint} may read every topic and steer the robot"
+        );
     }
     Ok(())
 }

@@ -31,7 +31,8 @@ pub fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
         }
         return Ok(());
     }
-    let dir = request.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{}", std::process::id())));
+    let dir =
+        request.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{}", std::process::id())));
     let mut summaries = Vec::new();
     let recording_id = format!("quadvtc-compare-{}", std::process::id());
     for kind in [quadvtc_ipc::ControllerKind::Vtc, quadvtc_ipc::ControllerKind::Olc] {
@@ -99,4 +100,3 @@ fn recording_segments(first: &std::path::Path) -> Vec<PathBuf> {
     }
     files
 }
-

@@ -35,7 +35,14 @@ impl SimClock {
     pub fn join(run_id: &str, clock: Clock, dt: f64) -> Result<Self> {
         let node = open_node(run_id, "launcher-clock")?;
         let inbox = Inbox::<Telemetry>::open_polled(&node)?;
-        Ok(SimClock { inbox, _node: node, clock, period_s: TELEMETRY_EVERY_TICKS as f64 * dt, last: None, samples: Vec::with_capacity(64) })
+        Ok(SimClock {
+            inbox,
+            _node: node,
+            clock,
+            period_s: TELEMETRY_EVERY_TICKS as f64 * dt,
+            last: None,
+            samples: Vec::with_capacity(64),
+        })
     }
 
     /// The simulation time now, s (`None` before physics's first telemetry).

@@ -50,7 +50,12 @@ pub fn rss_trends(csv: &str, warmup_s: f64) -> Result<Vec<RssTrend>> {
         if f.len() != 4 {
             return Err(bad());
         }
-        rows.push((f[0].parse().map_err(|_| bad())?, f[1].to_string(), f[2].parse().map_err(|_| bad())?, f[3].parse().map_err(|_| bad())?));
+        rows.push((
+            f[0].parse().map_err(|_| bad())?,
+            f[1].to_string(),
+            f[2].parse().map_err(|_| bad())?,
+            f[3].parse().map_err(|_| bad())?,
+        ));
     }
     let mut names: Vec<String> = Vec::new();
     for r in &rows {
@@ -147,7 +152,12 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
         None => None,
         Some(Hog::Unpinned) => Some(HogProcess::start(Vec::new())?),
         Some(Hog::ViewerCpu) => {
-            let cpus = launch.process.iter().find(|p| p.name == quadvtc_shared::options::Role::Viewer).map(|p| p.cpus.clone()).unwrap_or_default();
+            let cpus = launch
+                .process
+                .iter()
+                .find(|p| p.name == quadvtc_shared::options::Role::Viewer)
+                .map(|p| p.cpus.clone())
+                .unwrap_or_default();
             if cpus.is_empty() {
                 return Err(anyhow!("--hog viewer-cpu: {} gives the viewer no CPUs of its own (`cpus` of its [[process]]); use --hog unpinned", base.launch.display()));
             }
@@ -165,7 +175,10 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
     // rerun's file sink takes a one-time step of about 30 MB (later files reuse it).
     let warmup_s = (duration / 10.0).clamp(40.0, 60.0).min(duration / 2.0);
     let sample_every = Duration::from_secs_f64((duration / 100.0).clamp(1.0, 5.0));
-    eprintln!("quadvtc soak: {minutes} min real time, viewer {viewer}, {layout}, RSS every {:.0} s", sample_every.as_secs_f64());
+    eprintln!(
+        "quadvtc soak: {minutes} min real time, viewer {viewer}, {layout}, RSS every {:.0} s",
+        sample_every.as_secs_f64()
+    );
     let request = RunRequest {
         clock: Some(Clock::Realtime),
         duration: Some(duration),
@@ -181,7 +194,8 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
     drop(hog_process);
     let steal: Vec<f64> = steal_s().iter().zip(&steal_before).map(|(after, before)| after - before).collect();
     let s = &result.summary;
-    let physics = stats::read::<PhysicsStats>(out)?.ok_or_else(|| anyhow!("{}: physics wrote no stats", out.display()))?;
+    let physics =
+        stats::read::<PhysicsStats>(out)?.ok_or_else(|| anyhow!("{}: physics wrote no stats", out.display()))?;
     let ticks = s["sim_ticks"].as_u64().unwrap_or(0);
     let missed = s["missed_ticks"].as_u64().unwrap_or(0);
     let late = physics.late_ticks;
@@ -192,32 +206,53 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
     // iceoryx2 keeps, by design, its root directory (empty) and one global management segment per
     // configuration; anything else a process left behind is a leak.
     let root = quadvtc_ipc::run_root(&result.run_id).display().to_string();
-    let leaked: Vec<&String> = result.resources_removed.iter().filter(|f| !f.ends_with(".global_mgmt") && **f != root).collect();
+    let leaked: Vec<&String> =
+        result.resources_removed.iter().filter(|f| !f.ends_with(".global_mgmt") && **f != root).collect();
     // Every recording file the viewer wrote must be complete (footer included): `rerun rrd
     // verify` where the CLI is installed, else the footer's presence read from the file.
     let recordings: Vec<(String, Result<(), String>)> = match viewer {
-        ViewerMode::Save => quadvtc_shared::rerun_cli::recording_files(out).iter().map(|f| (f.display().to_string(), quadvtc_shared::rerun_cli::verify(f))).collect(),
+        ViewerMode::Save => quadvtc_shared::rerun_cli::recording_files(out)
+            .iter()
+            .map(|f| (f.display().to_string(), quadvtc_shared::rerun_cli::verify(f)))
+            .collect(),
         _ => Vec::new(),
     };
-    let bad_recordings: Vec<String> = recordings.iter().filter_map(|(f, r)| r.as_ref().err().map(|e| format!("{f}: {e}"))).collect();
+    let bad_recordings: Vec<String> =
+        recordings.iter().filter_map(|(f, r)| r.as_ref().err().map(|e| format!("{f}: {e}"))).collect();
     let viewer_stats = stats::read::<quadvtc_shared::stats::ViewerStats>(out).ok().flatten();
     let viewer_dropped = viewer_stats.as_ref().map(|v| v.dropped.clone());
 
     let checks = [
         ("sequence gaps on the control path", seq_gaps == 0, format!("{seq_gaps}")),
-        ("deadline misses ≤ 0.1 %", miss_fraction <= MAX_MISS_FRACTION, format!("{missed} of {ticks} ({:.3} %), late {late}", miss_fraction * 100.0)),
+        (
+            "deadline misses ≤ 0.1 %",
+            miss_fraction <= MAX_MISS_FRACTION,
+            format!("{missed} of {ticks} ({:.3} %), late {late}", miss_fraction * 100.0),
+        ),
         (
             "RSS flat (final within 5 % of after warm-up)",
             !trends.is_empty() && trends.iter().all(|t| t.growth() <= MAX_RSS_GROWTH),
             trends.iter().map(|t| format!("{} {:+.1} %", t.name, t.growth() * 100.0)).collect::<Vec<_>>().join(", "),
         ),
-        ("iceoryx2 files left after exit", result.resources_left.is_empty(), format!("{}", result.resources_left.len())),
-        ("iceoryx2 files leaked by the processes", leaked.is_empty(), format!("{} (besides iceoryx2's empty root directory and global management segment)", leaked.len())),
+        (
+            "iceoryx2 files left after exit",
+            result.resources_left.is_empty(),
+            format!("{}", result.resources_left.len()),
+        ),
+        (
+            "iceoryx2 files leaked by the processes",
+            leaked.is_empty(),
+            format!("{} (besides iceoryx2's empty root directory and global management segment)", leaked.len()),
+        ),
         ("no service failed", result.failures.is_empty(), result.failures.join("; ")),
         (
             "every recording file complete",
             bad_recordings.is_empty() && (*viewer != ViewerMode::Save || !recordings.is_empty()),
-            if bad_recordings.is_empty() { format!("{} file(s), each verified by `rerun rrd verify`", recordings.len()) } else { bad_recordings.join("; ") },
+            if bad_recordings.is_empty() {
+                format!("{} file(s), each verified by `rerun rrd verify`", recordings.len())
+            } else {
+                bad_recordings.join("; ")
+            },
         ),
         ("the robot stood", s["fell"] == false, format!("fell: {}", s["fell"])),
     ];
@@ -233,14 +268,26 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
     }
     md += &format!("\n| process | pid | samples | RSS after warm-up ({warmup_s:.0} s), KiB | final, KiB | peak, KiB | growth |\n|---|---|---|---|---|---|---|\n");
     for t in &trends {
-        md += &format!("| {} | {} | {} | {} | {} | {} | {:+.2} % |\n", t.name, t.pid, t.samples, t.after_warmup_kib, t.final_kib, t.peak_kib, t.growth() * 100.0);
+        md += &format!(
+            "| {} | {} | {} | {} | {} | {} | {:+.2} % |\n",
+            t.name,
+            t.pid,
+            t.samples,
+            t.after_warmup_kib,
+            t.final_kib,
+            t.peak_kib,
+            t.growth() * 100.0
+        );
     }
     md += &format!(
         "\nsafe mode: {}\n\nviewer drops (samples it never logged; allowed, counted): {}\n\n\
          the host: physics's schedule slipped {} times ({:.2} s in all; a tick started more than 10 periods late), \
          and the hypervisor took {} from this VM (steal time, per CPU)\n",
         serde_json::to_string(&s["safe_mode"]).unwrap_or_default(),
-        viewer_dropped.as_ref().map(|d| serde_json::to_string(d).unwrap_or_default()).unwrap_or_else(|| "no viewer stats".into()),
+        viewer_dropped
+            .as_ref()
+            .map(|d| serde_json::to_string(d).unwrap_or_default())
+            .unwrap_or_else(|| "no viewer stats".into()),
         physics.schedule_slips,
         physics.slipped_s,
         steal.iter().enumerate().map(|(cpu, s)| format!("CPU {cpu} {s:.2} s")).collect::<Vec<_>>().join(", ")
@@ -277,7 +324,11 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
     std::fs::write(out.join("soak.json"), serde_json::to_string_pretty(&json)? + "\n").context("soak.json")?;
     std::fs::write(out.join("soak.md"), &md).context("soak.md")?;
     println!("{md}");
-    println!("quadvtc soak: {} -> {}", if passed { "every criterion holds" } else { "a criterion failed" }, out.join("soak.md").display());
+    println!(
+        "quadvtc soak: {} -> {}",
+        if passed { "every criterion holds" } else { "a criterion failed" },
+        out.join("soak.md").display()
+    );
     Ok(passed)
 }
 
@@ -290,9 +341,22 @@ mod tests {
         let csv = "time_s,name,pid,rss_kib\n0.0,physics,10,5000\n10.0,physics,10,9000\n20.0,physics,10,9300\n\
                    0.0,controller,11,4000\n12.0,controller,12,4100\n20.0,controller,12,4100\n";
         let t = rss_trends(csv, 10.0).unwrap();
-        assert_eq!(t[0], RssTrend { name: "physics".into(), pid: 10, samples: 3, after_warmup_kib: 9000, final_kib: 9300, peak_kib: 9300 });
+        assert_eq!(
+            t[0],
+            RssTrend {
+                name: "physics".into(),
+                pid: 10,
+                samples: 3,
+                after_warmup_kib: 9000,
+                final_kib: 9300,
+                peak_kib: 9300
+            }
+        );
         assert!((t[0].growth() - 300.0 / 9000.0).abs() < 1e-12);
         assert_eq!((t[1].pid, t[1].samples, t[1].after_warmup_kib), (12, 2, 4100), "the restarted controller");
-        assert!(rss_trends("time_s,name,pid,rss_kib\n1,physics,x,3\n", 0.0).unwrap_err().to_string().contains("line 2"));
+        assert!(rss_trends("time_s,name,pid,rss_kib\n1,physics,x,3\n", 0.0)
+            .unwrap_err()
+            .to_string()
+            .contains("line 2"));
     }
 }

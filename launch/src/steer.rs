@@ -16,8 +16,14 @@ pub fn find_run(run: Option<&str>) -> Result<String> {
     let live = live_runs();
     match run {
         Some(id) if live.iter().any(|r| r == id) => Ok(id.to_string()),
-        Some(id) => bail!("run {id} is not running (running: {})", if live.is_empty() { "none".to_string() } else { live.join(", ") }),
-        None => live.into_iter().next().ok_or_else(|| anyhow!("no running stack: start one, e.g. `quadvtc run --clock realtime --duration 600`")),
+        Some(id) => bail!(
+            "run {id} is not running (running: {})",
+            if live.is_empty() { "none".to_string() } else { live.join(", ") }
+        ),
+        None => live
+            .into_iter()
+            .next()
+            .ok_or_else(|| anyhow!("no running stack: start one, e.g. `quadvtc run --clock realtime --duration 600`")),
     }
 }
 
@@ -48,7 +54,12 @@ impl CommandSender {
 /// Send `request` with `send` once, or every `1/rate_hz` s for `for_s` s (the planner's
 /// timeout then stands the robot, unless another command comes); the number sent and the time
 /// taken, s.
-pub fn hold(request: Request, for_s: f64, rate_hz: f64, mut send: impl FnMut(Request) -> Result<()>) -> Result<(u64, f64)> {
+pub fn hold(
+    request: Request,
+    for_s: f64,
+    rate_hz: f64,
+    mut send: impl FnMut(Request) -> Result<()>,
+) -> Result<(u64, f64)> {
     if !(for_s.is_finite() && for_s >= 0.0) {
         bail!("--for-s {for_s}: must be 0 (send once) or more seconds");
     }
@@ -149,7 +160,8 @@ impl Terminal {
 
 impl Drop for Terminal {
     fn drop(&mut self) {
-        let _ = crossterm::execute!(std::io::stdout(), crossterm::cursor::Show, crossterm::terminal::LeaveAlternateScreen);
+        let _ =
+            crossterm::execute!(std::io::stdout(), crossterm::cursor::Show, crossterm::terminal::LeaveAlternateScreen);
         let _ = crossterm::terminal::disable_raw_mode();
     }
 }
@@ -243,7 +255,11 @@ pub fn teleop(link: &mut dyn TeleopLink, step: (f64, f64)) -> Result<()> {
             break;
         }
         let lines = screen(&run_id, &state, driving, step, estimate.as_ref(), setpoint.as_ref());
-        crossterm::queue!(out, crossterm::cursor::MoveTo(0, 0), crossterm::terminal::Clear(crossterm::terminal::ClearType::All))?;
+        crossterm::queue!(
+            out,
+            crossterm::cursor::MoveTo(0, 0),
+            crossterm::terminal::Clear(crossterm::terminal::ClearType::All)
+        )?;
         for (row, line) in lines.iter().enumerate() {
             crossterm::queue!(out, crossterm::cursor::MoveTo(0, row as u16), crossterm::style::Print(line))?;
         }
@@ -262,17 +278,34 @@ pub fn teleop_local(run: Option<&str>) -> Result<()> {
 }
 
 /// The teleop's screen, one string per line.
-fn screen(run_id: &str, state: &TeleopState, driving: bool, step: (f64, f64), estimate: Option<&Estimate>, setpoint: Option<&Setpoint>) -> Vec<String> {
+fn screen(
+    run_id: &str,
+    state: &TeleopState,
+    driving: bool,
+    step: (f64, f64),
+    estimate: Option<&Estimate>,
+    setpoint: Option<&Setpoint>,
+) -> Vec<String> {
     let mut lines = vec![
         format!("quadvtc teleop: run {run_id}"),
-        format!("  up/down or W/S: forward speed ±{:.3} m/s   left/right or A/D: turn ±{:.1} deg/s   Q/E: sideways", step.0, step.1.to_degrees()),
-        "  space: stand   X: trot in place   Esc or Ctrl-C: quit (the robot stands after the command timeout)".to_string(),
+        format!(
+            "  up/down or W/S: forward speed ±{:.3} m/s   left/right or A/D: turn ±{:.1} deg/s   Q/E: sideways",
+            step.0,
+            step.1.to_degrees()
+        ),
+        "  space: stand   X: trot in place   Esc or Ctrl-C: quit (the robot stands after the command timeout)"
+            .to_string(),
         String::new(),
     ];
     lines.push(match (driving, state.stand) {
         (false, _) => "command    none sent yet (press a key to take over)".to_string(),
         (true, true) => "command    stand".to_string(),
-        (true, false) => format!("command    vx {:+.3} m/s   vy {:+.3} m/s   yaw rate {:+.1} deg/s", state.velocity.vx, state.velocity.vy, state.velocity.yaw_rate.to_degrees()),
+        (true, false) => format!(
+            "command    vx {:+.3} m/s   vy {:+.3} m/s   yaw rate {:+.1} deg/s",
+            state.velocity.vx,
+            state.velocity.vy,
+            state.velocity.yaw_rate.to_degrees()
+        ),
     });
     match setpoint {
         Some(p) => lines.push(format!(
@@ -281,7 +314,11 @@ fn screen(run_id: &str, state: &TeleopState, driving: bool, step: (f64, f64), es
             p.body_velocity[1],
             p.body_velocity[2].to_degrees(),
             p.heading.to_degrees(),
-            if quadvtc_shared::messages::Mode::from_wire(p.mode) == quadvtc_shared::messages::Mode::Walk { "walking" } else { "standing" },
+            if quadvtc_shared::messages::Mode::from_wire(p.mode) == quadvtc_shared::messages::Mode::Walk {
+                "walking"
+            } else {
+                "standing"
+            },
             if p.command_clamped != 0 { "   (clamped to what the legs reach)" } else { "" },
         )),
         None => lines.push("planner    no set-point seen yet".to_string()),
@@ -289,7 +326,10 @@ fn screen(run_id: &str, state: &TeleopState, driving: bool, step: (f64, f64), es
     match estimate {
         Some(e) => {
             let yaw = e.roll_pitch_yaw[2];
-            let (vx, vy) = (yaw.cos() * e.body_velocity[0] + yaw.sin() * e.body_velocity[1], -yaw.sin() * e.body_velocity[0] + yaw.cos() * e.body_velocity[1]);
+            let (vx, vy) = (
+                yaw.cos() * e.body_velocity[0] + yaw.sin() * e.body_velocity[1],
+                -yaw.sin() * e.body_velocity[0] + yaw.cos() * e.body_velocity[1],
+            );
             lines.push(format!(
                 "estimate   vx {vx:+.3} m/s   vy {vy:+.3} m/s   roll {:+.2} deg   pitch {:+.2} deg   yaw {:+.1} deg   height {:.1} mm   t = {:.1} s",
                 e.roll_pitch_yaw[0].to_degrees(),
@@ -322,7 +362,10 @@ mod tests {
         on_key(&mut s, key(KeyCode::Char(' ')), step);
         assert!(s.stand && s.velocity == BodyVelocity::ZERO);
         on_key(&mut s, key(KeyCode::Down), step);
-        assert!(!s.stand && s.velocity == BodyVelocity { vx: -0.02, ..BodyVelocity::ZERO }, "a key after a stand walks from zero");
+        assert!(
+            !s.stand && s.velocity == BodyVelocity { vx: -0.02, ..BodyVelocity::ZERO },
+            "a key after a stand walks from zero"
+        );
         on_key(&mut s, KeyEvent::new(KeyCode::Char('c'), KeyModifiers::CONTROL), step);
         assert!(s.quit);
     }

@@ -9,16 +9,20 @@
 use crate::processes::ProcessOutcome;
 use anyhow::Result;
 use quadvtc_shared::config::Config;
-use quadvtc_shared::logs;
-use quadvtc_shared::metrics::{path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow};
-use quadvtc_shared::options::{Clock, ControllerKind, Role};
-use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::stats::{self, BridgeStats, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats};
 use quadvtc_shared::derived::Source;
+use quadvtc_shared::leftovers::Drained;
+use quadvtc_shared::logs;
+use quadvtc_shared::metrics::{
+    path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow,
+};
+use quadvtc_shared::options::{Clock, ControllerKind, Role};
+use quadvtc_shared::record::{stream_path, StreamFile};
+use quadvtc_shared::robot::{LegId, RobotModel};
+use quadvtc_shared::stats::{
+    self, BridgeStats, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats,
+};
 use std::collections::BTreeMap;
 use std::path::Path;
-use quadvtc_shared::leftovers::Drained;
-use quadvtc_shared::record::{stream_path, StreamFile};
 
 #[allow(clippy::too_many_arguments)]
 pub fn summarise(
@@ -89,7 +93,9 @@ fn read_logs(dir: &Path) -> (serde_json::Value, LogResult<logs::TruthRecord>, Op
     let mut files = serde_json::Map::new();
     fn entry<T>(read: &LogResult<T>, tick: impl Fn(&T) -> u64) -> serde_json::Value {
         match read {
-            Ok(r) => serde_json::json!({ "rows": r.rows.len(), "dropped_bytes": r.dropped_bytes, "last_tick": r.rows.last().map(tick) }),
+            Ok(r) => {
+                serde_json::json!({ "rows": r.rows.len(), "dropped_bytes": r.dropped_bytes, "last_tick": r.rows.last().map(tick) })
+            }
             Err(e) => serde_json::json!({ "error": e.to_string() }),
         }
     }
@@ -103,7 +109,9 @@ fn read_logs(dir: &Path) -> (serde_json::Value, LogResult<logs::TruthRecord>, Op
             continue;
         }
         let value = match StreamFile::open_up_to_cut(&path) {
-            Ok((f, dropped)) => serde_json::json!({ "records": f.len(), "dropped_bytes": dropped, "last_tick": (!f.is_empty()).then(|| f.tick(f.len() - 1)) }),
+            Ok((f, dropped)) => {
+                serde_json::json!({ "records": f.len(), "dropped_bytes": dropped, "last_tick": (!f.is_empty()).then(|| f.tick(f.len() - 1)) })
+            }
             Err(e) => serde_json::json!({ "error": e.to_string() }),
         };
         files.insert(format!("record/{stream}.qrec"), value);
@@ -138,10 +146,22 @@ fn deaths(dir: &Path, outcomes: &[ProcessOutcome]) -> Vec<serde_json::Value> {
             Some((stream, log)) => {
                 let path = stream_path(dir, stream);
                 match StreamFile::open_up_to_cut(&path) {
-                    Ok((f, _)) => (f.last_tick_per_incarnation().get(incarnation).copied(), format!("record/{stream}.qrec")),
+                    Ok((f, _)) => {
+                        (f.last_tick_per_incarnation().get(incarnation).copied(), format!("record/{stream}.qrec"))
+                    }
                     Err(_) => match log {
-                        Some(name) if name == "truth.csv" => (logs::read_truth_up_to_cut(&dir.join(name)).ok().and_then(|r| r.rows.last().map(|r| r.tick)), name.to_string()),
-                        Some(name) => (logs::read_estimates_up_to_cut(&dir.join(name)).ok().and_then(|r| r.rows.last().map(|r| r.tick)), name.to_string()),
+                        Some(name) if name == "truth.csv" => (
+                            logs::read_truth_up_to_cut(&dir.join(name))
+                                .ok()
+                                .and_then(|r| r.rows.last().map(|r| r.tick)),
+                            name.to_string(),
+                        ),
+                        Some(name) => (
+                            logs::read_estimates_up_to_cut(&dir.join(name))
+                                .ok()
+                                .and_then(|r| r.rows.last().map(|r| r.tick)),
+                            name.to_string(),
+                        ),
                         None => (None, "nothing (the run was not recorded)".to_string()),
                     },
                 }
@@ -181,11 +201,26 @@ fn figures(
     }
     let truth: Vec<TruthRow> = truth_rows
         .iter()
-        .map(|r| TruthRow { time: r.time_s, position: r.position_m, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, yaw_deg: r.yaw_deg })
+        .map(|r| TruthRow {
+            time: r.time_s,
+            position: r.position_m,
+            roll_deg: r.roll_deg,
+            pitch_deg: r.pitch_deg,
+            yaw_deg: r.yaw_deg,
+        })
         .collect();
     // A malformed estimate.csv is an error like a malformed truth.csv.
     let estimate: Vec<EstimateRow> = match estimate {
-        Some(read) => read?.rows.iter().map(|r| EstimateRow { time: r.time_s, roll_deg: r.roll_deg, pitch_deg: r.pitch_deg, velocity_xy: [r.velocity_mps[0], r.velocity_mps[1]] }).collect(),
+        Some(read) => read?
+            .rows
+            .iter()
+            .map(|r| EstimateRow {
+                time: r.time_s,
+                roll_deg: r.roll_deg,
+                pitch_deg: r.pitch_deg,
+                velocity_xy: [r.velocity_mps[0], r.velocity_mps[1]],
+            })
+            .collect(),
         None => Vec::new(),
     };
     let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
@@ -197,7 +232,11 @@ fn figures(
     let controller_stats = stats::read::<ControllerServiceStats>(dir)?.unwrap_or_default();
     // A physics that wrote no stats (it failed) leaves the truth log's length.
     let sim_ticks = if physics.ticks > 0 { physics.ticks } else { truth.len() as u64 };
-    let seq_gaps = physics.command_seq_gaps + estimator.sensors_seq_gaps + planner.estimate_seq_gaps + controller_stats.sensors_seq_gaps + controller_stats.setpoint_seq_gaps;
+    let seq_gaps = physics.command_seq_gaps
+        + estimator.sensors_seq_gaps
+        + planner.estimate_seq_gaps
+        + controller_stats.sensors_seq_gaps
+        + controller_stats.setpoint_seq_gaps;
     let sim_seconds = sim_ticks as f64 / config.control_rate;
     // Swing windows follow the gait's clock from the start: a command (it may stand the robot
     // and stop the clock) or a restarted gait moves them, and then there is no figure.
@@ -269,7 +308,9 @@ fn swing_lift_figures(truth: &[logs::TruthRecord], config: &Config) -> serde_jso
         let mut shares: Vec<f64> = lifts.iter().map(|l| l / config.gait.step_height).collect();
         shares.sort_by(f64::total_cmp);
         let figures = match (shares.first(), shares.last()) {
-            (Some(min), Some(max)) => serde_json::json!({ "swings": shares.len(), "min": min, "median": percentile(&shares, 0.5), "max": max }),
+            (Some(min), Some(max)) => {
+                serde_json::json!({ "swings": shares.len(), "min": min, "median": percentile(&shares, 0.5), "max": max })
+            }
             _ => serde_json::json!({ "swings": 0 }),
         };
         legs.insert(leg.name().to_string(), figures);

@@ -54,7 +54,15 @@ pub fn probe(cpu: usize, seconds: f64) -> Result<TimerFloor> {
             gaps += u64::from(gap > Duration::from_millis(1));
             previous = now;
         }
-        Ok(TimerFloor { cpu, seconds, ticks: late.count(), wake_late_us: late.summary_us(), wakes_over_1ms: over, busy_max_gap_us: max_gap.as_secs_f64() * 1e6, busy_gaps_over_1ms: gaps })
+        Ok(TimerFloor {
+            cpu,
+            seconds,
+            ticks: late.count(),
+            wake_late_us: late.summary_us(),
+            wakes_over_1ms: over,
+            busy_max_gap_us: max_gap.as_secs_f64() * 1e6,
+            busy_gaps_over_1ms: gaps,
+        })
     })
     .join()
     .map_err(|_| anyhow::anyhow!("the timer probe's thread panicked"))?

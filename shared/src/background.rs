@@ -154,7 +154,16 @@ fn try_lock(file: &File) -> std::io::Result<bool> {
 impl Ring {
     fn map(path: PathBuf, file: File, len: usize) -> std::io::Result<Ring> {
         // SAFETY: a shared mapping of `len` bytes of a file we opened read-write and sized.
-        let base = unsafe { libc::mmap(std::ptr::null_mut(), len, libc::PROT_READ | libc::PROT_WRITE, libc::MAP_SHARED, file.as_raw_fd(), 0) };
+        let base = unsafe {
+            libc::mmap(
+                std::ptr::null_mut(),
+                len,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_SHARED,
+                file.as_raw_fd(),
+                0,
+            )
+        };
         if base == libc::MAP_FAILED {
             return Err(os_error("cannot map", &path));
         }
@@ -176,12 +185,19 @@ impl Ring {
         let path = ring_path(&target);
         if let Ok(existing) = File::options().read(true).write(true).open(&path) {
             if !try_lock(&existing)? {
-                return Err(std::io::Error::other(format!("{} is being written by another live process (its ring {} is locked)", target.display(), path.display())));
+                return Err(std::io::Error::other(format!(
+                    "{} is being written by another live process (its ring {} is locked)",
+                    target.display(),
+                    path.display()
+                )));
             }
         }
         let bytes = target.as_os_str().as_encoded_bytes();
         if bytes.len() > TARGET_BYTES || kind.len() > KIND_BYTES {
-            return Err(std::io::Error::other(format!("{}: the path is longer than the {TARGET_BYTES} bytes a ring can name", target.display())));
+            return Err(std::io::Error::other(format!(
+                "{}: the path is longer than the {TARGET_BYTES} bytes a ring can name",
+                target.display()
+            )));
         }
         // Made under a name of its own, locked and filled in, then renamed into place: a drainer
         // never sees a ring half made.
@@ -189,7 +205,13 @@ impl Ring {
         let temp = path.with_extension(format!("{}-{}.new", std::process::id(), MADE.fetch_add(1, Ordering::Relaxed)));
         let file = {
             use std::os::unix::fs::OpenOptionsExt;
-            File::options().read(true).write(true).create_new(true).mode(0o600).open(&temp).map_err(|e| std::io::Error::new(e.kind(), format!("cannot create {}: {e}", temp.display())))?
+            File::options()
+                .read(true)
+                .write(true)
+                .create_new(true)
+                .mode(0o600)
+                .open(&temp)
+                .map_err(|e| std::io::Error::new(e.kind(), format!("cannot create {}: {e}", temp.display())))?
         };
         if !try_lock(&file)? {
             return Err(std::io::Error::other(format!("cannot lock {}", temp.display())));
@@ -211,7 +233,9 @@ impl Ring {
             h.target[..bytes.len()].copy_from_slice(bytes);
             h.target_len = bytes.len() as u64;
         }
-        std::fs::rename(&temp, &path).map_err(|e| std::io::Error::new(e.kind(), format!("cannot rename {} to {}: {e}", temp.display(), path.display())))?;
+        std::fs::rename(&temp, &path).map_err(|e| {
+            std::io::Error::new(e.kind(), format!("cannot rename {} to {}: {e}", temp.display(), path.display()))
+        })?;
         ring.path = path;
         Ok(ring.with_layout())
     }
@@ -225,13 +249,25 @@ impl Ring {
         }
         let len = file.metadata()?.len() as usize;
         if len < HEADER_BYTES {
-            return Err(std::io::Error::other(format!("{}: {len} bytes, shorter than a ring's header", path.display())));
+            return Err(std::io::Error::other(format!(
+                "{}: {len} bytes, shorter than a ring's header",
+                path.display()
+            )));
         }
         let ring = Ring::map(path.to_path_buf(), file, len)?;
         let h = ring.header();
         let stride = slot_stride(h.slot_size as usize) as u64;
-        let fits = h.capacity.checked_mul(stride).and_then(|s| s.checked_add(HEADER_BYTES as u64)).is_some_and(|need| need <= len as u64);
-        if h.magic != MAGIC || h.capacity == 0 || !fits || h.kind_len as usize > KIND_BYTES || h.target_len as usize > TARGET_BYTES {
+        let fits = h
+            .capacity
+            .checked_mul(stride)
+            .and_then(|s| s.checked_add(HEADER_BYTES as u64))
+            .is_some_and(|need| need <= len as u64);
+        if h.magic != MAGIC
+            || h.capacity == 0
+            || !fits
+            || h.kind_len as usize > KIND_BYTES
+            || h.target_len as usize > TARGET_BYTES
+        {
             return Err(std::io::Error::other(format!("{}: not a quadvtc ring (or one cut short)", path.display())));
         }
         Ok(Some(ring.with_layout()))
@@ -440,7 +476,13 @@ impl<T: Plain> Drop for Background<T> {
 }
 
 /// The writer thread: encode what the loop pushed, write it, commit, until closing and caught up.
-fn write_out<T: Plain>(ring: &Ring, state: &WriterState, mut file: File, mut file_len: u64, encode: &mut Encode<T>) -> std::io::Result<()> {
+fn write_out<T: Plain>(
+    ring: &Ring,
+    state: &WriterState,
+    mut file: File,
+    mut file_len: u64,
+    encode: &mut Encode<T>,
+) -> std::io::Result<()> {
     let mut written = 0u64;
     let mut out: Vec<u8> = Vec::with_capacity(WRITE_CHUNK_BYTES + 4096);
     loop {
@@ -539,7 +581,13 @@ mod tests {
     fn a_writer_that_fails_is_an_error_at_the_loop_not_a_hang() {
         let path = temp("fail");
         let file = File::create(&path).unwrap();
-        let mut out = Background::<u32>::new(file, path.clone(), "test:u32", Box::new(|_, _| Err(std::io::Error::other("disk full")))).unwrap();
+        let mut out = Background::<u32>::new(
+            file,
+            path.clone(),
+            "test:u32",
+            Box::new(|_, _| Err(std::io::Error::other("disk full"))),
+        )
+        .unwrap();
         let ring = out.ring_path().to_path_buf();
         let mut failed = None;
         for k in 0..4 * CAPACITY as u32 {
@@ -558,8 +606,11 @@ mod tests {
     #[test]
     fn a_second_writer_of_the_same_file_is_refused_while_the_first_lives() {
         let path = temp("twice");
-        let mut first = Background::<u32>::new(File::create(&path).unwrap(), path.clone(), "test:u32", Box::new(le)).unwrap();
-        let e = Background::<u32>::new(File::create(&path).unwrap(), path.clone(), "test:u32", Box::new(le)).err().expect("refused");
+        let mut first =
+            Background::<u32>::new(File::create(&path).unwrap(), path.clone(), "test:u32", Box::new(le)).unwrap();
+        let e = Background::<u32>::new(File::create(&path).unwrap(), path.clone(), "test:u32", Box::new(le))
+            .err()
+            .expect("refused");
         assert!(e.to_string().contains("being written by another live process"), "{e}");
         first.finish().unwrap();
         std::fs::remove_dir_all(path.parent().unwrap()).unwrap();

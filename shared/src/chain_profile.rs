@@ -9,16 +9,23 @@ use crate::metrics::LatencyHistogram;
 use crate::stats::{ChainProfileUs, SlowTick};
 
 /// The seven parts of a tick's chain, in order; their durations add up to Sensors→Command.
-pub const STAGES: [&str; 7] = ["to_estimator", "estimator", "to_planner", "planner", "to_controller", "controller", "to_physics"];
+pub const STAGES: [&str; 7] =
+    ["to_estimator", "estimator", "to_planner", "planner", "to_controller", "controller", "to_physics"];
 
 /// How many of the slowest ticks are kept with their breakdown.
 pub const SLOW_TICKS_KEPT: usize = 8;
 
 /// The durations of the seven parts (ns), or `None` when a stage did not stamp (one process, a
 /// stale set-point, a repeated answer) or the stamps are out of order.
-pub fn stage_durations_ns(sensors_sent_ns: u64, chain: &ChainStamps, command_sent_ns: u64, received_ns: u64) -> Option<[u64; 7]> {
+pub fn stage_durations_ns(
+    sensors_sent_ns: u64,
+    chain: &ChainStamps,
+    command_sent_ns: u64,
+    received_ns: u64,
+) -> Option<[u64; 7]> {
     let sent = [chain.sent_ns[0], chain.sent_ns[1], command_sent_ns];
-    let points = [sensors_sent_ns, chain.took_ns[0], sent[0], chain.took_ns[1], sent[1], chain.took_ns[2], sent[2], received_ns];
+    let points =
+        [sensors_sent_ns, chain.took_ns[0], sent[0], chain.took_ns[1], sent[1], chain.took_ns[2], sent[2], received_ns];
     if points.iter().any(|&p| p == 0) || points.windows(2).any(|w| w[1] < w[0]) {
         return None;
     }
@@ -40,13 +47,18 @@ pub struct ChainProfile {
 
 impl ChainProfile {
     pub fn new() -> Self {
-        ChainProfile { stages: (0..STAGES.len()).map(|_| LatencyHistogram::new()).collect(), unstamped: 0, slowest: Vec::with_capacity(SLOW_TICKS_KEPT + 1) }
+        ChainProfile {
+            stages: (0..STAGES.len()).map(|_| LatencyHistogram::new()).collect(),
+            unstamped: 0,
+            slowest: Vec::with_capacity(SLOW_TICKS_KEPT + 1),
+        }
     }
 
     /// Record the answer to tick `tick`, received at `received_ns`, to Sensors sent at
     /// `sensors_sent_ns` (all CLOCK_MONOTONIC).
     pub fn record(&mut self, tick: u64, sensors_sent_ns: u64, command: &Command, received_ns: u64) {
-        let Some(d) = stage_durations_ns(sensors_sent_ns, &command.chain, command.header.send_time_ns, received_ns) else {
+        let Some(d) = stage_durations_ns(sensors_sent_ns, &command.chain, command.header.send_time_ns, received_ns)
+        else {
             self.unstamped += 1;
             return;
         };
@@ -78,7 +90,11 @@ mod tests {
     use crate::messages::Header;
 
     fn command(took: [u64; 3], sent: [u64; 2], command_sent: u64) -> Command {
-        Command { header: Header { send_time_ns: command_sent, ..Default::default() }, chain: ChainStamps { took_ns: took, sent_ns: [sent[0], sent[1], 0] }, ..Default::default() }
+        Command {
+            header: Header { send_time_ns: command_sent, ..Default::default() },
+            chain: ChainStamps { took_ns: took, sent_ns: [sent[0], sent[1], 0] },
+            ..Default::default()
+        }
     }
 
     #[test]
@@ -88,7 +104,11 @@ mod tests {
             let base = (tick + 1) * 1_000_000;
             // hops of 5 µs, stages of 10 µs; tick 7 has a 3-ms hop into the planner.
             let stall = if tick == 7 { 3_000_000 } else { 0 };
-            let c = command([base + 5_000, base + 20_000 + stall, base + 35_000 + stall], [base + 15_000, base + 30_000 + stall], base + 45_000 + stall);
+            let c = command(
+                [base + 5_000, base + 20_000 + stall, base + 35_000 + stall],
+                [base + 15_000, base + 30_000 + stall],
+                base + 45_000 + stall,
+            );
             p.record(tick, base, &c, base + 50_000 + stall);
         }
         let s = p.summary();
@@ -97,7 +117,11 @@ mod tests {
         assert_eq!(s.slowest[0].tick, 7);
         assert!((s.slowest[0].total_us - 3050.0).abs() < 1e-9);
         assert!((s.slowest[0].stages_us.iter().sum::<f64>() - s.slowest[0].total_us).abs() < 1e-9);
-        assert!((s.slowest[0].stages_us[2] - 3005.0).abs() < 1e-9, "the stall is in the hand-off to the planner: {:?}", s.slowest[0].stages_us);
+        assert!(
+            (s.slowest[0].stages_us[2] - 3005.0).abs() < 1e-9,
+            "the stall is in the hand-off to the planner: {:?}",
+            s.slowest[0].stages_us
+        );
         assert!(s.slowest.windows(2).all(|w| w[0].total_us >= w[1].total_us));
         let to_planner = &s.stages.iter().find(|(n, _)| n == "to_planner").unwrap().1;
         assert_eq!(to_planner.p50, 5.5);

@@ -82,19 +82,30 @@ pub fn check_script(entries: &[ScriptedCommandFile]) -> Result<Vec<ScriptedComma
         }
         if let Some(prev) = out.last() {
             if e.at_s < prev.at {
-                return Err(format!("{name}: at_s = {} comes before the previous command's {} s (list them in time order)", e.at_s, prev.at));
+                return Err(format!(
+                    "{name}: at_s = {} comes before the previous command's {} s (list them in time order)",
+                    e.at_s, prev.at
+                ));
             }
         }
-        for (field, v, max) in [("vx_mps", e.vx_mps, 10.0), ("vy_mps", e.vy_mps, 10.0), ("yaw_rate_dps", e.yaw_rate_dps, 720.0)] {
+        for (field, v, max) in
+            [("vx_mps", e.vx_mps, 10.0), ("vy_mps", e.vy_mps, 10.0), ("yaw_rate_dps", e.yaw_rate_dps, 720.0)]
+        {
             if !(v.is_finite() && v.abs() <= max) {
                 return Err(format!("{name}: {field} = {v} is outside the allowed range [-{max}, {max}]"));
             }
         }
         let velocity = BodyVelocity { vx: e.vx_mps, vy: e.vy_mps, yaw_rate: e.yaw_rate_dps.to_radians() };
         if e.stand && velocity != BodyVelocity::ZERO {
-            return Err(format!("{name}: stand = true with a velocity ({}, {}, {} deg/s): a stand has none", e.vx_mps, e.vy_mps, e.yaw_rate_dps));
+            return Err(format!(
+                "{name}: stand = true with a velocity ({}, {}, {} deg/s): a stand has none",
+                e.vx_mps, e.vy_mps, e.yaw_rate_dps
+            ));
         }
-        out.push(ScriptedCommand { at: e.at_s, request: if e.stand { Request::Stand } else { Request::Walk(velocity) } });
+        out.push(ScriptedCommand {
+            at: e.at_s,
+            request: if e.stand { Request::Stand } else { Request::Walk(velocity) },
+        });
     }
     Ok(out)
 }
@@ -204,12 +215,22 @@ pub enum CommandEvent {
 
 impl std::fmt::Display for CommandEvent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let v = |v: &BodyVelocity| format!("vx {:.3} m/s, vy {:.3} m/s, yaw rate {:.1} deg/s", v.vx, v.vy, v.yaw_rate.to_degrees());
+        let v = |v: &BodyVelocity| {
+            format!("vx {:.3} m/s, vy {:.3} m/s, yaw rate {:.1} deg/s", v.vx, v.vy, v.yaw_rate.to_degrees())
+        };
         match self {
-            CommandEvent::Applied { at, source, request: Request::Walk(w) } => write!(f, "t = {at:.3} s: {source:?} command: walk at {}", v(w)),
-            CommandEvent::Applied { at, source, request: Request::Stand } => write!(f, "t = {at:.3} s: {source:?} command: stand"),
-            CommandEvent::Clamped { at, asked, to } => write!(f, "t = {at:.3} s: command {} is beyond what the legs reach; clamped to {}", v(asked), v(to)),
-            CommandEvent::TimedOut { at } => write!(f, "t = {at:.3} s: no live command within the timeout; slowing to a stand"),
+            CommandEvent::Applied { at, source, request: Request::Walk(w) } => {
+                write!(f, "t = {at:.3} s: {source:?} command: walk at {}", v(w))
+            }
+            CommandEvent::Applied { at, source, request: Request::Stand } => {
+                write!(f, "t = {at:.3} s: {source:?} command: stand")
+            }
+            CommandEvent::Clamped { at, asked, to } => {
+                write!(f, "t = {at:.3} s: command {} is beyond what the legs reach; clamped to {}", v(asked), v(to))
+            }
+            CommandEvent::TimedOut { at } => {
+                write!(f, "t = {at:.3} s: no live command within the timeout; slowing to a stand")
+            }
             CommandEvent::Invalid { at } => write!(f, "t = {at:.3} s: a live command with a non-finite value, ignored"),
         }
     }
@@ -357,7 +378,13 @@ impl CommandFollower {
             self.velocity = target;
             return;
         }
-        let rate = |from: f64, to: f64| if self.settings.ramp > 0.0 { (to - from).abs() / self.settings.ramp } else { f64::INFINITY };
+        let rate = |from: f64, to: f64| {
+            if self.settings.ramp > 0.0 {
+                (to - from).abs() / self.settings.ramp
+            } else {
+                f64::INFINITY
+            }
+        };
         self.ramp_rate = BodyVelocity {
             vx: rate(self.velocity.vx, target.vx),
             vy: rate(self.velocity.vy, target.vy),
@@ -385,7 +412,13 @@ impl CommandFollower {
             }
         }
         if self.started {
-            let toward = |v: f64, to: f64, rate: f64| if (to - v).abs() <= rate * dt { to } else { v + (to - v).signum() * rate * dt };
+            let toward = |v: f64, to: f64, rate: f64| {
+                if (to - v).abs() <= rate * dt {
+                    to
+                } else {
+                    v + (to - v).signum() * rate * dt
+                }
+            };
             self.velocity = BodyVelocity {
                 vx: toward(self.velocity.vx, self.target.vx, self.ramp_rate.vx),
                 vy: toward(self.velocity.vy, self.target.vy, self.ramp_rate.vy),
@@ -393,7 +426,11 @@ impl CommandFollower {
             };
         }
         self.started = true;
-        Following { velocity: self.velocity, stand: self.request == Request::Stand && self.velocity == BodyVelocity::ZERO, clamped: self.clamped }
+        Following {
+            velocity: self.velocity,
+            stand: self.request == Request::Stand && self.velocity == BodyVelocity::ZERO,
+            clamped: self.clamped,
+        }
     }
 
     /// Count `dt` s of the gait stepping with `v` in what the commands asked for.
@@ -427,7 +464,8 @@ mod tests {
     use super::*;
 
     fn limits() -> StepLimits {
-        let feet = [Vector2::new(0.1, 0.06), Vector2::new(0.1, -0.06), Vector2::new(-0.1, 0.06), Vector2::new(-0.1, -0.06)];
+        let feet =
+            [Vector2::new(0.1, 0.06), Vector2::new(0.1, -0.06), Vector2::new(-0.1, 0.06), Vector2::new(-0.1, -0.06)];
         StepLimits { max_step: 0.045, step_length: 0.03, nominal_speed: 0.06, stance_time: 0.5, feet }
     }
 
@@ -443,7 +481,11 @@ mod tests {
     fn the_gait_speed_steps_exactly_the_gait_step_and_a_turn_steps_around_the_body() {
         let l = limits();
         for leg in LegId::ALL {
-            assert_eq!(l.step(leg, &BodyVelocity { vx: 0.06, ..BodyVelocity::ZERO }), Vector2::new(0.03, 0.0), "bit for bit: the paper's run is unchanged");
+            assert_eq!(
+                l.step(leg, &BodyVelocity { vx: 0.06, ..BodyVelocity::ZERO }),
+                Vector2::new(0.03, 0.0),
+                "bit for bit: the paper's run is unchanged"
+            );
         }
         // 0.2 rad/s: each foot steps T_st·ω·|r| along the circle about the body origin.
         let w = BodyVelocity { yaw_rate: 0.2, ..BodyVelocity::ZERO };
@@ -464,10 +506,16 @@ mod tests {
         let longest = LegId::ALL.iter().map(|&leg| l.step(leg, &v).norm()).fold(0.0, f64::max);
         assert!((longest - 0.045).abs() < 1e-12, "{longest}");
         assert!((v.yaw_rate / v.vx - 0.5 / 0.3).abs() < 1e-12, "direction kept");
-        assert_eq!(l.clamp(&BodyVelocity { vx: 0.06, ..BodyVelocity::ZERO }), (BodyVelocity { vx: 0.06, ..BodyVelocity::ZERO }, false));
+        assert_eq!(
+            l.clamp(&BodyVelocity { vx: 0.06, ..BodyVelocity::ZERO }),
+            (BodyVelocity { vx: 0.06, ..BodyVelocity::ZERO }, false)
+        );
         let (vx, w) = l.fastest();
         assert!((vx - 0.09).abs() < 1e-12, "{vx}");
-        assert!(l.clamp(&BodyVelocity { yaw_rate: w * 0.999, ..BodyVelocity::ZERO }).1 == false && l.clamp(&BodyVelocity { yaw_rate: w * 1.001, ..BodyVelocity::ZERO }).1);
+        assert!(
+            l.clamp(&BodyVelocity { yaw_rate: w * 0.999, ..BodyVelocity::ZERO }).1 == false
+                && l.clamp(&BodyVelocity { yaw_rate: w * 1.001, ..BodyVelocity::ZERO }).1
+        );
     }
 
     #[test]
@@ -527,7 +575,11 @@ mod tests {
             last = f.step(k as f64 * 1e-3, 1e-3);
         }
         assert_eq!(f.stats().timeouts, 0);
-        assert_eq!(f.drain_events().filter(|e| matches!(e, CommandEvent::Applied { .. })).count(), 1, "repeats are not new commands");
+        assert_eq!(
+            f.drain_events().filter(|e| matches!(e, CommandEvent::Applied { .. })).count(),
+            1,
+            "repeats are not new commands"
+        );
         assert!(last.velocity.vx < 0.06 && last.velocity.vx > 0.04);
         // Silence from 0.3 s: times out after 0.8 s, then ramps down and stands.
         let mut stood = None;
@@ -547,10 +599,21 @@ mod tests {
 
     #[test]
     fn script_errors_name_the_entry_and_the_field() {
-        let e = |at_s: f64, vx: f64, stand: bool| ScriptedCommandFile { at_s, vx_mps: vx, vy_mps: 0.0, yaw_rate_dps: 0.0, stand };
-        assert_eq!(check_script(&[e(1.0, 0.0, false), e(0.5, 0.0, false)]).unwrap_err(), "command[1]: at_s = 0.5 comes before the previous command's 1 s (list them in time order)");
+        let e = |at_s: f64, vx: f64, stand: bool| ScriptedCommandFile {
+            at_s,
+            vx_mps: vx,
+            vy_mps: 0.0,
+            yaw_rate_dps: 0.0,
+            stand,
+        };
+        assert_eq!(
+            check_script(&[e(1.0, 0.0, false), e(0.5, 0.0, false)]).unwrap_err(),
+            "command[1]: at_s = 0.5 comes before the previous command's 1 s (list them in time order)"
+        );
         assert!(check_script(&[e(-1.0, 0.0, false)]).unwrap_err().starts_with("command[0]: at_s = -1"));
-        assert!(check_script(&[e(0.0, f64::NAN, false)]).unwrap_err().contains("vx_mps = NaN is outside the allowed range"));
+        assert!(check_script(&[e(0.0, f64::NAN, false)])
+            .unwrap_err()
+            .contains("vx_mps = NaN is outside the allowed range"));
         assert!(check_script(&[e(0.0, 0.1, true)]).unwrap_err().contains("stand = true with a velocity"));
     }
 }

@@ -2,7 +2,9 @@
 //! the safe damping torque whenever an input is not finite, and the set-point's blend back in
 //! after an outage.
 
-use crate::kinematics::{foot_jacobian_in_leg_frame, foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, JointAngles};
+use crate::kinematics::{
+    foot_jacobian_in_leg_frame, foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, JointAngles,
+};
 use crate::robot::{LegModel, RobotModel};
 use crate::vtc::{safe_damping_torque, virtual_torque, VtcGains, JOINT_COUNT};
 use nalgebra::Vector3;
@@ -131,7 +133,8 @@ impl RecoveryBlend {
         for (i, leg) in robot.legs.iter().enumerate() {
             let pick = |a: &[f64; JOINT_COUNT]| Vector3::new(a[3 * i], a[3 * i + 1], a[3 * i + 2]);
             let (q0, qd, rd) = (pick(&from), pick(q_desired), pick(rate_desired));
-            let (q_leg, rate_leg) = foot_line_blend(leg, &q0, &qd, &rd, b, db_dt).unwrap_or_else(|| (q0 + (qd - q0) * b, rd * b + (qd - q0) * db_dt));
+            let (q_leg, rate_leg) = foot_line_blend(leg, &q0, &qd, &rd, b, db_dt)
+                .unwrap_or_else(|| (q0 + (qd - q0) * b, rd * b + (qd - q0) * db_dt));
             for k in 0..3 {
                 q_out[3 * i + k] = q_leg[k];
                 rate_out[3 * i + k] = rate_leg[k];
@@ -147,7 +150,14 @@ impl RecoveryBlend {
 /// (Tried and dropped: rising first over the planted feet and re-centring after, the vertical
 /// part over the first 60 % of the time: the faster rise overshot by 10 mm and, after one deep
 /// sag, the robot fell. One straight line over the whole time did better.)
-fn foot_line_blend(leg: &LegModel, q0: &JointAngles, qd: &JointAngles, rd: &JointAngles, b: f64, db_dt: f64) -> Option<(JointAngles, JointAngles)> {
+fn foot_line_blend(
+    leg: &LegModel,
+    q0: &JointAngles,
+    qd: &JointAngles,
+    rd: &JointAngles,
+    b: f64,
+    db_dt: f64,
+) -> Option<(JointAngles, JointAngles)> {
     let (q0p, qdp, rdp) = (leg.paper_from_urdf(q0), leg.paper_from_urdf(qd), leg.paper_from_urdf(rd));
     let ik = |p: &Vector3<f64>| inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, p).ok();
     let p0 = foot_position_in_leg_frame(&leg.lengths, &q0p);
@@ -184,7 +194,8 @@ mod tests {
     const N: u64 = crate::recovery::RESTART_AFTER_TICKS;
 
     fn robot() -> RobotModel {
-        RobotModel::from_urdf_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")).unwrap()
+        RobotModel::from_urdf_file(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf"))
+            .unwrap()
     }
 
     /// URDF joint angles of a level stand at `height` (m over the foot centres), the feet
@@ -214,14 +225,20 @@ mod tests {
         // Sagged 3 cm and slid 2 cm back over its feet.
         let sagged = stand_over(&robot, 0.16, 0.02);
         let mut blend = RecoveryBlend::new(duration);
-        assert_eq!(blend.apply(&robot, 0, 0.0, 0, &q_d, &rate_d, &q_d), (q_d, rate_d), "a run from the start tracks at once");
+        assert_eq!(
+            blend.apply(&robot, 0, 0.0, 0, &q_d, &rate_d, &q_d),
+            (q_d, rate_d),
+            "a run from the start tracks at once"
+        );
         // N ticks untracked (1 ..= N), then tracking again.
         let t0 = 1.0;
         let (q, rate) = blend.apply(&robot, N + 1, t0, 0, &q_d, &rate_d, &sagged);
         assert!(q.iter().zip(&sagged).all(|(a, b)| (a - b).abs() < 1e-9), "starts where the joints are");
         assert!(rate.iter().all(|r| r.abs() < 1e-12), "at rest");
         assert!(blend.blending() && blend.blends == 1);
-        let at = |blend: &mut RecoveryBlend, tau: f64| blend.apply(&robot, N + 2, t0 + tau * duration, 0, &q_d, &rate_d, &sagged);
+        let at = |blend: &mut RecoveryBlend, tau: f64| {
+            blend.apply(&robot, N + 2, t0 + tau * duration, 0, &q_d, &rate_d, &sagged)
+        };
         // Every foot on the straight line from where it was to where it is planned, at b(τ).
         for tau in [0.25, 0.5, 0.75] {
             let (b, _, _) = crate::trajectory::quintic_blend(tau);
@@ -283,11 +300,17 @@ mod tests {
         assert!((q_mid[2] - q_d[2]).abs() > 1e-3 && (q_mid[2] - sagged[2]).abs() > 1e-3, "still half-way");
         let close = |a: &[f64; 12], b: &[f64; 12]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9);
         let mut joiner = RecoveryBlend::new(0.4);
-        assert!(close(&joiner.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &sagged).0, &sagged), "a restarted controller");
+        assert!(
+            close(&joiner.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &sagged).0, &sagged),
+            "a restarted controller"
+        );
         // A restarted controller whose first ticks went to safe mode (its first set-point came
         // late, on a loaded machine) still blends.
         let mut late_setpoint = RecoveryBlend::new(0.4);
-        assert!(close(&late_setpoint.apply(&robot, 4003, 4.003, 0, &q_d, &[0.0; 12], &sagged).0, &sagged), "safe ticks 4000 ..= 4002 before it");
+        assert!(
+            close(&late_setpoint.apply(&robot, 4003, 4.003, 0, &q_d, &[0.0; 12], &sagged).0, &sagged),
+            "safe ticks 4000 ..= 4002 before it"
+        );
         assert_eq!(late_setpoint.blends, 1);
         // A paused controller answers nothing while paused: the ticks it missed count.
         let mut paused = RecoveryBlend::new(0.4);
@@ -314,6 +337,10 @@ mod tests {
         let mut off = RecoveryBlend::new(0.0);
         assert_eq!(off.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &sagged).0, q_d);
         let mut nan = RecoveryBlend::new(0.4);
-        assert_eq!(nan.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &[f64::NAN; 12]).0, q_d, "no blend from a bad reading");
+        assert_eq!(
+            nan.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &[f64::NAN; 12]).0,
+            q_d,
+            "no blend from a bad reading"
+        );
     }
 }

@@ -37,7 +37,8 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 4] = ["robot.foot_radius_mm", "robot.package_path", "robot.knee_bend", "gait.phase_offsets"];
+const OPTIONAL_FIELDS: [&str; 4] =
+    ["robot.foot_radius_mm", "robot.package_path", "robot.knee_bend", "gait.phase_offsets"];
 
 /// The derived trot's stance time in units of the body's pendulum time `√(h/g)`, and its step
 /// height per stance height: from a sweep over six robots (docs/robots.md), inside the range
@@ -86,7 +87,8 @@ fn leaves(table: &dyn TableLike, prefix: &str, out: &mut Vec<(String, Item)>) {
 }
 
 fn read_document(file: &Path) -> Result<DocumentMut, ConfigError> {
-    let text = std::fs::read_to_string(file).map_err(|e| error(file, "", format!("cannot read the configuration: {e}")))?;
+    let text =
+        std::fs::read_to_string(file).map_err(|e| error(file, "", format!("cannot read the configuration: {e}")))?;
     text.parse().map_err(|e: toml_edit::TomlError| error(file, "", e.to_string().replace('\n', " ")))
 }
 
@@ -110,7 +112,9 @@ fn absolute_paths(item: Item, file: &Path) -> Item {
         return value(absolute(p));
     }
     match item.as_array() {
-        Some(list) => value(list.iter().map(|v| v.as_str().map_or_else(|| v.clone(), |p| absolute(p).into())).collect::<Array>()),
+        Some(list) => {
+            value(list.iter().map(|v| v.as_str().map_or_else(|| v.clone(), |p| absolute(p).into())).collect::<Array>())
+        }
         None => item,
     }
 }
@@ -186,7 +190,12 @@ impl DerivedConfig {
         let q0 = joint_targets(robot, body_height, &nalgebra::Rotation3::identity(), &stance.feet)
             .map(|q| robot.urdf_angles(&q))
             .unwrap_or([0.0; 12]);
-        let lightest = robot.legs.iter().flat_map(|l| l.joint_names.iter()).map(|j| robot.inertia_about_joint(j, &q0)).fold(f64::INFINITY, f64::min);
+        let lightest = robot
+            .legs
+            .iter()
+            .flat_map(|l| l.joint_names.iter())
+            .map(|j| robot.inertia_about_joint(j, &q0))
+            .fold(f64::INFINITY, f64::min);
         let damping_cap = if lightest > 0.0 && lightest.is_finite() { lightest / dt } else { f64::INFINITY };
         let stiffness = round3(20.0 * s_m * s_l);
         let damping = round3((0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap));
@@ -335,7 +344,10 @@ mod tests {
         expected.olc.kd = config.olc.kd;
         expected.gait = config.gait;
         expected.stance_load = config.stance_load;
-        assert_eq!(Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), text: shipped.text.clone(), ..config }, expected);
+        assert_eq!(
+            Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), text: shipped.text.clone(), ..config },
+            expected
+        );
         assert_eq!(derived.sources["stance.body_height_mm"], Source::Urdf);
         assert_eq!(derived.sources["estimator.kp"], Source::Default);
         assert!(derived.text().contains("# Virtual torque control"), "the comments are kept");
@@ -351,13 +363,21 @@ mod tests {
         let derived = DerivedConfig::for_urdf(&shipped_urdf()).unwrap().with_file(&file).unwrap();
         let config = derived.write_and_load(&dir.join("config.toml")).unwrap();
         assert_eq!((config.gait.period, config.vtc.kp, config.gait.step_length), (0.8, [25.0; 3], 0.030));
-        assert_eq!((derived.sources["gait.period_s"], derived.sources["gait.step_length_mm"]), (Source::File, Source::Urdf));
+        assert_eq!(
+            (derived.sources["gait.period_s"], derived.sources["gait.step_length_mm"]),
+            (Source::File, Source::Urdf)
+        );
         std::fs::write(&file, "[gait]\nperiod = 0.8\n").unwrap();
         let e = DerivedConfig::for_urdf(&shipped_urdf()).unwrap().with_file(&file).unwrap_err();
         assert_eq!(e.field, "gait.period");
         assert!(e.to_string().contains("mine.toml") && e.to_string().contains("unknown field"), "{e}");
         std::fs::write(&file, "[gait\n").unwrap();
-        assert!(DerivedConfig::for_urdf(&shipped_urdf()).unwrap().with_file(&file).unwrap_err().to_string().contains("mine.toml"));
+        assert!(DerivedConfig::for_urdf(&shipped_urdf())
+            .unwrap()
+            .with_file(&file)
+            .unwrap_err()
+            .to_string()
+            .contains("mine.toml"));
         std::fs::remove_dir_all(dir).unwrap();
     }
 }

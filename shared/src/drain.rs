@@ -44,11 +44,21 @@ pub fn drain_file_as<T: Plain>(file: &Path, kind: &str, encode: Encode<T>) -> Re
     loop {
         match Ring::open_orphan(&path) {
             Ok(Some(ring)) if ring.kind() != kind => {
-                return Err(DrainError { ring: path, problem: format!("holds '{}' values, not the '{kind}' of {}", ring.kind(), file.display()) })
+                return Err(DrainError {
+                    ring: path,
+                    problem: format!("holds '{}' values, not the '{kind}' of {}", ring.kind(), file.display()),
+                })
             }
             Ok(Some(ring)) => return finish_ring_as(&ring, encode).map(Some),
-            Ok(None) if start.elapsed() < std::time::Duration::from_secs(2) => std::thread::sleep(std::time::Duration::from_millis(10)),
-            Ok(None) => return Err(DrainError { ring: path, problem: format!("{} is still being written by a live process", file.display()) }),
+            Ok(None) if start.elapsed() < std::time::Duration::from_secs(2) => {
+                std::thread::sleep(std::time::Duration::from_millis(10))
+            }
+            Ok(None) => {
+                return Err(DrainError {
+                    ring: path,
+                    problem: format!("{} is still being written by a live process", file.display()),
+                })
+            }
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
             Err(e) => return Err(DrainError { ring: path, problem: e.to_string() }),
         }
@@ -69,13 +79,21 @@ pub fn finish_ring_as<T: Plain>(ring: &Ring, encode: Encode<T>) -> Result<Draine
             ring.remove();
             Ok(drained)
         }
-        Err(problem) => Err(DrainError { ring: ring.path().to_path_buf(), problem: format!("{problem} (for {})", target.display()) }),
+        Err(problem) => Err(DrainError {
+            ring: ring.path().to_path_buf(),
+            problem: format!("{problem} (for {})", target.display()),
+        }),
     }
 }
 
 fn write_out<T: Plain>(ring: &Ring, target: &Path, mut encode: Encode<T>) -> Result<Drained, String> {
     if ring.slot_size() != std::mem::size_of::<T>() {
-        return Err(format!("holds {}-byte values of '{}'; this quadvtc's are {} bytes (another build wrote it)", ring.slot_size(), ring.kind(), std::mem::size_of::<T>()));
+        return Err(format!(
+            "holds {}-byte values of '{}'; this quadvtc's are {} bytes (another build wrote it)",
+            ring.slot_size(),
+            ring.kind(),
+            std::mem::size_of::<T>()
+        ));
     }
     let (written, committed_len) = ring.committed();
     let head = ring.head();

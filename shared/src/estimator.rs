@@ -40,7 +40,15 @@ pub struct EstimatorGains {
 
 impl Default for EstimatorGains {
     fn default() -> Self {
-        EstimatorGains { kp: 0.5, ki: 0.05, velocity_time_constant: 0.2, accel_time_constant: 0.2, accel_gate: 0.5, recovery_kp: 5.0, recovery_time: 0.5 }
+        EstimatorGains {
+            kp: 0.5,
+            ki: 0.05,
+            velocity_time_constant: 0.2,
+            accel_time_constant: 0.2,
+            accel_gate: 0.5,
+            recovery_kp: 5.0,
+            recovery_time: 0.5,
+        }
     }
 }
 
@@ -149,7 +157,8 @@ impl Estimator {
             if accel_norm > 1e-6 && accel_norm.is_finite() {
                 self.filtered_accel = reading.accel;
                 let up_body = reading.accel / accel_norm;
-                self.attitude = UnitQuaternion::rotation_between(&up_body, &Vector3::z()).unwrap_or_else(UnitQuaternion::identity);
+                self.attitude =
+                    UnitQuaternion::rotation_between(&up_body, &Vector3::z()).unwrap_or_else(UnitQuaternion::identity);
             }
             self.initialised = true;
         }
@@ -180,8 +189,10 @@ impl Estimator {
             }
             let leg = robot.leg(id);
             let k = id as usize * 3;
-            let q_urdf = Vector3::new(reading.joint_angles[k], reading.joint_angles[k + 1], reading.joint_angles[k + 2]);
-            let rate_urdf = Vector3::new(reading.joint_rates[k], reading.joint_rates[k + 1], reading.joint_rates[k + 2]);
+            let q_urdf =
+                Vector3::new(reading.joint_angles[k], reading.joint_angles[k + 1], reading.joint_angles[k + 2]);
+            let rate_urdf =
+                Vector3::new(reading.joint_rates[k], reading.joint_rates[k + 1], reading.joint_rates[k + 2]);
             let q = leg.paper_from_urdf(&q_urdf);
             let q_rate = leg.paper_from_urdf(&rate_urdf);
             let p = leg.foot_position_in_body(&q);
@@ -203,7 +214,13 @@ impl Estimator {
             let alpha = dt / (self.gains.velocity_time_constant + dt);
             self.velocity += alpha * (velocity_sum / n as f64 - self.velocity);
         }
-        let estimate = StateEstimate { attitude: self.attitude, angular_rate: omega, velocity: self.velocity, height: self.height, contacts: reading.contacts };
+        let estimate = StateEstimate {
+            attitude: self.attitude,
+            angular_rate: omega,
+            velocity: self.velocity,
+            height: self.height,
+            contacts: reading.contacts,
+        };
         self.last = Some(estimate);
         estimate
     }
@@ -222,7 +239,13 @@ mod tests {
     /// specific force, no feet in contact.
     fn tilted(roll: f64, spike: Vector3<f64>) -> SensorReading {
         let up_body = UnitQuaternion::from_euler_angles(roll, 0.0, 0.0).inverse() * Vector3::new(0.0, 0.0, 9.81);
-        SensorReading { joint_angles: [0.0; 12], joint_rates: [0.0; 12], gyro: Vector3::zeros(), accel: up_body + spike, contacts: [false; 4] }
+        SensorReading {
+            joint_angles: [0.0; 12],
+            joint_rates: [0.0; 12],
+            gyro: Vector3::zeros(),
+            accel: up_body + spike,
+            contacts: [false; 4],
+        }
     }
 
     fn roll_of(e: &StateEstimate) -> f64 {
@@ -241,7 +264,11 @@ mod tests {
             e = estimator.step(&robot, &reading, 1e-3);
         }
         // 0.1 m/s, less what the slow attitude correction has taken for tilt meanwhile.
-        assert!((e.velocity.x - 0.1).abs() < 0.005 && e.velocity.y.abs() < 1e-6 && e.velocity.z.abs() < 1e-3, "{:?}", e.velocity);
+        assert!(
+            (e.velocity.x - 0.1).abs() < 0.005 && e.velocity.y.abs() < 1e-6 && e.velocity.z.abs() < 1e-3,
+            "{:?}",
+            e.velocity
+        );
     }
 
     #[test]
@@ -268,11 +295,19 @@ mod tests {
         };
         let mut naive = Estimator::new(EstimatorGains::default(), 0.2);
         let wrong = run(&mut naive, 60, true);
-        assert!((roll_of(&wrong) - roll).abs() > 20f64.to_radians(), "levelled on the first spike: {}", roll_of(&wrong).to_degrees());
+        assert!(
+            (roll_of(&wrong) - roll).abs() > 20f64.to_radians(),
+            "levelled on the first spike: {}",
+            roll_of(&wrong).to_degrees()
+        );
         let mut joining = Estimator::new(EstimatorGains::default(), 0.2);
         joining.joining_mid_run();
         let early = run(&mut joining, 60, true);
-        assert!(roll_of(&early).abs() <= roll + 1e-3, "no worse than the level prior: {} deg", roll_of(&early).to_degrees());
+        assert!(
+            roll_of(&early).abs() <= roll + 1e-3,
+            "no worse than the level prior: {} deg",
+            roll_of(&early).to_degrees()
+        );
         // The recovery gain (5 rad/s for 0.5 s) takes most of the rest out quickly; the normal
         // gain then finishes (the slow pole of s² + kp·s + ki is at 0.14 /s: 40 s is plenty).
         let soon = run(&mut joining, 500, false);
@@ -306,6 +341,10 @@ mod tests {
         for _ in 0..500 {
             e_slow = slow.step(&robot, &tilted(roll, Vector3::zeros()), 1e-3);
         }
-        assert!((roll_of(&e_slow) - roll).abs() > 0.7 * roll, "the normal gain alone is slow: {} deg", roll_of(&e_slow).to_degrees());
+        assert!(
+            (roll_of(&e_slow) - roll).abs() > 0.7 * roll,
+            "the normal gain alone is slow: {} deg",
+            roll_of(&e_slow).to_degrees()
+        );
     }
 }

@@ -139,10 +139,22 @@ pub fn modified_dh_transform(alpha_prev: f64, a_prev: f64, d: f64, theta: f64) -
     let (st, ct) = theta.sin_cos();
     let (sa, ca) = alpha_prev.sin_cos();
     Matrix4::new(
-        ct, -st, 0.0, a_prev, //
-        st * ca, ct * ca, -sa, -d * sa, //
-        st * sa, ct * sa, ca, d * ca, //
-        0.0, 0.0, 0.0, 1.0,
+        ct,
+        -st,
+        0.0,
+        a_prev, //
+        st * ca,
+        ct * ca,
+        -sa,
+        -d * sa, //
+        st * sa,
+        ct * sa,
+        ca,
+        d * ca, //
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     )
 }
 
@@ -194,9 +206,15 @@ pub fn foot_jacobian_in_leg_frame(lengths: &LegLengths, q: &JointAngles) -> Matr
     let (u, w, _, (s23, c23)) = in_leg_plane(lengths, q);
     // ∂u/∂θ2 = w and ∂w/∂θ2 = −(u − a1): the foot turns about the hip axis.
     Matrix3::new(
-        -s1 * u - c1 * l1, c1 * w, -c1 * l3 * s23, //
-        c1 * u - s1 * l1, s1 * w, -s1 * l3 * s23, //
-        0.0, -(u - a1), -l3 * c23,
+        -s1 * u - c1 * l1,
+        c1 * w,
+        -c1 * l3 * s23, //
+        c1 * u - s1 * l1,
+        s1 * w,
+        -s1 * l3 * s23, //
+        0.0,
+        -(u - a1),
+        -l3 * c23,
     )
 }
 
@@ -263,7 +281,11 @@ const COS_ROUNDING: f64 = 1e-12;
 pub fn wrap_angle(a: f64) -> f64 {
     let wrapped = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
     // rem_euclid maps +π to −π; keep +π so that a limit of exactly 180° is usable.
-    if wrapped == -std::f64::consts::PI { std::f64::consts::PI } else { wrapped }
+    if wrapped == -std::f64::consts::PI {
+        std::f64::consts::PI
+    } else {
+        wrapped
+    }
 }
 
 /// Geometric inverse kinematics (eq. 9–19) without joint limits: the joint angles that put the
@@ -383,9 +405,15 @@ mod tests {
     #[test]
     fn ik_of_check_values_returns_check_angles() {
         let limits = JointLimits::paper();
-        let q = inverse_kinematics_in_leg_frame(&LegLengths::PAPER, &limits, &Vector3::new(0.1905256, 0.0439, 0.0)).unwrap();
+        let q = inverse_kinematics_in_leg_frame(&LegLengths::PAPER, &limits, &Vector3::new(0.1905256, 0.0439, 0.0))
+            .unwrap();
         assert!((q - deg(0.0, 30.0, -60.0)).abs().max() < 1e-6);
-        let q = inverse_kinematics_in_leg_frame(&LegLengths::PAPER, &limits, &Vector3::new(0.0752099, 0.1372938, -0.1502628)).unwrap();
+        let q = inverse_kinematics_in_leg_frame(
+            &LegLengths::PAPER,
+            &limits,
+            &Vector3::new(0.0752099, 0.1372938, -0.1502628),
+        )
+        .unwrap();
         assert!((q - deg(45.0, 60.0, -30.0)).abs().max() < 1e-6);
     }
 
@@ -411,7 +439,8 @@ mod tests {
 
     /// A leg built otherwise: hip axis 20 mm below the side-swing axis, thigh leaning forward,
     /// shank back, longer L1.
-    const OFFSET: LegLengths = LegLengths { l1: 0.05, l2: 0.21, l3: 0.23, a1: 0.02, offset2: -0.12, offset3: 0.2, knee: KneeBend::Negative };
+    const OFFSET: LegLengths =
+        LegLengths { l1: 0.05, l2: 0.21, l3: 0.23, a1: 0.02, offset2: -0.12, offset3: 0.2, knee: KneeBend::Negative };
     /// The same leg with its knee bent the other way (HyQ's hind legs).
     const OFFSET_KNEE_POSITIVE: LegLengths = LegLengths { knee: KneeBend::Positive, ..OFFSET };
 
@@ -450,7 +479,9 @@ mod tests {
             worst_p = worst_p.max((p_back - p).norm());
             worst_q = worst_q.max((q_back - q).abs().max());
         }
-        println!("round trip over 100000 configurations: FK(IK(p)) worst {worst_p:.3e} m, IK(FK(q)) worst {worst_q:.3e} rad");
+        println!(
+            "round trip over 100000 configurations: FK(IK(p)) worst {worst_p:.3e} m, IK(FK(q)) worst {worst_q:.3e} rad"
+        );
         assert!(worst_p <= 1e-9, "FK(IK(p)) worst error {worst_p} m");
         assert!(worst_q <= 1e-7, "IK(FK(q)) worst error {worst_q} rad");
     }
@@ -473,7 +504,9 @@ mod tests {
             for k in 0..3 {
                 let mut dq = Vector3::zeros();
                 dq[k] = h;
-                let d = (foot_position_in_leg_frame(&lengths, &(q + dq)) - foot_position_in_leg_frame(&lengths, &(q - dq))) / (2.0 * h);
+                let d = (foot_position_in_leg_frame(&lengths, &(q + dq))
+                    - foot_position_in_leg_frame(&lengths, &(q - dq)))
+                    / (2.0 * h);
                 numeric.set_column(k, &d);
             }
             let relative = (j - numeric).norm() / j.norm();

@@ -7,8 +7,8 @@
 //! their checksums, the CSV logs row by row ([`crate::drain`] writes one out).
 
 use crate::background::{ring_dir, Ring};
-pub use crate::drain::{DrainError, Drained};
 use crate::drain::finish_ring_as;
+pub use crate::drain::{DrainError, Drained};
 use crate::logs::{self, EstimateRecord, TruthRecord};
 use crate::messages::{Command, Estimate, Sensors, Setpoint, VelocityCommand};
 use crate::record;
@@ -22,7 +22,9 @@ pub fn drain_orphans(dir: Option<&Path>) -> Vec<Result<Drained, DrainError>> {
     let Ok(entries) = std::fs::read_dir(ring_dir()) else { return Vec::new() };
     let mut paths: Vec<PathBuf> = entries
         .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("qvring-") && !n.ends_with(".new")))
+        .filter(|p| {
+            p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with("qvring-") && !n.ends_with(".new"))
+        })
         .collect();
     paths.sort();
     let mut out = Vec::new();
@@ -54,15 +56,21 @@ fn finish_ring(ring: &Ring) -> Result<Drained, DrainError> {
         k if k == record::kind::<Setpoint>() => finish_ring_as::<Setpoint>(ring, record::encoder()),
         k if k == record::kind::<Command>() => finish_ring_as::<Command>(ring, record::encoder()),
         k if k == record::kind::<VelocityCommand>() => finish_ring_as::<VelocityCommand>(ring, record::encoder()),
-        other => Err(DrainError { ring: ring.path().to_path_buf(), problem: format!("holds '{other}' values, which this quadvtc does not know (for {})", ring.target().display()) }),
+        other => Err(DrainError {
+            ring: ring.path().to_path_buf(),
+            problem: format!(
+                "holds '{other}' values, which this quadvtc does not know (for {})",
+                ring.target().display()
+            ),
+        }),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use std::io::Write;
     use crate::messages::Header;
+    use std::io::Write;
 
     /// A child process (this test binary again) that records `N` Sensors and `N` estimate rows,
     /// then kills itself with SIGKILL without finishing anything.
@@ -70,7 +78,10 @@ mod tests {
     const N: u64 = 1000;
 
     fn sensors(tick: u64) -> Sensors {
-        let mut s = Sensors { header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: 7 }, ..Default::default() };
+        let mut s = Sensors {
+            header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: 7 },
+            ..Default::default()
+        };
         s.gyro[1] = tick as f64 * 0.5;
         s
     }

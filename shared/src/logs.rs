@@ -87,7 +87,8 @@ pub enum LogError {
 impl TruthRecord {
     /// The column names, in the order [`TruthRecord::write_row`] writes them.
     pub fn columns() -> Vec<String> {
-        let mut columns: Vec<String> = ["tick", "time_s", "x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg"].map(String::from).to_vec();
+        let mut columns: Vec<String> =
+            ["tick", "time_s", "x_m", "y_m", "z_m", "roll_deg", "pitch_deg", "yaw_deg"].map(String::from).to_vec();
         for leg in LEG_NAMES {
             columns.extend(["x_m", "y_m", "z_m"].map(|axis| format!("{leg}_{axis}")));
         }
@@ -103,7 +104,11 @@ impl TruthRecord {
     /// Write this record as one line.
     pub fn write_row(&self, out: &mut impl Write) -> std::io::Result<()> {
         let p = self.position_m;
-        write!(out, "{},{:.6},{:.9},{:.9},{:.9},{:.6},{:.6},{:.6}", self.tick, self.time_s, p[0], p[1], p[2], self.roll_deg, self.pitch_deg, self.yaw_deg)?;
+        write!(
+            out,
+            "{},{:.6},{:.9},{:.9},{:.9},{:.6},{:.6},{:.6}",
+            self.tick, self.time_s, p[0], p[1], p[2], self.roll_deg, self.pitch_deg, self.yaw_deg
+        )?;
         for f in &self.feet_m {
             write!(out, ",{:.9},{:.9},{:.9}", f[0], f[1], f[2])?;
         }
@@ -138,7 +143,9 @@ impl TruthRecord {
 impl EstimateRecord {
     /// The column names, in the order [`EstimateRecord::write_row`] writes them.
     pub fn columns() -> Vec<String> {
-        ["tick", "time_s", "roll_deg", "pitch_deg", "yaw_deg", "vx_mps", "vy_mps", "vz_mps", "height_m"].map(String::from).to_vec()
+        ["tick", "time_s", "roll_deg", "pitch_deg", "yaw_deg", "vx_mps", "vy_mps", "vz_mps", "height_m"]
+            .map(String::from)
+            .to_vec()
     }
 
     /// Write the header line.
@@ -178,9 +185,17 @@ pub fn open_estimate_log(path: &Path, carry_on: bool) -> Result<Background<Estim
     let io = |source| LogError::Io { path: path.to_path_buf(), source };
     if carry_on {
         // What the predecessor had handed over and not yet written, first.
-        crate::drain::drain_file_as::<EstimateRecord>(path, ESTIMATE_KIND, estimate_encoder()).map_err(|e| io(std::io::Error::other(e.to_string())))?;
+        crate::drain::drain_file_as::<EstimateRecord>(path, ESTIMATE_KIND, estimate_encoder())
+            .map_err(|e| io(std::io::Error::other(e.to_string())))?;
     }
-    let mut file = std::fs::OpenOptions::new().create(true).read(true).write(true).append(carry_on).truncate(!carry_on).open(path).map_err(io)?;
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .read(true)
+        .write(true)
+        .append(carry_on)
+        .truncate(!carry_on)
+        .open(path)
+        .map_err(io)?;
     if carry_on {
         drop_partial_last_line(&file).map_err(io)?;
     }
@@ -256,7 +271,10 @@ fn read_rows_up_to_cut<T>(path: &Path, parse: impl Fn(&Row) -> Result<T, LogErro
     };
     let dropped_bytes = (text.len() - whole) as u64;
     // A cut can fall inside a multi-byte character only in a corrupt file; it is dropped anyway.
-    let kept = String::from_utf8(text[..whole].to_vec()).map_err(|e| LogError::Io { path: path.into(), source: std::io::Error::new(std::io::ErrorKind::InvalidData, e) })?;
+    let kept = String::from_utf8(text[..whole].to_vec()).map_err(|e| LogError::Io {
+        path: path.into(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e),
+    })?;
     if kept.is_empty() {
         return Err(LogError::Empty { path: path.into() });
     }
@@ -274,7 +292,11 @@ struct Row<'a> {
 
 impl Row<'_> {
     fn field(&self, column: &str) -> Result<&str, LogError> {
-        let index = self.header.iter().position(|c| *c == column).ok_or_else(|| LogError::MissingColumn { path: self.path.into(), column: column.into() })?;
+        let index = self
+            .header
+            .iter()
+            .position(|c| *c == column)
+            .ok_or_else(|| LogError::MissingColumn { path: self.path.into(), column: column.into() })?;
         Ok(self.fields[index])
     }
 
@@ -300,14 +322,20 @@ fn read_rows<T>(path: &Path, parse: impl Fn(&Row) -> Result<T, LogError>) -> Res
 
 fn parse_rows<T>(path: &Path, text: &str, parse: impl Fn(&Row) -> Result<T, LogError>) -> Result<Vec<T>, LogError> {
     let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().ok_or_else(|| LogError::Empty { path: path.into() })?.split(',').map(str::trim).collect();
+    let header: Vec<&str> =
+        lines.next().ok_or_else(|| LogError::Empty { path: path.into() })?.split(',').map(str::trim).collect();
     lines
         .enumerate()
         .map(|(i, line)| {
             let fields: Vec<&str> = line.split(',').collect();
             let line = i + 2;
             if fields.len() != header.len() {
-                return Err(LogError::ShortRow { path: path.into(), line, found: fields.len(), expected: header.len() });
+                return Err(LogError::ShortRow {
+                    path: path.into(),
+                    line,
+                    found: fields.len(),
+                    expected: header.len(),
+                });
             }
             parse(&Row { path, line, header: &header, fields })
         })
@@ -353,7 +381,15 @@ mod tests {
         let dir = scratch("roundtrip");
         let rows: Vec<TruthRecord> = (0..3).map(truth).collect();
         assert_eq!(read_truth(&write_truth(&dir, &rows)).unwrap(), rows);
-        let e = EstimateRecord { tick: 7, time_s: 0.007, roll_deg: 0.1, pitch_deg: 0.2, yaw_deg: -0.3, velocity_mps: [0.06, 0.0, -0.001], height_m: 0.2 };
+        let e = EstimateRecord {
+            tick: 7,
+            time_s: 0.007,
+            roll_deg: 0.1,
+            pitch_deg: 0.2,
+            yaw_deg: -0.3,
+            velocity_mps: [0.06, 0.0, -0.001],
+            height_m: 0.2,
+        };
         let mut out = Vec::new();
         EstimateRecord::write_header(&mut out).unwrap();
         e.write_row(&mut out).unwrap();
@@ -380,7 +416,10 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         std::fs::write(&path, &text[..text.len() - 40]).unwrap();
         let e = read_truth(&path).unwrap_err().to_string();
-        assert!(e.contains(&path.display().to_string()) && e.contains("line 4") && e.contains("where the header has 24"), "{e}");
+        assert!(
+            e.contains(&path.display().to_string()) && e.contains("line 4") && e.contains("where the header has 24"),
+            "{e}"
+        );
         // Read up to the cut: the whole rows, and the bytes left out.
         let read = read_truth_up_to_cut(&path).unwrap();
         assert_eq!(read.rows, (0..2).map(truth).collect::<Vec<_>>());

@@ -60,14 +60,23 @@ pub struct FallCriteria {
 }
 
 /// Figures over `truth` rows with time ≥ `startup` (s); `ideal_speed` in m/s.
-pub fn run_figures(truth: &[TruthRow], estimate: &[EstimateRow], startup: f64, ideal_speed: f64, fall: FallCriteria) -> RunFigures {
-    let fell = truth.iter().any(|r| r.position[2] < fall.min_height || r.roll_deg.abs() > fall.max_tilt_deg || r.pitch_deg.abs() > fall.max_tilt_deg);
+pub fn run_figures(
+    truth: &[TruthRow],
+    estimate: &[EstimateRow],
+    startup: f64,
+    ideal_speed: f64,
+    fall: FallCriteria,
+) -> RunFigures {
+    let fell = truth.iter().any(|r| {
+        r.position[2] < fall.min_height || r.roll_deg.abs() > fall.max_tilt_deg || r.pitch_deg.abs() > fall.max_tilt_deg
+    });
     let walking: Vec<&TruthRow> = truth.iter().filter(|r| r.time >= startup).collect();
     let (Some(first), Some(last)) = (walking.first(), walking.last()) else {
         return RunFigures { fell, ..Default::default() };
     };
     let p2p = |f: fn(&TruthRow) -> f64| {
-        let (lo, hi) = walking.iter().map(|r| f(r)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+        let (lo, hi) =
+            walking.iter().map(|r| f(r)).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
         hi - lo
     };
     let max_abs = |f: fn(&TruthRow) -> f64| walking.iter().map(|r| f(r).abs()).fold(0.0, f64::max);
@@ -107,8 +116,17 @@ pub fn run_figures(truth: &[TruthRow], estimate: &[EstimateRow], startup: f64, i
         travel_m: last.position[0] - first.position[0],
         ideal_travel_m: ideal_speed * (last.time - first.time),
         estimator_attitude_rmse_deg: if n > 0 { (squared / n as f64).sqrt() } else { f64::NAN },
-        estimator_velocity_rmse_mps: velocity_squared.map(|s| if n_velocity > 0 { (s / n_velocity as f64).sqrt() } else { f64::NAN }),
-        heading_change_deg: walking.windows(2).map(|w| (w[1].yaw_deg - w[0].yaw_deg + 180.0).rem_euclid(360.0) - 180.0).sum(),
+        estimator_velocity_rmse_mps: velocity_squared.map(|s| {
+            if n_velocity > 0 {
+                (s / n_velocity as f64).sqrt()
+            } else {
+                f64::NAN
+            }
+        }),
+        heading_change_deg: walking
+            .windows(2)
+            .map(|w| (w[1].yaw_deg - w[0].yaw_deg + 180.0).rem_euclid(360.0) - 180.0)
+            .sum(),
     }
 }
 
@@ -194,7 +212,15 @@ mod tests {
     fn figures_of_known_signals() {
         let truth = rows();
         // The body moves at 0.05 m/s along x; the estimate says (0.06, −0.02) m/s.
-        let estimate: Vec<EstimateRow> = truth.iter().map(|r| EstimateRow { time: r.time, roll_deg: r.roll_deg + 0.3, pitch_deg: r.pitch_deg - 0.4, velocity_xy: [0.06, -0.02] }).collect();
+        let estimate: Vec<EstimateRow> = truth
+            .iter()
+            .map(|r| EstimateRow {
+                time: r.time,
+                roll_deg: r.roll_deg + 0.3,
+                pitch_deg: r.pitch_deg - 0.4,
+                velocity_xy: [0.06, -0.02],
+            })
+            .collect();
         let f = run_figures(&truth, &estimate, 0.5, 0.06, FALL);
         assert!(!f.fell);
         assert!((f.roll_p2p_deg - 1.0).abs() < 1e-3, "{f:?}");
@@ -217,7 +243,12 @@ mod tests {
                 let t = k as f64 * 1e-3;
                 let a = 1.5 * std::f64::consts::TAU * t / 10.0;
                 let yaw = (a.to_degrees() + 180.0).rem_euclid(360.0) - 180.0;
-                TruthRow { time: t, position: [0.5 * a.sin(), 0.5 * (1.0 - a.cos()), 0.2], yaw_deg: yaw, ..Default::default() }
+                TruthRow {
+                    time: t,
+                    position: [0.5 * a.sin(), 0.5 * (1.0 - a.cos()), 0.2],
+                    yaw_deg: yaw,
+                    ..Default::default()
+                }
             })
             .collect();
         let f = run_figures(&truth, &[], 0.0, 0.06, FALL);
@@ -309,7 +340,12 @@ impl LatencyHistogram {
 
     /// p50, p99, p99.9 and the maximum, µs, as the stats files carry them.
     pub fn summary_us(&self) -> crate::stats::LatencyUs {
-        crate::stats::LatencyUs { p50: self.percentile_us(0.5), p99: self.percentile_us(0.99), p999: self.percentile_us(0.999), max: self.percentile_us(1.0) }
+        crate::stats::LatencyUs {
+            p50: self.percentile_us(0.5),
+            p99: self.percentile_us(0.99),
+            p999: self.percentile_us(0.999),
+            max: self.percentile_us(1.0),
+        }
     }
 
     /// The `p`-quantile (0..=1), µs: the middle of its 1-µs bin (the exact maximum for p = 1,

@@ -142,7 +142,8 @@ pub enum Role {
 }
 
 impl Role {
-    pub const ALL: [Role; 6] = [Role::Physics, Role::Estimator, Role::Planner, Role::Controller, Role::Viewer, Role::Bridge];
+    pub const ALL: [Role; 6] =
+        [Role::Physics, Role::Estimator, Role::Planner, Role::Controller, Role::Viewer, Role::Bridge];
     /// The four processes of the control loop, upstream first.
     pub const CONTROL: [Role; 4] = [Role::Physics, Role::Estimator, Role::Planner, Role::Controller];
 
@@ -195,7 +196,12 @@ mod tests {
         for k in [ControllerKind::Vtc, ControllerKind::Olc] {
             assert_eq!(k.to_string().parse::<ControllerKind>(), Ok(k));
         }
-        for v in [ViewerMode::Save, ViewerMode::Spawn, ViewerMode::None, ViewerMode::Connect("rerun+http://h:9876/proxy".into())] {
+        for v in [
+            ViewerMode::Save,
+            ViewerMode::Spawn,
+            ViewerMode::None,
+            ViewerMode::Connect("rerun+http://h:9876/proxy".into()),
+        ] {
             assert_eq!(v.to_string().parse::<ViewerMode>(), Ok(v.clone()));
         }
         for r in Role::ALL {
@@ -203,8 +209,14 @@ mod tests {
         }
         assert_eq!("fast".parse::<Clock>().unwrap_err(), "'fast' is not one of lockstep, realtime");
         assert_eq!("pid".parse::<ControllerKind>().unwrap_err(), "'pid' is not one of vtc, olc");
-        assert_eq!("connect=".parse::<ViewerMode>().unwrap_err(), "'connect=' is not one of save, spawn, connect=URL, none");
-        assert_eq!("imu".parse::<Role>().unwrap_err(), "'imu' is not one of physics, estimator, planner, controller, viewer, bridge");
+        assert_eq!(
+            "connect=".parse::<ViewerMode>().unwrap_err(),
+            "'connect=' is not one of save, spawn, connect=URL, none"
+        );
+        assert_eq!(
+            "imu".parse::<Role>().unwrap_err(),
+            "'imu' is not one of physics, estimator, planner, controller, viewer, bridge"
+        );
     }
 
     #[test]

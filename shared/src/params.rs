@@ -106,11 +106,19 @@ fn live_keys() -> String {
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            ParamError::UnknownKey { key } => write!(f, "{key}: no such key (the keys that change live: {})", live_keys()),
-            ParamError::NotLive { key } => write!(f, "{key}: read at start-up only, it cannot change while the stack runs (the keys that can: {})", live_keys()),
+            ParamError::UnknownKey { key } => {
+                write!(f, "{key}: no such key (the keys that change live: {})", live_keys())
+            }
+            ParamError::NotLive { key } => write!(
+                f,
+                "{key}: read at start-up only, it cannot change while the stack runs (the keys that can: {})",
+                live_keys()
+            ),
             ParamError::NotMine { key, owner, asked } => write!(f, "{key} belongs to the {owner}, not the {asked}"),
             ParamError::BadValue { key, value, problem } => write!(f, "{key} = {value}: {problem}; nothing changed"),
-            ParamError::Refused { key, value, error } => write!(f, "{key} = {value}: {}; nothing changed", error.problem),
+            ParamError::Refused { key, value, error } => {
+                write!(f, "{key} = {value}: {}; nothing changed", error.problem)
+            }
         }
     }
 }
@@ -185,7 +193,11 @@ fn coerce(old: &Value, new: Value) -> Result<Value, String> {
         Value::Array(a) => {
             let n = a.len();
             let numbers: Vec<f64> = match &new {
-                Value::Array(b) => b.iter().map(float).collect::<Option<Vec<_>>>().ok_or_else(|| "not an array of numbers".to_string())?,
+                Value::Array(b) => b
+                    .iter()
+                    .map(float)
+                    .collect::<Option<Vec<_>>>()
+                    .ok_or_else(|| "not an array of numbers".to_string())?,
                 v => vec![float(v).ok_or_else(|| "not a number or an array of numbers".to_string())?; n],
             };
             if numbers.len() != n {
@@ -202,8 +214,13 @@ fn coerce(old: &Value, new: Value) -> Result<Value, String> {
 pub fn set(config: &Config, key: &str, value: &str) -> Result<(Config, String, String), ParamError> {
     owner_of(key)?;
     let bad = |problem: String| ParamError::BadValue { key: key.into(), value: value.into(), problem };
-    let parsed: DocumentMut = format!("v = {value}").parse().map_err(|_| bad("not a value (a number, or [a, b, c])".into()))?;
-    let new = parsed.get("v").and_then(Item::as_value).cloned().ok_or_else(|| bad("not a value (a number, or [a, b, c])".into()))?;
+    let parsed: DocumentMut =
+        format!("v = {value}").parse().map_err(|_| bad("not a value (a number, or [a, b, c])".into()))?;
+    let new = parsed
+        .get("v")
+        .and_then(Item::as_value)
+        .cloned()
+        .ok_or_else(|| bad("not a value (a number, or [a, b, c])".into()))?;
     let mut document = document_of(config);
     let item = item_at_mut(&mut document, key).ok_or_else(|| ParamError::UnknownKey { key: key.into() })?;
     let old = text_of(item);
@@ -212,7 +229,11 @@ pub fn set(config: &Config, key: &str, value: &str) -> Result<(Config, String, S
     *new.decor_mut() = old_value.decor().clone();
     *item = Item::Value(new);
     let new_text = text_of(item);
-    let checked = Config::parse(&document.to_string(), &config.file).map_err(|error| ParamError::Refused { key: key.into(), value: value.into(), error })?;
+    let checked = Config::parse(&document.to_string(), &config.file).map_err(|error| ParamError::Refused {
+        key: key.into(),
+        value: value.into(),
+        error,
+    })?;
     Ok((checked, old, new_text))
 }
 
@@ -236,7 +257,10 @@ pub fn check_script(config: &Config, script: &[ScriptedParam]) -> Result<(), Str
             return Err(format!("param[{n}]: at_s = {} is outside the allowed range [0, ∞) s", p.at_s));
         }
         if p.at_s < last {
-            return Err(format!("param[{n}]: at_s = {} comes before the previous entry's {last} s (list them in time order)", p.at_s));
+            return Err(format!(
+                "param[{n}]: at_s = {} comes before the previous entry's {last} s (list them in time order)",
+                p.at_s
+            ));
         }
         last = p.at_s;
         config = set(&config, &p.key, &p.value).map_err(|e| format!("param[{n}]: {e}"))?.0;
@@ -261,7 +285,14 @@ pub struct NodeParams {
 
 impl NodeParams {
     pub fn new(owner: Owner, config: &Config) -> Self {
-        NodeParams { owner, config: config.clone(), script: Default::default(), pending: Vec::new(), applied: Vec::new(), resumed: false }
+        NodeParams {
+            owner,
+            config: config.clone(),
+            script: Default::default(),
+            pending: Vec::new(),
+            applied: Vec::new(),
+            resumed: false,
+        }
     }
 
     /// Follow `script`'s entries for this owner (the others are the other nodes').
@@ -309,7 +340,15 @@ impl NodeParams {
         let mut errors = Vec::new();
         let mut changed = std::mem::take(&mut self.resumed);
         for (key, old, new) in self.pending.drain(..) {
-            self.applied.push(ParamChange { tick, time_s: t, owner: self.owner, key, old, new, source: ChangeSource::Live });
+            self.applied.push(ParamChange {
+                tick,
+                time_s: t,
+                owner: self.owner,
+                key,
+                old,
+                new,
+                source: ChangeSource::Live,
+            });
             changed = true;
         }
         while self.script.front().is_some_and(|p| p.at_s <= t + 1e-9) {
@@ -317,7 +356,15 @@ impl NodeParams {
             match set(&self.config, &p.key, &p.value) {
                 Ok((config, old, new)) => {
                     self.config = config;
-                    self.applied.push(ParamChange { tick, time_s: t, owner: self.owner, key: p.key, old, new, source: ChangeSource::Script });
+                    self.applied.push(ParamChange {
+                        tick,
+                        time_s: t,
+                        owner: self.owner,
+                        key: p.key,
+                        old,
+                        new,
+                        source: ChangeSource::Script,
+                    });
                     changed = true;
                 }
                 Err(e) => errors.push(e),
@@ -370,7 +417,10 @@ pub fn read_log(path: &std::path::Path) -> Result<Vec<ParamChange>, String> {
     };
     let mut changes = Vec::new();
     for (n, line) in text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty()) {
-        changes.push(serde_json::from_str::<ParamChange>(line).map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1))?);
+        changes.push(
+            serde_json::from_str::<ParamChange>(line)
+                .map_err(|e| format!("{}: line {}: {e}", path.display(), n + 1))?,
+        );
     }
     changes.sort_by_key(|c| c.tick);
     Ok(changes)
@@ -417,13 +467,19 @@ mod tests {
     fn a_bad_key_or_value_is_refused_with_the_range_and_nothing_changes() {
         let c = shipped();
         let e = set(&c, "control.posture.kp", "200").unwrap_err().to_string();
-        assert_eq!(e, "control.posture.kp = 200: value 200 is outside the allowed range [0, 100] rad/rad; nothing changed");
+        assert_eq!(
+            e,
+            "control.posture.kp = 200: value 200 is outside the allowed range [0, 100] rad/rad; nothing changed"
+        );
         assert!(set(&c, "control.posture.kp", "fast").unwrap_err().to_string().contains("not a value"));
         assert!(set(&c, "control.vtc.kp", "[1, 2]").unwrap_err().to_string().contains("2 values; the key holds 3"));
         assert!(matches!(set(&c, "control.rate_hz", "500"), Err(ParamError::NotLive { .. })));
         assert!(set(&c, "control.posture.kq", "1").unwrap_err().to_string().contains("no such key"));
         let mut node = NodeParams::new(Owner::Controller, &c);
-        assert_eq!(node.set("control.posture.kp", "7").unwrap_err().to_string(), "control.posture.kp belongs to the planner, not the controller");
+        assert_eq!(
+            node.set("control.posture.kp", "7").unwrap_err().to_string(),
+            "control.posture.kp belongs to the planner, not the controller"
+        );
         assert_eq!(node.config(), &c);
     }
 
@@ -442,7 +498,10 @@ mod tests {
         assert_eq!(node.take_due(500, 0.5).0.unwrap().posture.ki, 20.0);
         let log: Vec<_> = node.drain_applied().collect();
         assert_eq!(log.len(), 2, "the estimator's entry is not the planner's");
-        assert_eq!((log[0].tick, log[0].source, log[1].tick, log[1].source), (3, ChangeSource::Live, 500, ChangeSource::Script));
+        assert_eq!(
+            (log[0].tick, log[0].source, log[1].tick, log[1].source),
+            (3, ChangeSource::Live, 500, ChangeSource::Script)
+        );
         let line = serde_json::to_string(&log[1]).unwrap();
         assert!(line.contains("\"node\":\"planner\"") && line.contains("\"key\":\"control.posture.ki\""), "{line}");
         assert_eq!(apply_log(&c, &log).unwrap().posture, node.config().posture);
@@ -460,7 +519,15 @@ mod tests {
         before.set("control.posture.kp", "7.5").unwrap();
         before.take_due(1000, 1.0);
         let mut log: Vec<ParamChange> = before.drain_applied().collect();
-        log.push(ParamChange { tick: 1200, time_s: 1.2, owner: Owner::Estimator, key: "estimator.kp".into(), old: "0.5".into(), new: "1.0".into(), source: ChangeSource::Live });
+        log.push(ParamChange {
+            tick: 1200,
+            time_s: 1.2,
+            owner: Owner::Estimator,
+            key: "estimator.kp".into(),
+            old: "0.5".into(),
+            new: "1.0".into(),
+            source: ChangeSource::Live,
+        });
         // The process dies; its successor starts from the start config and the log.
         let mut after = NodeParams::new(Owner::Planner, &c);
         after.set_script(&script);
@@ -482,6 +549,8 @@ mod tests {
         let bad = [ok[0].clone(), ScriptedParam { at_s: 0.5, key: "estimator.kp".into(), value: "2".into() }];
         assert!(check_script(&c, &bad).unwrap_err().starts_with("param[1]: at_s = 0.5 comes before"));
         let bad = [ScriptedParam { at_s: 1.0, key: "estimator.kp".into(), value: "-1".into() }];
-        assert!(check_script(&c, &bad).unwrap_err().contains("param[0]: estimator.kp = -1: value -1 is outside the allowed range [0, 100]"));
+        assert!(check_script(&c, &bad)
+            .unwrap_err()
+            .contains("param[0]: estimator.kp = -1: value -1 is outside the allowed range [0, 100]"));
     }
 }

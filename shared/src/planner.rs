@@ -23,9 +23,9 @@
 use crate::command::{BodyVelocity, CommandFollower};
 use crate::estimator::StateEstimate;
 use crate::kinematics::{IkError, JointAngles};
+use crate::options::ControllerKind;
 use crate::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::robot::{LegId, RobotModel};
-use crate::options::ControllerKind;
 use crate::stance_load::StanceLoad;
 use crate::trajectory::{GaitSchedule, QuinticGait};
 use nalgebra::{Rotation3, Vector3};
@@ -100,7 +100,15 @@ pub struct Planner {
 }
 
 impl Planner {
-    pub fn new(mode: ControllerKind, schedule: GaitSchedule, stance: NominalStance, startup: f64, gains: PostureGains, load: StanceLoad, follower: CommandFollower) -> Self {
+    pub fn new(
+        mode: ControllerKind,
+        schedule: GaitSchedule,
+        stance: NominalStance,
+        startup: f64,
+        gains: PostureGains,
+        load: StanceLoad,
+        follower: CommandFollower,
+    ) -> Self {
         Planner {
             mode,
             schedule,
@@ -123,7 +131,12 @@ impl Planner {
     /// Go on with other posture gains and step (a live parameter change), and with `limits`
     /// when the step changed. The posture integral is rescaled so that its share of the
     /// correction, `ki·∫e`, does not jump; the period, duty and pattern are start-up settings.
-    pub fn set_params(&mut self, gains: PostureGains, schedule: GaitSchedule, limits: Option<crate::command::StepLimits>) {
+    pub fn set_params(
+        &mut self,
+        gains: PostureGains,
+        schedule: GaitSchedule,
+        limits: Option<crate::command::StepLimits>,
+    ) {
         if gains.ki > 0.0 && self.gains.ki > 0.0 {
             for k in 0..3 {
                 self.integral[k] *= self.gains.ki / gains.ki;
@@ -200,7 +213,8 @@ impl Planner {
         let correction = match self.mode {
             ControllerKind::Olc => [0.0; 3],
             ControllerKind::Vtc => {
-                let heading_error = (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+                let heading_error =
+                    (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
                 let mut error = [roll, pitch, heading_error];
                 // Standing on command, on its integral alone: on four feet the leg-vector loop
                 // turns the body as a whole with the correction, and the proportional path (gain
@@ -226,7 +240,8 @@ impl Planner {
                     if unclamped.abs() < self.gains.max_correction {
                         self.integral[k] += error[k] * dt;
                     }
-                    c[k] = (-(gains.kp * error[k] + gains.ki * self.integral[k])).clamp(-self.gains.max_correction, self.gains.max_correction);
+                    c[k] = (-(gains.kp * error[k] + gains.ki * self.integral[k]))
+                        .clamp(-self.gains.max_correction, self.gains.max_correction);
                 }
                 c
             }
@@ -238,7 +253,10 @@ impl Planner {
         let mut feet_velocity = [Vector3::zeros(); 4];
         let mut swing = [false; 4];
         if running {
-            let along = |length: f64| GaitSchedule { gait: QuinticGait { step_length: length, ..self.schedule.gait }, ..self.schedule };
+            let along = |length: f64| GaitSchedule {
+                gait: QuinticGait { step_length: length, ..self.schedule.gait },
+                ..self.schedule
+            };
             for id in LegId::ALL {
                 // The quintic step (eq. 23, 24) along each axis of the leg's step vector.
                 let step = self.follower.limits().step(id, &follow.velocity);
@@ -256,7 +274,8 @@ impl Planner {
         for id in LegId::ALL {
             let leg = robot.leg(id);
             let target = targets[id as usize];
-            let q: JointAngles = crate::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &target)?;
+            let q: JointAngles =
+                crate::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &target)?;
             let q_urdf = leg.urdf_from_paper(&q);
             // q̇_d = J⁻¹·ṗ_d: the foot's planned velocity relative to the hip, in the leg frame.
             let rate = if self.mode == ControllerKind::Vtc {

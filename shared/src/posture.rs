@@ -66,7 +66,12 @@ impl std::error::Error for PostureError {}
 ///
 /// `body_height` is `h` in `O_pO = (0, 0, h)`, `attitude` the body's rotation `R` from {B} to {G},
 /// `feet` the foot points `O_pB_a` in {G}.
-pub fn leg_vectors(robot: &RobotModel, body_height: f64, attitude: &Rotation3<f64>, feet: &[Vector3<f64>; 4]) -> [Vector3<f64>; 4] {
+pub fn leg_vectors(
+    robot: &RobotModel,
+    body_height: f64,
+    attitude: &Rotation3<f64>,
+    feet: &[Vector3<f64>; 4],
+) -> [Vector3<f64>; 4] {
     let body_origin = Vector3::new(0.0, 0.0, body_height);
     LegId::ALL.map(|id| body_origin + attitude * robot.leg(id).frame.origin - feet[id as usize])
 }
@@ -98,8 +103,9 @@ pub fn joint_targets(
     let mut q = [JointAngles::zeros(); 4];
     for id in LegId::ALL {
         let leg = robot.leg(id);
-        q[id as usize] = crate::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &targets[id as usize])
-            .map_err(|cause| PostureError { leg: id, cause })?;
+        q[id as usize] =
+            crate::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &targets[id as usize])
+                .map_err(|cause| PostureError { leg: id, cause })?;
     }
     Ok(q)
 }
@@ -129,8 +135,11 @@ mod tests {
     fn tilted_body_keeps_the_feet_on_the_same_world_points() {
         let robot = robot();
         let stance = NominalStance::below_hips(&robot, 0.1905256);
-        for (roll, pitch, yaw) in [(3.0, 0.0, 0.0), (0.0, -4.0, 0.0), (0.0, 0.0, 5.0), (2.0, -3.0, 4.0), (-5.0, 5.0, -2.0)] {
-            let attitude = Rotation3::from_euler_angles(f64::to_radians(roll), f64::to_radians(pitch), f64::to_radians(yaw));
+        for (roll, pitch, yaw) in
+            [(3.0, 0.0, 0.0), (0.0, -4.0, 0.0), (0.0, 0.0, 5.0), (2.0, -3.0, 4.0), (-5.0, 5.0, -2.0)]
+        {
+            let attitude =
+                Rotation3::from_euler_angles(f64::to_radians(roll), f64::to_radians(pitch), f64::to_radians(yaw));
             let q = joint_targets(&robot, stance.body_height, &attitude, &stance.feet).unwrap();
             for id in LegId::ALL {
                 let leg = robot.leg(id);

@@ -86,7 +86,9 @@ impl GaitSupervisor {
         match self.hold_since {
             // Released once the controller tracks the stand planned since the hold began and the
             // drives apply its commands.
-            Some(since) if self.last_tracked.is_none_or(|t| t < since) || drives_damping_ticks > 0 => GaitAction::HoldStand,
+            Some(since) if self.last_tracked.is_none_or(|t| t < since) || drives_damping_ticks > 0 => {
+                GaitAction::HoldStand
+            }
             _ => {
                 self.hold_since = None;
                 GaitAction::Continue
@@ -155,7 +157,11 @@ mod tests {
         for tick in 100..100 + N {
             assert_eq!(s.estimate(tick, tick, 0), GaitAction::Continue, "tick {tick}");
         }
-        assert_eq!(s.estimate(100 + N, 100 + N, 0), GaitAction::HoldStand, "the answers to 100 .. 100 + N − 1 never came");
+        assert_eq!(
+            s.estimate(100 + N, 100 + N, 0),
+            GaitAction::HoldStand,
+            "the answers to 100 .. 100 + N − 1 never came"
+        );
         s.command(100 + N, 100 + N, Mode::Stand);
         assert_eq!(s.estimate(101 + N, 101 + N, 0), GaitAction::Continue);
     }

@@ -79,7 +79,10 @@ pub struct StreamEnd {
     pub dropped_bytes: u64,
 }
 
-fn read_up_to_cut<T: record::Recorded>(dir: &Path, ends: &mut BTreeMap<&'static str, StreamEnd>) -> Result<Vec<T>, RecordError> {
+fn read_up_to_cut<T: record::Recorded>(
+    dir: &Path,
+    ends: &mut BTreeMap<&'static str, StreamEnd>,
+) -> Result<Vec<T>, RecordError> {
     let (file, dropped_bytes) = StreamFile::open_up_to_cut(&record::stream_path(dir, T::STREAM))?;
     let last_tick = (!file.is_empty()).then(|| file.tick(file.len() - 1));
     ends.insert(T::STREAM, StreamEnd { records: file.len(), last_tick, dropped_bytes });
@@ -108,7 +111,12 @@ impl Streams {
     /// different ticks (the others ran on a moment, in real time); past this tick there is no
     /// chain to replay.
     pub fn chain_end(&self) -> Option<u64> {
-        let ends = [self.sensors.last().map(|s| s.header.tick), self.estimate.last().map(|s| s.header.tick), self.setpoint.last().map(|s| s.header.tick), self.command.last().map(|s| s.header.tick)];
+        let ends = [
+            self.sensors.last().map(|s| s.header.tick),
+            self.estimate.last().map(|s| s.header.tick),
+            self.setpoint.last().map(|s| s.header.tick),
+            self.command.last().map(|s| s.header.tick),
+        ];
         ends.into_iter().try_fold(u64::MAX, |end, last| last.map(|t| end.min(t)))
     }
 }
@@ -128,8 +136,12 @@ impl std::fmt::Display for ReplayError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             ReplayError::NoSensors => f.write_str("the recording holds no Sensors sample"),
-            ReplayError::Unreachable { tick, why } => write!(f, "tick {tick}: the planner's first plan is unreachable: {why}"),
-            ReplayError::Param { tick, key, why } => write!(f, "tick {tick}: the logged change of {key} is refused: {why}"),
+            ReplayError::Unreachable { tick, why } => {
+                write!(f, "tick {tick}: the planner's first plan is unreachable: {why}")
+            }
+            ReplayError::Param { tick, key, why } => {
+                write!(f, "tick {tick}: the logged change of {key} is refused: {why}")
+            }
         }
     }
 }
@@ -153,7 +165,14 @@ impl Stamper {
 /// Replay `recorded` through the nodes of `robot` with `config` (`mode`'s controller), from
 /// `from`, applying `params` (a run's logged parameter changes) at their ticks. Returns the
 /// replayed streams (Sensors as recorded; upstream of `from`, the recorded streams).
-pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: ControllerKind, from: ReplayFrom, params: &[ParamChange]) -> Result<Streams, ReplayError> {
+pub fn replay(
+    recorded: &Streams,
+    config: &Config,
+    robot: &RobotModel,
+    mode: ControllerKind,
+    from: ReplayFrom,
+    params: &[ParamChange],
+) -> Result<Streams, ReplayError> {
     if recorded.sensors.is_empty() {
         return Err(ReplayError::NoSensors);
     }
@@ -195,7 +214,11 @@ pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: Con
                 Owner::Planner => planner.set_param(&change.key, &change.new),
                 Owner::Controller => controller.set_param(&change.key, &change.new),
             };
-            applied.map_err(|e| ReplayError::Param { tick: change.tick, key: change.key.clone(), why: e.to_string() })?;
+            applied.map_err(|e| ReplayError::Param {
+                tick: change.tick,
+                key: change.key.clone(),
+                why: e.to_string(),
+            })?;
         }
         let estimate = match from {
             ReplayFrom::Estimator => estimator.step(sensors).filter(|a| !a.repeat).map(|a| {
@@ -215,7 +238,8 @@ pub fn replay(recorded: &Streams, config: &Config, robot: &RobotModel, mode: Con
                 while let Some(v) = velocity.next_if(|v| v.header.tick <= tick) {
                     planner.velocity_command(v);
                 }
-                let answer = planner.step(&estimate).map_err(|e| ReplayError::Unreachable { tick, why: e.to_string() })?;
+                let answer =
+                    planner.step(&estimate).map_err(|e| ReplayError::Unreachable { tick, why: e.to_string() })?;
                 out.velocity_command.extend(planner.drain_applied_commands());
                 planner.drain_events().for_each(drop);
                 answer.filter(|a| !a.repeat).map(|a| {
@@ -302,7 +326,10 @@ pub fn compare(recorded: &StreamFile, replayed: &StreamFile, up_to_tick: u64) ->
     let mut out = BTreeMap::new();
     for (f, (sq, max, first, n)) in fields.iter().zip(sums) {
         if let Some(first) = first {
-            out.insert(f.name.clone(), FieldDiff { rms: (sq / n.max(1) as f64).sqrt(), max, first_differing_tick: first });
+            out.insert(
+                f.name.clone(),
+                FieldDiff { rms: (sq / n.max(1) as f64).sqrt(), max, first_differing_tick: first },
+            );
         }
     }
     let only_a = a.keys().filter(|t| !b.contains_key(t)).count();

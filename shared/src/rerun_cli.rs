@@ -12,17 +12,36 @@ pub const VERSION: &str = "0.36.3";
 pub fn verify(path: &Path) -> Result<(), String> {
     let scratch = std::env::temp_dir().join("quadvtc-rerun-cli");
     // CI=1 and the XDG folders keep the CLI from writing analytics files into the home directory.
-    let rerun = |args: &[&std::ffi::OsStr]| std::process::Command::new("rerun").args(args).env("CI", "1").env("XDG_CONFIG_HOME", &scratch).env("XDG_DATA_HOME", &scratch).output();
-    let version = rerun(&["--version".as_ref()]).map_err(|e| format!("the rerun CLI is not installed ({e}); run scripts/install-rerun-cli.sh"))?;
+    let rerun = |args: &[&std::ffi::OsStr]| {
+        std::process::Command::new("rerun")
+            .args(args)
+            .env("CI", "1")
+            .env("XDG_CONFIG_HOME", &scratch)
+            .env("XDG_DATA_HOME", &scratch)
+            .output()
+    };
+    let version = rerun(&["--version".as_ref()])
+        .map_err(|e| format!("the rerun CLI is not installed ({e}); run scripts/install-rerun-cli.sh"))?;
     let version = String::from_utf8_lossy(&version.stdout).into_owned();
     if !version.contains(&format!("rerun-cli {VERSION}")) {
-        return Err(format!("rerun CLI {VERSION} needed, found '{}'; run scripts/install-rerun-cli.sh", version.trim()));
+        return Err(format!(
+            "rerun CLI {VERSION} needed, found '{}'; run scripts/install-rerun-cli.sh",
+            version.trim()
+        ));
     }
-    let out = rerun(&["rrd".as_ref(), "verify".as_ref(), path.as_os_str()]).map_err(|e| format!("rerun rrd verify: {e}"))?;
+    let out =
+        rerun(&["rrd".as_ref(), "verify".as_ref(), path.as_os_str()]).map_err(|e| format!("rerun rrd verify: {e}"))?;
     if out.status.success() {
         Ok(())
     } else {
-        Err(format!("rerun rrd verify {}: {}{}", path.display(), String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr)).trim().to_string())
+        Err(format!(
+            "rerun rrd verify {}: {}{}",
+            path.display(),
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        )
+        .trim()
+        .to_string())
     }
 }
 

@@ -78,7 +78,14 @@ impl StanceLoad {
     /// Joint torques (URDF convention, N·m, leg-major) that make each stance foot push its share:
     /// `τ = −Jᵀ·F` per leg, at the paper angles `q` of each leg, with the body's attitude
     /// `attitude` (body → world) turning the vertical into the body frame.
-    pub fn torques(&self, robot: &RobotModel, q: &[JointAngles; 4], feet_in_body: &[Vector3<f64>; 4], stance: [bool; 4], attitude: &UnitQuaternion<f64>) -> [f64; 12] {
+    pub fn torques(
+        &self,
+        robot: &RobotModel,
+        q: &[JointAngles; 4],
+        feet_in_body: &[Vector3<f64>; 4],
+        stance: [bool; 4],
+        attitude: &UnitQuaternion<f64>,
+    ) -> [f64; 12] {
         let shares = self.shares(feet_in_body, stance);
         let up_in_body = attitude.inverse() * Vector3::z();
         let mut tau = [0.0; 12];
@@ -104,7 +111,8 @@ mod tests {
     use std::path::Path;
 
     fn shipped() -> (RobotModel, NominalStance, [JointAngles; 4], [f64; 12]) {
-        let robot = RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")).unwrap();
+        let robot =
+            RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")).unwrap();
         let stance = NominalStance::below_hips(&robot, 0.1905256);
         let q = joint_targets(&robot, stance.body_height, &Rotation3::identity(), &stance.feet).unwrap();
         let q_urdf = robot.urdf_angles(&q);
@@ -127,7 +135,10 @@ mod tests {
         // The shipped robot's centre of mass is behind the hips' middle: the hind feet carry more.
         let middle = feet.iter().sum::<Vector3<f64>>() / 4.0;
         assert!(load.com_in_body.x < middle.x, "CoM {:?}, feet's middle {middle:?}", load.com_in_body);
-        assert!(f[LegId::Lh as usize] > f[LegId::Lf as usize] && f[LegId::Rh as usize] > f[LegId::Rf as usize], "{f:?}");
+        assert!(
+            f[LegId::Lh as usize] > f[LegId::Lf as usize] && f[LegId::Rh as usize] > f[LegId::Rf as usize],
+            "{f:?}"
+        );
     }
 
     #[test]
@@ -163,7 +174,9 @@ mod tests {
                 plus[k] += h;
                 let mut minus = q_leg;
                 minus[k] -= h;
-                let dp = (robot.foot_position_by_urdf_chain(leg, &plus) - robot.foot_position_by_urdf_chain(leg, &minus)) / (2.0 * h);
+                let dp = (robot.foot_position_by_urdf_chain(leg, &plus)
+                    - robot.foot_position_by_urdf_chain(leg, &minus))
+                    / (2.0 * h);
                 // Virtual work: τ_k = (force the foot applies to the ground) · ∂p/∂q_k.
                 let expected = (-up * shares[i]).dot(&dp);
                 assert!((tau[i * 3 + k] - expected).abs() < 1e-5, "{leg} joint {k}: {} vs {expected}", tau[i * 3 + k]);

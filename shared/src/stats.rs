@@ -320,7 +320,8 @@ mod tests {
         write(&dir, &s).unwrap();
         assert_eq!(read::<ControllerServiceStats>(&dir).unwrap(), Some(s.clone()));
         // Flat: the node's counters sit beside the service's.
-        let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("controller.stats.json")).unwrap()).unwrap();
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("controller.stats.json")).unwrap()).unwrap();
         assert_eq!((v["safe_reaction_ticks"].as_u64(), v["rss_peak_kib"].as_u64()), (Some(3), Some(9000)));
         assert_eq!(read::<PlannerServiceStats>(&dir).unwrap(), None);
         let text = std::fs::read_to_string(dir.join("controller.stats.json")).unwrap();

@@ -42,11 +42,7 @@ pub struct FootSample {
 pub fn quintic_blend(s: f64) -> (f64, f64, f64) {
     let s2 = s * s;
     let s3 = s2 * s;
-    (
-        s3 * (10.0 - 15.0 * s + 6.0 * s2),
-        30.0 * s2 * (1.0 - 2.0 * s + s2),
-        60.0 * s * (1.0 - 3.0 * s + 2.0 * s2),
-    )
+    (s3 * (10.0 - 15.0 * s + 6.0 * s2), 30.0 * s2 * (1.0 - 2.0 * s + s2), 60.0 * s * (1.0 - 3.0 * s + 2.0 * s2))
 }
 
 /// `amplitude · b((t − t0)/duration)` with time derivatives; `reverse` runs the blend backwards
@@ -103,7 +99,8 @@ impl QuinticGait {
             } else {
                 blend_piece(self.step_height, t - half, half, true) // eq. 26, falling
             };
-            FootSample { x: blend_piece(self.step_length, t, t_swing, false), z, swing: true } // eq. 23
+            FootSample { x: blend_piece(self.step_length, t, t_swing, false), z, swing: true }
+        // eq. 23
         } else {
             FootSample {
                 x: blend_piece(self.step_length, t - t_swing, self.stance_time(), true), // eq. 24
@@ -189,10 +186,12 @@ impl GaitSchedule {
     pub fn feet_down_after(&self, t: f64) -> Option<f64> {
         const TOLERANCE: f64 = 1e-9;
         let (period, swing) = (self.gait.period, self.gait.swing_time());
-        let in_air = |m: f64| LegId::ALL.iter().any(|&leg| {
-            let c = self.leg_cycle_time(leg, m);
-            c > TOLERANCE && c < swing - TOLERANCE
-        });
+        let in_air = |m: f64| {
+            LegId::ALL.iter().any(|&leg| {
+                let c = self.leg_cycle_time(leg, m);
+                c > TOLERANCE && c < swing - TOLERANCE
+            })
+        };
         // Every leg's swing starts and ends over the next cycle, in time order.
         let mut moments: Vec<f64> = Vec::with_capacity(16);
         for leg in LegId::ALL {
@@ -265,14 +264,20 @@ mod tests {
             }
             let sample = g.sample(time);
             let (x, z) = if time <= half {
-                let x = 6.0 * s / half.powi(5) * time.powi(5) - 15.0 * s / half.powi(4) * time.powi(4) + 10.0 * s / half.powi(3) * time.powi(3);
+                let x = 6.0 * s / half.powi(5) * time.powi(5) - 15.0 * s / half.powi(4) * time.powi(4)
+                    + 10.0 * s / half.powi(3) * time.powi(3);
                 let tz = if time <= quarter { time } else { half - time };
-                let z = 6.0 * h / quarter.powi(5) * tz.powi(5) - 15.0 * h / quarter.powi(4) * tz.powi(4) + 10.0 * h / quarter.powi(3) * tz.powi(3);
+                let z = 6.0 * h / quarter.powi(5) * tz.powi(5) - 15.0 * h / quarter.powi(4) * tz.powi(4)
+                    + 10.0 * h / quarter.powi(3) * tz.powi(3);
                 (x, z)
             } else {
                 // Eq. 24 with the S restored in its second term.
                 let r = t - time;
-                (6.0 * s / half.powi(5) * r.powi(5) - 15.0 * s / half.powi(4) * r.powi(4) + 10.0 * s / half.powi(3) * r.powi(3), 0.0)
+                (
+                    6.0 * s / half.powi(5) * r.powi(5) - 15.0 * s / half.powi(4) * r.powi(4)
+                        + 10.0 * s / half.powi(3) * r.powi(3),
+                    0.0,
+                )
             };
             assert!((sample.x.pos - x).abs() < 1e-12, "x at {time}");
             assert!((sample.z.pos - z).abs() < 1e-12, "z at {time}");
@@ -337,7 +342,8 @@ mod tests {
         let mut walk_order = Vec::new();
         for k in 0..1000 {
             let t = k as f64 * 1e-3;
-            let swinging = |s: &GaitSchedule| LegId::ALL.iter().filter(|&&l| s.sample(l, t).swing).copied().collect::<Vec<_>>();
+            let swinging =
+                |s: &GaitSchedule| LegId::ALL.iter().filter(|&&l| s.sample(l, t).swing).copied().collect::<Vec<_>>();
             let p = swinging(&pace);
             assert!(p == [LegId::Lf, LegId::Lh] || p == [LegId::Rf, LegId::Rh], "pace at {t}: {p:?}");
             let w = swinging(&walk);

@@ -26,11 +26,7 @@ pub struct VtcGains {
 impl VtcGains {
     /// The same (side swing, hip, knee) gains on every leg.
     pub fn per_joint_kind(kp: [f64; 3], kd: [f64; 3], effort_limit: [f64; JOINT_COUNT]) -> Self {
-        VtcGains {
-            kp: std::array::from_fn(|i| kp[i % 3]),
-            kd: std::array::from_fn(|i| kd[i % 3]),
-            effort_limit,
-        }
+        VtcGains { kp: std::array::from_fn(|i| kp[i % 3]), kd: std::array::from_fn(|i| kd[i % 3]), effort_limit }
     }
 }
 
@@ -102,16 +98,26 @@ pub fn virtual_torque(
     check(&gains.kp, VtcSignal::Gain)?;
     check(&gains.kd, VtcSignal::Gain)?;
     Ok(std::array::from_fn(|i| {
-        let tau = gains.kp[i] * (q_desired[i] - q_measured[i]) + gains.kd[i] * (rate_desired[i] - rate_measured[i]) + torque_ff[i];
+        let tau = gains.kp[i] * (q_desired[i] - q_measured[i])
+            + gains.kd[i] * (rate_desired[i] - rate_measured[i])
+            + torque_ff[i];
         tau.clamp(-gains.effort_limit[i], gains.effort_limit[i])
     }))
 }
 
 /// The safe torque: pure damping `τ = −K_d·q̇`, saturated; a joint whose rate is not finite gets 0.
-pub fn safe_damping_torque(kd: &[f64; JOINT_COUNT], effort_limit: &[f64; JOINT_COUNT], rate_measured: &[f64; JOINT_COUNT]) -> [f64; JOINT_COUNT] {
+pub fn safe_damping_torque(
+    kd: &[f64; JOINT_COUNT],
+    effort_limit: &[f64; JOINT_COUNT],
+    rate_measured: &[f64; JOINT_COUNT],
+) -> [f64; JOINT_COUNT] {
     std::array::from_fn(|i| {
         let tau = -kd[i] * rate_measured[i];
-        if tau.is_finite() { tau.clamp(-effort_limit[i], effort_limit[i]) } else { 0.0 }
+        if tau.is_finite() {
+            tau.clamp(-effort_limit[i], effort_limit[i])
+        } else {
+            0.0
+        }
     })
 }
 

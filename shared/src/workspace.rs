@@ -35,7 +35,12 @@ impl BoundingBox {
     /// `None` for an empty set.
     pub fn of(points: &[Vector3<f64>]) -> Option<Self> {
         let first = *points.first()?;
-        Some(points.iter().fold(BoundingBox { min: first, max: first }, |b, p| BoundingBox { min: b.min.inf(p), max: b.max.sup(p) }))
+        Some(
+            points.iter().fold(BoundingBox { min: first, max: first }, |b, p| BoundingBox {
+                min: b.min.inf(p),
+                max: b.max.sup(p),
+            }),
+        )
     }
 }
 
@@ -82,7 +87,8 @@ pub fn gait_feasibility(
     schedule: &GaitSchedule,
     samples_per_cycle: usize,
 ) -> Result<GaitMargin, InfeasibleGait> {
-    let mut tightest = GaitMargin { margin: f64::INFINITY, leg: LegId::Lf, joint: LegJoint::SideSwing, cycle_time: 0.0 };
+    let mut tightest =
+        GaitMargin { margin: f64::INFINITY, leg: LegId::Lf, joint: LegJoint::SideSwing, cycle_time: 0.0 };
     let period = schedule.gait.period;
     for leg_id in LegId::ALL {
         let leg = robot.leg(leg_id);
@@ -91,9 +97,11 @@ pub fn gait_feasibility(
             let cycle_time = period * k as f64 / samples_per_cycle.max(1) as f64;
             let t = cycle_time - schedule.phase_offset(leg_id) * period;
             let target = planned_foot_in_body(stance, schedule, leg_id, t);
-            let q = leg
-                .inverse_kinematics_in_body(&target)
-                .map_err(|cause| InfeasibleGait { leg: leg_id, cycle_time, cause })?;
+            let q = leg.inverse_kinematics_in_body(&target).map_err(|cause| InfeasibleGait {
+                leg: leg_id,
+                cycle_time,
+                cause,
+            })?;
             let (margin, joint) = leg.limits.margin(&q);
             if margin < tightest.margin {
                 tightest = GaitMargin { margin, leg: leg_id, joint, cycle_time };
@@ -107,7 +115,14 @@ pub fn gait_feasibility(
 /// in the ground plane, with the schedule's step height and timing: each foot's planned path
 /// over one cycle (`samples_per_cycle` points), its swing centred on the nominal point, has an
 /// inverse-kinematics solution within the joint limits.
-pub fn steps_fit(robot: &RobotModel, stance: &NominalStance, schedule: &GaitSchedule, step: f64, directions: usize, samples_per_cycle: usize) -> bool {
+pub fn steps_fit(
+    robot: &RobotModel,
+    stance: &NominalStance,
+    schedule: &GaitSchedule,
+    step: f64,
+    directions: usize,
+    samples_per_cycle: usize,
+) -> bool {
     let unit = GaitSchedule { gait: crate::trajectory::QuinticGait { step_length: 1.0, ..schedule.gait }, ..*schedule };
     (0..directions.max(1)).all(|k| {
         let angle = std::f64::consts::TAU * k as f64 / directions.max(1) as f64;
@@ -126,7 +141,13 @@ pub fn steps_fit(robot: &RobotModel, stance: &NominalStance, schedule: &GaitSche
 
 /// The longest step every leg can take in any direction, up to `cap` (m): [`steps_fit`] by
 /// bisection to 0.1 mm; 0 when not even a step in place fits.
-pub fn longest_step(robot: &RobotModel, stance: &NominalStance, schedule: &GaitSchedule, cap: f64, samples_per_cycle: usize) -> f64 {
+pub fn longest_step(
+    robot: &RobotModel,
+    stance: &NominalStance,
+    schedule: &GaitSchedule,
+    cap: f64,
+    samples_per_cycle: usize,
+) -> f64 {
     const DIRECTIONS: usize = 16;
     let fits = |step: f64| steps_fit(robot, stance, schedule, step, DIRECTIONS, samples_per_cycle);
     if fits(cap) {
@@ -138,7 +159,11 @@ pub fn longest_step(robot: &RobotModel, stance: &NominalStance, schedule: &GaitS
     let (mut lo, mut hi) = (0.0, cap);
     while hi - lo > 1e-4 {
         let mid = 0.5 * (lo + hi);
-        if fits(mid) { lo = mid } else { hi = mid }
+        if fits(mid) {
+            lo = mid
+        } else {
+            hi = mid
+        }
     }
     lo
 }
@@ -192,7 +217,11 @@ mod tests {
         let schedule = trot(0.030, 0.010);
         assert_eq!(longest_step(&robot, &stance, &schedule, 0.045, 200), 0.045, "the shipped robot reaches 1.5 S");
         let reach = longest_step(&robot, &stance, &schedule, 1.0, 200);
-        assert!(steps_fit(&robot, &stance, &schedule, reach, 16, 200) && !steps_fit(&robot, &stance, &schedule, reach + 2e-4, 16, 200), "{reach}");
+        assert!(
+            steps_fit(&robot, &stance, &schedule, reach, 16, 200)
+                && !steps_fit(&robot, &stance, &schedule, reach + 2e-4, 16, 200),
+            "{reach}"
+        );
         // The forward gait itself agrees: the longest forward step is at least as long.
         assert!(gait_feasibility(&robot, &stance, &trot(reach, 0.010), 200).is_ok());
         assert!(reach > 0.045 && reach < 0.4, "{reach}");

@@ -72,7 +72,8 @@ impl Drop for TestDir {
 
 /// A fresh empty [`TestDir`] tagged `tag`.
 pub fn temp_dir(tag: &str) -> TestDir {
-    let dir = tempfile::Builder::new().prefix(&format!("quadvtc-test-{tag}-")).tempdir().expect("a temporary directory");
+    let dir =
+        tempfile::Builder::new().prefix(&format!("quadvtc-test-{tag}-")).tempdir().expect("a temporary directory");
     TestDir { dir: Some(dir) }
 }
 
@@ -80,8 +81,10 @@ pub fn temp_dir(tag: &str) -> TestDir {
 /// with the run's own words (`run_said`: the launcher's stderr), which tell why it is missing.
 pub fn run_json(dir: &Path, name: &str, run_said: &str) -> serde_json::Value {
     let path = dir.join(name);
-    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}; the run said:\n{run_said}", path.display()));
-    serde_json::from_str(&text).unwrap_or_else(|e| panic!("{}: not JSON ({e}); the run said:\n{run_said}", path.display()))
+    let text =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}; the run said:\n{run_said}", path.display()));
+    serde_json::from_str(&text)
+        .unwrap_or_else(|e| panic!("{}: not JSON ({e}); the run said:\n{run_said}", path.display()))
 }
 
 pub mod rrd;
@@ -96,7 +99,9 @@ pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathB
         "config = \"{}\"\nclock = \"realtime\"\ncontroller = \"vtc\"\npeer_timeout_s = 10.0\nready_timeout_s = 20.0\n{top}\n",
         repo_file("assets/quadvtc.toml").display()
     );
-    for (name, critical) in [("physics", true), ("estimator", true), ("planner", true), ("controller", true), ("viewer", false)] {
+    for (name, critical) in
+        [("physics", true), ("estimator", true), ("planner", true), ("controller", true), ("viewer", false)]
+    {
         text += &format!("\n[[process]]\nname = \"{name}\"\nbinary = \"quadvtc-{name}\"\ncritical = {critical}\n");
         text += if critical { "fifo_priority = 50\ncpus = [0]\n" } else { "cpus = [1]\n" };
         for (_, lines) in per_process.iter().filter(|(n, _)| *n == name) {
@@ -112,9 +117,24 @@ pub fn launch_file(dir: &Path, top: &str, per_process: &[(&str, &str)]) -> PathB
 /// `quadvtc run --clock realtime --viewer none --duration DURATION --out DIR` with `extra`
 /// options, started in the background; returns once it runs ([`wait_until_running`]) and at
 /// least `settle` has passed since the start. Its stderr is piped.
-pub fn spawn_realtime_stack(dir: &Path, duration_s: &str, extra: &[&str], settle: std::time::Duration) -> std::process::Child {
+pub fn spawn_realtime_stack(
+    dir: &Path,
+    duration_s: &str,
+    extra: &[&str],
+    settle: std::time::Duration,
+) -> std::process::Child {
     let child = Command::new(bin("quadvtc"))
-        .args(["run", "--clock", "realtime", "--duration", duration_s, "--viewer", "none", "--out", dir.to_str().unwrap()])
+        .args([
+            "run",
+            "--clock",
+            "realtime",
+            "--duration",
+            duration_s,
+            "--viewer",
+            "none",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
         .args(extra)
         .current_dir(repo_root())
         .stdout(std::process::Stdio::null())
@@ -159,7 +179,11 @@ pub fn sigkill_when_running(victim: &str, dir: &Path, after: std::time::Duration
 pub fn wait_until_running(dir: &Path) {
     let start = std::time::Instant::now();
     while !std::fs::read_to_string(dir.join("physics.log")).is_ok_and(|log| log.contains("physics: ready, ")) {
-        assert!(start.elapsed() < std::time::Duration::from_secs(30), "the stack in {} did not start within 30 s", dir.display());
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(30),
+            "the stack in {} did not start within 30 s",
+            dir.display()
+        );
         std::thread::sleep(std::time::Duration::from_millis(10));
     }
 }
@@ -292,8 +316,13 @@ pub fn offset_legs_urdf(dir: &Path) -> PathBuf {
             ("knee", "0 0 -0.110".to_string(), "0.012 0 -0.110".to_string()),
             ("foot_fixed", "0 0 -0.110".to_string(), format!("-0.006 {:.3} -0.110", 0.004 * side)),
         ] {
-            let start = text.find(&format!("<joint name=\"{leg}_{joint}\"")).unwrap_or_else(|| panic!("no joint {leg}_{joint}"));
-            let at = start + text[start..].find(&format!("<origin xyz=\"{from}\"")).unwrap_or_else(|| panic!("{leg}_{joint} has no origin {from}"));
+            let start = text
+                .find(&format!("<joint name=\"{leg}_{joint}\""))
+                .unwrap_or_else(|| panic!("no joint {leg}_{joint}"));
+            let at = start
+                + text[start..]
+                    .find(&format!("<origin xyz=\"{from}\""))
+                    .unwrap_or_else(|| panic!("{leg}_{joint} has no origin {from}"));
             text.replace_range(at..at + format!("<origin xyz=\"{from}\"").len(), &format!("<origin xyz=\"{to}\""));
         }
     }

@@ -14,7 +14,8 @@ pub fn entity_rows(path: &Path) -> Result<(BTreeMap<String, usize>, usize), Stri
         let message = message.map_err(|e| format!("{}: message {messages} does not decode: {e}", path.display()))?;
         messages += 1;
         if let re_log_types::LogMsg::ArrowMsg(_, arrow) = message {
-            let chunk = re_chunk::Chunk::from_arrow_msg(&arrow).map_err(|e| format!("{}: bad chunk: {e}", path.display()))?;
+            let chunk =
+                re_chunk::Chunk::from_arrow_msg(&arrow).map_err(|e| format!("{}: bad chunk: {e}", path.display()))?;
             *rows.entry(chunk.entity_path().to_string()).or_default() += chunk.num_rows();
         }
     }

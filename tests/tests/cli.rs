@@ -40,7 +40,10 @@ fn ik_inverts_fk_in_both_frames() {
         assert!((got - want).abs() < 1e-5, "{q:?}");
     }
     // Body frame of the right front leg: the foot below the hip, outward by L1.
-    let p = json_triple(&quadvtc(&["fk", "--deg", "0", "30", "-60", "--leg", "rf", "--frame", "body", "--json"]), "foot_mm");
+    let p = json_triple(
+        &quadvtc(&["fk", "--deg", "0", "30", "-60", "--leg", "rf", "--frame", "body", "--json"]),
+        "foot_mm",
+    );
     assert!((p[0] - 100.0).abs() < 1e-9 && (p[1] + 93.9).abs() < 1e-9 && (p[2] + 190.5256).abs() < 1e-4, "{p:?}");
     let args = ["ik", "--leg", "rf", "--frame", "body", "--json", "--mm"];
     let coords: Vec<String> = p.iter().map(|v| v.to_string()).collect();
@@ -75,7 +78,8 @@ fn bad_urdf_path_is_a_clear_error() {
 #[test]
 fn other_robot_via_urdf_flag() {
     let urdf = repo_file("tests/fixtures/wild_dog.urdf");
-    let p = json_triple(&quadvtc(&["fk", "--deg", "0", "0", "0", "--urdf", urdf.to_str().unwrap(), "--json"]), "foot_mm");
+    let p =
+        json_triple(&quadvtc(&["fk", "--deg", "0", "0", "0", "--urdf", urdf.to_str().unwrap(), "--json"]), "foot_mm");
     assert!((p[0] - 410.0).abs() < 1e-9 && (p[1] - 83.8).abs() < 1e-9 && p[2].abs() < 1e-9, "{p:?}");
 }
 
@@ -93,7 +97,9 @@ fn workspace_writes_csv_png_and_reports_feasibility() {
     assert_eq!(rows.len(), 5000);
     // Each row's position is the FK of its angles; every angle is within the paper's ranges.
     for row in &rows {
-        assert!((-45.0..=90.0).contains(&row[0]) && (-60.0..=120.0).contains(&row[1]) && (-90.0..=70.0).contains(&row[2]));
+        assert!(
+            (-45.0..=90.0).contains(&row[0]) && (-60.0..=120.0).contains(&row[1]) && (-90.0..=70.0).contains(&row[2])
+        );
     }
     let png = std::fs::read(dir.join("workspace.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");

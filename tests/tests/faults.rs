@@ -1,9 +1,11 @@
 //! Fault injection from the launch file's `[[fault]]` tables: each scenario and its expected
 //! reaction — counted, safe mode, recovery.
 
-use quadvtc_tests::{assert_recovered, bin, launch_file, realtime_slot, repo_root, run_json, stack_slot, temp_dir, TestDir};
-use std::path::{Path, PathBuf};
 use quadvtc_shared::messages::{Command as CommandSample, Mode};
+use quadvtc_tests::{
+    assert_recovered, bin, launch_file, realtime_slot, repo_root, run_json, stack_slot, temp_dir, TestDir,
+};
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// A finished run: the test's directory (kept if the test fails), the run directory in it, and
@@ -37,7 +39,17 @@ fn run_with(tag: &str, clock: &str, duration: &str, faults: &str) -> Run {
     let launch = launch_file(&dir, &format!("viewer = \"none\"\n{faults}"), &[]);
     let out = dir.join("run");
     let result = Command::new(bin("quadvtc"))
-        .args(["run", "--launch", launch.to_str().unwrap(), "--clock", clock, "--duration", duration, "--out", out.to_str().unwrap()])
+        .args([
+            "run",
+            "--launch",
+            launch.to_str().unwrap(),
+            "--clock",
+            clock,
+            "--duration",
+            duration,
+            "--out",
+            out.to_str().unwrap(),
+        ])
         .current_dir(repo_root())
         .output()
         .unwrap();
@@ -75,7 +87,12 @@ fn lost_sensor_and_estimate_samples_are_counted_and_the_lockstep_run_is_unchange
 
 #[test]
 fn a_nan_torque_is_caught_and_damped_for_exactly_its_window() {
-    let dir = run_with("nan", "lockstep", "3", "[[fault]]\nkind = \"nan\"\nprocess = \"controller\"\nfrom_s = 0.9995\nuntil_s = 1.0105\n");
+    let dir = run_with(
+        "nan",
+        "lockstep",
+        "3",
+        "[[fault]]\nkind = \"nan\"\nprocess = \"controller\"\nfrom_s = 0.9995\nuntil_s = 1.0105\n",
+    );
     let controller = stats(&dir, "controller");
     assert_eq!(n(&controller, "faults_applied"), 11, "ticks 1000 ..= 1010: {controller}");
     assert_eq!(n(&controller, "non_finite_ticks"), 11);
@@ -88,7 +105,12 @@ fn a_nan_torque_is_caught_and_damped_for_exactly_its_window() {
 
 #[test]
 fn a_frozen_sensor_is_detected_within_3_ticks_and_the_gait_restarts_from_a_stand() {
-    let dir = run_with("freeze", "lockstep", "4", "[[fault]]\nkind = \"freeze\"\nprocess = \"physics\"\nfrom_s = 1.4995\nuntil_s = 1.5995\n");
+    let dir = run_with(
+        "freeze",
+        "lockstep",
+        "4",
+        "[[fault]]\nkind = \"freeze\"\nprocess = \"physics\"\nfrom_s = 1.4995\nuntil_s = 1.5995\n",
+    );
     assert_eq!(n(&stats(&dir, "physics"), "faults_applied"), 100);
     let controller = stats(&dir, "controller");
     // Ticks 1500 .. 1599 repeat tick 1499's reading; the third repeat (tick 1502) is judged
@@ -105,7 +127,12 @@ fn a_frozen_sensor_is_detected_within_3_ticks_and_the_gait_restarts_from_a_stand
 fn a_physics_behind_its_schedule_slips_it_without_damping_a_healthy_stack() {
     let _slot = realtime_slot();
     // Physics stopped for 300 ms (a starved simulator), then 300 ticks behind its deadlines.
-    let dir = run_with("pause-physics", "realtime", "4", "[[fault]]\nkind = \"pause\"\nprocess = \"physics\"\nfrom_s = 1.5\nuntil_s = 1.8\n");
+    let dir = run_with(
+        "pause-physics",
+        "realtime",
+        "4",
+        "[[fault]]\nkind = \"pause\"\nprocess = \"physics\"\nfrom_s = 1.5\nuntil_s = 1.8\n",
+    );
     let physics = stats(&dir, "physics");
     // The schedule moved by the pause and the stack went on: stepping on through the missed
     // deadlines instead would leave all 300 ticks unanswered and the drives damping.
@@ -125,7 +152,12 @@ fn a_physics_behind_its_schedule_slips_it_without_damping_a_healthy_stack() {
 #[test]
 fn delayed_commands_in_real_time_are_counted_and_physics_damps() {
     let _slot = realtime_slot();
-    let dir = run_with("delay", "realtime", "3", "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 1.0\nuntil_s = 1.1\ndelay_us = 5000\n");
+    let dir = run_with(
+        "delay",
+        "realtime",
+        "3",
+        "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 1.0\nuntil_s = 1.1\ndelay_us = 5000\n",
+    );
     let controller = stats(&dir, "controller");
     assert!(n(&controller, "faults_applied") >= 10, "{controller}");
     let physics = stats(&dir, "physics");
@@ -139,12 +171,27 @@ fn the_real_time_clock_starts_once_the_warm_up_ticks_are_answered() {
     let _slot = realtime_slot();
     // The first four Commands 20 ms late each (a cold start): physics waits for each before its
     // clock runs, so the drives' 3-tick watchdog does not damp a stack that has not begun.
-    let dir = run_with("first-ticks", "realtime", "1", "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 0.0\nuntil_s = 0.0035\ndelay_us = 20000\n");
+    let dir = run_with(
+        "first-ticks",
+        "realtime",
+        "1",
+        "[[fault]]\nkind = \"delay\"\nprocess = \"controller\"\nfrom_s = 0.0\nuntil_s = 0.0035\ndelay_us = 20000\n",
+    );
     assert_eq!(n(&stats(&dir, "controller"), "faults_applied"), 4);
     let physics = stats(&dir, "physics");
     assert_eq!(n(&physics, "ticks"), 1000, "{physics}");
     let log = std::fs::read_to_string(dir.join("physics.log")).unwrap();
-    let early: Vec<&str> = log.lines().filter(|l| l.contains("no command for") && l.split("tick ").nth(1).and_then(|t| t.split(':').next()).and_then(|t| t.parse::<u64>().ok()).is_some_and(|t| t < 25)).collect();
+    let early: Vec<&str> = log
+        .lines()
+        .filter(|l| {
+            l.contains("no command for")
+                && l.split("tick ")
+                    .nth(1)
+                    .and_then(|t| t.split(':').next())
+                    .and_then(|t| t.parse::<u64>().ok())
+                    .is_some_and(|t| t < 25)
+        })
+        .collect();
     assert!(early.is_empty(), "the watchdog damped at start-up: {early:?}");
     assert!(physics["wall_s"].as_f64().unwrap() >= 1.075, "the 4 × 20-ms waits come before the 1-s clock: {physics}");
     // And the chain profile puts the 20 ms where they were spent: in the controller.
@@ -158,11 +205,20 @@ fn the_real_time_clock_starts_once_the_warm_up_ticks_are_answered() {
 #[test]
 fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     let _slot = realtime_slot();
-    let dir = run_with("pause", "realtime", "4", "[[fault]]\nkind = \"pause\"\nprocess = \"planner\"\nfrom_s = 1.5\nuntil_s = 1.8\n");
+    let dir = run_with(
+        "pause",
+        "realtime",
+        "4",
+        "[[fault]]\nkind = \"pause\"\nprocess = \"planner\"\nfrom_s = 1.5\nuntil_s = 1.8\n",
+    );
     let stderr = &dir.stderr;
     assert!(stderr.contains("fault: paused planner") && stderr.contains("fault: resumed planner"), "{stderr}");
     let controller = stats(&dir, "controller");
-    assert!(n(&controller, "safe_reaction_answered_ticks") <= 3 && n(&controller, "safe_reaction_ticks") <= 3 + n(&controller, "skipped_ticks"), "{controller}");
+    assert!(
+        n(&controller, "safe_reaction_answered_ticks") <= 3
+            && n(&controller, "safe_reaction_ticks") <= 3 + n(&controller, "skipped_ticks"),
+        "{controller}"
+    );
     // About 300 ticks without a fresh set-point, all answered in safe mode: counted on the
     // recorded commands as a stretch of ticks, not as the ticks the controller answered. A
     // controller the machine stalls skips the ticks physics stepped past meanwhile
@@ -182,7 +238,10 @@ fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     // The pause is timed in simulation time: it starts at tick 1500 (1.5 s at 1 kHz), the
     // watchdog's few ticks later, and a stretch that begins elsewhere was timed on another clock
     // (on the wall clock from readiness it began anywhere in 471-1402; docs/reliability.md).
-    assert!((1500..=1530).contains(&longest_from), "the safe stretch began at tick {longest_from}, expected 1500-1530: {stderr}");
+    assert!(
+        (1500..=1530).contains(&longest_from),
+        "the safe stretch began at tick {longest_from}, expected 1500-1530: {stderr}"
+    );
     assert!(n(&controller, "watchdog_safe_ticks") + n(&controller, "skipped_ticks") >= 250, "{controller}");
     let summary = dir.json("summary.json");
     assert!(summary["safe_mode"]["gait_restarts"].as_u64().unwrap() >= 1, "{summary}");
@@ -195,8 +254,13 @@ fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
 #[test]
 fn a_fault_on_the_wrong_process_is_refused_before_anything_starts() {
     let dir = temp_dir("fault-bad");
-    let launch = launch_file(&dir, "[[fault]]\nkind = \"freeze\"\nprocess = \"planner\"\nfrom_s = 1.0\nuntil_s = 2.0\n", &[]);
-    let out = Command::new(bin("quadvtc")).args(["run", "--launch", launch.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    let launch =
+        launch_file(&dir, "[[fault]]\nkind = \"freeze\"\nprocess = \"planner\"\nfrom_s = 1.0\nuntil_s = 2.0\n", &[]);
+    let out = Command::new(bin("quadvtc"))
+        .args(["run", "--launch", launch.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("launch.toml: fault 1 (Freeze on planner): field `process`"), "{stderr}");

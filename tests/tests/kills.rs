@@ -31,7 +31,10 @@ fn run_and_kill(dir: &Path, clock: &str, duration: &str, victim: &str, after: Du
     let summary = run_json(dir, "summary.json", &said);
     let role = victim.trim_start_matches("quadvtc-");
     let deaths = summary["deaths"].as_array().unwrap_or_else(|| panic!("no deaths in the summary: {summary}"));
-    let death = deaths.iter().find(|d| d["name"] == role).unwrap_or_else(|| panic!("the summary does not name the dead {role}: {}", summary["deaths"]));
+    let death = deaths
+        .iter()
+        .find(|d| d["name"] == role)
+        .unwrap_or_else(|| panic!("the summary does not name the dead {role}: {}", summary["deaths"]));
     assert_eq!(death["signal"], 9, "{death}");
     assert_eq!(death["pid"], pid, "{death}");
     assert!(death["how"].as_str().unwrap().contains("SIGKILL"), "{death}");
@@ -62,14 +65,21 @@ fn last_published_seen(dir: &Path, role: &str, clock: &str) -> u64 {
         "estimator" => {
             let estimates: Vec<Estimate> = record::read(dir).unwrap();
             let setpoints: Vec<Setpoint> = record::read(dir).unwrap();
-            let used = setpoints.iter().rev().find_map(|p| estimates.iter().rev().find(|e| e.header.send_time_ns == p.chain.sent_ns[0]));
+            let used = setpoints
+                .iter()
+                .rev()
+                .find_map(|p| estimates.iter().rev().find(|e| e.header.send_time_ns == p.chain.sent_ns[0]));
             used.expect("a set-point planned from a recorded estimate").header.tick
         }
         // Each Command carries the send time of the Set-point it tracked.
         "planner" => {
             let setpoints: Vec<Setpoint> = record::read(dir).unwrap();
             let commands: Vec<Command> = record::read(dir).unwrap();
-            let used = commands.iter().rev().filter(|c| Mode::from_wire(c.mode) != Mode::Safe).find_map(|c| setpoints.iter().rev().find(|p| p.header.send_time_ns == c.chain.sent_ns[1]));
+            let used = commands
+                .iter()
+                .rev()
+                .filter(|c| Mode::from_wire(c.mode) != Mode::Safe)
+                .find_map(|c| setpoints.iter().rev().find(|p| p.header.send_time_ns == c.chain.sent_ns[1]));
             used.expect("a command that tracked a recorded set-point").header.tick
         }
         "controller" => match clock {
@@ -79,7 +89,11 @@ fn last_published_seen(dir: &Path, role: &str, clock: &str) -> u64 {
             // tick report the first damped step.
             _ => {
                 let sensors: Vec<Sensors> = record::read(dir).unwrap();
-                let onset = sensors.iter().rev().find(|s| s.drives_damping_ticks == 1).expect("the drives damped after the controller died");
+                let onset = sensors
+                    .iter()
+                    .rev()
+                    .find(|s| s.drives_damping_ticks == 1)
+                    .expect("the drives damped after the controller died");
                 onset.header.tick - 1 - WATCHDOG_TICKS
             }
         },
@@ -105,7 +119,10 @@ fn assert_nothing_lost(dir: &Path, role: &str, clock: &str, said: &str) {
         _ => unreachable!(),
     }
     for (file, last) in &reached {
-        assert!(last.abs_diff(seen) <= 2, "{role} ({clock}): {file} ends at tick {last}, but tick {seen} was seen published; the run said:\n{said}");
+        assert!(
+            last.abs_diff(seen) <= 2,
+            "{role} ({clock}): {file} ends at tick {last}, but tick {seen} was seen published; the run said:\n{said}"
+        );
     }
 }
 
@@ -118,7 +135,8 @@ fn assert_replays(dir: &Path, clock: &str) {
     let err = String::from_utf8_lossy(&said.stderr);
     assert!(said.status.success(), "{err}");
     assert!(err.contains("replayed and compared up to tick"), "it says where each stream ends: {err}");
-    let r: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("replay.json")).unwrap()).unwrap();
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("replay.json")).unwrap()).unwrap();
     let end = r["replayed_up_to_tick"].as_u64().expect("a chain end");
     assert!(end > 500, "{r}");
     if clock == "lockstep" {
@@ -133,14 +151,28 @@ fn assert_replays(dir: &Path, clock: &str) {
     let first_stale = commands
         .iter()
         .filter(|c| c.header.tick <= end)
-        .find(|c| setpoints.iter().find(|p| p.header.tick == c.header.tick).is_none_or(|p| p.header.send_time_ns != c.chain.sent_ns[1]))
+        .find(|c| {
+            setpoints
+                .iter()
+                .find(|p| p.header.tick == c.header.tick)
+                .is_none_or(|p| p.header.send_time_ns != c.chain.sent_ns[1])
+        })
         .map(|c| c.header.tick)
         .unwrap_or(end + 1);
     let replayed: Vec<Command> = record::read(&out).unwrap();
     let mut compared = 0;
     for c in commands.iter().filter(|c| c.header.tick < first_stale) {
-        let again = replayed.iter().find(|x| x.header.tick == c.header.tick).unwrap_or_else(|| panic!("tick {} not replayed", c.header.tick));
-        assert!(c.torques.iter().zip(&again.torques).all(|(a, b)| a.to_bits() == b.to_bits()) && c.mode == again.mode, "tick {}: recorded {:?}, replayed {:?}", c.header.tick, c.torques, again.torques);
+        let again = replayed
+            .iter()
+            .find(|x| x.header.tick == c.header.tick)
+            .unwrap_or_else(|| panic!("tick {} not replayed", c.header.tick));
+        assert!(
+            c.torques.iter().zip(&again.torques).all(|(a, b)| a.to_bits() == b.to_bits()) && c.mode == again.mode,
+            "tick {}: recorded {:?}, replayed {:?}",
+            c.header.tick,
+            c.torques,
+            again.torques
+        );
         compared += 1;
     }
     assert!(compared > 0, "no command before the first stale set-point (tick {first_stale})");
@@ -153,7 +185,9 @@ fn killed(role: &str, clock: &str) {
         _ => ("4", Duration::from_millis(1500)),
     };
     let k = run_and_kill(&dir, clock, duration, &format!("quadvtc-{role}"), after);
-    let death_tick = k.summary["deaths"].as_array().unwrap().iter().find(|d| d["name"] == role).unwrap()["last_tick_published"].as_u64();
+    let death_tick = k.summary["deaths"].as_array().unwrap().iter().find(|d| d["name"] == role).unwrap()
+        ["last_tick_published"]
+        .as_u64();
     assert!(death_tick.is_some_and(|t| t > 300), "the summary gives the tick it died at: {}", k.summary["deaths"]);
     assert_nothing_lost(&dir, role, clock, &k.said);
     assert_replays(&dir, clock);

@@ -133,7 +133,13 @@ fn graph(src: &Path, root_file: &str) -> BTreeMap<String, BTreeSet<String>> {
 
 /// A circle through `start`, if there is one (depth-first).
 fn circle_through(edges: &BTreeMap<String, BTreeSet<String>>, start: &str) -> Option<Vec<String>> {
-    fn visit(edges: &BTreeMap<String, BTreeSet<String>>, start: &str, at: &str, path: &mut Vec<String>, seen: &mut BTreeSet<String>) -> bool {
+    fn visit(
+        edges: &BTreeMap<String, BTreeSet<String>>,
+        start: &str,
+        at: &str,
+        path: &mut Vec<String>,
+        seen: &mut BTreeSet<String>,
+    ) -> bool {
         for next in &edges[at] {
             if next == start {
                 path.push(next.clone());
@@ -158,7 +164,10 @@ fn the_references_of_a_file_are_read_as_rust_names_them() {
     let text = "use crate::{isolation::iceoryx_config, stop_signals::stop_requested, Ipc};\nlet x = crate::nodes::ControllerKind::Vtc; quadvtc_shared::config::X; $crate::y";
     assert_eq!(crate_references(text), ["isolation", "stop_signals", "Ipc", "nodes"]);
     let modules: BTreeSet<String> = ["peers".to_string(), "isolation".to_string()].into();
-    let map = root_reexports("pub mod peers;\npub use peers::{alive_node_names, dead_peers};\npub use isolation::open_node;", &modules);
+    let map = root_reexports(
+        "pub mod peers;\npub use peers::{alive_node_names, dead_peers};\npub use isolation::open_node;",
+        &modules,
+    );
     assert_eq!(map.get("dead_peers").map(String::as_str), Some("peers"));
     assert_eq!(map.get("open_node").map(String::as_str), Some("isolation"));
     let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
@@ -192,7 +201,8 @@ fn no_source_file_outside_the_tests_is_over_600_lines() {
     for dir in ["shared", "services", "launch"] {
         rust_files(&repo_root().join(dir), &mut files);
     }
-    for file in files.iter().filter(|f| !f.components().any(|c| c.as_os_str() == "tests" || c.as_os_str() == "target")) {
+    for file in files.iter().filter(|f| !f.components().any(|c| c.as_os_str() == "tests" || c.as_os_str() == "target"))
+    {
         let lines = std::fs::read_to_string(file).unwrap().lines().count();
         if lines > 600 {
             long.push(format!("{}: {lines} lines", file.strip_prefix(repo_root()).unwrap().display()));

@@ -1,11 +1,13 @@
 //! Reliability: two stacks side by side, the watchdogs when a process dies, restarts, and a
 //! launcher killed outright.
 
-use quadvtc_tests::{assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, run_json, stack_slot, temp_dir, wait_for_pid, wait_until_running, TestDir};
+use quadvtc_tests::{
+    assert_recovered, bin, launch_file, pid_of, realtime_slot, repo_root, run_json, stack_slot, temp_dir, wait_for_pid,
+    wait_until_running, TestDir,
+};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
 
 #[test]
 fn two_stacks_at_once_do_not_see_each_other() {
@@ -44,7 +46,10 @@ fn kill_mid_run(victim: &str, dir: &Path) -> String {
     let (succeeded, stderr) = quadvtc_tests::wait_for_stack(child);
     assert!(!succeeded, "a dead control process fails the run: {stderr}");
     let name = victim.trim_start_matches("quadvtc-");
-    assert!(stderr.contains(&format!("{name} (pid {pid}) was killed by signal 9")), "the launcher says which and how: {stderr}");
+    assert!(
+        stderr.contains(&format!("{name} (pid {pid}) was killed by signal 9")),
+        "the launcher says which and how: {stderr}"
+    );
     stderr
 }
 
@@ -80,9 +85,11 @@ fn estimator_killed_controller_reaches_safe_mode_within_3_ticks() {
 /// physics steps past ticks this process never saw, does not count against it. Those skipped
 /// ticks are all the tick difference may add.
 fn assert_controller_damped_within_3_ticks(controller: &serde_json::Value) {
-    let answered = controller["safe_reaction_answered_ticks"].as_u64().unwrap_or_else(|| panic!("no safe mode: {controller}"));
+    let answered =
+        controller["safe_reaction_answered_ticks"].as_u64().unwrap_or_else(|| panic!("no safe mode: {controller}"));
     assert!(answered <= 3, "{controller}");
-    let (ticks, skipped) = (controller["safe_reaction_ticks"].as_u64().unwrap(), controller["skipped_ticks"].as_u64().unwrap());
+    let (ticks, skipped) =
+        (controller["safe_reaction_ticks"].as_u64().unwrap(), controller["skipped_ticks"].as_u64().unwrap());
     assert!(ticks <= 3 + skipped, "{controller}");
 }
 
@@ -122,11 +129,17 @@ fn killed_and_restarted(victim: &str) -> (TestDir, PathBuf, String) {
     let status = child.wait().unwrap();
     let stderr = read_stderr(&mut child);
     assert!(status.success(), "a restarted process does not fail the run: {stderr}");
-    assert!(stderr.contains(&format!("{victim} (pid {pid}) was killed by signal 9 (SIGKILL); restarting it (1 of at most 3)")), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "{victim} (pid {pid}) was killed by signal 9 (SIGKILL); restarting it (1 of at most 3)"
+        )),
+        "{stderr}"
+    );
     assert!(killed_at.elapsed() > Duration::from_secs(2), "the run went on after the kill");
 
     let summary = run_json(&out, "summary.json", &stderr);
-    let incarnations: Vec<&serde_json::Value> = summary["processes"].as_array().unwrap().iter().filter(|p| p["name"] == victim).collect();
+    let incarnations: Vec<&serde_json::Value> =
+        summary["processes"].as_array().unwrap().iter().filter(|p| p["name"] == victim).collect();
     assert_eq!(incarnations.len(), 2, "both incarnations are listed: {summary}");
     assert_eq!(incarnations[0]["pid"], pid);
     assert!(incarnations[0]["exit_code"].is_null() && incarnations[1]["exit_code"] == 0, "{summary}");
@@ -174,7 +187,11 @@ fn a_killed_planner_restarts_and_the_gait_resumes_from_a_stand() {
 fn restart_is_refused_for_physics() {
     let dir = temp_dir("restart-physics");
     let launch = launch_file(&dir, "", &[("physics", "restart = \"on-failure\"")]);
-    let out = Command::new(bin("quadvtc")).args(["run", "--launch", launch.to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    let out = Command::new(bin("quadvtc"))
+        .args(["run", "--launch", launch.to_str().unwrap()])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("process 'physics', field `restart`") && stderr.contains("launch.toml"), "{stderr}");
@@ -200,19 +217,37 @@ fn killing_the_launcher_leaves_no_service_running_and_the_next_run_starts_clean(
     let killed = Instant::now();
     child.wait().unwrap();
     let stderr = read_stderr(&mut child);
-    let run_id = stderr.split("run id ").nth(1).and_then(|t| t.split([',', ' ']).next()).unwrap_or_else(|| panic!("{stderr}")).to_string();
-    while ["physics", "estimator", "planner", "controller", "viewer"].iter().any(|s| pid_of(&format!("quadvtc-{s}"), marker).is_some()) {
+    let run_id = stderr
+        .split("run id ")
+        .nth(1)
+        .and_then(|t| t.split([',', ' ']).next())
+        .unwrap_or_else(|| panic!("{stderr}"))
+        .to_string();
+    while ["physics", "estimator", "planner", "controller", "viewer"]
+        .iter()
+        .any(|s| pid_of(&format!("quadvtc-{s}"), marker).is_some())
+    {
         assert!(killed.elapsed() < Duration::from_secs(1), "a service outlived the launcher by a second");
         std::thread::sleep(Duration::from_millis(10));
     }
-    assert!(Path::new(&format!("/tmp/quadvtc-iox2/{run_id}.owner")).exists(), "the dead launcher's claim is still there");
+    assert!(
+        Path::new(&format!("/tmp/quadvtc-iox2/{run_id}.owner")).exists(),
+        "the dead launcher's claim is still there"
+    );
 
-    let next = Command::new(bin("quadvtc")).args(["run", "--duration", "1", "--viewer", "none", "--out", dir.join("next").to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    let next = Command::new(bin("quadvtc"))
+        .args(["run", "--duration", "1", "--viewer", "none", "--out", dir.join("next").to_str().unwrap()])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
     let next_err = String::from_utf8_lossy(&next.stderr);
     assert!(next.status.success(), "{next_err}");
     assert!(next_err.contains(&format!("removed the resources of run {run_id}, whose launcher is gone")), "{next_err}");
     assert!(!Path::new(&format!("/tmp/quadvtc-iox2/{run_id}")).exists());
-    assert!(std::fs::read_dir("/dev/shm").unwrap().flatten().all(|e| !e.file_name().to_string_lossy().starts_with(&format!("qv{run_id}_"))));
+    assert!(std::fs::read_dir("/dev/shm")
+        .unwrap()
+        .flatten()
+        .all(|e| !e.file_name().to_string_lossy().starts_with(&format!("qv{run_id}_"))));
 }
 
 /// Mode bits of a path (permissions only).
@@ -249,7 +284,12 @@ fn iceoryx2_resources_are_owner_only() {
     // "All services ready" means every node is up; their topics may still be opening (a loaded
     // CI run saw 7 segments at that moment): wait for them.
     let list_segments = || -> Vec<std::path::PathBuf> {
-        std::fs::read_dir("/dev/shm").unwrap().flatten().map(|e| e.path()).filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(&format!("qv{run_id}_"))).collect()
+        std::fs::read_dir("/dev/shm")
+            .unwrap()
+            .flatten()
+            .map(|e| e.path())
+            .filter(|p| p.file_name().unwrap().to_string_lossy().starts_with(&format!("qv{run_id}_")))
+            .collect()
     };
     let waiting = Instant::now();
     let mut segments = list_segments();
@@ -262,7 +302,11 @@ fn iceoryx2_resources_are_owner_only() {
     let mut stack = vec![root.clone()];
     while let Some(d) = stack.pop() {
         for e in std::fs::read_dir(&d).unwrap().flatten() {
-            if e.path().is_dir() { stack.push(e.path()) } else { files.push(e.path()) }
+            if e.path().is_dir() {
+                stack.push(e.path())
+            } else {
+                files.push(e.path())
+            }
         }
     }
     let mut checked = 0;

@@ -40,7 +40,13 @@ fn a_lockstep_run_replays_bit_for_bit_and_a_changed_estimator_gain_shows_as_a_di
     assert_eq!(logged.len(), recorded.len());
     for (r, l) in recorded.iter().zip(&logged) {
         assert_eq!(r.header.tick, l.tick);
-        assert!((r.roll_pitch_yaw[1].to_degrees() - l.pitch_deg).abs() < 1e-5, "tick {}: {} against {}", l.tick, r.roll_pitch_yaw[1].to_degrees(), l.pitch_deg);
+        assert!(
+            (r.roll_pitch_yaw[1].to_degrees() - l.pitch_deg).abs() < 1e-5,
+            "tick {}: {} against {}",
+            l.tick,
+            r.roll_pitch_yaw[1].to_degrees(),
+            l.pitch_deg
+        );
     }
 
     // Its own config, from each node: every stream bit for bit.
@@ -52,7 +58,11 @@ fn a_lockstep_run_replays_bit_for_bit_and_a_changed_estimator_gain_shows_as_a_di
         assert_eq!(r["identical"], true, "{from}: {r}");
         for stream in ["estimate", "setpoint", "command"] {
             let s = &r["streams"][stream];
-            assert_eq!((s["recorded"].as_u64(), s["replayed"].as_u64()), (Some(10_000), Some(10_000)), "{from} {stream}: {s}");
+            assert_eq!(
+                (s["recorded"].as_u64(), s["replayed"].as_u64()),
+                (Some(10_000), Some(10_000)),
+                "{from} {stream}: {s}"
+            );
             assert!(s["fields_compared"].as_u64().unwrap() >= 17 && s["fields_differing"] == 0, "{from} {stream}: {s}");
         }
     }
@@ -62,7 +72,14 @@ fn a_lockstep_run_replays_bit_for_bit_and_a_changed_estimator_gain_shows_as_a_di
     let kp = dir.join("kp.toml");
     std::fs::write(&kp, "[estimator]\nkp = 2.0\n").unwrap();
     let out = dir.join("kp2");
-    let said = ok(&quadvtc(&["replay", run.to_str().unwrap(), "--out", out.to_str().unwrap(), "--config", kp.to_str().unwrap()]));
+    let said = ok(&quadvtc(&[
+        "replay",
+        run.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--config",
+        kp.to_str().unwrap(),
+    ]));
     assert!(said.starts_with("differs: "), "{said}");
     let r = json(&out.join("replay.json"));
     assert_eq!(r["identical"], false, "{r}");
@@ -102,20 +119,45 @@ fn a_recording_cut_short_replays_to_its_cut_and_a_corrupt_or_newer_one_is_refuse
     let r = json(&out.join("replay.json"));
     let ends = &r["stream_ends"];
     let setpoint_end = ends["setpoint"]["last_tick"].as_u64().unwrap();
-    assert!(said.status.success() && err.contains(&format!("setpoint ends at tick {setpoint_end} (+")) && err.contains("bytes of a record cut short"), "{err}");
+    assert!(
+        said.status.success()
+            && err.contains(&format!("setpoint ends at tick {setpoint_end} (+"))
+            && err.contains("bytes of a record cut short"),
+        "{err}"
+    );
     assert_eq!(ends["sensors"]["last_tick"].as_u64().unwrap(), setpoint_end + 1, "{ends}");
     assert_eq!(r["replayed_up_to_tick"].as_u64(), Some(setpoint_end), "{r}");
     assert_eq!(r["identical"], true, "up to the cut, the replay is the run: {r}");
     let cases: [(&str, Vec<u8>, &str); 2] = [
-        ("corrupt", { let mut b = good.clone(); let at = b.len() - 1000; b[at] ^= 0x10; b }, "is corrupt (its checksum does not match)"),
-        ("newer", { let mut b = good.clone(); b[8] = 9; b }, "format version 9; this quadvtc reads version 1"),
+        (
+            "corrupt",
+            {
+                let mut b = good.clone();
+                let at = b.len() - 1000;
+                b[at] ^= 0x10;
+                b
+            },
+            "is corrupt (its checksum does not match)",
+        ),
+        (
+            "newer",
+            {
+                let mut b = good.clone();
+                b[8] = 9;
+                b
+            },
+            "format version 9; this quadvtc reads version 1",
+        ),
     ];
     for (name, bytes, expected) in cases {
         std::fs::write(&setpoints, bytes).unwrap();
         let out = dir.join(name);
         let said = quadvtc(&["replay", run.to_str().unwrap(), "--out", out.to_str().unwrap()]);
         let err = String::from_utf8_lossy(&said.stderr);
-        assert!(!said.status.success() && err.contains(setpoints.to_str().unwrap()) && err.contains(expected), "{name}: {err}");
+        assert!(
+            !said.status.success() && err.contains(setpoints.to_str().unwrap()) && err.contains(expected),
+            "{name}: {err}"
+        );
         assert!(!out.exists(), "{name}: nothing is written");
     }
     // A missing run and the run's own directory as the output are refused too.
@@ -128,7 +170,10 @@ fn a_recording_cut_short_replays_to_its_cut_and_a_corrupt_or_newer_one_is_refuse
 
 /// The shipped launch file with `extra` appended (its config path made absolute).
 fn launch_with(dir: &Path, extra: &str) -> std::path::PathBuf {
-    let text = std::fs::read_to_string(repo_file("launch/trot.toml")).unwrap().replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()));
+    let text = std::fs::read_to_string(repo_file("launch/trot.toml")).unwrap().replace(
+        "config = \"../assets/quadvtc.toml\"",
+        &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()),
+    );
     let path = dir.join("launch.toml");
     std::fs::write(&path, text + extra).unwrap();
     path
@@ -154,10 +199,15 @@ fn scripted_parameter_changes_are_deterministic_logged_and_replayed() {
 
     // Each change at the first tick at or after its time, by the node that owns it.
     let log = quadvtc_shared::params::read_log(&a.join("params.log")).unwrap();
-    let got: Vec<(u64, &str, &str, &str)> = log.iter().map(|c| (c.tick, c.owner.name(), c.key.as_str(), c.new.as_str())).collect();
+    let got: Vec<(u64, &str, &str, &str)> =
+        log.iter().map(|c| (c.tick, c.owner.name(), c.key.as_str(), c.new.as_str())).collect();
     assert_eq!(
         got,
-        [(3000, "planner", "control.posture.kp", "7.5"), (4000, "estimator", "estimator.kp", "1.0"), (5000, "controller", "control.vtc.kd", "[0.3, 0.35, 0.35]")]
+        [
+            (3000, "planner", "control.posture.kp", "7.5"),
+            (4000, "estimator", "estimator.kp", "1.0"),
+            (5000, "controller", "control.vtc.kd", "[0.3, 0.35, 0.35]")
+        ]
     );
     let end = std::fs::read_to_string(a.join("config.end.toml")).unwrap();
     assert!(end.contains("kp = 7.5") && end.contains("kd = [0.3, 0.35, 0.35]"), "{end}");
@@ -171,18 +221,48 @@ fn scripted_parameter_changes_are_deterministic_logged_and_replayed() {
 
     // Each change is an event in the viewer's recording.
     let viewed = dir.join("viewed");
-    ok(&quadvtc(&["run", "--launch", launch.to_str().unwrap(), "--viewer", "save", "--duration", "3.5", "--out", viewed.to_str().unwrap()]));
-    let printed = std::process::Command::new("rerun").args(["rrd", "print", "-vvv"]).arg(viewed.join("run.rrd")).output().expect("the rerun CLI (scripts/install-rerun-cli.sh)");
+    ok(&quadvtc(&[
+        "run",
+        "--launch",
+        launch.to_str().unwrap(),
+        "--viewer",
+        "save",
+        "--duration",
+        "3.5",
+        "--out",
+        viewed.to_str().unwrap(),
+    ]));
+    let printed = std::process::Command::new("rerun")
+        .args(["rrd", "print", "-vvv"])
+        .arg(viewed.join("run.rrd"))
+        .output()
+        .expect("the rerun CLI (scripts/install-rerun-cli.sh)");
     let printed = String::from_utf8_lossy(&printed.stdout);
-    assert!(printed.contains("scripted parameter change (planner): control.posture.kp 6.0 → 7.5"), "no event in the recording");
+    assert!(
+        printed.contains("scripted parameter change (planner): control.posture.kp 6.0 → 7.5"),
+        "no event in the recording"
+    );
 
     // A bad entry is refused before anything starts, naming the file and the entry.
     for (entry, expected) in [
-        ("\n[[param]]\nat_s = 1.0\nkey = \"control.posture.kp\"\nvalue = 500\n", "param[0]: control.posture.kp = 500: value 500 is outside the allowed range [0, 100]"),
-        ("\n[[param]]\nat_s = 1.0\nkey = \"control.rate_hz\"\nvalue = 500\n", "param[0]: control.rate_hz: read at start-up only"),
+        (
+            "\n[[param]]\nat_s = 1.0\nkey = \"control.posture.kp\"\nvalue = 500\n",
+            "param[0]: control.posture.kp = 500: value 500 is outside the allowed range [0, 100]",
+        ),
+        (
+            "\n[[param]]\nat_s = 1.0\nkey = \"control.rate_hz\"\nvalue = 500\n",
+            "param[0]: control.rate_hz: read at start-up only",
+        ),
     ] {
         let bad = launch_with(&dir, entry);
-        let said = quadvtc(&["run", "--launch", bad.to_str().unwrap(), "--in-process", "--out", dir.join("bad").to_str().unwrap()]);
+        let said = quadvtc(&[
+            "run",
+            "--launch",
+            bad.to_str().unwrap(),
+            "--in-process",
+            "--out",
+            dir.join("bad").to_str().unwrap(),
+        ]);
         let err = String::from_utf8_lossy(&said.stderr);
         assert!(!said.status.success() && err.contains(bad.to_str().unwrap()) && err.contains(expected), "{err}");
     }
@@ -194,7 +274,12 @@ fn param_set_changes_a_running_stacks_gain_and_refuses_a_value_out_of_range() {
     let dir = temp_dir("param-live");
     let stack = quadvtc_tests::spawn_realtime_stack(&dir, "8", &[], Duration::from_secs(2));
     let listed = ok(&quadvtc(&["param", "list"]));
-    assert!(listed.contains("control.posture.kp = 6.0    # planner") && listed.contains("control.vtc.kp = [20.0, 20.0, 20.0]    # controller") && listed.contains("estimator.kp = 0.5    # estimator"), "{listed}");
+    assert!(
+        listed.contains("control.posture.kp = 6.0    # planner")
+            && listed.contains("control.vtc.kp = [20.0, 20.0, 20.0]    # controller")
+            && listed.contains("estimator.kp = 0.5    # estimator"),
+        "{listed}"
+    );
     assert_eq!(ok(&quadvtc(&["param", "get", "control.posture.kp"])).trim(), "6.0");
     // Ticks physics has stepped by now, at least (truth.csv is written through a buffer).
     let stepped = std::fs::read_to_string(dir.join("truth.csv")).unwrap().lines().count().saturating_sub(2) as u64;
@@ -203,7 +288,11 @@ fn param_set_changes_a_running_stacks_gain_and_refuses_a_value_out_of_range() {
     assert_eq!(ok(&quadvtc(&["param", "get", "control.posture.kp"])).trim(), "7.5");
     let refused = quadvtc(&["param", "set", "control.posture.kp", "200"]);
     let err = String::from_utf8_lossy(&refused.stderr);
-    assert!(!refused.status.success() && err.contains("value 200 is outside the allowed range [0, 100] rad/rad; nothing changed"), "{err}");
+    assert!(
+        !refused.status.success()
+            && err.contains("value 200 is outside the allowed range [0, 100] rad/rad; nothing changed"),
+        "{err}"
+    );
     let refused = quadvtc(&["param", "set", "control.rate_hz", "500"]);
     assert!(!refused.status.success() && String::from_utf8_lossy(&refused.stderr).contains("read at start-up only"));
     assert_eq!(ok(&quadvtc(&["param", "get", "control.posture.kp"])).trim(), "7.5", "a refused value changes nothing");
@@ -227,7 +316,11 @@ fn param_set_changes_a_running_stacks_gain_and_refuses_a_value_out_of_range() {
 fn a_restarted_planner_keeps_the_gain_set_before_its_predecessor_died() {
     let _slot = quadvtc_tests::realtime_slot();
     let dir = temp_dir("param-restart");
-    let launch = quadvtc_tests::launch_file(&dir, "duration_s = 7.0\nviewer = \"none\"", &[("planner", "restart = \"on-failure\"")]);
+    let launch = quadvtc_tests::launch_file(
+        &dir,
+        "duration_s = 7.0\nviewer = \"none\"",
+        &[("planner", "restart = \"on-failure\"")],
+    );
     let out = dir.join("run");
     let stack = std::process::Command::new(quadvtc_tests::bin("quadvtc"))
         .args(["run", "--launch", launch.to_str().unwrap(), "--out", out.to_str().unwrap()])
@@ -260,6 +353,9 @@ fn a_restarted_planner_keeps_the_gain_set_before_its_predecessor_died() {
     assert!(succeeded, "{said}");
     // One change in the log: the restarted planner took it over without logging it again.
     let log = quadvtc_shared::params::read_log(&out.join("params.log")).unwrap();
-    assert_eq!(log.iter().map(|c| (c.key.as_str(), c.new.as_str())).collect::<Vec<_>>(), [("control.posture.kp", "7.5")]);
+    assert_eq!(
+        log.iter().map(|c| (c.key.as_str(), c.new.as_str())).collect::<Vec<_>>(),
+        [("control.posture.kp", "7.5")]
+    );
     assert!(std::fs::read_to_string(out.join("config.end.toml")).unwrap().contains("kp = 7.5"));
 }

@@ -21,7 +21,17 @@ fn report_writes_every_figure_and_its_data_agrees_with_the_runs() {
     let dir = temp_dir("report");
     let out = quadvtc(&["report", "--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for fig in ["fig11_workspace", "fig12_foot_trajectory", "fig13_displacement", "fig14_velocity", "fig15_acceleration", "fig18_trot", "fig19_pitch", "fig20_roll", "fig21_yaw"] {
+    for fig in [
+        "fig11_workspace",
+        "fig12_foot_trajectory",
+        "fig13_displacement",
+        "fig14_velocity",
+        "fig15_acceleration",
+        "fig18_trot",
+        "fig19_pitch",
+        "fig20_roll",
+        "fig21_yaw",
+    ] {
         let png = std::fs::read(dir.join(format!("{fig}.png"))).unwrap_or_else(|e| panic!("{fig}.png: {e}"));
         assert_eq!(&png[1..4], b"PNG", "{fig}");
         assert!(!csv(&dir.join(format!("{fig}.csv"))).is_empty(), "{fig}.csv");
@@ -39,7 +49,11 @@ fn report_writes_every_figure_and_its_data_agrees_with_the_runs() {
     ] {
         let rows = csv(&dir.join(format!("{fig}.csv")));
         let max_abs = rows.iter().filter(|r| r[0] >= startup).map(|r| r[column].abs()).fold(0.0, f64::max);
-        assert!((max_abs - f(summary, key)).abs() < 1e-5, "{fig} column {column}: {max_abs} vs {key} {}", f(summary, key));
+        assert!(
+            (max_abs - f(summary, key)).abs() < 1e-5,
+            "{fig} column {column}: {max_abs} vs {key} {}",
+            f(summary, key)
+        );
     }
     let yaw = csv(&dir.join("fig21_yaw.csv"));
     let walking: Vec<&Vec<f64>> = yaw.iter().filter(|r| r[0] >= startup).collect();
@@ -67,15 +81,55 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
     let dir = temp_dir("bench");
     let cases: [(&str, &[&str], &[&str]); 6] = [
         ("ipc", &["--hop-rounds", "200"], &["hop    64 B, iceoryx2", "same core (CPU", "iceoryx2 / socket p50"]),
-        ("single", &["--duration", "0.5"], &["four processes: loop wall time", "the same nodes in one process", "whole tick, Sensors sent -> Command received", "where it goes: p50 of each part", "to_estimator", "physics step alone"]),
+        (
+            "single",
+            &["--duration", "0.5"],
+            &[
+                "four processes: loop wall time",
+                "the same nodes in one process",
+                "whole tick, Sensors sent -> Command received",
+                "where it goes: p50 of each part",
+                "to_estimator",
+                "physics step alone",
+            ],
+        ),
         ("viewer", &["--duration", "0.5"], &["viewer overhead"]),
-        ("record", &["--duration", "0.5"], &["control path recorded", "recording overhead", "host speed taken out", "recording overhead in one thread"]),
-        ("realtime", &["--realtime-duration", "0.5"], &["machine floor, no stack", "real time 0.5 s, viewer none", "real time 0.5 s, viewer save", "physics woke late for its tick"]),
-        ("bridge", &["--realtime-duration", "0.5"], &["viewer none, the TLS bridge (mutual TLS, access control) at 50 Hz", "TLS bridge / no bridge, p99 medians", "back through the bridge over TLS", "back through the bridge over plain TCP"]),
+        (
+            "record",
+            &["--duration", "0.5"],
+            &[
+                "control path recorded",
+                "recording overhead",
+                "host speed taken out",
+                "recording overhead in one thread",
+            ],
+        ),
+        (
+            "realtime",
+            &["--realtime-duration", "0.5"],
+            &[
+                "machine floor, no stack",
+                "real time 0.5 s, viewer none",
+                "real time 0.5 s, viewer save",
+                "physics woke late for its tick",
+            ],
+        ),
+        (
+            "bridge",
+            &["--realtime-duration", "0.5"],
+            &[
+                "viewer none, the TLS bridge (mutual TLS, access control) at 50 Hz",
+                "TLS bridge / no bridge, p99 medians",
+                "back through the bridge over TLS",
+                "back through the bridge over plain TCP",
+            ],
+        ),
     ];
     for (only, extra, expected) in cases {
         let out_dir = dir.join(only);
-        let out = quadvtc(&[&["bench", "--only", only, "--repeats", "2", "--out", out_dir.to_str().unwrap()][..], extra].concat());
+        let out = quadvtc(
+            &[&["bench", "--only", only, "--repeats", "2", "--out", out_dir.to_str().unwrap()][..], extra].concat(),
+        );
         assert!(out.status.success(), "{only}: {}", String::from_utf8_lossy(&out.stderr));
         let text = String::from_utf8_lossy(&out.stdout);
         for e in expected {
@@ -83,9 +137,16 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
         }
         assert!(text.contains(" / "), "{only}: min / median / max: {text}");
         let bench = json(&out_dir.join("bench.json"));
-        assert!(bench["machine"]["nproc"].as_u64().unwrap() >= 1 && !bench["machine"]["kernel"].as_str().unwrap().is_empty(), "{only}: {bench}");
+        assert!(
+            bench["machine"]["nproc"].as_u64().unwrap() >= 1
+                && !bench["machine"]["kernel"].as_str().unwrap().is_empty(),
+            "{only}: {bench}"
+        );
         let rows = bench["rows"].as_array().unwrap();
-        assert!(!rows.is_empty() && rows.iter().all(|r| !r["layout"].as_str().unwrap().is_empty()), "{only}: every row names its placement");
+        assert!(
+            !rows.is_empty() && rows.iter().all(|r| !r["layout"].as_str().unwrap().is_empty()),
+            "{only}: every row names its placement"
+        );
     }
     let bad = quadvtc(&["bench", "--only", "nonsense", "--out", dir.join("bad").to_str().unwrap()]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("unknown benchmark 'nonsense'"));
@@ -94,16 +155,34 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
     // here again from the two files.
     let first = dir.join("single").join("bench.json");
     let second_dir = dir.join("single-again");
-    let out = quadvtc(&["bench", "--only", "single", "--repeats", "2", "--duration", "0.5", "--out", second_dir.to_str().unwrap(), "--against", first.to_str().unwrap()]);
+    let out = quadvtc(&[
+        "bench",
+        "--only",
+        "single",
+        "--repeats",
+        "2",
+        "--duration",
+        "0.5",
+        "--out",
+        second_dir.to_str().unwrap(),
+        "--against",
+        first.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains(&format!("against {}", first.display())) && text.contains("figures hold within ±15 %"), "{text}");
+    assert!(
+        text.contains(&format!("against {}", first.display())) && text.contains("figures hold within ±15 %"),
+        "{text}"
+    );
     let (then, now) = (json(&first), json(&second_dir.join("bench.json")));
     let figures = now["against"]["figures"].as_array().unwrap();
     assert!(figures.len() >= 10, "{figures:?}");
     let median = |report: &serde_json::Value, index: &serde_json::Value, c: &serde_json::Value| {
         let row = &report["rows"][index.as_u64().unwrap() as usize];
-        assert!(c["case"].as_str().unwrap().ends_with(row["case"].as_str().unwrap().trim()) && row["layout"] == c["layout"], "{c} is not row {row}");
+        assert!(
+            c["case"].as_str().unwrap().ends_with(row["case"].as_str().unwrap().trim()) && row["layout"] == c["layout"],
+            "{c} is not row {row}"
+        );
         let v = &row["figures"][c["figure"].as_str().unwrap()];
         v.get("median").unwrap_or(v).as_f64().unwrap()
     };
@@ -115,10 +194,25 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
         let pct = 100.0 * (b - a) / a.abs();
         // Within ±15 %, or, for a time in µs, within the latency histograms' 1-µs bin.
         let holds = pct.abs() <= 15.0 || (c["figure"].as_str().unwrap().ends_with("_us") && (b - a).abs() <= 1.0);
-        assert!((c["change_pct"].as_f64().unwrap() - pct).abs() < 1e-9 && c["holds"].as_bool().unwrap() == holds, "{c}: {a} -> {b}");
+        assert!(
+            (c["change_pct"].as_f64().unwrap() - pct).abs() < 1e-9 && c["holds"].as_bool().unwrap() == holds,
+            "{c}: {a} -> {b}"
+        );
     }
     let missing = dir.join("no-such-bench.json");
-    let bad = quadvtc(&["bench", "--only", "single", "--out", dir.join("bad2").to_str().unwrap(), "--against", missing.to_str().unwrap()]);
-    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("no-such-bench.json: cannot read it"), "{}", String::from_utf8_lossy(&bad.stderr));
+    let bad = quadvtc(&[
+        "bench",
+        "--only",
+        "single",
+        "--out",
+        dir.join("bad2").to_str().unwrap(),
+        "--against",
+        missing.to_str().unwrap(),
+    ]);
+    assert!(
+        !bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("no-such-bench.json: cannot read it"),
+        "{}",
+        String::from_utf8_lossy(&bad.stderr)
+    );
     assert!(!dir.join("bad2").join("bench.json").exists(), "refused before anything ran");
 }

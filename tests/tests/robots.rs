@@ -29,17 +29,31 @@ fn init_writes_the_config_that_reproduces_the_urdf_run() {
     let text = std::fs::read_to_string(&config).unwrap();
     assert!(text.contains("body_height_mm = 190.5256 # from the URDF"), "{text}");
     let again = quadvtc(&["init", "--urdf", urdf.to_str().unwrap(), "--out", config.to_str().unwrap()]);
-    assert!(!again.status.success() && String::from_utf8_lossy(&again.stderr).contains("exists"), "init does not overwrite");
+    assert!(
+        !again.status.success() && String::from_utf8_lossy(&again.stderr).contains("exists"),
+        "init does not overwrite"
+    );
 
     let by_urdf = dir.join("by-urdf");
     let by_file = dir.join("by-file");
-    for (args, out_dir) in [(["--urdf", urdf.to_str().unwrap()], &by_urdf), (["--config", config.to_str().unwrap()], &by_file)] {
-        let out = quadvtc(&[&["run", "--in-process", "--viewer", "none", "--duration", "2", "--out", out_dir.to_str().unwrap()][..], &args[..]].concat());
+    for (args, out_dir) in
+        [(["--urdf", urdf.to_str().unwrap()], &by_urdf), (["--config", config.to_str().unwrap()], &by_file)]
+    {
+        let out = quadvtc(
+            &[
+                &["run", "--in-process", "--viewer", "none", "--duration", "2", "--out", out_dir.to_str().unwrap()][..],
+                &args[..],
+            ]
+            .concat(),
+        );
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     }
     assert_eq!(std::fs::read(by_urdf.join("truth.csv")).unwrap(), std::fs::read(by_file.join("truth.csv")).unwrap());
     let sources = &summary(&by_urdf)["config_sources"];
-    assert_eq!((sources["stance.body_height_mm"].as_str(), sources["estimator.kp"].as_str()), (Some("urdf"), Some("default")));
+    assert_eq!(
+        (sources["stance.body_height_mm"].as_str(), sources["estimator.kp"].as_str()),
+        (Some("urdf"), Some("default"))
+    );
     assert_eq!(summary(&by_file)["config_sources"]["stance.body_height_mm"], "file");
     // The run directory keeps the configuration the run used.
     assert!(std::fs::read_to_string(by_urdf.join("config.toml")).unwrap().contains("body_height_mm = 190.5256"));
@@ -54,17 +68,50 @@ fn a_partial_config_changes_only_what_it_holds() {
     let partial = dir.join("partial.toml");
     std::fs::write(&partial, "[gait]\nstep_length_mm = 20.0\n[control.vtc]\nkp = [25.0, 25.0, 25.0]\n").unwrap();
     let run_dir = dir.join("run");
-    let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "1", "--urdf", urdf.to_str().unwrap(), "--config", partial.to_str().unwrap(), "--out", run_dir.to_str().unwrap()]);
+    let out = quadvtc(&[
+        "run",
+        "--in-process",
+        "--viewer",
+        "none",
+        "--duration",
+        "1",
+        "--urdf",
+        urdf.to_str().unwrap(),
+        "--config",
+        partial.to_str().unwrap(),
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let s = summary(&run_dir);
-    assert_eq!((s["config_sources"]["gait.step_length_mm"].as_str(), s["config_sources"]["gait.step_height_mm"].as_str()), (Some("file"), Some("urdf")));
+    assert_eq!(
+        (s["config_sources"]["gait.step_length_mm"].as_str(), s["config_sources"]["gait.step_height_mm"].as_str()),
+        (Some("file"), Some("urdf"))
+    );
     // The ideal travel follows the shorter step: S/(duty·T) with the derived T = 0.334 s, over the
     // 0.499 s from the start of walking to the last tick.
     assert!((s["ideal_travel_m"].as_f64().unwrap() - 0.020 / (0.5 * 0.334) * 0.499).abs() < 1e-9, "{s}");
     std::fs::write(&partial, "[gait]\nstep_lenght_mm = 20.0\n").unwrap();
-    let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--urdf", urdf.to_str().unwrap(), "--config", partial.to_str().unwrap(), "--out", dir.join("bad").to_str().unwrap()]);
+    let out = quadvtc(&[
+        "run",
+        "--in-process",
+        "--viewer",
+        "none",
+        "--urdf",
+        urdf.to_str().unwrap(),
+        "--config",
+        partial.to_str().unwrap(),
+        "--out",
+        dir.join("bad").to_str().unwrap(),
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("partial.toml") && err.contains("gait.step_lenght_mm") && err.contains("unknown field"), "{err}");
+    assert!(
+        !out.status.success()
+            && err.contains("partial.toml")
+            && err.contains("gait.step_lenght_mm")
+            && err.contains("unknown field"),
+        "{err}"
+    );
     assert!(!dir.join("bad").join("truth.csv").exists(), "nothing ran");
 }
 
@@ -86,7 +133,12 @@ const ROBOTS: [(&str, &str); 4] = [
 /// The foot in the body frame by composing the URDF's joints from the foot's link up to the
 /// root (origin, then the rotation about the axis for a movable joint), written here apart from
 /// the loader's D-H fit.
-fn foot_by_urdf(urdf: &urdf_rs::Robot, foot_link: &str, foot_in_link: nalgebra::Vector3<f64>, angles: &std::collections::BTreeMap<&str, f64>) -> nalgebra::Vector3<f64> {
+fn foot_by_urdf(
+    urdf: &urdf_rs::Robot,
+    foot_link: &str,
+    foot_in_link: nalgebra::Vector3<f64>,
+    angles: &std::collections::BTreeMap<&str, f64>,
+) -> nalgebra::Vector3<f64> {
     use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
     let mut p = nalgebra::Point3::from(foot_in_link);
     let mut link = foot_link.to_string();
@@ -147,7 +199,10 @@ fn leg_foot_in_link(urdf: &urdf_rs::Robot, leg: &quadvtc_shared::robot::LegModel
         let j = urdf.joints.iter().find(|j| j.child.link == link).expect("the foot link hangs below the shank");
         let [x, y, z] = *j.origin.xyz;
         let [r, p, ya] = *j.origin.rpy;
-        pose = nalgebra::Isometry3::from_parts(nalgebra::Translation3::new(x, y, z), nalgebra::UnitQuaternion::from_euler_angles(r, p, ya)) * pose;
+        pose = nalgebra::Isometry3::from_parts(
+            nalgebra::Translation3::new(x, y, z),
+            nalgebra::UnitQuaternion::from_euler_angles(r, p, ya),
+        ) * pose;
         link = j.parent.link.clone();
     }
     (pose.inverse() * nalgebra::Point3::from(leg.foot_in_shank)).coords
@@ -169,11 +224,26 @@ fn assert_trots(name: &str, s: &serde_json::Value) -> Vec<(f64, f64)> {
         .collect();
     println!(
         "{name}: travel {:.3} of {:.3} m, pitch {:.2}, roll {:.2}, rmse {:.2} deg, lifts {lifts:.2?} of {} mm",
-        f("travel_m"), f("ideal_travel_m"), f("pitch_max_abs_deg"), f("roll_max_abs_deg"), f("estimator_attitude_rmse_deg"), s["swing_lift"]["step_height_mm"]
+        f("travel_m"),
+        f("ideal_travel_m"),
+        f("pitch_max_abs_deg"),
+        f("roll_max_abs_deg"),
+        f("estimator_attitude_rmse_deg"),
+        s["swing_lift"]["step_height_mm"]
     );
     assert_eq!(s["fell"], false, "{name}: {s}");
-    assert!(f("travel_m") >= 0.8 * f("ideal_travel_m"), "{name}: travel {} of {} m", f("travel_m"), f("ideal_travel_m"));
-    assert!(f("pitch_max_abs_deg") <= 3.0 && f("roll_max_abs_deg") <= 2.0, "{name}: pitch {}, roll {} deg", f("pitch_max_abs_deg"), f("roll_max_abs_deg"));
+    assert!(
+        f("travel_m") >= 0.8 * f("ideal_travel_m"),
+        "{name}: travel {} of {} m",
+        f("travel_m"),
+        f("ideal_travel_m")
+    );
+    assert!(
+        f("pitch_max_abs_deg") <= 3.0 && f("roll_max_abs_deg") <= 2.0,
+        "{name}: pitch {}, roll {} deg",
+        f("pitch_max_abs_deg"),
+        f("roll_max_abs_deg")
+    );
     assert!(f("estimator_attitude_rmse_deg") <= 0.5, "{name}: estimator {} deg RMS", f("estimator_attitude_rmse_deg"));
     for (leg, (min, _)) in ["lf", "rf", "lh", "rh"].iter().zip(&lifts) {
         assert!(*min >= 0.5, "{name}: a swing of {leg} lifted its foot {min:.2} of the step height");
@@ -182,7 +252,18 @@ fn assert_trots(name: &str, s: &serde_json::Value) -> Vec<(f64, f64)> {
 }
 
 fn trot_from_urdf(urdf: &Path, out_dir: &Path) -> serde_json::Value {
-    let out = quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "10", "--urdf", urdf.to_str().unwrap(), "--out", out_dir.to_str().unwrap()]);
+    let out = quadvtc(&[
+        "run",
+        "--in-process",
+        "--viewer",
+        "none",
+        "--duration",
+        "10",
+        "--urdf",
+        urdf.to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}: {}", urdf.display(), String::from_utf8_lossy(&out.stderr));
     summary(out_dir)
 }
@@ -196,10 +277,23 @@ fn go1_a1_go2_and_solo12_trot_from_their_urdf_alone() {
         assert_trots(name, &trot_from_urdf(&example_robot(path), &dir.join(name)));
     }
     let four = dir.join("Go1-four-processes");
-    let out = quadvtc(&["run", "--viewer", "none", "--duration", "10", "--urdf", example_robot(ROBOTS[0].1).to_str().unwrap(), "--out", four.to_str().unwrap()]);
+    let out = quadvtc(&[
+        "run",
+        "--viewer",
+        "none",
+        "--duration",
+        "10",
+        "--urdf",
+        example_robot(ROBOTS[0].1).to_str().unwrap(),
+        "--out",
+        four.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(summary(&four)["processes"].as_array().map(Vec::len), Some(4), "{}", summary(&four));
-    assert!(std::fs::read(four.join("truth.csv")).unwrap() == std::fs::read(dir.join("Go1").join("truth.csv")).unwrap(), "Go1's truth.csv differs between four processes and one");
+    assert!(
+        std::fs::read(four.join("truth.csv")).unwrap() == std::fs::read(dir.join("Go1").join("truth.csv")).unwrap(),
+        "Go1's truth.csv differs between four processes and one"
+    );
 }
 
 /// The shipped robot's derived trot (`quadvtc report --urdf assets/quadvtc.urdf`, VTC and OLC
@@ -210,14 +304,28 @@ fn go1_a1_go2_and_solo12_trot_from_their_urdf_alone() {
 #[test]
 fn the_shipped_robot_lifts_every_foot_as_planned_in_its_derived_trot() {
     let dir = temp_dir("robots-shipped");
-    let out = quadvtc(&["report", "--urdf", repo_file("assets/quadvtc.urdf").to_str().unwrap(), "--out", dir.to_str().unwrap()]);
+    let out = quadvtc(&[
+        "report",
+        "--urdf",
+        repo_file("assets/quadvtc.urdf").to_str().unwrap(),
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (vtc, olc) = (summary_at(&dir.join("summary_vtc.json")), summary_at(&dir.join("summary_olc.json")));
     for (leg, (min, max)) in ["lf", "rf", "lh", "rh"].iter().zip(assert_trots("shipped", &vtc)) {
-        assert!((0.7..=1.3).contains(&min) && (0.7..=1.3).contains(&max), "{leg}: lifts {min:.2}–{max:.2} of the step height");
+        assert!(
+            (0.7..=1.3).contains(&min) && (0.7..=1.3).contains(&max),
+            "{leg}: lifts {min:.2}–{max:.2} of the step height"
+        );
     }
     let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or_else(|| panic!("no {k} in {s}"));
-    assert!(f(&vtc, "pitch_max_abs_deg") <= 3.0 && f(&vtc, "roll_max_abs_deg") <= 1.0, "VTC pitch {}, roll {} deg", f(&vtc, "pitch_max_abs_deg"), f(&vtc, "roll_max_abs_deg"));
+    assert!(
+        f(&vtc, "pitch_max_abs_deg") <= 3.0 && f(&vtc, "roll_max_abs_deg") <= 1.0,
+        "VTC pitch {}, roll {} deg",
+        f(&vtc, "pitch_max_abs_deg"),
+        f(&vtc, "roll_max_abs_deg")
+    );
     for k in ["pitch_p2p_deg", "roll_p2p_deg"] {
         assert!(f(&vtc, k) <= 0.7 * f(&olc, k), "{k}: VTC {} against OLC {}", f(&vtc, k), f(&olc, k));
     }
@@ -231,40 +339,78 @@ fn the_shipped_robot_lifts_every_foot_as_planned_in_its_derived_trot() {
 #[test]
 fn package_meshes_are_found_by_package_path_and_drawn_by_the_viewer() {
     let solo = example_robot("solo_description/robots/solo12.urdf");
-    let packages = solo.ancestors().find(|d| d.file_name().is_some_and(|n| n == "example-robot-data")).and_then(Path::parent).unwrap().to_path_buf();
+    let packages = solo
+        .ancestors()
+        .find(|d| d.file_name().is_some_and(|n| n == "example-robot-data"))
+        .and_then(Path::parent)
+        .unwrap()
+        .to_path_buf();
     let dir = temp_dir("robots-meshes");
     let urdf = dir.join("solo12.urdf");
     // Solo-12's visuals are STL; its body's (the first mesh named) becomes Go2's Collada one.
     let text = std::fs::read_to_string(&solo).unwrap();
     let base = "package://example-robot-data/robots/solo_description/meshes/stl/solo12/solo_12_base.stl";
     assert!(text.contains(base));
-    std::fs::write(&urdf, text.replacen(base, "package://example-robot-data/robots/go2_description/visuals/base.dae", 1)).unwrap();
+    std::fs::write(
+        &urdf,
+        text.replacen(base, "package://example-robot-data/robots/go2_description/visuals/base.dae", 1),
+    )
+    .unwrap();
     let (urdf_arg, packages_arg) = (urdf.to_str().unwrap(), packages.to_str().unwrap());
     let without = quadvtc(&["robot", "--urdf", urdf_arg]);
-    assert!(String::from_utf8_lossy(&without.stderr).contains("visual mesh file(s) not found"), "{}", String::from_utf8_lossy(&without.stderr));
+    assert!(
+        String::from_utf8_lossy(&without.stderr).contains("visual mesh file(s) not found"),
+        "{}",
+        String::from_utf8_lossy(&without.stderr)
+    );
     let with = quadvtc(&["robot", "--urdf", urdf_arg, "--package-path", packages_arg]);
-    assert!(with.status.success() && !String::from_utf8_lossy(&with.stderr).contains("not found"), "{}", String::from_utf8_lossy(&with.stderr));
+    assert!(
+        with.status.success() && !String::from_utf8_lossy(&with.stderr).contains("not found"),
+        "{}",
+        String::from_utf8_lossy(&with.stderr)
+    );
     let bad = quadvtc(&["robot", "--urdf", urdf_arg, "--package-path", "/no/such/folder"]);
-    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--package-path /no/such/folder: not a folder"));
+    assert!(
+        !bad.status.success()
+            && String::from_utf8_lossy(&bad.stderr).contains("--package-path /no/such/folder: not a folder")
+    );
 
     let run_dir = dir.join("run");
-    let out = quadvtc(&["run", "--urdf", urdf_arg, "--package-path", packages_arg, "--duration", "0.3", "--viewer", "save", "--out", run_dir.to_str().unwrap()]);
+    let out = quadvtc(&[
+        "run",
+        "--urdf",
+        urdf_arg,
+        "--package-path",
+        packages_arg,
+        "--duration",
+        "0.3",
+        "--viewer",
+        "save",
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert!(std::fs::read_to_string(run_dir.join("config.toml")).unwrap().contains(&format!("package_path = [\"{packages_arg}\"]")));
+    assert!(std::fs::read_to_string(run_dir.join("config.toml"))
+        .unwrap()
+        .contains(&format!("package_path = [\"{packages_arg}\"]")));
     // What the viewer should draw, counted from the URDF's visuals.
     let robot = urdf_rs::read_file(&urdf).unwrap();
     let visual_files: Vec<(String, usize, String)> = robot
         .links
         .iter()
-        .flat_map(|l| l.visual.iter().enumerate().filter_map(|(i, v)| match &v.geometry {
-            urdf_rs::Geometry::Mesh { filename, .. } => Some((l.name.clone(), i, filename.clone())),
-            _ => None,
-        }))
+        .flat_map(|l| {
+            l.visual.iter().enumerate().filter_map(|(i, v)| match &v.geometry {
+                urdf_rs::Geometry::Mesh { filename, .. } => Some((l.name.clone(), i, filename.clone())),
+                _ => None,
+            })
+        })
         .collect();
     let stl = visual_files.iter().filter(|f| f.2.ends_with(".stl")).count();
-    let dae: std::collections::BTreeSet<&str> = visual_files.iter().filter(|f| f.2.ends_with(".dae")).map(|f| f.2.rsplit('/').next().unwrap()).collect();
+    let dae: std::collections::BTreeSet<&str> =
+        visual_files.iter().filter(|f| f.2.ends_with(".dae")).map(|f| f.2.rsplit('/').next().unwrap()).collect();
     assert!(stl > 0 && dae.len() == 1, "both kinds: {visual_files:?}");
-    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(run_dir.join("viewer.stats.json")).unwrap()).unwrap();
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run_dir.join("viewer.stats.json")).unwrap()).unwrap();
     assert_eq!(stats["meshes_drawn"].as_u64(), Some(stl as u64), "{stats}");
     assert_eq!(stats["meshes_not_drawn"].as_u64(), Some((visual_files.len() - stl) as u64), "{stats}");
     let log = std::fs::read_to_string(run_dir.join("viewer.log")).unwrap();
@@ -274,7 +420,12 @@ fn package_meshes_are_found_by_package_path_and_drawn_by_the_viewer() {
     let (rows, _) = quadvtc_tests::rrd::entity_rows(&run_dir.join("run.rrd")).unwrap();
     let (link, i, _) = visual_files.iter().find(|f| f.2.ends_with(".stl")).unwrap();
     // The mesh and its placement (Transform3D), logged once each.
-    assert_eq!(rows.get(&format!("/world/robot/{link}/visual/{i}")).copied(), Some(2), "{:?}", rows.keys().filter(|k| k.contains("visual")).collect::<Vec<_>>());
+    assert_eq!(
+        rows.get(&format!("/world/robot/{link}/visual/{i}")).copied(),
+        Some(2),
+        "{:?}",
+        rows.keys().filter(|k| k.contains("visual")).collect::<Vec<_>>()
+    );
 }
 
 /// A robot whose legs are not the paper's chain (hip axis below the side-swing axis, knee and
@@ -304,9 +455,17 @@ fn a_robot_with_hind_knees_bent_the_other_way_trots_from_its_urdf_alone() {
     let robot = quadvtc_shared::robot::RobotModel::from_urdf_file(&urdf).unwrap();
     use quadvtc_shared::kinematics::KneeBend;
     use quadvtc_shared::robot::LegId;
-    assert_eq!(LegId::ALL.map(|id| robot.leg(id).lengths.knee), [KneeBend::Negative, KneeBend::Negative, KneeBend::Positive, KneeBend::Positive]);
+    assert_eq!(
+        LegId::ALL.map(|id| robot.leg(id).lengths.knee),
+        [KneeBend::Negative, KneeBend::Negative, KneeBend::Positive, KneeBend::Positive]
+    );
     let described = quadvtc(&["robot", "--urdf", urdf.to_str().unwrap()]);
-    assert_eq!(String::from_utf8_lossy(&described.stdout).matches("knee bends to positive angles").count(), 2, "{}", String::from_utf8_lossy(&described.stdout));
+    assert_eq!(
+        String::from_utf8_lossy(&described.stdout).matches("knee bends to positive angles").count(),
+        2,
+        "{}",
+        String::from_utf8_lossy(&described.stdout)
+    );
     assert_trots("hind knees bent the other way", &trot_from_urdf(&urdf, &dir.join("run")));
 }
 
@@ -321,13 +480,33 @@ fn a_config_chooses_which_way_the_knees_bend() {
     let config = dir.join("knees.toml");
     let run = |text: &str, out: &str| {
         std::fs::write(&config, text).unwrap();
-        quadvtc(&["run", "--in-process", "--viewer", "none", "--duration", "2", "--urdf", urdf.to_str().unwrap(), "--config", config.to_str().unwrap(), "--out", dir.join(out).to_str().unwrap()])
+        quadvtc(&[
+            "run",
+            "--in-process",
+            "--viewer",
+            "none",
+            "--duration",
+            "2",
+            "--urdf",
+            urdf.to_str().unwrap(),
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            dir.join(out).to_str().unwrap(),
+        ])
     };
     let bends = "[robot]\nknee_bend = [\"negative\", \"negative\", \"positive\", \"positive\"]\n";
     // The derived 22.9-mm step needs the hind knees at 70.04° on the positive side: 0.04° too many.
     let out = run(bends, "too-high");
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("knees.toml") && err.contains("leg lh") && err.contains("knee joint") && err.contains("robot.knee_bend"), "{err}");
+    assert!(
+        !out.status.success()
+            && err.contains("knees.toml")
+            && err.contains("leg lh")
+            && err.contains("knee joint")
+            && err.contains("robot.knee_bend"),
+        "{err}"
+    );
     assert!(!dir.join("too-high").join("truth.csv").exists(), "nothing ran");
 
     let out = run(&format!("{bends}[stance]\nbody_height_mm = 200.0\n[gait]\nstep_height_mm = 12.0\n"), "walks");
@@ -335,13 +514,26 @@ fn a_config_chooses_which_way_the_knees_bend() {
     let sensors = quadvtc_shared::record::read::<quadvtc_shared::messages::Sensors>(&dir.join("walks")).unwrap();
     for s in &sensors[500..] {
         let knees = [s.joint_angles[2], s.joint_angles[5], s.joint_angles[8], s.joint_angles[11]];
-        assert!(knees[0] < 0.0 && knees[1] < 0.0 && knees[2] > 0.0 && knees[3] > 0.0, "tick {}: knees {knees:?}", s.header.tick);
+        assert!(
+            knees[0] < 0.0 && knees[1] < 0.0 && knees[2] > 0.0 && knees[3] > 0.0,
+            "tick {}: knees {knees:?}",
+            s.header.tick
+        );
     }
     assert_eq!(summary(&dir.join("walks"))["fell"], false);
 
-    for (text, says) in [("[robot]\nknee_bend = \"backward\"\n", "'backward' is not a knee bend"), ("[robot]\nknee_bend = [\"negative\", \"positive\"]\n", "has 2 entries")] {
+    for (text, says) in [
+        ("[robot]\nknee_bend = \"backward\"\n", "'backward' is not a knee bend"),
+        ("[robot]\nknee_bend = [\"negative\", \"positive\"]\n", "has 2 entries"),
+    ] {
         let out = run(text, "bad");
         let err = String::from_utf8_lossy(&out.stderr);
-        assert!(!out.status.success() && err.contains("knees.toml") && err.contains("robot.knee_bend") && err.contains(says), "{err}");
+        assert!(
+            !out.status.success()
+                && err.contains("knees.toml")
+                && err.contains("robot.knee_bend")
+                && err.contains(says),
+            "{err}"
+        );
     }
 }

@@ -16,7 +16,8 @@ fn a_one_minute_soak_reports_every_criterion() {
     let dir = temp_dir("soak");
     let out = quadvtc(&["soak", "--minutes", "1", "--hog", "viewer-cpu", "--out", dir.to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    let text = std::fs::read_to_string(dir.join("soak.json")).unwrap_or_else(|e| panic!("no soak.json ({e}): {stderr}"));
+    let text =
+        std::fs::read_to_string(dir.join("soak.json")).unwrap_or_else(|e| panic!("no soak.json ({e}): {stderr}"));
     let soak: serde_json::Value = serde_json::from_str(&text).unwrap();
     assert_eq!(out.status.success(), soak["passed"] == true, "the exit status is the verdict: {stderr}");
     assert_eq!(soak["sim_ticks"], 60_000, "{soak}");
@@ -26,7 +27,13 @@ fn a_one_minute_soak_reports_every_criterion() {
     let missed = soak["missed_ticks"].as_u64().unwrap() as f64;
     assert!((soak["miss_fraction"].as_f64().unwrap() - missed / 60_000.0).abs() < 1e-12);
     let checks = soak["checks"].as_array().unwrap();
-    let holds = |what: &str| checks.iter().find(|c| c["criterion"].as_str().unwrap().starts_with(what)).unwrap_or_else(|| panic!("no check {what}"))["holds"] == true;
+    let holds = |what: &str| {
+        checks
+            .iter()
+            .find(|c| c["criterion"].as_str().unwrap().starts_with(what))
+            .unwrap_or_else(|| panic!("no check {what}"))["holds"]
+            == true
+    };
     assert!(holds("iceoryx2 files leaked"), "{soak}");
     assert!(soak["hog"].as_str().unwrap().contains("on CPU 1"), "{soak}");
     assert!(holds("every recording file complete"), "{soak}");

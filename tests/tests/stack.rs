@@ -6,7 +6,12 @@ use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
 fn run(args: &[&str]) -> Output {
-    Command::new(bin("quadvtc")).arg("run").args(args).current_dir(quadvtc_tests::repo_root()).output().expect("quadvtc starts")
+    Command::new(bin("quadvtc"))
+        .arg("run")
+        .args(args)
+        .current_dir(quadvtc_tests::repo_root())
+        .output()
+        .expect("quadvtc starts")
 }
 
 fn summary(dir: &Path) -> serde_json::Value {
@@ -41,9 +46,33 @@ fn process_alive(pid: u64) -> bool {
 
 /// The keys every summary.json has.
 const KEYS: [&str; 27] = [
-    "controller", "clock", "duration_s", "sim_ticks", "fell", "pitch_p2p_deg", "roll_p2p_deg", "yaw_drift_deg", "pitch_max_abs_deg",
-    "roll_max_abs_deg", "travel_m", "ideal_travel_m", "swing_lift", "estimator_attitude_rmse_deg", "estimator_velocity_rmse_mps", "latency_us", "missed_ticks", "seq_gaps", "wall_s",
-    "realtime_factor", "processes", "safe_mode", "config_sources", "command", "deaths", "files", "recovered_from_rings",
+    "controller",
+    "clock",
+    "duration_s",
+    "sim_ticks",
+    "fell",
+    "pitch_p2p_deg",
+    "roll_p2p_deg",
+    "yaw_drift_deg",
+    "pitch_max_abs_deg",
+    "roll_max_abs_deg",
+    "travel_m",
+    "ideal_travel_m",
+    "swing_lift",
+    "estimator_attitude_rmse_deg",
+    "estimator_velocity_rmse_mps",
+    "latency_us",
+    "missed_ticks",
+    "seq_gaps",
+    "wall_s",
+    "realtime_factor",
+    "processes",
+    "safe_mode",
+    "config_sources",
+    "command",
+    "deaths",
+    "files",
+    "recovered_from_rings",
 ];
 
 #[test]
@@ -79,10 +108,15 @@ fn four_processes_lockstep_deterministic_and_clean() {
     assert_eq!(pids.len(), 5, "{processes:?}");
     assert!(processes.iter().all(|p| p["exit_code"] == 0), "{processes:?}");
     assert_eq!(s["deaths"], serde_json::json!([]), "{s}");
-    assert_eq!(s["files"]["truth.csv"], serde_json::json!({ "rows": 2000, "dropped_bytes": 0, "last_tick": 1999 }), "{s}");
+    assert_eq!(
+        s["files"]["truth.csv"],
+        serde_json::json!({ "rows": 2000, "dropped_bytes": 0, "last_tick": 1999 }),
+        "{s}"
+    );
     assert_eq!(s["files"]["record/command.qrec"]["records"], 2000, "{s}");
     // Every sample crossed iceoryx2: the controller answered every tick's Sensors.
-    let controller: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(a.join("controller.stats.json")).unwrap()).unwrap();
+    let controller: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(a.join("controller.stats.json")).unwrap()).unwrap();
     assert_eq!(controller["commands_sent"], 2000);
     assert!(controller["setpoints_received"].as_u64().unwrap() >= 2000);
 
@@ -142,9 +176,19 @@ fn bad_config_or_missing_urdf_fails_before_any_process_starts() {
     // A config with a bad value.
     let config_text = std::fs::read_to_string(repo_file("assets/quadvtc.toml")).unwrap();
     let bad_config = dir.join("bad.toml");
-    std::fs::write(&bad_config, config_text.replace("duty = 0.5", "duty = 2.0").replace("urdf = \"quadvtc.urdf\"", &format!("urdf = \"{}\"", repo_file("assets/quadvtc.urdf").display()))).unwrap();
+    std::fs::write(
+        &bad_config,
+        config_text
+            .replace("duty = 0.5", "duty = 2.0")
+            .replace("urdf = \"quadvtc.urdf\"", &format!("urdf = \"{}\"", repo_file("assets/quadvtc.urdf").display())),
+    )
+    .unwrap();
     let launch = dir.join("launch.toml");
-    std::fs::write(&launch, launch_text.replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", bad_config.display()))).unwrap();
+    std::fs::write(
+        &launch,
+        launch_text.replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", bad_config.display())),
+    )
+    .unwrap();
     let out = run(&["--launch", launch.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
@@ -152,21 +196,34 @@ fn bad_config_or_missing_urdf_fails_before_any_process_starts() {
     assert!(!err.contains("processes started"), "no process may start: {err}");
     // A config whose URDF is missing.
     let missing = dir.join("missing.toml");
-    std::fs::write(&missing, config_text.replace("urdf = \"quadvtc.urdf\"", "urdf = \"/nonexistent/robot.urdf\"")).unwrap();
-    std::fs::write(&launch, launch_text.replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", missing.display()))).unwrap();
+    std::fs::write(&missing, config_text.replace("urdf = \"quadvtc.urdf\"", "urdf = \"/nonexistent/robot.urdf\""))
+        .unwrap();
+    std::fs::write(
+        &launch,
+        launch_text.replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", missing.display())),
+    )
+    .unwrap();
     let out = run(&["--launch", launch.to_str().unwrap(), "--out", dir.join("run").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
     assert!(err.contains("/nonexistent/robot.urdf") && err.contains("cannot read the URDF"), "{err}");
     assert!(!err.contains("processes started"), "{err}");
     // A launch file with a misspelt process, and one missing a process.
-    let shipped_config = launch_text.replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()));
+    let shipped_config = launch_text.replace(
+        "config = \"../assets/quadvtc.toml\"",
+        &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()),
+    );
     std::fs::write(&launch, shipped_config.replace("name = \"planner\"", "name = \"planer\"")).unwrap();
     let out = run(&["--launch", launch.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("launch.toml") && err.contains("'planer' is not one of physics, estimator, planner, controller, viewer"), "{err}");
-    let without_planner: Vec<&str> = shipped_config.split("[[process]]").filter(|table| !table.contains("name = \"planner\"")).collect();
+    assert!(
+        err.contains("launch.toml")
+            && err.contains("'planer' is not one of physics, estimator, planner, controller, viewer"),
+        "{err}"
+    );
+    let without_planner: Vec<&str> =
+        shipped_config.split("[[process]]").filter(|table| !table.contains("name = \"planner\"")).collect();
     std::fs::write(&launch, without_planner.join("[[process]]")).unwrap();
     let out = run(&["--launch", launch.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
@@ -190,7 +247,8 @@ fn realtime_clock_runs_and_reports_latency() {
     assert!(s["missed_ticks"].as_u64().unwrap() < 1000);
     // Where the time went: every answered tick cut into its seven parts by the stamps the
     // chain carries; the slowest tick's parts add up to its whole, which is the run's worst.
-    let physics: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("physics.stats.json")).unwrap()).unwrap();
+    let physics: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("physics.stats.json")).unwrap()).unwrap();
     let chain = &physics["chain_us"];
     let stages: Vec<&str> = chain["stages"].as_array().unwrap().iter().map(|st| st[0].as_str().unwrap()).collect();
     assert_eq!(stages, quadvtc_shared::chain_profile::STAGES);
@@ -199,8 +257,14 @@ fn realtime_clock_runs_and_reports_latency() {
     let slowest = &chain["slowest"][0];
     let parts: f64 = slowest["stages_us"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).sum();
     let total = slowest["total_us"].as_f64().unwrap();
-    assert!((parts - total).abs() < 1e-6 && total <= physics["latency_us"]["max"].as_f64().unwrap() + 1e-6, "{slowest}");
-    assert!(physics["wake_late_us"]["p50"].as_f64().unwrap() > 0.0, "physics sleeps to each tick and measures how late it woke");
+    assert!(
+        (parts - total).abs() < 1e-6 && total <= physics["latency_us"]["max"].as_f64().unwrap() + 1e-6,
+        "{slowest}"
+    );
+    assert!(
+        physics["wake_late_us"]["p50"].as_f64().unwrap() > 0.0,
+        "physics sleeps to each tick and measures how late it woke"
+    );
 }
 
 /// The paper's claim (Fig. 19–21) on the four-process stack: the 10-s lockstep trot under VTC
@@ -211,7 +275,8 @@ fn paper_trot_vtc_against_olc() {
     let dir = temp_dir("stack-compare");
     let out = run(&["--compare", "--out", dir.to_str().unwrap()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let comparison: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("comparison.json")).unwrap()).unwrap();
+    let comparison: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("comparison.json")).unwrap()).unwrap();
     let (vtc, olc) = (&comparison["vtc"], &comparison["olc"]);
     let f = |s: &serde_json::Value, k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{k} in {s}"));
     let report = format!("vtc {vtc}\nolc {olc}");
@@ -237,7 +302,12 @@ fn paper_trot_vtc_against_olc() {
     let merged = dir.join("compare.rrd");
     quadvtc_tests::rrd::verify(&merged).unwrap_or_else(|e| panic!("{e}"));
     let (rows, _) = quadvtc_tests::rrd::entity_rows(&merged).unwrap();
-    for entity in ["/vtc/attitude/roll/truth", "/olc/attitude/roll/truth", "/vtc/world/robot/base_link", "/olc/world/robot/base_link"] {
+    for entity in [
+        "/vtc/attitude/roll/truth",
+        "/olc/attitude/roll/truth",
+        "/vtc/world/robot/base_link",
+        "/olc/world/robot/base_link",
+    ] {
         assert!(rows.get(entity).copied().unwrap_or(0) > 0, "{entity} missing from compare.rrd");
     }
 }
@@ -245,9 +315,14 @@ fn paper_trot_vtc_against_olc() {
 /// The shipped config at another control rate, as a file of its own in `dir`.
 fn shipped_config_at(dir: &Path, rate_hz: u32) -> std::path::PathBuf {
     let text = std::fs::read_to_string(repo_file("assets/quadvtc.toml")).unwrap();
-    assert!(text.contains("rate_hz = 1000.0") && text.contains("urdf = \"quadvtc.urdf\""), "the shipped config changed");
+    assert!(
+        text.contains("rate_hz = 1000.0") && text.contains("urdf = \"quadvtc.urdf\""),
+        "the shipped config changed"
+    );
     let urdf = repo_file("assets/quadvtc.urdf");
-    let text = text.replace("rate_hz = 1000.0", &format!("rate_hz = {rate_hz}.0")).replace("urdf = \"quadvtc.urdf\"", &format!("urdf = {:?}", urdf.display().to_string()));
+    let text = text
+        .replace("rate_hz = 1000.0", &format!("rate_hz = {rate_hz}.0"))
+        .replace("urdf = \"quadvtc.urdf\"", &format!("urdf = {:?}", urdf.display().to_string()));
     let path = dir.join(format!("rate-{rate_hz}.toml"));
     std::fs::write(&path, text).unwrap();
     path
@@ -285,7 +360,19 @@ fn run_at(rate_hz: u32, clock: &str) -> (serde_json::Value, serde_json::Value) {
     let dir = temp_dir(&format!("stack-rate-{rate_hz}-{clock}"));
     let config = shipped_config_at(dir.path(), rate_hz);
     let run_dir = dir.join("run");
-    let args = ["--config", config.to_str().unwrap(), "--clock", clock, "--duration", "6", "--viewer", "none", "--no-record", "--out", run_dir.to_str().unwrap()];
+    let args = [
+        "--config",
+        config.to_str().unwrap(),
+        "--clock",
+        clock,
+        "--duration",
+        "6",
+        "--viewer",
+        "none",
+        "--no-record",
+        "--out",
+        run_dir.to_str().unwrap(),
+    ];
     let out = run(&args);
     let said = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{rate_hz} Hz {clock}: {said}");
@@ -318,5 +405,9 @@ fn the_same_nodes_in_one_process_write_the_same_truth_byte_for_byte() {
 fn in_process_refuses_what_needs_processes() {
     let out = run(&["--in-process", "--clock", "realtime", "--duration", "1"]);
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("runs the lockstep clock only (got realtime"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("runs the lockstep clock only (got realtime"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }

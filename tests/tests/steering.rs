@@ -13,7 +13,10 @@ fn truth(dir: &Path) -> Vec<TruthRecord> {
 /// The largest horizontal distance from the body's position at `from_s` over the rest of the run, m.
 fn stray_after(rows: &[TruthRecord], from_s: f64) -> f64 {
     let at = rows.iter().find(|r| r.time_s >= from_s).expect("the run reaches from_s");
-    rows.iter().filter(|r| r.time_s >= from_s).map(|r| (r.position_m[0] - at.position_m[0]).hypot(r.position_m[1] - at.position_m[1])).fold(0.0, f64::max)
+    rows.iter()
+        .filter(|r| r.time_s >= from_s)
+        .map(|r| (r.position_m[0] - at.position_m[0]).hypot(r.position_m[1] - at.position_m[1]))
+        .fold(0.0, f64::max)
 }
 
 fn position_at(rows: &[TruthRecord], t: f64) -> [f64; 3] {
@@ -44,7 +47,12 @@ fn the_scripted_turn_turns_the_robot_90_degrees_and_stops_it() {
     let rows = truth(&dir);
     // The heading before the turn, and after it: the posture loop held the commanded one.
     let yaw_at = |t: f64| rows.iter().find(|r| r.time_s >= t).unwrap().yaw_deg;
-    assert!(yaw_at(2.5).abs() < 2.0 && (yaw_at(10.5) - 90.0).abs() <= 9.0, "yaw {} at 2.5 s, {} at 10.5 s", yaw_at(2.5), yaw_at(10.5));
+    assert!(
+        yaw_at(2.5).abs() < 2.0 && (yaw_at(10.5) - 90.0).abs() <= 9.0,
+        "yaw {} at 2.5 s, {} at 10.5 s",
+        yaw_at(2.5),
+        yaw_at(10.5)
+    );
     // The stand: the velocity reaches zero at 11.5 s (1 s ramp), the gait stops at the next
     // moment no foot is up (at most half a period later), the body coasts to rest, then holds
     // within 10 mm over the rest of the run (3 s). Seen: 15 mm of coasting, then under 1 mm.
@@ -106,17 +114,31 @@ fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
 #[test]
 fn a_bad_script_is_refused_naming_the_file_and_the_command() {
     let dir = temp_dir("bad-script");
-    let text = std::fs::read_to_string(repo_file("launch/turn.toml")).unwrap().replace("config = \"../assets/quadvtc.toml\"", &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()));
+    let text = std::fs::read_to_string(repo_file("launch/turn.toml")).unwrap().replace(
+        "config = \"../assets/quadvtc.toml\"",
+        &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()),
+    );
     for (from, to, expected) in [
         ("at_s = 8.5", "at_s = 1.5", "command[2]: at_s = 1.5 comes before the previous command's 2.5 s"),
-        ("yaw_rate_dps = 15.0", "yaw_rate_dps = 1e9", "command[1]: yaw_rate_dps = 1000000000 is outside the allowed range [-720, 720]"),
+        (
+            "yaw_rate_dps = 15.0",
+            "yaw_rate_dps = 1e9",
+            "command[1]: yaw_rate_dps = 1000000000 is outside the allowed range [-720, 720]",
+        ),
         ("\nstand = true\n", "\nstand = true\nvx_mps = 0.1\n", "command[3]: stand = true with a velocity"),
         ("\nstand = true\n", "\nstnad = true\n", "unknown field `stnad`"),
     ] {
         assert!(text.contains(from), "{from}");
         let launch = dir.join("bad.toml");
         std::fs::write(&launch, text.replacen(from, to, 1)).unwrap();
-        let out = quadvtc(&["run", "--launch", launch.to_str().unwrap(), "--in-process", "--out", dir.join("run").to_str().unwrap()]);
+        let out = quadvtc(&[
+            "run",
+            "--launch",
+            launch.to_str().unwrap(),
+            "--in-process",
+            "--out",
+            dir.join("run").to_str().unwrap(),
+        ]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success() && err.contains(launch.to_str().unwrap()) && err.contains(expected), "{err}");
     }

@@ -31,7 +31,11 @@ fn shipped_robot_dh_matches_urdf_chain() {
     for leg in &robot.legs {
         let LegLengths { l1, l2, l3, .. } = leg.lengths;
         assert!(leg.lengths.is_straight());
-        assert!((l1 - 0.0439).abs() < 1e-12 && (l2 - 0.110).abs() < 1e-12 && (l3 - 0.110).abs() < 1e-12, "{:?}", leg.lengths);
+        assert!(
+            (l1 - 0.0439).abs() < 1e-12 && (l2 - 0.110).abs() < 1e-12 && (l3 - 0.110).abs() < 1e-12,
+            "{:?}",
+            leg.lengths
+        );
     }
     check_dh_against_urdf_chain(&robot);
 }
@@ -42,11 +46,19 @@ fn shipped_robot_dh_matches_urdf_chain() {
 #[test]
 fn legs_with_offsets_load_and_their_kinematics_match_the_urdf_chain() {
     let dir = temp_dir("offset-legs");
-    let robot = RobotModel::from_urdf_file(&quadvtc_tests::offset_legs_urdf(dir.path())).unwrap_or_else(|e| panic!("{e}"));
+    let robot =
+        RobotModel::from_urdf_file(&quadvtc_tests::offset_legs_urdf(dir.path())).unwrap_or_else(|e| panic!("{e}"));
     for leg in &robot.legs {
         let l = leg.lengths;
         let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
-        assert!(close(l.a1, 0.020) && close(l.l1, 0.0479) && close(l.l2, 0.110f64.hypot(0.012)) && close(l.l3, 0.110f64.hypot(0.006)), "{}: {l:?}", leg.id);
+        assert!(
+            close(l.a1, 0.020)
+                && close(l.l1, 0.0479)
+                && close(l.l2, 0.110f64.hypot(0.012))
+                && close(l.l3, 0.110f64.hypot(0.006)),
+            "{}: {l:?}",
+            leg.id
+        );
         // The thigh leans forward (towards +z0, against the paper's positive hip angle), the shank back.
         let thigh = (-0.012f64).atan2(0.110);
         assert!(close(l.offset2, thigh) && close(l.offset3, 0.006f64.atan2(0.110) - thigh), "{}: {l:?}", leg.id);
@@ -60,7 +72,9 @@ fn legs_with_offsets_load_and_their_kinematics_match_the_urdf_chain() {
             let q = Vector3::from_fn(|k, _| rng.uniform(leg.limits.lower[k], leg.limits.upper[k]));
             let p = leg.foot_position_in_body(&q);
             // Only the IK's branch is the inverse (knee's D-H angle bent back, leg along +x1).
-            if q[2] + leg.lengths.offset3 > -1f64.to_radians() || leg.frame.point_to_leg(&p).xy().norm() <= leg.lengths.l1 + 1e-3 {
+            if q[2] + leg.lengths.offset3 > -1f64.to_radians()
+                || leg.frame.point_to_leg(&p).xy().norm() <= leg.lengths.l1 + 1e-3
+            {
                 continue;
             }
             let Ok(q_back) = leg.inverse_kinematics_in_body(&p) else { continue };
@@ -73,7 +87,12 @@ fn legs_with_offsets_load_and_their_kinematics_match_the_urdf_chain() {
             for k in 0..3 {
                 let mut dq = Vector3::zeros();
                 dq[k] = h * leg.joint_sign[k];
-                numeric.set_column(k, &((robot.foot_position_by_urdf_chain(id, &(q_urdf + dq)) - robot.foot_position_by_urdf_chain(id, &(q_urdf - dq))) / (2.0 * h)));
+                numeric.set_column(
+                    k,
+                    &((robot.foot_position_by_urdf_chain(id, &(q_urdf + dq))
+                        - robot.foot_position_by_urdf_chain(id, &(q_urdf - dq)))
+                        / (2.0 * h)),
+                );
             }
             let j = leg.foot_jacobian_in_body(&q);
             worst_jacobian = worst_jacobian.max((j - numeric).norm() / j.norm());
@@ -82,12 +101,16 @@ fn legs_with_offsets_load_and_their_kinematics_match_the_urdf_chain() {
     println!("offset legs: {solved} IK round trips, worst {worst_round_trip:.2e} m; Jacobian worst relative {worst_jacobian:.2e}");
     assert!(solved > 10_000, "only {solved} samples on the IK's branch");
     assert!(worst_round_trip <= 1e-9, "FK(IK(p)) worst {worst_round_trip} m");
-    assert!(worst_jacobian <= 1e-7, "Jacobian vs finite differences of the URDF chain: worst relative {worst_jacobian}");
+    assert!(
+        worst_jacobian <= 1e-7,
+        "Jacobian vs finite differences of the URDF chain: worst relative {worst_jacobian}"
+    );
 }
 
 #[test]
 fn robot_from_the_wild_loads_and_fits() {
-    let robot = RobotModel::from_urdf_file(&repo_file("tests/fixtures/wild_dog.urdf")).unwrap_or_else(|e| panic!("{e}"));
+    let robot =
+        RobotModel::from_urdf_file(&repo_file("tests/fixtures/wild_dog.urdf")).unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(robot.root_link, "trunk");
     for leg in &robot.legs {
         assert!((leg.lengths.l1 - 0.0838).abs() < 1e-12, "{:?}", leg.lengths);
@@ -121,10 +144,17 @@ fn load_modified(tag: &str, from: &str, to: &str) -> String {
 
 #[test]
 fn non_numeric_origin_names_file_line_element_and_value() {
-    let e = load_modified("nonnumeric", r#"<origin xyz="0 0 -0.110" rpy="0 0 0"/>
-    <parent link="lf_thigh"/>"#, r#"<origin xyz="0 zero -0.110" rpy="0 0 0"/>
-    <parent link="lf_thigh"/>"#);
-    assert!(e.contains("joint 'lf_knee' <origin>") && e.contains("xyz=\"0 zero -0.110\"") && e.contains("line "), "{e}");
+    let e = load_modified(
+        "nonnumeric",
+        r#"<origin xyz="0 0 -0.110" rpy="0 0 0"/>
+    <parent link="lf_thigh"/>"#,
+        r#"<origin xyz="0 zero -0.110" rpy="0 0 0"/>
+    <parent link="lf_thigh"/>"#,
+    );
+    assert!(
+        e.contains("joint 'lf_knee' <origin>") && e.contains("xyz=\"0 zero -0.110\"") && e.contains("line "),
+        "{e}"
+    );
 }
 
 #[test]
@@ -136,8 +166,15 @@ fn nan_mass_is_refused() {
 #[test]
 fn leg_with_two_joints_is_refused_naming_the_leg() {
     // Make the knee fixed: the lf leg then has only side swing and hip.
-    let e = load_modified("twojoints", r#"<joint name="lf_knee" type="revolute">"#, r#"<joint name="lf_knee" type="fixed">"#);
-    assert!(e.contains("joint 'lf_side_swing'") && e.contains("2 revolute joints") && e.contains("expected exactly 3"), "{e}");
+    let e = load_modified(
+        "twojoints",
+        r#"<joint name="lf_knee" type="revolute">"#,
+        r#"<joint name="lf_knee" type="fixed">"#,
+    );
+    assert!(
+        e.contains("joint 'lf_side_swing'") && e.contains("2 revolute joints") && e.contains("expected exactly 3"),
+        "{e}"
+    );
 }
 
 #[test]
@@ -173,9 +210,13 @@ fn cyclic_links_are_refused() {
 
 #[test]
 fn crooked_knee_axis_does_not_fit_the_papers_chain() {
-    let e = load_modified("crooked", r#"<child link="lf_shank"/>
-    <axis xyz="0 1 0"/>"#, r#"<child link="lf_shank"/>
-    <axis xyz="0 1 0.3"/>"#);
+    let e = load_modified(
+        "crooked",
+        r#"<child link="lf_shank"/>
+    <axis xyz="0 1 0"/>"#,
+        r#"<child link="lf_shank"/>
+    <axis xyz="0 1 0.3"/>"#,
+    );
     assert!(e.contains("joint 'lf_knee'") && e.contains("not parallel to the hip axis"), "{e}");
 }
 

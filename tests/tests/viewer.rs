@@ -14,11 +14,18 @@ fn json(path: &Path) -> serde_json::Value {
 #[test]
 fn headless_run_writes_a_recording_with_every_entity() {
     let dir = temp_dir("viewer-save");
-    let out = Command::new(bin("quadvtc")).args(["run", "--duration", "2", "--out", dir.to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    let out = Command::new(bin("quadvtc"))
+        .args(["run", "--duration", "2", "--out", dir.to_str().unwrap()])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let summary = json(&dir.join("summary.json"));
     let processes = summary["processes"].as_array().unwrap();
-    assert!(processes.iter().any(|p| p["name"] == "viewer" && p["exit_code"] == 0), "the viewer is its own process: {processes:?}");
+    assert!(
+        processes.iter().any(|p| p["name"] == "viewer" && p["exit_code"] == 0),
+        "the viewer is its own process: {processes:?}"
+    );
     let stats = json(&dir.join("viewer.stats.json"));
     let truth_drops = stats["dropped"]["Truth"].as_u64().unwrap() as usize;
     let estimate_drops = stats["dropped"]["Estimate"].as_u64().unwrap() as usize;
@@ -26,12 +33,17 @@ fn headless_run_writes_a_recording_with_every_entity() {
     verify(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
     let (rows, messages) = entity_rows(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
     assert!(messages > 10);
-    let get = |e: &str| rows.get(e).copied().unwrap_or_else(|| panic!("no entity {e} in {:?}", rows.keys().collect::<Vec<_>>()));
+    let get = |e: &str| {
+        rows.get(e).copied().unwrap_or_else(|| panic!("no entity {e} in {:?}", rows.keys().collect::<Vec<_>>()))
+    };
     // Curves every tick (less what the viewer was too slow to take), 3D every 10th tick.
     let ticks = 2000;
     // Every tick is logged or counted as lost (at the subscription, or at the logging queue).
     let curve_rows = get("/attitude/roll/truth");
-    assert!(curve_rows + truth_drops <= ticks && curve_rows + truth_drops + queue_drops >= ticks, "rows {curve_rows}, drops {truth_drops} + {queue_drops}: {rows:?}");
+    assert!(
+        curve_rows + truth_drops <= ticks && curve_rows + truth_drops + queue_drops >= ticks,
+        "rows {curve_rows}, drops {truth_drops} + {queue_drops}: {rows:?}"
+    );
     assert_eq!(get("/attitude/pitch/truth"), get("/attitude/roll/truth"));
     // The same for the estimate, on its own subscription (the CI machine, running this file's
     // tests side by side, once lost 10 % of them there: drops, counted, are allowed).
@@ -44,7 +56,10 @@ fn headless_run_writes_a_recording_with_every_entity() {
     let frames = get("/world/robot/base_link");
     // A lost Truth costs at most one frame (several short gaps can each hit a 10th tick).
     let lost = truth_drops + queue_drops;
-    assert!(frames <= ticks / 10 && frames + lost >= ticks / 10 && frames > 0, "frames {frames}, drops {truth_drops} + {queue_drops}");
+    assert!(
+        frames <= ticks / 10 && frames + lost >= ticks / 10 && frames > 0,
+        "frames {frames}, drops {truth_drops} + {queue_drops}"
+    );
     for leg in ["lf", "rf", "lh", "rh"] {
         assert_eq!(get(&format!("/world/robot/{leg}_shank")), frames);
         assert_eq!(get(&format!("/joints/{leg}/knee/q")), frames);
@@ -138,7 +153,11 @@ fn ctrl_c_leaves_a_complete_recording() {
 #[test]
 fn a_truncated_recording_is_refused() {
     let dir = temp_dir("viewer-truncated");
-    let out = Command::new(bin("quadvtc")).args(["run", "--duration", "1", "--out", dir.to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    let out = Command::new(bin("quadvtc"))
+        .args(["run", "--duration", "1", "--out", dir.to_str().unwrap()])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let bytes = std::fs::read(dir.join("run.rrd")).unwrap();
     verify(&dir.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
@@ -155,7 +174,15 @@ fn a_missing_remote_viewer_does_not_hang_anything() {
     let dir = temp_dir("viewer-connect");
     let start = Instant::now();
     let out = Command::new(bin("quadvtc"))
-        .args(["run", "--duration", "2", "--viewer", "connect=rerun+http://127.0.0.1:1/proxy", "--out", dir.to_str().unwrap()])
+        .args([
+            "run",
+            "--duration",
+            "2",
+            "--viewer",
+            "connect=rerun+http://127.0.0.1:1/proxy",
+            "--out",
+            dir.to_str().unwrap(),
+        ])
         .current_dir(repo_root())
         .output()
         .unwrap();
@@ -174,9 +201,14 @@ fn a_missing_remote_viewer_does_not_hang_anything() {
 #[test]
 fn a_long_recording_is_written_in_segments_that_hold_every_tick() {
     let dir = temp_dir("viewer-segments");
-    let launch = launch_file(&dir, "duration_s = 3.0\nviewer = \"save\"", &[("viewer", "args = [\"--segment-s\", \"1\"]")]);
+    let launch =
+        launch_file(&dir, "duration_s = 3.0\nviewer = \"save\"", &[("viewer", "args = [\"--segment-s\", \"1\"]")]);
     let out = dir.join("run");
-    let result = Command::new(bin("quadvtc")).args(["run", "--launch", launch.to_str().unwrap(), "--clock", "lockstep", "--out", out.to_str().unwrap()]).current_dir(repo_root()).output().unwrap();
+    let result = Command::new(bin("quadvtc"))
+        .args(["run", "--launch", launch.to_str().unwrap(), "--clock", "lockstep", "--out", out.to_str().unwrap()])
+        .current_dir(repo_root())
+        .output()
+        .unwrap();
     assert!(result.status.success(), "{}", String::from_utf8_lossy(&result.stderr));
     let stats = json(&out.join("viewer.stats.json"));
     assert_eq!(stats["recording_files"], 3, "{stats}");
@@ -195,4 +227,3 @@ fn a_long_recording_is_written_in_segments_that_hold_every_tick() {
     assert!(!out.join("run-4.rrd").exists());
     assert!(rows_in_all as u64 + lost >= 3000 && rows_in_all <= 3000, "{rows_in_all} rows + {lost} lost of 3000 ticks");
 }
-

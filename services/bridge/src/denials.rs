@@ -57,7 +57,9 @@ fn peer_name(who: &str) -> Option<&str> {
 
 impl Denials {
     /// The layer to add to the process's tracing subscriber.
-    pub fn layer<S: tracing::Subscriber + for<'a> tracing_subscriber::registry::LookupSpan<'a>>(&self) -> impl Layer<S> {
+    pub fn layer<S: tracing::Subscriber + for<'a> tracing_subscriber::registry::LookupSpan<'a>>(
+        &self,
+    ) -> impl Layer<S> {
         DenialLayer { denials: self.clone() }.with_filter(acl_filter())
     }
 
@@ -112,7 +114,11 @@ impl Denials {
             Some(body) => (true, body),
             None => (false, line),
         };
-        let Some((head, rest)) = body.split_once(" is unauthorized to ").or_else(|| body.split_once(" is authorized to ")) else { return };
+        let Some((head, rest)) =
+            body.split_once(" is unauthorized to ").or_else(|| body.split_once(" is authorized to "))
+        else {
+            return;
+        };
         let Some((message, key)) = rest.split_once(" on ") else { return };
         let (zid, who) = head.split_once(" on ").map_or((head, None), |(z, w)| (z, Some(w)));
         let caching = !cached && CACHING.with(|c| c.borrow().as_deref() == Some(key));
@@ -175,7 +181,9 @@ mod tests {
         d.observe("ACL (ingress): caching permissions for `quadvtc/r1/velocity_command` ...");
         d.observe(&format!("d1a2 on {who} is unauthorized to Query (ingress) on quadvtc/r1/velocity_command"));
         d.observe(&format!("d1a2 on {who} is unauthorized to Put (ingress) on quadvtc/r1/velocity_command"));
-        d.observe(&format!("d1a2 on {who} is unauthorized to Declare Liveliness Subscriber (ingress) on quadvtc/r1/velocity_command"));
+        d.observe(&format!(
+            "d1a2 on {who} is unauthorized to Declare Liveliness Subscriber (ingress) on quadvtc/r1/velocity_command"
+        ));
         assert!(d.snapshot().is_empty());
         // Two puts dropped from the cache, one decided afresh; one allowed; another kind.
         d.observe("Using cached result: d1a2 is unauthorized to Put (ingress) on quadvtc/r1/velocity_command/dash");
@@ -194,7 +202,9 @@ mod tests {
         assert_eq!(s["dash"].first_key, "quadvtc/r1/velocity_command/dash");
         assert_eq!(d.newly_denied().len(), 1);
         assert!(d.newly_denied().is_empty(), "logged once");
-        d.observe("77ab did not match any configured ACL subject. Default permission `Deny` will be applied on all messages");
+        d.observe(
+            "77ab did not match any configured ACL subject. Default permission `Deny` will be applied on all messages",
+        );
         assert_eq!((d.unlisted(), d.newly_unlisted()), (1, vec!["77ab".to_string()]));
         assert!(d.newly_unlisted().is_empty());
     }

@@ -106,7 +106,10 @@ impl CommandGate {
         }
         bucket.tokens -= 1.0;
         if payload.len() > self.limits.max_bytes {
-            return Err((Refusal::Oversized, format!("{} bytes, more than commands.max_bytes = {}", payload.len(), self.limits.max_bytes)));
+            return Err((
+                Refusal::Oversized,
+                format!("{} bytes, more than commands.max_bytes = {}", payload.len(), self.limits.max_bytes),
+            ));
         }
         let command: VelocityCommand = crate::decode(payload).map_err(|e| (Refusal::Malformed, e.to_string()))?;
         let (vx, vy, yaw_rate) = (command.vx, command.vy, command.yaw_rate);
@@ -167,7 +170,9 @@ mod tests {
         assert_eq!(p.refused["out_of_range"], 2);
         assert_eq!(p.refused["malformed"], 4);
         assert_eq!(g.refused_total(), 7);
-        assert!(!g.first_of_its_kind("laptop", Refusal::Malformed) && g.first_of_its_kind("laptop", Refusal::Oversized));
+        assert!(
+            !g.first_of_its_kind("laptop", Refusal::Malformed) && g.first_of_its_kind("laptop", Refusal::Oversized)
+        );
     }
 
     #[test]

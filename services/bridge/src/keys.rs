@@ -11,7 +11,9 @@
 
 use crate::security::{check_peer_name, Right, IDENTITY_FILE};
 use anyhow::{anyhow, bail, Context, Result};
-use rcgen::{BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair, KeyUsagePurpose};
+use rcgen::{
+    BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair, KeyUsagePurpose,
+};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 
@@ -56,19 +58,30 @@ pub fn parse_peer(text: &str) -> Result<(String, Vec<Right>)> {
 /// A new file, owner-only, never over an existing one.
 fn write_secret(path: &Path, text: &str) -> Result<()> {
     use std::os::unix::fs::OpenOptionsExt;
-    let mut f = std::fs::OpenOptions::new().write(true).create_new(true).mode(0o600).open(path).with_context(|| format!("cannot create {}", path.display()))?;
+    let mut f = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .mode(0o600)
+        .open(path)
+        .with_context(|| format!("cannot create {}", path.display()))?;
     f.write_all(text.as_bytes()).with_context(|| format!("cannot write {}", path.display()))
 }
 
 fn make_dir(path: &Path) -> Result<()> {
     use std::os::unix::fs::DirBuilderExt;
-    std::fs::DirBuilder::new().recursive(true).mode(0o700).create(path).with_context(|| format!("cannot create {}", path.display()))
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o700)
+        .create(path)
+        .with_context(|| format!("cannot create {}", path.display()))
 }
 
 /// A password from the OS's random source: 32 hex digits (128 bits).
 fn new_password() -> Result<String> {
     let mut bytes = [0u8; 16];
-    std::fs::File::open("/dev/urandom").and_then(|mut f| f.read_exact(&mut bytes)).context("cannot read /dev/urandom")?;
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut bytes))
+        .context("cannot read /dev/urandom")?;
     Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
 }
 
@@ -113,7 +126,8 @@ pub fn make_keys(request: &KeysRequest) -> Result<KeysMade> {
     let ca_key = KeyPair::generate().map_err(|e| anyhow!("CA key: {e}"))?;
     let mut ca_params = params("quadvtc bridge CA", Vec::new(), request.days)?;
     ca_params.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
-    ca_params.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign, KeyUsagePurpose::DigitalSignature];
+    ca_params.key_usages =
+        vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign, KeyUsagePurpose::DigitalSignature];
     let ca_cert = ca_params.self_signed(&ca_key).map_err(|e| anyhow!("CA certificate: {e}"))?;
     let ca_pem = ca_cert.pem();
     write_secret(&out.join("ca.pem"), &ca_pem)?;
@@ -182,7 +196,11 @@ pub fn make_keys(request: &KeysRequest) -> Result<KeysMade> {
         bridge_dir.join("bridge.toml").display(),
         sans.join(", "),
         request.days,
-        if mutual { String::new() } else { "\n# zenoh's user/password dictionary (user:password a line).\npasswords = \"passwords\"\n".to_string() },
+        if mutual {
+            String::new()
+        } else {
+            "\n# zenoh's user/password dictionary (user:password a line).\npasswords = \"passwords\"\n".to_string()
+        },
         d.max_rate_hz,
         d.max_bytes,
         d.max_over_reach,
@@ -202,7 +220,14 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let out = dir.path().join("keys");
         let peers = vec![parse_peer("laptop").unwrap(), parse_peer("dash:read").unwrap()];
-        let made = make_keys(&KeysRequest { out: out.clone(), peers, hosts: vec!["robot.local".into(), "10.0.0.7".into()], auth: Auth::Mtls, days: 30 }).unwrap();
+        let made = make_keys(&KeysRequest {
+            out: out.clone(),
+            peers,
+            hosts: vec!["robot.local".into(), "10.0.0.7".into()],
+            auth: Auth::Mtls,
+            days: 30,
+        })
+        .unwrap();
         let s = BridgeSecurity::load(&made.bridge_dir.join("bridge.toml")).unwrap();
         assert_eq!(s.peers.len(), 2);
         assert_eq!(s.peers[1].rights, vec![Right::Read]);
@@ -214,14 +239,27 @@ mod tests {
             let mode = std::fs::metadata(&entry).unwrap().permissions().mode() & 0o777;
             assert!(mode == 0o600 || mode == 0o700, "{} has mode {mode:o}", entry.display());
         }
-        let again = make_keys(&KeysRequest { out: out.clone(), peers: vec![parse_peer("x").unwrap()], hosts: vec![], auth: Auth::Mtls, days: 30 });
+        let again = make_keys(&KeysRequest {
+            out: out.clone(),
+            peers: vec![parse_peer("x").unwrap()],
+            hosts: vec![],
+            auth: Auth::Mtls,
+            days: 30,
+        });
         assert!(again.unwrap_err().to_string().contains("not empty"));
     }
 
     #[test]
     fn password_mode_writes_a_dictionary_and_one_password_per_peer() {
         let dir = tempfile::tempdir().unwrap();
-        let made = make_keys(&KeysRequest { out: dir.path().join("k"), peers: vec![parse_peer("a").unwrap(), parse_peer("b:steer").unwrap()], hosts: vec![], auth: Auth::Password, days: 30 }).unwrap();
+        let made = make_keys(&KeysRequest {
+            out: dir.path().join("k"),
+            peers: vec![parse_peer("a").unwrap(), parse_peer("b:steer").unwrap()],
+            hosts: vec![],
+            auth: Auth::Password,
+            days: 30,
+        })
+        .unwrap();
         let s = BridgeSecurity::load(&made.bridge_dir.join("bridge.toml")).unwrap();
         assert!(!s.tls.as_ref().unwrap().mutual);
         let dictionary = std::fs::read_to_string(s.passwords.unwrap()).unwrap();

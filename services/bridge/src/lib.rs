@@ -96,8 +96,12 @@ mod tests {
     fn a_sample_crosses_between_two_sessions_on_loopback() {
         let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
         let endpoint = format!("tcp/127.0.0.1:{port}");
-        let bridge = open_session(security::bridge_config(std::slice::from_ref(&endpoint), &[], None).unwrap(), "bridge").unwrap();
-        let remote = open_session(security::peer_config(&endpoint, &security::Identity::anonymous()).unwrap(), "remote").unwrap();
+        let bridge =
+            open_session(security::bridge_config(std::slice::from_ref(&endpoint), &[], None).unwrap(), "bridge")
+                .unwrap();
+        let remote =
+            open_session(security::peer_config(&endpoint, &security::Identity::anonymous()).unwrap(), "remote")
+                .unwrap();
         let subscriber = remote.declare_subscriber(key("*", "estimate")).wait().unwrap();
         let start = std::time::Instant::now();
         loop {

@@ -58,7 +58,12 @@ struct BridgeArgs {
 fn main() {
     let denials = Denials::default();
     let layer: service::ExtraLayer = Box::new(denials.layer());
-    service::run_with_layer(Role::Bridge, "quadvtc's network bridge over zenoh (started by `quadvtc run --bridge ENDPOINT`)", Some(layer), |s, a| run(s, a, denials));
+    service::run_with_layer(
+        Role::Bridge,
+        "quadvtc's network bridge over zenoh (started by `quadvtc run --bridge ENDPOINT`)",
+        Some(layer),
+        |s, a| run(s, a, denials),
+    );
 }
 
 fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
@@ -78,14 +83,29 @@ fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
         (None, false) => "none (loopback)".to_string(),
     };
     if a.insecure {
-        tracing::warn!("--insecure: {}anyone who reaches {:?} may read every topic and steer the robot", if security.is_some() { "" } else { "no authentication and no encryption; " }, a.listen);
+        tracing::warn!(
+            "--insecure: {}anyone who reaches {:?} may read every topic and steer the robot",
+            if security.is_some() { "" } else { "no authentication and no encryption; " },
+            a.listen
+        );
     }
-    let session = open_session(bridge_config(&a.listen, &a.connect, security.as_ref())?, &format!("listen {:?}, connect {:?}", a.listen, a.connect))?;
+    let session = open_session(
+        bridge_config(&a.listen, &a.connect, security.as_ref())?,
+        &format!("listen {:?}, connect {:?}", a.listen, a.connect),
+    )?;
     let run_id = s.args.run_id.clone();
-    let peers: Vec<String> = security.iter().flat_map(|s| &s.peers).map(|p| format!("{}: {}", p.name, p.rights.iter().map(|r| r.name()).collect::<Vec<_>>().join("+"))).collect();
+    let peers: Vec<String> = security
+        .iter()
+        .flat_map(|s| &s.peers)
+        .map(|p| format!("{}: {}", p.name, p.rights.iter().map(|r| r.name()).collect::<Vec<_>>().join("+")))
+        .collect();
     tracing::info!("zenoh session up: listening on {:?}, connecting to {:?}; peers authenticate by {described}{}; keys quadvtc/{run_id}/{{{}}}, commands on {}", a.listen, a.connect, if peers.is_empty() { String::new() } else { format!(" ({})", peers.join(", ")) }, TOPICS.join(","), command_key(&run_id, "<peer>"));
     let limits = security.as_ref().map_or(CommandLimits::default(), |s| s.commands);
-    let reach = quadvtc_shared::nodes::planner::step_limits(&s.config, &s.robot, &NominalStance::below_hips(&s.robot, s.config.body_height));
+    let reach = quadvtc_shared::nodes::planner::step_limits(
+        &s.config,
+        &s.robot,
+        &NominalStance::below_hips(&s.robot, s.config.body_height),
+    );
     let mut gate = CommandGate::new(limits, reach);
     let clock = std::time::Instant::now();
 
@@ -103,7 +123,10 @@ fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
             }
         })?
     };
-    let commands_in = session.declare_subscriber(command_key(&run_id, "*")).wait().map_err(|e| anyhow::anyhow!("cannot subscribe to velocity commands: {e}"))?;
+    let commands_in = session
+        .declare_subscriber(command_key(&run_id, "*"))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("cannot subscribe to velocity commands: {e}"))?;
     let mut command_out = Outbox::<VelocityCommand>::open(&s.node)?;
 
     let estimate_in = Inbox::<Estimate>::open_polled(&s.node)?;
@@ -165,7 +188,11 @@ fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
     drop(queue);
     let _ = putter.join();
     let _ = session.close().wait();
-    let acl: Vec<AclDenied> = denials.snapshot().into_iter().map(|(peer, d)| AclDenied { peer, who: d.who, first_key: d.first_key, puts: d.puts }).collect();
+    let acl: Vec<AclDenied> = denials
+        .snapshot()
+        .into_iter()
+        .map(|(peer, d)| AclDenied { peer, who: d.who, first_key: d.first_key, puts: d.puts })
+        .collect();
     s.write_stats(&BridgeStats {
         ended: format!("{ended:?}"),
         listen: a.listen,
@@ -179,7 +206,13 @@ fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
         security: described,
         insecure: a.insecure,
         peers,
-        commands_by_peer: gate.peers.iter().map(|(name, c)| (name.clone(), std::iter::once(("relayed".to_string(), c.relayed)).chain(c.refused.clone()).collect())).collect(),
+        commands_by_peer: gate
+            .peers
+            .iter()
+            .map(|(name, c)| {
+                (name.clone(), std::iter::once(("relayed".to_string(), c.relayed)).chain(c.refused.clone()).collect())
+            })
+            .collect(),
         acl_denied_puts: acl.iter().map(|d| d.puts).sum(),
         acl_unlisted_sessions: denials.unlisted() as u64,
         acl_denied: acl,

@@ -128,7 +128,9 @@ struct RawCommands {
 /// A peer name: it is a zenoh key chunk and a certificate's common name, so letters, digits,
 /// `-`, `_` and `.` only, 1 to 64 of them.
 pub fn check_peer_name(name: &str) -> Result<()> {
-    let ok = !name.is_empty() && name.len() <= 64 && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    let ok = !name.is_empty()
+        && name.len() <= 64
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
     if !ok {
         bail!("peer name '{name}': want 1-64 letters, digits, '-', '_' or '.'");
     }
@@ -147,9 +149,18 @@ fn resolve(base: &Path, file: &Path, field: &str, source: &Path) -> Result<PathB
 /// A secret (private key, passwords) must be readable by its owner only, as ssh insists.
 pub fn check_owner_only(path: &Path, field: &str, source: &Path) -> Result<()> {
     use std::os::unix::fs::PermissionsExt;
-    let mode = std::fs::metadata(path).with_context(|| format!("{}: {field}: {}", source.display(), path.display()))?.permissions().mode();
+    let mode = std::fs::metadata(path)
+        .with_context(|| format!("{}: {field}: {}", source.display(), path.display()))?
+        .permissions()
+        .mode();
     if mode & 0o077 != 0 {
-        bail!("{}: {field} = '{}' is readable by others (mode {:o}): `chmod 600 {}`", source.display(), path.display(), mode & 0o777, path.display());
+        bail!(
+            "{}: {field} = '{}' is readable by others (mode {:o}): `chmod 600 {}`",
+            source.display(),
+            path.display(),
+            mode & 0o777,
+            path.display()
+        );
     }
     Ok(())
 }
@@ -164,7 +175,12 @@ impl BridgeSecurity {
             Some(t) => {
                 let private_key = resolve(base, &t.private_key, "tls.private_key", path)?;
                 check_owner_only(&private_key, "tls.private_key", path)?;
-                Some(TlsFiles { ca: resolve(base, &t.ca, "tls.ca", path)?, certificate: resolve(base, &t.certificate, "tls.certificate", path)?, private_key, mutual: t.mutual })
+                Some(TlsFiles {
+                    ca: resolve(base, &t.ca, "tls.ca", path)?,
+                    certificate: resolve(base, &t.certificate, "tls.certificate", path)?,
+                    private_key,
+                    mutual: t.mutual,
+                })
             }
             None => None,
         };
@@ -198,15 +214,31 @@ impl BridgeSecurity {
         }
         let d = CommandLimits::default();
         let c = raw.commands;
-        let commands = CommandLimits { max_rate_hz: c.max_rate_hz.unwrap_or(d.max_rate_hz), max_bytes: c.max_bytes.unwrap_or(d.max_bytes), max_over_reach: c.max_over_reach.unwrap_or(d.max_over_reach) };
+        let commands = CommandLimits {
+            max_rate_hz: c.max_rate_hz.unwrap_or(d.max_rate_hz),
+            max_bytes: c.max_bytes.unwrap_or(d.max_bytes),
+            max_over_reach: c.max_over_reach.unwrap_or(d.max_over_reach),
+        };
         if !(commands.max_rate_hz.is_finite() && commands.max_rate_hz > 0.0 && commands.max_rate_hz <= 1000.0) {
-            bail!("{}: commands.max_rate_hz = {}: outside the allowed range (0, 1000]", path.display(), commands.max_rate_hz);
+            bail!(
+                "{}: commands.max_rate_hz = {}: outside the allowed range (0, 1000]",
+                path.display(),
+                commands.max_rate_hz
+            );
         }
         if !(64..=65536).contains(&commands.max_bytes) {
-            bail!("{}: commands.max_bytes = {}: outside the allowed range [64, 65536]", path.display(), commands.max_bytes);
+            bail!(
+                "{}: commands.max_bytes = {}: outside the allowed range [64, 65536]",
+                path.display(),
+                commands.max_bytes
+            );
         }
         if !(commands.max_over_reach.is_finite() && (1.0..=10.0).contains(&commands.max_over_reach)) {
-            bail!("{}: commands.max_over_reach = {}: outside the allowed range [1, 10]", path.display(), commands.max_over_reach);
+            bail!(
+                "{}: commands.max_over_reach = {}: outside the allowed range [1, 10]",
+                path.display(),
+                commands.max_over_reach
+            );
         }
         Ok(BridgeSecurity { source: path.to_path_buf(), tls, passwords, peers, commands })
     }
@@ -261,7 +293,8 @@ impl Identity {
     /// An identity from `path`: a directory holding `identity.toml`, or such a file.
     pub fn load(path: &Path) -> Result<Identity> {
         let file = if path.is_dir() { path.join(IDENTITY_FILE) } else { path.to_path_buf() };
-        let text = std::fs::read_to_string(&file).with_context(|| format!("identity {} (made by `quadvtc bridge keys`)", file.display()))?;
+        let text = std::fs::read_to_string(&file)
+            .with_context(|| format!("identity {} (made by `quadvtc bridge keys`)", file.display()))?;
         let raw: RawIdentity = toml::from_str(&text).map_err(|e| anyhow!("identity {}: {e}", file.display()))?;
         check_peer_name(&raw.name).map_err(|e| anyhow!("{}: name: {e}", file.display()))?;
         let base = file.parent().unwrap_or(Path::new("."));
@@ -284,7 +317,12 @@ impl Identity {
         if let Some(cert) = &id.certificate {
             let cn = common_name(cert)?;
             if cn != id.name {
-                bail!("{}: name = '{}' but the certificate {} is made out to '{cn}'", file.display(), id.name, cert.display());
+                bail!(
+                    "{}: name = '{}' but the certificate {} is made out to '{cn}'",
+                    file.display(),
+                    id.name,
+                    cert.display()
+                );
             }
         }
         Ok(id)
@@ -310,7 +348,8 @@ impl Identity {
 /// The subject's common name of the (first) certificate in a PEM file.
 pub fn common_name(pem_file: &Path) -> Result<String> {
     let bytes = std::fs::read(pem_file).with_context(|| format!("certificate {}", pem_file.display()))?;
-    let (_, pem) = x509_parser::pem::parse_x509_pem(&bytes).map_err(|e| anyhow!("certificate {}: not PEM: {e}", pem_file.display()))?;
+    let (_, pem) = x509_parser::pem::parse_x509_pem(&bytes)
+        .map_err(|e| anyhow!("certificate {}: not PEM: {e}", pem_file.display()))?;
     let cert = pem.parse_x509().map_err(|e| anyhow!("certificate {}: not X.509: {e}", pem_file.display()))?;
     let cn = cert.subject().iter_common_name().next().and_then(|cn| cn.as_str().ok()).map(str::to_string);
     cn.ok_or_else(|| anyhow!("certificate {}: no common name", pem_file.display()))
@@ -333,8 +372,12 @@ pub fn parse_endpoint(endpoint: &str) -> Result<(Transport, String, u16)> {
     } else {
         bail!("endpoint '{endpoint}': only tcp/HOST:PORT and tls/HOST:PORT are built in (e.g. tcp/127.0.0.1:7447)");
     };
-    let (host, port) = rest.rsplit_once(':').ok_or_else(|| anyhow!("endpoint '{endpoint}': no port (tcp/HOST:PORT or tls/HOST:PORT)"))?;
-    let port = port.parse::<u16>().map_err(|_| anyhow!("endpoint '{endpoint}': want tcp/HOST:PORT or tls/HOST:PORT with a port 0-65535"))?;
+    let (host, port) = rest
+        .rsplit_once(':')
+        .ok_or_else(|| anyhow!("endpoint '{endpoint}': no port (tcp/HOST:PORT or tls/HOST:PORT)"))?;
+    let port = port
+        .parse::<u16>()
+        .map_err(|_| anyhow!("endpoint '{endpoint}': want tcp/HOST:PORT or tls/HOST:PORT with a port 0-65535"))?;
     if host.is_empty() {
         bail!("endpoint '{endpoint}': no host (tcp/HOST:PORT or tls/HOST:PORT)");
     }
@@ -412,7 +455,11 @@ pub fn access_control(security: &BridgeSecurity) -> serde_json::Value {
 
 /// The zenoh session of the bridge: a peer listening on `listen` (and connecting to `connect`),
 /// with TLS, authentication and access control from `security` if given.
-pub fn bridge_config(listen: &[String], connect: &[String], security: Option<&BridgeSecurity>) -> Result<zenoh::Config> {
+pub fn bridge_config(
+    listen: &[String],
+    connect: &[String],
+    security: Option<&BridgeSecurity>,
+) -> Result<zenoh::Config> {
     let mut config = base_config(listen, connect)?;
     if let Some(s) = security {
         if let Some(t) = &s.tls {
@@ -494,7 +541,10 @@ mod tests {
         assert!(e.contains("tls/0.0.0.0:7447") && e.contains("quadvtc bridge keys") && e.contains("--insecure"), "{e}");
         assert!(check_listen("tcp/0.0.0.0:7447", None, true).is_ok());
         assert!(check_listen("tls/0.0.0.0:7447", None, false).unwrap_err().to_string().contains("--bridge-config"));
-        assert!(check_listen("udp/0.0.0.0:7447", None, true).unwrap_err().to_string().contains("only tcp/HOST:PORT and tls/HOST:PORT"));
+        assert!(check_listen("udp/0.0.0.0:7447", None, true)
+            .unwrap_err()
+            .to_string()
+            .contains("only tcp/HOST:PORT and tls/HOST:PORT"));
         assert!(parse_endpoint("tcp/127.0.0.1").unwrap_err().to_string().contains("no port"));
         assert!(parse_endpoint("tcp/127.0.0.1:99999").is_err());
     }
@@ -512,7 +562,9 @@ mod tests {
         assert!(s.tls.as_ref().unwrap().mutual && s.tls.as_ref().unwrap().private_key == d.join("key.pem"));
         assert_eq!(s.commands, CommandLimits::default());
         let err = |name: &str, text: &str| BridgeSecurity::load(&write(d, name, text, 0o644)).unwrap_err().to_string();
-        assert!(err("a.toml", &ok.replace("key.pem", "nokey.pem")).contains("tls.private_key = 'nokey.pem': no such file"));
+        assert!(
+            err("a.toml", &ok.replace("key.pem", "nokey.pem")).contains("tls.private_key = 'nokey.pem': no such file")
+        );
         write(d, "open.pem", "x", 0o644);
         assert!(err("b.toml", &ok.replace("key.pem", "open.pem")).contains("readable by others (mode 644)"));
         assert!(err("c.toml", &ok.replace("laptop", "lap/top")).contains("peer[0].name"));
@@ -522,7 +574,8 @@ mod tests {
         assert!(err("g.toml", &ok.replace("[tls]", "[tls]\nmutual = false")).contains("no way to prove who they are"));
         assert!(err("h.toml", &format!("{ok}[commands]\nmax_rate_hz = 0\n")).contains("commands.max_rate_hz = 0"));
         assert!(err("i.toml", &format!("{ok}colour = 1\n")).contains("unknown field"));
-        assert!(err("j.toml", "[tls]\nca = \"ca.pem\"\ncertificate = \"cert.pem\"\nprivate_key = \"key.pem\"\n").contains("no [[peer]]"));
+        assert!(err("j.toml", "[tls]\nca = \"ca.pem\"\ncertificate = \"cert.pem\"\nprivate_key = \"key.pem\"\n")
+            .contains("no [[peer]]"));
     }
 
     #[test]
@@ -531,12 +584,22 @@ mod tests {
             source: "b.toml".into(),
             tls: Some(TlsFiles { ca: "ca".into(), certificate: "c".into(), private_key: "k".into(), mutual: true }),
             passwords: None,
-            peers: vec![Peer { name: "laptop".into(), rights: vec![Right::Read, Right::Steer] }, Peer { name: "dash".into(), rights: vec![Right::Read] }],
+            peers: vec![
+                Peer { name: "laptop".into(), rights: vec![Right::Read, Right::Steer] },
+                Peer { name: "dash".into(), rights: vec![Right::Read] },
+            ],
             commands: CommandLimits::default(),
         };
         let acl = access_control(&s);
         assert_eq!(acl["default_permission"], "deny");
-        let policy = |i: usize| acl["policies"][i]["rules"].as_array().unwrap().iter().map(|r| r.as_str().unwrap().to_string()).collect::<Vec<_>>();
+        let policy = |i: usize| {
+            acl["policies"][i]["rules"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|r| r.as_str().unwrap().to_string())
+                .collect::<Vec<_>>()
+        };
         assert_eq!(policy(0), ["see_commands", "read_in", "read_out", "steer0"]);
         assert_eq!(policy(1), ["see_commands", "read_in", "read_out"]);
         assert_eq!(acl["subjects"][0]["cert_common_names"][0], "laptop");

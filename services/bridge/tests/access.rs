@@ -20,7 +20,11 @@ fn denials() -> &'static Denials {
         use tracing_subscriber::layer::SubscriberExt;
         let d = Denials::default();
         // RUST_LOG=zenoh=debug shows zenoh's side of a failure.
-        let lines = std::env::var("RUST_LOG").ok().map(|f| tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_filter(tracing_subscriber::EnvFilter::new(f)));
+        let lines = std::env::var("RUST_LOG").ok().map(|f| {
+            tracing_subscriber::fmt::layer()
+                .with_writer(std::io::stderr)
+                .with_filter(tracing_subscriber::EnvFilter::new(f))
+        });
         use tracing_subscriber::Layer;
         tracing::subscriber::set_global_default(tracing_subscriber::registry().with(d.layer()).with(lines)).unwrap();
         d
@@ -41,7 +45,8 @@ struct Bridge {
 
 impl Bridge {
     fn start(endpoint: &str, security: &BridgeSecurity) -> Bridge {
-        let session = open_session(bridge_config(&[endpoint.to_string()], &[], Some(security)).unwrap(), "bridge").unwrap();
+        let session =
+            open_session(bridge_config(&[endpoint.to_string()], &[], Some(security)).unwrap(), "bridge").unwrap();
         let commands = session.declare_subscriber(command_key(RUN, "*")).wait().unwrap();
         let stop = Arc::new(AtomicBool::new(false));
         let (s, flag) = (session.clone(), stop.clone());
@@ -126,7 +131,11 @@ fn mutual_tls_lets_in_only_certified_peers_and_only_steer_peers_steer() {
     let snapshot = denials.snapshot();
     let dropped = snapshot.values().map(|d| d.puts).sum::<u64>() - before;
     assert!(dropped >= 20, "zenoh dropped and counted the read peer's puts: {dropped} ({snapshot:?})");
-    assert_eq!(snapshot.keys().collect::<Vec<_>>(), ["dash"], "counted under the peer's name, and only the read peer's: {snapshot:?}");
+    assert_eq!(
+        snapshot.keys().collect::<Vec<_>>(),
+        ["dash"],
+        "counted under the peer's name, and only the read peer's: {snapshot:?}"
+    );
 
     // No client certificate; a certificate from another CA: refused, no sample.
     let no_cert = Identity { name: "laptop".into(), ca: laptop.ca.clone(), ..Identity::default() };
@@ -136,10 +145,16 @@ fn mutual_tls_lets_in_only_certified_peers_and_only_steer_peers_steer() {
     assert_eq!(try_peer(&endpoint, &forged, "laptop", Duration::from_secs(3)), 0);
     // A certificate of the CA, but no listed peer: nothing, and its commands never arrive.
     let unlisted_before = denials.unlisted();
-    assert_eq!(try_peer(&endpoint, &Identity::load(&dir.join("stranger")).unwrap(), "stranger", Duration::from_secs(3)), 0);
+    assert_eq!(
+        try_peer(&endpoint, &Identity::load(&dir.join("stranger")).unwrap(), "stranger", Duration::from_secs(3)),
+        0
+    );
     assert!(denials.unlisted() > unlisted_before, "zenoh said the session matched no peer");
     // Plain TCP to a TLS port: nothing.
-    assert_eq!(try_peer(&endpoint.replace("tls/", "tcp/"), &Identity::anonymous(), "anonymous", Duration::from_secs(2)), 0);
+    assert_eq!(
+        try_peer(&endpoint.replace("tls/", "tcp/"), &Identity::anonymous(), "anonymous", Duration::from_secs(2)),
+        0
+    );
     assert_eq!(bridge.commands_from(), Vec::<String>::new());
 }
 

@@ -3,12 +3,12 @@
 //! the node's adapter: ports, the wait loop, faults, `estimate.csv` and the stats file.
 
 use anyhow::Result;
+use quadvtc_ipc::params::ParamPort;
 use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
 use quadvtc_ipc::{monotonic_ns, new_waitset, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::logs::open_estimate_log;
 use quadvtc_shared::messages::{Estimate, Sensors};
 use quadvtc_shared::nodes::EstimatorNode;
-use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
 use quadvtc_shared::stats::{EstimatorServiceStats, ServiceRun};
 
@@ -34,31 +34,44 @@ fn run(mut s: Service) -> Result<()> {
 
     let mut samples = Vec::with_capacity(16);
     let mut faults = std::mem::take(&mut s.faults);
-    let ended = s.serve(&waitset, || sensors_in.publishers() > 0, || {
-        samples.clear();
-        sensors_in.receive_all(&mut samples)?;
-        let took_ns = monotonic_ns();
-        for sensors in &samples {
-            let answer = estimator.step(sensors);
-            log_events(estimator.drain_events());
-            let Some(mut a) = answer else { continue };
-            a.sample.chain.took_ns[0] = took_ns;
-            if a.repeat {
-                estimate_out.send(a.sample, a.tick, a.sim_time)?;
-                continue;
+    let ended = s.serve(
+        &waitset,
+        || sensors_in.publishers() > 0,
+        || {
+            samples.clear();
+            sensors_in.receive_all(&mut samples)?;
+            let took_ns = monotonic_ns();
+            for sensors in &samples {
+                let answer = estimator.step(sensors);
+                log_events(estimator.drain_events());
+                let Some(mut a) = answer else { continue };
+                a.sample.chain.took_ns[0] = took_ns;
+                if a.repeat {
+                    estimate_out.send(a.sample, a.tick, a.sim_time)?;
+                    continue;
+                }
+                estimate_out.send_unless_dropped(a.sample, a.tick, a.sim_time, &mut faults)?;
+                let counters = TelemetryCounters {
+                    received: sensors_in.received(),
+                    seq_gaps: sensors_in.seq_gaps(),
+                    ..Default::default()
+                };
+                telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
+                log.push(a.record())?;
             }
-            estimate_out.send_unless_dropped(a.sample, a.tick, a.sim_time, &mut faults)?;
-            let counters = TelemetryCounters { received: sensors_in.received(), seq_gaps: sensors_in.seq_gaps(), ..Default::default() };
-            telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
-            log.push(a.record())?;
-        }
-        params.tend(&mut estimator)?;
-        Ok(!samples.is_empty())
-    })?;
+            params.tend(&mut estimator)?;
+            Ok(!samples.is_empty())
+        },
+    )?;
     log.finish()?;
     estimate_out.finish_recording()?;
     s.write_stats(&EstimatorServiceStats {
-        run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },
+        run: ServiceRun {
+            in_process: false,
+            ended: format!("{ended:?}"),
+            faults_applied: faults.applied,
+            mean_compute_us: telemetry.mean_compute_us(),
+        },
         sensors_received: sensors_in.received(),
         sensors_seq_gaps: sensors_in.seq_gaps(),
         node: *estimator.stats(),

@@ -58,17 +58,24 @@ impl ServiceArgs {
     pub fn script(&self) -> Result<Vec<quadvtc_shared::command::ScriptedCommand>> {
         let Some(path) = &self.commands else { return Ok(Vec::new()) };
         let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let entries: Vec<quadvtc_shared::command::ScriptedCommandFile> = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        let entries: Vec<quadvtc_shared::command::ScriptedCommandFile> =
+            serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
         quadvtc_shared::command::check_script(&entries).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 
     /// The recorder of `T`'s stream in the run directory, if this run records (a restarted
     /// process carries on its predecessor's file).
-    pub fn recorder<T: quadvtc_shared::record::Recorded>(&self, writer: &str) -> Result<Option<quadvtc_shared::record::Recorder<T>>> {
+    pub fn recorder<T: quadvtc_shared::record::Recorded>(
+        &self,
+        writer: &str,
+    ) -> Result<Option<quadvtc_shared::record::Recorder<T>>> {
         if !self.record {
             return Ok(None);
         }
-        Ok(Some(quadvtc_shared::record::Recorder::create(&self.run_dir, writer, self.restarted).map_err(|e| anyhow::anyhow!("{e}"))?))
+        Ok(Some(
+            quadvtc_shared::record::Recorder::create(&self.run_dir, writer, self.restarted)
+                .map_err(|e| anyhow::anyhow!("{e}"))?,
+        ))
     }
 
     /// The scripted parameter changes (none without `--params`).

@@ -71,13 +71,21 @@ impl Fault {
     /// The problem with this fault, if any, naming the field, value and allowed range.
     pub fn check(&self) -> Result<(), String> {
         if !self.kind.processes().contains(&self.process.as_str()) {
-            return Err(format!("field `process`: '{}' cannot take a {:?} fault; allowed: {}", self.process, self.kind, self.kind.processes().join(", ")));
+            return Err(format!(
+                "field `process`: '{}' cannot take a {:?} fault; allowed: {}",
+                self.process,
+                self.kind,
+                self.kind.processes().join(", ")
+            ));
         }
         if !(self.from_s.is_finite() && (0.0..=3600.0).contains(&self.from_s)) {
             return Err(format!("field `from_s`: value {} is outside the allowed range [0, 3600] s", self.from_s));
         }
         if !(self.until_s.is_finite() && self.until_s > self.from_s && self.until_s <= 3600.0) {
-            return Err(format!("field `until_s`: value {} must be after from_s ({}) and at most 3600 s", self.until_s, self.from_s));
+            return Err(format!(
+                "field `until_s`: value {} must be after from_s ({}) and at most 3600 s",
+                self.until_s, self.from_s
+            ));
         }
         if !(1..=1_000_000).contains(&self.every) {
             return Err(format!("field `every`: value {} is outside the allowed range 1..=1000000", self.every));
@@ -87,7 +95,9 @@ impl Fault {
                 Err(format!("field `delay_us`: value {} is outside the allowed range 1..=1000000 µs", self.delay_us))
             }
             FaultKind::Delay => Ok(()),
-            _ if self.delay_us != 0 => Err(format!("field `delay_us`: only a delay fault takes it (this is {:?})", self.kind)),
+            _ if self.delay_us != 0 => {
+                Err(format!("field `delay_us`: only a delay fault takes it (this is {:?})", self.kind))
+            }
             _ => Ok(()),
         }
     }
@@ -112,7 +122,8 @@ impl Faults {
     /// The faults for `process` in the JSON file the launcher wrote (none without a file).
     pub fn load(path: Option<&Path>, process: &str) -> Result<Self> {
         let Some(path) = path else { return Ok(Self::none()) };
-        let text = std::fs::read_to_string(path).with_context(|| format!("cannot read the fault list {}", path.display()))?;
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("cannot read the fault list {}", path.display()))?;
         let list: Vec<Fault> = serde_json::from_str(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
         for (i, f) in list.iter().enumerate() {
             f.check().map_err(|e| anyhow!("{}: fault {}: {e}", path.display(), i + 1))?;
@@ -174,7 +185,14 @@ mod tests {
     use super::*;
 
     fn fault(kind: FaultKind, process: &str) -> Fault {
-        Fault { kind, process: process.into(), from_s: 1.0, until_s: 2.0, every: 1, delay_us: if kind == FaultKind::Delay { 500 } else { 0 } }
+        Fault {
+            kind,
+            process: process.into(),
+            from_s: 1.0,
+            until_s: 2.0,
+            every: 1,
+            delay_us: if kind == FaultKind::Delay { 500 } else { 0 },
+        }
     }
 
     #[test]
@@ -201,6 +219,9 @@ mod tests {
         assert!(e.contains("`delay_us`"), "{e}");
         let e = Fault { every: 0, ..fault(FaultKind::Drop, "estimator") }.check().unwrap_err();
         assert!(e.contains("`every`"), "{e}");
-        assert!(check_faults(&[fault(FaultKind::Pause, "viewer"), fault(FaultKind::Delay, "physics")]).unwrap_err().to_string().starts_with("fault 2 (Delay on physics)"));
+        assert!(check_faults(&[fault(FaultKind::Pause, "viewer"), fault(FaultKind::Delay, "physics")])
+            .unwrap_err()
+            .to_string()
+            .starts_with("fault 2 (Delay on physics)"));
     }
 }

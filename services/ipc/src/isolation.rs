@@ -117,10 +117,15 @@ pub fn claim_run(run_id: &str) -> Result<()> {
         let _ = std::fs::set_permissions(parent, std::fs::Permissions::from_mode(0o1777));
     }
     let root = run_root(run_id);
-    std::fs::DirBuilder::new().mode(0o700).create(&root).with_context(|| format!("cannot create the run's iceoryx2 root {}", root.display()))?;
-    std::fs::set_permissions(&root, std::fs::Permissions::from_mode(0o700)).with_context(|| format!("cannot make {} owner-only", root.display()))?;
+    std::fs::DirBuilder::new()
+        .mode(0o700)
+        .create(&root)
+        .with_context(|| format!("cannot create the run's iceoryx2 root {}", root.display()))?;
+    std::fs::set_permissions(&root, std::fs::Permissions::from_mode(0o700))
+        .with_context(|| format!("cannot make {} owner-only", root.display()))?;
     let path = run_owner_file(run_id);
-    std::fs::write(&path, std::process::id().to_string()).with_context(|| format!("cannot write {}", path.display()))?;
+    std::fs::write(&path, std::process::id().to_string())
+        .with_context(|| format!("cannot write {}", path.display()))?;
     // iceoryx2 makes its global management segment world-writable (for nodes of other users);
     // a run of ours has one user. A node created and dropped here brings the segment into being
     // before any service, and it is narrowed to 0600 (it outlives the node).
@@ -137,7 +142,8 @@ pub fn claim_run(run_id: &str) -> Result<()> {
 
 fn process_alive(pid: i32) -> bool {
     // SAFETY: signal 0 only checks that the process exists.
-    pid > 0 && (unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
+    pid > 0
+        && (unsafe { libc::kill(pid, 0) } == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM))
 }
 
 /// The runs whose launcher is alive, newest first (by when it claimed the run).
@@ -177,7 +183,12 @@ pub fn sweep_stale_runs() -> Vec<String> {
             Some(pid) => !process_alive(pid),
             None if is_owner_file => true,
             None => {
-                let old = entry.metadata().and_then(|m| m.modified()).ok().and_then(|m| m.elapsed().ok()).is_some_and(|age| age > Duration::from_secs(60));
+                let old = entry
+                    .metadata()
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|m| m.elapsed().ok())
+                    .is_some_and(|age| age > Duration::from_secs(60));
                 old && alive_node_names(&run_id).map(|n| n.is_empty()).unwrap_or(false)
             }
         };

@@ -25,16 +25,21 @@ use anyhow::{Context, Result};
 use std::path::PathBuf;
 
 pub use args::ServiceArgs;
-pub use isolation::{claim_run, iceoryx_config, live_runs, open_node, record_run_dir, remove_run_resources, run_dir_of, run_owner_file, run_prefix, run_resources_left, run_root, sweep_stale_runs};
-pub use peers::{alive_node_names, dead_peers, remove_dead_nodes, physics_running, wait_for_optional_peers, wait_until};
+pub use isolation::{
+    claim_run, iceoryx_config, live_runs, open_node, record_run_dir, remove_run_resources, run_dir_of, run_owner_file,
+    run_prefix, run_resources_left, run_root, sweep_stale_runs,
+};
+pub use peers::{
+    alive_node_names, dead_peers, physics_running, remove_dead_nodes, wait_for_optional_peers, wait_until,
+};
 pub use quadvtc_shared::nodes::{Clock, ControllerKind, LastAnswer, Seen};
 pub use serve::{serve, Ended, Handled};
-pub use wait::{new_waitset, wait_once, Wake};
 pub use service::{memory, Service};
 pub use stop_signals::{stop_requested, watch_stop_signals};
 pub use telemetry::{TelemetryCounters, TelemetryReporter, TELEMETRY_EVERY_TICKS};
 pub use timer::{wait_precisely, PreciseTimer};
 pub use topics::{Inbox, Outbox};
+pub use wait::{new_waitset, wait_once, Wake};
 
 /// The iceoryx2 service kind: inter-process, shared memory.
 pub type Ipc = iceoryx2::prelude::ipc::Service;
@@ -64,5 +69,6 @@ pub fn recording_file(first: &std::path::Path, k: u32) -> PathBuf {
 /// Write `value` as pretty JSON to `dir/name`.
 pub fn write_json(dir: &std::path::Path, name: &str, value: &serde_json::Value) -> Result<()> {
     let path = dir.join(name);
-    std::fs::write(&path, serde_json::to_string_pretty(value)? + "\n").with_context(|| format!("cannot write {}", path.display()))
+    std::fs::write(&path, serde_json::to_string_pretty(value)? + "\n")
+        .with_context(|| format!("cannot write {}", path.display()))
 }

@@ -19,7 +19,8 @@ use std::time::{Duration, Instant};
 /// The service looks for parameter requests on every this many wake-ups.
 pub const POLL_EVERY: u64 = 10;
 
-type ParamService = iceoryx2::service::port_factory::request_response::PortFactory<Ipc, ParamRequest, (), ParamResponse, ()>;
+type ParamService =
+    iceoryx2::service::port_factory::request_response::PortFactory<Ipc, ParamRequest, (), ParamResponse, ()>;
 
 /// The request-response service of `owner`'s parameters (opened the same way by both ends).
 fn param_service(node: &Node<Ipc>, owner: Owner, create: bool) -> Result<ParamService> {
@@ -54,7 +55,12 @@ impl ParamPort {
     /// A restarted node (`restarted`) first carries on with the changes in the run's
     /// `params.log`. Live parameters are not part of the control loop: a server that cannot be
     /// made (a dead predecessor's not yet cleaned up) is a warning, and the node runs without.
-    pub fn open(node: &Node<Ipc>, tunable: &mut impl Tunable, run_dir: &std::path::Path, restarted: bool) -> Result<Self> {
+    pub fn open(
+        node: &Node<Ipc>,
+        tunable: &mut impl Tunable,
+        run_dir: &std::path::Path,
+        restarted: bool,
+    ) -> Result<Self> {
         let owner = tunable.owner();
         let log = run_dir.join("params.log");
         if restarted {
@@ -62,7 +68,8 @@ impl ParamPort {
             tunable.resume_params(&changes).map_err(|e| anyhow!("{}: {e}", log.display()))?;
         }
         let server = param_service(node, owner, true).and_then(|service| {
-            let server = service.server_builder().create().map_err(|e| anyhow!("parameter server of the {owner}: {e:?}"))?;
+            let server =
+                service.server_builder().create().map_err(|e| anyhow!("parameter server of the {owner}: {e:?}"))?;
             Ok((server, service))
         });
         let server = server.map_err(|e| tracing::warn!("no live parameters in this process: {e:#}")).ok();
@@ -81,14 +88,18 @@ impl ParamPort {
 
     fn answer(&mut self, node: &mut impl Tunable) -> Result<()> {
         let Some((server, _)) = &self.server else { return Ok(()) };
-        while let Some(request) = server.receive().map_err(|e| anyhow!("parameter requests of the {}: {e:?}", self.owner))? {
+        while let Some(request) =
+            server.receive().map_err(|e| anyhow!("parameter requests of the {}: {e:?}", self.owner))?
+        {
             let (key, value) = (text_of(&request.key), text_of(&request.value));
             let response = match request.op() {
                 ParamOp::List => {
                     let lines: Vec<String> = LIVE_KEYS
                         .iter()
                         .filter(|(_, o)| *o == self.owner)
-                        .map(|(k, _)| format!("{k} = {}", params::get(node.config(), k).unwrap_or_else(|e| e.to_string())))
+                        .map(|(k, _)| {
+                            format!("{k} = {}", params::get(node.config(), k).unwrap_or_else(|e| e.to_string()))
+                        })
                         .collect();
                     ParamResponse::new(true, &lines.join("\n"))
                 }
@@ -129,7 +140,8 @@ impl ParamPort {
 /// answer.
 pub fn ask(node: &Node<Ipc>, owner: Owner, request: ParamRequest, timeout: Duration) -> Result<ParamResponse> {
     let service = param_service(node, owner, false)?;
-    let client: Client<Ipc, ParamRequest, (), ParamResponse, ()> = service.client_builder().create().map_err(|e| anyhow!("parameter client for the {owner}: {e:?}"))?;
+    let client: Client<Ipc, ParamRequest, (), ParamResponse, ()> =
+        service.client_builder().create().map_err(|e| anyhow!("parameter client for the {owner}: {e:?}"))?;
     let start = Instant::now();
     // The server sees a client once it looks again: give it that long before asking.
     while service.dynamic_config().number_of_servers() == 0 {

@@ -89,13 +89,25 @@ pub fn wait_until(run_id: &str, what: &str, timeout: Duration, ready: impl FnMut
 /// Like [`wait_until`], for a peer the run can do without (the viewer): if that peer dies or the
 /// wait times out, the wait ends with `Ok(false)` instead of an error, and the caller goes on
 /// without it. The death of any other peer is still an error.
-pub fn wait_for_optional_peers(run_id: &str, peers: &[&str], what: &str, timeout: Duration, ready: impl FnMut() -> bool) -> Result<bool> {
+pub fn wait_for_optional_peers(
+    run_id: &str,
+    peers: &[&str],
+    what: &str,
+    timeout: Duration,
+    ready: impl FnMut() -> bool,
+) -> Result<bool> {
     wait_for(run_id, what, timeout, peers, ready)
 }
 
 /// Poll `ready` until it holds (`true`), the timeout passes or one of `optional_peers` dies
 /// (`false`); the death of any other peer is an error.
-fn wait_for(run_id: &str, what: &str, timeout: Duration, optional_peers: &[&str], mut ready: impl FnMut() -> bool) -> Result<bool> {
+fn wait_for(
+    run_id: &str,
+    what: &str,
+    timeout: Duration,
+    optional_peers: &[&str],
+    mut ready: impl FnMut() -> bool,
+) -> Result<bool> {
     let start = std::time::Instant::now();
     while !ready() {
         if stop_requested() {

@@ -32,4 +32,3 @@ pub fn iceoryx_config(run_id: &str) -> Result<Config> {
     config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("iceoryx2 prefix {prefix}: {e:?}"))?;
     Ok(config)
 }
-

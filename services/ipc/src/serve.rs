@@ -77,7 +77,11 @@ pub fn serve<H: Into<Handled>>(
         if last_input.elapsed() > peer_timeout {
             let dead = dead_peers(run_id)?;
             if !dead.is_empty() {
-                return Err(anyhow!("no input for {:.1} s; peer(s) died: {}", peer_timeout.as_secs_f64(), dead.join(", ")));
+                return Err(anyhow!(
+                    "no input for {:.1} s; peer(s) died: {}",
+                    peer_timeout.as_secs_f64(),
+                    dead.join(", ")
+                ));
             }
             return Err(anyhow!("no input for {:.1} s from a live upstream", peer_timeout.as_secs_f64()));
         }

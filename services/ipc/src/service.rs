@@ -47,7 +47,11 @@ pub fn run(role: Role, about: &'static str, body: impl FnOnce(Service) -> Result
 }
 
 /// [`run`] for a service with arguments of its own (`E`, parsed beside the common ones).
-pub fn run_with<E: Args + FromArgMatches>(role: Role, about: &'static str, body: impl FnOnce(Service, E) -> Result<()>) {
+pub fn run_with<E: Args + FromArgMatches>(
+    role: Role,
+    about: &'static str,
+    body: impl FnOnce(Service, E) -> Result<()>,
+) {
     run_with_layer(role, about, None, body)
 }
 
@@ -56,7 +60,12 @@ pub fn run_with<E: Args + FromArgMatches>(role: Role, about: &'static str, body:
 pub type ExtraLayer = Box<dyn tracing_subscriber::Layer<tracing_subscriber::Registry> + Send + Sync>;
 
 /// [`run_with`], with `extra` added to the process's tracing subscriber.
-pub fn run_with_layer<E: Args + FromArgMatches>(role: Role, about: &'static str, layer: Option<ExtraLayer>, body: impl FnOnce(Service, E) -> Result<()>) {
+pub fn run_with_layer<E: Args + FromArgMatches>(
+    role: Role,
+    about: &'static str,
+    layer: Option<ExtraLayer>,
+    body: impl FnOnce(Service, E) -> Result<()>,
+) {
     let command = E::augment_args(ServiceArgs::augment_args(clap::Command::new(binary_name(role)).about(about)));
     let matches = command.get_matches();
     let parsed = ServiceArgs::from_arg_matches(&matches).and_then(|a| Ok((a, E::from_arg_matches(&matches)?)));
@@ -83,13 +92,23 @@ fn init_logging(extra: Option<ExtraLayer>) {
     use tracing_subscriber::layer::SubscriberExt;
     use tracing_subscriber::util::SubscriberInitExt;
     use tracing_subscriber::Layer;
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     let Some(extra) = extra else {
         // A global filter: callsites it disables cost nothing (the control services).
-        let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).with_ansi(false).with_target(false).try_init();
+        let _ = tracing_subscriber::fmt()
+            .with_env_filter(filter)
+            .with_writer(std::io::stderr)
+            .with_ansi(false)
+            .with_target(false)
+            .try_init();
         return;
     };
-    let lines = tracing_subscriber::fmt::layer().with_writer(std::io::stderr).with_ansi(false).with_target(false).with_filter(filter);
+    let lines = tracing_subscriber::fmt::layer()
+        .with_writer(std::io::stderr)
+        .with_ansi(false)
+        .with_target(false)
+        .with_filter(filter);
     let _ = tracing_subscriber::registry().with(extra).with(lines).try_init();
 }
 
@@ -110,7 +129,12 @@ impl Service {
     }
 
     /// The service's loop over `waitset` (see [`crate::serve::serve`]), polling every [`POLL`].
-    pub fn serve<H: Into<Handled>>(&self, waitset: &WaitSet<Ipc>, upstream_connected: impl Fn() -> bool, on_wake: impl FnMut() -> Result<H>) -> Result<Ended> {
+    pub fn serve<H: Into<Handled>>(
+        &self,
+        waitset: &WaitSet<Ipc>,
+        upstream_connected: impl Fn() -> bool,
+        on_wake: impl FnMut() -> Result<H>,
+    ) -> Result<Ended> {
         serve(&self.args.run_id, waitset, POLL, self.peer_timeout, upstream_connected, on_wake)
     }
 
@@ -121,7 +145,10 @@ impl Service {
 }
 
 /// A WaitSet that wakes on each of `listeners`; the guards keep them attached.
-pub fn waitset_on<'w, 'a>(waitset: &'w WaitSet<Ipc>, listeners: &[&'a Listener<Ipc>]) -> Result<Vec<WaitSetGuard<'w, 'a, Ipc>>> {
+pub fn waitset_on<'w, 'a>(
+    waitset: &'w WaitSet<Ipc>,
+    listeners: &[&'a Listener<Ipc>],
+) -> Result<Vec<WaitSetGuard<'w, 'a, Ipc>>> {
     listeners.iter().map(|l| waitset.attach_notification(*l).map_err(|e| anyhow!("waitset: {e:?}"))).collect()
 }
 
@@ -135,7 +162,14 @@ pub fn log_events<E: std::fmt::Display>(events: impl IntoIterator<Item = E>) {
 /// This process's resident memory from /proc/self/status (peak VmHWM, current VmRSS), KiB.
 pub fn memory() -> Memory {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    let field = |name: &str| status.lines().find(|l| l.starts_with(name)).and_then(|l| l.split_whitespace().nth(1)).and_then(|v| v.parse().ok()).unwrap_or(0);
+    let field = |name: &str| {
+        status
+            .lines()
+            .find(|l| l.starts_with(name))
+            .and_then(|l| l.split_whitespace().nth(1))
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0)
+    };
     Memory { rss_peak_kib: field("VmHWM:"), rss_final_kib: field("VmRSS:") }
 }
 

@@ -31,7 +31,8 @@ impl PreciseTimer {
     pub fn new() -> Result<Self> {
         // SAFETY: timerfd_create has no memory arguments.
         let raw = unsafe { libc::timerfd_create(libc::CLOCK_MONOTONIC, libc::TFD_NONBLOCK | libc::TFD_CLOEXEC) };
-        let fd = FileDescriptor::new(raw).ok_or_else(|| anyhow!("cannot create a timerfd: {}", std::io::Error::last_os_error()))?;
+        let fd = FileDescriptor::new(raw)
+            .ok_or_else(|| anyhow!("cannot create a timerfd: {}", std::io::Error::last_os_error()))?;
         Ok(PreciseTimer { fd })
     }
 
@@ -42,7 +43,10 @@ impl PreciseTimer {
         let after = if after.is_zero() { Duration::ZERO } else { after.max(Duration::from_nanos(1)) };
         let spec = libc::itimerspec {
             it_interval: libc::timespec { tv_sec: 0, tv_nsec: 0 },
-            it_value: libc::timespec { tv_sec: after.as_secs() as libc::time_t, tv_nsec: after.subsec_nanos() as libc::c_long },
+            it_value: libc::timespec {
+                tv_sec: after.as_secs() as libc::time_t,
+                tv_nsec: after.subsec_nanos() as libc::c_long,
+            },
         };
         // SAFETY: the fd is our timerfd; spec is a valid itimerspec; the old value is not wanted.
         if unsafe { libc::timerfd_settime(self.fd.native_handle(), 0, &spec, std::ptr::null_mut()) } != 0 {
@@ -90,8 +94,15 @@ mod tests {
             waited.sort();
             waited
         };
-        let precise = median(&|| assert_eq!(wait_precisely(&waitset, &timer, Instant::now() + Duration::from_micros(300)).unwrap(), Wake::Timeout));
-        let epoll = median(&|| assert_eq!(crate::wait::wait_once(&waitset, Duration::from_micros(300)).unwrap(), Wake::Timeout));
+        let precise = median(&|| {
+            assert_eq!(
+                wait_precisely(&waitset, &timer, Instant::now() + Duration::from_micros(300)).unwrap(),
+                Wake::Timeout
+            )
+        });
+        let epoll = median(&|| {
+            assert_eq!(crate::wait::wait_once(&waitset, Duration::from_micros(300)).unwrap(), Wake::Timeout)
+        });
         // Never early; shorter than epoll's wait for the same timeout, which rounds up to 1 ms.
         assert!(precise[0] >= Duration::from_micros(300), "{precise:?}");
         assert!(epoll[7] >= Duration::from_millis(1), "epoll no longer rounds up: {epoll:?}");

@@ -25,7 +25,9 @@ fn event_service(node: &Node<Ipc>, topic: &str) -> Result<iceoryx2::service::por
         .map_err(|e| anyhow!("cannot open the event service {topic}: {e:?}"))
 }
 
-fn pubsub_service<T: Stamped>(node: &Node<Ipc>) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
+fn pubsub_service<T: Stamped>(
+    node: &Node<Ipc>,
+) -> Result<iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>> {
     let max_publishers = match T::TOPIC {
         services::TELEMETRY => services::MAX_TELEMETRY_PUBLISHERS,
         services::VELOCITY_COMMAND => services::MAX_COMMAND_PUBLISHERS,
@@ -74,7 +76,10 @@ impl<T: Stamped> Outbox<T> {
     pub fn open(node: &Node<Ipc>) -> Result<Self> {
         let pubsub = pubsub_service::<T>(node)?;
         let publisher = pubsub.publisher_builder().create().map_err(|e| anyhow!("publisher on {}: {e:?}", T::TOPIC))?;
-        let notifier = event_service(node, T::TOPIC)?.notifier_builder().create().map_err(|e| anyhow!("notifier on {}: {e:?}", T::TOPIC))?;
+        let notifier = event_service(node, T::TOPIC)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| anyhow!("notifier on {}: {e:?}", T::TOPIC))?;
         Ok(Outbox { publisher, notifier, pubsub, next_seq: 0, recorder: None })
     }
 
@@ -115,7 +120,13 @@ impl<T: Stamped> Outbox<T> {
     /// [`Outbox::send`], unless a drop fault takes this sample: then it is lost — its sequence
     /// number is used and nothing is sent, so the receivers see a gap as after a real loss.
     /// Returns whether it was sent.
-    pub fn send_unless_dropped(&mut self, value: T, tick: u64, sim_time: f64, faults: &mut faults::Faults) -> Result<bool> {
+    pub fn send_unless_dropped(
+        &mut self,
+        value: T,
+        tick: u64,
+        sim_time: f64,
+        faults: &mut faults::Faults,
+    ) -> Result<bool> {
         if faults.drop_now(sim_time) {
             self.next_seq += 1;
             return Ok(false);
@@ -137,7 +148,11 @@ impl<T: Stamped> Outbox<T> {
         let mut found = false;
         self.pubsub.dynamic_config().list_subscribers(|details| {
             found |= ids.contains(&details.node_id);
-            if found { CallbackProgression::Stop } else { CallbackProgression::Continue }
+            if found {
+                CallbackProgression::Stop
+            } else {
+                CallbackProgression::Continue
+            }
         });
         found
     }
@@ -161,7 +176,10 @@ pub struct Inbox<T: Stamped> {
 
 impl<T: Stamped> Inbox<T> {
     pub fn open(node: &Node<Ipc>) -> Result<Self> {
-        let listener = event_service(node, T::TOPIC)?.listener_builder().create().map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        let listener = event_service(node, T::TOPIC)?
+            .listener_builder()
+            .create()
+            .map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
         Self::with(Some(listener), node, services::SUBSCRIBER_BUFFER_SIZE)
     }
 
@@ -175,8 +193,20 @@ impl<T: Stamped> Inbox<T> {
 
     fn with(listener: Option<Listener<Ipc>>, node: &Node<Ipc>, buffer: usize) -> Result<Self> {
         let pubsub = pubsub_service::<T>(node)?;
-        let subscriber = pubsub.subscriber_builder().buffer_size(buffer).create().map_err(|e| anyhow!("subscriber on {}: {e:?}", T::TOPIC))?;
-        Ok(Inbox { listener, subscriber, pubsub, last_seq: Cell::new(None), first_seq: Cell::new(None), received: Cell::new(0), seq_gaps: Cell::new(0) })
+        let subscriber = pubsub
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(|e| anyhow!("subscriber on {}: {e:?}", T::TOPIC))?;
+        Ok(Inbox {
+            listener,
+            subscriber,
+            pubsub,
+            last_seq: Cell::new(None),
+            first_seq: Cell::new(None),
+            received: Cell::new(0),
+            seq_gaps: Cell::new(0),
+        })
     }
 
     /// The listener to attach to a WaitSet. Panics for an inbox opened with

@@ -21,9 +21,11 @@ fn main() {
     if from >= to || every == 0 {
         fail(&format!("FROM {from} must be below TO {to}, and EVERY {every} at least 1"));
     }
-    let (config, robot) = shipped_for(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."), 3.0).unwrap_or_else(|e| fail(&e));
+    let (config, robot) =
+        shipped_for(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."), 3.0).unwrap_or_else(|e| fail(&e));
     for kill in (from..to).step_by(every as usize) {
-        let mut stack = InProcessStack::new(&robot, &config, ControllerKind::Vtc).unwrap_or_else(|e| fail(&e.to_string()));
+        let mut stack =
+            InProcessStack::new(&robot, &config, ControllerKind::Vtc).unwrap_or_else(|e| fail(&e.to_string()));
         let mut worst: f64 = 0.0;
         let result = (|| {
             for _ in 0..kill {

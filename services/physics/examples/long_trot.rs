@@ -14,10 +14,11 @@ fn main() {
             std::process::exit(2)
         }
     };
-    let (config, robot) = shipped_for(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."), seconds).unwrap_or_else(|e| {
-        eprintln!("long_trot: {e}");
-        std::process::exit(1)
-    });
+    let (config, robot) =
+        shipped_for(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."), seconds).unwrap_or_else(|e| {
+            eprintln!("long_trot: {e}");
+            std::process::exit(1)
+        });
     let record = run(&robot, &config, ControllerKind::Vtc).unwrap_or_else(|e| {
         eprintln!("long_trot: {e}");
         std::process::exit(1)

@@ -16,9 +16,12 @@ use crate::sim::Simulation;
 use crate::truth_log::TruthLog;
 use anyhow::{anyhow, Result};
 use quadvtc_ipc::faults::Faults;
-use quadvtc_ipc::{dead_peers, monotonic_ns, stop_requested, wait_once, wait_precisely, Inbox, Outbox, PreciseTimer, ServiceWaitSet, TelemetryCounters, TelemetryReporter, Wake};
-use quadvtc_shared::messages::{Command, Sensors, Truth};
+use quadvtc_ipc::{
+    dead_peers, monotonic_ns, stop_requested, wait_once, wait_precisely, Inbox, Outbox, PreciseTimer, ServiceWaitSet,
+    TelemetryCounters, TelemetryReporter, Wake,
+};
 use quadvtc_shared::chain_profile::ChainProfile;
+use quadvtc_shared::messages::{Command, Sensors, Truth};
 use quadvtc_shared::metrics::LatencyHistogram;
 use quadvtc_shared::nodes::{Clock, Drives, REALTIME_WARMUP_TICKS};
 use quadvtc_shared::stats::PhysicsStats;
@@ -104,7 +107,11 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
                 // Each one, up to 100 (a stall a few times a minute on a VM): the log tells a
                 // stall of the machine from one of the stack.
                 if stats.schedule_slips <= 100 {
-                    tracing::warn!("tick {tick}: {:.1} ms behind schedule; the schedule moves (slip {})", behind.as_secs_f64() * 1e3, stats.schedule_slips);
+                    tracing::warn!(
+                        "tick {tick}: {:.1} ms behind schedule; the schedule moves (slip {})",
+                        behind.as_secs_f64() * 1e3,
+                        stats.schedule_slips
+                    );
                 }
             }
         }

@@ -9,8 +9,10 @@ use crate::sensors::SensorModel;
 use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Command, Header, Sensors, Setpoint, Stamped};
-use quadvtc_shared::nodes::{Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode};
 use quadvtc_shared::nodes::ControllerKind;
+use quadvtc_shared::nodes::{
+    Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode,
+};
 use quadvtc_shared::record::{ControlPathRecorder, RecordError};
 use quadvtc_shared::robot::RobotModel;
 
@@ -28,7 +30,9 @@ pub enum InProcessError {
 impl std::fmt::Display for InProcessError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            InProcessError::NoEstimate { tick } => write!(f, "tick {tick}: the estimator had no estimate (no finite sensor sample yet)"),
+            InProcessError::NoEstimate { tick } => {
+                write!(f, "tick {tick}: the estimator had no estimate (no finite sensor sample yet)")
+            }
             InProcessError::NoSetpoint { tick, why } => write!(f, "tick {tick}: the planner had no set-point: {why}"),
             InProcessError::Record(why) => write!(f, "the recording: {why}"),
         }
@@ -73,7 +77,12 @@ impl InProcessStack {
     }
 
     /// [`new`](Self::new) in a world of other settings (solver, start position: tuning aids).
-    pub fn with_world(robot: &RobotModel, config: &Config, mode: ControllerKind, world: WorldSettings) -> Result<Self, BuildError> {
+    pub fn with_world(
+        robot: &RobotModel,
+        config: &Config,
+        mode: ControllerKind,
+        world: WorldSettings,
+    ) -> Result<Self, BuildError> {
         let dt = 1.0 / config.control_rate;
         let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
         Ok(InProcessStack {
@@ -104,7 +113,11 @@ impl InProcessStack {
 
     /// The mean wall time of one physics (rapier) step so far, µs.
     pub fn mean_physics_step_us(&self) -> f64 {
-        if self.tick == 0 { 0.0 } else { self.physics_ns as f64 / 1e3 / self.tick as f64 }
+        if self.tick == 0 {
+            0.0
+        } else {
+            self.physics_ns as f64 / 1e3 / self.tick as f64
+        }
     }
 
     /// Stamp `sample` as the topic's next one for the current tick (as `Outbox::send` does).
@@ -138,13 +151,21 @@ impl InProcessStack {
         for c in self.commands_for_planner.drain(..) {
             self.planner.command(&c);
         }
-        let planned = self.planner.step(&estimate).map_err(|e| InProcessError::NoSetpoint { tick, why: e.to_string() })?;
+        let planned =
+            self.planner.step(&estimate).map_err(|e| InProcessError::NoSetpoint { tick, why: e.to_string() })?;
         let planned = planned.ok_or_else(|| InProcessError::NoSetpoint { tick, why: "an invalid estimate".into() })?;
         let setpoint = self.stamp(2, planned.sample, truth.time);
         let applied: Vec<_> = self.planner.drain_applied_commands().collect();
         if let Some(r) = &mut self.recorder {
-            r.sensors.write(&sensors).and_then(|_| r.estimate.write(&estimate)).and_then(|_| r.setpoint.write(&setpoint)).map_err(|e| InProcessError::Record(e.to_string()))?;
-            applied.iter().try_for_each(|v| r.velocity_command.write(v)).map_err(|e| InProcessError::Record(e.to_string()))?;
+            r.sensors
+                .write(&sensors)
+                .and_then(|_| r.estimate.write(&estimate))
+                .and_then(|_| r.setpoint.write(&setpoint))
+                .map_err(|e| InProcessError::Record(e.to_string()))?;
+            applied
+                .iter()
+                .try_for_each(|v| r.velocity_command.write(v))
+                .map_err(|e| InProcessError::Record(e.to_string()))?;
         }
 
         if controller_alive {

@@ -43,11 +43,19 @@ fn run(mut s: Service) -> Result<()> {
     }
     // The estimator and the controller subscribe to Sensors last, after their own downstream
     // peers are connected: two Sensors subscribers mean the whole loop is listening.
-    s.wait_for("the estimator and the controller to subscribe to Sensors", || ["estimator", "controller"].iter().all(|n| ports.sensors_out.subscribed_by(&s.args.run_id, n)))?;
+    s.wait_for("the estimator and the controller to subscribe to Sensors", || {
+        ["estimator", "controller"].iter().all(|n| ports.sensors_out.subscribed_by(&s.args.run_id, n))
+    })?;
     // The viewer and the bridge are not part of the loop: if one dies (or hangs) before
     // subscribing, run without it.
     let viewers = s.args.expect_viewers;
-    if !wait_for_optional_peers(&s.args.run_id, &["viewer", "bridge"], "the viewer and the bridge to subscribe to Truth", s.peer_timeout, || ports.truth_out.subscribers() >= viewers)? {
+    if !wait_for_optional_peers(
+        &s.args.run_id,
+        &["viewer", "bridge"],
+        "the viewer and the bridge to subscribe to Truth",
+        s.peer_timeout,
+        || ports.truth_out.subscribers() >= viewers,
+    )? {
         tracing::warn!("the viewer or the bridge did not subscribe to Truth (died or timed out); running without it");
     }
     let duration = s.args.duration.unwrap_or(config.duration);

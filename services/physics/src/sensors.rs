@@ -26,7 +26,8 @@ pub struct SensorModel {
 impl SensorModel {
     pub fn new(config: SensorConfig, dt: f64) -> Self {
         let mut rng = SplitMix64::new(config.seed);
-        let gyro_bias = Vector3::from_fn(|_, _| if rng.next_f64() < 0.5 { -config.gyro_bias } else { config.gyro_bias });
+        let gyro_bias =
+            Vector3::from_fn(|_, _| if rng.next_f64() < 0.5 { -config.gyro_bias } else { config.gyro_bias });
         SensorModel { config, rng, gyro_bias, dt }
     }
 
@@ -41,10 +42,13 @@ impl SensorModel {
             joint_angles[k] = (noisy / step).round() * step;
             // A rate differentiated from such an encoder carries noise ~ sqrt(2)·σ/dt; we keep
             // a tenth of that, as a filtered servo rate would.
-            joint_rates[k] = truth.joint_rates[k] + 0.1 * std::f64::consts::SQRT_2 * c.encoder_noise / self.dt * self.rng.gaussian();
+            joint_rates[k] =
+                truth.joint_rates[k] + 0.1 * std::f64::consts::SQRT_2 * c.encoder_noise / self.dt * self.rng.gaussian();
         }
         let r_inv = truth.body_attitude.inverse();
-        let gyro = r_inv * truth.body_angular_velocity + self.gyro_bias + Vector3::from_fn(|_, _| c.gyro_noise * self.rng.gaussian());
+        let gyro = r_inv * truth.body_angular_velocity
+            + self.gyro_bias
+            + Vector3::from_fn(|_, _| c.gyro_noise * self.rng.gaussian());
         let specific_force = r_inv * (truth.body_linear_acceleration + Vector3::new(0.0, 0.0, 9.81));
         let accel = specific_force + Vector3::from_fn(|_, _| c.accel_noise * self.rng.gaussian());
         let contacts = truth.foot_normal_forces.map(|f| f > c.contact_force_threshold);

@@ -140,29 +140,40 @@ fn to_na(v: Vector) -> Vector3<f64> {
 /// joint (`set_contacts_enabled(false)`), links two joints apart would not be: URDFs such as
 /// Unitree B1's put motor-rotor cylinders, fixed to the trunk and hips, where the thighs are,
 /// and the contact jams the joint between.
-const ROBOT_COLLIDERS: InteractionGroups = InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
-const GROUND_COLLIDER: InteractionGroups = InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
+const ROBOT_COLLIDERS: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_1, Group::GROUP_2, InteractionTestMode::And);
+const GROUND_COLLIDER: InteractionGroups =
+    InteractionGroups::new(Group::GROUP_2, Group::GROUP_1, InteractionTestMode::And);
 
 fn pose_of(origin: &urdf_rs::Pose) -> Pose {
     let [x, y, z] = *origin.xyz;
     let [roll, pitch, yaw] = *origin.rpy;
     let q = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
     let c = q.coords;
-    Pose::from_parts(Vector::new(x as Real, y as Real, z as Real), Rotation::from_xyzw(c.x as Real, c.y as Real, c.z as Real, c.w as Real))
+    Pose::from_parts(
+        Vector::new(x as Real, y as Real, z as Real),
+        Rotation::from_xyzw(c.x as Real, c.y as Real, c.z as Real, c.w as Real),
+    )
 }
 
 impl Simulation {
     /// Build the world: the robot from its URDF model standing at `joint_angles` (URDF
     /// convention, leg-major) with its body origin at `body_height` above the ground plus the
     /// foot radius, level.
-    pub fn new(robot: &RobotModel, settings: WorldSettings, body_height: f64, joint_angles: &[f64; JOINT_COUNT]) -> Result<Self, BuildError> {
+    pub fn new(
+        robot: &RobotModel,
+        settings: WorldSettings,
+        body_height: f64,
+        joint_angles: &[f64; JOINT_COUNT],
+    ) -> Result<Self, BuildError> {
         let urdf = &robot.urdf;
         let mut bodies = RigidBodySet::new();
         let mut colliders = ColliderSet::new();
         let mut multibody_joints = MultibodyJointSet::new();
 
         // Group links: each movable joint's child (and the root) starts a rigid body.
-        let by_child: BTreeMap<&str, &urdf_rs::Joint> = urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        let by_child: BTreeMap<&str, &urdf_rs::Joint> =
+            urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
         let group_of = |link: &str| -> (String, Pose) {
             let mut pose = Pose::IDENTITY;
             let mut current = link;
@@ -183,11 +194,22 @@ impl Simulation {
             let i = &inertial.inertia;
             let frame = pose * pose_of(&inertial.origin);
             let local = Matrix::from_cols_array(&[
-                i.ixx as Real, i.ixy as Real, i.ixz as Real, i.ixy as Real, i.iyy as Real, i.iyz as Real, i.ixz as Real, i.iyz as Real,
+                i.ixx as Real,
+                i.ixy as Real,
+                i.ixz as Real,
+                i.ixy as Real,
+                i.iyy as Real,
+                i.iyz as Real,
+                i.ixz as Real,
+                i.iyz as Real,
                 i.izz as Real,
             ]);
             let r = Matrix::from_quat(frame.rotation);
-            let mp = MassProperties::with_inertia_matrix(frame.translation, inertial.mass.value as Real, r * local * r.transpose());
+            let mp = MassProperties::with_inertia_matrix(
+                frame.translation,
+                inertial.mass.value as Real,
+                r * local * r.transpose(),
+            );
             let entry = group_mass.entry(group.clone()).or_default();
             *entry += mp;
             // A foot frame's own geometry gives way to its contact sphere (added below): a box or a
@@ -197,7 +219,10 @@ impl Simulation {
                 continue;
             }
             for collision in &link.collision {
-                group_colliders.entry(group.clone()).or_default().push((pose * pose_of(&collision.origin), &collision.geometry));
+                group_colliders
+                    .entry(group.clone())
+                    .or_default()
+                    .push((pose * pose_of(&collision.origin), &collision.geometry));
             }
         }
 
@@ -210,7 +235,8 @@ impl Simulation {
         }
         let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
         let [x0, y0] = settings.start_xy;
-        let base_pose = Pose::from_translation(Vector::new(x0 as Real, y0 as Real, (body_height + foot_radius) as Real));
+        let base_pose =
+            Pose::from_translation(Vector::new(x0 as Real, y0 as Real, (body_height + foot_radius) as Real));
 
         let make_body = |bodies: &mut RigidBodySet, name: &str, pose: Pose| -> RigidBodyHandle {
             let mass = group_mass.get(name).copied().unwrap_or_default();
@@ -222,7 +248,8 @@ impl Simulation {
         handles.insert(root.to_string(), (body, base_pose));
 
         // Insert joints parent-first: repeat over the joints until every movable one is placed.
-        let movable: Vec<&urdf_rs::Joint> = urdf.joints.iter().filter(|j| j.joint_type != urdf_rs::JointType::Fixed).collect();
+        let movable: Vec<&urdf_rs::Joint> =
+            urdf.joints.iter().filter(|j| j.joint_type != urdf_rs::JointType::Fixed).collect();
         let mut pending = movable.clone();
         let mut joints_by_name: BTreeMap<String, (RigidBodyHandle, RigidBodyHandle, Vector, f64)> = BTreeMap::new();
         let mut multibody_handle = None;
@@ -232,7 +259,8 @@ impl Simulation {
                 let (parent_group, parent_offset) = group_of(&joint.parent.link);
                 let Some(&(parent_handle, parent_pose)) = handles.get(&parent_group) else { return true };
                 let angle = joint_angle_of.get(joint.name.as_str()).copied().unwrap_or(0.0);
-                let axis = Vector::new(joint.axis.xyz[0] as Real, joint.axis.xyz[1] as Real, joint.axis.xyz[2] as Real).normalize();
+                let axis = Vector::new(joint.axis.xyz[0] as Real, joint.axis.xyz[1] as Real, joint.axis.xyz[2] as Real)
+                    .normalize();
                 let origin_in_parent = parent_offset * pose_of(&joint.origin);
                 let motion = Pose::from_rotation(Rotation::from_axis_angle(axis, angle as Real));
                 let child_pose = parent_pose * origin_in_parent * motion;
@@ -263,15 +291,27 @@ impl Simulation {
             let Some(&(handle, _)) = handles.get(group) else { continue };
             for (pose, geometry) in list {
                 let builder = match geometry {
-                    urdf_rs::Geometry::Box { size } => ColliderBuilder::cuboid(size[0] as Real / 2.0, size[1] as Real / 2.0, size[2] as Real / 2.0).position(*pose),
+                    urdf_rs::Geometry::Box { size } => {
+                        ColliderBuilder::cuboid(size[0] as Real / 2.0, size[1] as Real / 2.0, size[2] as Real / 2.0)
+                            .position(*pose)
+                    }
                     // rapier's cylinder runs along y, the URDF's along z.
-                    urdf_rs::Geometry::Cylinder { radius, length } => ColliderBuilder::cylinder(*length as Real / 2.0, *radius as Real)
-                        .position(*pose * Pose::from_rotation(Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2 as Real))),
-                    urdf_rs::Geometry::Capsule { radius, length } => ColliderBuilder::capsule_z(*length as Real / 2.0, *radius as Real).position(*pose),
+                    urdf_rs::Geometry::Cylinder { radius, length } => {
+                        ColliderBuilder::cylinder(*length as Real / 2.0, *radius as Real).position(
+                            *pose * Pose::from_rotation(Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2 as Real)),
+                        )
+                    }
+                    urdf_rs::Geometry::Capsule { radius, length } => {
+                        ColliderBuilder::capsule_z(*length as Real / 2.0, *radius as Real).position(*pose)
+                    }
                     urdf_rs::Geometry::Sphere { radius } => ColliderBuilder::ball(*radius as Real).position(*pose),
                     urdf_rs::Geometry::Mesh { .. } => continue, // dynamics do not need meshes
                 };
-                let collider = colliders.insert_with_parent(builder.density(0.0).friction(settings.friction as Real).collision_groups(ROBOT_COLLIDERS), handle, &mut bodies);
+                let collider = colliders.insert_with_parent(
+                    builder.density(0.0).friction(settings.friction as Real).collision_groups(ROBOT_COLLIDERS),
+                    handle,
+                    &mut bodies,
+                );
                 // The foot: a sphere on the shank's body (the shank or a link fixed below it).
                 if let urdf_rs::Geometry::Sphere { .. } = geometry {
                     if let Some(leg) = robot.legs.iter().find(|l| &l.link_names[2] == group) {
@@ -297,11 +337,24 @@ impl Simulation {
             }
             let (group, offset) = group_of(&leg.link_names[2]);
             let Some(&(handle, _)) = handles.get(&group) else { continue };
-            let at = offset * Pose::from_translation(Vector::new(leg.foot_in_shank.x as Real, leg.foot_in_shank.y as Real, leg.foot_in_shank.z as Real));
-            let ball = ColliderBuilder::ball(leg.foot_radius as Real).position(at).density(0.0).friction(settings.friction as Real).collision_groups(ROBOT_COLLIDERS);
+            let at = offset
+                * Pose::from_translation(Vector::new(
+                    leg.foot_in_shank.x as Real,
+                    leg.foot_in_shank.y as Real,
+                    leg.foot_in_shank.z as Real,
+                ));
+            let ball = ColliderBuilder::ball(leg.foot_radius as Real)
+                .position(at)
+                .density(0.0)
+                .friction(settings.friction as Real)
+                .collision_groups(ROBOT_COLLIDERS);
             feet[leg.id as usize] = colliders.insert_with_parent(ball, handle, &mut bodies);
         }
-        colliders.insert(ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z)).friction(settings.friction as Real).collision_groups(GROUND_COLLIDER));
+        colliders.insert(
+            ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
+                .friction(settings.friction as Real)
+                .collision_groups(GROUND_COLLIDER),
+        );
 
         let mut joints = Vec::with_capacity(JOINT_COUNT);
         for id in LegId::ALL {
@@ -310,7 +363,10 @@ impl Simulation {
                 let &(parent, child, axis, effort) = joints_by_name
                     .get(name)
                     .ok_or_else(|| BuildError(format!("joint '{name}' of leg {id} was not built")))?;
-                let link_id = multibody_joints.rigid_body_link(child).map(|l| l.id).ok_or_else(|| BuildError(format!("joint '{name}' is not in the multibody")))?;
+                let link_id = multibody_joints
+                    .rigid_body_link(child)
+                    .map(|l| l.id)
+                    .ok_or_else(|| BuildError(format!("joint '{name}' is not in the multibody")))?;
                 joints.push(ActuatedJoint { parent, child, axis_in_child: axis, link_id, effort_limit: effort });
             }
         }
@@ -376,7 +432,8 @@ impl Simulation {
             self.bodies[handle].reset_torques(false);
         }
         for (k, joint) in self.joints.iter().enumerate() {
-            let tau = if torques[k].is_finite() { torques[k].clamp(-joint.effort_limit, joint.effort_limit) } else { 0.0 };
+            let tau =
+                if torques[k].is_finite() { torques[k].clamp(-joint.effort_limit, joint.effort_limit) } else { 0.0 };
             self.applied_torques[k] = tau;
             let axis_world = *self.bodies[joint.child].rotation() * joint.axis_in_child;
             self.bodies[joint.child].add_torque(axis_world * tau as Real, true);
@@ -408,7 +465,8 @@ impl Simulation {
         let body = &self.bodies[self.body];
         let pose = body.position();
         let r = pose.rotation;
-        let attitude = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w as f64, r.x as f64, r.y as f64, r.z as f64));
+        let attitude =
+            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w as f64, r.x as f64, r.y as f64, r.z as f64));
         let (mb, _) = self.multibody_joints.get(self.multibody_handle).expect("the multibody exists");
         let mut joint_angles = [0.0; JOINT_COUNT];
         let mut joint_rates = [0.0; JOINT_COUNT];
@@ -422,7 +480,8 @@ impl Simulation {
         let mut foot_normal_forces = [0.0; 4];
         for (i, &foot) in self.feet.iter().enumerate() {
             foot_positions[i] = to_na(self.colliders[foot].position().translation);
-            let impulse: f64 = self.narrow_phase.contact_pairs_with(foot).map(|pair| pair.total_impulse().z.abs() as f64).sum();
+            let impulse: f64 =
+                self.narrow_phase.contact_pairs_with(foot).map(|pair| pair.total_impulse().z.abs() as f64).sum();
             foot_normal_forces[i] = impulse / self.params.dt as f64;
         }
         TruthState {
@@ -465,7 +524,11 @@ mod tests {
         }
         // Feet where the leg model puts them: body height below the body, on the ground.
         for id in LegId::ALL {
-            let expected = robot.leg(id).foot_position_in_body(&nalgebra::Vector3::new(0.0, 30f64.to_radians(), -60f64.to_radians()));
+            let expected = robot.leg(id).foot_position_in_body(&nalgebra::Vector3::new(
+                0.0,
+                30f64.to_radians(),
+                -60f64.to_radians(),
+            ));
             let got = truth.foot_positions[id as usize] - truth.body_position;
             assert!((got - expected).norm() < 1e-5, "{id}: {got:?} vs {expected:?}");
             assert!((truth.foot_positions[id as usize].z - robot.leg(id).foot_radius).abs() < 1e-5);
@@ -477,11 +540,13 @@ mod tests {
     /// exactly as with the shipped box (collision shapes carry no mass here).
     #[test]
     fn links_do_not_collide_with_one_another() {
-        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/quadvtc.urdf")).unwrap();
+        let text =
+            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/quadvtc.urdf")).unwrap();
         let shipped_box = r#"<collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.26 0.10 0.05"/>"#;
         assert!(text.contains(shipped_box));
         let big_box = shipped_box.replace("0.26 0.10 0.05", "0.5 0.4 0.3");
-        let swallowing = RobotModel::from_urdf_str(&text.replacen(shipped_box, &big_box, 1), Path::new("big_body.urdf")).unwrap();
+        let swallowing =
+            RobotModel::from_urdf_str(&text.replacen(shipped_box, &big_box, 1), Path::new("big_body.urdf")).unwrap();
         let run = |robot: &RobotModel| {
             // High in the air, so that nothing but the links themselves could touch.
             let mut sim = Simulation::new(robot, WorldSettings::default(), 1.0, &nominal()).unwrap();
@@ -506,7 +571,9 @@ mod tests {
         let gains = VtcGains::per_joint_kind([20.0; 3], [0.3; 3], [2.4; JOINT_COUNT]);
         for _ in 0..2000 {
             let t = sim.truth();
-            let tau = virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates).unwrap();
+            let tau =
+                virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates)
+                    .unwrap();
             sim.step(&tau);
         }
         let t = sim.truth();

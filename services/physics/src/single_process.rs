@@ -24,16 +24,31 @@ pub fn run(robot: &RobotModel, config: &Config, mode: ControllerKind) -> Result<
 }
 
 /// [`run`] with explicit posture gains.
-pub fn run_with(robot: &RobotModel, config: &Config, mode: ControllerKind, posture: PostureGains) -> Result<RunRecord, BuildError> {
+pub fn run_with(
+    robot: &RobotModel,
+    config: &Config,
+    mode: ControllerKind,
+    posture: PostureGains,
+) -> Result<RunRecord, BuildError> {
     run_custom(robot, config, mode, posture, WorldSettings::of(config))
 }
 
 /// [`run`] with explicit posture gains and world settings.
-pub fn run_custom(robot: &RobotModel, config: &Config, mode: ControllerKind, posture: PostureGains, world: WorldSettings) -> Result<RunRecord, BuildError> {
+pub fn run_custom(
+    robot: &RobotModel,
+    config: &Config,
+    mode: ControllerKind,
+    posture: PostureGains,
+    world: WorldSettings,
+) -> Result<RunRecord, BuildError> {
     let config = Config { posture, ..config.clone() };
     let mut stack = InProcessStack::with_world(robot, &config, mode, world)?;
     let ticks = (config.duration / config.dt()).round() as usize;
-    let mut record = RunRecord { truth: Vec::with_capacity(ticks), estimates: Vec::with_capacity(ticks), planned_swing: Vec::with_capacity(ticks) };
+    let mut record = RunRecord {
+        truth: Vec::with_capacity(ticks),
+        estimates: Vec::with_capacity(ticks),
+        planned_swing: Vec::with_capacity(ticks),
+    };
     for _ in 0..ticks {
         let t = stack.step().map_err(|e| BuildError(e.to_string()))?;
         record.truth.push(t.truth);
@@ -66,7 +81,8 @@ impl WalkFigures {
         let (first, last) = (walking.first()?, walking.last()?);
         let rpy: Vec<(f64, f64, f64)> = walking.iter().map(|(t, _)| t.body_attitude.euler_angles()).collect();
         let peak_to_peak = |f: fn(&(f64, f64, f64)) -> f64| {
-            let (lo, hi) = rpy.iter().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
+            let (lo, hi) =
+                rpy.iter().map(f).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)));
             (hi - lo).to_degrees()
         };
         let max_abs = |f: fn(&(f64, f64, f64)) -> f64| rpy.iter().map(|r| f(r).abs()).fold(0.0, f64::max).to_degrees();

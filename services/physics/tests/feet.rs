@@ -11,7 +11,8 @@ use std::path::Path;
 fn shipped_with_feet(dir: &Path, collision: &str) -> std::path::PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let text = std::fs::read_to_string(root.join("assets/quadvtc.urdf")).unwrap();
-    let sphere = r#"<collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.012"/></geometry></collision>"#;
+    let sphere =
+        r#"<collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><sphere radius="0.012"/></geometry></collision>"#;
     assert_eq!(text.matches(sphere).count(), 4, "the shipped URDF's four foot spheres");
     let path = dir.join("feet.urdf");
     std::fs::write(&path, text.replace(sphere, collision)).unwrap();
@@ -28,10 +29,14 @@ fn config_for(urdf: &Path, foot_radius: Option<f64>) -> Config {
 #[test]
 fn a_box_foot_gets_a_contact_sphere_of_its_half_side_and_stands() {
     let dir = tempfile::tempdir().unwrap();
-    let urdf = shipped_with_feet(dir.path(), r#"<collision><geometry><box size="0.03 0.024 0.024"/></geometry></collision>"#);
+    let urdf =
+        shipped_with_feet(dir.path(), r#"<collision><geometry><box size="0.03 0.024 0.024"/></geometry></collision>"#);
     let config = config_for(&urdf, None);
     let robot = config.load_robot().unwrap();
-    assert!(robot.legs.iter().all(|l| !l.foot_is_sphere && (l.foot_radius - 0.012).abs() < 1e-12), "half the box's smallest side");
+    assert!(
+        robot.legs.iter().all(|l| !l.foot_is_sphere && (l.foot_radius - 0.012).abs() < 1e-12),
+        "half the box's smallest side"
+    );
     let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
     // The same sphere as the shipped feet: the body stands at the shipped height, feet on the ground.
     let last = record.truth.last().unwrap();
@@ -49,7 +54,10 @@ fn a_foot_without_collision_is_named_and_the_config_can_size_it() {
         Err(e) => e.to_string(),
         Ok(_) => panic!("a foot without collision geometry must be refused"),
     };
-    assert!(e.contains("feet.urdf") && e.contains("leg lf") && e.contains("lf_knee") && e.contains("robot.foot_radius_mm"), "{e}");
+    assert!(
+        e.contains("feet.urdf") && e.contains("leg lf") && e.contains("lf_knee") && e.contains("robot.foot_radius_mm"),
+        "{e}"
+    );
     let config = config_for(&urdf, Some(0.012));
     let robot = config.load_robot().unwrap();
     let record = run(&robot, &config, ControllerKind::Vtc).unwrap();

@@ -2,11 +2,11 @@
 //! put their feet down in their own pattern. No performance bounds: the posture gains and the
 //! step are the trot's, tuned for it.
 
+use quadvtc_physics::sim::TruthState;
 use quadvtc_physics::single_process::run;
 use quadvtc_shared::config::Config;
 use quadvtc_shared::nodes::ControllerKind;
 use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_physics::sim::TruthState;
 use quadvtc_shared::trajectory::{GaitPattern, GaitSchedule};
 use std::path::Path;
 
@@ -81,14 +81,20 @@ fn a_pace_and_a_walk_from_the_config_lift_their_legs_in_their_pattern() {
             r.abs().max(p.abs()).to_degrees()
         });
         let max_tilt = tilt.fold(0.0, f64::max);
-        assert!(lowest > 0.8 * config.body_height && max_tilt < 30.0, "{pattern:?} fell: lowest body {lowest:.3} m, tilt {max_tilt:.1} deg");
+        assert!(
+            lowest > 0.8 * config.body_height && max_tilt < 30.0,
+            "{pattern:?} fell: lowest body {lowest:.3} m, tilt {max_tilt:.1} deg"
+        );
         let sequence = swing_sequence(&record.planned_swing);
         let cycles = ((config.duration - config.startup) / config.gait.period).floor() as usize;
         assert!(sequence.len() >= cycles * cycle.len(), "{pattern:?}: {sequence:?}");
         for (k, legs) in sequence.iter().enumerate() {
             assert_eq!(legs, &cycle[k % cycle.len()], "{pattern:?}: swing {k} of {sequence:?}");
         }
-        let scores: Vec<(GaitPattern, f64)> = patterns.iter().map(|&p| (p, agreement(&record.truth, &config, &GaitSchedule { gait: config.gait, pattern: p }))).collect();
+        let scores: Vec<(GaitPattern, f64)> = patterns
+            .iter()
+            .map(|&p| (p, agreement(&record.truth, &config, &GaitSchedule { gait: config.gait, pattern: p })))
+            .collect();
         println!("{pattern:?} duty {duty}: the feet's agreement with each pattern's timing {scores:.3?}; lowest body {lowest:.3} m, max tilt {max_tilt:.1} deg");
         if feet_follow {
             let own = scores.iter().find(|s| s.0 == pattern).unwrap().1;
@@ -97,8 +103,6 @@ fn a_pace_and_a_walk_from_the_config_lift_their_legs_in_their_pattern() {
         }
     }
 }
-
-
 
 /// The stance-load feed-forward carries the body: under the PD law alone the trotting body
 /// sags below its planned height until the joints' position errors hold its weight; with the
@@ -110,10 +114,19 @@ fn the_stance_load_feed_forward_carries_the_body() {
         config.stance_load = stance_load;
         let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
         let planned = config.body_height + robot.legs[0].foot_radius;
-        let walking: Vec<f64> = record.truth.iter().filter(|t| t.time >= config.startup + 0.5).map(|t| planned - t.body_position.z).collect();
+        let walking: Vec<f64> = record
+            .truth
+            .iter()
+            .filter(|t| t.time >= config.startup + 0.5)
+            .map(|t| planned - t.body_position.z)
+            .collect();
         walking.iter().sum::<f64>() / walking.len() as f64
     };
     let (without, with) = (mean_sag(0.0), mean_sag(1.0));
-    println!("mean sag below the planned height: PD alone {:.2} mm, with the feed-forward {:.2} mm", without * 1e3, with * 1e3);
+    println!(
+        "mean sag below the planned height: PD alone {:.2} mm, with the feed-forward {:.2} mm",
+        without * 1e3,
+        with * 1e3
+    );
     assert!(without > 0.0 && with.abs() <= 0.5 * without, "sag {without} m without, {with} m with");
 }

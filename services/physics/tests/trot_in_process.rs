@@ -8,7 +8,8 @@ use std::path::Path;
 
 /// The shipped configuration and robot, for a run of `duration` s.
 fn shipped_for(duration: f64) -> (Config, RobotModel) {
-    quadvtc_physics::single_process::shipped_for(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."), duration).unwrap()
+    quadvtc_physics::single_process::shipped_for(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."), duration)
+        .unwrap()
 }
 
 /// The paper's trot in one process (no IPC), both controllers, from ground truth. What holds
@@ -25,7 +26,10 @@ fn trot_in_one_process_walks_without_falling() {
         let f = WalkFigures::of(&record, config.startup).unwrap();
         let lowest = record.truth.iter().map(|t| t.body_position.z).fold(f64::INFINITY, f64::min);
         println!("{mode:?}: {f}, lowest body {lowest:.4} m (ideal travel {ideal:.3} m)");
-        assert!(f.pitch_max_deg < 30.0 && f.roll_max_deg < 30.0 && lowest > 0.8 * (config.body_height + 0.012), "{mode:?} fell");
+        assert!(
+            f.pitch_max_deg < 30.0 && f.roll_max_deg < 30.0 && lowest > 0.8 * (config.body_height + 0.012),
+            "{mode:?} fell"
+        );
         assert!(f.travel_m >= 0.8 * ideal, "{mode:?} travelled {} m of {ideal} m", f.travel_m);
         assert!(f.estimator_rmse_deg <= 0.5, "{mode:?}: estimator attitude rmse {} deg", f.estimator_rmse_deg);
     }
@@ -36,8 +40,8 @@ fn trot_in_one_process_walks_without_falling() {
 /// had walked a few metres; the f64 build holds.
 #[test]
 fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
-    use quadvtc_physics::single_process::run_custom;
     use quadvtc_physics::sim::WorldSettings;
+    use quadvtc_physics::single_process::run_custom;
     let (config, robot) = shipped_for(20.0);
     let speed_over_last_10_s = |start_xy: [f64; 2]| {
         let world = WorldSettings { dt: 1.0 / config.control_rate, start_xy, ..WorldSettings::default() };
@@ -67,8 +71,19 @@ fn a_five_minute_trot_keeps_its_pace_height_and_posture() {
     let walking = (config.startup * 1000.0) as usize..record.truth.len();
     for t in &record.truth[walking.clone()] {
         let (r, p, _) = t.body_attitude.euler_angles();
-        assert!(r.abs().max(p.abs()).to_degrees() <= 3.0, "at {:.1} s: roll {:.2}°, pitch {:.2}°", t.time, r.to_degrees(), p.to_degrees());
-        assert!((t.body_position.z - start_height).abs() <= 0.01, "at {:.1} s: height {:.4} m", t.time, t.body_position.z);
+        assert!(
+            r.abs().max(p.abs()).to_degrees() <= 3.0,
+            "at {:.1} s: roll {:.2}°, pitch {:.2}°",
+            t.time,
+            r.to_degrees(),
+            p.to_degrees()
+        );
+        assert!(
+            (t.body_position.z - start_height).abs() <= 0.01,
+            "at {:.1} s: height {:.4} m",
+            t.time,
+            t.body_position.z
+        );
     }
     for window in (60_000..=300_000).step_by(60_000) {
         let (a, b) = (&record.truth[window - 60_000], &record.truth[window - 1]);
@@ -117,7 +132,8 @@ fn settled_stand(solver_iterations: usize, stabilization_iterations: usize) -> (
         }
     }
     let mean = heights.iter().sum::<f64>() / heights.len() as f64;
-    let range = heights.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - heights.iter().cloned().fold(f64::INFINITY, f64::min);
+    let range = heights.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - heights.iter().cloned().fold(f64::INFINITY, f64::min);
     (mean, range)
 }
 
@@ -137,7 +153,13 @@ fn the_shipped_solver_setting_stands_the_robot_as_a_converged_one_does() {
         "stand height {height:.5} m (range {:.3} mm) with {shipped} iterations, {reference:.5} m ({:.3} mm) with {}, {one:.5} m ({:.3} mm) with 1, {one_twice:.5} m ({:.3} mm) with 1 and 2 stabilization passes",
         range * 1e3, reference_range * 1e3, 4 * shipped, one_range * 1e3, one_twice_range * 1e3
     );
-    assert!((height - reference).abs() < 1e-4 && range < 1e-4 && reference_range < 1e-4, "{height} vs {reference}, ranges {range}, {reference_range}");
+    assert!(
+        (height - reference).abs() < 1e-4 && range < 1e-4 && reference_range < 1e-4,
+        "{height} vs {reference}, ranges {range}, {reference_range}"
+    );
     assert!(one_range > 1e-3, "one iteration was seen to bounce by 3.8 mm: {one_range}");
-    assert!((one_twice - reference).abs() < 1e-4 && one_twice_range < 1e-4, "one iteration, two stabilization passes: {one_twice} ({one_twice_range}) vs {reference}");
+    assert!(
+        (one_twice - reference).abs() < 1e-4 && one_twice_range < 1e-4,
+        "one iteration, two stabilization passes: {one_twice} ({one_twice_range}) vs {reference}"
+    );
 }

@@ -4,11 +4,11 @@
 //! adapter: ports, the wait loop, faults and the stats file.
 
 use anyhow::{anyhow, Result};
+use quadvtc_ipc::params::ParamPort;
 use quadvtc_ipc::service::{self, log_events, memory, waitset_on, Service};
 use quadvtc_ipc::{monotonic_ns, new_waitset, physics_running, Inbox, Outbox, TelemetryCounters, TelemetryReporter};
 use quadvtc_shared::messages::{Command, Estimate, Setpoint, VelocityCommand};
 use quadvtc_shared::nodes::PlannerNode;
-use quadvtc_ipc::params::ParamPort;
 use quadvtc_shared::options::Role;
 use quadvtc_shared::stats::{PlannerServiceStats, ServiceRun};
 
@@ -37,7 +37,8 @@ fn run(mut s: Service) -> Result<()> {
     let waitset = new_waitset()?;
     let _guards = waitset_on(&waitset, &[estimate_in.listener()])?;
 
-    let (mut estimates, mut commands, mut velocity) = (Vec::with_capacity(16), Vec::with_capacity(16), Vec::with_capacity(16));
+    let (mut estimates, mut commands, mut velocity) =
+        (Vec::with_capacity(16), Vec::with_capacity(16), Vec::with_capacity(16));
     let mut faults = std::mem::take(&mut s.faults);
     // A restarted estimator leaves the Estimate topic without a publisher for a moment: the run
     // is over only when physics, its clock, is gone too.
@@ -69,7 +70,11 @@ fn run(mut s: Service) -> Result<()> {
                 continue;
             }
             setpoint_out.send_unless_dropped(a.sample, a.tick, a.sim_time, &mut faults)?;
-            let counters = TelemetryCounters { received: estimate_in.received(), seq_gaps: estimate_in.seq_gaps(), ..Default::default() };
+            let counters = TelemetryCounters {
+                received: estimate_in.received(),
+                seq_gaps: estimate_in.seq_gaps(),
+                ..Default::default()
+            };
             telemetry.tick(a.tick, a.sim_time, a.compute_ns, counters)?;
         }
         params.tend(&mut planner)?;
@@ -80,7 +85,12 @@ fn run(mut s: Service) -> Result<()> {
         r.finish().map_err(|e| anyhow!("{e}"))?;
     }
     s.write_stats(&PlannerServiceStats {
-        run: ServiceRun { in_process: false, ended: format!("{ended:?}"), faults_applied: faults.applied, mean_compute_us: telemetry.mean_compute_us() },
+        run: ServiceRun {
+            in_process: false,
+            ended: format!("{ended:?}"),
+            faults_applied: faults.applied,
+            mean_compute_us: telemetry.mean_compute_us(),
+        },
         estimates_received: estimate_in.received(),
         estimate_seq_gaps: estimate_in.seq_gaps(),
         node: *planner.stats(),

@@ -130,13 +130,23 @@ impl Logger {
         let thread = {
             let closing = closing.clone();
             std::thread::spawn(move || {
-                let mut scene = Scene::new(rec.clone(), &robot, &settings.prefix, settings.frame_every.max(1), settings.curve_every.max(1));
+                let mut scene = Scene::new(
+                    rec.clone(),
+                    &robot,
+                    &settings.prefix,
+                    settings.frame_every.max(1),
+                    settings.curve_every.max(1),
+                );
                 let (files, dropped_at_close) = draw(&mut scene, &rec, &settings, items, &closing);
                 let log_calls = scene.log_calls();
                 drop(scene);
                 // Dropping the last handle writes the recording's footer; a file sink is given
                 // the time it takes (the launcher's grace for the viewer bounds it).
-                let wait = if settings.mode == ViewerMode::Save { Duration::from_secs(3600) } else { Duration::from_millis(1000) };
+                let wait = if settings.mode == ViewerMode::Save {
+                    Duration::from_secs(3600)
+                } else {
+                    Duration::from_millis(1000)
+                };
                 let _ = rec.flush_with_timeout(wait);
                 drop(rec);
                 let _ = done_tx.send(Finished { log_calls, files, dropped_at_close });
@@ -170,7 +180,13 @@ impl Logger {
 
 /// Draw every item until the queue closes, or until [`CLOSE_LOG_S`] after the end was asked for
 /// (the rest is dropped); returns the number of files written and the items dropped at the end.
-fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettings, items: mpsc::Receiver<Item>, closing: &OnceLock<Instant>) -> (u32, u64) {
+fn draw(
+    scene: &mut Scene,
+    rec: &rerun::RecordingStream,
+    settings: &LoggerSettings,
+    items: mpsc::Receiver<Item>,
+    closing: &OnceLock<Instant>,
+) -> (u32, u64) {
     // The layout goes in the first file only: rerun 0.36's Blueprint::send leaks the stream it
     // builds (two threads and ~0.8 MB a call).
     if let Err(e) = scene.send_blueprint() {
@@ -204,7 +220,10 @@ fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettin
                     Ok(()) => {
                         let _ = scene.log_scene_static();
                     }
-                    Err(e) => tracing::warn!("cannot start {}: {e}; the recording goes on in the previous file", path.display()),
+                    Err(e) => tracing::warn!(
+                        "cannot start {}: {e}; the recording goes on in the previous file",
+                        path.display()
+                    ),
                 }
             }
         }
@@ -220,7 +239,11 @@ fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettin
                 }
                 let clamped = s.command_clamped != 0;
                 if clamped != last_clamped {
-                    scene.event(s.header.sim_time, if clamped { "command beyond the legs' reach: clamped" } else { "command within reach" }, clamped);
+                    scene.event(
+                        s.header.sim_time,
+                        if clamped { "command beyond the legs' reach: clamped" } else { "command within reach" },
+                        clamped,
+                    );
                     last_clamped = clamped;
                 }
                 if last_mode != Some(s.mode) {
@@ -233,7 +256,11 @@ fn draw(scene: &mut Scene, rec: &rerun::RecordingStream, settings: &LoggerSettin
             Item::Command(c) => {
                 let safe = Mode::from_wire(c.mode) == Mode::Safe;
                 if safe != last_safe {
-                    scene.event(c.header.sim_time, if safe { "controller in safe damping mode" } else { "controller tracking again" }, safe);
+                    scene.event(
+                        c.header.sim_time,
+                        if safe { "controller in safe damping mode" } else { "controller tracking again" },
+                        safe,
+                    );
                     last_safe = safe;
                 }
                 scene.command(&c)
@@ -255,14 +282,27 @@ fn open_stream(settings: &LoggerSettings) -> Result<rerun::RecordingStream> {
             // A file sink keeps every chunk's metadata in memory for the footer until the end:
             // fewer, larger chunks (a 2-s flush instead of 0.2 s) keep the viewer's memory
             // growth over a long run ten times smaller (a 10-s flush held 180 MB of pending rows).
-            let batching = rerun::log::ChunkBatcherConfig { flush_tick: Duration::from_secs(2), flush_num_bytes: 8 << 20, max_bytes_in_flight: BATCHER_BYTES_IN_FLIGHT, ..Default::default() };
+            let batching = rerun::log::ChunkBatcherConfig {
+                flush_tick: Duration::from_secs(2),
+                flush_num_bytes: 8 << 20,
+                max_bytes_in_flight: BATCHER_BYTES_IN_FLIGHT,
+                ..Default::default()
+            };
             builder = builder.batcher_config(batching);
             save(builder, &settings.first_file)?
         }
         // Spawn and connect: the default batching, but as little in flight as with a file.
-        ViewerMode::Spawn => builder.batcher_config(bounded_batching()).spawn().map_err(|e| anyhow!("cannot spawn a rerun viewer (is `rerun` 0.36.3 on PATH? see README): {e}"))?,
-        ViewerMode::Connect(url) => builder.batcher_config(bounded_batching()).connect_grpc_opts(url.clone()).map_err(|e| anyhow!("cannot connect to the viewer at {url}: {e}"))?,
-        ViewerMode::None => return Err(anyhow!("--viewer none: a viewer process needs a sink (save, spawn or connect=URL)")),
+        ViewerMode::Spawn => builder
+            .batcher_config(bounded_batching())
+            .spawn()
+            .map_err(|e| anyhow!("cannot spawn a rerun viewer (is `rerun` 0.36.3 on PATH? see README): {e}"))?,
+        ViewerMode::Connect(url) => builder
+            .batcher_config(bounded_batching())
+            .connect_grpc_opts(url.clone())
+            .map_err(|e| anyhow!("cannot connect to the viewer at {url}: {e}"))?,
+        ViewerMode::None => {
+            return Err(anyhow!("--viewer none: a viewer process needs a sink (save, spawn or connect=URL)"))
+        }
     })
 }
 

@@ -41,37 +41,42 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
     let truth_in = Inbox::<Truth>::open_polled(&s.node)?;
     let waitset = new_waitset()?;
 
-    let (mut truths, mut estimates, mut setpoints, mut commands, mut telemetry, mut params) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut truths, mut estimates, mut setpoints, mut commands, mut telemetry, mut params) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut queue_drops = 0u64;
     // Physics re-sends a tick's Sensors when its answer went missing (lockstep), and every
     // service answers it again from its cache: such a repeat is drawn once.
     let (mut newest_ticks, mut repeats_skipped) = ([None::<u64>; 3], 0u64);
-    let ended = s.serve(&waitset, || truth_in.publishers() > 0, || {
-        truth_in.receive_all(&mut truths)?;
-        estimate_in.receive_all(&mut estimates)?;
-        setpoint_in.receive_all(&mut setpoints)?;
-        command_in.receive_all(&mut commands)?;
-        telemetry_in.receive_all(&mut telemetry)?;
-        params_in.receive_all(&mut params)?;
-        let before = estimates.len() + setpoints.len() + commands.len();
-        estimates.retain(|e| first_time(&mut newest_ticks[0], e.header.tick));
-        setpoints.retain(|p| first_time(&mut newest_ticks[1], p.header.tick));
-        commands.retain(|c| first_time(&mut newest_ticks[2], c.header.tick));
-        repeats_skipped += (before - estimates.len() - setpoints.len() - commands.len()) as u64;
-        let got = !truths.is_empty() || !telemetry.is_empty();
-        let items = (truths.drain(..).map(Item::Truth))
-            .chain(estimates.drain(..).map(Item::Estimate))
-            .chain(setpoints.drain(..).map(Item::Setpoint))
-            .chain(commands.drain(..).map(Item::Command))
-            .chain(telemetry.drain(..).map(Item::Telemetry))
-            .chain(params.drain(..).map(Item::ParamChange));
-        for item in items {
-            queue_drops += u64::from(logger.queue.try_send(item).is_err());
-        }
-        // Every POLL_PERIOD: in lockstep the chain runs ~7 ticks a millisecond, and each topic's
-        // buffer holds 16 samples.
-        Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + POLL_PERIOD) })
-    })?;
+    let ended = s.serve(
+        &waitset,
+        || truth_in.publishers() > 0,
+        || {
+            truth_in.receive_all(&mut truths)?;
+            estimate_in.receive_all(&mut estimates)?;
+            setpoint_in.receive_all(&mut setpoints)?;
+            command_in.receive_all(&mut commands)?;
+            telemetry_in.receive_all(&mut telemetry)?;
+            params_in.receive_all(&mut params)?;
+            let before = estimates.len() + setpoints.len() + commands.len();
+            estimates.retain(|e| first_time(&mut newest_ticks[0], e.header.tick));
+            setpoints.retain(|p| first_time(&mut newest_ticks[1], p.header.tick));
+            commands.retain(|c| first_time(&mut newest_ticks[2], c.header.tick));
+            repeats_skipped += (before - estimates.len() - setpoints.len() - commands.len()) as u64;
+            let got = !truths.is_empty() || !telemetry.is_empty();
+            let items = (truths.drain(..).map(Item::Truth))
+                .chain(estimates.drain(..).map(Item::Estimate))
+                .chain(setpoints.drain(..).map(Item::Setpoint))
+                .chain(commands.drain(..).map(Item::Command))
+                .chain(telemetry.drain(..).map(Item::Telemetry))
+                .chain(params.drain(..).map(Item::ParamChange));
+            for item in items {
+                queue_drops += u64::from(logger.queue.try_send(item).is_err());
+            }
+            // Every POLL_PERIOD: in lockstep the chain runs ~7 ticks a millisecond, and each topic's
+            // buffer holds 16 samples.
+            Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + POLL_PERIOD) })
+        },
+    )?;
     // Every sample published that the viewer never logged: lost before the first one it read
     // (a slow start) and between the ones it read (a full buffer).
     let lost = |missed: u64, gaps: u64| missed + gaps;
@@ -92,18 +97,21 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
     drop(s);
     let finished = logger.finish();
     dropped.at_close = finished.map(|f| f.dropped_at_close).unwrap_or(0);
-    quadvtc_shared::stats::write(&run_dir, &ViewerStats {
-        ended: format!("{ended:?}"),
-        mode: a.viewer.to_string(),
-        truth_received,
-        repeated_ticks_skipped: repeats_skipped,
-        dropped,
-        log_calls: finished.map(|f| f.log_calls),
-        recording_files: finished.filter(|_| a.viewer == ViewerMode::Save).map(|f| f.files),
-        meshes_drawn,
-        meshes_not_drawn,
-        memory: memory(),
-    })?;
+    quadvtc_shared::stats::write(
+        &run_dir,
+        &ViewerStats {
+            ended: format!("{ended:?}"),
+            mode: a.viewer.to_string(),
+            truth_received,
+            repeated_ticks_skipped: repeats_skipped,
+            dropped,
+            log_calls: finished.map(|f| f.log_calls),
+            recording_files: finished.filter(|_| a.viewer == ViewerMode::Save).map(|f| f.files),
+            meshes_drawn,
+            meshes_not_drawn,
+            memory: memory(),
+        },
+    )?;
     if finished.is_none() {
         // The sink's threads may never let go: do not wait for them on the way out.
         std::process::exit(0);

@@ -64,7 +64,13 @@ fn v3(v: &Vector3<f64>) -> [f32; 3] {
 }
 
 impl Scene {
-    pub fn new(rec: rerun::RecordingStream, robot: &RobotModel, prefix: &str, frame_every: u64, curve_every: u64) -> Self {
+    pub fn new(
+        rec: rerun::RecordingStream,
+        robot: &RobotModel,
+        prefix: &str,
+        frame_every: u64,
+        curve_every: u64,
+    ) -> Self {
         Scene {
             rec,
             robot: robot.clone(),
@@ -83,7 +89,11 @@ impl Scene {
     }
 
     fn path(&self, p: &str) -> String {
-        if self.prefix.is_empty() { p.to_string() } else { format!("{}/{p}", self.prefix) }
+        if self.prefix.is_empty() {
+            p.to_string()
+        } else {
+            format!("{}/{p}", self.prefix)
+        }
     }
 
     fn log<AS: rerun::AsComponents + ?Sized>(&mut self, p: &str, item: &AS) {
@@ -99,21 +109,29 @@ impl Scene {
 
     fn set_time(&self, sim_time: f64) {
         self.rec.set_duration_secs("sim_time", sim_time);
-        let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0);
+        let now =
+            std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs_f64()).unwrap_or(0.0);
         self.rec.set_timestamp_secs_since_epoch("wall_time", now);
     }
 
     /// The default layout: the 3D scene beside the attitude curves, with joints, torques and
     /// timing in tabs. In a comparison (prefixes `vtc`/`olc`) each view shows both runs.
     pub fn send_blueprint(&self) -> anyhow::Result<()> {
-        use rerun::blueprint::{Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TimePanel, TimeSeriesView, Vertical};
-        let prefixes: Vec<String> = if self.prefix.is_empty() { vec![String::new()] } else { vec!["vtc".into(), "olc".into()] };
+        use rerun::blueprint::{
+            Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TimePanel, TimeSeriesView, Vertical,
+        };
+        let prefixes: Vec<String> =
+            if self.prefix.is_empty() { vec![String::new()] } else { vec!["vtc".into(), "olc".into()] };
         let under = |sub: &str| -> Vec<String> {
-            prefixes.iter().map(|p| if p.is_empty() { format!("+ /{sub}/**") } else { format!("+ /{p}/{sub}/**") }).collect()
+            prefixes
+                .iter()
+                .map(|p| if p.is_empty() { format!("+ /{sub}/**") } else { format!("+ /{p}/{sub}/**") })
+                .collect()
         };
         let curves = |title: &str, sub: &str| TimeSeriesView::new(title).with_contents(under(sub));
         let world = Spatial3DView::new("robot (truth) and foot targets").with_contents(under("world"));
-        let joints = LegId::ALL.map(|leg| curves(&format!("joints {leg}: q and q_d (deg)"), &format!("joints/{leg}")).into());
+        let joints =
+            LegId::ALL.map(|leg| curves(&format!("joints {leg}: q and q_d (deg)"), &format!("joints/{leg}")).into());
         let torques = curves("torques (N·m)", "torques");
         let velocity = [
             curves("forward speed (m/s, heading frame): command, estimate, truth", "velocity/vx"),
@@ -151,14 +169,21 @@ impl Scene {
             let y = -0.5 + 0.1 * j as f32;
             lines.push(vec![[-0.5, y, 0.0], [1.5, y, 0.0]]);
         }
-        self.log_static("world/ground", &rerun::LineStrips3D::new(lines).with_colors([rerun::Color::from_rgb(170, 170, 170)]));
+        self.log_static(
+            "world/ground",
+            &rerun::LineStrips3D::new(lines).with_colors([rerun::Color::from_rgb(170, 170, 170)]),
+        );
         let links = self.robot.urdf.links.clone();
         let materials: std::collections::BTreeMap<String, [f32; 4]> = self
             .robot
             .urdf
             .materials
             .iter()
-            .filter_map(|m| m.color.as_ref().map(|c| (m.name.clone(), [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32, c.rgba[3] as f32])))
+            .filter_map(|m| {
+                m.color
+                    .as_ref()
+                    .map(|c| (m.name.clone(), [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32, c.rgba[3] as f32]))
+            })
             .collect();
         for link in &links {
             for (i, visual) in link.visual.iter().enumerate() {
@@ -168,7 +193,12 @@ impl Scene {
                 let rgba = visual
                     .material
                     .as_ref()
-                    .and_then(|m| m.color.as_ref().map(|c| [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32, c.rgba[3] as f32]).or_else(|| materials.get(&m.name).copied()))
+                    .and_then(|m| {
+                        m.color
+                            .as_ref()
+                            .map(|c| [c.rgba[0] as f32, c.rgba[1] as f32, c.rgba[2] as f32, c.rgba[3] as f32])
+                            .or_else(|| materials.get(&m.name).copied())
+                    })
                     .unwrap_or([0.7, 0.7, 0.7, 1.0]);
                 let [r, g, b, a] = rgba.map(|c| (c * 255.0) as u8);
                 let color = rerun::Color::from_unmultiplied_rgba(r, g, b, a);
@@ -176,29 +206,44 @@ impl Scene {
                 match &visual.geometry {
                     urdf_rs::Geometry::Box { size } => self.log_static(
                         &p,
-                        &rerun::Boxes3D::from_centers_and_sizes([center], [[size[0] as f32, size[1] as f32, size[2] as f32]])
-                            .with_quaternions([rotation])
-                            .with_colors([color])
-                            .with_fill_mode(rerun::FillMode::Solid),
+                        &rerun::Boxes3D::from_centers_and_sizes(
+                            [center],
+                            [[size[0] as f32, size[1] as f32, size[2] as f32]],
+                        )
+                        .with_quaternions([rotation])
+                        .with_colors([color])
+                        .with_fill_mode(rerun::FillMode::Solid),
                     ),
-                    urdf_rs::Geometry::Cylinder { radius, length } | urdf_rs::Geometry::Capsule { radius, length } => self.log_static(
-                        &p,
-                        &rerun::Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32])
-                            .with_centers([center])
-                            .with_quaternions([rotation])
-                            .with_colors([color])
-                            .with_fill_mode(rerun::FillMode::Solid),
-                    ),
+                    urdf_rs::Geometry::Cylinder { radius, length } | urdf_rs::Geometry::Capsule { radius, length } => {
+                        self.log_static(
+                            &p,
+                            &rerun::Cylinders3D::from_lengths_and_radii([*length as f32], [*radius as f32])
+                                .with_centers([center])
+                                .with_quaternions([rotation])
+                                .with_colors([color])
+                                .with_fill_mode(rerun::FillMode::Solid),
+                        )
+                    }
                     urdf_rs::Geometry::Sphere { radius } => self.log_static(
                         &p,
-                        &rerun::Ellipsoids3D::from_centers_and_radii([center], [*radius as f32]).with_colors([color]).with_fill_mode(rerun::FillMode::Solid),
+                        &rerun::Ellipsoids3D::from_centers_and_radii([center], [*radius as f32])
+                            .with_colors([color])
+                            .with_fill_mode(rerun::FillMode::Solid),
                     ),
                     urdf_rs::Geometry::Mesh { .. } => {
                         // Unsupported or missing files were warned about once (see `mesh_census`).
                         if let Some(VisualMesh::Drawable { path, scale, .. }) = self.robot.visual_mesh(visual) {
                             let Ok(asset) = rerun::Asset3D::from_file_path(&path) else { continue };
-                            let asset = if visual.material.is_some() { asset.with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a)) } else { asset };
-                            let placed = rerun::Transform3D::from_translation_rotation(center, rotation).with_scale([scale.x as f32, scale.y as f32, scale.z as f32]);
+                            let asset = if visual.material.is_some() {
+                                asset.with_albedo_factor(rerun::Rgba32::from_unmultiplied_rgba(r, g, b, a))
+                            } else {
+                                asset
+                            };
+                            let placed = rerun::Transform3D::from_translation_rotation(center, rotation).with_scale([
+                                scale.x as f32,
+                                scale.y as f32,
+                                scale.z as f32,
+                            ]);
                             self.log_static(&p, &placed);
                             self.log_static(&p, &asset);
                         }
@@ -227,14 +272,24 @@ impl Scene {
         if tick.is_multiple_of(self.frame_every) {
             let body = Isometry3::from_parts(Translation3::from(Vector3::from(t.body_position)), attitude);
             for (link, pose) in self.robot.link_poses(&body, &t.joint_angles) {
-                self.log(&format!("world/robot/{link}"), &rerun::Transform3D::from_translation_rotation(v3(&pose.translation.vector), quat(&pose.rotation)));
+                self.log(
+                    &format!("world/robot/{link}"),
+                    &rerun::Transform3D::from_translation_rotation(v3(&pose.translation.vector), quat(&pose.rotation)),
+                );
             }
-            let feet: Vec<[f32; 3]> = t.foot_positions.iter().map(|f| [f[0] as f32, f[1] as f32, f[2] as f32]).collect();
-            let colors: Vec<rerun::Color> = t
-                .foot_normal_forces
-                .iter()
-                .map(|f| if *f > 1.0 { rerun::Color::from_rgb(40, 180, 60) } else { rerun::Color::from_rgb(200, 60, 40) })
-                .collect();
+            let feet: Vec<[f32; 3]> =
+                t.foot_positions.iter().map(|f| [f[0] as f32, f[1] as f32, f[2] as f32]).collect();
+            let colors: Vec<rerun::Color> =
+                t.foot_normal_forces
+                    .iter()
+                    .map(|f| {
+                        if *f > 1.0 {
+                            rerun::Color::from_rgb(40, 180, 60)
+                        } else {
+                            rerun::Color::from_rgb(200, 60, 40)
+                        }
+                    })
+                    .collect();
             self.log("world/feet/actual", &rerun::Points3D::new(feet).with_colors(colors).with_radii([0.008f32]));
             if tick.is_multiple_of(self.frame_every * 10) {
                 // The last TRAIL_POINTS points only: the whole path re-logged at 10 Hz would make
@@ -244,7 +299,10 @@ impl Scene {
                 }
                 self.trail.push([t.body_position[0] as f32, t.body_position[1] as f32, t.body_position[2] as f32]);
                 let trail = self.trail.clone();
-                self.log("world/body_trail", &rerun::LineStrips3D::new([trail]).with_colors([rerun::Color::from_rgb(60, 90, 200)]));
+                self.log(
+                    "world/body_trail",
+                    &rerun::LineStrips3D::new([trail]).with_colors([rerun::Color::from_rgb(60, 90, 200)]),
+                );
             }
             for (i, leg) in LegId::ALL.iter().enumerate() {
                 for (k, joint) in JOINTS.iter().enumerate() {
@@ -294,15 +352,27 @@ impl Scene {
         self.set_time(s.header.sim_time);
         for (i, leg) in LegId::ALL.iter().enumerate() {
             for (k, joint) in JOINTS.iter().enumerate() {
-                self.log(&format!("joints/{leg}/{joint}/q_d"), &rerun::Scalars::single(s.q_desired[i * 3 + k].to_degrees()));
+                self.log(
+                    &format!("joints/{leg}/{joint}/q_d"),
+                    &rerun::Scalars::single(s.q_desired[i * 3 + k].to_degrees()),
+                );
             }
         }
         // Foot targets are in the body frame: place them with the truth pose of the same tick.
         if let Some(t) = self.last_truth.filter(|t| t.header.tick == s.header.tick) {
             let [x, y, z, w] = t.body_attitude_xyzw;
-            let body = Isometry3::from_parts(Translation3::from(Vector3::from(t.body_position)), UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)));
-            let targets: Vec<[f32; 3]> = s.foot_targets.iter().map(|f| v3(&(body * nalgebra::Point3::from(Vector3::from(*f))).coords)).collect();
-            self.log("world/feet/target", &rerun::Points3D::new(targets).with_colors([rerun::Color::from_rgb(240, 200, 40)]).with_radii([0.005f32]));
+            let body = Isometry3::from_parts(
+                Translation3::from(Vector3::from(t.body_position)),
+                UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z)),
+            );
+            let targets: Vec<[f32; 3]> =
+                s.foot_targets.iter().map(|f| v3(&(body * nalgebra::Point3::from(Vector3::from(*f))).coords)).collect();
+            self.log(
+                "world/feet/target",
+                &rerun::Points3D::new(targets)
+                    .with_colors([rerun::Color::from_rgb(240, 200, 40)])
+                    .with_radii([0.005f32]),
+            );
         }
     }
 

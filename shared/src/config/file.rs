@@ -184,19 +184,30 @@ impl Checker<'_> {
             "walk" => GaitPattern::Walk,
             "custom" => {
                 let Some(offsets) = gait.phase_offsets else {
-                    return Err(self.error("gait.phase_offsets", "pattern \"custom\" needs phase_offsets = [lf, rf, lh, rh] (fractions of the period)".into()));
+                    return Err(self.error(
+                        "gait.phase_offsets",
+                        "pattern \"custom\" needs phase_offsets = [lf, rf, lh, rh] (fractions of the period)".into(),
+                    ));
                 };
                 for (leg, o) in crate::robot::LegId::ALL.iter().zip(offsets) {
                     if !(o.is_finite() && (0.0..1.0).contains(&o)) {
-                        return Err(self.error("gait.phase_offsets", format!("{leg}: value {o} is outside the allowed range [0, 1) (fraction of the period)")));
+                        return Err(self.error(
+                            "gait.phase_offsets",
+                            format!("{leg}: value {o} is outside the allowed range [0, 1) (fraction of the period)"),
+                        ));
                     }
                 }
                 return Ok(GaitPattern::Custom(offsets));
             }
-            other => return Err(self.error("gait.pattern", format!("'{other}' is not one of trot, pace, walk, custom"))),
+            other => {
+                return Err(self.error("gait.pattern", format!("'{other}' is not one of trot, pace, walk, custom")))
+            }
         };
         if gait.phase_offsets.is_some() {
-            return Err(self.error("gait.phase_offsets", format!("read only with pattern = \"custom\" (this file says pattern = \"{}\")", named.name())));
+            return Err(self.error(
+                "gait.phase_offsets",
+                format!("read only with pattern = \"custom\" (this file says pattern = \"{}\")", named.name()),
+            ));
         }
         Ok(named)
     }
@@ -267,7 +278,8 @@ impl Config {
         let period = c.range("gait.period_s", raw.gait.period_s, 0.1, 10.0, "s")?;
         let duty = c.range("gait.duty", raw.gait.duty, 0.5, 0.9, "(fraction of the period in stance)")?;
         let pattern = c.pattern(&raw.gait)?;
-        let (standing, at) = GaitSchedule { gait: QuinticGait { step_length, step_height, period, duty }, pattern }.fewest_in_stance(1000);
+        let (standing, at) = GaitSchedule { gait: QuinticGait { step_length, step_height, period, duty }, pattern }
+            .fewest_in_stance(1000);
         if standing < 2 {
             return Err(c.error(
                 "gait.duty",
@@ -277,7 +289,9 @@ impl Config {
         let duration = c.range("gait.duration_s", raw.gait.duration_s, 0.001, 3600.0, "s")?;
         let startup = c.range("gait.startup_s", raw.gait.startup_s, 0.0, 60.0, "s")?;
         if startup >= duration {
-            return Err(c.error("gait.startup_s", format!("value {startup} must be less than gait.duration_s = {duration} s")));
+            return Err(
+                c.error("gait.startup_s", format!("value {startup} must be less than gait.duration_s = {duration} s"))
+            );
         }
         let body_height = c.range("stance.body_height_mm", raw.stance.body_height_mm, 10.0, 2000.0, "mm")? * 1e-3;
         let control_rate = c.range("control.rate_hz", raw.control.rate_hz, 100.0, 10_000.0, "Hz")?;
@@ -286,10 +300,14 @@ impl Config {
         let safe_kd = c.range3("control.safe_kd", raw.control.safe_kd, 0.0, 1000.0, "N·m·s/rad")?;
         let watchdog_ticks = raw.control.watchdog_ticks;
         if !(1..=10_000).contains(&watchdog_ticks) {
-            return Err(c.error("control.watchdog_ticks", format!("value {watchdog_ticks} is outside the allowed range [1, 10000] ticks")));
+            return Err(c.error(
+                "control.watchdog_ticks",
+                format!("value {watchdog_ticks} is outside the allowed range [1, 10000] ticks"),
+            ));
         }
         let recovery_blend = c.range("control.recovery_blend_s", raw.control.recovery_blend_s, 0.0, 60.0, "s")?;
-        let stance_load = c.range("control.stance_load", raw.control.stance_load, 0.0, 1.5, "(share of the robot's weight)")?;
+        let stance_load =
+            c.range("control.stance_load", raw.control.stance_load, 0.0, 1.5, "(share of the robot's weight)")?;
         if recovery_blend > startup {
             return Err(c.error(
                 "control.recovery_blend_s",
@@ -300,15 +318,29 @@ impl Config {
         let posture = crate::planner::PostureGains {
             kp: c.range("control.posture.kp", rp.kp, 0.0, 100.0, "rad/rad")?,
             ki: c.range("control.posture.ki", rp.ki, 0.0, 1000.0, "1/s")?,
-            max_correction: c.range("control.posture.max_correction_deg", rp.max_correction_deg, 0.0, 30.0, "deg")?.to_radians(),
+            max_correction: c
+                .range("control.posture.max_correction_deg", rp.max_correction_deg, 0.0, 30.0, "deg")?
+                .to_radians(),
         };
         let re = &raw.estimator;
         let estimator = crate::estimator::EstimatorGains {
             kp: c.range("estimator.kp", re.kp, 0.0, 100.0, "rad/s")?,
             ki: c.range("estimator.ki", re.ki, 0.0, 100.0, "rad/s²")?,
-            accel_time_constant: c.range("estimator.accel_time_constant_s", re.accel_time_constant_s, 0.0, 10.0, "s")?,
+            accel_time_constant: c.range(
+                "estimator.accel_time_constant_s",
+                re.accel_time_constant_s,
+                0.0,
+                10.0,
+                "s",
+            )?,
             accel_gate: c.range("estimator.accel_gate_mps2", re.accel_gate_mps2, 0.0, 100.0, "m/s²")?,
-            velocity_time_constant: c.range("estimator.velocity_time_constant_s", re.velocity_time_constant_s, 0.0, 10.0, "s")?,
+            velocity_time_constant: c.range(
+                "estimator.velocity_time_constant_s",
+                re.velocity_time_constant_s,
+                0.0,
+                10.0,
+                "s",
+            )?,
             recovery_kp: c.range("estimator.recovery_kp", re.recovery_kp, 0.0, 100.0, "rad/s")?,
             recovery_time: c.range("estimator.recovery_time_s", re.recovery_time_s, 0.0, 60.0, "s")?,
         };
@@ -327,22 +359,44 @@ impl Config {
             gyro_noise: c.range("sensors.gyro_noise_dps", s.gyro_noise_dps, 0.0, 100.0, "deg/s")?.to_radians(),
             gyro_bias: c.range("sensors.gyro_bias_dps", s.gyro_bias_dps, 0.0, 100.0, "deg/s")?.to_radians(),
             accel_noise: c.range("sensors.accel_noise_mps2", s.accel_noise_mps2, 0.0, 100.0, "m/s²")?,
-            contact_force_threshold: c.range("sensors.contact_force_threshold_n", s.contact_force_threshold_n, 0.0, 1000.0, "N")?,
+            contact_force_threshold: c.range(
+                "sensors.contact_force_threshold_n",
+                s.contact_force_threshold_n,
+                0.0,
+                1000.0,
+                "N",
+            )?,
         };
         let physics = PhysicsConfig {
             solver_iterations: c.count("physics.solver_iterations", raw.physics.solver_iterations, 1, 64)?,
-            stabilization_iterations: c.count("physics.stabilization_iterations", raw.physics.stabilization_iterations, 1, 64)?,
+            stabilization_iterations: c.count(
+                "physics.stabilization_iterations",
+                raw.physics.stabilization_iterations,
+                1,
+                64,
+            )?,
             friction: c.range("physics.friction", raw.physics.friction, 0.0, 10.0, "")?,
         };
         let workspace = WorkspaceConfig {
             samples: c.count("workspace.samples", raw.workspace.samples, 1, 100_000_000)?,
             seed: raw.workspace.seed,
-            feasibility_samples: c.count("workspace.feasibility_samples", raw.workspace.feasibility_samples, 1, 10_000_000)?,
+            feasibility_samples: c.count(
+                "workspace.feasibility_samples",
+                raw.workspace.feasibility_samples,
+                1,
+                10_000_000,
+            )?,
         };
         let command = crate::command::CommandSettings {
             timeout: c.range("command.timeout_s", raw.command.timeout_s, 0.01, 60.0, "s")?,
             ramp: c.range("command.ramp_s", raw.command.ramp_s, 0.0, 60.0, "s")?,
-            max_step_scale: c.range("command.max_step_scale", raw.command.max_step_scale, 0.0, 10.0, "(multiples of gait.step_length_mm)")?,
+            max_step_scale: c.range(
+                "command.max_step_scale",
+                raw.command.max_step_scale,
+                0.0,
+                10.0,
+                "(multiples of gait.step_length_mm)",
+            )?,
         };
         if raw.robot.urdf.trim().is_empty() {
             return Err(c.error("robot.urdf", "must name a URDF file".into()));
@@ -353,10 +407,12 @@ impl Config {
             Some(r) => Some(c.range("robot.foot_radius_mm", r, 0.1, 500.0, "mm")? * 1e-3),
             None => None,
         };
-        let bend = |field: &str, text: &str| match text {
+        let bend = |field: &str, text: &str| {
+            match text {
             "negative" => Ok(KneeBend::Negative),
             "positive" => Ok(KneeBend::Positive),
             _ => Err(c.error(field, format!("'{text}' is not a knee bend: \"negative\" (the paper's legs) or \"positive\"; one for all legs or four (lf, rf, lh, rh)"))),
+        }
         };
         let knee_bend = match &raw.robot.knee_bend {
             None => None,
@@ -369,17 +425,26 @@ impl Config {
                 Some(bends)
             }
             Some(KneeBendSetting::PerLeg(list)) => {
-                return Err(c.error("robot.knee_bend", format!("has {} entries: give one for all legs or four (lf, rf, lh, rh)", list.len())))
+                return Err(c.error(
+                    "robot.knee_bend",
+                    format!("has {} entries: give one for all legs or four (lf, rf, lh, rh)", list.len()),
+                ))
             }
         };
         let mut package_paths = Vec::new();
         for (k, dir) in raw.robot.package_path.iter().flatten().enumerate() {
             if dir.trim().is_empty() {
-                return Err(c.error(&format!("robot.package_path[{k}]"), "is empty: give a folder holding ROS packages, or a package's own folder".into()));
+                return Err(c.error(
+                    &format!("robot.package_path[{k}]"),
+                    "is empty: give a folder holding ROS packages, or a package's own folder".into(),
+                ));
             }
             let folder = base.join(dir);
             if !folder.is_dir() {
-                return Err(c.error(&format!("robot.package_path[{k}]"), format!("folder '{}' does not exist", folder.display())));
+                return Err(c.error(
+                    &format!("robot.package_path[{k}]"),
+                    format!("folder '{}' does not exist", folder.display()),
+                ));
             }
             package_paths.push(folder);
         }

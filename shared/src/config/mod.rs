@@ -73,7 +73,8 @@ pub struct PhysicsConfig {
 
 impl PhysicsConfig {
     /// `assets/quadvtc.toml`'s `[physics]` (and the values of a file without one).
-    pub const SHIPPED: PhysicsConfig = PhysicsConfig { solver_iterations: 2, stabilization_iterations: 1, friction: 0.9 };
+    pub const SHIPPED: PhysicsConfig =
+        PhysicsConfig { solver_iterations: 2, stabilization_iterations: 1, friction: 0.9 };
 }
 
 /// Monte Carlo workspace settings.
@@ -211,7 +212,11 @@ mod tests {
     fn package_paths_are_the_files_and_a_missing_folder_is_named() {
         let c = parse_modified("urdf = \"quadvtc.urdf\"", "urdf = \"quadvtc.urdf\"\npackage_path = [\".\"]").unwrap();
         assert_eq!(c.package_paths, vec![PathBuf::from("/tmp/.")]);
-        let e = parse_modified("urdf = \"quadvtc.urdf\"", "urdf = \"quadvtc.urdf\"\npackage_path = [\".\", \"no/such/dir\"]").unwrap_err();
+        let e = parse_modified(
+            "urdf = \"quadvtc.urdf\"",
+            "urdf = \"quadvtc.urdf\"\npackage_path = [\".\", \"no/such/dir\"]",
+        )
+        .unwrap_err();
         assert_eq!(e.field, "robot.package_path[1]");
         assert!(e.to_string().contains("/tmp/no/such/dir") && e.to_string().contains("does not exist"), "{e}");
     }
@@ -282,17 +287,38 @@ mod tests {
 
     #[test]
     fn the_gait_pattern_is_read_and_checked() {
-        assert_eq!(parse_modified("pattern = \"trot\"", "pattern = \"walk\"\nphase_offsets = [0.0, 0.5, 0.5, 0.0]").unwrap_err().field, "gait.phase_offsets");
-        let c = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 0.5, 0.25, 0.75]").unwrap();
+        assert_eq!(
+            parse_modified("pattern = \"trot\"", "pattern = \"walk\"\nphase_offsets = [0.0, 0.5, 0.5, 0.0]")
+                .unwrap_err()
+                .field,
+            "gait.phase_offsets"
+        );
+        let c = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 0.5, 0.25, 0.75]")
+            .unwrap();
         assert_eq!(c.pattern, GaitPattern::Custom([0.0, 0.5, 0.25, 0.75]));
-        let e = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 1.0, 0.5, 0.5]").unwrap_err();
-        assert!(e.field == "gait.phase_offsets" && e.to_string().contains("rf: value 1 is outside the allowed range [0, 1)"), "{e}");
-        assert_eq!(parse_modified("pattern = \"trot\"", "pattern = \"custom\"").unwrap_err().field, "gait.phase_offsets");
+        let e = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 1.0, 0.5, 0.5]")
+            .unwrap_err();
+        assert!(
+            e.field == "gait.phase_offsets"
+                && e.to_string().contains("rf: value 1 is outside the allowed range [0, 1)"),
+            "{e}"
+        );
+        assert_eq!(
+            parse_modified("pattern = \"trot\"", "pattern = \"custom\"").unwrap_err().field,
+            "gait.phase_offsets"
+        );
         let e = parse_modified("pattern = \"trot\"", "pattern = \"gallop\"").unwrap_err();
-        assert!(e.field == "gait.pattern" && e.to_string().contains("'gallop' is not one of trot, pace, walk, custom"), "{e}");
+        assert!(
+            e.field == "gait.pattern" && e.to_string().contains("'gallop' is not one of trot, pace, walk, custom"),
+            "{e}"
+        );
         // All four feet up at once: refused, with where in the cycle.
-        let e = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 0.0, 0.0, 0.0]").unwrap_err();
-        assert!(e.field == "gait.duty" && e.to_string().contains("only 0 of 4 feet are on the ground at 0.000 s"), "{e}");
+        let e = parse_modified("pattern = \"trot\"", "pattern = \"custom\"\nphase_offsets = [0.0, 0.0, 0.0, 0.0]")
+            .unwrap_err();
+        assert!(
+            e.field == "gait.duty" && e.to_string().contains("only 0 of 4 feet are on the ground at 0.000 s"),
+            "{e}"
+        );
         assert_eq!(parse_modified("pattern = \"trot\"", "pattern = \"walk\"").unwrap().pattern, GaitPattern::Walk);
     }
 }

@@ -270,7 +270,9 @@ impl VelocityCommand {
     /// The sample that asks for `request` (header left for the sender to stamp).
     pub fn from_request(request: crate::command::Request) -> Self {
         match request {
-            crate::command::Request::Walk(v) => VelocityCommand { vx: v.vx, vy: v.vy, yaw_rate: v.yaw_rate, ..Default::default() },
+            crate::command::Request::Walk(v) => {
+                VelocityCommand { vx: v.vx, vy: v.vy, yaw_rate: v.yaw_rate, ..Default::default() }
+            }
             crate::command::Request::Stand => VelocityCommand { stand: 1, ..Default::default() },
         }
     }
@@ -279,7 +281,11 @@ impl VelocityCommand {
         if self.stand != 0 {
             crate::command::Request::Stand
         } else {
-            crate::command::Request::Walk(crate::command::BodyVelocity { vx: self.vx, vy: self.vy, yaw_rate: self.yaw_rate })
+            crate::command::Request::Walk(crate::command::BodyVelocity {
+                vx: self.vx,
+                vy: self.vy,
+                yaw_rate: self.yaw_rate,
+            })
         }
     }
 }
@@ -487,7 +493,15 @@ mod tests {
     #[test]
     fn type_names_are_explicit_and_distinct() {
         let names = unsafe {
-            [Sensors::type_name(), Truth::type_name(), Estimate::type_name(), Setpoint::type_name(), Command::type_name(), Telemetry::type_name(), VelocityCommand::type_name()]
+            [
+                Sensors::type_name(),
+                Truth::type_name(),
+                Estimate::type_name(),
+                Setpoint::type_name(),
+                Command::type_name(),
+                Telemetry::type_name(),
+                VelocityCommand::type_name(),
+            ]
         };
         assert_eq!(names[0], "quadvtc::Sensors");
         let unique: std::collections::BTreeSet<_> = names.iter().collect();

@@ -42,7 +42,12 @@ impl ParamChangeEvent {
     pub fn describe(&self) -> String {
         let owner = crate::params::Owner::ALL.get(self.owner as usize).map(|o| o.name()).unwrap_or("?");
         let source = if self.source == 1 { "scripted" } else { "live" };
-        format!("{source} parameter change ({owner}): {} {} → {}", text_of(&self.key), text_of(&self.old), text_of(&self.new))
+        format!(
+            "{source} parameter change ({owner}): {} {} → {}",
+            text_of(&self.key),
+            text_of(&self.old),
+            text_of(&self.new)
+        )
     }
 }
 
@@ -112,4 +117,3 @@ impl ParamResponse {
         ParamResponse { ok: ok as u32, text: fixed_text(text) }
     }
 }
-

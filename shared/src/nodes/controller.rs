@@ -11,10 +11,10 @@
 
 use super::{Clock, ControllerKind, LastAnswer, Seen, REALTIME_WARMUP_TICKS};
 use crate::config::Config;
-use crate::params::{NodeParams, Owner, ParamError};
 use crate::controller::{Controller, RecoveryBlend};
 use crate::frozen_sensor::FrozenSensorDetector;
 use crate::messages::{ChainStamps, Command, Mode, Sensors, Setpoint};
+use crate::params::{NodeParams, Owner, ParamError};
 use crate::robot::RobotModel;
 use crate::vtc::{VtcGains, JOINT_COUNT};
 use std::collections::VecDeque;
@@ -120,7 +120,10 @@ impl ControllerNode {
             kind,
             params: NodeParams::new(Owner::Controller, config),
             robot: robot.clone(),
-            controller: Controller::new(VtcGains::per_joint_kind(gains.kp, gains.kd, effort), std::array::from_fn(|i| config.safe_kd[i % 3])),
+            controller: Controller::new(
+                VtcGains::per_joint_kind(gains.kp, gains.kd, effort),
+                std::array::from_fn(|i| config.safe_kd[i % 3]),
+            ),
             blend: RecoveryBlend::new(config.recovery_blend),
             blend_s: config.recovery_blend,
             frozen: FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0),
@@ -141,7 +144,8 @@ impl ControllerNode {
 
     /// A Sensors sample arrived; it is answered by [`step`](Self::step), in order of arrival.
     pub fn sensors(&mut self, sample: Sensors) {
-        self.newest_sensors_ns = Some(self.newest_sensors_ns.map_or(sample.header.send_time_ns, |t| t.max(sample.header.send_time_ns)));
+        self.newest_sensors_ns =
+            Some(self.newest_sensors_ns.map_or(sample.header.send_time_ns, |t| t.max(sample.header.send_time_ns)));
         self.pending.push_back(sample);
     }
 
@@ -158,7 +162,12 @@ impl ControllerNode {
     /// it is tracked, with the simulation time of the tick (the scaffold's fault injection).
     /// Returns, in real time, when a sample still waiting for its set-point stops waiting (ns):
     /// step again then at the latest.
-    pub fn step(&mut self, now_ns: u64, out: &mut Vec<ControllerAnswer>, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Option<u64> {
+    pub fn step(
+        &mut self,
+        now_ns: u64,
+        out: &mut Vec<ControllerAnswer>,
+        corrupt: &mut dyn FnMut(f64, &mut Setpoint),
+    ) -> Option<u64> {
         // Before the first set-point, wait up to the watchdog's ticks for it.
         let wait_ns = if self.setpoints.is_empty() { self.first_setpoint_wait_ns } else { self.setpoint_wait_ns };
         // Real time, behind: physics has stepped past every tick but the newest, so only the
@@ -176,7 +185,13 @@ impl ControllerNode {
                 Seen::Repeat(command) => {
                     self.pending.pop_front();
                     self.stats.repeated_inputs += 1;
-                    out.push(ControllerAnswer { sample: command, tick, sim_time: sensors.header.sim_time, repeat: true, compute_ns: 0 });
+                    out.push(ControllerAnswer {
+                        sample: command,
+                        tick,
+                        sim_time: sensors.header.sim_time,
+                        repeat: true,
+                        compute_ns: 0,
+                    });
                     continue;
                 }
                 Seen::Old => {
@@ -197,7 +212,8 @@ impl ControllerNode {
                 None => return None,
             };
             // Watchdog (real time): no set-point at all, or one `watchdog_ticks` or more old.
-            let setpoint = setpoint.filter(|p| !on_deadline || tick.saturating_sub(p.header.tick) < self.watchdog_ticks);
+            let setpoint =
+                setpoint.filter(|p| !on_deadline || tick.saturating_sub(p.header.tick) < self.watchdog_ticks);
             self.pending.pop_front();
             self.take_params(tick, sensors.header.sim_time);
             let start = std::time::Instant::now();
@@ -205,7 +221,13 @@ impl ControllerNode {
             self.last_answer.record(tick, command);
             self.stats.commands_sent += 1;
             let compute_ns = start.elapsed().as_nanos() as u64;
-            out.push(ControllerAnswer { sample: command, tick, sim_time: sensors.header.sim_time, repeat: false, compute_ns });
+            out.push(ControllerAnswer {
+                sample: command,
+                tick,
+                sim_time: sensors.header.sim_time,
+                repeat: false,
+                compute_ns,
+            });
         }
         match self.clock {
             Clock::Lockstep => None,
@@ -239,7 +261,13 @@ impl ControllerNode {
         }
     }
 
-    fn answer(&mut self, sensors: &Sensors, setpoint: Option<Setpoint>, now_ns: u64, corrupt: &mut dyn FnMut(f64, &mut Setpoint)) -> Command {
+    fn answer(
+        &mut self,
+        sensors: &Sensors,
+        setpoint: Option<Setpoint>,
+        now_ns: u64,
+        corrupt: &mut dyn FnMut(f64, &mut Setpoint),
+    ) -> Command {
         let (tick, t) = (sensors.header.tick, sensors.header.sim_time);
         let (torques, safe) = match setpoint {
             // A sensor repeating itself bit for bit (a hung sensor board) is stale input: the
@@ -250,14 +278,28 @@ impl ControllerNode {
             }
             Some(mut p) => {
                 let blends_before = self.blend.blends;
-                let (q_desired, rate_desired) = self.blend.apply(&self.robot, tick, t, sensors.drives_damping_ticks, &p.q_desired, &p.rate_desired, &sensors.joint_angles);
+                let (q_desired, rate_desired) = self.blend.apply(
+                    &self.robot,
+                    tick,
+                    t,
+                    sensors.drives_damping_ticks,
+                    &p.q_desired,
+                    &p.rate_desired,
+                    &sensors.joint_angles,
+                );
                 if self.blend.blends > blends_before {
                     self.events.push(ControllerEvent::Blended { tick, over_s: self.blend_s });
                 }
                 p.q_desired = q_desired;
                 p.rate_desired = rate_desired;
                 corrupt(t, &mut p);
-                self.controller.step(&p.q_desired, &p.rate_desired, &p.torque_ff, &sensors.joint_angles, &sensors.joint_rates)
+                self.controller.step(
+                    &p.q_desired,
+                    &p.rate_desired,
+                    &p.torque_ff,
+                    &sensors.joint_angles,
+                    &sensors.joint_rates,
+                )
             }
             None => {
                 self.stats.watchdog_safe_ticks += 1;
@@ -321,9 +363,13 @@ impl ControllerNode {
 impl std::fmt::Display for ControllerEvent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            ControllerEvent::SafeMode { tick, entered: true } => write!(f, "tick {tick}: safe damping mode (stale or bad inputs)"),
+            ControllerEvent::SafeMode { tick, entered: true } => {
+                write!(f, "tick {tick}: safe damping mode (stale or bad inputs)")
+            }
             ControllerEvent::SafeMode { tick, entered: false } => write!(f, "tick {tick}: tracking again"),
-            ControllerEvent::Blended { tick, over_s } => write!(f, "tick {tick}: set-point blended in from the joints over {over_s} s"),
+            ControllerEvent::Blended { tick, over_s } => {
+                write!(f, "tick {tick}: set-point blended in from the joints over {over_s} s")
+            }
             ControllerEvent::ParamRefused(e) => write!(f, "a scripted parameter change is refused: {e}"),
         }
     }
@@ -347,7 +393,12 @@ mod tests {
         let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
         let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
         for (rate_hz, wait_ns) in [(1000.0, SETPOINT_WAIT_NS), (250.0, 1_200_000), (5000.0, 60_000)] {
-            let node = ControllerNode::new(&Config { control_rate: rate_hz, ..config.clone() }, &robot, ControllerKind::Vtc, Clock::Realtime);
+            let node = ControllerNode::new(
+                &Config { control_rate: rate_hz, ..config.clone() },
+                &robot,
+                ControllerKind::Vtc,
+                Clock::Realtime,
+            );
             assert_eq!(node.setpoint_wait_ns, wait_ns, "at {rate_hz} Hz");
             assert!(node.setpoint_wait_ns < node.period_ns);
         }
@@ -363,11 +414,23 @@ mod tests {
     /// Sensors of `tick`, sent at `tick` ms, the joints at `q` and still, a live (noisy) IMU.
     fn sensors(tick: u64, q: [f64; 12]) -> Sensors {
         let header = Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: tick * MS };
-        Sensors { header, joint_angles: q, joint_rates: [0.1; 12], gyro: [1e-3 * tick as f64, 0.0, 0.0], accel: [0.0, 0.0, 9.81], ..Default::default() }
+        Sensors {
+            header,
+            joint_angles: q,
+            joint_rates: [0.1; 12],
+            gyro: [1e-3 * tick as f64, 0.0, 0.0],
+            accel: [0.0, 0.0, 9.81],
+            ..Default::default()
+        }
     }
 
     fn setpoint(tick: u64, q: [f64; 12]) -> Setpoint {
-        Setpoint { header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: tick * MS }, q_desired: q, mode: Mode::Walk.wire(), ..Default::default() }
+        Setpoint {
+            header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: tick * MS },
+            q_desired: q,
+            mode: Mode::Walk.wire(),
+            ..Default::default()
+        }
     }
 
     fn step(node: &mut ControllerNode, now_ns: u64) -> (Vec<ControllerAnswer>, Option<u64>) {
@@ -411,7 +474,11 @@ mod tests {
         assert_eq!(wake, Some(10 * MS + SETPOINT_WAIT_NS));
         let (out, wake) = step(&mut node, 10 * MS + SETPOINT_WAIT_NS + 1);
         assert_eq!((out.len(), out[0].sample.mode), (1, Mode::Walk.wire()));
-        assert_eq!(wake, Some(11 * MS + SETPOINT_WAIT_NS), "then by the next tick's deadline, unless a set-point wakes it first");
+        assert_eq!(
+            wake,
+            Some(11 * MS + SETPOINT_WAIT_NS),
+            "then by the next tick's deadline, unless a set-point wakes it first"
+        );
         let (out, wake) = step(&mut node, 12 * MS);
         assert!(out.is_empty());
         assert_eq!(wake, Some(12 * MS + SETPOINT_WAIT_NS), "physics late: look again a wait from now");
@@ -432,9 +499,15 @@ mod tests {
             assert!((c.torques[i] + config.safe_kd[i % 3] * 0.1).abs() < 1e-12, "{i}: {}", c.torques[i]);
         }
         let s = node.stats();
-        assert_eq!((s.watchdog_safe_ticks, s.safe_ticks, s.safe_reaction_ticks), (1, 1, Some(u64::from(config.watchdog_ticks))));
+        assert_eq!(
+            (s.watchdog_safe_ticks, s.safe_ticks, s.safe_reaction_ticks),
+            (1, 1, Some(u64::from(config.watchdog_ticks)))
+        );
         assert_eq!(s.safe_reaction_answered_ticks, Some(1), "only tick 10 was answered past set-point {old}");
-        assert_eq!(node.drain_events().collect::<Vec<_>>(), vec![ControllerEvent::SafeMode { tick: 10, entered: true }]);
+        assert_eq!(
+            node.drain_events().collect::<Vec<_>>(),
+            vec![ControllerEvent::SafeMode { tick: 10, entered: true }]
+        );
     }
 
     #[test]

@@ -25,7 +25,9 @@ pub enum DrivesEvent {
 impl std::fmt::Display for DrivesEvent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            DrivesEvent::Watchdog { tick, ticks } => write!(f, "tick {tick}: no command for {ticks} ticks; safe damping"),
+            DrivesEvent::Watchdog { tick, ticks } => {
+                write!(f, "tick {tick}: no command for {ticks} ticks; safe damping")
+            }
             DrivesEvent::CommandsAgain { tick } => write!(f, "tick {tick}: commands again"),
         }
     }
@@ -87,7 +89,13 @@ impl Drives {
     /// The torques of step `tick` (N·m), given whether its own Command came and the joints'
     /// rates (rad/s); with the watchdog (real time) or without (lockstep: every step waits for its
     /// command).
-    pub fn torques(&mut self, tick: u64, answered: bool, joint_rates: &[f64; JOINT_COUNT], watchdog: bool) -> ([f64; JOINT_COUNT], Option<DrivesEvent>) {
+    pub fn torques(
+        &mut self,
+        tick: u64,
+        answered: bool,
+        joint_rates: &[f64; JOINT_COUNT],
+        watchdog: bool,
+    ) -> ([f64; JOINT_COUNT], Option<DrivesEvent>) {
         let mut event = None;
         if answered {
             self.ticks_without_command = 0;
@@ -101,7 +109,8 @@ impl Drives {
             if !self.in_safe_mode {
                 self.in_safe_mode = true;
                 self.stats.safe_episodes += 1;
-                self.stats.safe_reaction_ticks = Some(self.stats.safe_reaction_ticks.unwrap_or(0).max(self.ticks_without_command));
+                self.stats.safe_reaction_ticks =
+                    Some(self.stats.safe_reaction_ticks.unwrap_or(0).max(self.ticks_without_command));
                 event = Some(DrivesEvent::Watchdog { tick, ticks: self.ticks_without_command });
             }
             self.stats.safe_ticks += 1;

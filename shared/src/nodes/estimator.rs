@@ -50,7 +50,9 @@ impl std::fmt::Display for EstimatorEvent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             EstimatorEvent::InvalidSample(why) => f.write_str(why),
-            EstimatorEvent::JoinedMidRun { tick } => write!(f, "joined the run at tick {tick}: starting from a level attitude"),
+            EstimatorEvent::JoinedMidRun { tick } => {
+                write!(f, "joined the run at tick {tick}: starting from a level attitude")
+            }
             EstimatorEvent::ParamRefused(e) => write!(f, "a scripted parameter change is refused: {e}"),
         }
     }
@@ -137,9 +139,18 @@ impl EstimatorNode {
         } else {
             self.estimator.step(&self.robot, &reading, self.dt)
         };
-        let estimate = Estimate { drives_damping_ticks: sensors.drives_damping_ticks, ..Estimate::from_state(Default::default(), &state) };
+        let estimate = Estimate {
+            drives_damping_ticks: sensors.drives_damping_ticks,
+            ..Estimate::from_state(Default::default(), &state)
+        };
         self.last_answer.record(tick, estimate);
-        Some(EstimatorAnswer { sample: estimate, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 })
+        Some(EstimatorAnswer {
+            sample: estimate,
+            tick,
+            sim_time,
+            repeat: false,
+            compute_ns: start.elapsed().as_nanos() as u64,
+        })
     }
 
     /// Follow a launch file's `[[param]]` entries (this node's keys among them).
@@ -176,7 +187,14 @@ mod tests {
     fn standing(tick: u64) -> Sensors {
         let header = Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: 0 };
         let q = [0.0, 0.5, -1.0, 0.0, 0.5, -1.0, 0.0, 0.5, -1.0, 0.0, 0.5, -1.0];
-        Sensors { header, joint_angles: q, gyro: [1e-6 * (tick % 7) as f64, 0.0, 0.0], accel: [0.0, 0.0, 9.81], contacts: [1; 4], ..Default::default() }
+        Sensors {
+            header,
+            joint_angles: q,
+            gyro: [1e-6 * (tick % 7) as f64, 0.0, 0.0],
+            accel: [0.0, 0.0, 9.81],
+            contacts: [1; 4],
+            ..Default::default()
+        }
     }
 
     #[test]

@@ -9,11 +9,11 @@ pub mod drives;
 pub mod estimator;
 pub mod planner;
 
+pub use crate::options::{Clock, ControllerKind};
 pub use controller::{ControllerAnswer, ControllerEvent, ControllerNode, ControllerStats};
 pub use drives::{Drives, DrivesEvent, DrivesStats};
 pub use estimator::{EstimatorAnswer, EstimatorEvent, EstimatorNode, EstimatorStats};
 pub use planner::{PlannerAnswer, PlannerEvent, PlannerNode, PlannerStats};
-pub use crate::options::{Clock, ControllerKind};
 
 /// A node's answer to one tick's input: the sample to send, and which tick it answers.
 #[derive(Debug, Clone, Copy, PartialEq)]

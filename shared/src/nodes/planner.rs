@@ -13,9 +13,9 @@ use crate::command::{CommandEvent, CommandFollower, CommandStats, ScriptedComman
 use crate::config::Config;
 use crate::kinematics::IkError;
 use crate::messages::{Command, Estimate, Mode, Setpoint, VelocityCommand};
+use crate::nodes::ControllerKind;
 use crate::params::{NodeParams, Owner, ParamError, ScriptedParam};
 use crate::planner::Planner;
-use crate::nodes::ControllerKind;
 use crate::posture::{joint_targets, NominalStance};
 use crate::recovery::{GaitAction, GaitSupervisor};
 use crate::robot::RobotModel;
@@ -47,9 +47,15 @@ impl std::fmt::Display for PlannerEvent {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             PlannerEvent::InvalidSample(why) => f.write_str(why),
-            PlannerEvent::JoinedMidRun { tick } => write!(f, "joined the run at tick {tick}: the gait starts from a stand"),
-            PlannerEvent::HoldingStand { tick } => write!(f, "tick {tick}: the stack is not tracking; holding the stand"),
-            PlannerEvent::TrackingAgain { tick } => write!(f, "tick {tick}: tracking again; the gait starts from a stand"),
+            PlannerEvent::JoinedMidRun { tick } => {
+                write!(f, "joined the run at tick {tick}: the gait starts from a stand")
+            }
+            PlannerEvent::HoldingStand { tick } => {
+                write!(f, "tick {tick}: the stack is not tracking; holding the stand")
+            }
+            PlannerEvent::TrackingAgain { tick } => {
+                write!(f, "tick {tick}: tracking again; the gait starts from a stand")
+            }
             PlannerEvent::Unreachable { tick, why } => write!(f, "tick {tick}: {why}"),
             PlannerEvent::Command(e) => e.fmt(f),
             PlannerEvent::ParamRefused(e) => write!(f, "a scripted parameter change is refused: {e}"),
@@ -104,7 +110,15 @@ impl PlannerNode {
         let follower = CommandFollower::new(config.command, step_limits(config, robot, &stance), Vec::new());
         PlannerNode {
             robot: robot.clone(),
-            planner: Planner::new(mode, config.gait_schedule(), stance.clone(), config.startup, config.posture, load, follower),
+            planner: Planner::new(
+                mode,
+                config.gait_schedule(),
+                stance.clone(),
+                config.startup,
+                config.posture,
+                load,
+                follower,
+            ),
             supervisor: GaitSupervisor::new(),
             dt: 1.0 / config.control_rate,
             last_answer: LastAnswer::default(),
@@ -208,7 +222,13 @@ impl PlannerNode {
         self.events.extend(self.planner.follower().drain_events().map(PlannerEvent::Command));
         let setpoint = Setpoint::from_plan(Default::default(), &plan);
         self.last_answer.record(tick, setpoint);
-        Ok(Some(PlannerAnswer { sample: setpoint, tick, sim_time, repeat: false, compute_ns: start.elapsed().as_nanos() as u64 }))
+        Ok(Some(PlannerAnswer {
+            sample: setpoint,
+            tick,
+            sim_time,
+            repeat: false,
+            compute_ns: start.elapsed().as_nanos() as u64,
+        }))
     }
 
     /// Follow a launch file's `[[param]]` entries (this node's keys among them).
@@ -267,11 +287,21 @@ mod tests {
     /// A level, still body at the configured height.
     fn level(seq: u64, tick: u64, height: f64) -> Estimate {
         let header = Header { seq, tick, sim_time: tick as f64 * 1e-3, send_time_ns: 0 };
-        Estimate { header, attitude_xyzw: [0.0, 0.0, 0.0, 1.0], body_height: height, contacts: [1; 4], ..Default::default() }
+        Estimate {
+            header,
+            attitude_xyzw: [0.0, 0.0, 0.0, 1.0],
+            body_height: height,
+            contacts: [1; 4],
+            ..Default::default()
+        }
     }
 
     fn tracking(tick: u64) -> Command {
-        Command { header: Header { seq: tick, tick, ..Default::default() }, mode: Mode::Stand.wire(), ..Default::default() }
+        Command {
+            header: Header { seq: tick, tick, ..Default::default() },
+            mode: Mode::Stand.wire(),
+            ..Default::default()
+        }
     }
 
     #[test]

@@ -184,28 +184,90 @@ impl<'b, 'a> ser::Serializer for &'b mut Encoder<'a> {
         Ok(Compound { encoder: self, index: 0 })
     }
 
-    fn serialize_bool(self, _: bool) -> Result<(), CodecError> { Err(Encoder::unsupported("bool")) }
-    fn serialize_i8(self, _: i8) -> Result<(), CodecError> { Err(Encoder::unsupported("i8")) }
-    fn serialize_i16(self, _: i16) -> Result<(), CodecError> { Err(Encoder::unsupported("i16")) }
-    fn serialize_i32(self, _: i32) -> Result<(), CodecError> { Err(Encoder::unsupported("i32")) }
-    fn serialize_i64(self, _: i64) -> Result<(), CodecError> { Err(Encoder::unsupported("i64")) }
-    fn serialize_u16(self, _: u16) -> Result<(), CodecError> { Err(Encoder::unsupported("u16")) }
-    fn serialize_f32(self, _: f32) -> Result<(), CodecError> { Err(Encoder::unsupported("f32")) }
-    fn serialize_char(self, _: char) -> Result<(), CodecError> { Err(Encoder::unsupported("char")) }
-    fn serialize_str(self, _: &str) -> Result<(), CodecError> { Err(Encoder::unsupported("string")) }
-    fn serialize_bytes(self, _: &[u8]) -> Result<(), CodecError> { Err(Encoder::unsupported("byte string")) }
-    fn serialize_none(self) -> Result<(), CodecError> { Err(Encoder::unsupported("option")) }
-    fn serialize_some<T: ?Sized + Serialize>(self, _: &T) -> Result<(), CodecError> { Err(Encoder::unsupported("option")) }
-    fn serialize_unit(self) -> Result<(), CodecError> { Err(Encoder::unsupported("unit")) }
-    fn serialize_unit_struct(self, _: &'static str) -> Result<(), CodecError> { Err(Encoder::unsupported("unit struct")) }
-    fn serialize_unit_variant(self, _: &'static str, _: u32, _: &'static str) -> Result<(), CodecError> { Err(Encoder::unsupported("enum")) }
-    fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, v: &T) -> Result<(), CodecError> { v.serialize(self) }
-    fn serialize_newtype_variant<T: ?Sized + Serialize>(self, _: &'static str, _: u32, _: &'static str, _: &T) -> Result<(), CodecError> { Err(Encoder::unsupported("enum")) }
-    fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, CodecError> { Err(Encoder::unsupported("variable-length sequence")) }
-    fn serialize_tuple_struct(self, _: &'static str, _: usize) -> Result<Self::SerializeTupleStruct, CodecError> { Err(Encoder::unsupported("tuple struct")) }
-    fn serialize_tuple_variant(self, _: &'static str, _: u32, _: &'static str, _: usize) -> Result<Self::SerializeTupleVariant, CodecError> { Err(Encoder::unsupported("enum")) }
-    fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, CodecError> { Err(Encoder::unsupported("map")) }
-    fn serialize_struct_variant(self, _: &'static str, _: u32, _: &'static str, _: usize) -> Result<Self::SerializeStructVariant, CodecError> { Err(Encoder::unsupported("enum")) }
+    fn serialize_bool(self, _: bool) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("bool"))
+    }
+    fn serialize_i8(self, _: i8) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("i8"))
+    }
+    fn serialize_i16(self, _: i16) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("i16"))
+    }
+    fn serialize_i32(self, _: i32) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("i32"))
+    }
+    fn serialize_i64(self, _: i64) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("i64"))
+    }
+    fn serialize_u16(self, _: u16) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("u16"))
+    }
+    fn serialize_f32(self, _: f32) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("f32"))
+    }
+    fn serialize_char(self, _: char) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("char"))
+    }
+    fn serialize_str(self, _: &str) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("string"))
+    }
+    fn serialize_bytes(self, _: &[u8]) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("byte string"))
+    }
+    fn serialize_none(self) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("option"))
+    }
+    fn serialize_some<T: ?Sized + Serialize>(self, _: &T) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("option"))
+    }
+    fn serialize_unit(self) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("unit"))
+    }
+    fn serialize_unit_struct(self, _: &'static str) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("unit struct"))
+    }
+    fn serialize_unit_variant(self, _: &'static str, _: u32, _: &'static str) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("enum"))
+    }
+    fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, v: &T) -> Result<(), CodecError> {
+        v.serialize(self)
+    }
+    fn serialize_newtype_variant<T: ?Sized + Serialize>(
+        self,
+        _: &'static str,
+        _: u32,
+        _: &'static str,
+        _: &T,
+    ) -> Result<(), CodecError> {
+        Err(Encoder::unsupported("enum"))
+    }
+    fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, CodecError> {
+        Err(Encoder::unsupported("variable-length sequence"))
+    }
+    fn serialize_tuple_struct(self, _: &'static str, _: usize) -> Result<Self::SerializeTupleStruct, CodecError> {
+        Err(Encoder::unsupported("tuple struct"))
+    }
+    fn serialize_tuple_variant(
+        self,
+        _: &'static str,
+        _: u32,
+        _: &'static str,
+        _: usize,
+    ) -> Result<Self::SerializeTupleVariant, CodecError> {
+        Err(Encoder::unsupported("enum"))
+    }
+    fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, CodecError> {
+        Err(Encoder::unsupported("map"))
+    }
+    fn serialize_struct_variant(
+        self,
+        _: &'static str,
+        _: u32,
+        _: &'static str,
+        _: usize,
+    ) -> Result<Self::SerializeStructVariant, CodecError> {
+        Err(Encoder::unsupported("enum"))
+    }
 }
 
 impl ser::SerializeTuple for Compound<'_, '_> {
@@ -253,7 +315,11 @@ impl Decoder<'_> {
     fn take<const N: usize>(&mut self) -> Result<[u8; N], CodecError> {
         let end = self.at + N;
         let Some(slice) = self.bytes.get(self.at..end) else {
-            return Err(CodecError(format!("the value needs more than its {} bytes (a field at byte {} wants {N})", self.bytes.len(), self.at)));
+            return Err(CodecError(format!(
+                "the value needs more than its {} bytes (a field at byte {} wants {N})",
+                self.bytes.len(),
+                self.at
+            )));
         };
         self.at = end;
         Ok(slice.try_into().expect("N bytes"))
@@ -301,7 +367,12 @@ impl<'de> de::Deserializer<'de> for &mut Decoder<'_> {
     fn deserialize_tuple<V: Visitor<'de>>(self, len: usize, v: V) -> Result<V::Value, CodecError> {
         v.visit_seq(Fixed { decoder: self, left: len })
     }
-    fn deserialize_struct<V: Visitor<'de>>(self, _: &'static str, fields: &'static [&'static str], v: V) -> Result<V::Value, CodecError> {
+    fn deserialize_struct<V: Visitor<'de>>(
+        self,
+        _: &'static str,
+        fields: &'static [&'static str],
+        v: V,
+    ) -> Result<V::Value, CodecError> {
         v.visit_seq(Fixed { decoder: self, left: fields.len() })
     }
     fn deserialize_newtype_struct<V: Visitor<'de>>(self, _: &'static str, v: V) -> Result<V::Value, CodecError> {
@@ -335,7 +406,7 @@ mod tests {
         let mut sensors = Sensors { header, contacts: [1, 0, 1, 1], drives_damping_ticks: 3, ..Default::default() };
         sensors.joint_angles[11] = -0.1 + f64::EPSILON;
         sensors.gyro[2] = f64::MIN_POSITIVE / 2.0; // a subnormal keeps its bits
-        // Header 32, 30 f64, 4 u8, a u32.
+                                                   // Header 32, 30 f64, 4 u8, a u32.
         round_trip(sensors, 32 + 30 * 8 + 4 + 4);
         round_trip(Estimate { header, body_height: 0.19, ..Default::default() }, 32 + 14 * 8 + 4 + 4 + 48);
         let mut command = Command { header, mode: 2, answers_sensors_seq: 99, ..Default::default() };
@@ -343,7 +414,10 @@ mod tests {
         // No padding between mode (u32) and answers_sensors_seq (u64), unlike the struct in memory.
         round_trip(command, 32 + 12 * 8 + 4 + 8 + 48);
         assert!(32 + 12 * 8 + 4 + 8 + 48 < std::mem::size_of::<Command>());
-        round_trip(Setpoint { header, phase: 0.25, swing: [1, 0, 0, 1], command_stand: 1, ..Default::default() }, encoded_len(&Setpoint::default()));
+        round_trip(
+            Setpoint { header, phase: 0.25, swing: [1, 0, 0, 1], command_stand: 1, ..Default::default() },
+            encoded_len(&Setpoint::default()),
+        );
         round_trip(VelocityCommand { header, vx: 0.1, stand: 1, ..Default::default() }, 32 + 24 + 1);
     }
 

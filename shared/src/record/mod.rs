@@ -15,8 +15,8 @@
 
 pub mod codec;
 
-use crate::messages::{Command, Estimate, Sensors, Setpoint, Stamped, VelocityCommand};
 use crate::background::{Background, Encode, Plain};
+use crate::messages::{Command, Estimate, Sensors, Setpoint, Stamped, VelocityCommand};
 use codec::{Field, Schema};
 use serde::{de::DeserializeOwned, Deserialize, Serialize};
 use std::fmt;
@@ -105,15 +105,44 @@ impl StreamHeader {
 /// A recording that cannot be written or read; each names the file (and the offset).
 #[derive(Debug)]
 pub enum RecordError {
-    Io { path: PathBuf, source: std::io::Error },
-    NotARecording { path: PathBuf },
-    Version { path: PathBuf, found: u32 },
-    Header { path: PathBuf, problem: String },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    NotARecording {
+        path: PathBuf,
+    },
+    Version {
+        path: PathBuf,
+        found: u32,
+    },
+    Header {
+        path: PathBuf,
+        problem: String,
+    },
     /// The file holds another type, or this type as another build encoded it.
-    Type { path: PathBuf, found: String, expected: &'static str },
-    Truncated { path: PathBuf, offset: u64, record_size: usize, left: u64 },
-    Checksum { path: PathBuf, record: u64, offset: u64 },
-    Decode { path: PathBuf, record: u64, offset: u64, problem: String },
+    Type {
+        path: PathBuf,
+        found: String,
+        expected: &'static str,
+    },
+    Truncated {
+        path: PathBuf,
+        offset: u64,
+        record_size: usize,
+        left: u64,
+    },
+    Checksum {
+        path: PathBuf,
+        record: u64,
+        offset: u64,
+    },
+    Decode {
+        path: PathBuf,
+        record: u64,
+        offset: u64,
+        problem: String,
+    },
 }
 
 impl fmt::Display for RecordError {
@@ -177,10 +206,17 @@ impl<T: Recorded> Recorder<T> {
         let header = StreamHeader::of::<T>(writer);
         if carry_on {
             // What the predecessor had handed over and not yet written, first.
-            crate::drain::drain_file_as::<T>(&path, &kind::<T>(), encoder::<T>()).map_err(|e| RecordError::Io { path: path.clone(), source: std::io::Error::other(e.to_string()) })?;
+            crate::drain::drain_file_as::<T>(&path, &kind::<T>(), encoder::<T>())
+                .map_err(|e| RecordError::Io { path: path.clone(), source: std::io::Error::other(e.to_string()) })?;
         }
         let existing = carry_on && path.metadata().map(|m| m.len() > 0).unwrap_or(false);
-        let mut file = std::fs::OpenOptions::new().create(true).read(true).write(true).truncate(!existing).open(&path).map_err(io(&path))?;
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .read(true)
+            .write(true)
+            .truncate(!existing)
+            .open(&path)
+            .map_err(io(&path))?;
         let records = if existing {
             let (found, data_offset) = read_header(&mut file, &path)?;
             if !found.holds::<T>() {
@@ -232,7 +268,12 @@ fn read_header(file: &mut std::fs::File, path: &Path) -> Result<(StreamHeader, u
         return Err(RecordError::NotARecording { path: path.to_path_buf() });
     }
     if got < PREFIX_BYTES {
-        return Err(RecordError::Truncated { path: path.to_path_buf(), offset: 8, record_size: PREFIX_BYTES, left: got as u64 - 8 });
+        return Err(RecordError::Truncated {
+            path: path.to_path_buf(),
+            offset: 8,
+            record_size: PREFIX_BYTES,
+            left: got as u64 - 8,
+        });
     }
     let version = u32::from_le_bytes(prefix[8..12].try_into().expect("4 bytes"));
     if version != FORMAT_VERSION {
@@ -241,11 +282,18 @@ fn read_header(file: &mut std::fs::File, path: &Path) -> Result<(StreamHeader, u
     let len = u32::from_le_bytes(prefix[12..16].try_into().expect("4 bytes")) as usize;
     let mut json = vec![0u8; len];
     if read_up_to(file, &mut json).map_err(io(path))? < len {
-        return Err(RecordError::Header { path: path.to_path_buf(), problem: format!("the file ends inside its {len}-byte header") });
+        return Err(RecordError::Header {
+            path: path.to_path_buf(),
+            problem: format!("the file ends inside its {len}-byte header"),
+        });
     }
-    let header: StreamHeader = serde_json::from_slice(&json).map_err(|e| RecordError::Header { path: path.to_path_buf(), problem: e.to_string() })?;
+    let header: StreamHeader = serde_json::from_slice(&json)
+        .map_err(|e| RecordError::Header { path: path.to_path_buf(), problem: e.to_string() })?;
     if header.record_size != header.payload_size + 4 || header.payload_size == 0 {
-        return Err(RecordError::Header { path: path.to_path_buf(), problem: format!("record size {} for a {}-byte payload", header.record_size, header.payload_size) });
+        return Err(RecordError::Header {
+            path: path.to_path_buf(),
+            problem: format!("record size {} for a {}-byte payload", header.record_size, header.payload_size),
+        });
     }
     Ok((header, (PREFIX_BYTES + len) as u64))
 }
@@ -302,7 +350,11 @@ impl StreamFile {
             let record = &file.data[k * size..(k + 1) * size];
             let (payload, crc) = record.split_at(size - 4);
             if crc32fast::hash(payload).to_le_bytes() != crc {
-                return Err(RecordError::Checksum { path: path.to_path_buf(), record: k as u64, offset: file.offset_of(k) });
+                return Err(RecordError::Checksum {
+                    path: path.to_path_buf(),
+                    record: k as u64,
+                    offset: file.offset_of(k),
+                });
             }
         }
         Ok((file, dropped))
@@ -330,10 +382,21 @@ impl StreamFile {
     /// Every record decoded as `T` (the file must hold `T`).
     pub fn samples<T: Recorded>(&self) -> Result<Vec<T>, RecordError> {
         if !self.header.holds::<T>() {
-            return Err(RecordError::Type { path: self.path.clone(), found: self.header.type_name.clone(), expected: T::TYPE_NAME });
+            return Err(RecordError::Type {
+                path: self.path.clone(),
+                found: self.header.type_name.clone(),
+                expected: T::TYPE_NAME,
+            });
         }
         (0..self.len())
-            .map(|k| codec::decode(self.payload(k)).map_err(|e| RecordError::Decode { path: self.path.clone(), record: k as u64, offset: self.offset_of(k), problem: e.0 }))
+            .map(|k| {
+                codec::decode(self.payload(k)).map_err(|e| RecordError::Decode {
+                    path: self.path.clone(),
+                    record: k as u64,
+                    offset: self.offset_of(k),
+                    problem: e.0,
+                })
+            })
             .collect()
     }
 
@@ -408,7 +471,10 @@ mod tests {
     use crate::messages::Header;
 
     fn sample(tick: u64) -> Sensors {
-        let mut s = Sensors { header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: 5 }, ..Default::default() };
+        let mut s = Sensors {
+            header: Header { seq: tick, tick, sim_time: tick as f64 * 1e-3, send_time_ns: 5 },
+            ..Default::default()
+        };
         s.joint_angles[3] = 0.1 * tick as f64;
         s
     }
@@ -445,7 +511,10 @@ mod tests {
     #[test]
     fn each_incarnation_of_a_restarted_writer_ends_where_its_sequence_numbers_start_again() {
         let dir = tempdir();
-        let stamped = |seq: u64, tick: u64| Sensors { header: Header { seq, tick, sim_time: 0.0, send_time_ns: 0 }, ..Default::default() };
+        let stamped = |seq: u64, tick: u64| Sensors {
+            header: Header { seq, tick, sim_time: 0.0, send_time_ns: 0 },
+            ..Default::default()
+        };
         let mut r = Recorder::<Sensors>::create(&dir, "estimator", false).unwrap();
         for (seq, tick) in [(0, 0), (1, 1), (2, 2), (0, 30), (1, 31), (0, 80)] {
             r.write(&stamped(seq, tick)).unwrap();
@@ -467,7 +536,12 @@ mod tests {
 
         std::fs::write(&path, &bytes[..bytes.len() - 10]).unwrap();
         let e = StreamFile::open(&path).unwrap_err().to_string();
-        assert!(e.contains("sensors.qrec") && e.contains(&format!("truncated at offset {}", data_offset + 3 * size)) && e.contains(&format!("{} are left", size - 10)), "{e}");
+        assert!(
+            e.contains("sensors.qrec")
+                && e.contains(&format!("truncated at offset {}", data_offset + 3 * size))
+                && e.contains(&format!("{} are left", size - 10)),
+            "{e}"
+        );
         let (cut, dropped) = StreamFile::open_up_to_cut(&path).unwrap();
         assert_eq!((cut.len(), dropped), (3, (size - 10) as u64), "read up to the last whole record");
 
@@ -480,7 +554,10 @@ mod tests {
         let mut newer = bytes.clone();
         newer[8] = 2;
         std::fs::write(&path, &newer).unwrap();
-        assert!(StreamFile::open(&path).unwrap_err().to_string().contains("format version 2; this quadvtc reads version 1"));
+        assert!(StreamFile::open(&path)
+            .unwrap_err()
+            .to_string()
+            .contains("format version 2; this quadvtc reads version 1"));
 
         std::fs::write(&path, b"tick,time_s\n").unwrap();
         assert!(StreamFile::open(&path).unwrap_err().to_string().contains("not a quadvtc recording"));
@@ -493,7 +570,11 @@ mod tests {
     fn tempdir() -> PathBuf {
         use std::sync::atomic::{AtomicU32, Ordering};
         static N: AtomicU32 = AtomicU32::new(0);
-        let dir = std::env::temp_dir().join(format!("quadvtc-record-{}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed)));
+        let dir = std::env::temp_dir().join(format!(
+            "quadvtc-record-{}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
         let _ = std::fs::remove_dir_all(&dir);
         std::fs::create_dir_all(&dir).unwrap();
         dir

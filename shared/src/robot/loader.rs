@@ -94,7 +94,11 @@ impl RobotModel {
     }
 
     /// [`RobotModel::from_urdf_str`] with package folders (see [`RobotModel::from_urdf_file_with_packages`]).
-    pub fn from_urdf_str_with_packages(text: &str, source: &Path, package_paths: &[PathBuf]) -> Result<RobotModel, RobotError> {
+    pub fn from_urdf_str_with_packages(
+        text: &str,
+        source: &Path,
+        package_paths: &[PathBuf],
+    ) -> Result<RobotModel, RobotError> {
         let err = |element: String, problem: String| RobotError { file: source.to_path_buf(), element, problem };
         check_numeric_attributes(text, source)?;
         let urdf = urdf_rs::read_from_string(text).map_err(|e| err(String::new(), format!("not a valid URDF: {e}")))?;
@@ -145,7 +149,10 @@ impl RobotModel {
             let mut link = *start;
             while let Some(parent) = parent_of.get(link) {
                 if !seen.insert(link) {
-                    return Err(err(format!("link '{start}'"), "is part of a cycle of joints; a URDF must be a tree".into()));
+                    return Err(err(
+                        format!("link '{start}'"),
+                        "is part of a cycle of joints; a URDF must be a tree".into(),
+                    ));
                 }
                 link = parent;
             }
@@ -154,7 +161,12 @@ impl RobotModel {
         let root = match roots.as_slice() {
             [root] => *root,
             [] => return Err(err(String::new(), "has no links".into())),
-            many => return Err(err(String::new(), format!("has {} root links ({}); expected one body", many.len(), many.join(", ")))),
+            many => {
+                return Err(err(
+                    String::new(),
+                    format!("has {} root links ({}); expected one body", many.len(), many.join(", ")),
+                ))
+            }
         };
         let tree = Tree { joints_by_parent, links };
 
@@ -310,7 +322,11 @@ impl RobotModel {
                     let names: Vec<String> = many.iter().map(|(j, _)| format!("'{}'", j.name)).collect();
                     return Err(err(
                         format!("link '{child}'"),
-                        format!("branches into {} movable joints ({}); a leg must be a single chain", many.len(), names.join(", ")),
+                        format!(
+                            "branches into {} movable joints ({}); a leg must be a single chain",
+                            many.len(),
+                            names.join(", ")
+                        ),
                     ));
                 }
             }
@@ -320,12 +336,18 @@ impl RobotModel {
     /// The farthest point below the knee: fixed child frames and sphere collision centres, in {B},
     /// with the contact radius: a sphere's own; for a foot frame, from its link's collision
     /// geometry ([`contact_radius`]; 0 when it has none the physics can size).
-    fn find_foot(tree: &Tree<'_>, shank: &str, shank_pose: &Isometry3<f64>, meshes: MeshFinder<'_>) -> Option<(Vector3<f64>, f64, bool, String)> {
+    fn find_foot(
+        tree: &Tree<'_>,
+        shank: &str,
+        shank_pose: &Isometry3<f64>,
+        meshes: MeshFinder<'_>,
+    ) -> Option<(Vector3<f64>, f64, bool, String)> {
         let knee = shank_pose.translation.vector;
         let mut best: Option<(Vector3<f64>, f64, bool, String)> = None;
         let mut consider = |point: Vector3<f64>, radius: f64, sphere: bool, link: &str| {
             let farther = best.as_ref().is_none_or(|(b, ..)| (point - knee).norm() > (b - knee).norm() + FIT_TOLERANCE);
-            let same_point_with_sphere = sphere && best.as_ref().is_some_and(|(b, _, s, _)| (point - b).norm() <= FIT_TOLERANCE && !s);
+            let same_point_with_sphere =
+                sphere && best.as_ref().is_some_and(|(b, _, s, _)| (point - b).norm() <= FIT_TOLERANCE && !s);
             if farther || same_point_with_sphere {
                 best = Some((point, radius, sphere, link.to_string()));
             }
@@ -333,12 +355,22 @@ impl RobotModel {
         for (name, pose) in tree.fixed_group(shank) {
             let pose_in_body = shank_pose * pose;
             if name != shank {
-                consider(pose_in_body.translation.vector, tree.links.get(name).map_or(0.0, |l| contact_radius(l, meshes)), false, name);
+                consider(
+                    pose_in_body.translation.vector,
+                    tree.links.get(name).map_or(0.0, |l| contact_radius(l, meshes)),
+                    false,
+                    name,
+                );
             }
             if let Some(link) = tree.links.get(name) {
                 for collision in &link.collision {
                     if let urdf_rs::Geometry::Sphere { radius } = collision.geometry {
-                        consider((pose_in_body * pose_to_isometry(&collision.origin)).translation.vector, radius, true, name);
+                        consider(
+                            (pose_in_body * pose_to_isometry(&collision.origin)).translation.vector,
+                            radius,
+                            true,
+                            name,
+                        );
                     }
                 }
             }
@@ -358,16 +390,24 @@ impl RobotModel {
         let [o_side, o_hip, o_knee] = chain.origins;
         let foot = chain.foot;
         if a_side.dot(&a_hip).abs() > FIT_TOLERANCE {
-            return Err(err(hip, format!(
-                "hip axis {:?} is not perpendicular to the side-swing axis {:?} (paper's D-H: α1 = −90°)",
-                a_hip.as_slice(), a_side.as_slice()
-            )));
+            return Err(err(
+                hip,
+                format!(
+                    "hip axis {:?} is not perpendicular to the side-swing axis {:?} (paper's D-H: α1 = −90°)",
+                    a_hip.as_slice(),
+                    a_side.as_slice()
+                ),
+            ));
         }
         if a_knee.dot(&a_hip).abs() < 1.0 - FIT_TOLERANCE {
-            return Err(err(knee, format!(
-                "knee axis {:?} is not parallel to the hip axis {:?} (paper's D-H: α2 = 0)",
-                a_knee.as_slice(), a_hip.as_slice()
-            )));
+            return Err(err(
+                knee,
+                format!(
+                    "knee axis {:?} is not parallel to the hip axis {:?} (paper's D-H: α2 = 0)",
+                    a_knee.as_slice(),
+                    a_hip.as_slice()
+                ),
+            ));
         }
         // {0} origin: the hip joint projected onto the side-swing axis.
         let origin = o_side + a_side * (o_hip - o_side).dot(&a_side);
@@ -386,7 +426,11 @@ impl RobotModel {
         // chain the straight leg itself.
         let across = y0.cross(&z0).normalize();
         let shank = foot - o_knee;
-        let towards_foot = if (foot - origin).dot(&across).abs() > FIT_TOLERANCE { (foot - origin).dot(&across) } else { shank.dot(&across) };
+        let towards_foot = if (foot - origin).dot(&across).abs() > FIT_TOLERANCE {
+            (foot - origin).dot(&across)
+        } else {
+            shank.dot(&across)
+        };
         if towards_foot.abs() <= FIT_TOLERANCE {
             return Err(err(knee, "at zero angles the foot lies in the plane of the hip and side-swing axes, level with both: the leg's direction is undefined".into()));
         }
@@ -429,7 +473,10 @@ impl RobotModel {
         for (k, sign) in joint_sign.iter_mut().enumerate() {
             let d = chain.axes[k].dot(&paper_axes[k]);
             if d.abs() < 1.0 - FIT_TOLERANCE {
-                return Err(err(chain.joints[k], format!("axis does not fit the paper's chain (cosine {d:.6} with the expected axis)")));
+                return Err(err(
+                    chain.joints[k],
+                    format!("axis does not fit the paper's chain (cosine {d:.6} with the expected axis)"),
+                ));
             }
             *sign = d.signum();
         }
@@ -453,10 +500,13 @@ impl RobotModel {
             (false, false) => LegId::Rh,
         };
         if hip_in_body.x.abs() < FIT_TOLERANCE || hip_in_body.y.abs() < FIT_TOLERANCE {
-            return Err(err(side, format!(
+            return Err(err(
+                side,
+                format!(
                 "the leg's hip at {:?} m lies on a symmetry plane of the body; cannot tell front/hind or left/right",
                 hip_in_body.as_slice()
-            )));
+            ),
+            ));
         }
         Ok(LegModel {
             id,
@@ -507,7 +557,9 @@ fn contact_radius(link: &urdf_rs::Link, meshes: MeshFinder<'_>) -> f64 {
     let radius = |g: &urdf_rs::Geometry| -> f64 {
         match g {
             urdf_rs::Geometry::Box { size } => size.iter().copied().fold(f64::INFINITY, f64::min) / 2.0,
-            urdf_rs::Geometry::Cylinder { radius, .. } | urdf_rs::Geometry::Capsule { radius, .. } | urdf_rs::Geometry::Sphere { radius } => *radius,
+            urdf_rs::Geometry::Cylinder { radius, .. }
+            | urdf_rs::Geometry::Capsule { radius, .. }
+            | urdf_rs::Geometry::Sphere { radius } => *radius,
             urdf_rs::Geometry::Mesh { filename, scale } => {
                 let scale = scale.map_or(Vector3::repeat(1.0), |s| Vector3::new(s[0], s[1], s[2]));
                 meshes

@@ -16,7 +16,14 @@ pub fn stl_bounds(path: &Path, scale: Vector3<f64>) -> Option<(Vector3<f64>, Vec
                 let triangle = &bytes[84 + 50 * t..84 + 50 * t + 50];
                 for v in 0..3 {
                     let at = 12 + 12 * v;
-                    let f = |k: usize| f32::from_le_bytes([triangle[at + 4 * k], triangle[at + 4 * k + 1], triangle[at + 4 * k + 2], triangle[at + 4 * k + 3]]) as f64;
+                    let f = |k: usize| {
+                        f32::from_le_bytes([
+                            triangle[at + 4 * k],
+                            triangle[at + 4 * k + 1],
+                            triangle[at + 4 * k + 2],
+                            triangle[at + 4 * k + 3],
+                        ]) as f64
+                    };
                     points.push(Vector3::new(f(0), f(1), f(2)));
                 }
             }
@@ -35,7 +42,8 @@ pub fn stl_bounds(path: &Path, scale: Vector3<f64>) -> Option<(Vector3<f64>, Vec
         }
     }
     let first = points.first()?.component_mul(&scale);
-    let (min, max) = points.iter().map(|p| p.component_mul(&scale)).fold((first, first), |(lo, hi), p| (lo.inf(&p), hi.sup(&p)));
+    let (min, max) =
+        points.iter().map(|p| p.component_mul(&scale)).fold((first, first), |(lo, hi), p| (lo.inf(&p), hi.sup(&p)));
     (min.iter().chain(max.iter()).all(|c| c.is_finite())).then_some((min, max))
 }
 
@@ -59,7 +67,10 @@ mod tests {
         binary.extend([0u8; 2]);
         std::fs::write(dir.join("b.stl"), &binary).unwrap();
         let (lo, hi) = stl_bounds(&dir.join("b.stl"), Vector3::new(1.0, 1.0, 2.0)).unwrap();
-        assert!((lo - Vector3::new(0.0, 0.0, -0.02)).norm() < 1e-7 && (hi - Vector3::new(0.02, 0.03, 0.02)).norm() < 1e-7, "{lo} {hi}");
+        assert!(
+            (lo - Vector3::new(0.0, 0.0, -0.02)).norm() < 1e-7 && (hi - Vector3::new(0.02, 0.03, 0.02)).norm() < 1e-7,
+            "{lo} {hi}"
+        );
         std::fs::write(dir.join("a.stl"), "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 2 0\nendloop\nendfacet\nendsolid t\n").unwrap();
         assert_eq!(stl_bounds(&dir.join("a.stl"), Vector3::repeat(1.0)).unwrap().1, Vector3::new(1.0, 2.0, 0.0));
         std::fs::write(dir.join("c.stl"), "not a mesh").unwrap();

@@ -287,7 +287,10 @@ mod tests {
     #[test]
     fn link_poses_put_each_foot_where_the_leg_model_does() {
         let robot = shipped();
-        let body = Isometry3::from_parts(Translation3::new(0.1, -0.2, 0.3), UnitQuaternion::from_euler_angles(0.1, -0.05, 0.7));
+        let body = Isometry3::from_parts(
+            Translation3::new(0.1, -0.2, 0.3),
+            UnitQuaternion::from_euler_angles(0.1, -0.05, 0.7),
+        );
         let q: [f64; 12] = std::array::from_fn(|i| [0.2, 0.6, -1.1][i % 3] * if i < 6 { 1.0 } else { -0.5 });
         let poses: BTreeMap<String, Isometry3<f64>> = robot.link_poses(&body, &q).into_iter().collect();
         for leg in &robot.legs {

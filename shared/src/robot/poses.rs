@@ -19,14 +19,16 @@ impl RobotModel {
     /// given URDF joint angles (rad) — independent of the D-H derivation, for cross-checks.
     pub fn foot_position_by_urdf_chain(&self, id: LegId, q_urdf: &JointAngles) -> Vector3<f64> {
         let leg = self.leg(id);
-        let by_child: BTreeMap<&str, &urdf_rs::Joint> = self.urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        let by_child: BTreeMap<&str, &urdf_rs::Joint> =
+            self.urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
         let mut pose = Isometry3::identity();
         let mut link = leg.link_names[2].as_str();
         while let Some(joint) = by_child.get(link) {
             let mut motion = Isometry3::identity();
             if let Some(k) = leg.joint_names.iter().position(|n| n == &joint.name) {
                 let axis = nalgebra::Unit::new_normalize(Vector3::from(*joint.axis.xyz));
-                motion = Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&axis, q_urdf[k]));
+                motion =
+                    Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&axis, q_urdf[k]));
             }
             pose = pose_to_isometry(&joint.origin) * motion * pose;
             link = joint.parent.link.as_str();
@@ -46,7 +48,8 @@ impl RobotModel {
                 angle_of.insert(leg.joint_names[k].as_str(), q_urdf[i * 3 + k]);
             }
         }
-        let by_child: BTreeMap<&str, &urdf_rs::Joint> = self.urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        let by_child: BTreeMap<&str, &urdf_rs::Joint> =
+            self.urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
         let mut cache: BTreeMap<String, Isometry3<f64>> = BTreeMap::new();
         fn pose_of<'a>(
             link: &'a str,
@@ -90,7 +93,9 @@ pub fn origin_pose(origin: &urdf_rs::Pose) -> Isometry3<f64> {
 
 /// The folders of `ROS_PACKAGE_PATH` (the ROS convention for finding `package://` files).
 pub fn ros_package_path() -> Vec<PathBuf> {
-    std::env::var_os("ROS_PACKAGE_PATH").map(|v| std::env::split_paths(&v).filter(|p| !p.as_os_str().is_empty()).collect()).unwrap_or_default()
+    std::env::var_os("ROS_PACKAGE_PATH")
+        .map(|v| std::env::split_paths(&v).filter(|p| !p.as_os_str().is_empty()).collect())
+        .unwrap_or_default()
 }
 
 /// Where a URDF's mesh files are looked for: its folder, and the package folders.
@@ -115,11 +120,16 @@ pub fn resolve_mesh_path_in(filename: &str, urdf_dir: &Path, package_paths: &[Pa
     if let Some(rest) = filename.strip_prefix("package://") {
         let (package, path) = rest.split_once('/')?;
         let named = |dir: &Path| dir.file_name().is_some_and(|n| n == package);
-        let from_package_paths = package_paths.iter().flat_map(|d| [d.join(package).join(path), if named(d) { d.join(path) } else { PathBuf::new() }]);
+        let from_package_paths = package_paths
+            .iter()
+            .flat_map(|d| [d.join(package).join(path), if named(d) { d.join(path) } else { PathBuf::new() }]);
         let from_named_parent = urdf_dir.ancestors().filter(|d| named(d)).map(|d| d.join(path));
         // A package's meshes usually sit at <package root>/<path>, the URDF in <package root>/urdf/.
         let from_parents = urdf_dir.ancestors().take(3).map(|d| d.join(path));
-        let found = from_package_paths.chain(from_named_parent).chain(from_parents).find(|c| !c.as_os_str().is_empty() && c.exists());
+        let found = from_package_paths
+            .chain(from_named_parent)
+            .chain(from_parents)
+            .find(|c| !c.as_os_str().is_empty() && c.exists());
         Some(found.unwrap_or_else(|| urdf_dir.join(path)))
     } else if let Some(path) = filename.strip_prefix("file://") {
         Some(PathBuf::from(path))
@@ -165,7 +175,8 @@ impl RobotModel {
     /// The mesh file a URDF `filename` names, if it is on disk (relative to the URDF, or a
     /// `package://` URI through [`RobotModel::package_paths`]).
     pub fn mesh_file(&self, filename: &str) -> Option<PathBuf> {
-        MeshFinder { urdf_dir: self.source.parent().unwrap_or(Path::new(".")), package_paths: &self.package_paths }.find(filename)
+        MeshFinder { urdf_dir: self.source.parent().unwrap_or(Path::new(".")), package_paths: &self.package_paths }
+            .find(filename)
     }
 
     /// The mesh of `visual`, found and classified; `None` when it is not a mesh.
@@ -186,7 +197,8 @@ impl RobotModel {
     /// The whole robot's centre of mass in the body frame at the URDF joint angles `q_urdf`
     /// (rad, leg-major), m: every link's mass at its inertial origin.
     pub fn center_of_mass(&self, q_urdf: &[f64; 12]) -> Vector3<f64> {
-        let poses: BTreeMap<String, Isometry3<f64>> = self.link_poses(&Isometry3::identity(), q_urdf).into_iter().collect();
+        let poses: BTreeMap<String, Isometry3<f64>> =
+            self.link_poses(&Isometry3::identity(), q_urdf).into_iter().collect();
         let (mut moment, mut mass) = (Vector3::zeros(), 0.0);
         for link in &self.urdf.links {
             let m = link.inertial.mass.value;
@@ -195,7 +207,11 @@ impl RobotModel {
                 mass += m;
             }
         }
-        if mass > 0.0 { moment / mass } else { Vector3::zeros() }
+        if mass > 0.0 {
+            moment / mass
+        } else {
+            Vector3::zeros()
+        }
     }
 }
 
@@ -205,7 +221,8 @@ impl RobotModel {
     /// URDF does not have.
     pub fn inertia_about_joint(&self, joint: &str, q_urdf: &[f64; 12]) -> f64 {
         let Some(j) = self.urdf.joints.iter().find(|j| j.name == joint) else { return 0.0 };
-        let poses: BTreeMap<String, Isometry3<f64>> = self.link_poses(&Isometry3::identity(), q_urdf).into_iter().collect();
+        let poses: BTreeMap<String, Isometry3<f64>> =
+            self.link_poses(&Isometry3::identity(), q_urdf).into_iter().collect();
         let Some(child_pose) = poses.get(&j.child.link) else { return 0.0 };
         let axis = (child_pose.rotation * Vector3::from(*j.axis.xyz)).normalize();
         let on_axis = child_pose.translation.vector;
@@ -255,7 +272,11 @@ mod tests {
         std::fs::create_dir_all(root.join("example-robot-data/robots/go/meshes")).unwrap();
         std::fs::write(root.join("example-robot-data/robots/go/meshes/a.stl"), "solid\n").unwrap();
         assert_eq!(
-            resolve_mesh_path_in("package://example-robot-data/robots/go/meshes/a.stl", &root.join("example-robot-data/robots/go/urdf"), &[]),
+            resolve_mesh_path_in(
+                "package://example-robot-data/robots/go/meshes/a.stl",
+                &root.join("example-robot-data/robots/go/urdf"),
+                &[]
+            ),
             Some(root.join("example-robot-data/robots/go/meshes/a.stl"))
         );
         std::fs::remove_dir_all(root).unwrap();
@@ -273,20 +294,33 @@ mod tests {
         let mesh = |name: &str| urdf_rs::Visual {
             name: None,
             origin: urdf_rs::Pose::default(),
-            geometry: urdf_rs::Geometry::Mesh { filename: format!("package://my_robot/meshes/{name}"), scale: Some(urdf_rs::Vec3([0.001, 0.001, 0.001])) },
+            geometry: urdf_rs::Geometry::Mesh {
+                filename: format!("package://my_robot/meshes/{name}"),
+                scale: Some(urdf_rs::Vec3([0.001, 0.001, 0.001])),
+            },
             material: None,
         };
         // Without the package folder (and nothing named my_robot above the URDF): not found.
         let without = RobotModel::from_urdf_str(&text, &urdf).unwrap();
-        assert_eq!(without.visual_mesh(&mesh("body.STL")), Some(VisualMesh::Missing { filename: "package://my_robot/meshes/body.STL".into() }));
+        assert_eq!(
+            without.visual_mesh(&mesh("body.STL")),
+            Some(VisualMesh::Missing { filename: "package://my_robot/meshes/body.STL".into() })
+        );
         let with = RobotModel::from_urdf_str_with_packages(&text, &urdf, &[root.join("pkgs")]).unwrap();
         assert_eq!(with.package_paths[0], root.join("pkgs"));
         let meshes = root.join("pkgs/my_robot/meshes");
         assert_eq!(
             with.visual_mesh(&mesh("body.STL")),
-            Some(VisualMesh::Drawable { path: meshes.join("body.STL"), format: MeshFormat::Stl, scale: Vector3::repeat(0.001) })
+            Some(VisualMesh::Drawable {
+                path: meshes.join("body.STL"),
+                format: MeshFormat::Stl,
+                scale: Vector3::repeat(0.001)
+            })
         );
-        assert!(matches!(with.visual_mesh(&mesh("leg.obj")), Some(VisualMesh::Drawable { format: MeshFormat::Obj, .. })));
+        assert!(matches!(
+            with.visual_mesh(&mesh("leg.obj")),
+            Some(VisualMesh::Drawable { format: MeshFormat::Obj, .. })
+        ));
         assert_eq!(with.visual_mesh(&mesh("arm.dae")), Some(VisualMesh::Unsupported { path: meshes.join("arm.dae") }));
         assert_eq!(with.visual_mesh(&with.urdf.links[0].visual[0]), None, "the shipped robot's visuals are primitives");
         // A package's own folder works too.
@@ -297,7 +331,8 @@ mod tests {
 
     #[test]
     fn the_inertia_about_a_joint_is_the_links_below_it_by_parallel_axes() {
-        let robot = RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")).unwrap();
+        let robot =
+            RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")).unwrap();
         let q = [0.0; 12];
         let knee = robot.inertia_about_joint("lf_knee", &q);
         let hip = robot.inertia_about_joint("lf_hip", &q);

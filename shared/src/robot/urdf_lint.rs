@@ -35,7 +35,11 @@ pub(super) fn check_numeric_attributes(text: &str, file: &Path) -> Result<(), Ro
                 if value.trim().is_empty() || bad.is_some() {
                     return Err(RobotError {
                         file: file.to_path_buf(),
-                        element: if owner.is_empty() { format!("<{element_tag}>") } else { format!("{owner} <{element_tag}>") },
+                        element: if owner.is_empty() {
+                            format!("<{element_tag}>")
+                        } else {
+                            format!("{owner} <{element_tag}>")
+                        },
                         problem: format!(
                             "line {}: attribute {attribute}=\"{value}\" must be finite numbers ('{}' is not)",
                             line_index + 1,

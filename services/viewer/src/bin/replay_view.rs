@@ -56,21 +56,31 @@ fn main() {
 }
 
 fn run(args: Args) -> Result<()> {
-    let rec = rerun::RecordingStreamBuilder::new("quadvtc-replay").save(&args.out).map_err(|e| anyhow!("cannot write {}: {e}", args.out.display()))?;
+    let rec = rerun::RecordingStreamBuilder::new("quadvtc-replay")
+        .save(&args.out)
+        .map_err(|e| anyhow!("cannot write {}: {e}", args.out.display()))?;
     for (side, dir) in [("recorded", &args.recorded), ("replayed", &args.replayed)] {
         for stream in ["estimate", "setpoint", "command"] {
             // A recording cut short by a dead writer is drawn up to its last whole record.
             let (file, _) = StreamFile::open_up_to_cut(&stream_path(dir, stream)).map_err(|e| anyhow!("{e}"))?;
-            let time = file.header.fields.iter().find(|f| f.name == "header.sim_time").context("no header.sim_time")?.clone();
+            let time =
+                file.header.fields.iter().find(|f| f.name == "header.sim_time").context("no header.sim_time")?.clone();
             let curves: Vec<_> = CURVES
                 .iter()
                 .filter(|c| c.0 == stream)
-                .filter_map(|(_, field, scale, name)| file.header.fields.iter().find(|f| f.name == *field).map(|f| (f.clone(), *scale, format!("replay/{stream}/{name}/{side}"))))
+                .filter_map(|(_, field, scale, name)| {
+                    file.header
+                        .fields
+                        .iter()
+                        .find(|f| f.name == *field)
+                        .map(|f| (f.clone(), *scale, format!("replay/{stream}/{name}/{side}")))
+                })
                 .collect();
             for k in 0..file.len() {
                 rec.set_duration_secs("sim_time", file.value(k, &time));
                 for (field, scale, path) in &curves {
-                    rec.log(path.as_str(), &rerun::Scalars::single(file.value(k, field) * scale)).map_err(|e| anyhow!("{e}"))?;
+                    rec.log(path.as_str(), &rerun::Scalars::single(file.value(k, field) * scale))
+                        .map_err(|e| anyhow!("{e}"))?;
                 }
             }
         }
