@@ -352,7 +352,9 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         );
         // Per-tick compute of each service and memory of each process, medians over the
         // repeats: one run's figure is as slow or as fast as that run.
-        let mut per_service: [(&str, Vec<f64>, Vec<f64>, Vec<f64>); 4] =
+        // (service, compute per tick µs, peak RSS KiB, final RSS KiB), one entry per repeat.
+        type ServiceFigures = (&'static str, Vec<f64>, Vec<f64>, Vec<f64>);
+        let mut per_service: [ServiceFigures; 4] =
             ["physics", "estimator", "planner", "controller"].map(|name| (name, Vec::new(), Vec::new(), Vec::new()));
         for r in 0..repeats {
             let dir = out.join(format!("multi-{r}"));

@@ -220,7 +220,7 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
     let bad_recordings: Vec<String> =
         recordings.iter().filter_map(|(f, r)| r.as_ref().err().map(|e| format!("{f}: {e}"))).collect();
     let viewer_stats = stats::read::<quadvtc_shared::stats::ViewerStats>(out).ok().flatten();
-    let viewer_dropped = viewer_stats.as_ref().map(|v| v.dropped.clone());
+    let viewer_dropped = viewer_stats.as_ref().map(|v| v.dropped);
 
     let checks = [
         ("sequence gaps on the control path", seq_gaps == 0, format!("{seq_gaps}")),

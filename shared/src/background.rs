@@ -429,7 +429,7 @@ impl<T: Plain> Background<T> {
         unsafe { std::ptr::write_unaligned(self.ring.slot(self.head) as *mut T, value) };
         self.head += 1;
         self.ring.header().head.store(self.head, Ordering::Release);
-        if self.head % WAKE_EVERY == 0 {
+        if self.head.is_multiple_of(WAKE_EVERY) {
             self.wake_writer();
         }
         Ok(())

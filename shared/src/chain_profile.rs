@@ -26,7 +26,7 @@ pub fn stage_durations_ns(
     let sent = [chain.sent_ns[0], chain.sent_ns[1], command_sent_ns];
     let points =
         [sensors_sent_ns, chain.took_ns[0], sent[0], chain.took_ns[1], sent[1], chain.took_ns[2], sent[2], received_ns];
-    if points.iter().any(|&p| p == 0) || points.windows(2).any(|w| w[1] < w[0]) {
+    if points.contains(&0) || points.windows(2).any(|w| w[1] < w[0]) {
         return None;
     }
     let mut d = [0; 7];
@@ -43,6 +43,12 @@ pub struct ChainProfile {
     /// Ticks whose chain could not be cut (see [`stage_durations_ns`]).
     pub unstamped: u64,
     slowest: Vec<SlowTick>,
+}
+
+impl Default for ChainProfile {
+    fn default() -> Self {
+        Self::new()
+    }
 }
 
 impl ChainProfile {

@@ -513,7 +513,7 @@ mod tests {
         let (vx, w) = l.fastest();
         assert!((vx - 0.09).abs() < 1e-12, "{vx}");
         assert!(
-            l.clamp(&BodyVelocity { yaw_rate: w * 0.999, ..BodyVelocity::ZERO }).1 == false
+            !l.clamp(&BodyVelocity { yaw_rate: w * 0.999, ..BodyVelocity::ZERO }).1
                 && l.clamp(&BodyVelocity { yaw_rate: w * 1.001, ..BodyVelocity::ZERO }).1
         );
     }

@@ -284,7 +284,13 @@ mod tests {
         let robot = robot();
         let roll = 3f64.to_radians();
         // Touch-down spikes of ±25 m/s² sideways and up, alternating: zero mean, every reading wrong.
-        let spike = |k: usize| if k % 2 == 0 { Vector3::new(0.0, 25.0, 15.0) } else { Vector3::new(0.0, -25.0, -15.0) };
+        let spike = |k: usize| {
+            if k.is_multiple_of(2) {
+                Vector3::new(0.0, 25.0, 15.0)
+            } else {
+                Vector3::new(0.0, -25.0, -15.0)
+            }
+        };
         let run = |estimator: &mut Estimator, ticks: usize, spiky: bool| {
             let mut last = None;
             for k in 0..ticks {

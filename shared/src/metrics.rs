@@ -97,9 +97,9 @@ pub fn run_figures(
                 let k = first_walking + i;
                 if k >= w && k + w < truth.len() {
                     let (before, after) = (&truth[k - w], &truth[k + w]);
-                    for a in 0..2 {
+                    for (a, squared) in velocity_squared.iter_mut().enumerate() {
                         let v = (after.position[a] - before.position[a]) / (after.time - before.time);
-                        velocity_squared[a] += (e.velocity_xy[a] - v).powi(2);
+                        *squared += (e.velocity_xy[a] - v).powi(2);
                     }
                     n_velocity += 1;
                 }

@@ -223,8 +223,8 @@ impl Planner {
                 // change, both ways, so that the correction does not jump.
                 if (entering_stand || leaving_stand) && self.gains.ki > 0.0 {
                     let sign = if entering_stand { 1.0 } else { -1.0 };
-                    for k in 0..3 {
-                        self.integral[k] += sign * self.gains.kp / self.gains.ki * error[k];
+                    for (integral, e) in self.integral.iter_mut().zip(error) {
+                        *integral += sign * self.gains.kp / self.gains.ki * e;
                     }
                 }
                 if standing {

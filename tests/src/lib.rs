@@ -266,8 +266,7 @@ pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
         .lines()
         .filter(|l| l.contains("tracking again"))
         .filter_map(|l| l.split("tick ").nth(1)?.split(':').next()?.parse::<u64>().ok())
-        .filter(|&tick| rows.iter().any(|r| r.tick == tick && r.time_s >= from_s))
-        .last();
+        .rfind(|&tick| rows.iter().any(|r| r.tick == tick && r.time_s >= from_s));
     let from_resume = || rows.iter().filter(move |r| resumed_at_tick.is_some_and(|t| r.tick >= t));
     Excursion {
         max_tilt_deg: after().map(|r| tilt(&r)).fold(0.0, f64::max),

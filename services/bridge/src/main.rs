@@ -184,7 +184,6 @@ fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
         }
         Ok(Handled { progressed: got, wake_by: Some(std::time::Instant::now() + poll) })
     })?;
-    drop(offer);
     drop(queue);
     let _ = putter.join();
     let _ = session.close().wait();

@@ -41,11 +41,14 @@ fn param_service(node: &Node<Ipc>, owner: Owner, create: bool) -> Result<ParamSe
     }
 }
 
+/// The request-response server of a node's live parameters.
+type ParamServer = Server<Ipc, ParamRequest, (), ParamResponse, ()>;
+
 /// A node's side: its server, the change topic and `params.log`.
 pub struct ParamPort {
     owner: Owner,
     /// None when it could not be made (the node runs on without live parameters).
-    server: Option<(Server<Ipc, ParamRequest, (), ParamResponse, ()>, ParamService)>,
+    server: Option<(ParamServer, ParamService)>,
     changes: Outbox<ParamChangeEvent>,
     log: PathBuf,
     wakes: u64,
@@ -80,7 +83,7 @@ impl ParamPort {
     /// publish the changes `node` applied since the last call.
     pub fn tend(&mut self, node: &mut impl Tunable) -> Result<()> {
         self.wakes += 1;
-        if self.wakes % POLL_EVERY == 0 {
+        if self.wakes.is_multiple_of(POLL_EVERY) {
             self.answer(node)?;
         }
         self.report(node)

@@ -8,7 +8,7 @@ use std::path::Path;
 fn main() {
     let seconds: f64 = match std::env::args().nth(1).map(|s| s.parse::<f64>()) {
         None => 300.0,
-        Some(Ok(s)) if s.is_finite() && s >= 20.0 && s <= 3600.0 => s,
+        Some(Ok(s)) if s.is_finite() && (20.0..=3600.0).contains(&s) => s,
         Some(_) => {
             eprintln!("long_trot: the duration must be a number of seconds in [20, 3600]");
             std::process::exit(2)

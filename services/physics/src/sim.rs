@@ -133,7 +133,7 @@ pub struct Simulation {
 }
 
 fn to_na(v: Vector) -> Vector3<f64> {
-    Vector3::new(v.x as f64, v.y as f64, v.z as f64)
+    Vector3::new(v.x, v.y, v.z)
 }
 
 /// The robot's colliders touch the ground only. A joint's own two bodies are kept apart by the
@@ -150,10 +150,7 @@ fn pose_of(origin: &urdf_rs::Pose) -> Pose {
     let [roll, pitch, yaw] = *origin.rpy;
     let q = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
     let c = q.coords;
-    Pose::from_parts(
-        Vector::new(x as Real, y as Real, z as Real),
-        Rotation::from_xyzw(c.x as Real, c.y as Real, c.z as Real, c.w as Real),
-    )
+    Pose::from_parts(Vector::new(x, y, z), Rotation::from_xyzw(c.x, c.y, c.z, c.w))
 }
 
 impl Simulation {
@@ -193,23 +190,10 @@ impl Simulation {
             let inertial = &link.inertial;
             let i = &inertial.inertia;
             let frame = pose * pose_of(&inertial.origin);
-            let local = Matrix::from_cols_array(&[
-                i.ixx as Real,
-                i.ixy as Real,
-                i.ixz as Real,
-                i.ixy as Real,
-                i.iyy as Real,
-                i.iyz as Real,
-                i.ixz as Real,
-                i.iyz as Real,
-                i.izz as Real,
-            ]);
+            let local = Matrix::from_cols_array(&[i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz]);
             let r = Matrix::from_quat(frame.rotation);
-            let mp = MassProperties::with_inertia_matrix(
-                frame.translation,
-                inertial.mass.value as Real,
-                r * local * r.transpose(),
-            );
+            let mp =
+                MassProperties::with_inertia_matrix(frame.translation, inertial.mass.value, r * local * r.transpose());
             let entry = group_mass.entry(group.clone()).or_default();
             *entry += mp;
             // A foot frame's own geometry gives way to its contact sphere (added below): a box or a
@@ -235,8 +219,7 @@ impl Simulation {
         }
         let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
         let [x0, y0] = settings.start_xy;
-        let base_pose =
-            Pose::from_translation(Vector::new(x0 as Real, y0 as Real, (body_height + foot_radius) as Real));
+        let base_pose = Pose::from_translation(Vector::new(x0, y0, body_height + foot_radius));
 
         let make_body = |bodies: &mut RigidBodySet, name: &str, pose: Pose| -> RigidBodyHandle {
             let mass = group_mass.get(name).copied().unwrap_or_default();
@@ -259,10 +242,9 @@ impl Simulation {
                 let (parent_group, parent_offset) = group_of(&joint.parent.link);
                 let Some(&(parent_handle, parent_pose)) = handles.get(&parent_group) else { return true };
                 let angle = joint_angle_of.get(joint.name.as_str()).copied().unwrap_or(0.0);
-                let axis = Vector::new(joint.axis.xyz[0] as Real, joint.axis.xyz[1] as Real, joint.axis.xyz[2] as Real)
-                    .normalize();
+                let axis = Vector::new(joint.axis.xyz[0], joint.axis.xyz[1], joint.axis.xyz[2]).normalize();
                 let origin_in_parent = parent_offset * pose_of(&joint.origin);
-                let motion = Pose::from_rotation(Rotation::from_axis_angle(axis, angle as Real));
+                let motion = Pose::from_rotation(Rotation::from_axis_angle(axis, angle));
                 let child_pose = parent_pose * origin_in_parent * motion;
                 let child = make_body(&mut bodies, &joint.child.link, child_pose);
                 handles.insert(joint.child.link.clone(), (child, child_pose));
@@ -292,23 +274,19 @@ impl Simulation {
             for (pose, geometry) in list {
                 let builder = match geometry {
                     urdf_rs::Geometry::Box { size } => {
-                        ColliderBuilder::cuboid(size[0] as Real / 2.0, size[1] as Real / 2.0, size[2] as Real / 2.0)
-                            .position(*pose)
+                        ColliderBuilder::cuboid(size[0] / 2.0, size[1] / 2.0, size[2] / 2.0).position(*pose)
                     }
                     // rapier's cylinder runs along y, the URDF's along z.
-                    urdf_rs::Geometry::Cylinder { radius, length } => {
-                        ColliderBuilder::cylinder(*length as Real / 2.0, *radius as Real).position(
-                            *pose * Pose::from_rotation(Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2 as Real)),
-                        )
-                    }
+                    urdf_rs::Geometry::Cylinder { radius, length } => ColliderBuilder::cylinder(*length / 2.0, *radius)
+                        .position(*pose * Pose::from_rotation(Rotation::from_rotation_x(std::f64::consts::FRAC_PI_2))),
                     urdf_rs::Geometry::Capsule { radius, length } => {
-                        ColliderBuilder::capsule_z(*length as Real / 2.0, *radius as Real).position(*pose)
+                        ColliderBuilder::capsule_z(*length / 2.0, *radius).position(*pose)
                     }
-                    urdf_rs::Geometry::Sphere { radius } => ColliderBuilder::ball(*radius as Real).position(*pose),
+                    urdf_rs::Geometry::Sphere { radius } => ColliderBuilder::ball(*radius).position(*pose),
                     urdf_rs::Geometry::Mesh { .. } => continue, // dynamics do not need meshes
                 };
                 let collider = colliders.insert_with_parent(
-                    builder.density(0.0).friction(settings.friction as Real).collision_groups(ROBOT_COLLIDERS),
+                    builder.density(0.0).friction(settings.friction).collision_groups(ROBOT_COLLIDERS),
                     handle,
                     &mut bodies,
                 );
@@ -327,7 +305,7 @@ impl Simulation {
             if feet[leg.id as usize] != ColliderHandle::invalid() {
                 continue;
             }
-            if !(leg.foot_radius > 0.0) {
+            if leg.foot_radius.is_nan() || leg.foot_radius <= 0.0 {
                 return Err(BuildError(format!(
                     "{}: leg {}: the foot below joint '{}' has no collision geometry the physics can size a contact sphere from (a sphere, box, cylinder, capsule or STL mesh); set robot.foot_radius_mm in the config",
                     robot.source.display(),
@@ -338,21 +316,17 @@ impl Simulation {
             let (group, offset) = group_of(&leg.link_names[2]);
             let Some(&(handle, _)) = handles.get(&group) else { continue };
             let at = offset
-                * Pose::from_translation(Vector::new(
-                    leg.foot_in_shank.x as Real,
-                    leg.foot_in_shank.y as Real,
-                    leg.foot_in_shank.z as Real,
-                ));
-            let ball = ColliderBuilder::ball(leg.foot_radius as Real)
+                * Pose::from_translation(Vector::new(leg.foot_in_shank.x, leg.foot_in_shank.y, leg.foot_in_shank.z));
+            let ball = ColliderBuilder::ball(leg.foot_radius)
                 .position(at)
                 .density(0.0)
-                .friction(settings.friction as Real)
+                .friction(settings.friction)
                 .collision_groups(ROBOT_COLLIDERS);
             feet[leg.id as usize] = colliders.insert_with_parent(ball, handle, &mut bodies);
         }
         colliders.insert(
             ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
-                .friction(settings.friction as Real)
+                .friction(settings.friction)
                 .collision_groups(GROUND_COLLIDER),
         );
 
@@ -372,7 +346,7 @@ impl Simulation {
         }
 
         let params = IntegrationParameters {
-            dt: settings.dt as Real,
+            dt: settings.dt,
             num_solver_iterations: settings.solver_iterations,
             num_internal_stabilization_iterations: settings.stabilization_iterations,
             ..IntegrationParameters::default()
@@ -412,7 +386,7 @@ impl Simulation {
         let mut displacement = vec![0.0; mb.ndofs()];
         for (k, joint) in self.joints.iter().enumerate() {
             let link = mb.link(joint.link_id).expect("link of an actuated joint");
-            displacement[link.assembly_id()] = angles[k] as Real;
+            displacement[link.assembly_id()] = angles[k];
         }
         mb.apply_displacements(&displacement);
         mb.damping_mut().fill(0.0);
@@ -436,8 +410,8 @@ impl Simulation {
                 if torques[k].is_finite() { torques[k].clamp(-joint.effort_limit, joint.effort_limit) } else { 0.0 };
             self.applied_torques[k] = tau;
             let axis_world = *self.bodies[joint.child].rotation() * joint.axis_in_child;
-            self.bodies[joint.child].add_torque(axis_world * tau as Real, true);
-            self.bodies[joint.parent].add_torque(axis_world * -(tau as Real), true);
+            self.bodies[joint.child].add_torque(axis_world * tau, true);
+            self.bodies[joint.parent].add_torque(axis_world * -tau, true);
         }
         self.pipeline.step(
             self.gravity,
@@ -454,9 +428,9 @@ impl Simulation {
             &(),
             &(),
         );
-        self.time += self.params.dt as f64;
+        self.time += self.params.dt;
         let v = to_na(self.bodies[self.body].linvel());
-        self.linear_acceleration = (v - self.previous_linear_velocity) / self.params.dt as f64;
+        self.linear_acceleration = (v - self.previous_linear_velocity) / self.params.dt;
         self.previous_linear_velocity = v;
     }
 
@@ -465,24 +439,23 @@ impl Simulation {
         let body = &self.bodies[self.body];
         let pose = body.position();
         let r = pose.rotation;
-        let attitude =
-            UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w as f64, r.x as f64, r.y as f64, r.z as f64));
+        let attitude = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z));
         let (mb, _) = self.multibody_joints.get(self.multibody_handle).expect("the multibody exists");
         let mut joint_angles = [0.0; JOINT_COUNT];
         let mut joint_rates = [0.0; JOINT_COUNT];
         for (k, joint) in self.joints.iter().enumerate() {
             let link = mb.link(joint.link_id).expect("link of an actuated joint");
             // A revolute joint's one free coordinate is its rotation about the frame's X axis.
-            joint_angles[k] = link.joint().coords()[3] as f64;
-            joint_rates[k] = mb.joint_velocity(link)[0] as f64;
+            joint_angles[k] = link.joint().coords()[3];
+            joint_rates[k] = mb.joint_velocity(link)[0];
         }
         let mut foot_positions = [Vector3::zeros(); 4];
         let mut foot_normal_forces = [0.0; 4];
         for (i, &foot) in self.feet.iter().enumerate() {
             foot_positions[i] = to_na(self.colliders[foot].position().translation);
             let impulse: f64 =
-                self.narrow_phase.contact_pairs_with(foot).map(|pair| pair.total_impulse().z.abs() as f64).sum();
-            foot_normal_forces[i] = impulse / self.params.dt as f64;
+                self.narrow_phase.contact_pairs_with(foot).map(|pair| pair.total_impulse().z.abs()).sum();
+            foot_normal_forces[i] = impulse / self.params.dt;
         }
         TruthState {
             time: self.time,

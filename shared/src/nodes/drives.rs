@@ -180,8 +180,8 @@ mod tests {
         d.command(&command(7.0, Mode::Safe.wire()));
         let rates = [0.5; 12];
         let (tau, _) = d.torques(0, true, &rates, false);
-        for i in 0..12 {
-            assert!((tau[i] + config.safe_kd[i % 3] * 0.5).abs() < 1e-12);
+        for (i, t) in tau.iter().enumerate() {
+            assert!((t + config.safe_kd[i % 3] * 0.5).abs() < 1e-12);
         }
         assert_eq!((d.damped_in_a_row(), d.stats().drive_damping_ticks), (1, 1));
         d.command(&command(1.0, Mode::Walk.wire()));

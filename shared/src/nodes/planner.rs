@@ -110,15 +110,7 @@ impl PlannerNode {
         let follower = CommandFollower::new(config.command, step_limits(config, robot, &stance), Vec::new());
         PlannerNode {
             robot: robot.clone(),
-            planner: Planner::new(
-                mode,
-                config.gait_schedule(),
-                stance.clone(),
-                config.startup,
-                config.posture,
-                load,
-                follower,
-            ),
+            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load, follower),
             supervisor: GaitSupervisor::new(),
             dt: 1.0 / config.control_rate,
             last_answer: LastAnswer::default(),
