@@ -22,6 +22,7 @@
 //! min / median / max over the repeats and the spread ((max − min) / median). `bench.json` holds
 //! every value and the machine (CPUs, model, kernel).
 
+use crate::bench_runs::{median, physics_stats, Spread};
 use crate::launch_file::{launcher_cpus, load_launch_file, placement};
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Result};
@@ -31,51 +32,6 @@ use quadvtc_shared::stats::{
 };
 use serde::Serialize;
 use std::path::{Path, PathBuf};
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
-/// One figure over the repeats of a case.
-#[derive(Debug, Clone, Serialize)]
-pub struct Spread {
-    pub min: f64,
-    pub median: f64,
-    pub max: f64,
-    /// (max − min) / median, %.
-    pub spread_pct: f64,
-    pub values: Vec<f64>,
-}
-
-impl Spread {
-    pub fn of(values: &[f64]) -> Spread {
-        let min = values.iter().cloned().fold(f64::INFINITY, f64::min);
-        let max = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let median = median(values.to_vec());
-        Spread { min, median, max, spread_pct: 100.0 * (max - min) / median.abs(), values: values.to_vec() }
-    }
-
-    /// `min / median / max unit (spread %)`, with `decimals` after the point (the value alone
-    /// for one repeat).
-    fn text(&self, decimals: usize, unit: &str) -> String {
-        if self.values.len() == 1 {
-            return format!("{:.*} {unit}", decimals, self.median);
-        }
-        format!(
-            "{:.*} / {:.*} / {:.*} {unit} (spread {:.0} %)",
-            decimals, self.min, decimals, self.median, decimals, self.max, self.spread_pct
-        )
-    }
-}
 
 /// A row of the table: the case, where it ran, its figures.
 #[derive(Debug, Clone, Serialize)]
@@ -147,79 +103,8 @@ fn wall_per_physics_step(stats: &PhysicsStats) -> f64 {
     stats.wall_s / (stats.mean_compute_us * 1e-6 * stats.ticks.max(1) as f64)
 }
 
-fn physics_stats(dir: &Path) -> Result<PhysicsStats> {
-    stats::read::<PhysicsStats>(dir)?.ok_or_else(|| anyhow::anyhow!("{}: physics wrote no stats", dir.display()))
-}
-
 fn realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
-    bridged_realtime_run(base, out, viewer, duration, None)
-}
-
-/// A bridge for a benchmark run: where it listens, its rate, its security file.
-#[derive(Debug, Clone)]
-struct BenchBridge {
-    endpoint: String,
-    rate_hz: Option<f64>,
-    config: Option<PathBuf>,
-}
-
-impl BenchBridge {
-    /// On a free loopback port: plain TCP, or TLS with the keys in `keys` (mutual TLS, one
-    /// peer, "bench").
-    fn loopback(keys: Option<&Path>, rate_hz: Option<f64>) -> Result<BenchBridge> {
-        let port = std::net::TcpListener::bind("127.0.0.1:0")?.local_addr()?.port();
-        Ok(match keys {
-            Some(dir) => BenchBridge {
-                endpoint: format!("tls/127.0.0.1:{port}"),
-                rate_hz,
-                config: Some(dir.join("bridge").join("bridge.toml")),
-            },
-            None => BenchBridge { endpoint: format!("tcp/127.0.0.1:{port}"), rate_hz, config: None },
-        })
-    }
-}
-
-/// The keys of the TLS bridge runs, made once under `out`.
-fn bench_keys(out: &Path) -> Result<PathBuf> {
-    let dir = out.join("bridge-keys");
-    if !dir.join("bridge").join("bridge.toml").is_file() {
-        let _ = std::fs::remove_dir_all(&dir);
-        let peers = vec![quadvtc_bridge::keys::parse_peer("bench")?];
-        quadvtc_bridge::keys::make_keys(&quadvtc_bridge::keys::KeysRequest {
-            out: dir.clone(),
-            peers,
-            hosts: Vec::new(),
-            auth: quadvtc_bridge::keys::Auth::Mtls,
-            days: 2,
-        })?;
-    }
-    Ok(dir)
-}
-
-fn bridged_realtime_run(
-    base: &RunRequest,
-    out: &Path,
-    viewer: ViewerMode,
-    duration: f64,
-    bridge: Option<BenchBridge>,
-) -> Result<PhysicsStats> {
-    let (bridge, bridge_rate_hz, bridge_config) =
-        bridge.map_or((None, None, None), |b| (Some(b.endpoint), b.rate_hz, b.config));
-    let request = RunRequest {
-        clock: Some(Clock::Realtime),
-        duration: Some(duration),
-        out: Some(out.to_path_buf()),
-        viewer: Some(viewer),
-        bridge,
-        bridge_rate_hz,
-        bridge_config,
-        ..base.clone()
-    };
-    let result = run_once(&request, None, None, None)?;
-    if !result.failures.is_empty() {
-        bail!("real-time run failed: {}", result.failures.join("; "));
-    }
-    physics_stats(out)
+    crate::bench_runs::bridged_realtime_run(base, out, viewer, duration, None)
 }
 
 /// What to measure and how much.
@@ -580,73 +465,7 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
         }
     }
     if which == "bridge" || all {
-        let keys = bench_keys(out)?;
-        let (mut with, mut without) = (Vec::new(), Vec::new());
-        for r in 0..repeats {
-            without.push(realtime_run(
-                base,
-                &out.join(format!("bridge-none-{r}")),
-                ViewerMode::None,
-                plan.realtime_duration,
-            )?);
-            with.push(bridged_realtime_run(
-                base,
-                &out.join(format!("bridge-on-{r}")),
-                ViewerMode::None,
-                plan.realtime_duration,
-                Some(BenchBridge::loopback(Some(&keys), None)?),
-            )?);
-        }
-        let f = |runs: &[PhysicsStats], g: &dyn Fn(&PhysicsStats) -> f64| {
-            Spread::of(&runs.iter().map(g).collect::<Vec<_>>())
-        };
-        for (name, runs) in [("no bridge", &without), ("the TLS bridge (mutual TLS, access control) at 50 Hz", &with)] {
-            let (p50, p99, misses) = (
-                f(runs, &|s| s.latency_us.p50),
-                f(runs, &|s| s.latency_us.p99),
-                f(runs, &|s| 100.0 * s.missed_ticks as f64 / s.ticks.max(1) as f64),
-            );
-            row(
-                format!("real time {} s, viewer none, {name}: Sensors -> Command", plan.realtime_duration),
-                &layout,
-                format!("p50 {}, p99 {}; misses {}", p50.text(0, "µs"), p99.text(0, "µs"), misses.text(3, "%")),
-                serde_json::json!({ "p50_us": p50, "p99_us": p99, "missed_pct": misses }),
-            );
-        }
-        let ratio = f(&with, &|s| s.latency_us.p99).median / f(&without, &|s| s.latency_us.p99).median;
-        row(
-            "TLS bridge / no bridge, p99 medians (target <= 1.05)".into(),
-            &layout,
-            format!("{ratio:.2}"),
-            serde_json::json!({ "ratio": ratio }),
-        );
-        for (name, tls) in [("TLS", true), ("plain TCP", false)] {
-            let bridge = BenchBridge::loopback(tls.then_some(keys.as_path()), Some(1000.0))?;
-            let identity = if tls {
-                quadvtc_bridge::security::Identity::load(&keys.join("bench"))?
-            } else {
-                quadvtc_bridge::security::Identity::anonymous()
-            };
-            let trips = round_trips(
-                base,
-                &out.join(format!("bridge-round-trip-{}", if tls { "tls" } else { "tcp" })),
-                (plan.realtime_duration / 3.0).max(3.0),
-                bridge,
-                identity,
-            )?;
-            let (p50, p99, max) = (
-                quadvtc_shared::metrics::percentile(&trips, 0.5),
-                quadvtc_shared::metrics::percentile(&trips, 0.99),
-                trips.last().copied().unwrap_or(f64::NAN),
-            );
-            row(
-                format!("remote command -> the set-point carrying it, back through the bridge over {name} ({} trips, bridge at 1 kHz)", trips.len()),
-                &format!("{layout}; the remote end in the launcher"),
-                format!("p50 {p50:.2} ms, p99 {p99:.2} ms, max {max:.2} ms"),
-                serde_json::json!({ "p50_ms": p50, "p99_ms": p99, "max_ms": max, "trips_ms": trips }),
-            );
-        }
-        raw.insert("bridge".into(), serde_json::json!({ "with": with, "without": without }));
+        crate::bench_bridge::bench_bridge(base, out, repeats, plan.realtime_duration, &layout, &mut row, &mut raw)?;
     }
 
     let m = machine();
@@ -672,57 +491,4 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     std::fs::write(&path, serde_json::to_string_pretty(&report)? + "\n")?;
     println!("wrote {}", path.display());
     Ok(())
-}
-
-/// A real-time run with the bridge at 1 kHz while this process, as the remote end, sends a
-/// command every 200 ms (each with its own small yaw rate) and times how long until a set-point
-/// carrying it comes back through the bridge; sorted, ms.
-fn round_trips(
-    base: &RunRequest,
-    out: &Path,
-    duration: f64,
-    bridge: BenchBridge,
-    identity: quadvtc_bridge::security::Identity,
-) -> Result<Vec<f64>> {
-    use quadvtc_shared::command::{BodyVelocity, Request};
-    let measure = {
-        let endpoint = bridge.endpoint.clone();
-        std::thread::spawn(move || -> Result<Vec<f64>> {
-            let remote = crate::remote::Remote::connect(&endpoint, None, &identity)?;
-            let setpoints = remote.subscribe("setpoint")?;
-            let mut trips = Vec::new();
-            for k in 1..10_000u32 {
-                // What came before this command is not its answer.
-                while let Ok(Some(_)) = setpoints.try_recv() {}
-                let yaw_rate = 1e-3 * f64::from(k % 50 + 1) * if k % 2 == 0 { 1.0 } else { -1.0 };
-                let sent = std::time::Instant::now();
-                remote.send(Request::Walk(BodyVelocity { vx: 0.0, vy: 0.0, yaw_rate }))?;
-                let mut heard = false;
-                while sent.elapsed() < std::time::Duration::from_secs(1) {
-                    let Ok(Some(sample)) = setpoints.recv_timeout(std::time::Duration::from_millis(100)) else {
-                        continue;
-                    };
-                    heard = true;
-                    let p: quadvtc_shared::messages::Setpoint = quadvtc_bridge::decode(&sample.payload().to_bytes())?;
-                    if p.command_target[2] == yaw_rate {
-                        trips.push(sent.elapsed().as_secs_f64() * 1e3);
-                        break;
-                    }
-                }
-                if !heard {
-                    return Ok(trips); // the stack ended
-                }
-                std::thread::sleep(std::time::Duration::from_millis(200));
-            }
-            Ok(trips)
-        })
-    };
-    let stats = bridged_realtime_run(base, out, ViewerMode::None, duration, Some(bridge));
-    let mut trips = measure.join().map_err(|_| anyhow::anyhow!("the round-trip thread panicked"))??;
-    stats?;
-    if trips.is_empty() {
-        bail!("no command came back through the bridge");
-    }
-    trips.sort_by(f64::total_cmp);
-    Ok(trips)
 }

@@ -161,7 +161,7 @@ pub(crate) enum Command {
         in_process: bool,
         /// Add the network bridge (zenoh), listening on ENDPOINT: the estimate, set-points,
         /// telemetry and truth out, velocity commands in (`quadvtc remote`). tcp/127.0.0.1:PORT
-        /// serves this host only; for other hosts tls/0.0.0.0:PORT with --bridge-config
+        /// serves this host only; for other hosts quic/0.0.0.0:PORT with --bridge-config
         /// (docs/security.md)
         #[arg(long, value_name = "ENDPOINT", conflicts_with = "in_process")]
         bridge: Option<String>,
@@ -291,7 +291,7 @@ pub(crate) enum Command {
         #[arg(long, value_name = "ID")]
         run: Option<String>,
         /// Drive a stack on another host through its bridge (`quadvtc run --bridge ENDPOINT`),
-        /// e.g. tls/192.168.1.20:7447
+        /// e.g. quic/192.168.1.20:7447
         #[arg(long, value_name = "ENDPOINT")]
         connect: Option<String>,
         /// This peer's identity for the bridge (a directory made by `quadvtc bridge keys`)
@@ -308,7 +308,7 @@ pub(crate) enum Command {
     ///
     /// Example: `quadvtc remote --connect tcp/127.0.0.1:7447 echo estimate --count 10`.
     Remote {
-        /// The bridge's endpoint, e.g. tls/192.168.1.20:7447 or tcp/127.0.0.1:7447
+        /// The bridge's endpoint, e.g. quic/192.168.1.20:7447 or tcp/127.0.0.1:7447
         #[arg(long, value_name = "ENDPOINT")]
         connect: String,
         /// This peer's identity for the bridge (a directory made by `quadvtc bridge keys`,

@@ -5,7 +5,9 @@
 
 mod bench;
 mod bench_against;
+mod bench_bridge;
 mod bench_record;
+mod bench_runs;
 mod cli;
 mod in_process;
 mod ipc_bench;
@@ -87,13 +89,13 @@ fn run(cli: Cli) -> Result<()> {
             })?;
             println!("wrote {}: the CA (keep {} off the robot)", out.display(), out.join("ca.key").display());
             println!(
-                "  {}  -> the robot: quadvtc run --clock realtime --bridge tls/0.0.0.0:7447 --bridge-config {}",
+                "  {}  -> the robot: quadvtc run --clock realtime --bridge quic/0.0.0.0:7447 --bridge-config {}",
                 made.bridge_dir.display(),
                 made.bridge_dir.join("bridge.toml").display()
             );
             for dir in &made.peer_dirs {
                 println!(
-                    "  {}  -> that peer: quadvtc remote --connect tls/ROBOT:7447 --identity {} echo estimate",
+                    "  {}  -> that peer: quadvtc remote --connect quic/ROBOT:7447 --identity {} echo estimate",
                     dir.display(),
                     dir.display()
                 );

@@ -118,7 +118,7 @@ fn over_tls_only_certified_peers_read_only_steer_peers_steer_and_bad_commands_ar
     let (laptop, dash) = (keys.join("laptop"), keys.join("dash"));
 
     let _slot = quadvtc_tests::realtime_slot();
-    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let endpoint = format!("quic/127.0.0.1:{}", free_port());
     let config = keys.join("bridge").join("bridge.toml");
     let run_dir = dir.join("run");
     let stack = quadvtc_tests::spawn_realtime_stack(
@@ -147,7 +147,7 @@ fn over_tls_only_certified_peers_read_only_steer_peers_steer_and_bad_commands_ar
     // CA's and wrong passwords get no sample: services/bridge/tests/access.rs.)
     let out = quadvtc(&["remote", "--connect", &endpoint, "echo", "estimate", "--count", "1"]);
     assert!(
-        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("TLS needs the CA"),
+        !out.status.success() && String::from_utf8_lossy(&out.stderr).contains("QUIC needs the CA"),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
@@ -295,7 +295,7 @@ fn a_bridge_other_hosts_can_reach_needs_tls_or_says_insecure() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(
         !out.status.success()
-            && err.contains("tls/0.0.0.0:7447")
+            && err.contains("quic/0.0.0.0:7447")
             && err.contains("quadvtc bridge keys")
             && err.contains("--insecure"),
         "{err}"

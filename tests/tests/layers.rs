@@ -1,7 +1,8 @@
 //! The tree's layers: within each crate, no two top-level modules import each other, directly or
-//! around a circle, and no source file outside the tests is over 600 lines. Read from the
-//! sources: each `crate::module` a file names (a `use crate::{a, b::c}` names `a` and `b`; a name
-//! the crate root re-exports counts as the module it comes from).
+//! around a circle, and no source file outside the tests (test folders, a module's `tests.rs`)
+//! is over 600 lines. Read from the sources: each `crate::module` a file names (a
+//! `use crate::{a, b::c}` names `a` and `b`; a name the crate root re-exports counts as the
+//! module it comes from).
 
 use quadvtc_tests::repo_root;
 use std::collections::{BTreeMap, BTreeSet};
@@ -99,6 +100,11 @@ fn root_reexports(root: &str, modules: &BTreeSet<String>) -> BTreeMap<String, St
     map
 }
 
+/// A module's unit tests, kept in a file of their own (`module/tests.rs`).
+fn is_unit_tests(file: &Path) -> bool {
+    file.file_name().is_some_and(|n| n == "tests.rs")
+}
+
 /// Which top-level module a file belongs to (`a.rs`, `a/mod.rs`, `a/b.rs` -> `a`; the root -> None).
 fn module_of(src: &Path, file: &Path, root_file: &str) -> Option<String> {
     let relative = file.strip_prefix(src).unwrap();
@@ -116,7 +122,8 @@ fn graph(src: &Path, root_file: &str) -> BTreeMap<String, BTreeSet<String>> {
     let modules: BTreeSet<String> = files.iter().filter_map(|f| module_of(src, f, root_file)).collect();
     let reexports = root_reexports(&std::fs::read_to_string(src.join(root_file)).unwrap(), &modules);
     let mut edges: BTreeMap<String, BTreeSet<String>> = modules.iter().map(|m| (m.clone(), BTreeSet::new())).collect();
-    for file in &files {
+    // A module's unit tests in its own `tests.rs` may use anything.
+    for file in files.iter().filter(|f| !is_unit_tests(f)) {
         let Some(from) = module_of(src, file, root_file) else { continue };
         let text = std::fs::read_to_string(file).unwrap();
         // The module's own tests may use anything.
@@ -201,8 +208,9 @@ fn no_source_file_outside_the_tests_is_over_600_lines() {
     for dir in ["shared", "services", "launch"] {
         rust_files(&repo_root().join(dir), &mut files);
     }
-    for file in files.iter().filter(|f| !f.components().any(|c| c.as_os_str() == "tests" || c.as_os_str() == "target"))
-    {
+    let test_or_build =
+        |f: &Path| is_unit_tests(f) || f.components().any(|c| c.as_os_str() == "tests" || c.as_os_str() == "target");
+    for file in files.iter().filter(|f| !test_or_build(f)) {
         let lines = std::fs::read_to_string(file).unwrap().lines().count();
         if lines > 600 {
             long.push(format!("{}: {lines} lines", file.strip_prefix(repo_root()).unwrap().display()));

@@ -118,9 +118,9 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
             "bridge",
             &["--realtime-duration", "0.5"],
             &[
-                "viewer none, the TLS bridge (mutual TLS, access control) at 50 Hz",
-                "TLS bridge / no bridge, p99 medians",
-                "back through the bridge over TLS",
+                "viewer none, the QUIC bridge (mutual TLS, access control) at 50 Hz",
+                "QUIC bridge / no bridge, p99 medians",
+                "back through the bridge over QUIC",
                 "back through the bridge over plain TCP",
             ],
         ),

@@ -185,7 +185,7 @@ pub fn make_keys(request: &KeysRequest) -> Result<KeysMade> {
     let d = crate::security::CommandLimits::default();
     let config = format!(
         "# The bridge's security (`quadvtc bridge keys`; docs/security.md). Use it with\n\
-         # `quadvtc run --clock realtime --bridge tls/0.0.0.0:7447 --bridge-config {}`.\n\
+         # `quadvtc run --clock realtime --bridge quic/0.0.0.0:7447 --bridge-config {}`.\n\
          # Its certificate is valid for: {}; for {} days.\n{}\n\
          [tls]\nca = \"ca.pem\"\ncertificate = \"cert.pem\"\nprivate_key = \"key.pem\"\n\
          # Peers show a certificate signed by ca.pem.\nmutual = {mutual}\n\

@@ -9,7 +9,7 @@
 //! field names as in the structs, SI units): readable by any zenoh client in any language.
 //!
 //! Sessions are zenoh peers with multicast scouting off: they find each other only through the
-//! endpoints given (`tcp/HOST:PORT`, `tls/HOST:PORT`), the bridge listening, the remote end
+//! endpoints given (`tcp/HOST:PORT`, `quic/HOST:PORT`, `tls/HOST:PORT`), the bridge listening, the remote end
 //! connecting. Who may connect and what each peer may do: [`security`].
 
 pub mod denials;

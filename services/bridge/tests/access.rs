@@ -110,7 +110,7 @@ fn mutual_tls_lets_in_only_certified_peers_and_only_steer_peers_steer() {
     let denials = denials();
     let tmp = tempfile::tempdir().unwrap();
     let (security, dir) = keys(&tmp.path().join("keys"), Auth::Mtls);
-    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let endpoint = format!("quic/127.0.0.1:{}", free_port());
     let bridge = Bridge::start(&endpoint, &security);
     let laptop = Identity::load(&dir.join("laptop")).unwrap();
     let dash = Identity::load(&dir.join("dash")).unwrap();
@@ -152,7 +152,7 @@ fn mutual_tls_lets_in_only_certified_peers_and_only_steer_peers_steer() {
     assert!(denials.unlisted() > unlisted_before, "zenoh said the session matched no peer");
     // Plain TCP to a TLS port: nothing.
     assert_eq!(
-        try_peer(&endpoint.replace("tls/", "tcp/"), &Identity::anonymous(), "anonymous", Duration::from_secs(2)),
+        try_peer(&endpoint.replace("quic/", "tcp/"), &Identity::anonymous(), "anonymous", Duration::from_secs(2)),
         0
     );
     assert_eq!(bridge.commands_from(), Vec::<String>::new());
@@ -163,7 +163,7 @@ fn passwords_over_tls_let_in_only_the_right_password() {
     denials();
     let tmp = tempfile::tempdir().unwrap();
     let (security, dir) = keys(&tmp.path().join("keys"), Auth::Password);
-    let endpoint = format!("tls/127.0.0.1:{}", free_port());
+    let endpoint = format!("quic/127.0.0.1:{}", free_port());
     let bridge = Bridge::start(&endpoint, &security);
     let laptop = Identity::load(&dir.join("laptop")).unwrap();
     assert!(try_peer(&endpoint, &laptop, "laptop", Duration::from_secs(10)) >= 20);

@@ -359,27 +359,52 @@ pub fn common_name(pem_file: &Path) -> Result<String> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Transport {
     Tcp,
+    /// TLS over TCP. zenoh 1.10's TLS link reads and writes one rustls stream from two tasks
+    /// at once through an `UnsafeCell` (eclipse-zenoh/zenoh#2557, open): memory corruption, seen
+    /// here as a 140-TB allocation in `rustls::Error::clone` that killed a test peer. Accepted
+    /// for peers that speak only TLS; QUIC is what the docs and `bridge keys` name.
     Tls,
+    /// QUIC (TLS 1.3 inside, over UDP): the same certificates and zenoh settings as TLS, and
+    /// each direction a stream of its own.
+    Quic,
 }
 
-/// An endpoint as zenoh takes it (`tcp/127.0.0.1:7447`, `tls/0.0.0.0:7447`), checked here so
-/// that a typo is named.
+impl Transport {
+    /// As endpoints and messages write it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Transport::Tcp => "TCP",
+            Transport::Tls => "TLS",
+            Transport::Quic => "QUIC",
+        }
+    }
+
+    /// Encrypted and with certificates (TLS or QUIC).
+    pub fn is_secured(self) -> bool {
+        matches!(self, Transport::Tls | Transport::Quic)
+    }
+}
+
+/// An endpoint as zenoh takes it (`tcp/127.0.0.1:7447`, `quic/0.0.0.0:7447`,
+/// `tls/0.0.0.0:7447`), checked here so that a typo is named.
 pub fn parse_endpoint(endpoint: &str) -> Result<(Transport, String, u16)> {
     let (transport, rest) = if let Some(rest) = endpoint.strip_prefix("tcp/") {
         (Transport::Tcp, rest)
     } else if let Some(rest) = endpoint.strip_prefix("tls/") {
         (Transport::Tls, rest)
+    } else if let Some(rest) = endpoint.strip_prefix("quic/") {
+        (Transport::Quic, rest)
     } else {
-        bail!("endpoint '{endpoint}': only tcp/HOST:PORT and tls/HOST:PORT are built in (e.g. tcp/127.0.0.1:7447)");
+        bail!("endpoint '{endpoint}': only tcp/HOST:PORT, quic/HOST:PORT and tls/HOST:PORT are built in (e.g. tcp/127.0.0.1:7447)");
     };
     let (host, port) = rest
         .rsplit_once(':')
-        .ok_or_else(|| anyhow!("endpoint '{endpoint}': no port (tcp/HOST:PORT or tls/HOST:PORT)"))?;
+        .ok_or_else(|| anyhow!("endpoint '{endpoint}': no port (tcp/HOST:PORT or quic/HOST:PORT)"))?;
     let port = port
         .parse::<u16>()
-        .map_err(|_| anyhow!("endpoint '{endpoint}': want tcp/HOST:PORT or tls/HOST:PORT with a port 0-65535"))?;
+        .map_err(|_| anyhow!("endpoint '{endpoint}': want tcp/HOST:PORT or quic/HOST:PORT with a port 0-65535"))?;
     if host.is_empty() {
-        bail!("endpoint '{endpoint}': no host (tcp/HOST:PORT or tls/HOST:PORT)");
+        bail!("endpoint '{endpoint}': no host (tcp/HOST:PORT or quic/HOST:PORT)");
     }
     Ok((transport, host.trim_start_matches('[').trim_end_matches(']').to_string(), port))
 }
@@ -389,7 +414,7 @@ pub fn is_loopback(host: &str) -> bool {
     host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
-/// How a bridge may listen on `endpoint`: plain TCP on loopback; anywhere else TLS, with a
+/// How a bridge may listen on `endpoint`: plain TCP on loopback; anywhere else QUIC or TLS, with a
 /// config whose peers prove who they are; or anything with `insecure`. The error says what to do.
 pub fn check_listen(endpoint: &str, security: Option<&BridgeSecurity>, insecure: bool) -> Result<()> {
     let (transport, host, port) = parse_endpoint(endpoint)?;
@@ -400,12 +425,12 @@ pub fn check_listen(endpoint: &str, security: Option<&BridgeSecurity>, insecure:
         (Transport::Tcp, _) if is_loopback(&host) => Ok(()),
         (Transport::Tcp, _) => bail!(
             "--bridge {endpoint}: plain TCP on an address other hosts can reach lets anyone on the network read and steer the robot. \
-             Listen on tls/{host}:{port} with --bridge-config FILE (make the keys and FILE with `quadvtc bridge keys --out DIR`; docs/security.md), \
+             Listen on quic/{host}:{port} with --bridge-config FILE (make the keys and FILE with `quadvtc bridge keys --out DIR`; docs/security.md), \
              or keep tcp/127.0.0.1:{port}, or add --insecure on a network you trust"
         ),
-        (Transport::Tls, None) => bail!("--bridge {endpoint}: TLS needs the bridge's certificate and its peers: add --bridge-config FILE (made by `quadvtc bridge keys --out DIR`)"),
-        (Transport::Tls, Some(s)) if s.tls.is_none() => bail!("--bridge {endpoint}: {} has no [tls] section", s.source.display()),
-        (Transport::Tls, Some(_)) => Ok(()),
+        (_, None) => bail!("--bridge {endpoint}: {} needs the bridge's certificate and its peers: add --bridge-config FILE (made by `quadvtc bridge keys --out DIR`)", transport.name()),
+        (_, Some(s)) if s.tls.is_none() => bail!("--bridge {endpoint}: {} has no [tls] section (its certificates serve QUIC and TLS alike)", s.source.display()),
+        (_, Some(_)) => Ok(()),
     }
 }
 
@@ -480,8 +505,8 @@ pub fn bridge_config(
 pub fn peer_config(endpoint: &str, identity: &Identity) -> Result<zenoh::Config> {
     let mut config = base_config(&[], &[endpoint.to_string()])?;
     let (transport, ..) = parse_endpoint(endpoint)?;
-    if transport == Transport::Tls {
-        let ca = identity.ca.as_ref().ok_or_else(|| anyhow!("--connect {endpoint}: TLS needs the CA that signed the bridge's certificate: give --identity DIR (made by `quadvtc bridge keys`)"))?;
+    if transport.is_secured() {
+        let ca = identity.ca.as_ref().ok_or_else(|| anyhow!("--connect {endpoint}: {} needs the CA that signed the bridge's certificate: give --identity DIR (made by `quadvtc bridge keys`)", transport.name()))?;
         set(&mut config, "transport/link/tls/root_ca_certificate", path_json(ca))?;
         if let (Some(c), Some(k)) = (&identity.certificate, &identity.private_key) {
             set(&mut config, "transport/link/tls/connect_certificate", path_json(c))?;
@@ -521,92 +546,4 @@ fn base_config(listen: &[String], connect: &[String]) -> Result<zenoh::Config> {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn write(dir: &Path, name: &str, text: &str, mode: u32) -> PathBuf {
-        use std::os::unix::fs::PermissionsExt;
-        let p = dir.join(name);
-        std::fs::write(&p, text).unwrap();
-        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(mode)).unwrap();
-        p
-    }
-
-    #[test]
-    fn listening_beyond_loopback_needs_tls_with_peers_that_prove_who_they_are() {
-        assert!(check_listen("tcp/127.0.0.1:7447", None, false).is_ok());
-        assert!(check_listen("tcp/localhost:7447", None, false).is_ok());
-        assert!(check_listen("tcp/[::1]:7447", None, false).is_ok());
-        let e = check_listen("tcp/0.0.0.0:7447", None, false).unwrap_err().to_string();
-        assert!(e.contains("tls/0.0.0.0:7447") && e.contains("quadvtc bridge keys") && e.contains("--insecure"), "{e}");
-        assert!(check_listen("tcp/0.0.0.0:7447", None, true).is_ok());
-        assert!(check_listen("tls/0.0.0.0:7447", None, false).unwrap_err().to_string().contains("--bridge-config"));
-        assert!(check_listen("udp/0.0.0.0:7447", None, true)
-            .unwrap_err()
-            .to_string()
-            .contains("only tcp/HOST:PORT and tls/HOST:PORT"));
-        assert!(parse_endpoint("tcp/127.0.0.1").unwrap_err().to_string().contains("no port"));
-        assert!(parse_endpoint("tcp/127.0.0.1:99999").is_err());
-    }
-
-    #[test]
-    fn a_config_is_checked_and_names_the_field_at_fault() {
-        let dir = tempfile::tempdir().unwrap();
-        let d = dir.path();
-        write(d, "ca.pem", "x", 0o644);
-        write(d, "cert.pem", "x", 0o644);
-        write(d, "key.pem", "x", 0o600);
-        let ok = "[tls]\nca = \"ca.pem\"\ncertificate = \"cert.pem\"\nprivate_key = \"key.pem\"\n[[peer]]\nname = \"laptop\"\nmay = [\"steer\", \"read\"]\n";
-        let s = BridgeSecurity::load(&write(d, "ok.toml", ok, 0o644)).unwrap();
-        assert_eq!(s.peers, vec![Peer { name: "laptop".into(), rights: vec![Right::Read, Right::Steer] }]);
-        assert!(s.tls.as_ref().unwrap().mutual && s.tls.as_ref().unwrap().private_key == d.join("key.pem"));
-        assert_eq!(s.commands, CommandLimits::default());
-        let err = |name: &str, text: &str| BridgeSecurity::load(&write(d, name, text, 0o644)).unwrap_err().to_string();
-        assert!(
-            err("a.toml", &ok.replace("key.pem", "nokey.pem")).contains("tls.private_key = 'nokey.pem': no such file")
-        );
-        write(d, "open.pem", "x", 0o644);
-        assert!(err("b.toml", &ok.replace("key.pem", "open.pem")).contains("readable by others (mode 644)"));
-        assert!(err("c.toml", &ok.replace("laptop", "lap/top")).contains("peer[0].name"));
-        assert!(err("d.toml", &ok.replace("[\"steer\", \"read\"]", "[\"drive\"]")).contains("unknown variant"));
-        assert!(err("e.toml", &ok.replace("[\"steer\", \"read\"]", "[]")).contains("may = []"));
-        assert!(err("f.toml", &format!("{ok}[[peer]]\nname = \"laptop\"\nmay = [\"read\"]\n")).contains("named twice"));
-        assert!(err("g.toml", &ok.replace("[tls]", "[tls]\nmutual = false")).contains("no way to prove who they are"));
-        assert!(err("h.toml", &format!("{ok}[commands]\nmax_rate_hz = 0\n")).contains("commands.max_rate_hz = 0"));
-        assert!(err("i.toml", &format!("{ok}colour = 1\n")).contains("unknown field"));
-        assert!(err("j.toml", "[tls]\nca = \"ca.pem\"\ncertificate = \"cert.pem\"\nprivate_key = \"key.pem\"\n")
-            .contains("no [[peer]]"));
-    }
-
-    #[test]
-    fn rights_become_rules_a_read_peer_gets_no_steer_rule() {
-        let s = BridgeSecurity {
-            source: "b.toml".into(),
-            tls: Some(TlsFiles { ca: "ca".into(), certificate: "c".into(), private_key: "k".into(), mutual: true }),
-            passwords: None,
-            peers: vec![
-                Peer { name: "laptop".into(), rights: vec![Right::Read, Right::Steer] },
-                Peer { name: "dash".into(), rights: vec![Right::Read] },
-            ],
-            commands: CommandLimits::default(),
-        };
-        let acl = access_control(&s);
-        assert_eq!(acl["default_permission"], "deny");
-        let policy = |i: usize| {
-            acl["policies"][i]["rules"]
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|r| r.as_str().unwrap().to_string())
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(policy(0), ["see_commands", "read_in", "read_out", "steer0"]);
-        assert_eq!(policy(1), ["see_commands", "read_in", "read_out"]);
-        assert_eq!(acl["subjects"][0]["cert_common_names"][0], "laptop");
-        assert!(acl["subjects"][0].get("usernames").is_none());
-        let steer0 = acl["rules"].as_array().unwrap().iter().find(|r| r["id"] == "steer0").unwrap();
-        assert_eq!(steer0["key_exprs"][0], "quadvtc/*/velocity_command/laptop");
-        // zenoh takes it.
-        assert!(bridge_config(&["tls/127.0.0.1:0".into()], &[], Some(&s)).is_ok());
-    }
-}
+mod tests;
