@@ -8,9 +8,8 @@
 //! letting the wall clock run ahead of the simulated world. In lockstep the simulation runs at
 //! its own pace, so the clock moves by whole telemetry periods only.
 //!
-//! Timed from "services ready" on the wall clock, a pause at 1.5 s landed anywhere between tick
-//! 471 and 1402 on a busy host (physics's tick 0 comes 0.1–1.0 s after readiness, and its
-//! warm-up ticks wait as in lockstep): docs/reliability.md.
+//! Timing pauses on the wall clock from "services ready" put them anywhere in the first second
+//! of a busy host's run (docs/reliability.md).
 
 use anyhow::Result;
 use quadvtc_ipc::{monotonic_ns, open_node, Inbox, Ipc, TELEMETRY_EVERY_TICKS};

@@ -328,8 +328,7 @@ fn shipped_config_at(dir: &Path, rate_hz: u32) -> std::path::PathBuf {
     path
 }
 
-/// Everything timed in ticks or periods scales with the control rate (the controller's set-point
-/// wait was a fixed 0.3 ms, longer than a tick past 3.3 kHz). At 4 kHz the four processes walk
+/// Everything timed in ticks or periods scales with the control rate. At 4 kHz the four processes walk
 /// the trot upright in lockstep. At 250 Hz, in real time, the schedule, the set-point waits and
 /// the watchdogs hold: no safe mode, no gait restart, few misses. The shipped gains do not walk
 /// at 250 Hz (a joint damping of 0.3 N·m·s/rad held for 4 ms over the light legs' inertia is

@@ -359,10 +359,9 @@ pub fn common_name(pem_file: &Path) -> Result<String> {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Transport {
     Tcp,
-    /// TLS over TCP. zenoh 1.10's TLS link reads and writes one rustls stream from two tasks
-    /// at once through an `UnsafeCell` (eclipse-zenoh/zenoh#2557, open): memory corruption, seen
-    /// here as a 140-TB allocation in `rustls::Error::clone` that killed a test peer. Accepted
-    /// for peers that speak only TLS; QUIC is what the docs and `bridge keys` name.
+    /// TLS over TCP, for peers that speak only it. zenoh 1.10's TLS link reads and writes one
+    /// rustls stream from two tasks at once (eclipse-zenoh/zenoh#2557), which can corrupt
+    /// memory, so QUIC is what the docs and `bridge keys` name (docs/security.md).
     Tls,
     /// QUIC (TLS 1.3 inside, over UDP): the same certificates and zenoh settings as TLS, and
     /// each direction a stream of its own.

@@ -21,8 +21,7 @@ use std::collections::VecDeque;
 
 /// In real time, a Sensors sample whose set-point has not come this many control periods after
 /// it was sent is answered with the newest set-point: short enough that the answer and the
-/// physics step still fit in the tick (0.3 ms at 1 kHz; a fixed 0.3 ms was longer than a tick
-/// at 5 kHz).
+/// physics step still fit in the tick at any control rate (0.3 ms at 1 kHz).
 pub const SETPOINT_WAIT_PERIODS: f64 = 0.3;
 
 /// How many set-points the node keeps to match against Sensors ticks.
