@@ -8,6 +8,7 @@
 //! - `single`: the 10-s lockstep trot, four processes against the same nodes stepped in one
 //!   process (`quadvtc run --in-process`); with them the whole tick (Sensors sent → Command
 //!   received) and the physics step alone;
+//! - `grouping`: the same nodes in four, two and one processes ([`crate::bench_grouping`]);
 //! - `viewer`: the lockstep trot with the viewer saving a recording against without a viewer;
 //! - `record`: the lockstep trot with the control path recorded (`RUN_DIR/record/`) against not,
 //!   also over each run's own physics-step time, and a recorded and an unrecorded in-process
@@ -22,7 +23,7 @@
 //! min / median / max over the repeats and the spread ((max − min) / median). `bench.json` holds
 //! every value and the machine (CPUs, model, kernel).
 
-use crate::bench_runs::{median, physics_stats, Spread};
+use crate::bench_runs::{chain_parts, median, physics_stats, Spread};
 use crate::launch_file::{launcher_cpus, load_launch_file, placement};
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Result};
@@ -110,7 +111,7 @@ fn realtime_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64
 /// What to measure and how much.
 #[derive(Debug, Clone)]
 pub struct BenchPlan {
-    /// ipc, single, viewer, record, realtime, bridge or all.
+    /// ipc, single, grouping, viewer, record, realtime, bridge or all.
     pub which: String,
     pub repeats: usize,
     /// Simulated seconds of each lockstep run.
@@ -130,28 +131,16 @@ fn chain_cpu(launch: &crate::launch_file::LaunchFile) -> usize {
     launch
         .process
         .iter()
-        .find(|p| p.name == Role::Physics)
+        .find(|p| p.nodes.contains(&Role::Physics))
         .and_then(|p| p.cpus.first().copied())
         .unwrap_or_else(|| launcher_cpus()[0])
-}
-
-/// The median over runs of each chain part's p50 ([`quadvtc_shared::chain_profile::STAGES`]).
-fn chain_parts(runs: &[PhysicsStats]) -> (String, serde_json::Value) {
-    let mut text = Vec::new();
-    let mut figures = serde_json::Map::new();
-    for (k, name) in quadvtc_shared::chain_profile::STAGES.iter().enumerate() {
-        let p50 = median(runs.iter().filter_map(|s| s.chain_us.stages.get(k).map(|(_, l)| l.p50)).collect());
-        text.push(format!("{name} {p50:.1}"));
-        figures.insert(format!("{name}_p50_us"), p50.into());
-    }
-    (text.join(", "), figures.into())
 }
 
 pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let which = plan.which.as_str();
-    if !["ipc", "single", "viewer", "record", "realtime", "bridge", "all"].contains(&which) {
-        bail!("unknown benchmark '{which}'; expected ipc, single, viewer, record, realtime, bridge or all");
+    if !["ipc", "single", "grouping", "viewer", "record", "realtime", "bridge", "all"].contains(&which) {
+        bail!("unknown benchmark '{which}'; expected ipc, single, grouping, viewer, record, realtime, bridge or all");
     }
     let all = which == "all";
     let repeats = plan.repeats.max(1);
@@ -272,6 +261,14 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
             "single_vs_multi".into(),
             serde_json::json!({ "duration_s": plan.duration, "single": single, "multi": multi }),
         );
+    }
+    if which == "grouping" || all {
+        let sizes = crate::bench_grouping::GroupingPlan {
+            repeats,
+            duration: plan.duration,
+            realtime_duration: plan.realtime_duration,
+        };
+        crate::bench_grouping::bench_grouping(base, out, sizes, &layout, &mut row, &mut raw)?;
     }
     if which == "viewer" || all {
         let (mut with, mut without) = (Vec::new(), Vec::new());

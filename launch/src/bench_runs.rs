@@ -123,3 +123,15 @@ pub fn bridged_realtime_run(
     }
     physics_stats(out)
 }
+
+/// The median over runs of each chain part's p50 ([`quadvtc_shared::chain_profile::STAGES`]).
+pub(crate) fn chain_parts(runs: &[PhysicsStats]) -> (String, serde_json::Value) {
+    let mut text = Vec::new();
+    let mut figures = serde_json::Map::new();
+    for (k, name) in quadvtc_shared::chain_profile::STAGES.iter().enumerate() {
+        let p50 = median(runs.iter().filter_map(|s| s.chain_us.stages.get(k).map(|(_, l)| l.p50)).collect());
+        text.push(format!("{name} {p50:.1}"));
+        figures.insert(format!("{name}_p50_us"), p50.into());
+    }
+    (text.join(", "), figures.into())
+}

@@ -192,14 +192,14 @@ pub(crate) enum Command {
         robot: RobotChoice,
     },
     /// Benchmarks: IPC hops (same core, different cores), the lockstep trot in four processes and
-    /// in one, the whole tick, the physics step, the viewer's cost, the real-time stack, the network bridge's cost and round trip.
+    /// in one, the same nodes in four, two and one processes (grouping), the whole tick, the physics step, the viewer's cost, the real-time stack, the network bridge's cost and round trip.
     ///
     /// Every case is repeated (--repeats) and shown as min / median / max with the placement it
     /// ran on; comparisons are ratios within the run. Prints a table and writes DIR/bench.json
     /// (with the machine: CPUs, model, kernel). With --against an earlier bench.json it also says
     /// which figures held on this second run.
     Bench {
-        /// Which: ipc, single, viewer, record, realtime, bridge or all
+        /// Which: ipc, single, grouping, viewer, record, realtime, bridge or all
         #[arg(long, default_value = "all")]
         only: String,
         /// Simulated seconds of each real-time run

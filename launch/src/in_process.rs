@@ -48,7 +48,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     let estimate_path = dir.join("estimate.csv");
     let mut estimate_log = open_estimate_log(&estimate_path, false)?;
     // As physics counts them.
-    let ticks = (duration / (1.0 / config.control_rate)).round() as u64;
+    let ticks = (duration / config.dt()).round() as u64;
     let start = Instant::now();
     for _ in 0..ticks {
         let t = stack.step()?;

@@ -10,7 +10,9 @@ use std::time::{Duration, Instant};
 /// How one process ended.
 #[derive(Debug, Clone)]
 pub struct ProcessOutcome {
-    pub name: Role,
+    /// The process's name in the launch file, and the nodes it ran.
+    pub name: String,
+    pub nodes: Vec<Role>,
     pub pid: u32,
     pub exit_code: Option<i32>,
     /// What ended it, when not a normal exit (signal).
@@ -117,7 +119,8 @@ impl Running {
             if let Ok(Some(status)) = self.child.try_wait() {
                 use std::os::unix::process::ExitStatusExt;
                 self.outcome = Some(ProcessOutcome {
-                    name: self.spec.name,
+                    name: self.spec.name.clone(),
+                    nodes: self.spec.nodes.clone(),
                     pid: self.child.id(),
                     exit_code: status.code(),
                     signal: status.signal(),
@@ -196,7 +199,7 @@ pub(crate) fn stop_all(processes: &mut [Running], grace: Duration) {
     }
     let start = Instant::now();
     while processes.iter_mut().any(|p| p.poll().is_none()) {
-        for p in processes.iter_mut().filter(|p| !p.killed && start.elapsed() > stop_grace(p.spec.name, grace)) {
+        for p in processes.iter_mut().filter(|p| !p.killed && start.elapsed() > stop_grace(p.spec.role(), grace)) {
             p.signal(libc::SIGKILL);
         }
         if processes.iter_mut().all(|p| p.killed || p.poll().is_some()) {

@@ -69,12 +69,12 @@ pub fn run_once(
         dir,
         params,
     } = resolve(request, controller_override, dir_override, "")?;
-    let is_viewer = |p: &ProcessSpec| p.name == Role::Viewer;
+    let is_viewer = |p: &ProcessSpec| p.role() == Role::Viewer;
     let mut specs: Vec<ProcessSpec> =
         launch.process.iter().filter(|p| viewer_mode != ViewerMode::None || !is_viewer(p)).cloned().collect();
     if let Some(endpoint) = &request.bridge {
         check_bridge(request)?;
-        specs.retain(|p| p.name != Role::Bridge);
+        specs.retain(|p| p.role() != Role::Bridge);
         let mut spec = ProcessSpec::bridge(endpoint, &launch);
         if let Some(file) = &request.bridge_config {
             spec.args.extend(["--security".to_string(), absolute(file).display().to_string()]);
@@ -90,7 +90,8 @@ pub fn run_once(
     // Physics waits for the Truth subscriptions of the processes beside the control loop (the
     // viewer, the bridge) before tick 0: a subscriber joining later makes the chain's publishers
     // map its segments in the middle of the first ticks, which can put tick 0 past the watchdog.
-    let viewers = specs.iter().filter(|p| is_viewer(p) || p.name == Role::Bridge).count();
+    let viewers = specs.iter().filter(|p| is_viewer(p) || p.role() == Role::Bridge).count();
+    let grouping = crate::launch_file::grouping(&specs).map_err(|e| anyhow::anyhow!("the processes: {e}"))?;
     // What a killed launcher left behind goes first (its files finished, its iceoryx2 removed);
     // then this run is claimed.
     finish_left_over_files(None);
@@ -119,6 +120,8 @@ pub fn run_once(
         launch.peer_timeout_s.to_string(),
         "--expect-viewers".into(),
         viewers.to_string(),
+        "--grouping".into(),
+        grouping.to_string(),
     ];
     let mut common = common;
     if !launch.fault.is_empty() {
@@ -158,6 +161,10 @@ pub fn run_once(
         let mut extra: Vec<String> = Vec::new();
         if append_log {
             extra.push("--restarted".into());
+        }
+        if spec.nodes.iter().any(|r| Role::CONTROL.contains(r)) {
+            let nodes: Vec<&str> = spec.nodes.iter().map(|r| r.name()).collect();
+            extra.extend(["--nodes".to_string(), nodes.join(",")]);
         }
         if is_viewer(spec) {
             extra.extend(["--viewer".to_string(), viewer_mode.to_string()]);
@@ -219,7 +226,7 @@ pub fn run_once(
     let mut failures = Vec::new();
     loop {
         let names = alive_node_names(&run_id).unwrap_or_default();
-        if specs.iter().all(|p| names.iter().any(|n| n == p.name.name())) {
+        if specs.iter().flat_map(|p| &p.nodes).all(|r| names.iter().any(|n| n == r.name())) {
             eprintln!("quadvtc run: all services ready after {:.0} ms", ready_start.elapsed().as_secs_f64() * 1e3);
             break;
         }
@@ -238,7 +245,7 @@ pub fn run_once(
     }
 
     // Run: physics owns the clock; the others end when their upstream leaves.
-    let mut warned: Vec<Role> = Vec::new();
+    let mut warned: Vec<String> = Vec::new();
     let mut sim_clock = None;
     if !pauses.is_empty() && failures.is_empty() {
         match crate::sim_clock::SimClock::join(&run_id, clock, config.dt()) {
@@ -277,7 +284,7 @@ pub fn run_once(
             };
             for (fault, stopped_at, done) in pauses.iter_mut().filter(|p| !p.2) {
                 let Some(target) =
-                    processes.iter_mut().find(|p| p.spec.name.name() == fault.process && p.outcome.is_none())
+                    processes.iter_mut().find(|p| p.spec.answers_to(&fault.process) && p.outcome.is_none())
                 else {
                     continue;
                 };
@@ -335,8 +342,8 @@ pub fn run_once(
                         failures.push(describe(&outcome));
                     } else if outcome.exit_code != Some(0) && !warned.contains(&outcome.name) {
                         eprintln!("quadvtc run: warning: {} (not critical; the run goes on)", describe(&outcome));
-                        warned.push(outcome.name);
-                    } else if outcome.name == Role::Physics {
+                        warned.push(outcome.name.clone());
+                    } else if outcome.nodes.contains(&Role::Physics) {
                         physics_done = true;
                     }
                 }
@@ -368,7 +375,7 @@ pub fn run_once(
     let last: Vec<ProcessOutcome> =
         processes.iter_mut().map(|p| p.poll().cloned().expect("every process has ended")).collect();
     for (o, p) in last.iter().zip(&processes) {
-        if o.exit_code != Some(0) && p.spec.critical && !failures.iter().any(|f| f.starts_with(o.name.name())) {
+        if o.exit_code != Some(0) && p.spec.critical && !failures.iter().any(|f| f.starts_with(&o.name)) {
             failures.push(describe(o));
         }
     }

@@ -155,7 +155,7 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
             let cpus = launch
                 .process
                 .iter()
-                .find(|p| p.name == quadvtc_shared::options::Role::Viewer)
+                .find(|p| p.role() == quadvtc_shared::options::Role::Viewer)
                 .map(|p| p.cpus.clone())
                 .unwrap_or_default();
             if cpus.is_empty() {

@@ -43,7 +43,7 @@ impl CommandSender {
 
     pub fn send(&mut self, request: Request) -> Result<()> {
         let command = VelocityCommand::from_request(request);
-        self.outbox.send(command, 0, 0.0)
+        self.outbox.send(command, 0, 0.0).map(drop)
     }
 
     pub fn node(&self) -> &iceoryx2::node::Node<Ipc> {

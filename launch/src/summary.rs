@@ -63,7 +63,7 @@ pub fn summarise(
     }
     summary["processes"] = outcomes
         .iter()
-        .map(|o| serde_json::json!({ "name": o.name.name(), "pid": o.pid, "exit_code": o.exit_code, "signal": o.signal }))
+        .map(|o| serde_json::json!({ "name": o.name, "nodes": o.nodes, "pid": o.pid, "exit_code": o.exit_code, "signal": o.signal }))
         .collect();
     summary["deaths"] = deaths(dir, outcomes).into();
     summary["files"] = files;
@@ -141,7 +141,8 @@ fn deaths(dir: &Path, outcomes: &[ProcessOutcome]) -> Vec<serde_json::Value> {
         }
         // Which incarnation of its role this was (restarted ones come first in `outcomes`).
         let incarnation = outcomes[..i].iter().filter(|p| p.name == o.name).count();
-        let (tick, from) = match evidence_of(o.name) {
+        // A process of several nodes: the last one's stream (what it published last in a tick).
+        let (tick, from) = match o.nodes.last().and_then(|&r| evidence_of(r)) {
             None => (None, "not on the control path".to_string()),
             Some((stream, log)) => {
                 let path = stream_path(dir, stream);
@@ -168,7 +169,8 @@ fn deaths(dir: &Path, outcomes: &[ProcessOutcome]) -> Vec<serde_json::Value> {
             }
         };
         out.push(serde_json::json!({
-            "name": o.name.name(),
+            "name": o.name,
+            "nodes": o.nodes,
             "pid": o.pid,
             "how": o.how(),
             "exit_code": o.exit_code,

@@ -20,6 +20,8 @@
 //! - [`planner`]: trot schedule, start-up, posture control, IK to joint set-points;
 //! - [`controller`]: the VTC step with the safe damping fallback, and the blend back in after an outage;
 //! - [`frozen_sensor`]: telling a hung IMU from a live one;
+//! - [`graph`]: the node graph declared once (inputs, outputs, lockstep order) and its grouping
+//!   into processes;
 //! - [`nodes`]: what a service does per tick as a plain struct, stepped with its inputs and the
 //!   time (estimator, planner, controller); the service binaries are adapters around them;
 //! - [`messages`]: the samples the processes exchange, defined once (iceoryx2 `ZeroCopySend`
@@ -47,6 +49,7 @@ pub mod derived;
 pub mod drain;
 pub mod estimator;
 pub mod frozen_sensor;
+pub mod graph;
 pub mod kinematics;
 pub mod leftovers;
 pub mod logs;

@@ -254,14 +254,18 @@ pub struct Excursion {
     pub max_tilt_after_resume_deg: f64,
 }
 
-/// Reads `dir/truth.csv` and `dir/planner.log`.
+/// Reads `dir/truth.csv` and the planner's log (`planner.log`, or `control.log` when the planner
+/// shares a process with the other control nodes).
 pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
     let rows = quadvtc_shared::logs::read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"));
     assert!(!rows.is_empty(), "{}: no rows", dir.join("truth.csv").display());
     let end = rows.last().map_or(0.0, |r| r.time_s);
     let tilt = |r: &&quadvtc_shared::logs::TruthRecord| r.roll_deg.abs().max(r.pitch_deg.abs());
     let after = || rows.iter().filter(|r| r.time_s >= from_s);
-    let planner_log = std::fs::read_to_string(dir.join("planner.log")).unwrap_or_default();
+    let planner_log = ["planner.log", "control.log"]
+        .iter()
+        .filter_map(|name| std::fs::read_to_string(dir.join(name)).ok())
+        .collect::<String>();
     let resumed_at_tick = planner_log
         .lines()
         .filter(|l| l.contains("tracking again"))

@@ -228,7 +228,7 @@ fn bad_config_or_missing_urdf_fails_before_any_process_starts() {
     let out = run(&["--launch", launch.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("no process named 'planner'"), "{err}");
+    assert!(err.contains("no process hosts node 'planner'"), "{err}");
 }
 
 #[test]

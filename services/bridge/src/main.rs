@@ -168,7 +168,7 @@ fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
         while let Ok(Some(sample)) = commands_in.try_recv() {
             let peer = command_peer(sample.key_expr().as_str()).unwrap_or("?").to_string();
             match gate.check(&peer, &sample.payload().to_bytes(), clock.elapsed().as_secs_f64()) {
-                Ok(c) => command_out.send(c, 0, 0.0)?,
+                Ok(c) => drop(command_out.send(c, 0, 0.0)?),
                 Err((refusal, why)) => {
                     if gate.first_of_its_kind(&peer, refusal) {
                         tracing::warn!("a velocity command from peer '{peer}' refused ({}): {why}; the rest of its kind are counted in bridge.stats.json", refusal.name());

@@ -2,7 +2,8 @@
 
 use crate::faults;
 use anyhow::Result;
-use quadvtc_shared::options::{Clock, ControllerKind};
+use quadvtc_shared::graph::Grouping;
+use quadvtc_shared::options::{Clock, ControllerKind, Role};
 use std::path::PathBuf;
 
 /// The command line every service takes from the launcher.
@@ -51,9 +52,29 @@ pub struct ServiceArgs {
     /// Record what this process publishes on the control path into RUN_DIR/record/
     #[arg(long)]
     pub record: bool,
+    /// The nodes this process runs, in the loop's order, e.g. estimator,planner,controller
+    /// [default: the binary's own]
+    #[arg(long, value_delimiter = ',')]
+    pub nodes: Vec<Role>,
+    /// How the run groups the loop's nodes into processes (processes split by |, nodes by ,):
+    /// which hand-offs are calls and which are iceoryx2 topics
+    #[arg(long, default_value_t = Grouping::default())]
+    pub grouping: Grouping,
 }
 
 impl ServiceArgs {
+    /// The nodes this process runs (`--nodes`, else `default`), checked to be one process of
+    /// the grouping.
+    pub fn hosted_nodes(&self, default: &[Role]) -> Result<Vec<Role>> {
+        let nodes = if self.nodes.is_empty() { default.to_vec() } else { self.nodes.clone() };
+        let Some(&first) = nodes.first() else { anyhow::bail!("--nodes: no nodes") };
+        if self.grouping.group_of(first) != nodes.as_slice() {
+            let list: Vec<&str> = nodes.iter().map(|r| r.name()).collect();
+            anyhow::bail!("--nodes {}: not one process of --grouping {}", list.join(","), self.grouping);
+        }
+        Ok(nodes)
+    }
+
     /// The scripted velocity commands, checked (none without `--commands`).
     pub fn script(&self) -> Result<Vec<quadvtc_shared::command::ScriptedCommand>> {
         let Some(path) = &self.commands else { return Ok(Vec::new()) };

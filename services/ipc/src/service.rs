@@ -66,24 +66,59 @@ pub fn run_with_layer<E: Args + FromArgMatches>(
     layer: Option<ExtraLayer>,
     body: impl FnOnce(Service, E) -> Result<()>,
 ) {
-    let command = E::augment_args(ServiceArgs::augment_args(clap::Command::new(binary_name(role)).about(about)));
+    let (args, extra) = parse_args::<E>(binary_name(role), about);
+    init_logging(layer);
+    let _entered = span_of(role, false).entered();
+    if let Err(e) = Service::start(role, args).and_then(|service| body(service, extra)) {
+        tracing::error!("{e:#}");
+        std::process::exit(1);
+    }
+}
+
+/// Run a process of the loop that hosts one or more control nodes (`--nodes`, else
+/// `default_nodes`): `body` gets the [`Service`] of the first and the list. Its log lines are
+/// the first node's, or `control`'s when it hosts several.
+pub fn run_nodes(
+    binary: &'static str,
+    default_nodes: &'static [Role],
+    about: &'static str,
+    body: impl FnOnce(Service, Vec<Role>) -> Result<()>,
+) {
+    let (args, _) = parse_args::<NoExtraArgs>(binary, about);
+    init_logging(None);
+    let nodes = match args.hosted_nodes(default_nodes) {
+        Ok(nodes) => nodes,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            std::process::exit(2);
+        }
+    };
+    let _entered = span_of(nodes[0], nodes.len() > 1).entered();
+    if let Err(e) = Service::start(nodes[0], args).and_then(|service| body(service, nodes)) {
+        tracing::error!("{e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn parse_args<E: Args + FromArgMatches>(binary: &'static str, about: &'static str) -> (ServiceArgs, E) {
+    let command = E::augment_args(ServiceArgs::augment_args(clap::Command::new(binary).about(about)));
     let matches = command.get_matches();
     let parsed = ServiceArgs::from_arg_matches(&matches).and_then(|a| Ok((a, E::from_arg_matches(&matches)?)));
-    let (args, extra) = parsed.unwrap_or_else(|e| e.exit());
-    init_logging(layer);
-    // Span names are static: one per role, so every line starts with the service's name.
-    let span = match role {
+    parsed.unwrap_or_else(|e| e.exit())
+}
+
+/// The span every log line of the process starts with (span names are static: one per role).
+pub fn span_of(role: Role, grouped: bool) -> tracing::Span {
+    if grouped {
+        return tracing::info_span!("control");
+    }
+    match role {
         Role::Physics => tracing::info_span!("physics"),
         Role::Estimator => tracing::info_span!("estimator"),
         Role::Planner => tracing::info_span!("planner"),
         Role::Controller => tracing::info_span!("controller"),
         Role::Viewer => tracing::info_span!("viewer"),
         Role::Bridge => tracing::info_span!("bridge"),
-    };
-    let _entered = span.enter();
-    if let Err(e) = Service::start(role, args).and_then(|service| body(service, extra)) {
-        tracing::error!("{e:#}");
-        std::process::exit(1);
     }
 }
 

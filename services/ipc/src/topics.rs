@@ -55,6 +55,8 @@ pub struct Outbox<T: Stamped> {
     next_seq: u64,
     /// Where each sent sample is also recorded (`RUN_DIR/record/`), if anywhere.
     recorder: Option<Box<dyn SampleSink<T>>>,
+    /// Samples stamped and held for [`Outbox::flush`] ([`Outbox::hold_until_flushed`]).
+    held: Option<Vec<T>>,
 }
 
 /// A recording of what an [`Outbox`] sends.
@@ -80,28 +82,54 @@ impl<T: Stamped> Outbox<T> {
             .notifier_builder()
             .create()
             .map_err(|e| anyhow!("notifier on {}: {e:?}", T::TOPIC))?;
-        Ok(Outbox { publisher, notifier, pubsub, next_seq: 0, recorder: None })
+        Ok(Outbox { publisher, notifier, pubsub, next_seq: 0, recorder: None, held: None })
     }
 
-    /// Stamp `value` (sequence number, tick, sim time, send time), publish it and wake the subscribers.
-    pub fn send(&mut self, mut value: T, tick: u64, sim_time: f64) -> Result<()> {
+    /// Stamp `value` (sequence number, tick, sim time, send time), publish it and wake the
+    /// subscribers; returns it as sent, for a node in this process to take by a call.
+    pub fn send(&mut self, mut value: T, tick: u64, sim_time: f64) -> Result<T> {
         let header = value.header_mut();
         header.seq = self.next_seq;
         header.tick = tick;
         header.sim_time = sim_time;
         header.send_time_ns = monotonic_ns();
         self.next_seq += 1;
+        match &mut self.held {
+            Some(held) => held.push(value),
+            None => self.publish(&value)?,
+        }
+        Ok(value)
+    }
+
+    fn publish(&mut self, value: &T) -> Result<()> {
         if let Some(recorder) = &mut self.recorder {
             // A recording that cannot be written (a full disk) ends; the control loop goes on.
-            if let Err(e) = recorder.write(&value) {
+            if let Err(e) = recorder.write(value) {
                 tracing::error!("the recording of {} stops: {e}", T::TOPIC);
                 self.recorder = None;
             }
         }
         let sample = self.publisher.loan_uninit().map_err(|e| anyhow!("loan on {}: {e:?}", T::TOPIC))?;
-        sample.write_payload(value).send().map_err(|e| anyhow!("send on {}: {e:?}", T::TOPIC))?;
+        sample.write_payload(*value).send().map_err(|e| anyhow!("send on {}: {e:?}", T::TOPIC))?;
         self.notifier.notify().map_err(|e| anyhow!("notify on {}: {e:?}", T::TOPIC))?;
         Ok(())
+    }
+
+    /// From now on, [`Outbox::send`] stamps and returns each sample but publishes it only at the
+    /// next [`Outbox::flush`]: a topic whose node's next node runs in the same process (it takes
+    /// the sample by a call) is read only beside the loop (viewer, bridge, recording), and is
+    /// published once the tick's Command is out.
+    pub fn hold_until_flushed(&mut self) {
+        self.held = Some(Vec::with_capacity(16));
+    }
+
+    /// Publish what [`Outbox::send`] held, in order.
+    pub fn flush(&mut self) -> Result<()> {
+        let Some(mut held) = self.held.take() else { return Ok(()) };
+        let published = held.iter().try_for_each(|v| self.publish(v));
+        held.clear();
+        self.held = Some(held);
+        published
     }
 
     /// Record every sample sent from now on, as sent (stamped), into `recorder`.
@@ -119,20 +147,19 @@ impl<T: Stamped> Outbox<T> {
 
     /// [`Outbox::send`], unless a drop fault takes this sample: then it is lost — its sequence
     /// number is used and nothing is sent, so the receivers see a gap as after a real loss.
-    /// Returns whether it was sent.
+    /// Returns the sample as sent, `None` when it was lost.
     pub fn send_unless_dropped(
         &mut self,
         value: T,
         tick: u64,
         sim_time: f64,
         faults: &mut faults::Faults,
-    ) -> Result<bool> {
+    ) -> Result<Option<T>> {
         if faults.drop_now(sim_time) {
             self.next_seq += 1;
-            return Ok(false);
+            return Ok(None);
         }
-        self.send(value, tick, sim_time)?;
-        Ok(true)
+        self.send(value, tick, sim_time).map(Some)
     }
 
     /// Subscribers currently connected to this topic.

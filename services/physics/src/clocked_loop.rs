@@ -15,6 +15,7 @@ use crate::sensors::SensorModel;
 use crate::sim::Simulation;
 use crate::truth_log::TruthLog;
 use anyhow::{anyhow, Result};
+use quadvtc_control::{Chain, Inboxes};
 use quadvtc_ipc::faults::Faults;
 use quadvtc_ipc::{
     dead_peers, monotonic_ns, stop_requested, wait_once, wait_precisely, Inbox, Outbox, PreciseTimer, ServiceWaitSet,
@@ -50,12 +51,40 @@ pub struct World {
     pub drives: Drives,
 }
 
-/// The loop's iceoryx2 ports and its wait (the inbox and the timer attached to the WaitSet).
+/// Where each tick's Command comes from.
+pub enum Control<'a> {
+    /// The control nodes run in other processes: the Command comes on its inbox, the wait on
+    /// the WaitSet (the inbox and the timer attached to it).
+    Remote {
+        command_in: &'a Inbox<Command>,
+        waitset: &'a ServiceWaitSet,
+        /// Ends real-time waits at the deadline to the µs (the WaitSet alone rounds to ms).
+        timer: &'a PreciseTimer,
+    },
+    /// The control nodes run in this process (the one-process grouping): each tick's Sensors
+    /// are handed to them by a call, and their Command comes back the same way.
+    Local { chain: &'a mut Chain, inboxes: &'a Inboxes, received: u64 },
+}
+
+impl Control<'_> {
+    fn received(&self) -> u64 {
+        match self {
+            Control::Remote { command_in, .. } => command_in.received(),
+            Control::Local { received, .. } => *received,
+        }
+    }
+
+    fn seq_gaps(&self) -> u64 {
+        match self {
+            Control::Remote { command_in, .. } => command_in.seq_gaps(),
+            Control::Local { .. } => 0,
+        }
+    }
+}
+
+/// The loop's iceoryx2 ports and where its Commands come from.
 pub struct Ports<'a> {
-    pub command_in: &'a Inbox<Command>,
-    pub waitset: &'a ServiceWaitSet,
-    /// Ends real-time waits at the deadline to the µs (the WaitSet alone rounds to milliseconds).
-    pub timer: &'a PreciseTimer,
+    pub control: Control<'a>,
     pub sensors_out: Outbox<Sensors>,
     pub truth_out: Outbox<Truth>,
     pub telemetry: TelemetryReporter,
@@ -131,7 +160,8 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         // busy core may run before this process does again; a stamp after the send would then
         // leave their work out of the latency.
         let (sent_ns, sent) = (monotonic_ns(), Instant::now());
-        if !ports.sensors_out.send_unless_dropped(sensors, tick, truth.time, faults)? {
+        let mut handed = ports.sensors_out.send_unless_dropped(sensors, tick, truth.time, faults)?;
+        if handed.is_none() {
             stats.sensors_lost_by_fault += 1;
         }
 
@@ -147,9 +177,19 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         };
         let wait_start = Instant::now();
         let (mut answered, mut last_look) = (false, false);
+        let resent_before = stats.sensors_resent;
         loop {
             commands.clear();
-            ports.command_in.receive_all(&mut commands)?;
+            match &mut ports.control {
+                Control::Remote { command_in, .. } => command_in.receive_all(&mut commands)?,
+                Control::Local { chain, inboxes, received } => {
+                    if let Some(sensors) = handed.take() {
+                        chain.wake(inboxes, Some(&sensors))?;
+                        commands.extend_from_slice(chain.sent());
+                        *received += commands.len() as u64;
+                    }
+                }
+            }
             for c in &commands {
                 if c.header.tick == tick {
                     answered = true;
@@ -165,9 +205,27 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
             if answered || last_look {
                 break;
             }
+            let (waitset, timer) = match &ports.control {
+                Control::Remote { waitset, timer, .. } => (*waitset, *timer),
+                Control::Local { .. } => {
+                    // A call that did not answer: its Sensors lost to a fault. Real time: the
+                    // tick is missed. Lockstep: it is handed again, as a silent wait re-sends it;
+                    // a chain that does not answer the same sample twice never will.
+                    if !waits_as_lockstep {
+                        last_look = true;
+                        continue;
+                    }
+                    if stats.sensors_resent > resent_before {
+                        return Err(anyhow!("tick {tick}: the control nodes in this process did not answer it"));
+                    }
+                    handed = Some(ports.sensors_out.send(sensors, tick, truth.time)?);
+                    stats.sensors_resent += 1;
+                    continue;
+                }
+            };
             let wake = match waits_as_lockstep {
-                true => wait_once(ports.waitset, Duration::from_millis(200))?,
-                false => wait_precisely(ports.waitset, ports.timer, answer_by)?,
+                true => wait_once(waitset, Duration::from_millis(200))?,
+                false => wait_precisely(waitset, timer, answer_by)?,
             };
             match wake {
                 Wake::Terminate => {
@@ -225,10 +283,10 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
             }
         }
         let counters = TelemetryCounters {
-            received: ports.command_in.received(),
+            received: ports.control.received(),
             late: stats.late_ticks,
             missed: stats.missed_ticks,
-            seq_gaps: ports.command_in.seq_gaps(),
+            seq_gaps: ports.control.seq_gaps(),
             safe: world.drives.stats().safe_ticks,
         };
         ports.telemetry.tick(tick, world.sim.time(), step_ns, counters)?;
@@ -239,8 +297,8 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
     stats.latency_us = latencies.summary_us();
     stats.slipped_s = slipped.as_secs_f64();
     stats.faults_applied = faults.applied;
-    stats.commands_received = ports.command_in.received();
-    stats.command_seq_gaps = ports.command_in.seq_gaps();
+    stats.commands_received = ports.control.received();
+    stats.command_seq_gaps = ports.control.seq_gaps();
     stats.mean_compute_us = step_ns_total as f64 / 1e3 / stats.ticks.max(1) as f64;
     stats.chain_us = chain.summary();
     stats.wake_late_us = wake_late.summary_us();

@@ -83,7 +83,7 @@ impl InProcessStack {
         mode: ControllerKind,
         world: WorldSettings,
     ) -> Result<Self, BuildError> {
-        let dt = 1.0 / config.control_rate;
+        let dt = config.dt();
         let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
         Ok(InProcessStack {
             sim: Simulation::new(robot, world, config.body_height, &q0)?,

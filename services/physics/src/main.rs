@@ -3,9 +3,10 @@
 //! loop is [`clocked_loop`](quadvtc_physics::clocked_loop)).
 
 use anyhow::{anyhow, Context, Result};
+use quadvtc_control::Inboxes;
 use quadvtc_ipc::service::{self, memory, waitset_on, Service};
 use quadvtc_ipc::{new_waitset, wait_for_optional_peers, Inbox, Outbox, PreciseTimer, TelemetryReporter};
-use quadvtc_physics::clocked_loop::{self, Ports, Schedule, World};
+use quadvtc_physics::clocked_loop::{self, Control, Ports, Schedule, World};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::{Simulation, WorldSettings};
 use quadvtc_physics::truth_log::TruthLog;
@@ -18,7 +19,7 @@ fn main() {
 }
 
 fn run(mut s: Service) -> Result<()> {
-    let (config, dt) = (&s.config, 1.0 / s.config.control_rate);
+    let (config, dt) = (&s.config, s.config.dt());
     let q0 = quadvtc_physics::nominal_joint_angles(&s.robot, config.body_height)?;
     let mut world = World {
         sim: Simulation::new(&s.robot, WorldSettings::of(config), config.body_height, &q0)?,
@@ -27,13 +28,27 @@ fn run(mut s: Service) -> Result<()> {
         drives: Drives::new(config, &s.robot),
     };
 
-    let (command_in, waitset, timer) = (Inbox::open(&s.node)?, new_waitset()?, PreciseTimer::new()?);
-    let _guards = waitset_on(&waitset, &[command_in.listener()])?;
+    // The control nodes in other processes, or in this one (the one-process grouping).
+    let nodes = s.args.hosted_nodes(&[Role::Physics])?;
+    let control_nodes = quadvtc_control::host::open_nodes(&s, &nodes)?;
+    let ipc: Vec<_> = control_nodes.iter().map(|(r, n)| (*r, n)).collect();
+    let mut local = match nodes.len() > 1 {
+        true => Some((quadvtc_control::Chain::open(&s, &nodes, &ipc)?, Inboxes::open(&s.args.grouping, &nodes, &ipc)?)),
+        false => None,
+    };
+    let (command_in, waitset, timer) = match local {
+        None => (Some(Inbox::open(&s.node)?), new_waitset()?, PreciseTimer::new()?),
+        Some(_) => (None, new_waitset()?, PreciseTimer::new()?),
+    };
+    let _guards = waitset_on(&waitset, &command_in.iter().map(Inbox::listener).collect::<Vec<_>>())?;
     let _timer_guard = waitset.attach_notification(&timer).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let control = match (&command_in, &mut local) {
+        (Some(command_in), _) => Control::Remote { command_in, waitset: &waitset, timer: &timer },
+        (None, Some((chain, inboxes))) => Control::Local { chain, inboxes, received: 0 },
+        (None, None) => unreachable!("a Command inbox unless the control nodes are in this process"),
+    };
     let mut ports = Ports {
-        command_in: &command_in,
-        waitset: &waitset,
-        timer: &timer,
+        control,
         sensors_out: Outbox::open(&s.node)?,
         truth_out: Outbox::open(&s.node)?,
         telemetry: TelemetryReporter::open(&s.node, "physics", quadvtc_ipc::TELEMETRY_EVERY_TICKS)?,
@@ -41,10 +56,11 @@ fn run(mut s: Service) -> Result<()> {
     if let Some(recorder) = s.args.recorder::<Sensors>("physics")? {
         ports.sensors_out.record_into(recorder);
     }
-    // The estimator and the controller subscribe to Sensors last, after their own downstream
-    // peers are connected: two Sensors subscribers mean the whole loop is listening.
-    s.wait_for("the estimator and the controller to subscribe to Sensors", || {
-        ["estimator", "controller"].iter().all(|n| ports.sensors_out.subscribed_by(&s.args.run_id, n))
+    // The processes that take Sensors subscribe last, after their own downstream peers are
+    // connected: when they have, the whole loop is listening.
+    let readers: Vec<&str> = s.args.grouping.start_up_waits(&[Role::Physics]).iter().map(|(_, r)| r.name()).collect();
+    s.wait_for(&format!("the {} to subscribe to Sensors", readers.join(" and the ")), || {
+        readers.iter().all(|n| ports.sensors_out.subscribed_by(&s.args.run_id, n))
     })?;
     // The viewer and the bridge are not part of the loop: if one dies (or hangs) before
     // subscribing, run without it.
@@ -72,6 +88,10 @@ fn run(mut s: Service) -> Result<()> {
     let mut faults = std::mem::take(&mut s.faults);
     let mut stats = clocked_loop::run(&mut world, &mut ports, &schedule, &mut faults)?;
     ports.sensors_out.finish_recording()?;
+    drop(ports);
+    if let Some((chain, inboxes)) = local {
+        chain.finish(&s, quadvtc_ipc::Ended::UpstreamDone, &inboxes)?;
+    }
     stats.memory = memory();
     s.write_stats(&stats).context("physics stats")?;
     tracing::info!("done, {} ticks in {:.3} s", stats.ticks, stats.wall_s);

@@ -54,7 +54,7 @@ impl WorldSettings {
     /// The world a configuration names: its control period as the step, its `[physics]`.
     pub fn of(config: &quadvtc_shared::config::Config) -> Self {
         WorldSettings {
-            dt: 1.0 / config.control_rate,
+            dt: config.dt(),
             friction: config.physics.friction,
             solver_iterations: config.physics.solver_iterations,
             stabilization_iterations: config.physics.stabilization_iterations,

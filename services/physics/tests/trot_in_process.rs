@@ -44,7 +44,7 @@ fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
     use quadvtc_physics::single_process::run_custom;
     let (config, robot) = shipped_for(20.0);
     let speed_over_last_10_s = |start_xy: [f64; 2]| {
-        let world = WorldSettings { dt: 1.0 / config.control_rate, start_xy, ..WorldSettings::default() };
+        let world = WorldSettings { dt: config.dt(), start_xy, ..WorldSettings::default() };
         let record = run_custom(&robot, &config, ControllerKind::Vtc, config.posture, world).unwrap();
         let (a, b) = (&record.truth[10_000], record.truth.last().unwrap());
         (b.body_position - a.body_position).xy().norm() / (b.time - a.time)

@@ -88,7 +88,7 @@ impl EstimatorNode {
         EstimatorNode {
             robot: robot.clone(),
             estimator: Estimator::new(config.estimator, config.body_height),
-            dt: 1.0 / config.control_rate,
+            dt: config.dt(),
             frozen: FrozenSensorDetector::new(config.watchdog_ticks, config.sensors.gyro_noise > 0.0),
             last_reading: None,
             last_answer: LastAnswer::default(),

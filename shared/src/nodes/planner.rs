@@ -112,7 +112,7 @@ impl PlannerNode {
             robot: robot.clone(),
             planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load, follower),
             supervisor: GaitSupervisor::new(),
-            dt: 1.0 / config.control_rate,
+            dt: config.dt(),
             last_answer: LastAnswer::default(),
             stats: PlannerStats::default(),
             events: Vec::new(),

@@ -8,6 +8,7 @@ use quadvtc_ipc::faults::{check_faults, Fault};
 use quadvtc_shared::command::{check_script, ScriptedCommandFile};
 use quadvtc_shared::config::{describe_toml_error, Config};
 use quadvtc_shared::derived::{self, DerivedConfig, Source};
+use quadvtc_shared::graph::Grouping;
 use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
 use quadvtc_shared::params::ScriptedParam;
 use quadvtc_shared::robot::RobotModel;
@@ -86,9 +87,15 @@ fn default_true() -> bool {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ProcessSpec {
-    /// What it is (`physics`, `estimator`, `planner`, `controller`, `viewer`): also its
-    /// iceoryx2 node name and the name of its log and stats files.
-    pub name: Role,
+    /// The process's name, and the name of its log (`RUN_DIR/<name>.log`). Without `nodes`, it
+    /// is what the process runs: `physics`, `estimator`, `planner`, `controller`, `viewer` or
+    /// `bridge`.
+    pub name: String,
+    /// The loop's nodes the process runs, in the loop's order (e.g. `["estimator", "planner",
+    /// "controller"]` in `quadvtc-control`): hand-offs between them are calls. Each node keeps
+    /// its iceoryx2 node name and its stats file. Default: `[name]`.
+    #[serde(default)]
+    pub nodes: Vec<Role>,
     /// Executable: a name found beside `quadvtc` or on PATH, or a path.
     pub binary: String,
     /// Extra arguments after the common ones.
@@ -123,12 +130,23 @@ pub struct ProcessSpec {
 }
 
 impl ProcessSpec {
+    /// What it runs first (what it is, for a process of one node).
+    pub fn role(&self) -> Role {
+        self.nodes.first().copied().unwrap_or(Role::Viewer)
+    }
+
+    /// Whether it runs `node` (a node's name), or is named `name`.
+    pub fn answers_to(&self, name: &str) -> bool {
+        self.name == name || self.nodes.iter().any(|r| r.name() == name)
+    }
+
     /// The network bridge listening on `endpoint` (`quadvtc run --bridge`): not critical, beside
     /// the viewer (its CPUs, at its niceness), off the control chain's core.
     pub fn bridge(endpoint: &str, launch: &LaunchFile) -> ProcessSpec {
-        let viewer = launch.process.iter().find(|p| p.name == Role::Viewer);
+        let viewer = launch.process.iter().find(|p| p.role() == Role::Viewer);
         ProcessSpec {
-            name: Role::Bridge,
+            name: Role::Bridge.name().into(),
+            nodes: vec![Role::Bridge],
             binary: "quadvtc-bridge".into(),
             args: vec!["--listen".into(), endpoint.into()],
             critical: false,
@@ -139,6 +157,16 @@ impl ProcessSpec {
             cpus: viewer.map(|v| v.cpus.clone()).unwrap_or_default(),
         }
     }
+}
+
+/// How `processes` group the loop's nodes (the viewer and the bridge are beside the loop).
+pub fn grouping(processes: &[ProcessSpec]) -> Result<Grouping, String> {
+    let groups: Vec<Vec<Role>> = processes
+        .iter()
+        .map(|p| p.nodes.iter().copied().filter(|r| Role::CONTROL.contains(r)).collect::<Vec<_>>())
+        .filter(|g| !g.is_empty())
+        .collect();
+    Grouping::new(groups)
 }
 
 fn default_max_restarts() -> u32 {
@@ -157,24 +185,42 @@ pub enum Restart {
 pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read the launch file {}", path.display()))?;
-    let launch: LaunchFile =
+    let mut launch: LaunchFile =
         toml::from_str(&text).map_err(|e| anyhow!("{}: {}", path.display(), describe_toml_error(&text, &e)))?;
     if launch.process.is_empty() {
         bail!("{}: field `process`: no processes to start", path.display());
     }
-    for name in Role::CONTROL {
-        if !launch.process.iter().any(|p| p.name == name) {
-            bail!("{}: field `process`: no process named '{name}'; the stack needs physics, estimator, planner and controller", path.display());
+    for p in &mut launch.process {
+        if p.nodes.is_empty() {
+            let role = p.name.parse::<Role>().map_err(|e| {
+                anyhow!(
+                    "{}: process '{}', field `name`: `name = \"{}\"`: without `nodes`, the name says what the process runs: {e}",
+                    path.display(),
+                    p.name,
+                    p.name
+                )
+            })?;
+            p.nodes = vec![role];
+        } else if let Some(r) = p.nodes.iter().find(|r| !Role::CONTROL.contains(r)) {
+            bail!(
+                "{}: process '{}', field `nodes`: '{r}' is not a node of the control loop (physics, estimator, planner, controller); the {r} runs in a process of its own",
+                path.display(),
+                p.name
+            );
         }
     }
     for (i, p) in launch.process.iter().enumerate() {
         if launch.process[..i].iter().any(|q| q.name == p.name) {
             bail!("{}: field `process`: '{}' is started twice", path.display(), p.name);
         }
+        if let Some(r) = p.nodes.iter().find(|r| launch.process[..i].iter().any(|q| q.nodes.contains(r))) {
+            bail!("{}: field `process`: node '{r}' runs in two processes (the second: '{}')", path.display(), p.name);
+        }
     }
+    grouping(&launch.process).map_err(|e| anyhow!("{}: field `process`: {e}", path.display()))?;
     check_faults(&launch.fault).map_err(|e| anyhow!("{}: {e}", path.display()))?;
     for f in &launch.fault {
-        if !launch.process.iter().any(|p| p.name.name() == f.process) {
+        if !launch.process.iter().any(|p| p.answers_to(&f.process)) {
             bail!(
                 "{}: a {:?} fault names process '{}', which the launch file does not start",
                 path.display(),
@@ -184,7 +230,7 @@ pub fn load_launch_file(path: &Path) -> Result<LaunchFile> {
         }
     }
     for p in &launch.process {
-        if p.restart == Restart::OnFailure && !p.name.restartable() {
+        if p.restart == Restart::OnFailure && !p.nodes.iter().all(|r| r.restartable()) {
             bail!(
                 "{}: process '{}', field `restart`: \"on-failure\" is allowed only for the estimator, planner and controller (physics owns the world, the viewer its recording)",
                 path.display(),
@@ -420,8 +466,8 @@ pub fn placement(launch: &LaunchFile) -> String {
             format!("CPU {}", cpu_list(&sorted))
         };
         match groups.iter_mut().find(|g| g.0 == cpus) {
-            Some(g) => g.1.push(p.name.name()),
-            None => groups.push((cpus, vec![p.name.name()])),
+            Some(g) => g.1.push(p.name.as_str()),
+            None => groups.push((cpus, vec![p.name.as_str()])),
         }
     }
     groups.iter().map(|(cpus, names)| format!("{} on {cpus}", names.join(", "))).collect::<Vec<_>>().join("; ")
@@ -447,122 +493,4 @@ pub fn cpu_list(cpus: &[usize]) -> String {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use proptest::prelude::*;
-
-    fn shipped() -> String {
-        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("trot.toml")).unwrap()
-    }
-
-    fn junk() -> impl Strategy<Value = String> {
-        prop_oneof![
-            Just("nan".to_string()),
-            Just("-1".to_string()),
-            Just("1e999".to_string()),
-            Just("\"on-failure\"".to_string()),
-            Just("\"sometimes\"".to_string()),
-            Just("[]".to_string()),
-            Just("true".to_string()),
-            any::<i64>().prop_map(|v| v.to_string()),
-            "[ -~]{0,10}",
-        ]
-    }
-
-    proptest! {
-        #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
-
-        /// One value of the shipped launch file replaced, or an extra key added to a process:
-        /// loaded, or refused with the file's name — never a panic.
-        #[test]
-        fn a_mutated_launch_file_is_loaded_or_refused_by_name(pick in any::<prop::sample::Index>(), value in junk(), extra in prop::option::of("(restart|max_restarts|fifo_priority|nice|critical|cpus|colour)")) {
-            let text = shipped();
-            let lines: Vec<&str> = text.lines().collect();
-            let assignments: Vec<usize> = (0..lines.len()).filter(|&i| lines[i].contains(" = ") && !lines[i].starts_with('#')).collect();
-            let i = assignments[pick.index(assignments.len())];
-            let key = lines[i].split(" = ").next().unwrap().to_string();
-            let mut out: Vec<String> = lines.iter().enumerate().map(|(j, l)| if j == i { format!("{key} = {value}") } else { l.to_string() }).collect();
-            if let Some(extra) = extra {
-                let at = out.iter().rposition(|l| l.starts_with("name = ")).unwrap();
-                out.insert(at + 1, format!("{extra} = {value}"));
-            }
-            let dir = std::env::temp_dir().join(format!("quadvtc-launch-prop-{}", std::process::id()));
-            std::fs::create_dir_all(&dir).unwrap();
-            let path = dir.join("mutated.toml");
-            std::fs::write(&path, out.join("\n")).unwrap();
-            match load_launch_file(&path) {
-                Ok(l) => {
-                    prop_assert!(l.peer_timeout_s.is_finite() && l.peer_timeout_s > 0.0);
-                    prop_assert!(l.process.iter().all(|p| p.fifo_priority <= 99 && (-20..=19).contains(&p.nice)));
-                    prop_assert!(l.process.iter().all(|p| p.cpus.iter().all(|c| launcher_cpus().contains(c))));
-                }
-                Err(e) => prop_assert!(e.to_string().contains("mutated.toml"), "{e}"),
-            }
-        }
-    }
-
-    #[test]
-    fn cpu_lists_are_printed_as_ranges() {
-        assert_eq!(cpu_list(&[0, 1, 2, 5, 7, 8]), "0-2,5,7-8");
-        assert_eq!(cpu_list(&[3]), "3");
-        assert_eq!(cpu_list(&[]), "none");
-    }
-
-    #[test]
-    fn cpus_must_be_the_launchers_and_named_once() {
-        assert!(check_cpus(&[], &[0, 1]).is_ok());
-        assert!(check_cpus(&[1, 0], &[0, 1]).is_ok());
-        let e = check_cpus(&[0, 2], &[0, 1]).unwrap_err().to_string();
-        assert_eq!(e, "CPU 2 is not one this launcher may run on (0-1); pick from those or leave `cpus` out");
-        assert_eq!(check_cpus(&[1, 1], &[0, 1]).unwrap_err().to_string(), "CPU 1 is named twice");
-    }
-
-    #[test]
-    fn a_process_on_a_cpu_the_machine_lacks_is_refused_by_file_process_and_field() {
-        let text = shipped().replace("nice = 10\ncpus = [1]", "nice = 10\ncpus = [4096]");
-        assert!(text.contains("cpus = [4096]"));
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("far.toml");
-        std::fs::write(&path, text).unwrap();
-        let e = load_launch_file(&path).unwrap_err().to_string();
-        assert!(
-            e.starts_with(&format!(
-                "{}: process 'viewer', field `cpus`: CPU 4096 is not one this launcher may run on",
-                path.display()
-            )),
-            "{e}"
-        );
-    }
-
-    #[test]
-    fn the_shipped_layout_puts_the_chain_on_one_cpu_and_the_viewer_on_another() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("trot.toml");
-        std::fs::write(&path, shipped()).unwrap();
-        assert_eq!(
-            placement(&load_launch_file(&path).unwrap()),
-            "physics, estimator, planner, controller on CPU 0; viewer on CPU 1"
-        );
-    }
-
-    #[test]
-    fn a_bad_clock_controller_viewer_or_role_names_the_file_the_field_and_the_allowed_values() {
-        let dir = tempfile::tempdir().unwrap();
-        for (from, to, field, allowed) in [
-            ("clock = \"lockstep\"", "clock = \"fast\"", "clock", "lockstep, realtime"),
-            ("controller = \"vtc\"", "controller = \"pid\"", "controller", "vtc, olc"),
-            ("name = \"viewer\"", "name = \"imu\"", "name", "physics, estimator, planner, controller, viewer"),
-            ("viewer = \"save\"", "viewer = \"connect=\"", "viewer", "save, spawn, connect=URL, none"),
-        ] {
-            let text = shipped().replacen(from, to, 1);
-            assert!(text.contains(to), "{to}");
-            let path = dir.path().join("bad.toml");
-            std::fs::write(&path, text).unwrap();
-            let e = load_launch_file(&path).unwrap_err().to_string();
-            assert!(
-                e.starts_with(&path.display().to_string()) && e.contains(&format!("`{to}`")) && e.contains(allowed),
-                "{field}: {e}"
-            );
-        }
-    }
-}
+mod tests;

@@ -1,0 +1,13 @@
+//! quadvtc-estimator: the estimator alone in its process, as the four-process stack runs it (see
+//! [`quadvtc_control`]).
+
+use quadvtc_shared::options::Role;
+
+fn main() {
+    quadvtc_ipc::service::run_nodes(
+        "quadvtc-estimator",
+        &[Role::Estimator],
+        "quadvtc's estimator process (started by `quadvtc run`)",
+        quadvtc_control::host,
+    );
+}

@@ -1,0 +1,13 @@
+//! quadvtc-planner: the planner alone in its process, as the four-process stack runs it (see
+//! [`quadvtc_control`]).
+
+use quadvtc_shared::options::Role;
+
+fn main() {
+    quadvtc_ipc::service::run_nodes(
+        "quadvtc-planner",
+        &[Role::Planner],
+        "quadvtc's planner process (started by `quadvtc run`)",
+        quadvtc_control::host,
+    );
+}
