@@ -134,8 +134,8 @@ pub(crate) enum Command {
         /// Launch file: processes, config, clock, duration
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
-        /// Controller: vtc or olc [default: the launch file's]
-        #[arg(long)]
+        /// The control law [default: the launch file's]
+        #[arg(long, value_parser = quadvtc_ipc::args::law_parser())]
         controller: Option<quadvtc_ipc::ControllerKind>,
         #[command(flatten)]
         robot: RobotChoice,
@@ -341,8 +341,8 @@ pub(crate) enum Command {
         /// recorded Estimates) or controller (from the recorded Set-points)
         #[arg(long, default_value = "estimator")]
         from: quadvtc_shared::replay::ReplayFrom,
-        /// Controller [default: the run's, from its summary.json]
-        #[arg(long)]
+        /// The control law [default: the run's, from its summary.json]
+        #[arg(long, value_parser = quadvtc_ipc::args::law_parser())]
         controller: Option<quadvtc_shared::nodes::ControllerKind>,
     },
     /// Read and change a running stack's live parameters (the newest run, or --run ID): posture

@@ -5,7 +5,7 @@
 
 use crate::launch_file::{resolve, ResolvedRun};
 use crate::run::{RunRequest, RunResult};
-use crate::summary::summarise;
+use crate::summary::{summarise, RunFacts};
 use anyhow::{bail, Context, Result};
 use quadvtc_physics::in_process::InProcessStack;
 use quadvtc_physics::truth_log::TruthLog;
@@ -101,8 +101,20 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
             ..Default::default()
         },
     )?;
-    let mut summary =
-        summarise(&dir, &config, &sources, &robot, controller, Clock::Lockstep, duration, wall_s, &[], &[]);
+    let mut summary = summarise(
+        &RunFacts {
+            dir: &dir,
+            config: &config,
+            sources: &sources,
+            robot: &robot,
+            controller,
+            clock: Clock::Lockstep,
+            duration,
+            wall_s,
+        },
+        &[],
+        &[],
+    );
     if let Some(e) = summary.get("figures_error").and_then(|e| e.as_str()) {
         anyhow::bail!("{e}");
     }

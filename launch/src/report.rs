@@ -203,8 +203,8 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
     let runs_dir = out.join("runs");
     let vtc_dir = runs_dir.join("vtc");
     let olc_dir = runs_dir.join("olc");
-    let vtc = run_with_progress(&request, ControllerKind::Vtc, &vtc_dir, ticks)?;
-    let olc = run_with_progress(&request, ControllerKind::Olc, &olc_dir, ticks)?;
+    let vtc = run_with_progress(&request, ControllerKind::VTC, &vtc_dir, ticks)?;
+    let olc = run_with_progress(&request, ControllerKind::OLC, &olc_dir, ticks)?;
     std::fs::write(out.join("summary_vtc.json"), serde_json::to_string_pretty(&vtc)? + "\n")?;
     std::fs::write(out.join("summary_olc.json"), serde_json::to_string_pretty(&olc)? + "\n")?;
 

@@ -11,7 +11,7 @@ pub use crate::processes::ProcessOutcome;
 use crate::processes::{
     apply_scheduling, describe, die_with_launcher, pin_child, resolve_binary, rss_kib, stop_all, Running,
 };
-use crate::summary::summarise;
+use crate::summary::{summarise, RunFacts};
 use anyhow::{Context, Result};
 use quadvtc_ipc::faults::{Fault, FaultKind};
 pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
@@ -398,8 +398,11 @@ pub fn run_once(
 
     let end_config = crate::launch_file::write_end_config(&dir, &config);
     // A summary always, whatever died: the figures if the logs allow them, else what is known.
-    let summary =
-        summarise(&dir, &config, &sources, &robot, controller, clock, duration, wall_s, &outcomes, &recovered);
+    let summary = summarise(
+        &RunFacts { dir: &dir, config: &config, sources: &sources, robot: &robot, controller, clock, duration, wall_s },
+        &outcomes,
+        &recovered,
+    );
     if let Some(e) = summary.get("figures_error").and_then(|e| e.as_str()) {
         failures.push(format!("the summary has no figures: {e}"));
     }

@@ -35,7 +35,7 @@ pub fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
         request.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{}", std::process::id())));
     let mut summaries = Vec::new();
     let recording_id = format!("quadvtc-compare-{}", std::process::id());
-    for kind in [quadvtc_ipc::ControllerKind::Vtc, quadvtc_ipc::ControllerKind::Olc] {
+    for kind in [quadvtc_ipc::ControllerKind::VTC, quadvtc_ipc::ControllerKind::OLC] {
         let join = run::ViewerJoin { recording_id: recording_id.clone(), prefix: kind.to_string() };
         let result = run::run_once(request, Some(kind), Some(dir.join(kind.to_string())), Some(&join))?;
         if !result.failures.is_empty() {

@@ -24,21 +24,26 @@ use quadvtc_shared::stats::{
 use std::collections::BTreeMap;
 use std::path::Path;
 
-#[allow(clippy::too_many_arguments)]
-pub fn summarise(
-    dir: &Path,
-    config: &Config,
-    sources: &BTreeMap<String, Source>,
-    robot: &RobotModel,
-    controller: ControllerKind,
-    clock: Clock,
-    duration: f64,
-    wall_s: f64,
-    outcomes: &[ProcessOutcome],
-    recovered: &[Drained],
-) -> serde_json::Value {
+/// What a run was: where it wrote, what it ran and for how long.
+#[derive(Debug, Clone, Copy)]
+pub struct RunFacts<'a> {
+    pub dir: &'a Path,
+    pub config: &'a Config,
+    /// Where each setting came from.
+    pub sources: &'a BTreeMap<String, Source>,
+    pub robot: &'a RobotModel,
+    pub controller: ControllerKind,
+    pub clock: Clock,
+    /// Asked-for simulated time, s.
+    pub duration: f64,
+    /// Wall time the run took, s.
+    pub wall_s: f64,
+}
+
+pub fn summarise(run: &RunFacts, outcomes: &[ProcessOutcome], recovered: &[Drained]) -> serde_json::Value {
+    let RunFacts { dir, controller, clock, duration, wall_s, .. } = *run;
     let (files, truth, estimate) = read_logs(dir);
-    let mut summary = match figures(dir, config, sources, robot, controller, clock, duration, wall_s, truth, estimate) {
+    let mut summary = match figures(run, truth, estimate) {
         Ok(figures) => figures,
         Err(e) => serde_json::json!({
             "controller": controller.to_string(),
@@ -184,19 +189,12 @@ fn deaths(dir: &Path, outcomes: &[ProcessOutcome]) -> Vec<serde_json::Value> {
 }
 
 /// The figures from the logs and the stats files.
-#[allow(clippy::too_many_arguments)]
 fn figures(
-    dir: &Path,
-    config: &Config,
-    sources: &BTreeMap<String, Source>,
-    robot: &RobotModel,
-    controller: ControllerKind,
-    clock: Clock,
-    duration: f64,
-    wall_s: f64,
+    run: &RunFacts,
     truth: LogResult<logs::TruthRecord>,
     estimate: Option<LogResult<logs::EstimateRecord>>,
 ) -> Result<serde_json::Value> {
+    let RunFacts { dir, config, sources, robot, controller, clock, duration, wall_s } = *run;
     let truth_rows = truth?.rows;
     if truth_rows.is_empty() {
         anyhow::bail!("{}: no rows (physics never stepped)", dir.join("truth.csv").display());

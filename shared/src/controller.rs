@@ -5,14 +5,17 @@
 use crate::kinematics::{
     foot_jacobian_in_leg_frame, foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, JointAngles,
 };
+use crate::laws::{ControlLaw, JointInputs};
 use crate::robot::{LegModel, RobotModel};
-use crate::vtc::{safe_damping_torque, virtual_torque, VtcGains, JOINT_COUNT};
+use crate::vtc::{safe_damping_torque, JOINT_COUNT};
 use nalgebra::Vector3;
 
-/// Gains of the tracking law and of the safe mode.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The tracking law and the safe mode.
+#[derive(Debug)]
 pub struct Controller {
-    pub gains: VtcGains,
+    pub law: Box<dyn ControlLaw>,
+    /// |τ| limit of the safe torque, N·m (the URDF's effort).
+    pub effort_limit: [f64; JOINT_COUNT],
     /// N·m·s/rad per joint.
     pub safe_kd: [f64; JOINT_COUNT],
     /// Ticks answered with the safe torque because an input was not finite.
@@ -20,33 +23,26 @@ pub struct Controller {
 }
 
 impl Controller {
-    pub fn new(gains: VtcGains, safe_kd: [f64; JOINT_COUNT]) -> Self {
-        Controller { gains, safe_kd, non_finite_ticks: 0 }
+    pub fn new(law: Box<dyn ControlLaw>, effort_limit: [f64; JOINT_COUNT], safe_kd: [f64; JOINT_COUNT]) -> Self {
+        Controller { law, effort_limit, safe_kd, non_finite_ticks: 0 }
     }
 
     /// Torques (N·m, URDF convention) for measured `q`, `rate`, set-points `q_d`, `rate_d` and
     /// the stance-load feed-forward `torque_ff`, and whether they are the safe damping torque (an
     /// input was not finite).
-    pub fn step(
-        &mut self,
-        q_desired: &[f64; JOINT_COUNT],
-        rate_desired: &[f64; JOINT_COUNT],
-        torque_ff: &[f64; JOINT_COUNT],
-        q: &[f64; JOINT_COUNT],
-        rate: &[f64; JOINT_COUNT],
-    ) -> ([f64; JOINT_COUNT], bool) {
-        match virtual_torque(&self.gains, q_desired, rate_desired, torque_ff, q, rate) {
+    pub fn step(&mut self, inputs: &JointInputs) -> ([f64; JOINT_COUNT], bool) {
+        match self.law.torques(inputs) {
             Ok(tau) => (tau, false),
             Err(_) => {
                 self.non_finite_ticks += 1;
-                (self.safe_torque(rate), true)
+                (self.safe_torque(inputs.rate), true)
             }
         }
     }
 
     /// The safe damping torque for measured rates.
     pub fn safe_torque(&self, rate: &[f64; JOINT_COUNT]) -> [f64; JOINT_COUNT] {
-        safe_damping_torque(&self.safe_kd, &self.gains.effort_limit, rate)
+        safe_damping_torque(&self.safe_kd, &self.effort_limit, rate)
     }
 }
 
@@ -89,20 +85,19 @@ impl RecoveryBlend {
     }
 
     /// A tracking tick at `t` (s) for `tick`: the set-point (URDF convention, rad and rad/s) to
-    /// track, given the planner's `q_desired`, `rate_desired`, the measured `q` and the drives'
+    /// track, given the planner's `setpoint` (angles, rates), the measured `q` and the drives'
     /// report of how many steps they have been damping on their own
     /// ([`crate::messages::Sensors::drives_damping_ticks`]).
-    #[allow(clippy::too_many_arguments)]
     pub fn apply(
         &mut self,
         robot: &RobotModel,
         tick: u64,
         t: f64,
         drives_damping_ticks: u32,
-        q_desired: &[f64; JOINT_COUNT],
-        rate_desired: &[f64; JOINT_COUNT],
+        setpoint: ([f64; JOINT_COUNT], [f64; JOINT_COUNT]),
         q: &[f64; JOINT_COUNT],
     ) -> ([f64; JOINT_COUNT], [f64; JOINT_COUNT]) {
+        let (q_desired, rate_desired) = (&setpoint.0, &setpoint.1);
         // Judged by the ticks and by what the drives applied, not by how this controller
         // answered: a controller that was dead, paused or descheduled did not answer the ticks it
         // missed, a restarted one may answer its first ticks in safe mode before its first
@@ -179,14 +174,24 @@ mod tests {
 
     #[test]
     fn nan_measurement_gives_safe_finite_torque_and_is_counted() {
-        let mut c = Controller::new(VtcGains::per_joint_kind([10.0; 3], [0.1; 3], [2.4; 12]), [0.2; 12]);
+        let gains = crate::config::JointGains { kp: [10.0; 3], kd: [0.1; 3] };
+        let mut config = crate::config::Config::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.toml"),
+        )
+        .unwrap();
+        config.vtc = gains;
+        let law = crate::laws::pd::PdLaw::new(&config, [2.4; 12], |c| c.vtc);
+        let mut c = Controller::new(Box::new(law), [2.4; 12], [0.2; 12]);
         let mut q = [0.0; 12];
         q[2] = f64::NAN;
-        let (tau, safe) = c.step(&[0.1; 12], &[0.0; 12], &[0.0; 12], &q, &[1.0; 12]);
+        let (rate, zeros, q_d) = ([1.0; 12], [0.0; 12], [0.1; 12]);
+        let nan_in = JointInputs { q_desired: &q_d, rate_desired: &zeros, torque_ff: &zeros, q: &q, rate: &rate };
+        let (tau, safe) = c.step(&nan_in);
         assert!(safe);
         assert!(tau.iter().all(|t| (*t + 0.2).abs() < 1e-12));
         assert_eq!(c.non_finite_ticks, 1);
-        let (tau, safe) = c.step(&[0.1; 12], &[0.0; 12], &[0.0; 12], &[0.0; 12], &[0.0; 12]);
+        let fine = JointInputs { q_desired: &q_d, rate_desired: &zeros, torque_ff: &zeros, q: &zeros, rate: &zeros };
+        let (tau, safe) = c.step(&fine);
         assert!(!safe);
         assert!((tau[0] - 1.0).abs() < 1e-12);
     }
@@ -226,18 +231,18 @@ mod tests {
         let sagged = stand_over(&robot, 0.16, 0.02);
         let mut blend = RecoveryBlend::new(duration);
         assert_eq!(
-            blend.apply(&robot, 0, 0.0, 0, &q_d, &rate_d, &q_d),
+            blend.apply(&robot, 0, 0.0, 0, (q_d, rate_d), &q_d),
             (q_d, rate_d),
             "a run from the start tracks at once"
         );
         // N ticks untracked (1 ..= N), then tracking again.
         let t0 = 1.0;
-        let (q, rate) = blend.apply(&robot, N + 1, t0, 0, &q_d, &rate_d, &sagged);
+        let (q, rate) = blend.apply(&robot, N + 1, t0, 0, (q_d, rate_d), &sagged);
         assert!(q.iter().zip(&sagged).all(|(a, b)| (a - b).abs() < 1e-9), "starts where the joints are");
         assert!(rate.iter().all(|r| r.abs() < 1e-12), "at rest");
         assert!(blend.blending() && blend.blends == 1);
         let at = |blend: &mut RecoveryBlend, tau: f64| {
-            blend.apply(&robot, N + 2, t0 + tau * duration, 0, &q_d, &rate_d, &sagged)
+            blend.apply(&robot, N + 2, t0 + tau * duration, 0, (q_d, rate_d), &sagged)
         };
         // Every foot on the straight line from where it was to where it is planned, at b(τ).
         for tau in [0.25, 0.5, 0.75] {
@@ -258,9 +263,9 @@ mod tests {
             assert!(rate.iter().any(|r| r.abs() > 0.02), "{rate:?}");
         }
         // At the blend time the set-point itself, and after it the set-point untouched.
-        let (q_end, rate_end) = blend.apply(&robot, N + 4, t0 + duration, 0, &q_d, &rate_d, &sagged);
+        let (q_end, rate_end) = blend.apply(&robot, N + 4, t0 + duration, 0, (q_d, rate_d), &sagged);
         assert!(q_end.iter().zip(&q_d).all(|(a, b)| (a - b).abs() < 1e-9) && rate_end.iter().all(|r| r.abs() < 1e-9));
-        assert_eq!(blend.apply(&robot, N + 5, t0 + duration + 1e-3, 0, &q_d, &rate_d, &sagged), (q_d, rate_d));
+        assert_eq!(blend.apply(&robot, N + 5, t0 + duration + 1e-3, 0, (q_d, rate_d), &sagged), (q_d, rate_d));
         assert!(!blend.blending());
     }
 
@@ -271,9 +276,9 @@ mod tests {
         let mut odd = q_d;
         odd[2] = -odd[2]; // lf knee bent the other way: IK would not return it
         let mut blend = RecoveryBlend::new(0.4);
-        let (q, _) = blend.apply(&robot, 1000, 1.0, 0, &q_d, &[0.0; 12], &odd);
+        let (q, _) = blend.apply(&robot, 1000, 1.0, 0, (q_d, [0.0; 12]), &odd);
         assert!((q[2] - odd[2]).abs() < 1e-12);
-        let (q_mid, _) = blend.apply(&robot, 1001, 1.2, 0, &q_d, &[0.0; 12], &odd);
+        let (q_mid, _) = blend.apply(&robot, 1001, 1.2, 0, (q_d, [0.0; 12]), &odd);
         assert!((q_mid[2] - (odd[2] + q_d[2]) / 2.0).abs() < 1e-12, "the lf knee half-way in angle");
     }
 
@@ -282,63 +287,63 @@ mod tests {
         let robot = robot();
         let (q_d, sagged) = (stand(&robot, 0.19), stand(&robot, 0.17));
         let mut blend = RecoveryBlend::new(0.4);
-        blend.apply(&robot, 0, 0.0, 0, &q_d, &[0.0; 12], &q_d);
+        blend.apply(&robot, 0, 0.0, 0, (q_d, [0.0; 12]), &q_d);
         // N − 1 ticks untracked (1 .. N − 1).
-        assert_eq!(blend.apply(&robot, N, 0.05, 0, &q_d, &[0.1; 12], &sagged), (q_d, [0.1; 12]));
+        assert_eq!(blend.apply(&robot, N, 0.05, 0, (q_d, [0.1; 12]), &sagged), (q_d, [0.1; 12]));
         assert_eq!(blend.blends, 0);
         // A blip in the middle of a blend does not end it (that once threw the robot up: the
         // whole stand at once, after a 3-tick deadline miss).
         let mut long = RecoveryBlend::new(0.4);
-        long.apply(&robot, 0, 0.0, 0, &q_d, &[0.0; 12], &q_d);
-        long.apply(&robot, 1000, 1.0, 0, &q_d, &[0.0; 12], &sagged);
+        long.apply(&robot, 0, 0.0, 0, (q_d, [0.0; 12]), &q_d);
+        long.apply(&robot, 1000, 1.0, 0, (q_d, [0.0; 12]), &sagged);
         for tick in 1001..1200 {
-            long.apply(&robot, tick, tick as f64 * 1e-3, 0, &q_d, &[0.0; 12], &sagged);
+            long.apply(&robot, tick, tick as f64 * 1e-3, 0, (q_d, [0.0; 12]), &sagged);
         }
         // Ticks 1200 ..= 1202 untracked.
-        let (q_mid, _) = long.apply(&robot, 1203, 1.203, 0, &q_d, &[0.0; 12], &sagged);
+        let (q_mid, _) = long.apply(&robot, 1203, 1.203, 0, (q_d, [0.0; 12]), &sagged);
         assert!(long.blending() && long.blends == 1);
         assert!((q_mid[2] - q_d[2]).abs() > 1e-3 && (q_mid[2] - sagged[2]).abs() > 1e-3, "still half-way");
         let close = |a: &[f64; 12], b: &[f64; 12]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9);
         let mut joiner = RecoveryBlend::new(0.4);
         assert!(
-            close(&joiner.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &sagged).0, &sagged),
+            close(&joiner.apply(&robot, 4000, 4.0, 0, (q_d, [0.0; 12]), &sagged).0, &sagged),
             "a restarted controller"
         );
         // A restarted controller whose first ticks went to safe mode (its first set-point came
         // late, on a loaded machine) still blends.
         let mut late_setpoint = RecoveryBlend::new(0.4);
         assert!(
-            close(&late_setpoint.apply(&robot, 4003, 4.003, 0, &q_d, &[0.0; 12], &sagged).0, &sagged),
+            close(&late_setpoint.apply(&robot, 4003, 4.003, 0, (q_d, [0.0; 12]), &sagged).0, &sagged),
             "safe ticks 4000 ..= 4002 before it"
         );
         assert_eq!(late_setpoint.blends, 1);
         // A paused controller answers nothing while paused: the ticks it missed count.
         let mut paused = RecoveryBlend::new(0.4);
-        paused.apply(&robot, 0, 0.0, 0, &q_d, &[0.0; 12], &q_d);
-        paused.apply(&robot, 1999, 1.999, 0, &q_d, &[0.0; 12], &q_d);
-        assert!(close(&paused.apply(&robot, 2300, 2.3, 0, &q_d, &[0.0; 12], &sagged).0, &sagged), "300 ms paused");
+        paused.apply(&robot, 0, 0.0, 0, (q_d, [0.0; 12]), &q_d);
+        paused.apply(&robot, 1999, 1.999, 0, (q_d, [0.0; 12]), &q_d);
+        assert!(close(&paused.apply(&robot, 2300, 2.3, 0, (q_d, [0.0; 12]), &sagged).0, &sagged), "300 ms paused");
         assert_eq!(paused.blends, 1);
         // The drives damped on their own for 330 ticks while this controller, starved, answered
         // every tick too late (it believed it was tracking): when they take commands again the
         // blend starts from where the legs sagged to, not from where the previous blend began.
         let deeper = stand(&robot, 0.16);
         let mut starved = RecoveryBlend::new(0.5);
-        starved.apply(&robot, 2064, 2.064, 0, &q_d, &[0.0; 12], &sagged);
+        starved.apply(&robot, 2064, 2.064, 0, (q_d, [0.0; 12]), &sagged);
         assert_eq!(starved.blends, 1, "the restart");
         for tick in 2065u64..2465 {
             let damping = tick.saturating_sub(2135) as u32;
-            starved.apply(&robot, tick, tick as f64 * 1e-3, damping, &q_d, &[0.0; 12], &deeper);
+            starved.apply(&robot, tick, tick as f64 * 1e-3, damping, (q_d, [0.0; 12]), &deeper);
         }
         assert_eq!(starved.blends, 2, "one more blend for the drives' outage, however long");
         // One tick into the blend that began at the outage's last tick, from the legs then.
-        let (q_back, _) = starved.apply(&robot, 2465, 2.465, 0, &q_d, &[0.0; 12], &deeper);
+        let (q_back, _) = starved.apply(&robot, 2465, 2.465, 0, (q_d, [0.0; 12]), &deeper);
         assert!(q_back.iter().zip(&deeper).all(|(a, b)| (a - b).abs() < 1e-6), "from where the legs are: {q_back:?}");
         assert!(starved.blending() && starved.blends == 2);
         let mut off = RecoveryBlend::new(0.0);
-        assert_eq!(off.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &sagged).0, q_d);
+        assert_eq!(off.apply(&robot, 4000, 4.0, 0, (q_d, [0.0; 12]), &sagged).0, q_d);
         let mut nan = RecoveryBlend::new(0.4);
         assert_eq!(
-            nan.apply(&robot, 4000, 4.0, 0, &q_d, &[0.0; 12], &[f64::NAN; 12]).0,
+            nan.apply(&robot, 4000, 4.0, 0, (q_d, [0.0; 12]), &[f64::NAN; 12]).0,
             q_d,
             "no blend from a bad reading"
         );

@@ -15,6 +15,7 @@
 //! - [`workspace`]: the Monte Carlo leg workspace (section 3.3) and gait feasibility;
 //! - [`posture`]: posture control from the leg-vector loop (eq. 28–31);
 //! - [`vtc`]: virtual torque control, the per-joint PD law (eq. 32–34);
+//! - [`laws`]: the control laws a run can name (VTC, the open-loop baseline) behind one trait;
 //! - [`estimator`]: attitude (Mahony) and leg-odometry height/velocity from sensors only;
 //! - [`command`]: velocity commands (scripted, live), ramped, limited and timed out;
 //! - [`planner`]: trot schedule, start-up, posture control, IK to joint set-points;
@@ -51,6 +52,7 @@ pub mod estimator;
 pub mod frozen_sensor;
 pub mod graph;
 pub mod kinematics;
+pub mod laws;
 pub mod leftovers;
 pub mod logs;
 pub mod messages;

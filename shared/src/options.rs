@@ -54,33 +54,57 @@ impl fmt::Display for Clock {
 
 deserialize_from_str!(Clock);
 
-/// Which control law a run uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ControllerKind {
+/// Which control law a run uses: one of [`crate::laws::LAWS`], by name.
+#[derive(Clone, Copy)]
+pub struct ControllerKind(&'static crate::laws::LawSpec);
+
+impl ControllerKind {
     /// Virtual torque control (eq. 32–34) with posture feedback and q̇_d feed-forward.
-    Vtc,
+    pub const VTC: ControllerKind = ControllerKind(&crate::laws::vtc::SPEC);
     /// The open-loop baseline: a servo position loop on the nominal posture, no feed-forward.
-    Olc,
+    pub const OLC: ControllerKind = ControllerKind(&crate::laws::olc::SPEC);
+
+    pub fn name(self) -> &'static str {
+        self.0.name
+    }
+
+    /// The law, as [`crate::laws::LAWS`] lists it.
+    pub fn law(self) -> &'static crate::laws::LawSpec {
+        self.0
+    }
+}
+
+impl PartialEq for ControllerKind {
+    fn eq(&self, other: &Self) -> bool {
+        self.0.name == other.0.name
+    }
+}
+
+impl Eq for ControllerKind {}
+
+impl fmt::Debug for ControllerKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.0.name)
+    }
 }
 
 impl FromStr for ControllerKind {
     type Err = String;
 
     fn from_str(text: &str) -> Result<Self, String> {
-        match text {
-            "vtc" => Ok(ControllerKind::Vtc),
-            "olc" => Ok(ControllerKind::Olc),
-            other => Err(format!("'{other}' is not one of vtc, olc")),
+        let laws = crate::laws::LAWS;
+        match laws.iter().find(|l| l.name == text) {
+            Some(law) => Ok(ControllerKind(law)),
+            None => {
+                Err(format!("'{text}' is not one of {}", laws.iter().map(|l| l.name).collect::<Vec<_>>().join(", ")))
+            }
         }
     }
 }
 
 impl fmt::Display for ControllerKind {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(match self {
-            ControllerKind::Vtc => "vtc",
-            ControllerKind::Olc => "olc",
-        })
+        f.write_str(self.0.name)
     }
 }
 
@@ -193,7 +217,7 @@ mod tests {
         for c in [Clock::Lockstep, Clock::Realtime] {
             assert_eq!(c.to_string().parse::<Clock>(), Ok(c));
         }
-        for k in [ControllerKind::Vtc, ControllerKind::Olc] {
+        for k in [ControllerKind::VTC, ControllerKind::OLC] {
             assert_eq!(k.to_string().parse::<ControllerKind>(), Ok(k));
         }
         for v in [
@@ -221,12 +245,7 @@ mod tests {
 
     #[test]
     fn a_launch_file_value_is_parsed_by_the_same_rules() {
-        #[derive(serde::Deserialize)]
-        struct T {
-            #[allow(dead_code)]
-            clock: Clock,
-        }
-        let e = toml::from_str::<T>("clock = \"fast\"").err().unwrap();
+        let e = toml::from_str::<std::collections::BTreeMap<String, Clock>>("clock = \"fast\"").err().unwrap();
         assert!(e.message().contains("'fast' is not one of lockstep, realtime"), "{e}");
     }
 }

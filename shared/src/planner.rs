@@ -210,9 +210,9 @@ impl Planner {
         let entering_stand = standing && !self.was_standing;
         let leaving_stand = !standing && self.was_standing;
         self.was_standing = standing;
-        let correction = match self.mode {
-            ControllerKind::Olc => [0.0; 3],
-            ControllerKind::Vtc => {
+        let correction = match self.mode.law().needs.posture_feedback {
+            false => [0.0; 3],
+            true => {
                 let heading_error =
                     (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
                 let mut error = [roll, pitch, heading_error];
@@ -278,7 +278,7 @@ impl Planner {
                 crate::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &target)?;
             let q_urdf = leg.urdf_from_paper(&q);
             // q̇_d = J⁻¹·ṗ_d: the foot's planned velocity relative to the hip, in the leg frame.
-            let rate = if self.mode == ControllerKind::Vtc {
+            let rate = if self.mode.law().needs.rate_feedforward {
                 let v_leg = leg.frame.vector_to_leg(&(attitude.inverse() * feet_velocity[id as usize]));
                 let j = crate::kinematics::foot_jacobian_in_leg_frame(&leg.lengths, &q);
                 j.try_inverse().map(|ji| leg.urdf_from_paper(&(ji * v_leg))).unwrap_or_else(JointAngles::zeros)

@@ -168,7 +168,7 @@ fn circle_through(edges: &BTreeMap<String, BTreeSet<String>>, start: &str) -> Op
 
 #[test]
 fn the_references_of_a_file_are_read_as_rust_names_them() {
-    let text = "use crate::{isolation::iceoryx_config, stop_signals::stop_requested, Ipc};\nlet x = crate::nodes::ControllerKind::Vtc; quadvtc_shared::config::X; $crate::y";
+    let text = "use crate::{isolation::iceoryx_config, stop_signals::stop_requested, Ipc};\nlet x = crate::nodes::ControllerKind::VTC; quadvtc_shared::config::X; $crate::y";
     assert_eq!(crate_references(text), ["isolation", "stop_signals", "Ipc", "nodes"]);
     let modules: BTreeSet<String> = ["peers".to_string(), "isolation".to_string()].into();
     let map = root_reexports(

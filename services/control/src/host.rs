@@ -219,7 +219,12 @@ impl Chain {
                 self.commands_for_planner.extend_from_slice(&self.sent);
             }
             port.tend()?;
-            wake_by = wake_by_ns.map(|at| Instant::now() + Duration::from_nanos(at.saturating_sub(monotonic_ns())));
+            // With the estimator and the planner in this process, each tick's set-point comes in
+            // the wake-up that brings its Sensors: no deadline to wait for.
+            let setpoint_with_sensors = self.estimator.is_some() && self.planner.is_some();
+            wake_by = wake_by_ns
+                .filter(|_| !setpoint_with_sensors)
+                .map(|at| Instant::now() + Duration::from_nanos(at.saturating_sub(monotonic_ns())));
         }
         if let Some(port) = &mut self.estimator {
             port.estimate_out.flush()?;

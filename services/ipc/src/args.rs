@@ -2,6 +2,7 @@
 
 use crate::faults;
 use anyhow::Result;
+use clap::builder::TypedValueParser as _;
 use quadvtc_shared::graph::Grouping;
 use quadvtc_shared::options::{Clock, ControllerKind, Role};
 use std::path::PathBuf;
@@ -21,8 +22,8 @@ pub struct ServiceArgs {
     /// lockstep or realtime
     #[arg(long, default_value_t = Clock::Lockstep)]
     pub clock: Clock,
-    /// vtc or olc
-    #[arg(long, default_value_t = ControllerKind::Vtc)]
+    /// The control law
+    #[arg(long, default_value_t = ControllerKind::VTC, value_parser = law_parser())]
     pub controller: ControllerKind,
     /// Run length, s [default: the config's gait.duration_s]
     #[arg(long)]
@@ -110,4 +111,11 @@ impl ServiceArgs {
     pub fn faults_for(&self, process: &str) -> Result<faults::Faults> {
         faults::Faults::load(self.faults.as_deref(), process)
     }
+}
+
+/// `--controller`'s parser: the names of [`quadvtc_shared::laws::LAWS`], each with its line in
+/// `--help`.
+pub fn law_parser() -> impl clap::builder::TypedValueParser<Value = ControllerKind> {
+    let laws = quadvtc_shared::laws::LAWS.iter().map(|l| clap::builder::PossibleValue::new(l.name).help(l.about));
+    clap::builder::PossibleValuesParser::new(laws).map(|name| name.parse().expect("every listed law parses"))
 }

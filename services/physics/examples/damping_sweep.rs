@@ -25,7 +25,7 @@ fn main() {
         shipped_for(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../.."), 3.0).unwrap_or_else(|e| fail(&e));
     for kill in (from..to).step_by(every as usize) {
         let mut stack =
-            InProcessStack::new(&robot, &config, ControllerKind::Vtc).unwrap_or_else(|e| fail(&e.to_string()));
+            InProcessStack::new(&robot, &config, ControllerKind::VTC).unwrap_or_else(|e| fail(&e.to_string()));
         let mut worst: f64 = 0.0;
         let result = (|| {
             for _ in 0..kill {

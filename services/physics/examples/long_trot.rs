@@ -19,7 +19,7 @@ fn main() {
             eprintln!("long_trot: {e}");
             std::process::exit(1)
         });
-    let record = run(&robot, &config, ControllerKind::Vtc).unwrap_or_else(|e| {
+    let record = run(&robot, &config, ControllerKind::VTC).unwrap_or_else(|e| {
         eprintln!("long_trot: {e}");
         std::process::exit(1)
     });

@@ -29,11 +29,8 @@ fn main() {
                 .parse::<f64>()
                 .unwrap_or_else(|_| fail(&format!("case '{case}': {name} '{}' is not a number", fields[i])))
         };
-        let mode = match fields[0] {
-            "vtc" => ControllerKind::Vtc,
-            "olc" => ControllerKind::Olc,
-            other => fail(&format!("case '{case}': controller '{other}' is not vtc or olc")),
-        };
+        let mode: ControllerKind =
+            fields[0].parse().unwrap_or_else(|e: String| fail(&format!("case '{case}': controller {e}")));
         let mut config = base.clone();
         let gains = JointGains { kp: [number(1, "kp"); 3], kd: [number(2, "kd"); 3] };
         (config.vtc, config.olc) = (gains, gains);

@@ -11,8 +11,8 @@
 //! in lockstep): the first ticks of every process are slow (first touches of shared memory,
 //! cold caches), and a control loop that has not yet run warm has no schedule to keep.
 
+use crate::engine::PhysicsEngine;
 use crate::sensors::SensorModel;
-use crate::sim::Simulation;
 use crate::truth_log::TruthLog;
 use anyhow::{anyhow, Result};
 use quadvtc_control::{Chain, Inboxes};
@@ -44,7 +44,7 @@ const LATE_ANSWER_PERIODS: f64 = 0.5;
 
 /// The simulated robot and what is measured and logged of it.
 pub struct World {
-    pub sim: Simulation,
+    pub sim: Box<dyn PhysicsEngine>,
     pub sensors: SensorModel,
     pub truth_log: TruthLog,
     /// What the joints apply: the newest command, the damping of a SAFE one, the watchdog.

@@ -5,8 +5,9 @@
 //! as the processes would receive them, with their headers stamped the same way, so a lockstep
 //! run of the four processes writes the same `truth.csv`, byte for byte.
 
+use crate::engine::PhysicsEngine;
 use crate::sensors::SensorModel;
-use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
+use crate::sim::{BuildError, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
 use quadvtc_shared::messages::{Command, Header, Sensors, Setpoint, Stamped};
 use quadvtc_shared::nodes::ControllerKind;
@@ -51,7 +52,7 @@ pub struct Tick {
 
 /// See the module documentation.
 pub struct InProcessStack {
-    sim: Simulation,
+    sim: Box<dyn PhysicsEngine>,
     sensor_model: SensorModel,
     pub estimator: EstimatorNode,
     pub planner: PlannerNode,
@@ -86,7 +87,7 @@ impl InProcessStack {
         let dt = config.dt();
         let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
         Ok(InProcessStack {
-            sim: Simulation::new(robot, world, config.body_height, &q0)?,
+            sim: crate::engine::default_engine(robot, world, config.body_height, &q0)?,
             sensor_model: SensorModel::new(config.sensors, dt),
             estimator: EstimatorNode::new(config, robot),
             planner: PlannerNode::new(config, robot, mode),

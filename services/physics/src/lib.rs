@@ -1,9 +1,11 @@
-//! The physics service's library: the rapier3d world ([`sim`]), the sensor model ([`sensors`]),
+//! The physics service's library: the engine seam ([`engine`]) and the rapier3d world behind it
+//! ([`sim`]), the sensor model ([`sensors`]),
 //! the truth log ([`truth_log`]), the service's tick loop, the clock of the run
 //! ([`clocked_loop`]), and the whole stack's nodes in one process ([`in_process`],
 //! [`single_process`]).
 
 pub mod clocked_loop;
+pub mod engine;
 pub mod in_process;
 pub mod sensors;
 pub mod sim;

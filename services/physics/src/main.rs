@@ -8,7 +8,7 @@ use quadvtc_ipc::service::{self, memory, waitset_on, Service};
 use quadvtc_ipc::{new_waitset, wait_for_optional_peers, Inbox, Outbox, PreciseTimer, TelemetryReporter};
 use quadvtc_physics::clocked_loop::{self, Control, Ports, Schedule, World};
 use quadvtc_physics::sensors::SensorModel;
-use quadvtc_physics::sim::{Simulation, WorldSettings};
+use quadvtc_physics::sim::WorldSettings;
 use quadvtc_physics::truth_log::TruthLog;
 use quadvtc_shared::messages::Sensors;
 use quadvtc_shared::nodes::Drives;
@@ -22,7 +22,7 @@ fn run(mut s: Service) -> Result<()> {
     let (config, dt) = (&s.config, s.config.dt());
     let q0 = quadvtc_physics::nominal_joint_angles(&s.robot, config.body_height)?;
     let mut world = World {
-        sim: Simulation::new(&s.robot, WorldSettings::of(config), config.body_height, &q0)?,
+        sim: quadvtc_physics::engine::default_engine(&s.robot, WorldSettings::of(config), config.body_height, &q0)?,
         sensors: SensorModel::new(config.sensors, dt),
         truth_log: TruthLog::create(&s.args.run_dir.join("truth.csv"))?,
         drives: Drives::new(config, &s.robot),

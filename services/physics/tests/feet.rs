@@ -37,7 +37,7 @@ fn a_box_foot_gets_a_contact_sphere_of_its_half_side_and_stands() {
         robot.legs.iter().all(|l| !l.foot_is_sphere && (l.foot_radius - 0.012).abs() < 1e-12),
         "half the box's smallest side"
     );
-    let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
+    let record = run(&robot, &config, ControllerKind::VTC).unwrap();
     // The same sphere as the shipped feet: the body stands at the shipped height, feet on the ground.
     let last = record.truth.last().unwrap();
     assert!((last.body_position.z - (config.body_height + 0.012)).abs() < 0.01, "body at {} m", last.body_position.z);
@@ -50,7 +50,7 @@ fn a_foot_without_collision_is_named_and_the_config_can_size_it() {
     let urdf = shipped_with_feet(dir.path(), "");
     let config = config_for(&urdf, None);
     let robot = config.load_robot().unwrap();
-    let e = match run(&robot, &config, ControllerKind::Vtc) {
+    let e = match run(&robot, &config, ControllerKind::VTC) {
         Err(e) => e.to_string(),
         Ok(_) => panic!("a foot without collision geometry must be refused"),
     };
@@ -60,6 +60,6 @@ fn a_foot_without_collision_is_named_and_the_config_can_size_it() {
     );
     let config = config_for(&urdf, Some(0.012));
     let robot = config.load_robot().unwrap();
-    let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
+    let record = run(&robot, &config, ControllerKind::VTC).unwrap();
     assert!(record.truth.last().unwrap().foot_positions.iter().all(|f| (f.z - 0.012).abs() < 0.005));
 }

@@ -74,7 +74,7 @@ fn a_pace_and_a_walk_from_the_config_lift_their_legs_in_their_pattern() {
     ];
     for (pattern, duty, cycle, feet_follow) in cases {
         let (config, robot) = shipped_with(pattern, duty, 4.0);
-        let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
+        let record = run(&robot, &config, ControllerKind::VTC).unwrap();
         let lowest = record.truth.iter().map(|t| t.body_position.z).fold(f64::INFINITY, f64::min);
         let tilt = record.truth.iter().map(|t| {
             let (r, p, _) = t.body_attitude.euler_angles();
@@ -112,7 +112,7 @@ fn the_stance_load_feed_forward_carries_the_body() {
     let mean_sag = |stance_load: f64| {
         let (mut config, robot) = shipped_with(GaitPattern::Trot, 0.5, 3.0);
         config.stance_load = stance_load;
-        let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
+        let record = run(&robot, &config, ControllerKind::VTC).unwrap();
         let planned = config.body_height + robot.legs[0].foot_radius;
         let walking: Vec<f64> = record
             .truth

@@ -21,7 +21,7 @@ fn trot_in_one_process_walks_without_falling() {
     let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
     let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
     let ideal = config.gait.ideal_speed() * (config.duration - config.startup);
-    for mode in [ControllerKind::Vtc, ControllerKind::Olc] {
+    for mode in [ControllerKind::VTC, ControllerKind::OLC] {
         let record = run(&robot, &config, mode).unwrap();
         let f = WalkFigures::of(&record, config.startup).unwrap();
         let lowest = record.truth.iter().map(|t| t.body_position.z).fold(f64::INFINITY, f64::min);
@@ -45,7 +45,7 @@ fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
     let (config, robot) = shipped_for(20.0);
     let speed_over_last_10_s = |start_xy: [f64; 2]| {
         let world = WorldSettings { dt: config.dt(), start_xy, ..WorldSettings::default() };
-        let record = run_custom(&robot, &config, ControllerKind::Vtc, config.posture, world).unwrap();
+        let record = run_custom(&robot, &config, ControllerKind::VTC, config.posture, world).unwrap();
         let (a, b) = (&record.truth[10_000], record.truth.last().unwrap());
         (b.body_position - a.body_position).xy().norm() / (b.time - a.time)
     };
@@ -65,7 +65,7 @@ fn far_from_the_origin_the_trot_walks_as_at_the_origin() {
 #[test]
 fn a_five_minute_trot_keeps_its_pace_height_and_posture() {
     let (config, robot) = shipped_for(300.0);
-    let record = run(&robot, &config, ControllerKind::Vtc).unwrap();
+    let record = run(&robot, &config, ControllerKind::VTC).unwrap();
     let ideal = config.gait.ideal_speed();
     let start_height = record.truth[0].body_position.z;
     let walking = (config.startup * 1000.0) as usize..record.truth.len();
@@ -99,7 +99,7 @@ fn a_five_minute_trot_keeps_its_pace_height_and_posture() {
 fn a_controller_dead_for_48_ticks_at_the_worst_phase_lets_the_damping_tilt_the_body_8_degrees() {
     use quadvtc_physics::in_process::InProcessStack;
     let (config, robot) = shipped_for(3.0);
-    let mut stack = InProcessStack::new(&robot, &config, ControllerKind::Vtc).unwrap();
+    let mut stack = InProcessStack::new(&robot, &config, ControllerKind::VTC).unwrap();
     for _ in 0..2026 {
         stack.step().unwrap();
     }
@@ -123,7 +123,7 @@ fn settled_stand(solver_iterations: usize, stabilization_iterations: usize) -> (
     let (mut config, robot) = shipped_for(3.5);
     config.startup = 3.0;
     let world = WorldSettings { solver_iterations, stabilization_iterations, ..WorldSettings::of(&config) };
-    let mut stack = InProcessStack::with_world(&robot, &config, ControllerKind::Vtc, world).unwrap();
+    let mut stack = InProcessStack::with_world(&robot, &config, ControllerKind::VTC, world).unwrap();
     let mut heights = Vec::new();
     for tick in 0..2900 {
         let t = stack.step().unwrap();

@@ -142,14 +142,6 @@ impl Config {
         1.0 / self.control_rate
     }
 
-    /// The joint gains of `kind`'s controller.
-    pub fn gains(&self, kind: crate::options::ControllerKind) -> JointGains {
-        match kind {
-            crate::options::ControllerKind::Vtc => self.vtc,
-            crate::options::ControllerKind::Olc => self.olc,
-        }
-    }
-
     /// The robot this configuration names, with its settings applied (`robot.foot_radius_mm`,
     /// `robot.package_path`).
     pub fn load_robot(&self) -> Result<crate::robot::RobotModel, crate::robot::RobotError> {

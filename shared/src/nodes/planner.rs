@@ -273,7 +273,7 @@ mod tests {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
         let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
         let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
-        (PlannerNode::new(&config, &robot, ControllerKind::Vtc), config)
+        (PlannerNode::new(&config, &robot, ControllerKind::VTC), config)
     }
 
     /// A level, still body at the configured height.
@@ -348,7 +348,7 @@ mod tests {
         // A stance 10 m below the hips: no foot reaches its target, and there is no earlier plan.
         config.body_height = 10.0;
         let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
-        let mut n = PlannerNode::new(&config, &robot, ControllerKind::Vtc);
+        let mut n = PlannerNode::new(&config, &robot, ControllerKind::VTC);
         assert!(n.step(&level(0, 0, 10.0)).is_err());
     }
 }

@@ -16,7 +16,6 @@ use crate::frozen_sensor::FrozenSensorDetector;
 use crate::messages::{ChainStamps, Command, Mode, Sensors, Setpoint};
 use crate::params::{NodeParams, Owner, ParamError};
 use crate::robot::RobotModel;
-use crate::vtc::{VtcGains, JOINT_COUNT};
 use std::collections::VecDeque;
 
 /// In real time, a Sensors sample whose set-point has not come this many control periods after
@@ -78,7 +77,6 @@ pub struct ControllerStats {
 /// See the module documentation.
 pub struct ControllerNode {
     clock: Clock,
-    kind: ControllerKind,
     params: NodeParams,
     robot: RobotModel,
     controller: Controller,
@@ -110,17 +108,16 @@ pub struct ControllerNode {
 }
 
 impl ControllerNode {
-    /// A node tracking with `kind`'s gains (the config's `vtc` or `olc`).
+    /// A node tracking with `kind`'s law ([`crate::laws`]).
     pub fn new(config: &Config, robot: &RobotModel, kind: ControllerKind, clock: Clock) -> Self {
-        let gains = config.gains(kind);
-        let effort: [f64; JOINT_COUNT] = std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]);
+        let effort = crate::laws::effort_limits(robot);
         ControllerNode {
             clock,
-            kind,
             params: NodeParams::new(Owner::Controller, config),
             robot: robot.clone(),
             controller: Controller::new(
-                VtcGains::per_joint_kind(gains.kp, gains.kd, effort),
+                (kind.law().build)(config, robot),
+                effort,
                 std::array::from_fn(|i| config.safe_kd[i % 3]),
             ),
             blend: RecoveryBlend::new(config.recovery_blend),
@@ -242,8 +239,7 @@ impl ControllerNode {
     fn take_params(&mut self, tick: u64, t: f64) {
         let (changed, errors) = self.params.take_due(tick, t);
         if let Some(config) = changed {
-            let gains = config.gains(self.kind);
-            self.controller.gains = VtcGains::per_joint_kind(gains.kp, gains.kd, self.controller.gains.effort_limit);
+            self.controller.law.configure(config);
         }
         self.events.extend(errors.into_iter().map(ControllerEvent::ParamRefused));
     }
@@ -282,8 +278,7 @@ impl ControllerNode {
                     tick,
                     t,
                     sensors.drives_damping_ticks,
-                    &p.q_desired,
-                    &p.rate_desired,
+                    (p.q_desired, p.rate_desired),
                     &sensors.joint_angles,
                 );
                 if self.blend.blends > blends_before {
@@ -292,13 +287,13 @@ impl ControllerNode {
                 p.q_desired = q_desired;
                 p.rate_desired = rate_desired;
                 corrupt(t, &mut p);
-                self.controller.step(
-                    &p.q_desired,
-                    &p.rate_desired,
-                    &p.torque_ff,
-                    &sensors.joint_angles,
-                    &sensors.joint_rates,
-                )
+                self.controller.step(&crate::laws::JointInputs {
+                    q_desired: &p.q_desired,
+                    rate_desired: &p.rate_desired,
+                    torque_ff: &p.torque_ff,
+                    q: &sensors.joint_angles,
+                    rate: &sensors.joint_rates,
+                })
             }
             None => {
                 self.stats.watchdog_safe_ticks += 1;

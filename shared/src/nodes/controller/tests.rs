@@ -1,4 +1,5 @@
 use super::*;
+use crate::laws::JointInputs;
 use crate::messages::Header;
 use std::path::Path;
 
@@ -15,7 +16,7 @@ fn the_set_point_wait_is_a_part_of_the_period_at_any_rate() {
         let node = ControllerNode::new(
             &Config { control_rate: rate_hz, ..config.clone() },
             &robot,
-            ControllerKind::Vtc,
+            ControllerKind::VTC,
             Clock::Realtime,
         );
         assert_eq!(node.setpoint_wait_ns, wait_ns, "at {rate_hz} Hz");
@@ -27,7 +28,7 @@ fn setup(clock: Clock) -> (ControllerNode, Config) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
     let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
-    (ControllerNode::new(&config, &robot, ControllerKind::Vtc, clock), config)
+    (ControllerNode::new(&config, &robot, ControllerKind::VTC, clock), config)
 }
 
 /// Sensors of `tick`, sent at `tick` ms, the joints at `q` and still, a live (noisy) IMU.
@@ -73,8 +74,9 @@ fn a_tick_is_answered_by_the_vtc_law_and_a_repeat_from_the_cache() {
     let c = out[0].sample;
     assert_eq!(c.mode, Mode::Walk.wire());
     // kp·Δq − kd·q̇ on the hip-pitch joint (eq. 32–34), same as the law stepped alone.
-    let mut law = node.controller;
-    let (expected, _) = law.step(&q_d, &[0.0; 12], &[0.0; 12], &Q, &[0.1; 12]);
+    let (zeros, rate) = ([0.0; 12], [0.1; 12]);
+    let inputs = JointInputs { q_desired: &q_d, rate_desired: &zeros, torque_ff: &zeros, q: &Q, rate: &rate };
+    let (expected, _) = node.controller.step(&inputs);
     assert_eq!(c.torques, expected);
     assert!(c.torques[1] > 0.0);
     node.sensors(sensors(0, Q));
@@ -215,8 +217,9 @@ fn a_controller_joining_a_run_blends_its_set_point_in_from_the_joints() {
     node.setpoint(setpoint(500, far));
     let (out, _) = step(&mut node, 500 * MS);
     // At the blend's start the set-point is where the joints are: no pull towards `far`.
-    let mut law = node.controller;
-    let (at_the_joints, _) = law.step(&Q, &[0.0; 12], &[0.0; 12], &Q, &[0.1; 12]);
+    let (zeros, rate) = ([0.0; 12], [0.1; 12]);
+    let inputs = JointInputs { q_desired: &Q, rate_desired: &zeros, torque_ff: &zeros, q: &Q, rate: &rate };
+    let (at_the_joints, _) = node.controller.step(&inputs);
     for (got, want) in out[0].sample.torques.iter().zip(&at_the_joints) {
         assert!((got - want).abs() < 1e-6, "{:?} against {at_the_joints:?}", out[0].sample.torques);
     }
