@@ -23,7 +23,6 @@
 use crate::command::{BodyVelocity, CommandFollower};
 use crate::estimator::StateEstimate;
 use crate::kinematics::{IkError, JointAngles};
-use crate::options::ControllerKind;
 use crate::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::robot::{LegId, RobotModel};
 use crate::stance_load::StanceLoad;
@@ -74,10 +73,19 @@ pub struct Plan {
     pub commands_applied: u64,
 }
 
+/// What the run's control law asks of the planner ([`crate::laws::LawSpec::needs`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct PlannerNeeds {
+    /// The posture correction from the leg-vector loop (eq. 28–31) on the feet's targets.
+    pub posture_feedback: bool,
+    /// Joint-rate set-points q̇_d = J⁻¹·ṗ_d (zero otherwise).
+    pub rate_feedforward: bool,
+}
+
 /// The planner's state; call [`Planner::step`] once per tick.
 #[derive(Debug, Clone)]
 pub struct Planner {
-    mode: ControllerKind,
+    needs: PlannerNeeds,
     schedule: GaitSchedule,
     stance: NominalStance,
     startup: f64,
@@ -101,7 +109,7 @@ pub struct Planner {
 
 impl Planner {
     pub fn new(
-        mode: ControllerKind,
+        needs: PlannerNeeds,
         schedule: GaitSchedule,
         stance: NominalStance,
         startup: f64,
@@ -110,7 +118,7 @@ impl Planner {
         follower: CommandFollower,
     ) -> Self {
         Planner {
-            mode,
+            needs,
             schedule,
             stance,
             startup,
@@ -210,7 +218,7 @@ impl Planner {
         let entering_stand = standing && !self.was_standing;
         let leaving_stand = !standing && self.was_standing;
         self.was_standing = standing;
-        let correction = match self.mode.law().needs.posture_feedback {
+        let correction = match self.needs.posture_feedback {
             false => [0.0; 3],
             true => {
                 let heading_error =
@@ -278,7 +286,7 @@ impl Planner {
                 crate::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &target)?;
             let q_urdf = leg.urdf_from_paper(&q);
             // q̇_d = J⁻¹·ṗ_d: the foot's planned velocity relative to the hip, in the leg frame.
-            let rate = if self.mode.law().needs.rate_feedforward {
+            let rate = if self.needs.rate_feedforward {
                 let v_leg = leg.frame.vector_to_leg(&(attitude.inverse() * feet_velocity[id as usize]));
                 let j = crate::kinematics::foot_jacobian_in_leg_frame(&leg.lengths, &q);
                 j.try_inverse().map(|ji| leg.urdf_from_paper(&(ji * v_leg))).unwrap_or_else(JointAngles::zeros)

@@ -12,7 +12,7 @@
 //! (wall-clock stamps aside); [`compare`] says where another config or code differs.
 
 use crate::config::Config;
-use crate::messages::{Command, Estimate, Header, Sensors, Setpoint, Stamped, VelocityCommand};
+use crate::messages::{Command, Estimate, Sensors, SeqStamp, Setpoint, Stamped, VelocityCommand};
 use crate::nodes::{Clock, ControllerAnswer, ControllerKind, ControllerNode, EstimatorNode, PlannerNode};
 use crate::params::{Owner, ParamChange, Tunable};
 use crate::record::{self, RecordError, StreamFile, StreamHeader};
@@ -148,17 +148,14 @@ impl std::fmt::Display for ReplayError {
 
 impl std::error::Error for ReplayError {}
 
-/// Next sequence number per topic, stamped as `Outbox::send` stamps (send time 0).
+/// The stamping of the replayed topics (Estimate, Setpoint, Command), as `Outbox::send`
+/// stamps (send time 0).
 #[derive(Default)]
-struct Stamper {
-    seq: [u64; 3],
-}
+struct Stamper([SeqStamp; 3]);
 
 impl Stamper {
-    fn stamp<T: Stamped>(&mut self, topic: usize, mut sample: T, tick: u64, sim_time: f64) -> T {
-        *sample.header_mut() = Header { seq: self.seq[topic], tick, sim_time, send_time_ns: 0 };
-        self.seq[topic] += 1;
-        sample
+    fn stamp<T: Stamped>(&mut self, topic: usize, sample: T, tick: u64, sim_time: f64) -> T {
+        self.0[topic].stamp(sample, tick, sim_time, 0)
     }
 }
 

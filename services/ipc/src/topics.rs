@@ -8,7 +8,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use quadvtc_shared::messages::{services, Stamped};
+use quadvtc_shared::messages::{services, SeqStamp, Stamped};
 use std::cell::Cell;
 
 fn service_name(topic: &str) -> Result<ServiceName> {
@@ -52,7 +52,7 @@ pub struct Outbox<T: Stamped> {
     publisher: Publisher<Ipc, T, ()>,
     notifier: Notifier<Ipc>,
     pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
-    next_seq: u64,
+    stamp: SeqStamp,
     /// Where each sent sample is also recorded (`RUN_DIR/record/`), if anywhere.
     recorder: Option<Box<dyn SampleSink<T>>>,
     /// Samples stamped and held for [`Outbox::flush`] ([`Outbox::hold_until_flushed`]).
@@ -82,18 +82,13 @@ impl<T: Stamped> Outbox<T> {
             .notifier_builder()
             .create()
             .map_err(|e| anyhow!("notifier on {}: {e:?}", T::TOPIC))?;
-        Ok(Outbox { publisher, notifier, pubsub, next_seq: 0, recorder: None, held: None })
+        Ok(Outbox { publisher, notifier, pubsub, stamp: SeqStamp::default(), recorder: None, held: None })
     }
 
     /// Stamp `value` (sequence number, tick, sim time, send time), publish it and wake the
     /// subscribers; returns it as sent, for a node in this process to take by a call.
-    pub fn send(&mut self, mut value: T, tick: u64, sim_time: f64) -> Result<T> {
-        let header = value.header_mut();
-        header.seq = self.next_seq;
-        header.tick = tick;
-        header.sim_time = sim_time;
-        header.send_time_ns = monotonic_ns();
-        self.next_seq += 1;
+    pub fn send(&mut self, value: T, tick: u64, sim_time: f64) -> Result<T> {
+        let value = self.stamp.stamp(value, tick, sim_time, monotonic_ns());
         match &mut self.held {
             Some(held) => held.push(value),
             None => self.publish(&value)?,
@@ -156,7 +151,7 @@ impl<T: Stamped> Outbox<T> {
         faults: &mut faults::Faults,
     ) -> Result<Option<T>> {
         if faults.drop_now(sim_time) {
-            self.next_seq += 1;
+            self.stamp.skip();
             return Ok(None);
         }
         self.send(value, tick, sim_time).map(Some)

@@ -9,7 +9,7 @@ use crate::engine::PhysicsEngine;
 use crate::sensors::SensorModel;
 use crate::sim::{BuildError, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::messages::{Command, Header, Sensors, Setpoint, Stamped};
+use quadvtc_shared::messages::{Command, Sensors, SeqStamp, Setpoint, Stamped};
 use quadvtc_shared::nodes::ControllerKind;
 use quadvtc_shared::nodes::{
     Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode,
@@ -62,8 +62,8 @@ pub struct InProcessStack {
     commands_for_planner: Vec<Command>,
     /// The controller's answers of the tick (kept: no allocation per tick).
     answers: Vec<ControllerAnswer>,
-    /// Next sequence number per topic: Sensors, Estimate, Setpoint, Command.
-    seq: [u64; 4],
+    /// Stamping per topic: Sensors, Estimate, Setpoint, Command.
+    stamps: [SeqStamp; 4],
     tick: u64,
     /// Wall time spent in the physics steps, ns.
     physics_ns: u64,
@@ -95,7 +95,7 @@ impl InProcessStack {
             drives: Drives::new(config, robot),
             commands_for_planner: Vec::with_capacity(1),
             answers: Vec::with_capacity(1),
-            seq: [0; 4],
+            stamps: [SeqStamp::default(); 4],
             tick: 0,
             physics_ns: 0,
             recorder: None,
@@ -122,10 +122,8 @@ impl InProcessStack {
     }
 
     /// Stamp `sample` as the topic's next one for the current tick (as `Outbox::send` does).
-    fn stamp<T: Stamped>(&mut self, topic: usize, mut sample: T, sim_time: f64) -> T {
-        *sample.header_mut() = Header { seq: self.seq[topic], tick: self.tick, sim_time, send_time_ns: 0 };
-        self.seq[topic] += 1;
-        sample
+    fn stamp<T: Stamped>(&mut self, topic: usize, sample: T, sim_time: f64) -> T {
+        self.stamps[topic].stamp(sample, self.tick, sim_time, 0)
     }
 
     /// Answer the current tick and step the world by one period.

@@ -10,6 +10,7 @@
 pub mod pd;
 
 use crate::config::Config;
+pub use crate::planner::PlannerNeeds;
 use crate::robot::RobotModel;
 use crate::vtc::{NonFiniteInput, JOINT_COUNT};
 
@@ -33,15 +34,6 @@ pub trait ControlLaw: Send + std::fmt::Debug {
 
     /// The configuration changed (a live parameter): take the law's settings from it anew.
     fn configure(&mut self, config: &Config);
-}
-
-/// What a law asks of the planner.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct PlannerNeeds {
-    /// The posture correction from the leg-vector loop (eq. 28–31) on the feet's targets.
-    pub posture_feedback: bool,
-    /// Joint-rate set-points q̇_d = J⁻¹·ṗ_d (zero otherwise).
-    pub rate_feedforward: bool,
 }
 
 /// A law a run can name.

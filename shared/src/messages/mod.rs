@@ -319,6 +319,28 @@ pub trait Stamped: Copy + Default + std::fmt::Debug + ZeroCopySend + 'static {
     fn header_mut(&mut self) -> &mut Header;
 }
 
+/// One topic's stamping: each sample gets the topic's next sequence number (from 0), its tick,
+/// its simulated time (s) and its send time (ns, [`Header::send_time_ns`]; 0 off the IPC path).
+/// The one way headers are written: an iceoryx2 outbox, the in-process stack and replay use it.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SeqStamp {
+    next_seq: u64,
+}
+
+impl SeqStamp {
+    /// `sample` stamped as this topic's next one.
+    pub fn stamp<T: Stamped>(&mut self, mut sample: T, tick: u64, sim_time: f64, send_time_ns: u64) -> T {
+        *sample.header_mut() = Header { seq: self.next_seq, tick, sim_time, send_time_ns };
+        self.next_seq += 1;
+        sample
+    }
+
+    /// A sequence number used without a sample (a lost one: its receivers see the gap).
+    pub fn skip(&mut self) {
+        self.next_seq += 1;
+    }
+}
+
 macro_rules! stamped {
     ($($t:ty => $topic:expr),* $(,)?) => {$(
         impl Stamped for $t {
@@ -489,6 +511,15 @@ impl Telemetry {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_topic_stamps_its_samples_in_sequence_and_a_lost_one_leaves_a_gap() {
+        let mut stamp = SeqStamp::default();
+        let first = stamp.stamp(Estimate::default(), 5, 0.005, 11);
+        assert_eq!(first.header, Header { seq: 0, tick: 5, sim_time: 0.005, send_time_ns: 11 });
+        stamp.skip();
+        assert_eq!(stamp.stamp(Estimate::default(), 7, 0.007, 0).header.seq, 2);
+    }
 
     #[test]
     fn type_names_are_explicit_and_distinct() {

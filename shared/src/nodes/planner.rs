@@ -110,7 +110,15 @@ impl PlannerNode {
         let follower = CommandFollower::new(config.command, step_limits(config, robot, &stance), Vec::new());
         PlannerNode {
             robot: robot.clone(),
-            planner: Planner::new(mode, config.gait_schedule(), stance, config.startup, config.posture, load, follower),
+            planner: Planner::new(
+                mode.law().needs,
+                config.gait_schedule(),
+                stance,
+                config.startup,
+                config.posture,
+                load,
+                follower,
+            ),
             supervisor: GaitSupervisor::new(),
             dt: config.dt(),
             last_answer: LastAnswer::default(),
