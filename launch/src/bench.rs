@@ -27,10 +27,10 @@ use crate::bench_runs::{chain_parts, median, physics_stats, Spread};
 use crate::launch_file::{launcher_cpus, load_launch_file, placement};
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Result};
-use quadvtc_shared::options::{Clock, Role, ViewerMode};
-use quadvtc_shared::stats::{
+use quadvtc_shared::data::stats::{
     self, ControllerServiceStats, EstimatorServiceStats, Memory, PhysicsStats, PlannerServiceStats, ViewerStats,
 };
+use quadvtc_shared::run::options::{Clock, Role, ViewerMode};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 

@@ -5,8 +5,8 @@
 use crate::bench_runs::{bench_keys, bridged_realtime_run, BenchBridge, Spread};
 use crate::run::RunRequest;
 use anyhow::{bail, Result};
-use quadvtc_shared::options::ViewerMode;
-use quadvtc_shared::stats::PhysicsStats;
+use quadvtc_shared::data::stats::PhysicsStats;
+use quadvtc_shared::run::options::ViewerMode;
 use std::path::Path;
 
 /// The bridge's rows, added with `row`; the runs' stats into `raw`.
@@ -74,8 +74,8 @@ pub fn bench_bridge(
             identity,
         )?;
         let (p50, p99, max) = (
-            quadvtc_shared::metrics::percentile(&trips, 0.5),
-            quadvtc_shared::metrics::percentile(&trips, 0.99),
+            quadvtc_shared::run::metrics::percentile(&trips, 0.5),
+            quadvtc_shared::run::metrics::percentile(&trips, 0.99),
             trips.last().copied().unwrap_or(f64::NAN),
         );
         row(
@@ -99,7 +99,7 @@ fn round_trips(
     bridge: BenchBridge,
     identity: quadvtc_bridge::security::Identity,
 ) -> Result<Vec<f64>> {
-    use quadvtc_shared::command::{BodyVelocity, Request};
+    use quadvtc_shared::control::command::{BodyVelocity, Request};
     let measure = {
         let endpoint = bridge.endpoint.clone();
         std::thread::spawn(move || -> Result<Vec<f64>> {
@@ -118,7 +118,8 @@ fn round_trips(
                         continue;
                     };
                     heard = true;
-                    let p: quadvtc_shared::messages::Setpoint = quadvtc_bridge::decode(&sample.payload().to_bytes())?;
+                    let p: quadvtc_shared::data::messages::Setpoint =
+                        quadvtc_bridge::decode(&sample.payload().to_bytes())?;
                     if p.command_target[2] == yaw_rate {
                         trips.push(sent.elapsed().as_secs_f64() * 1e3);
                         break;

@@ -8,8 +8,8 @@
 use crate::bench_runs::{chain_parts, median, physics_stats, Spread};
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Context, Result};
-use quadvtc_shared::options::{Clock, ViewerMode};
-use quadvtc_shared::stats::PhysicsStats;
+use quadvtc_shared::data::stats::PhysicsStats;
+use quadvtc_shared::run::options::{Clock, ViewerMode};
 use std::path::{Path, PathBuf};
 
 /// The launch file of another grouping beside `base`'s (`trot-2proc.toml`, say).

@@ -12,9 +12,9 @@
 use anyhow::{anyhow, Result};
 use quadvtc_physics::in_process::InProcessStack;
 use quadvtc_shared::config::Config;
-use quadvtc_shared::options::ControllerKind;
-use quadvtc_shared::record::ControlPathRecorder;
+use quadvtc_shared::data::record::ControlPathRecorder;
 use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::run::options::ControllerKind;
 use serde::Serialize;
 use std::path::Path;
 use std::time::Instant;

@@ -3,8 +3,8 @@
 
 use crate::run::{run_once, RunRequest};
 use anyhow::{bail, Result};
-use quadvtc_shared::options::{Clock, ViewerMode};
-use quadvtc_shared::stats::{self, PhysicsStats};
+use quadvtc_shared::data::stats::{self, PhysicsStats};
+use quadvtc_shared::run::options::{Clock, ViewerMode};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -124,11 +124,11 @@ pub fn bridged_realtime_run(
     physics_stats(out)
 }
 
-/// The median over runs of each chain part's p50 ([`quadvtc_shared::chain_profile::STAGES`]).
+/// The median over runs of each chain part's p50 ([`quadvtc_shared::run::chain_profile::STAGES`]).
 pub(crate) fn chain_parts(runs: &[PhysicsStats]) -> (String, serde_json::Value) {
     let mut text = Vec::new();
     let mut figures = serde_json::Map::new();
-    for (k, name) in quadvtc_shared::chain_profile::STAGES.iter().enumerate() {
+    for (k, name) in quadvtc_shared::run::chain_profile::STAGES.iter().enumerate() {
         let p50 = median(runs.iter().filter_map(|s| s.chain_us.stages.get(k).map(|(_, l)| l.p50)).collect());
         text.push(format!("{name} {p50:.1}"));
         figures.insert(format!("{name}_p50_us"), p50.into());

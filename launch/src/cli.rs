@@ -154,7 +154,7 @@ pub(crate) enum Command {
         compare: bool,
         /// Viewer: save (RUN_DIR/run.rrd), spawn, connect=URL or none [default: the launch file's]
         #[arg(long, value_name = "MODE")]
-        viewer: Option<quadvtc_shared::options::ViewerMode>,
+        viewer: Option<quadvtc_shared::run::options::ViewerMode>,
         /// Step the same nodes in this one process instead (lockstep, no viewer): the same
         /// truth.csv, byte for byte; the baseline of the benchmarks
         #[arg(long, conflicts_with = "compare")]
@@ -243,7 +243,7 @@ pub(crate) enum Command {
         out: PathBuf,
         /// Viewer: save (the default: the soak includes the recording), none, connect=URL
         #[arg(long, default_value = "save", value_name = "MODE")]
-        viewer: quadvtc_shared::options::ViewerMode,
+        viewer: quadvtc_shared::run::options::ViewerMode,
         /// Launch file [default: launch/trot.toml]
         #[arg(long, value_name = "PATH")]
         launch: Option<PathBuf>,
@@ -340,7 +340,7 @@ pub(crate) enum Command {
         /// The first node replayed: estimator (from the recorded Sensors), planner (from the
         /// recorded Estimates) or controller (from the recorded Set-points)
         #[arg(long, default_value = "estimator")]
-        from: quadvtc_shared::replay::ReplayFrom,
+        from: quadvtc_shared::run::replay::ReplayFrom,
         /// The control law [default: the run's, from its summary.json]
         #[arg(long, value_parser = quadvtc_ipc::args::law_parser())]
         controller: Option<quadvtc_shared::nodes::ControllerKind>,
@@ -456,16 +456,16 @@ pub(crate) struct CommandArgs {
 }
 
 impl CommandArgs {
-    pub(crate) fn request(&self) -> quadvtc_shared::command::Request {
-        let velocity = quadvtc_shared::command::BodyVelocity {
+    pub(crate) fn request(&self) -> quadvtc_shared::control::command::Request {
+        let velocity = quadvtc_shared::control::command::BodyVelocity {
             vx: self.vx_mps,
             vy: self.vy_mps,
             yaw_rate: self.yaw_rate_dps.to_radians(),
         };
         if self.stand {
-            quadvtc_shared::command::Request::Stand
+            quadvtc_shared::control::command::Request::Stand
         } else {
-            quadvtc_shared::command::Request::Walk(velocity)
+            quadvtc_shared::control::command::Request::Walk(velocity)
         }
     }
 }

@@ -9,13 +9,13 @@ use crate::summary::{summarise, RunFacts};
 use anyhow::{bail, Context, Result};
 use quadvtc_physics::in_process::InProcessStack;
 use quadvtc_physics::truth_log::TruthLog;
-use quadvtc_shared::logs::open_estimate_log;
-use quadvtc_shared::options::{Clock, ViewerMode};
-use quadvtc_shared::params::{self, Tunable};
-use quadvtc_shared::record::ControlPathRecorder;
-use quadvtc_shared::stats::{
+use quadvtc_shared::data::logs::open_estimate_log;
+use quadvtc_shared::data::record::ControlPathRecorder;
+use quadvtc_shared::data::stats::{
     self, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats, ServiceRun,
 };
+use quadvtc_shared::run::options::{Clock, ViewerMode};
+use quadvtc_shared::run::params::{self, Tunable};
 use std::time::Instant;
 
 pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
@@ -33,7 +33,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
 
     let mut stack = InProcessStack::new(&robot, &config, controller)?;
     stack.planner.set_script(
-        quadvtc_shared::command::check_script(&launch.command)
+        quadvtc_shared::control::command::check_script(&launch.command)
             .map_err(|e| anyhow::anyhow!("{}: {e}", request.launch.display()))?,
     );
     stack.estimator.set_param_script(&params);

@@ -303,7 +303,7 @@ pub fn bench_ipc(rounds: usize, repeats: usize, layouts: &[HopLayout]) -> Result
                 for (k, (size, transport)) in SIZES.iter().flat_map(|&s| [(s, "iox"), (s, "uds")]).enumerate() {
                     let mut hops = measure(transport, size, rounds, &run_id, layout.pong_cpu)?;
                     hops.sort_by(|a, b| a.total_cmp(b));
-                    let p = |q: f64| quadvtc_shared::metrics::percentile(&hops, q) / 1e3;
+                    let p = |q: f64| quadvtc_shared::run::metrics::percentile(&hops, q) / 1e3;
                     let case = &mut cases[first + k];
                     case.p50_us.push(p(0.5));
                     case.p99_us.push(p(0.99));

@@ -4,7 +4,7 @@
 use crate::cli::{load_robot, Angles, Frame, LegArgs, RobotArgs};
 use anyhow::Result;
 use nalgebra::Vector3;
-use quadvtc_shared::kinematics::{foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, JointAngles};
+use quadvtc_shared::paper::kinematics::{foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, JointAngles};
 use quadvtc_shared::robot::LegModel;
 
 /// An error the user caused with a reachable-or-not question: exit code 2, one line.

@@ -6,8 +6,8 @@ use crate::steer::find_run;
 use anyhow::{bail, Result};
 use quadvtc_ipc::open_node;
 use quadvtc_ipc::params::ask;
-use quadvtc_shared::messages::{text_of, ParamOp, ParamRequest};
-use quadvtc_shared::params::{owner_of, Owner};
+use quadvtc_shared::data::messages::{text_of, ParamOp, ParamRequest};
+use quadvtc_shared::run::params::{owner_of, Owner};
 use std::time::Duration;
 
 /// How long a node has to answer.

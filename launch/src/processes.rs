@@ -2,7 +2,7 @@
 //! CPUs, scheduling, death with the launcher), watching it, stopping it, and saying how it ended.
 
 use crate::launch_file::ProcessSpec;
-use quadvtc_shared::options::{Clock, Role};
+use quadvtc_shared::run::options::{Clock, Role};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};

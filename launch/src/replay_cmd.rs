@@ -1,5 +1,5 @@
 //! `quadvtc replay RUN_DIR --out DIR`: a run's recorded control path through the nodes again
-//! ([`quadvtc_shared::replay`]), with the run's config or another, and what differs.
+//! ([`quadvtc_shared::run::replay`]), with the run's config or another, and what differs.
 //!
 //! Writes `DIR/record/` (the replayed streams, in the recording's format: a replay can be
 //! replayed), `DIR/replay.json` (identical or not; per stream and field the RMS and largest
@@ -8,11 +8,11 @@
 //! input is read and checked before anything is written.
 
 use anyhow::{anyhow, bail, Context, Result};
-use quadvtc_shared::derived::DerivedConfig;
+use quadvtc_shared::data::record::{stream_path, ControlPathRecorder, StreamFile};
 use quadvtc_shared::nodes::ControllerKind;
-use quadvtc_shared::params;
-use quadvtc_shared::record::{stream_path, ControlPathRecorder, StreamFile};
-use quadvtc_shared::replay::{self, ReplayFrom, StreamDiff, Streams};
+use quadvtc_shared::run::derived::DerivedConfig;
+use quadvtc_shared::run::params;
+use quadvtc_shared::run::replay::{self, ReplayFrom, StreamDiff, Streams};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -62,7 +62,7 @@ pub fn replay(r: &ReplayRequest) -> Result<serde_json::Value> {
     std::fs::write(r.out.join("config.toml"), derived.text())
         .with_context(|| format!("cannot write {}", r.out.join("config.toml").display()))?;
     let mut out = ControlPathRecorder::create(&r.out, "replay").map_err(|e| anyhow!("{e}"))?;
-    let write = |out: &mut ControlPathRecorder| -> Result<(), quadvtc_shared::record::RecordError> {
+    let write = |out: &mut ControlPathRecorder| -> Result<(), quadvtc_shared::data::record::RecordError> {
         replayed.sensors.iter().try_for_each(|s| out.sensors.write(s))?;
         replayed.estimate.iter().try_for_each(|s| out.estimate.write(s))?;
         replayed.setpoint.iter().try_for_each(|s| out.setpoint.write(s))?;

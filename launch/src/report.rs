@@ -8,12 +8,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::Vector3;
 use plotters::style::RGBColor;
 use quadvtc_ipc::ControllerKind;
-use quadvtc_shared::kinematics::{foot_position_in_leg_frame, LegLengths};
-use quadvtc_shared::logs::{self, EstimateRecord, TruthRecord};
-use quadvtc_shared::posture::NominalStance;
+use quadvtc_shared::data::logs::{self, EstimateRecord, TruthRecord};
+use quadvtc_shared::paper::kinematics::{foot_position_in_leg_frame, LegLengths};
+use quadvtc_shared::paper::posture::NominalStance;
+use quadvtc_shared::paper::trajectory::QuinticGait;
+use quadvtc_shared::paper::workspace::{planned_foot_in_body, sample_workspace};
 use quadvtc_shared::robot::LegId;
-use quadvtc_shared::trajectory::QuinticGait;
-use quadvtc_shared::workspace::{planned_foot_in_body, sample_workspace};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -128,7 +128,7 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
 
     // Fig. 12–15: the quintic trajectory at the paper's section-3.3 setting (S 30 mm, H 10 mm, T 2 s).
     let gait = QuinticGait { period: 2.0, ..config.gait };
-    let samples: Vec<(f64, quadvtc_shared::trajectory::FootSample)> = (0..=400)
+    let samples: Vec<(f64, quadvtc_shared::paper::trajectory::FootSample)> = (0..=400)
         .map(|k| {
             let t = gait.period * k as f64 / 400.0;
             (t, if k == 400 { gait.sample(gait.period - 1e-9) } else { gait.sample(t) })
@@ -146,7 +146,7 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
         });
         write_csv(&out.join(format!("{name}.csv")), header, rows)?;
     }
-    let series = |f: fn(&quadvtc_shared::trajectory::FootSample) -> f64, name: &'static str, color| Series {
+    let series = |f: fn(&quadvtc_shared::paper::trajectory::FootSample) -> f64, name: &'static str, color| Series {
         name,
         color,
         dashed: false,
@@ -198,7 +198,7 @@ pub fn report(out: &Path, base: &RunRequest) -> Result<()> {
     eprintln!("report: fig12-15 done");
 
     // The 10-s trot, VTC and OLC, on the four-process stack.
-    let request = RunRequest { viewer: Some(quadvtc_shared::options::ViewerMode::None), ..base.clone() };
+    let request = RunRequest { viewer: Some(quadvtc_shared::run::options::ViewerMode::None), ..base.clone() };
     let ticks = (launch_file.duration_s.unwrap_or(config.duration) * config.control_rate).round() as u64;
     let runs_dir = out.join("runs");
     let vtc_dir = runs_dir.join("vtc");

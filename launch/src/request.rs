@@ -1,7 +1,7 @@
 //! What the user asked of a run on the command line, over its launch file: the request that
 //! [`crate::launch_file::resolve`] turns into a run and [`crate::run`] carries out.
 
-use quadvtc_shared::options::{Clock, ControllerKind, ViewerMode};
+use quadvtc_shared::run::options::{Clock, ControllerKind, ViewerMode};
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -17,7 +17,7 @@ pub struct RunRequest {
     pub viewer: Option<ViewerMode>,
     /// Sample every process's resident memory this often into RUN_DIR/rss.csv (the soak).
     pub rss_every: Option<Duration>,
-    /// A robot of the user's: the config derived from it (`quadvtc_shared::derived`) replaces
+    /// A robot of the user's: the config derived from it (`quadvtc_shared::run::derived`) replaces
     /// the launch file's.
     pub urdf: Option<PathBuf>,
     /// A config file over the derived one (it may hold only what it changes).

@@ -2,8 +2,8 @@
 //! `quadvtc init` (the configuration derived from it, to edit).
 
 use anyhow::{Context, Result};
-use quadvtc_shared::derived::{DerivedConfig, Source};
 use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::run::derived::{DerivedConfig, Source};
 use std::path::{Path, PathBuf};
 
 /// `quadvtc robot`: what the loader derived from a URDF.
@@ -32,7 +32,7 @@ pub fn describe(robot: &RobotModel) -> Result<()> {
             leg.joint_sign, lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, leg.effort_limit, leg.foot_radius * 1e3
         );
         let l = &leg.lengths;
-        if l.knee == quadvtc_shared::kinematics::KneeBend::Positive {
+        if l.knee == quadvtc_shared::paper::kinematics::KneeBend::Positive {
             println!("         knee bends to positive angles (its whole range is there): inverse kinematics takes that solution");
         }
         if !l.is_straight() {
@@ -54,7 +54,7 @@ pub fn init(urdf: &Path, out: &Path, package_paths: &[PathBuf]) -> Result<()> {
     }
     let derived = DerivedConfig::for_urdf(urdf)?.with_package_paths(package_paths);
     let header = format!(
-        "# quadvtc configuration for {}, written by `quadvtc init`.\n# Values marked \"from the URDF\" were derived from the robot (docs: shared/src/derived.rs); edit any\n# of them. A config file may also hold only what it changes.\n\n",
+        "# quadvtc configuration for {}, written by `quadvtc init`.\n# Values marked \"from the URDF\" were derived from the robot (docs: shared/src/run/derived.rs); edit any\n# of them. A config file may also hold only what it changes.\n\n",
         urdf.display()
     );
     let text = header + &derived.text();

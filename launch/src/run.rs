@@ -16,7 +16,7 @@ use anyhow::{Context, Result};
 use quadvtc_ipc::faults::{Fault, FaultKind};
 pub use quadvtc_ipc::{alive_node_names, remove_run_resources, run_resources_left};
 use quadvtc_ipc::{claim_run, sweep_stale_runs};
-use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
+use quadvtc_shared::run::options::{Clock, ControllerKind, Role, ViewerMode};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
@@ -412,11 +412,11 @@ pub fn run_once(
     Ok(RunResult { dir, run_id, resources_removed, resources_left, summary, failures })
 }
 
-/// Write out what dead writers left in their rings ([`quadvtc_shared::leftovers`]), for the files
+/// Write out what dead writers left in their rings ([`quadvtc_shared::data::leftovers`]), for the files
 /// inside `dir` (any, with `None`), saying so on stderr; returns what was finished.
-pub fn finish_left_over_files(dir: Option<&Path>) -> Vec<quadvtc_shared::leftovers::Drained> {
+pub fn finish_left_over_files(dir: Option<&Path>) -> Vec<quadvtc_shared::data::leftovers::Drained> {
     let mut finished = Vec::new();
-    for result in quadvtc_shared::leftovers::drain_orphans(dir) {
+    for result in quadvtc_shared::data::leftovers::drain_orphans(dir) {
         match result {
             Ok(d) => {
                 if d.recovered > 0 || d.cut_bytes > 0 {

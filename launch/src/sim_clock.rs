@@ -13,8 +13,8 @@
 
 use anyhow::Result;
 use quadvtc_ipc::{monotonic_ns, open_node, Inbox, Ipc, TELEMETRY_EVERY_TICKS};
-use quadvtc_shared::messages::Telemetry;
-use quadvtc_shared::options::Clock;
+use quadvtc_shared::data::messages::Telemetry;
+use quadvtc_shared::run::options::Clock;
 
 /// Physics's simulation time, followed through its telemetry.
 pub struct SimClock {

@@ -11,8 +11,8 @@
 use crate::launch_file::{load_launch_file, placement};
 use crate::run::{run_once, RunRequest};
 use anyhow::{anyhow, Context, Result};
-use quadvtc_shared::options::{Clock, ViewerMode};
-use quadvtc_shared::stats::{self, PhysicsStats};
+use quadvtc_shared::data::stats::{self, PhysicsStats};
+use quadvtc_shared::run::options::{Clock, ViewerMode};
 use std::path::Path;
 use std::time::Duration;
 
@@ -155,7 +155,7 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
             let cpus = launch
                 .process
                 .iter()
-                .find(|p| p.role() == quadvtc_shared::options::Role::Viewer)
+                .find(|p| p.role() == quadvtc_shared::run::options::Role::Viewer)
                 .map(|p| p.cpus.clone())
                 .unwrap_or_default();
             if cpus.is_empty() {
@@ -211,15 +211,15 @@ pub fn soak(base: &RunRequest, minutes: f64, out: &Path, viewer: &ViewerMode, ho
     // Every recording file the viewer wrote must be complete (footer included): `rerun rrd
     // verify` where the CLI is installed, else the footer's presence read from the file.
     let recordings: Vec<(String, Result<(), String>)> = match viewer {
-        ViewerMode::Save => quadvtc_shared::rerun_cli::recording_files(out)
+        ViewerMode::Save => quadvtc_shared::run::rerun_cli::recording_files(out)
             .iter()
-            .map(|f| (f.display().to_string(), quadvtc_shared::rerun_cli::verify(f)))
+            .map(|f| (f.display().to_string(), quadvtc_shared::run::rerun_cli::verify(f)))
             .collect(),
         _ => Vec::new(),
     };
     let bad_recordings: Vec<String> =
         recordings.iter().filter_map(|(f, r)| r.as_ref().err().map(|e| format!("{f}: {e}"))).collect();
-    let viewer_stats = stats::read::<quadvtc_shared::stats::ViewerStats>(out).ok().flatten();
+    let viewer_stats = stats::read::<quadvtc_shared::data::stats::ViewerStats>(out).ok().flatten();
     let viewer_dropped = viewer_stats.as_ref().map(|v| v.dropped);
 
     let checks = [

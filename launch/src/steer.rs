@@ -6,9 +6,9 @@
 
 use anyhow::{anyhow, bail, Context, Result};
 use quadvtc_ipc::{live_runs, open_node, run_dir_of, Inbox, Ipc, Outbox};
-use quadvtc_shared::command::{BodyVelocity, Request};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::messages::{Estimate, Setpoint, VelocityCommand};
+use quadvtc_shared::control::command::{BodyVelocity, Request};
+use quadvtc_shared::data::messages::{Estimate, Setpoint, VelocityCommand};
 use std::time::{Duration, Instant};
 
 /// The run to join: `run` if given (it must be running), else the newest running one.
@@ -100,7 +100,7 @@ fn increments(run_id: &str) -> (f64, f64) {
     let limits = || -> Option<(f64, f64)> {
         let config = Config::load(&run_dir_of(run_id)?.join("config.toml")).ok()?;
         let robot = config.load_robot().ok()?;
-        let stance = quadvtc_shared::posture::NominalStance::below_hips(&robot, config.body_height);
+        let stance = quadvtc_shared::paper::posture::NominalStance::below_hips(&robot, config.body_height);
         Some(quadvtc_shared::nodes::planner::step_limits(&config, &robot, &stance).fastest())
     };
     match limits() {
@@ -314,7 +314,7 @@ fn screen(
             p.body_velocity[1],
             p.body_velocity[2].to_degrees(),
             p.heading.to_degrees(),
-            if quadvtc_shared::messages::Mode::from_wire(p.mode) == quadvtc_shared::messages::Mode::Walk {
+            if quadvtc_shared::data::messages::Mode::from_wire(p.mode) == quadvtc_shared::data::messages::Mode::Walk {
                 "walking"
             } else {
                 "standing"

@@ -9,18 +9,18 @@
 use crate::processes::ProcessOutcome;
 use anyhow::Result;
 use quadvtc_shared::config::Config;
-use quadvtc_shared::derived::Source;
-use quadvtc_shared::leftovers::Drained;
-use quadvtc_shared::logs;
-use quadvtc_shared::metrics::{
-    path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow,
-};
-use quadvtc_shared::options::{Clock, ControllerKind, Role};
-use quadvtc_shared::record::{stream_path, StreamFile};
-use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::stats::{
+use quadvtc_shared::data::leftovers::Drained;
+use quadvtc_shared::data::logs;
+use quadvtc_shared::data::record::{stream_path, StreamFile};
+use quadvtc_shared::data::stats::{
     self, BridgeStats, ControllerServiceStats, EstimatorServiceStats, PhysicsStats, PlannerServiceStats,
 };
+use quadvtc_shared::robot::{LegId, RobotModel};
+use quadvtc_shared::run::derived::Source;
+use quadvtc_shared::run::metrics::{
+    path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow,
+};
+use quadvtc_shared::run::options::{Clock, ControllerKind, Role};
 use std::collections::BTreeMap;
 use std::path::Path;
 

@@ -5,8 +5,8 @@
 
 use crate::launch_file::pin_current_thread;
 use anyhow::Result;
-use quadvtc_shared::metrics::LatencyHistogram;
-use quadvtc_shared::stats::LatencyUs;
+use quadvtc_shared::data::stats::LatencyUs;
+use quadvtc_shared::run::metrics::LatencyHistogram;
 use serde::Serialize;
 use std::time::{Duration, Instant};
 

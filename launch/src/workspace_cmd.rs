@@ -5,10 +5,10 @@ use crate::cli::{default_asset, load_robot, PackagePath};
 use anyhow::{Context, Result};
 use nalgebra::Vector3;
 use quadvtc_shared::config::Config;
-use quadvtc_shared::kinematics::{foot_position_in_leg_frame, JointAngles};
-use quadvtc_shared::posture::NominalStance;
+use quadvtc_shared::paper::kinematics::{foot_position_in_leg_frame, JointAngles};
+use quadvtc_shared::paper::posture::NominalStance;
+use quadvtc_shared::paper::workspace::{gait_feasibility, planned_foot_in_body, sample_workspace, BoundingBox};
 use quadvtc_shared::robot::{LegId, LegModel};
-use quadvtc_shared::workspace::{gait_feasibility, planned_foot_in_body, sample_workspace, BoundingBox};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
@@ -81,7 +81,7 @@ fn write_workspace_csv(path: &Path, points: &[Vector3<f64>], leg: &LegModel, see
     let file = std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
     let mut w = std::io::BufWriter::new(file);
     // Regenerate the angles with the same seed so each row carries its joint configuration.
-    let mut rng = quadvtc_shared::rng::SplitMix64::new(seed);
+    let mut rng = quadvtc_shared::paper::rng::SplitMix64::new(seed);
     writeln!(w, "side_swing_deg,hip_deg,knee_deg,x_mm,y_mm,z_mm")?;
     for p in points {
         let q = JointAngles::from_fn(|i, _| rng.uniform(leg.limits.lower[i], leg.limits.upper[i]));

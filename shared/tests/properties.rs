@@ -3,7 +3,7 @@
 
 use proptest::prelude::*;
 use quadvtc_shared::config::Config;
-use quadvtc_shared::messages::{Estimate, Sensors};
+use quadvtc_shared::data::messages::{Estimate, Sensors};
 use quadvtc_shared::robot::RobotModel;
 use std::path::{Path, PathBuf};
 

@@ -257,10 +257,10 @@ pub struct Excursion {
 /// Reads `dir/truth.csv` and the planner's log (`planner.log`, or `control.log` when the planner
 /// shares a process with the other control nodes).
 pub fn excursion_after(dir: &Path, from_s: f64) -> Excursion {
-    let rows = quadvtc_shared::logs::read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"));
+    let rows = quadvtc_shared::data::logs::read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"));
     assert!(!rows.is_empty(), "{}: no rows", dir.join("truth.csv").display());
     let end = rows.last().map_or(0.0, |r| r.time_s);
-    let tilt = |r: &&quadvtc_shared::logs::TruthRecord| r.roll_deg.abs().max(r.pitch_deg.abs());
+    let tilt = |r: &&quadvtc_shared::data::logs::TruthRecord| r.roll_deg.abs().max(r.pitch_deg.abs());
     let after = || rows.iter().filter(|r| r.time_s >= from_s);
     let planner_log = ["planner.log", "control.log"]
         .iter()

@@ -25,5 +25,5 @@ pub fn entity_rows(path: &Path) -> Result<(BTreeMap<String, usize>, usize), Stri
 /// `rerun rrd verify` of the same release (0.36.3): checks the whole file, footer included (a
 /// recording whose stream was never closed has none).
 pub fn verify(path: &Path) -> Result<(), String> {
-    quadvtc_shared::rerun_cli::verify(path)
+    quadvtc_shared::run::rerun_cli::verify(path)
 }

@@ -1,7 +1,7 @@
 //! Fault injection from the launch file's `[[fault]]` tables: each scenario and its expected
 //! reaction — counted, safe mode, recovery.
 
-use quadvtc_shared::messages::{Command as CommandSample, Mode};
+use quadvtc_shared::data::messages::{Command as CommandSample, Mode};
 use quadvtc_tests::{
     assert_recovered, bin, launch_file, realtime_slot, repo_root, run_json, stack_slot, temp_dir, TestDir,
 };
@@ -224,7 +224,7 @@ fn a_paused_planner_puts_the_controller_in_safe_mode_and_the_gait_restarts() {
     // controller the machine stalls skips the ticks physics stepped past meanwhile
     // (`skipped_ticks`: this VM stalls a process ~10 ms at a time; 81 skipped in one run, which
     // left 224 answered of the pause's ~300 while the watchdog held throughout).
-    let commands: Vec<CommandSample> = quadvtc_shared::record::read(&dir.out).unwrap();
+    let commands: Vec<CommandSample> = quadvtc_shared::data::record::read(&dir.out).unwrap();
     let (mut longest, mut longest_from, mut from) = (0u64, 0u64, None::<u64>);
     for c in &commands {
         match (Mode::from_wire(c.mode) == Mode::Safe, from) {

@@ -159,7 +159,7 @@ fn a_killed_control_process_restarts_with_its_three_nodes_and_the_gait_resumes()
     let log = std::fs::read_to_string(out.join("control.log")).unwrap();
     assert!(log.contains("joined the run at tick"), "the new planner starts its gait from a stand: {log}");
     assert_recovered(&out, 1.0);
-    let rows = quadvtc_shared::logs::read_truth(&out.join("truth.csv")).unwrap();
+    let rows = quadvtc_shared::data::logs::read_truth(&out.join("truth.csv")).unwrap();
     let end = rows.last().unwrap();
     let from = rows.iter().find(|r| r.time_s >= end.time_s - 1.5).unwrap();
     let speed = (end.position_m[0] - from.position_m[0]) / (end.time_s - from.time_s);

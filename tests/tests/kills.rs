@@ -4,9 +4,9 @@
 //! physics's truth say; `summary.json` is written and names the death and its tick; the run
 //! replays bit for bit up to the end of its chain.
 
-use quadvtc_shared::logs;
-use quadvtc_shared::messages::{Command, Estimate, Mode, Sensors, Setpoint};
-use quadvtc_shared::record;
+use quadvtc_shared::data::logs;
+use quadvtc_shared::data::messages::{Command, Estimate, Mode, Sensors, Setpoint};
+use quadvtc_shared::data::record;
 use quadvtc_tests::{quadvtc, realtime_slot, run_json, sigkill_when_running, start_run, temp_dir, wait_for_stack};
 use std::path::Path;
 use std::time::Duration;

@@ -2,7 +2,9 @@
 //! around a circle, and no source file outside the tests (test folders, a module's `tests.rs`)
 //! is over 600 lines. Read from the sources: each `crate::module` a file names (a
 //! `use crate::{a, b::c}` names `a` and `b`; a name the crate root re-exports counts as the
-//! module it comes from).
+//! module it comes from). A folder whose `mod.rs` only declares modules (`shared/src/paper/`)
+//! groups them: each of its modules counts as top-level, and `crate::paper::kinematics` names
+//! `kinematics`.
 
 use quadvtc_tests::repo_root;
 use std::collections::{BTreeMap, BTreeSet};
@@ -105,12 +107,45 @@ fn is_unit_tests(file: &Path) -> bool {
     file.file_name().is_some_and(|n| n == "tests.rs")
 }
 
-/// Which top-level module a file belongs to (`a.rs`, `a/mod.rs`, `a/b.rs` -> `a`; the root -> None).
-fn module_of(src: &Path, file: &Path, root_file: &str) -> Option<String> {
+/// The folders of `src` that only group modules: a `mod.rs` of nothing but `pub mod x;` lines
+/// (and comments).
+fn grouping_folders(src: &Path) -> BTreeSet<String> {
+    let mut folders = BTreeSet::new();
+    for entry in std::fs::read_dir(src).unwrap().flatten() {
+        let Ok(text) = std::fs::read_to_string(entry.path().join("mod.rs")) else { continue };
+        let code = code_of(&text);
+        let mut statements = code.split(';').map(str::trim).filter(|s| !s.is_empty()).peekable();
+        if statements.peek().is_some() && statements.all(|s| s.starts_with("pub mod ") && !s.contains('{')) {
+            folders.insert(entry.file_name().to_string_lossy().into_owned());
+        }
+    }
+    folders
+}
+
+/// `text` with the grouping folders taken out of its paths (`crate::paper::kinematics` ->
+/// `crate::kinematics`).
+fn without_groupings(text: &str, groupings: &BTreeSet<String>) -> String {
+    let mut text = text.to_string();
+    for g in groupings {
+        text = text.replace(&format!("crate::{g}::"), "crate::");
+    }
+    text
+}
+
+/// Which top-level module a file belongs to (`a.rs`, `a/mod.rs`, `a/b.rs` -> `a`; the root -> None);
+/// under a grouping folder `g`, `g/a.rs` and `g/a/b.rs` -> `a`, and `g/mod.rs` -> None.
+fn module_of(src: &Path, file: &Path, root_file: &str, groupings: &BTreeSet<String>) -> Option<String> {
     let relative = file.strip_prefix(src).unwrap();
-    let first = relative.components().next()?.as_os_str().to_str()?.to_string();
+    let mut parts = relative.components().map(|c| c.as_os_str().to_str().unwrap_or_default().to_string());
+    let mut first = parts.next()?;
     if first == root_file {
         return None;
+    }
+    if groupings.contains(&first) {
+        first = parts.next()?;
+        if first == "mod.rs" {
+            return None;
+        }
     }
     Some(first.trim_end_matches(".rs").to_string())
 }
@@ -119,13 +154,16 @@ fn module_of(src: &Path, file: &Path, root_file: &str) -> Option<String> {
 fn graph(src: &Path, root_file: &str) -> BTreeMap<String, BTreeSet<String>> {
     let mut files = Vec::new();
     rust_files(src, &mut files);
-    let modules: BTreeSet<String> = files.iter().filter_map(|f| module_of(src, f, root_file)).collect();
-    let reexports = root_reexports(&std::fs::read_to_string(src.join(root_file)).unwrap(), &modules);
+    let groupings = grouping_folders(src);
+    let modules: BTreeSet<String> = files.iter().filter_map(|f| module_of(src, f, root_file, &groupings)).collect();
+    let root = without_groupings(&std::fs::read_to_string(src.join(root_file)).unwrap(), &groupings);
+    let root = groupings.iter().fold(root, |text, g| text.replace(&format!("pub use {g}::"), "pub use "));
+    let reexports = root_reexports(&root, &modules);
     let mut edges: BTreeMap<String, BTreeSet<String>> = modules.iter().map(|m| (m.clone(), BTreeSet::new())).collect();
     // A module's unit tests in its own `tests.rs` may use anything.
     for file in files.iter().filter(|f| !is_unit_tests(f)) {
-        let Some(from) = module_of(src, file, root_file) else { continue };
-        let text = std::fs::read_to_string(file).unwrap();
+        let Some(from) = module_of(src, file, root_file, &groupings) else { continue };
+        let text = without_groupings(&std::fs::read_to_string(file).unwrap(), &groupings);
         // The module's own tests may use anything.
         let text = text.split("#[cfg(test)]").next().unwrap_or_default();
         for name in crate_references(&code_of(text)) {
@@ -192,6 +230,13 @@ fn no_two_modules_of_a_crate_import_each_other_around_a_circle() {
     for (src, root_file) in CRATES {
         let edges = graph(&repo_root().join(src), root_file);
         assert!(edges.len() >= 3, "{src}: only {} modules found", edges.len());
+        if *src == "shared/src" {
+            // The grouping folders are seen through: their modules are what is checked.
+            for module in ["kinematics", "planner", "messages", "graph", "laws"] {
+                assert!(edges.contains_key(module), "{src}: module {module} not found among {:?}", edges.keys());
+            }
+            assert!(edges["planner"].contains("kinematics"), "{:?}", edges["planner"]);
+        }
         for module in edges.keys() {
             if let Some(circle) = circle_through(&edges, module) {
                 circles.push(format!("{src}: {}", circle.join(" -> ")));

@@ -101,7 +101,7 @@ fn read_stderr(child: &mut std::process::Child) -> String {
 
 /// Truth rows (time, x) of a run.
 fn truth_x(dir: &Path) -> Vec<(f64, f64)> {
-    let rows = quadvtc_shared::logs::read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"));
+    let rows = quadvtc_shared::data::logs::read_truth(&dir.join("truth.csv")).unwrap_or_else(|e| panic!("{e}"));
     rows.iter().map(|r| (r.time_s, r.position_m[0])).collect()
 }
 

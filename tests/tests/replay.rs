@@ -2,9 +2,9 @@
 //! gain shown as a diff and a rerun recording, a broken recording refused, scripted parameter
 //! changes deterministic, `quadvtc param` on a running real-time stack.
 
-use quadvtc_shared::logs::read_estimates;
-use quadvtc_shared::messages::Estimate;
-use quadvtc_shared::record::{self, stream_path};
+use quadvtc_shared::data::logs::read_estimates;
+use quadvtc_shared::data::messages::Estimate;
+use quadvtc_shared::data::record::{self, stream_path};
 use quadvtc_tests::rrd::{entity_rows, verify};
 use quadvtc_tests::{quadvtc, repo_file, run_json, temp_dir};
 use std::path::Path;
@@ -198,7 +198,7 @@ fn scripted_parameter_changes_are_deterministic_logged_and_replayed() {
     assert!(truth(&a) != truth(&plain), "the changes changed the run");
 
     // Each change at the first tick at or after its time, by the node that owns it.
-    let log = quadvtc_shared::params::read_log(&a.join("params.log")).unwrap();
+    let log = quadvtc_shared::run::params::read_log(&a.join("params.log")).unwrap();
     let got: Vec<(u64, &str, &str, &str)> =
         log.iter().map(|c| (c.tick, c.owner.name(), c.key.as_str(), c.new.as_str())).collect();
     assert_eq!(
@@ -301,7 +301,7 @@ fn param_set_changes_a_running_stacks_gain_and_refuses_a_value_out_of_range() {
     let s = run_json(&dir, "summary.json", &said);
     assert_eq!(s["fell"], false, "{s}");
     // One change, logged by the planner at the tick it took effect; the end config has it.
-    let log = quadvtc_shared::params::read_log(&dir.join("params.log")).unwrap();
+    let log = quadvtc_shared::run::params::read_log(&dir.join("params.log")).unwrap();
     assert_eq!(log.len(), 1, "{log:?}");
     // Taken at a tick after the request, within the client's 3-s wait.
     assert!(log[0].key == "control.posture.kp" && log[0].old == "6.0" && log[0].new == "7.5", "{log:?}");
@@ -352,7 +352,7 @@ fn a_restarted_planner_keeps_the_gain_set_before_its_predecessor_died() {
     let (succeeded, said) = quadvtc_tests::wait_for_stack(stack);
     assert!(succeeded, "{said}");
     // One change in the log: the restarted planner took it over without logging it again.
-    let log = quadvtc_shared::params::read_log(&out.join("params.log")).unwrap();
+    let log = quadvtc_shared::run::params::read_log(&out.join("params.log")).unwrap();
     assert_eq!(
         log.iter().map(|c| (c.key.as_str(), c.new.as_str())).collect::<Vec<_>>(),
         [("control.posture.kp", "7.5")]

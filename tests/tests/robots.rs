@@ -453,7 +453,7 @@ fn a_robot_with_hind_knees_bent_the_other_way_trots_from_its_urdf_alone() {
     let urdf = dir.join("hind_knees.urdf");
     std::fs::write(&urdf, text).unwrap();
     let robot = quadvtc_shared::robot::RobotModel::from_urdf_file(&urdf).unwrap();
-    use quadvtc_shared::kinematics::KneeBend;
+    use quadvtc_shared::paper::kinematics::KneeBend;
     use quadvtc_shared::robot::LegId;
     assert_eq!(
         LegId::ALL.map(|id| robot.leg(id).lengths.knee),
@@ -511,7 +511,8 @@ fn a_config_chooses_which_way_the_knees_bend() {
 
     let out = run(&format!("{bends}[stance]\nbody_height_mm = 200.0\n[gait]\nstep_height_mm = 12.0\n"), "walks");
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let sensors = quadvtc_shared::record::read::<quadvtc_shared::messages::Sensors>(&dir.join("walks")).unwrap();
+    let sensors =
+        quadvtc_shared::data::record::read::<quadvtc_shared::data::messages::Sensors>(&dir.join("walks")).unwrap();
     for s in &sensors[500..] {
         let knees = [s.joint_angles[2], s.joint_angles[5], s.joint_angles[8], s.joint_angles[11]];
         assert!(

@@ -251,7 +251,7 @@ fn realtime_clock_runs_and_reports_latency() {
         serde_json::from_str(&std::fs::read_to_string(dir.join("physics.stats.json")).unwrap()).unwrap();
     let chain = &physics["chain_us"];
     let stages: Vec<&str> = chain["stages"].as_array().unwrap().iter().map(|st| st[0].as_str().unwrap()).collect();
-    assert_eq!(stages, quadvtc_shared::chain_profile::STAGES);
+    assert_eq!(stages, quadvtc_shared::run::chain_profile::STAGES);
     let (profiled, answered) = (chain["ticks"].as_u64().unwrap(), 1000 - s["missed_ticks"].as_u64().unwrap());
     assert!(profiled + chain["unstamped"].as_u64().unwrap() >= answered && profiled >= answered * 9 / 10, "{chain}");
     let slowest = &chain["slowest"][0];

@@ -1,7 +1,7 @@
 //! Steering the stack: the scripted turn of `launch/turn.toml` (lockstep, four processes), a live
 //! command from `quadvtc send` into a real-time stack and its timeout, and bad scripts.
 
-use quadvtc_shared::logs::{read_truth, TruthRecord};
+use quadvtc_shared::data::logs::{read_truth, TruthRecord};
 use quadvtc_tests::{quadvtc, repo_file, run_json, temp_dir};
 use std::path::Path;
 use std::time::Duration;

@@ -2,8 +2,8 @@
 //! robot from the wild, and malformed files.
 
 use nalgebra::Vector3;
-use quadvtc_shared::kinematics::LegLengths;
-use quadvtc_shared::rng::SplitMix64;
+use quadvtc_shared::paper::kinematics::LegLengths;
+use quadvtc_shared::paper::rng::SplitMix64;
 use quadvtc_shared::robot::{LegId, RobotModel};
 use quadvtc_tests::{repo_file, temp_dir};
 use std::path::Path;

@@ -5,13 +5,13 @@
 use crate::request::{timestamp, RunRequest};
 use anyhow::{anyhow, bail, Context, Result};
 use quadvtc_ipc::faults::{check_faults, Fault};
-use quadvtc_shared::command::{check_script, ScriptedCommandFile};
 use quadvtc_shared::config::{describe_toml_error, Config};
-use quadvtc_shared::derived::{self, DerivedConfig, Source};
-use quadvtc_shared::graph::Grouping;
-use quadvtc_shared::options::{Clock, ControllerKind, Role, ViewerMode};
-use quadvtc_shared::params::ScriptedParam;
+use quadvtc_shared::control::command::{check_script, ScriptedCommandFile};
 use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::run::derived::{self, DerivedConfig, Source};
+use quadvtc_shared::run::graph::Grouping;
+use quadvtc_shared::run::options::{Clock, ControllerKind, Role, ViewerMode};
+use quadvtc_shared::run::params::ScriptedParam;
 use serde::Deserialize;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -36,7 +36,7 @@ pub struct LaunchFile {
     /// Faults to inject (see `quadvtc_ipc::faults`): none by default.
     #[serde(default)]
     pub fault: Vec<Fault>,
-    /// Scripted velocity commands, in time order (`quadvtc_shared::command`): none by default
+    /// Scripted velocity commands, in time order (`quadvtc_shared::control::command`): none by default
     /// (the gait walks straight ahead).
     #[serde(default)]
     pub command: Vec<ScriptedCommandFile>,
@@ -44,7 +44,7 @@ pub struct LaunchFile {
     /// for `quadvtc replay`: on by default.
     #[serde(default = "default_true")]
     pub record: bool,
-    /// Scripted parameter changes, in time order (`quadvtc_shared::params`): none by default.
+    /// Scripted parameter changes, in time order (`quadvtc_shared::run::params`): none by default.
     #[serde(default)]
     pub param: Vec<ScriptedParamFile>,
 }
@@ -68,8 +68,8 @@ impl ScriptedParamFile {
 /// The config at the end of a run: `config` with each change of `RUN_DIR/params.log` applied,
 /// written to `RUN_DIR/config.end.toml` beside the start one.
 pub fn write_end_config(dir: &Path, config: &Config) -> Result<()> {
-    let log = quadvtc_shared::params::read_log(&dir.join("params.log")).map_err(|e| anyhow!(e))?;
-    let end = quadvtc_shared::params::apply_log(config, &log)
+    let log = quadvtc_shared::run::params::read_log(&dir.join("params.log")).map_err(|e| anyhow!(e))?;
+    let end = quadvtc_shared::run::params::apply_log(config, &log)
         .map_err(|e| anyhow!("{}: {e}", dir.join("params.log").display()))?;
     let path = dir.join("config.end.toml");
     std::fs::write(&path, &end.text).with_context(|| format!("cannot write {}", path.display()))
@@ -306,7 +306,8 @@ pub fn resolve(
     let launch_config = request.launch.parent().unwrap_or(Path::new(".")).join(&launch.config);
     let (document, config) = configuration(request, &launch_config)?;
     let params = ScriptedParamFile::script(&launch.param);
-    quadvtc_shared::params::check_script(&config, &params).map_err(|e| anyhow!("{}: {e}", request.launch.display()))?;
+    quadvtc_shared::run::params::check_script(&config, &params)
+        .map_err(|e| anyhow!("{}: {e}", request.launch.display()))?;
     let robot = config.load_robot()?;
     let clock = request.clock.unwrap_or(launch.clock);
     let controller = controller.or(request.controller).unwrap_or(launch.controller);
@@ -426,8 +427,8 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
 /// otherwise show only as the planner's IK failures once the robot is walking.
 fn check_gait_fits(config: &Config) -> Result<()> {
     let robot = config.load_robot()?;
-    let stance = quadvtc_shared::posture::NominalStance::below_hips(&robot, config.body_height);
-    if let Err(e) = quadvtc_shared::workspace::gait_feasibility(
+    let stance = quadvtc_shared::paper::posture::NominalStance::below_hips(&robot, config.body_height);
+    if let Err(e) = quadvtc_shared::paper::workspace::gait_feasibility(
         &robot,
         &stance,
         &config.gait_schedule(),

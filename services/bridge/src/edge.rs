@@ -3,8 +3,8 @@
 //! refused and counted, and never reaches the control path.
 
 use crate::security::CommandLimits;
-use quadvtc_shared::command::{BodyVelocity, StepLimits};
-use quadvtc_shared::messages::VelocityCommand;
+use quadvtc_shared::control::command::{BodyVelocity, StepLimits};
+use quadvtc_shared::data::messages::VelocityCommand;
 use std::collections::BTreeMap;
 
 /// Why a command was refused.

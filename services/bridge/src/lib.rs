@@ -5,7 +5,7 @@
 //! Telemetry and Truth under `quadvtc/<run id>/<topic>` and subscribes
 //! `quadvtc/<run id>/velocity_command/*` (one key per peer); `quadvtc remote` and
 //! `quadvtc teleop --connect` are the
-//! other end. Payloads are the message types of `quadvtc_shared::messages` as JSON (one object,
+//! other end. Payloads are the message types of `quadvtc_shared::data::messages` as JSON (one object,
 //! field names as in the structs, SI units): readable by any zenoh client in any language.
 //!
 //! Sessions are zenoh peers with multicast scouting off: they find each other only through the
@@ -67,7 +67,7 @@ pub fn decode<T: serde::de::DeserializeOwned>(payload: &[u8]) -> Result<T> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use quadvtc_shared::messages::{Estimate, VelocityCommand};
+    use quadvtc_shared::data::messages::{Estimate, VelocityCommand};
 
     #[test]
     fn keys_read_back() {

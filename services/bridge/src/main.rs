@@ -16,10 +16,10 @@ use quadvtc_bridge::security::{bridge_config, check_listen, BridgeSecurity, Comm
 use quadvtc_bridge::{command_key, command_peer, key, open_session, TOPICS};
 use quadvtc_ipc::service::{self, memory, Service};
 use quadvtc_ipc::{new_waitset, physics_running, Handled, Inbox, Outbox};
-use quadvtc_shared::messages::{Estimate, Setpoint, Telemetry, Truth, VelocityCommand};
-use quadvtc_shared::options::Role;
-use quadvtc_shared::posture::NominalStance;
-use quadvtc_shared::stats::{AclDenied, BridgeStats};
+use quadvtc_shared::data::messages::{Estimate, Setpoint, Telemetry, Truth, VelocityCommand};
+use quadvtc_shared::data::stats::{AclDenied, BridgeStats};
+use quadvtc_shared::paper::posture::NominalStance;
+use quadvtc_shared::run::options::Role;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;
 use zenoh::Wait;

@@ -7,10 +7,10 @@ use quadvtc_ipc::faults::Faults;
 use quadvtc_ipc::params::ParamPort;
 use quadvtc_ipc::service::{memory, Service};
 use quadvtc_ipc::{monotonic_ns, Ended, Ipc, Outbox, TelemetryCounters, TelemetryReporter};
-use quadvtc_shared::messages::{Command, Sensors, Setpoint};
+use quadvtc_shared::data::messages::{Command, Sensors, Setpoint};
+use quadvtc_shared::data::stats::{ControllerServiceStats, ServiceRun};
 use quadvtc_shared::nodes::{ControllerAnswer, ControllerNode};
-use quadvtc_shared::options::Role;
-use quadvtc_shared::stats::{ControllerServiceStats, ServiceRun};
+use quadvtc_shared::run::options::Role;
 
 /// See the module documentation.
 pub struct ControllerPort {

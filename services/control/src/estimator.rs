@@ -7,12 +7,12 @@ use quadvtc_ipc::faults::Faults;
 use quadvtc_ipc::params::ParamPort;
 use quadvtc_ipc::service::{memory, Service};
 use quadvtc_ipc::{Ended, Ipc, Outbox, TelemetryCounters, TelemetryReporter};
-use quadvtc_shared::background::Background;
-use quadvtc_shared::logs::{open_estimate_log, EstimateRecord};
-use quadvtc_shared::messages::{Estimate, Sensors};
+use quadvtc_shared::data::background::Background;
+use quadvtc_shared::data::logs::{open_estimate_log, EstimateRecord};
+use quadvtc_shared::data::messages::{Estimate, Sensors};
+use quadvtc_shared::data::stats::{EstimatorServiceStats, ServiceRun};
 use quadvtc_shared::nodes::EstimatorNode;
-use quadvtc_shared::options::Role;
-use quadvtc_shared::stats::{EstimatorServiceStats, ServiceRun};
+use quadvtc_shared::run::options::Role;
 
 /// See the module documentation.
 pub struct EstimatorPort {

@@ -14,9 +14,9 @@ use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
 use quadvtc_ipc::service::{waitset_on, Service};
 use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, physics_running, Ended, Handled, Inbox, Ipc};
-use quadvtc_shared::graph::{Grouping, Topic};
-use quadvtc_shared::messages::{Command, Estimate, Sensors, Setpoint, VelocityCommand};
-use quadvtc_shared::options::Role;
+use quadvtc_shared::data::messages::{Command, Estimate, Sensors, Setpoint, VelocityCommand};
+use quadvtc_shared::run::graph::{Grouping, Topic};
+use quadvtc_shared::run::options::Role;
 use std::time::{Duration, Instant};
 
 /// The inputs a process takes from other processes: one inbox per topic, opened on the iceoryx2
@@ -30,7 +30,7 @@ pub struct Inboxes {
     velocity: Option<Inbox<VelocityCommand>>,
 }
 
-fn gaps<T: quadvtc_shared::messages::Stamped>(inbox: &Option<Inbox<T>>) -> u64 {
+fn gaps<T: quadvtc_shared::data::messages::Stamped>(inbox: &Option<Inbox<T>>) -> u64 {
     inbox.as_ref().map_or(0, Inbox::seq_gaps)
 }
 

@@ -1,5 +1,5 @@
 //! quadvtc-control: the loop's control nodes (estimator, planner, controller) run in one
-//! process, alone or together, as the run's [`Grouping`](quadvtc_shared::graph::Grouping) says.
+//! process, alone or together, as the run's [`Grouping`](quadvtc_shared::run::graph::Grouping) says.
 //!
 //! Each node has a port ([`estimator`], [`planner`], [`controller`]): its iceoryx2 node, its
 //! outputs, telemetry, live parameters, faults and stats file. The [`host`] steps the ports of

@@ -8,11 +8,11 @@ use quadvtc_ipc::faults::Faults;
 use quadvtc_ipc::params::ParamPort;
 use quadvtc_ipc::service::{memory, Service};
 use quadvtc_ipc::{Ended, Ipc, Outbox, TelemetryCounters, TelemetryReporter};
-use quadvtc_shared::messages::{Command, Estimate, Setpoint, VelocityCommand};
+use quadvtc_shared::data::messages::{Command, Estimate, Setpoint, VelocityCommand};
+use quadvtc_shared::data::record::Recorder;
+use quadvtc_shared::data::stats::{PlannerServiceStats, ServiceRun};
 use quadvtc_shared::nodes::PlannerNode;
-use quadvtc_shared::options::Role;
-use quadvtc_shared::record::Recorder;
-use quadvtc_shared::stats::{PlannerServiceStats, ServiceRun};
+use quadvtc_shared::run::options::Role;
 
 /// See the module documentation.
 pub struct PlannerPort {

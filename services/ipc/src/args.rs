@@ -3,8 +3,8 @@
 use crate::faults;
 use anyhow::Result;
 use clap::builder::TypedValueParser as _;
-use quadvtc_shared::graph::Grouping;
-use quadvtc_shared::options::{Clock, ControllerKind, Role};
+use quadvtc_shared::run::graph::Grouping;
+use quadvtc_shared::run::options::{Clock, ControllerKind, Role};
 use std::path::PathBuf;
 
 /// The command line every service takes from the launcher.
@@ -77,31 +77,31 @@ impl ServiceArgs {
     }
 
     /// The scripted velocity commands, checked (none without `--commands`).
-    pub fn script(&self) -> Result<Vec<quadvtc_shared::command::ScriptedCommand>> {
+    pub fn script(&self) -> Result<Vec<quadvtc_shared::control::command::ScriptedCommand>> {
         let Some(path) = &self.commands else { return Ok(Vec::new()) };
         let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
-        let entries: Vec<quadvtc_shared::command::ScriptedCommandFile> =
+        let entries: Vec<quadvtc_shared::control::command::ScriptedCommandFile> =
             serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        quadvtc_shared::command::check_script(&entries).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
+        quadvtc_shared::control::command::check_script(&entries).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
     }
 
     /// The recorder of `T`'s stream in the run directory, if this run records (a restarted
     /// process carries on its predecessor's file).
-    pub fn recorder<T: quadvtc_shared::record::Recorded>(
+    pub fn recorder<T: quadvtc_shared::data::record::Recorded>(
         &self,
         writer: &str,
-    ) -> Result<Option<quadvtc_shared::record::Recorder<T>>> {
+    ) -> Result<Option<quadvtc_shared::data::record::Recorder<T>>> {
         if !self.record {
             return Ok(None);
         }
         Ok(Some(
-            quadvtc_shared::record::Recorder::create(&self.run_dir, writer, self.restarted)
+            quadvtc_shared::data::record::Recorder::create(&self.run_dir, writer, self.restarted)
                 .map_err(|e| anyhow::anyhow!("{e}"))?,
         ))
     }
 
     /// The scripted parameter changes (none without `--params`).
-    pub fn param_script(&self) -> Result<Vec<quadvtc_shared::params::ScriptedParam>> {
+    pub fn param_script(&self) -> Result<Vec<quadvtc_shared::run::params::ScriptedParam>> {
         let Some(path) = &self.params else { return Ok(Vec::new()) };
         let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("cannot read {}: {e}", path.display()))?;
         serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))
@@ -113,9 +113,10 @@ impl ServiceArgs {
     }
 }
 
-/// `--controller`'s parser: the names of [`quadvtc_shared::laws::LAWS`], each with its line in
+/// `--controller`'s parser: the names of [`quadvtc_shared::control::laws::LAWS`], each with its line in
 /// `--help`.
 pub fn law_parser() -> impl clap::builder::TypedValueParser<Value = ControllerKind> {
-    let laws = quadvtc_shared::laws::LAWS.iter().map(|l| clap::builder::PossibleValue::new(l.name).help(l.about));
+    let laws =
+        quadvtc_shared::control::laws::LAWS.iter().map(|l| clap::builder::PossibleValue::new(l.name).help(l.about));
     clap::builder::PossibleValuesParser::new(laws).map(|name| name.parse().expect("every listed law parses"))
 }

@@ -11,8 +11,8 @@ use anyhow::{anyhow, Context, Result};
 use iceoryx2::port::client::Client;
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::*;
-use quadvtc_shared::messages::{services, text_of, ParamChangeEvent, ParamOp, ParamRequest, ParamResponse};
-use quadvtc_shared::params::{self, Owner, Tunable, LIVE_KEYS};
+use quadvtc_shared::data::messages::{services, text_of, ParamChangeEvent, ParamOp, ParamRequest, ParamResponse};
+use quadvtc_shared::run::params::{self, Owner, Tunable, LIVE_KEYS};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 

@@ -15,9 +15,9 @@ use clap::{Args, FromArgMatches};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use quadvtc_shared::config::Config;
-use quadvtc_shared::options::Role;
+use quadvtc_shared::data::stats::{Memory, StatsFile};
 use quadvtc_shared::robot::RobotModel;
-use quadvtc_shared::stats::{Memory, StatsFile};
+use quadvtc_shared::run::options::Role;
 use std::time::Duration;
 
 /// How often a silent loop looks for a dead peer or a departed upstream.
@@ -175,7 +175,7 @@ impl Service {
 
     /// Write the service's stats file into the run directory.
     pub fn write_stats<T: StatsFile>(&self, stats: &T) -> Result<()> {
-        Ok(quadvtc_shared::stats::write(&self.args.run_dir, stats)?)
+        Ok(quadvtc_shared::data::stats::write(&self.args.run_dir, stats)?)
     }
 }
 

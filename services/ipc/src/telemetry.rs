@@ -9,7 +9,7 @@ use iceoryx2::prelude::*;
 pub const TELEMETRY_EVERY_TICKS: u64 = 100;
 
 pub struct TelemetryReporter {
-    outbox: Outbox<quadvtc_shared::messages::Telemetry>,
+    outbox: Outbox<quadvtc_shared::data::messages::Telemetry>,
     service: [u8; 16],
     every: u64,
     ticks: u64,
@@ -20,7 +20,7 @@ impl TelemetryReporter {
     pub fn open(node: &Node<Ipc>, service: &str, every: u64) -> Result<Self> {
         Ok(TelemetryReporter {
             outbox: Outbox::open(node)?,
-            service: quadvtc_shared::messages::Telemetry::service_name(service),
+            service: quadvtc_shared::data::messages::Telemetry::service_name(service),
             every: every.max(1),
             ticks: 0,
             compute_ns_total: 0,
@@ -32,7 +32,7 @@ impl TelemetryReporter {
         self.ticks += 1;
         self.compute_ns_total += compute_ns;
         if self.ticks.is_multiple_of(self.every) {
-            let t = quadvtc_shared::messages::Telemetry {
+            let t = quadvtc_shared::data::messages::Telemetry {
                 service: self.service,
                 compute_ns: self.compute_ns_total / self.ticks,
                 samples_received: counters.received,

@@ -8,7 +8,7 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
-use quadvtc_shared::messages::{services, SeqStamp, Stamped};
+use quadvtc_shared::data::messages::{services, SeqStamp, Stamped};
 use std::cell::Cell;
 
 fn service_name(topic: &str) -> Result<ServiceName> {
@@ -61,16 +61,16 @@ pub struct Outbox<T: Stamped> {
 
 /// A recording of what an [`Outbox`] sends.
 pub trait SampleSink<T> {
-    fn write(&mut self, sample: &T) -> Result<(), quadvtc_shared::record::RecordError>;
-    fn finish(&mut self) -> Result<(), quadvtc_shared::record::RecordError>;
+    fn write(&mut self, sample: &T) -> Result<(), quadvtc_shared::data::record::RecordError>;
+    fn finish(&mut self) -> Result<(), quadvtc_shared::data::record::RecordError>;
 }
 
-impl<T: quadvtc_shared::record::Recorded> SampleSink<T> for quadvtc_shared::record::Recorder<T> {
-    fn write(&mut self, sample: &T) -> Result<(), quadvtc_shared::record::RecordError> {
-        quadvtc_shared::record::Recorder::write(self, sample)
+impl<T: quadvtc_shared::data::record::Recorded> SampleSink<T> for quadvtc_shared::data::record::Recorder<T> {
+    fn write(&mut self, sample: &T) -> Result<(), quadvtc_shared::data::record::RecordError> {
+        quadvtc_shared::data::record::Recorder::write(self, sample)
     }
-    fn finish(&mut self) -> Result<(), quadvtc_shared::record::RecordError> {
-        quadvtc_shared::record::Recorder::finish(self)
+    fn finish(&mut self) -> Result<(), quadvtc_shared::data::record::RecordError> {
+        quadvtc_shared::data::record::Recorder::finish(self)
     }
 }
 
@@ -289,7 +289,7 @@ mod tests {
 
     #[test]
     fn samples_lost_before_the_first_read_and_between_reads_are_counted() {
-        use quadvtc_shared::messages::Estimate;
+        use quadvtc_shared::data::messages::Estimate;
         let run_id = format!("unit{}", std::process::id());
         {
             let node = open_node(&run_id, "counting").unwrap();

@@ -6,8 +6,8 @@
 use quadvtc_physics::sim::WorldSettings;
 use quadvtc_physics::single_process::{run_custom, shipped_for, WalkFigures};
 use quadvtc_shared::config::JointGains;
+use quadvtc_shared::control::planner::PostureGains;
 use quadvtc_shared::nodes::ControllerKind;
-use quadvtc_shared::planner::PostureGains;
 use std::path::Path;
 
 fn main() {

@@ -21,11 +21,11 @@ use quadvtc_ipc::{
     dead_peers, monotonic_ns, stop_requested, wait_once, wait_precisely, Inbox, Outbox, PreciseTimer, ServiceWaitSet,
     TelemetryCounters, TelemetryReporter, Wake,
 };
-use quadvtc_shared::chain_profile::ChainProfile;
-use quadvtc_shared::messages::{Command, Sensors, Truth};
-use quadvtc_shared::metrics::LatencyHistogram;
+use quadvtc_shared::data::messages::{Command, Sensors, Truth};
+use quadvtc_shared::data::stats::PhysicsStats;
 use quadvtc_shared::nodes::{Clock, Drives, REALTIME_WARMUP_TICKS};
-use quadvtc_shared::stats::PhysicsStats;
+use quadvtc_shared::run::chain_profile::ChainProfile;
+use quadvtc_shared::run::metrics::LatencyHistogram;
 use std::time::{Duration, Instant};
 
 /// In real time, a tick that starts more than this many periods after its place in the schedule

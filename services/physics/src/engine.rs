@@ -9,8 +9,8 @@
 //! [`ENGINES`].
 
 use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
+use quadvtc_shared::paper::vtc::JOINT_COUNT;
 use quadvtc_shared::robot::RobotModel;
-use quadvtc_shared::vtc::JOINT_COUNT;
 
 /// A simulated world with the robot in it. Frames and units as [`TruthState`]'s: the world {W}
 /// z up, SI, the URDF's joint convention.

@@ -9,12 +9,12 @@ use crate::engine::PhysicsEngine;
 use crate::sensors::SensorModel;
 use crate::sim::{BuildError, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::messages::{Command, Sensors, SeqStamp, Setpoint, Stamped};
+use quadvtc_shared::data::messages::{Command, Sensors, SeqStamp, Setpoint, Stamped};
+use quadvtc_shared::data::record::{ControlPathRecorder, RecordError};
 use quadvtc_shared::nodes::ControllerKind;
 use quadvtc_shared::nodes::{
     Clock, ControllerAnswer, ControllerNode, Drives, EstimatorAnswer, EstimatorNode, PlannerNode,
 };
-use quadvtc_shared::record::{ControlPathRecorder, RecordError};
 use quadvtc_shared::robot::RobotModel;
 
 /// Why a tick could not be answered (in the four-process stack the loop would stall on it).

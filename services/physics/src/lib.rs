@@ -12,8 +12,8 @@ pub mod sim;
 pub mod single_process;
 pub mod truth_log;
 
-use quadvtc_shared::messages::Truth;
-use quadvtc_shared::posture::{joint_targets, NominalStance};
+use quadvtc_shared::data::messages::Truth;
+use quadvtc_shared::paper::posture::{joint_targets, NominalStance};
 use quadvtc_shared::robot::RobotModel;
 use sim::{BuildError, TruthState};
 

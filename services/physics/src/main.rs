@@ -10,9 +10,9 @@ use quadvtc_physics::clocked_loop::{self, Control, Ports, Schedule, World};
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::WorldSettings;
 use quadvtc_physics::truth_log::TruthLog;
-use quadvtc_shared::messages::Sensors;
+use quadvtc_shared::data::messages::Sensors;
 use quadvtc_shared::nodes::Drives;
-use quadvtc_shared::options::Role;
+use quadvtc_shared::run::options::Role;
 
 fn main() {
     service::run(Role::Physics, "quadvtc's physics process (started by `quadvtc run`)", run);

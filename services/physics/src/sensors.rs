@@ -12,8 +12,8 @@
 use crate::sim::TruthState;
 use nalgebra::Vector3;
 use quadvtc_shared::config::SensorConfig;
-use quadvtc_shared::estimator::SensorReading;
-use quadvtc_shared::rng::SplitMix64;
+use quadvtc_shared::control::estimator::SensorReading;
+use quadvtc_shared::paper::rng::SplitMix64;
 
 pub struct SensorModel {
     config: SensorConfig,

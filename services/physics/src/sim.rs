@@ -16,8 +16,8 @@
 //! from the origin. `Real` is still used at the edge so that the code reads like rapier's.
 
 use nalgebra::{UnitQuaternion, Vector3};
+use quadvtc_shared::paper::vtc::JOINT_COUNT;
 use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::vtc::JOINT_COUNT;
 use rapier3d::prelude::*;
 use std::collections::BTreeMap;
 
@@ -476,7 +476,7 @@ impl Simulation {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use quadvtc_shared::vtc::{virtual_torque, VtcGains};
+    use quadvtc_shared::paper::vtc::{virtual_torque, VtcGains};
     use std::path::Path;
 
     fn robot() -> RobotModel {

@@ -5,9 +5,9 @@
 use crate::in_process::InProcessStack;
 use crate::sim::{BuildError, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
-use quadvtc_shared::estimator::StateEstimate;
+use quadvtc_shared::control::estimator::StateEstimate;
+use quadvtc_shared::control::planner::PostureGains;
 use quadvtc_shared::nodes::ControllerKind;
-use quadvtc_shared::planner::PostureGains;
 use quadvtc_shared::robot::RobotModel;
 
 /// Everything one run produced, one entry per tick.

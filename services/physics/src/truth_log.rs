@@ -1,10 +1,10 @@
 //! `truth.csv`: the simulator's ground truth, one row per tick, for evaluation and figures. The
-//! row and its columns are [`quadvtc_shared::logs::TruthRecord`].
+//! row and its columns are [`quadvtc_shared::data::logs::TruthRecord`].
 
 use crate::sim::TruthState;
 use anyhow::{Context, Result};
-use quadvtc_shared::background::Background;
-use quadvtc_shared::logs::TruthRecord;
+use quadvtc_shared::data::background::Background;
+use quadvtc_shared::data::logs::TruthRecord;
 use std::path::{Path, PathBuf};
 
 /// Rows are formatted and written by a thread of its own, off the loop ([`Background`]).
@@ -33,7 +33,7 @@ pub fn truth_record(tick: u64, t: &TruthState) -> TruthRecord {
 
 impl TruthLog {
     pub fn create(path: &Path) -> Result<Self> {
-        let out = quadvtc_shared::logs::open_truth_log(path)?;
+        let out = quadvtc_shared::data::logs::open_truth_log(path)?;
         Ok(TruthLog { path: path.to_path_buf(), out })
     }
 

@@ -6,8 +6,8 @@ use quadvtc_physics::sim::TruthState;
 use quadvtc_physics::single_process::run;
 use quadvtc_shared::config::Config;
 use quadvtc_shared::nodes::ControllerKind;
+use quadvtc_shared::paper::trajectory::{GaitPattern, GaitSchedule};
 use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::trajectory::{GaitPattern, GaitSchedule};
 use std::path::Path;
 
 fn shipped_with(pattern: GaitPattern, duty: f64, duration: f64) -> (Config, RobotModel) {

@@ -14,9 +14,9 @@
 
 use crate::scene::Scene;
 use anyhow::{anyhow, Result};
-use quadvtc_shared::messages::{Command, Estimate, Mode, ParamChangeEvent, Setpoint, Telemetry, Truth};
-use quadvtc_shared::options::ViewerMode;
+use quadvtc_shared::data::messages::{Command, Estimate, Mode, ParamChangeEvent, Setpoint, Telemetry, Truth};
 use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::run::options::ViewerMode;
 use std::path::{Path, PathBuf};
 use std::sync::{mpsc, Arc, OnceLock};
 use std::time::{Duration, Instant};

@@ -14,9 +14,9 @@ use anyhow::Result;
 use logger::{Item, Logger, ViewerArgs};
 use quadvtc_ipc::service::{self, memory, Service};
 use quadvtc_ipc::{new_waitset, Handled, Inbox};
-use quadvtc_shared::messages::{Command, Estimate, ParamChangeEvent, Setpoint, Telemetry, Truth};
-use quadvtc_shared::options::{Role, ViewerMode};
-use quadvtc_shared::stats::{ViewerDrops, ViewerStats};
+use quadvtc_shared::data::messages::{Command, Estimate, ParamChangeEvent, Setpoint, Telemetry, Truth};
+use quadvtc_shared::data::stats::{ViewerDrops, ViewerStats};
+use quadvtc_shared::run::options::{Role, ViewerMode};
 
 /// How often the viewer drains its inboxes.
 const POLL_PERIOD: std::time::Duration = std::time::Duration::from_micros(500);
@@ -97,7 +97,7 @@ fn run(s: Service, a: ViewerArgs) -> Result<()> {
     drop(s);
     let finished = logger.finish();
     dropped.at_close = finished.map(|f| f.dropped_at_close).unwrap_or(0);
-    quadvtc_shared::stats::write(
+    quadvtc_shared::data::stats::write(
         &run_dir,
         &ViewerStats {
             ended: format!("{ended:?}"),

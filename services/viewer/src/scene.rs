@@ -13,7 +13,7 @@
 //! Timelines: `sim_time` (s) and `wall_time`.
 
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
-use quadvtc_shared::messages::{Command, Estimate, Setpoint, Telemetry, Truth};
+use quadvtc_shared::data::messages::{Command, Estimate, Setpoint, Telemetry, Truth};
 use quadvtc_shared::robot::{origin_pose, LegId, RobotModel, VisualMesh};
 
 const JOINTS: [&str; 3] = ["side_swing", "hip", "knee"];

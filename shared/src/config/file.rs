@@ -102,7 +102,7 @@ struct RawControl {
     safe_kd: [f64; 3],
     watchdog_ticks: u32,
     recovery_blend_s: f64,
-    /// Share of the weight the stance legs carry by feed-forward (`shared/src/stance_load.rs`).
+    /// Share of the weight the stance legs carry by feed-forward (`shared/src/control/stance_load.rs`).
     #[serde(default = "default_stance_load")]
     stance_load: f64,
     posture: RawPosture,
@@ -315,7 +315,7 @@ impl Config {
             ));
         }
         let rp = &raw.control.posture;
-        let posture = crate::planner::PostureGains {
+        let posture = crate::control::planner::PostureGains {
             kp: c.range("control.posture.kp", rp.kp, 0.0, 100.0, "rad/rad")?,
             ki: c.range("control.posture.ki", rp.ki, 0.0, 1000.0, "1/s")?,
             max_correction: c
@@ -323,7 +323,7 @@ impl Config {
                 .to_radians(),
         };
         let re = &raw.estimator;
-        let estimator = crate::estimator::EstimatorGains {
+        let estimator = crate::control::estimator::EstimatorGains {
             kp: c.range("estimator.kp", re.kp, 0.0, 100.0, "rad/s")?,
             ki: c.range("estimator.ki", re.ki, 0.0, 100.0, "rad/s²")?,
             accel_time_constant: c.range(
@@ -387,7 +387,7 @@ impl Config {
                 10_000_000,
             )?,
         };
-        let command = crate::command::CommandSettings {
+        let command = crate::control::command::CommandSettings {
             timeout: c.range("command.timeout_s", raw.command.timeout_s, 0.01, 60.0, "s")?,
             ramp: c.range("command.ramp_s", raw.command.ramp_s, 0.0, 60.0, "s")?,
             max_step_scale: c.range(

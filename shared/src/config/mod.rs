@@ -4,8 +4,8 @@
 //! The file speaks the paper's units (mm, degrees) because people write it; [`Config`] holds SI.
 //! Every error names the file, the field, the bad value and the allowed range.
 
-use crate::kinematics::KneeBend;
-use crate::trajectory::{GaitPattern, GaitSchedule, QuinticGait};
+use crate::paper::kinematics::KneeBend;
+use crate::paper::trajectory::{GaitPattern, GaitSchedule, QuinticGait};
 use std::fmt;
 use std::path::{Path, PathBuf};
 
@@ -124,15 +124,15 @@ pub struct Config {
     /// added to the PD law of both controllers; 0: eq. 34 alone.
     pub stance_load: f64,
     /// Posture control (VTC only).
-    pub posture: crate::planner::PostureGains,
-    pub estimator: crate::estimator::EstimatorGains,
+    pub posture: crate::control::planner::PostureGains,
+    pub estimator: crate::control::estimator::EstimatorGains,
     pub sensors: SensorConfig,
     pub workspace: WorkspaceConfig,
     pub physics: PhysicsConfig,
     /// How velocity commands are followed.
-    pub command: crate::command::CommandSettings,
+    pub command: crate::control::command::CommandSettings,
     /// The text it was read from: a live parameter change edits it and checks it again
-    /// ([`crate::params`]).
+    /// ([`crate::run::params`]).
     pub text: String,
 }
 

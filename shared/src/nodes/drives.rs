@@ -9,9 +9,9 @@
 //! reports it in Sensors (`drives_damping_ticks`).
 
 use crate::config::Config;
-use crate::messages::{Command, Mode};
+use crate::data::messages::{Command, Mode};
+use crate::paper::vtc::{safe_damping_torque, JOINT_COUNT};
 use crate::robot::RobotModel;
-use crate::vtc::{safe_damping_torque, JOINT_COUNT};
 
 /// Something worth a line in the physics log.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

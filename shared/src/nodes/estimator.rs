@@ -9,12 +9,12 @@
 
 use super::{LastAnswer, Seen};
 use crate::config::Config;
-use crate::estimator::{Estimator, SensorReading};
-use crate::frozen_sensor::FrozenSensorDetector;
-use crate::logs::EstimateRecord;
-use crate::messages::{Estimate, Sensors};
-use crate::params::{NodeParams, Owner, ParamError, ScriptedParam};
+use crate::control::estimator::{Estimator, SensorReading};
+use crate::control::frozen_sensor::FrozenSensorDetector;
+use crate::data::logs::EstimateRecord;
+use crate::data::messages::{Estimate, Sensors};
 use crate::robot::RobotModel;
+use crate::run::params::{NodeParams, Owner, ParamError, ScriptedParam};
 
 /// The answer to one Sensors sample (a repeat is not logged again).
 pub type EstimatorAnswer = super::Answer<Estimate>;
@@ -173,7 +173,7 @@ super::tunable!(EstimatorNode, Estimator);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::messages::Header;
+    use crate::data::messages::Header;
     use std::path::Path;
 
     fn node() -> EstimatorNode {

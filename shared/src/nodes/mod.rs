@@ -9,7 +9,7 @@ pub mod drives;
 pub mod estimator;
 pub mod planner;
 
-pub use crate::options::{Clock, ControllerKind};
+pub use crate::run::options::{Clock, ControllerKind};
 pub use controller::{ControllerAnswer, ControllerEvent, ControllerNode, ControllerStats};
 pub use drives::{Drives, DrivesEvent, DrivesStats};
 pub use estimator::{EstimatorAnswer, EstimatorEvent, EstimatorNode, EstimatorStats};
@@ -35,23 +35,30 @@ pub struct Answer<T> {
 /// run warm has no schedule worth keeping. 10 ms at 1 kHz.
 pub const REALTIME_WARMUP_TICKS: u64 = 10;
 
-/// The node's live parameters ([`crate::params::Tunable`]) through its `params` field.
+/// The node's live parameters ([`crate::run::params::Tunable`]) through its `params` field.
 macro_rules! tunable {
     ($node:ty, $owner:ident) => {
-        impl crate::params::Tunable for $node {
-            fn owner(&self) -> crate::params::Owner {
-                crate::params::Owner::$owner
+        impl crate::run::params::Tunable for $node {
+            fn owner(&self) -> crate::run::params::Owner {
+                crate::run::params::Owner::$owner
             }
             fn config(&self) -> &crate::config::Config {
                 self.params.config()
             }
-            fn set_param(&mut self, key: &str, value: &str) -> Result<(String, String), crate::params::ParamError> {
+            fn set_param(
+                &mut self,
+                key: &str,
+                value: &str,
+            ) -> Result<(String, String), crate::run::params::ParamError> {
                 self.params.set(key, value)
             }
-            fn take_param_changes(&mut self) -> Vec<crate::params::ParamChange> {
+            fn take_param_changes(&mut self) -> Vec<crate::run::params::ParamChange> {
                 self.params.drain_applied().collect()
             }
-            fn resume_params(&mut self, log: &[crate::params::ParamChange]) -> Result<(), crate::params::ParamError> {
+            fn resume_params(
+                &mut self,
+                log: &[crate::run::params::ParamChange],
+            ) -> Result<(), crate::run::params::ParamError> {
                 self.params.resume(log)
             }
         }

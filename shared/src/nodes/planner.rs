@@ -9,17 +9,17 @@
 //! an error.
 
 use super::{LastAnswer, Seen};
-use crate::command::{CommandEvent, CommandFollower, CommandStats, ScriptedCommand, StepLimits};
 use crate::config::Config;
-use crate::kinematics::IkError;
-use crate::messages::{Command, Estimate, Mode, Setpoint, VelocityCommand};
+use crate::control::command::{CommandEvent, CommandFollower, CommandStats, ScriptedCommand, StepLimits};
+use crate::control::planner::Planner;
+use crate::control::recovery::{GaitAction, GaitSupervisor};
+use crate::control::stance_load::StanceLoad;
+use crate::data::messages::{Command, Estimate, Mode, Setpoint, VelocityCommand};
 use crate::nodes::ControllerKind;
-use crate::params::{NodeParams, Owner, ParamError, ScriptedParam};
-use crate::planner::Planner;
-use crate::posture::{joint_targets, NominalStance};
-use crate::recovery::{GaitAction, GaitSupervisor};
+use crate::paper::kinematics::IkError;
+use crate::paper::posture::{joint_targets, NominalStance};
 use crate::robot::RobotModel;
-use crate::stance_load::StanceLoad;
+use crate::run::params::{NodeParams, Owner, ParamError, ScriptedParam};
 
 /// The answer to one Estimate.
 pub type PlannerAnswer = super::Answer<Setpoint>;
@@ -96,7 +96,7 @@ pub struct PlannerNode {
     params: NodeParams,
     stance: NominalStance,
     /// The step planned with (its length decides the legs' reach).
-    gait: crate::trajectory::QuinticGait,
+    gait: crate::paper::trajectory::QuinticGait,
 }
 
 impl PlannerNode {
@@ -259,7 +259,7 @@ impl PlannerNode {
 pub fn step_limits(config: &Config, robot: &RobotModel, stance: &NominalStance) -> StepLimits {
     let schedule = config.gait_schedule();
     let cap = config.command.max_step_scale * config.gait.step_length;
-    let max_step = crate::workspace::longest_step(robot, stance, &schedule, cap, 200);
+    let max_step = crate::paper::workspace::longest_step(robot, stance, &schedule, cap, 200);
     StepLimits {
         max_step,
         step_length: config.gait.step_length,
@@ -274,7 +274,7 @@ super::tunable!(PlannerNode, Planner);
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::messages::Header;
+    use crate::data::messages::Header;
     use std::path::Path;
 
     fn node() -> (PlannerNode, Config) {

@@ -5,7 +5,7 @@
 use super::poses::{pose_to_isometry, ros_package_path, MeshFinder};
 use super::urdf_lint::check_numeric_attributes;
 use super::{LegFrame, LegId, LegModel, RobotError, RobotModel};
-use crate::kinematics::{wrap_angle, JointLimits, KneeBend, LegLengths};
+use crate::paper::kinematics::{wrap_angle, JointLimits, KneeBend, LegLengths};
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};

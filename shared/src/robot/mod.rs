@@ -13,7 +13,7 @@
 //! the file, the joint and what was expected. Meshes are never loaded: kinematics and dynamics
 //! need none, and a viewer that lacks a mesh file is warned once, in [`RobotModel::warnings`].
 //!
-//! The model's types are here; [`loader`] derives them from the URDF ([`urdf_lint`] checks its
+//! The model's types are here; `loader` derives them from the URDF (`urdf_lint` checks its
 //! numbers first), [`poses`] composes the URDF's own chain (link poses for the viewer, a
 //! cross-check of the D-H fit) and finds mesh files.
 
@@ -24,7 +24,7 @@ mod urdf_lint;
 
 pub use poses::{origin_pose, resolve_mesh_path_in, ros_package_path, MeshFormat, VisualMesh};
 
-use crate::kinematics::{
+use crate::paper::kinematics::{
     foot_jacobian_in_leg_frame, foot_position_in_leg_frame, inverse_kinematics_in_leg_frame, IkError, JointAngles,
     JointLimits, LegLengths,
 };

@@ -2,7 +2,7 @@
 //! the D-H fit; where a URDF's mesh files are on disk.
 
 use super::{LegId, RobotModel};
-use crate::kinematics::JointAngles;
+use crate::paper::kinematics::JointAngles;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

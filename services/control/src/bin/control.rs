@@ -1,7 +1,7 @@
 //! quadvtc-control: the control nodes a launch file groups into one process (`--nodes
 //! estimator,planner,controller`), hand-offs between them by calls (see [`quadvtc_control`]).
 
-use quadvtc_shared::options::Role;
+use quadvtc_shared::run::options::Role;
 
 fn main() {
     quadvtc_ipc::service::run_nodes(

@@ -1,7 +1,7 @@
 //! quadvtc-controller: the controller alone in its process, as the four-process stack runs it (see
 //! [`quadvtc_control`]).
 
-use quadvtc_shared::options::Role;
+use quadvtc_shared::run::options::Role;
 
 fn main() {
     quadvtc_ipc::service::run_nodes(

@@ -5,7 +5,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use clap::Parser;
-use quadvtc_shared::record::{stream_path, StreamFile};
+use quadvtc_shared::data::record::{stream_path, StreamFile};
 use std::path::PathBuf;
 
 #[derive(Parser)]

@@ -3,7 +3,7 @@
 //! Per Sensors tick, in order: a repeated tick is answered from the cache; the set-point of the
 //! same tick is tracked by the VTC law (eq. 32–34, [`Controller`]) after the recovery blend
 //! ([`RecoveryBlend`]). In real time a set-point that has not come within
-//! [`SETPOINT_WAIT_NS`] of the Sensors' send is replaced by the newest one, and a newest one
+//! [`SETPOINT_WAIT_PERIODS`] control periods of the Sensors' send is replaced by the newest one, and a newest one
 //! `watchdog_ticks` or more old, or none at all, gets the safe damping torque (the watchdog). A
 //! bit-identical IMU repeat (a hung sensor board, [`FrozenSensorDetector`]) gets it too. In
 //! lockstep, and in a real-time run's first [`REALTIME_WARMUP_TICKS`], the node waits for the
@@ -11,11 +11,11 @@
 
 use super::{Clock, ControllerKind, LastAnswer, Seen, REALTIME_WARMUP_TICKS};
 use crate::config::Config;
-use crate::controller::{Controller, RecoveryBlend};
-use crate::frozen_sensor::FrozenSensorDetector;
-use crate::messages::{ChainStamps, Command, Mode, Sensors, Setpoint};
-use crate::params::{NodeParams, Owner, ParamError};
+use crate::control::controller::{Controller, RecoveryBlend};
+use crate::control::frozen_sensor::FrozenSensorDetector;
+use crate::data::messages::{ChainStamps, Command, Mode, Sensors, Setpoint};
 use crate::robot::RobotModel;
+use crate::run::params::{NodeParams, Owner, ParamError};
 use std::collections::VecDeque;
 
 /// In real time, a Sensors sample whose set-point has not come this many control periods after
@@ -108,9 +108,9 @@ pub struct ControllerNode {
 }
 
 impl ControllerNode {
-    /// A node tracking with `kind`'s law ([`crate::laws`]).
+    /// A node tracking with `kind`'s law ([`crate::control::laws`]).
     pub fn new(config: &Config, robot: &RobotModel, kind: ControllerKind, clock: Clock) -> Self {
-        let effort = crate::laws::effort_limits(robot);
+        let effort = crate::control::laws::effort_limits(robot);
         ControllerNode {
             clock,
             params: NodeParams::new(Owner::Controller, config),
@@ -232,7 +232,7 @@ impl ControllerNode {
     }
 
     /// Follow a launch file's `[[param]]` entries (this node's keys among them).
-    pub fn set_param_script(&mut self, script: &[crate::params::ScriptedParam]) {
+    pub fn set_param_script(&mut self, script: &[crate::run::params::ScriptedParam]) {
         self.params.set_script(script);
     }
 
@@ -287,7 +287,7 @@ impl ControllerNode {
                 p.q_desired = q_desired;
                 p.rate_desired = rate_desired;
                 corrupt(t, &mut p);
-                self.controller.step(&crate::laws::JointInputs {
+                self.controller.step(&crate::control::laws::JointInputs {
                     q_desired: &p.q_desired,
                     rate_desired: &p.rate_desired,
                     torque_ff: &p.torque_ff,

@@ -1,6 +1,6 @@
 use super::*;
-use crate::laws::JointInputs;
-use crate::messages::Header;
+use crate::control::laws::JointInputs;
+use crate::data::messages::Header;
 use std::path::Path;
 
 const MS: u64 = 1_000_000;

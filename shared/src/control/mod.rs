@@ -1,0 +1,12 @@
+//! What the control nodes compute per tick, as plain structs: the estimator, the planner and its
+//! stance load and velocity commands, the controller around its law, the recovery rules, the
+//! frozen-sensor check, and the control laws a run can name.
+
+pub mod command;
+pub mod controller;
+pub mod estimator;
+pub mod frozen_sensor;
+pub mod laws;
+pub mod planner;
+pub mod recovery;
+pub mod stance_load;

@@ -1,0 +1,384 @@
+//! A run configuration for any robot from its URDF: every robot-dependent setting gets a default
+//! derived from the robot, everything else the shipped defaults, and a user's file (which may
+//! hold only what it changes) goes over both. Each value's source is kept: the URDF, the
+//! defaults, or the file.
+//!
+//! The defaults are the shipped configuration (`assets/quadvtc.toml`, its comments kept, so
+//! `quadvtc init` writes a commented file). The robot-dependent values scale from the shipped
+//! robot (leg `L = L2 + L3` = 0.22 m, mass `m` = 1.885 kg), for which they reproduce its file's
+//! stance, step length and gains (but the damping: the cap below gives 0.243 instead of the tuned
+//! 0.3 N·m·s/rad). The gait is not the paper's slow one but a trot that walks (docs/robots.md):
+//! - stance height `h`: the paper's check pose (hip 30°, knee −60°), `L·cos 30°` (plus a hip
+//!   axis's drop below the side-swing axis);
+//! - step length: 30 mm × `L / 0.22 m`; step height: `0.12·h`; both shrunk until the planned
+//!   gait keeps inside the joint limits (the Monte Carlo feasibility check);
+//! - gait period: a stance of `1.2·√(h/g)`, i.e. `T = 1.2·√(h/g) / duty`. On two feet the body
+//!   is an inverted pendulum about the stance diagonal with time constant `√(h/g)`: the longer
+//!   the stance against it, the more the body turns toward a swing foot before it lands (the
+//!   paper's 1-s period is 3.6 of them on its robot, 0.5 s of stance);
+//! - the stance-load feed-forward on (`control.stance_load = 1`): the stance legs carry the
+//!   weight, so that the swing legs come off the ground;
+//! - joint stiffness (both controllers): 20 N·m/rad × `m·L / (1.885 kg · 0.22 m)` (the torque
+//!   that holds the weight grows with both), damping and the safe damping likewise times
+//!   `√(L / 0.22 m)` (the leg's time constant), at most `I/dt` (`I` the lightest joint's
+//!   inertia about its axis, `dt` the control period: what the discrete law holds);
+//! - the posture loop's integral gain: 30/s ÷ `√(L / 0.22 m)` (one gait period's worth);
+//! - the contact threshold of the sensor model: 1 N × `m / 1.885 kg`.
+
+use crate::config::{Config, ConfigError};
+use crate::paper::posture::{joint_targets, NominalStance};
+use crate::paper::trajectory::{GaitSchedule, QuinticGait};
+use crate::robot::RobotModel;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use toml_edit::{value, Array, DocumentMut, Item, TableLike};
+
+/// The shipped defaults, with their comments.
+const DEFAULTS: &str = include_str!("../../../assets/quadvtc.toml");
+
+/// Fields a file may set that the defaults leave out (they have no default value).
+const OPTIONAL_FIELDS: [&str; 4] =
+    ["robot.foot_radius_mm", "robot.package_path", "robot.knee_bend", "gait.phase_offsets"];
+
+/// The derived trot's stance time in units of the body's pendulum time `√(h/g)`, and its step
+/// height per stance height: from a sweep over six robots (docs/robots.md), inside the range
+/// that walked every one.
+const STANCE_PER_PENDULUM_TIME: f64 = 1.2;
+const STEP_HEIGHT_PER_STANCE_HEIGHT: f64 = 0.12;
+
+/// The shipped robot the rules scale from.
+const REFERENCE_LEG_M: f64 = 0.22;
+const REFERENCE_MASS_KG: f64 = 1.885;
+
+/// Where a value of the resolved configuration came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Source {
+    /// Derived from the robot's URDF.
+    Urdf,
+    /// The shipped default (the same for every robot).
+    Default,
+    /// The user's configuration file.
+    File,
+    /// A command-line option (`--package-path`).
+    Option,
+}
+
+/// A resolved configuration document and where each of its values came from.
+#[derive(Debug, Clone)]
+pub struct DerivedConfig {
+    document: DocumentMut,
+    /// Dotted field path → source, for every value.
+    pub sources: BTreeMap<String, Source>,
+}
+
+fn error(file: &Path, field: &str, problem: String) -> ConfigError {
+    ConfigError { file: file.to_path_buf(), field: field.to_string(), problem }
+}
+
+fn leaves(table: &dyn TableLike, prefix: &str, out: &mut Vec<(String, Item)>) {
+    for (key, item) in table.iter() {
+        let path = if prefix.is_empty() { key.to_string() } else { format!("{prefix}.{key}") };
+        match item.as_table_like() {
+            Some(inner) => leaves(inner, &path, out),
+            None => out.push((path, item.clone())),
+        }
+    }
+}
+
+fn read_document(file: &Path) -> Result<DocumentMut, ConfigError> {
+    let text =
+        std::fs::read_to_string(file).map_err(|e| error(file, "", format!("cannot read the configuration: {e}")))?;
+    text.parse().map_err(|e: toml_edit::TomlError| error(file, "", e.to_string().replace('\n', " ")))
+}
+
+/// `robot.urdf` of a document read from `file`, resolved against the file's folder.
+fn urdf_of(document: &DocumentMut, file: &Path) -> Option<PathBuf> {
+    let urdf = document.get("robot")?.get("urdf")?.as_str()?;
+    let joined = file.parent().unwrap_or(Path::new(".")).join(urdf);
+    Some(std::path::absolute(&joined).unwrap_or(joined))
+}
+
+/// The URDF a (possibly partial) config file names, if it names one.
+pub fn urdf_named_by(file: &Path) -> Result<Option<PathBuf>, ConfigError> {
+    Ok(urdf_of(&read_document(file)?, file))
+}
+
+/// A path (or array of paths) of a document read from `file`, resolved against its folder.
+fn absolute_paths(item: Item, file: &Path) -> Item {
+    let base = file.parent().unwrap_or(Path::new("."));
+    let absolute = |p: &str| std::path::absolute(base.join(p)).unwrap_or_else(|_| base.join(p)).display().to_string();
+    if let Some(p) = item.as_str() {
+        return value(absolute(p));
+    }
+    match item.as_array() {
+        Some(list) => {
+            value(list.iter().map(|v| v.as_str().map_or_else(|| v.clone(), |p| absolute(p).into())).collect::<Array>())
+        }
+        None => item,
+    }
+}
+
+fn slot<'a>(document: &'a mut DocumentMut, path: &str) -> Option<&'a mut Item> {
+    let mut item = document.as_item_mut();
+    for key in path.split('.') {
+        item = item.as_table_like_mut()?.get_mut(key)?;
+    }
+    Some(item)
+}
+
+/// Three significant digits: derived gains print as people would write them.
+fn round3(x: f64) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let digits = 2 - x.abs().log10().floor() as i32;
+    let scale = 10f64.powi(digits);
+    (x * scale).round() / scale
+}
+
+fn triple(x: f64) -> Item {
+    let mut a = Array::new();
+    for _ in 0..3 {
+        a.push(x);
+    }
+    value(a)
+}
+
+impl DerivedConfig {
+    /// The defaults for the robot in `urdf` (loaded and checked here).
+    pub fn for_urdf(urdf: &Path) -> Result<DerivedConfig, ConfigError> {
+        let robot = RobotModel::from_urdf_file(urdf).map_err(|e| error(urdf, "", e.to_string()))?;
+        let absolute = std::path::absolute(urdf).unwrap_or_else(|_| urdf.to_path_buf());
+        Self::for_robot(&robot, &absolute)
+    }
+
+    /// The defaults for `robot`, loaded from `urdf`.
+    pub fn for_robot(robot: &RobotModel, urdf: &Path) -> Result<DerivedConfig, ConfigError> {
+        let mut document: DocumentMut = DEFAULTS.parse().expect("the shipped defaults are valid TOML");
+        let mut all = Vec::new();
+        leaves(document.as_table(), "", &mut all);
+        let mut sources: BTreeMap<String, Source> = all.into_iter().map(|(k, _)| (k, Source::Default)).collect();
+        let leg = robot.legs.iter().map(|l| l.lengths.l2 + l.lengths.l3).fold(f64::INFINITY, f64::min);
+        let (s_l, s_m) = (leg / REFERENCE_LEG_M, robot.total_mass / REFERENCE_MASS_KG);
+        // A hip axis below the side-swing axis (a1 > 0) stands the body higher by as much.
+        let hip_drop = robot.legs.iter().map(|l| l.lengths.a1).fold(f64::INFINITY, f64::min);
+        let body_height = hip_drop + leg * 30f64.to_radians().cos();
+        let duty = 0.5;
+        let (mut step_length, mut step_height) = (0.030 * s_l, STEP_HEIGHT_PER_STANCE_HEIGHT * body_height);
+        let period =
+            round3(STANCE_PER_PENDULUM_TIME * (body_height / crate::control::stance_load::GRAVITY).sqrt() / duty);
+        // The planned gait must stay inside the joint limits: shrink the step until it does.
+        let stance = NominalStance::below_hips(robot, body_height);
+        let mut fits = false;
+        for _ in 0..12 {
+            let schedule = GaitSchedule::trot(QuinticGait { step_length, step_height, period, duty });
+            if crate::paper::workspace::gait_feasibility(robot, &stance, &schedule, 1000).is_ok() {
+                fits = true;
+                break;
+            }
+            step_length *= 0.8;
+            step_height *= 0.8;
+        }
+        if !fits {
+            return Err(error(&robot.source, "", format!("no trot fits the joint limits at the derived stance height {:.1} mm (leg {:.1} mm): set stance.body_height_mm, gait.step_length_mm and gait.step_height_mm in a config file", body_height * 1e3, leg * 1e3)));
+        }
+        // The joints are driven at the control rate: a damping gain above I/dt (I the lightest
+        // joint's inertia about its axis, dt the control period) is past what the discrete law
+        // holds once the torque does not saturate (Solo-12, 1000 N·m in its URDF, shook itself
+        // off the ground within 20 ms at 1.3 I/dt and trotted at 0.65).
+        let dt = 1.0 / 1000.0;
+        let q0 = joint_targets(robot, body_height, &nalgebra::Rotation3::identity(), &stance.feet)
+            .map(|q| robot.urdf_angles(&q))
+            .unwrap_or([0.0; 12]);
+        let lightest = robot
+            .legs
+            .iter()
+            .flat_map(|l| l.joint_names.iter())
+            .map(|j| robot.inertia_about_joint(j, &q0))
+            .fold(f64::INFINITY, f64::min);
+        let damping_cap = if lightest > 0.0 && lightest.is_finite() { lightest / dt } else { f64::INFINITY };
+        let stiffness = round3(20.0 * s_m * s_l);
+        let damping = round3((0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap));
+        let safe_damping = round3((0.2 * s_m * s_l * s_l.sqrt()).min(damping_cap));
+        let derived: [(&str, Item); 14] = [
+            ("robot.urdf", value(urdf.display().to_string())),
+            ("stance.body_height_mm", value((body_height * 1e7).round() / 1e4)),
+            ("gait.step_length_mm", value(round3(step_length * 1e3))),
+            ("gait.step_height_mm", value(round3(step_height * 1e3))),
+            ("gait.period_s", value(period)),
+            ("control.stance_load", value(1.0)),
+            ("control.vtc.kp", triple(stiffness)),
+            ("control.vtc.kd", triple(damping)),
+            ("control.olc.kp", triple(stiffness)),
+            ("control.olc.kd", triple(damping)),
+            ("control.safe_kd", triple(safe_damping)),
+            ("control.posture.ki", value(round3(30.0 / s_l.sqrt()))),
+            ("sensors.contact_force_threshold_n", value(round3(s_m))),
+            ("gait.duty", value(duty)),
+        ];
+        for (path, item) in derived {
+            let target = slot(&mut document, path).unwrap_or_else(|| panic!("the shipped defaults have `{path}`"));
+            // Keep the line's comment: replace the value, not its decoration.
+            let decor = target.as_value().map(|v| v.decor().clone());
+            *target = item;
+            if let (Some(decor), Some(v)) = (decor, target.as_value_mut()) {
+                *v.decor_mut() = decor;
+                if path != "gait.duty" {
+                    v.decor_mut().set_suffix(" # from the URDF");
+                }
+            }
+            if path != "gait.duty" {
+                sources.insert(path.to_string(), Source::Urdf);
+            }
+        }
+        Ok(DerivedConfig { document, sources })
+    }
+
+    /// `file`'s values over these: it may hold any subset of the fields; a field the defaults
+    /// do not have is an error naming the file and the field.
+    pub fn with_file(mut self, file: &Path) -> Result<DerivedConfig, ConfigError> {
+        let user = read_document(file)?;
+        let mut values = Vec::new();
+        leaves(user.as_table(), "", &mut values);
+        for (path, item) in values {
+            if slot(&mut self.document, &path).is_none() && OPTIONAL_FIELDS.contains(&path.as_str()) {
+                let (table, key) = path.rsplit_once('.').expect("optional fields are in a table");
+                if let Some(t) = slot(&mut self.document, table).and_then(|t| t.as_table_like_mut()) {
+                    t.insert(key, value(0));
+                }
+            }
+            let Some(target) = slot(&mut self.document, &path) else {
+                return Err(error(file, &path, "unknown field (the fields are those of assets/quadvtc.toml)".into()));
+            };
+            // Relative paths are the file's: resolve them before the document moves.
+            let item = match path.as_str() {
+                "robot.urdf" | "robot.package_path" => absolute_paths(item, file),
+                _ => item,
+            };
+            *target = item;
+            self.sources.insert(path, Source::File);
+        }
+        Ok(self)
+    }
+
+    /// A complete configuration file as it is (every value its own), its URDF path made
+    /// absolute so that the document can be written anywhere.
+    pub fn from_file(file: &Path) -> Result<DerivedConfig, ConfigError> {
+        let mut document = read_document(file)?;
+        for key in ["urdf", "package_path"] {
+            if let Some(item) = document.get_mut("robot").and_then(|r| r.get_mut(key)) {
+                *item = absolute_paths(item.clone(), file);
+            }
+        }
+        let mut all = Vec::new();
+        leaves(document.as_table(), "", &mut all);
+        Ok(DerivedConfig { document, sources: all.into_iter().map(|(k, _)| (k, Source::File)).collect() })
+    }
+
+    /// `dirs` searched for `package://` meshes before the file's `robot.package_path` (the
+    /// command line's `--package-path`), made absolute.
+    pub fn with_package_paths(mut self, dirs: &[PathBuf]) -> DerivedConfig {
+        if dirs.is_empty() {
+            return self;
+        }
+        let mut all = Array::new();
+        for dir in dirs {
+            all.push(std::path::absolute(dir).unwrap_or_else(|_| dir.clone()).display().to_string());
+        }
+        if let Some(old) = self.document.get("robot").and_then(|r| r.get("package_path")).and_then(|p| p.as_array()) {
+            all.extend(old.iter().cloned());
+        }
+        self.document["robot"]["package_path"] = value(all);
+        self.sources.insert("robot.package_path".into(), Source::Option);
+        self
+    }
+
+    /// Check the document as a config file named `name` (in messages) is checked.
+    pub fn load(&self, name: &Path) -> Result<Config, ConfigError> {
+        Config::parse(&self.text(), name)
+    }
+
+    /// The URDF this configuration names.
+    pub fn urdf(&self) -> PathBuf {
+        PathBuf::from(self.document["robot"]["urdf"].as_str().unwrap_or_default())
+    }
+
+    /// The document as TOML text (comments of the defaults kept).
+    pub fn text(&self) -> String {
+        self.document.to_string()
+    }
+
+    /// Write the document to `path` and load it, checked as any config file is.
+    pub fn write_and_load(&self, path: &Path) -> Result<Config, ConfigError> {
+        std::fs::write(path, self.text()).map_err(|e| error(path, "", format!("cannot write: {e}")))?;
+        Config::load(path)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped_urdf() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.urdf")
+    }
+
+    /// The rules reproduce the shipped robot's own file, value for value, but for the damping,
+    /// which the discrete-stability cap lowers to its knee's `I/dt`, and the gait: the derived
+    /// trot (a stance of 1.2 pendulum times, steps 0.12 of the stance height, the stance load
+    /// carried) instead of the paper's.
+    #[test]
+    fn the_shipped_robot_gets_its_shipped_configuration_but_the_gait() {
+        let derived = DerivedConfig::for_urdf(&shipped_urdf()).unwrap();
+        let dir = std::env::temp_dir().join(format!("quadvtc-derived-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let config = derived.write_and_load(&dir.join("config.toml")).unwrap();
+        let shipped = Config::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.toml")).unwrap();
+        assert_eq!(config.vtc.kd, [0.243; 3]);
+        assert_eq!(config.olc.kd, [0.243; 3]);
+        // h = 190.5256 mm: T = 1.2·√(h/g)/0.5 = 0.3345 s, H = 0.12·h = 22.86 mm.
+        assert_eq!((config.gait.period, config.gait.step_height, config.stance_load), (0.334, 0.0229, 1.0));
+        assert_eq!((shipped.gait.period, shipped.gait.step_height, shipped.stance_load), (1.0, 0.010, 0.0));
+        let mut expected = shipped.clone();
+        expected.vtc.kd = config.vtc.kd;
+        expected.olc.kd = config.olc.kd;
+        expected.gait = config.gait;
+        expected.stance_load = config.stance_load;
+        assert_eq!(
+            Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), text: shipped.text.clone(), ..config },
+            expected
+        );
+        assert_eq!(derived.sources["stance.body_height_mm"], Source::Urdf);
+        assert_eq!(derived.sources["estimator.kp"], Source::Default);
+        assert!(derived.text().contains("# Virtual torque control"), "the comments are kept");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_file_changes_only_what_it_holds_and_an_unknown_field_is_named() {
+        let dir = std::env::temp_dir().join(format!("quadvtc-derived-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("mine.toml");
+        std::fs::write(&file, "[gait]\nperiod_s = 0.8\n[control.vtc]\nkp = [25.0, 25.0, 25.0]\n").unwrap();
+        let derived = DerivedConfig::for_urdf(&shipped_urdf()).unwrap().with_file(&file).unwrap();
+        let config = derived.write_and_load(&dir.join("config.toml")).unwrap();
+        assert_eq!((config.gait.period, config.vtc.kp, config.gait.step_length), (0.8, [25.0; 3], 0.030));
+        assert_eq!(
+            (derived.sources["gait.period_s"], derived.sources["gait.step_length_mm"]),
+            (Source::File, Source::Urdf)
+        );
+        std::fs::write(&file, "[gait]\nperiod = 0.8\n").unwrap();
+        let e = DerivedConfig::for_urdf(&shipped_urdf()).unwrap().with_file(&file).unwrap_err();
+        assert_eq!(e.field, "gait.period");
+        assert!(e.to_string().contains("mine.toml") && e.to_string().contains("unknown field"), "{e}");
+        std::fs::write(&file, "[gait\n").unwrap();
+        assert!(DerivedConfig::for_urdf(&shipped_urdf())
+            .unwrap()
+            .with_file(&file)
+            .unwrap_err()
+            .to_string()
+            .contains("mine.toml"));
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+}

@@ -1,0 +1,11 @@
+//! Run tooling: the node graph and its groupings, the run's options, live parameters, settings
+//! derived from a URDF, the figures of a run, replay, the chain profile and the rerun CLI.
+
+pub mod chain_profile;
+pub mod derived;
+pub mod graph;
+pub mod metrics;
+pub mod options;
+pub mod params;
+pub mod replay;
+pub mod rerun_cli;
