@@ -1,4 +1,5 @@
-//! The controller's step: the VTC law (eq. 32–34) on one sensor sample and one set-point, with
+//! The controller's step: the run's control law (VTC's eq. 32–34, or another of
+//! [`crate::control::laws`]) on one sensor sample and one set-point, with
 //! the safe damping torque whenever an input is not finite, and the set-point's blend back in
 //! after an outage.
 

@@ -1,10 +1,10 @@
 //! The controller node: Sensors and Setpoints in, one Command answering each Sensors sample out.
 //!
 //! Per Sensors tick, in order: a repeated tick is answered from the cache; the set-point of the
-//! same tick is tracked by the VTC law (eq. 32–34, [`Controller`]) after the recovery blend
-//! ([`RecoveryBlend`]). In real time a set-point that has not come within
-//! [`SETPOINT_WAIT_PERIODS`] control periods of the Sensors' send is replaced by the newest one, and a newest one
-//! `watchdog_ticks` or more old, or none at all, gets the safe damping torque (the watchdog). A
+//! same tick is tracked by the run's control law ([`crate::control::laws`], in [`Controller`])
+//! after the recovery blend ([`RecoveryBlend`]). In real time a set-point that has not come
+//! within [`SETPOINT_WAIT_PERIODS`] control periods of the Sensors' send is replaced by the
+//! newest one, and a newest one `watchdog_ticks` or more old, or none at all, gets the safe damping torque (the watchdog). A
 //! bit-identical IMU repeat (a hung sensor board, [`FrozenSensorDetector`]) gets it too. In
 //! lockstep, and in a real-time run's first [`REALTIME_WARMUP_TICKS`], the node waits for the
 //! matching set-point however long it takes.
