@@ -32,6 +32,9 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     }
 
     let mut stack = InProcessStack::new(&robot, &config, controller)?;
+    if stack.pushes.any() {
+        stack.pushes.log_to(&dir.join("pushes.csv")).context("pushes.csv")?;
+    }
     stack.planner.set_script(
         quadvtc_shared::control::command::check_script(&launch.command)
             .map_err(|e| anyhow::anyhow!("{}: {e}", request.launch.display()))?,
@@ -73,6 +76,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
             ticks,
             wall_s,
             mean_compute_us: stack.mean_physics_step_us(),
+            pushes_applied: stack.pushes.applied.len() as u64,
             drives: *stack.drives.stats(),
             ..Default::default()
         },

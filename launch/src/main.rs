@@ -22,6 +22,7 @@ mod replay_cmd;
 mod report;
 mod request;
 mod robot_cmd;
+mod robustness_cmd;
 mod run;
 mod run_cmd;
 mod sim_clock;
@@ -33,7 +34,7 @@ mod workspace_cmd;
 
 use anyhow::Result;
 use clap::Parser;
-use cli::{check_package_paths, load_robot, BridgeAction, Cli, Command, ParamAction, RemoteAction};
+use cli::{check_package_paths, load_robot, BridgeAction, Cli, Command, ParamAction, RemoteAction, RobustnessAction};
 use leg_cmd::Unreachable;
 use std::process::ExitCode;
 
@@ -121,6 +122,22 @@ fn run(cli: Cli) -> Result<()> {
             let against = against.as_deref().map(bench_against::Earlier::read).transpose()?;
             let plan = bench::BenchPlan { which: only, repeats, duration, realtime_duration, hop_rounds, against };
             bench::bench(&robot.request(launch), &out, &plan)
+        }
+        Command::Robustness { merge, controller, axes, steps, jobs, shard, duration, against, out, launch, robot } => {
+            if let Some(RobustnessAction::Merge { dirs, out }) = merge {
+                return robustness_cmd::merge(&dirs, &out);
+            }
+            let plan = robustness_cmd::RobustnessPlan {
+                controllers: controller,
+                axes: if axes.is_empty() { quadvtc_shared::run::robustness::Axis::ALL.to_vec() } else { axes },
+                steps,
+                jobs: jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+                shard: shard.unwrap_or((0, 1)),
+                duration,
+                against,
+                out,
+            };
+            robustness_cmd::robustness(&robot.request(launch), &plan)
         }
         Command::Soak { minutes, out, viewer, launch, hog, robot } => {
             if soak::soak(&robot.request(launch), minutes, &out, &viewer, hog)? {

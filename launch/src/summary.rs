@@ -17,6 +17,7 @@ use quadvtc_shared::data::stats::{
 };
 use quadvtc_shared::robot::{LegId, RobotModel};
 use quadvtc_shared::run::derived::Source;
+use quadvtc_shared::run::ground_figures::ground_figures;
 use quadvtc_shared::run::metrics::{
     path_length, percentile, run_figures, swing_lifts, EstimateRow, FallCriteria, RunFigures, TruthRow,
 };
@@ -225,7 +226,11 @@ fn figures(
     };
     let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
     let fall = FallCriteria { min_height: 0.5 * (config.body_height + foot_radius), max_tilt_deg: 30.0 };
-    let f: RunFigures = run_figures(&truth, &estimate, config.startup, config.gait.ideal_speed(), fall);
+    let mut f: RunFigures = run_figures(&truth, &estimate, config.startup, config.gait.ideal_speed(), fall);
+    // Off flat ground, the fall is judged over the terrain under the body, not over z = 0.
+    let radii = LegId::ALL.map(|id| robot.leg(id).foot_radius);
+    let ground = ground_figures(&truth_rows, &config.world.terrain, radii, config.startup, fall);
+    f.fell = ground.fell_at_s.is_some();
     let physics = stats::read::<PhysicsStats>(dir)?.unwrap_or_default();
     let estimator = stats::read::<EstimatorServiceStats>(dir)?.unwrap_or_default();
     let planner = stats::read::<PlannerServiceStats>(dir)?.unwrap_or_default();
@@ -260,6 +265,15 @@ fn figures(
         "travel_m": f.travel_m,
         "ideal_travel_m": f.ideal_travel_m,
         "swing_lift": swing_lift,
+        // The world beyond the robot and what it did there (`quadvtc_shared::run::ground_figures`).
+        "world": {
+            "terrain": config.world.terrain.kind(),
+            "pushes_applied": physics.pushes_applied,
+            "payload_kg": config.world.payload.mass,
+            "mass_scale": config.physics.mass_scale,
+            "effort_scale": config.physics.effort_scale,
+            "ground": ground,
+        },
         "estimator_attitude_rmse_deg": f.estimator_attitude_rmse_deg,
         "estimator_velocity_rmse_mps": { "vx": f.estimator_velocity_rmse_mps[0], "vy": f.estimator_velocity_rmse_mps[1] },
         // What the velocity commands asked of the body over the walk (the planner's integral of

@@ -32,6 +32,8 @@
 //!   off the control loop through a ring that outlives the process), [`data::drain`] and
 //!   [`data::leftovers`] (what a dead writer's ring still held);
 //! - [`config`]: the validated run configuration (`assets/quadvtc.toml`);
+//! - [`world`]: the simulated world beyond the robot ([`world::terrain`], [`world::pushes`],
+//!   payload and model errors), which only the simulator knows;
 //! - [`run`]: run tooling: [`run::graph`] (the node graph declared once and its grouping into
 //!   processes), [`run::options`] (clock, control law, viewer, process role), [`run::params`]
 //!   (live parameters), [`run::derived`] (a configuration for any robot, derived from its URDF),
@@ -48,6 +50,7 @@ pub mod nodes;
 pub mod paper;
 pub mod robot;
 pub mod run;
+pub mod world;
 
 pub use paper::kinematics::{JointAngles, LegLengths};
 pub use robot::{LegId, RobotModel};

@@ -45,7 +45,8 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// The keys every summary.json has.
-const KEYS: [&str; 27] = [
+const KEYS: [&str; 28] = [
+    "world",
     "controller",
     "clock",
     "duration_s",

@@ -49,6 +49,8 @@ pub struct World {
     pub truth_log: TruthLog,
     /// What the joints apply: the newest command, the damping of a SAFE one, the watchdog.
     pub drives: Drives,
+    /// The world's pushes, applied at their ticks.
+    pub pushes: crate::pushes::PushDriver,
 }
 
 /// Where each tick's Command comes from.
@@ -268,6 +270,9 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         if let Some(event) = event {
             tracing::info!("{event}");
         }
+        if let Some(p) = world.pushes.apply(tick, &truth, world.sim.as_mut())? {
+            tracing::info!("push at {:.3} s: Δv ({:.3}, {:.3}, {:.3}) m/s", p.time, p.dv.x, p.dv.y, p.dv.z);
+        }
         let step_start = monotonic_ns();
         world.sim.step(&torques);
         let step_ns = monotonic_ns() - step_start;
@@ -297,6 +302,7 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
     stats.latency_us = latencies.summary_us();
     stats.slipped_s = slipped.as_secs_f64();
     stats.faults_applied = faults.applied;
+    stats.pushes_applied = world.pushes.applied.len() as u64;
     stats.commands_received = ports.control.received();
     stats.command_seq_gaps = ports.control.seq_gaps();
     stats.mean_compute_us = step_ns_total as f64 / 1e3 / stats.ticks.max(1) as f64;

@@ -28,6 +28,13 @@ pub trait PhysicsEngine {
 
     /// The ground truth now.
     fn truth(&self) -> TruthState;
+
+    /// Change every link's velocity by `dv` ({W}, m/s), the joints' rates unchanged: a push,
+    /// applied before the next step.
+    fn push(&mut self, dv: nalgebra::Vector3<f64>);
+
+    /// The simulated robot's mass, kg (with any payload and mass scale).
+    fn mass(&self) -> f64;
 }
 
 impl PhysicsEngine for Simulation {
@@ -45,6 +52,14 @@ impl PhysicsEngine for Simulation {
 
     fn truth(&self) -> TruthState {
         Simulation::truth(self)
+    }
+
+    fn push(&mut self, dv: nalgebra::Vector3<f64>) {
+        Simulation::push(self, dv)
+    }
+
+    fn mass(&self) -> f64 {
+        Simulation::mass(self)
     }
 }
 

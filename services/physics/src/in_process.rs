@@ -6,6 +6,7 @@
 //! run of the four processes writes the same `truth.csv`, byte for byte.
 
 use crate::engine::PhysicsEngine;
+use crate::pushes::PushDriver;
 use crate::sensors::SensorModel;
 use crate::sim::{BuildError, TruthState, WorldSettings};
 use quadvtc_shared::config::Config;
@@ -69,6 +70,8 @@ pub struct InProcessStack {
     physics_ns: u64,
     /// Where the control path is recorded, if anywhere.
     recorder: Option<ControlPathRecorder>,
+    /// The world's pushes, applied at their ticks.
+    pub pushes: PushDriver,
 }
 
 impl InProcessStack {
@@ -85,9 +88,12 @@ impl InProcessStack {
         world: WorldSettings,
     ) -> Result<Self, BuildError> {
         let dt = config.dt();
-        let q0 = crate::nominal_joint_angles(robot, config.body_height)?;
+        let q0 = crate::start_pose(robot, config.body_height, &world.world.terrain, world.start_xy)?.joint_angles;
+        let pushes_of = world.world.clone();
+        let sim = crate::engine::default_engine(robot, world, config.body_height, &q0)?;
         Ok(InProcessStack {
-            sim: crate::engine::default_engine(robot, world, config.body_height, &q0)?,
+            pushes: PushDriver::new(&pushes_of, dt, sim.mass()),
+            sim,
             sensor_model: SensorModel::new(config.sensors, dt),
             estimator: EstimatorNode::new(config, robot),
             planner: PlannerNode::new(config, robot, mode),
@@ -182,6 +188,9 @@ impl InProcessStack {
         }
         // The watchdog only when a command can be missing (a dead controller).
         let (torques, _) = self.drives.torques(tick, controller_alive, &truth.joint_rates, !controller_alive);
+        self.pushes
+            .apply(tick, &truth, self.sim.as_mut())
+            .map_err(|e| InProcessError::Record(format!("pushes.csv: {e}")))?;
         let started = std::time::Instant::now();
         self.sim.step(&torques);
         self.physics_ns += started.elapsed().as_nanos() as u64;

@@ -7,6 +7,7 @@ use quadvtc_control::Inboxes;
 use quadvtc_ipc::service::{self, memory, waitset_on, Service};
 use quadvtc_ipc::{new_waitset, wait_for_optional_peers, Inbox, Outbox, PreciseTimer, TelemetryReporter};
 use quadvtc_physics::clocked_loop::{self, Control, Ports, Schedule, World};
+use quadvtc_physics::pushes::PushDriver;
 use quadvtc_physics::sensors::SensorModel;
 use quadvtc_physics::sim::WorldSettings;
 use quadvtc_physics::truth_log::TruthLog;
@@ -20,12 +21,21 @@ fn main() {
 
 fn run(mut s: Service) -> Result<()> {
     let (config, dt) = (&s.config, s.config.dt());
-    let q0 = quadvtc_physics::nominal_joint_angles(&s.robot, config.body_height)?;
+    let settings = WorldSettings::of(config);
+    let q0 = quadvtc_physics::start_pose(&s.robot, config.body_height, &config.world.terrain, settings.start_xy)?
+        .joint_angles;
+    let sim = quadvtc_physics::engine::default_engine(&s.robot, settings, config.body_height, &q0)?;
+    let duration = s.args.duration.unwrap_or(config.duration);
+    let mut pushes = PushDriver::new(&config.world, dt, sim.mass());
+    if pushes.any() {
+        pushes.log_to(&s.args.run_dir.join("pushes.csv")).context("pushes.csv")?;
+    }
     let mut world = World {
-        sim: quadvtc_physics::engine::default_engine(&s.robot, WorldSettings::of(config), config.body_height, &q0)?,
+        sim,
         sensors: SensorModel::new(config.sensors, dt),
         truth_log: TruthLog::create(&s.args.run_dir.join("truth.csv"))?,
         drives: Drives::new(config, &s.robot),
+        pushes,
     };
 
     // The control nodes in other processes, or in this one (the one-process grouping).
@@ -74,7 +84,6 @@ fn run(mut s: Service) -> Result<()> {
     )? {
         tracing::warn!("the viewer or the bridge did not subscribe to Truth (died or timed out); running without it");
     }
-    let duration = s.args.duration.unwrap_or(config.duration);
     tracing::info!("ready, {} clock, {duration} s", s.args.clock);
 
     let schedule = Schedule {

@@ -18,11 +18,13 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use quadvtc_shared::paper::vtc::JOINT_COUNT;
 use quadvtc_shared::robot::{LegId, RobotModel};
+use quadvtc_shared::world::WorldConfig;
 use rapier3d::prelude::*;
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 /// Physical settings of the simulated world.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct WorldSettings {
     /// Step, s.
     pub dt: f64,
@@ -35,6 +37,11 @@ pub struct WorldSettings {
     /// Where the body starts on the ground, (x, y) in {W}, m: the origin, but for tests of how
     /// the simulation behaves far from it.
     pub start_xy: [f64; 2],
+    /// Every link's mass and inertia times this; every effort limit times `effort_scale`.
+    pub mass_scale: f64,
+    pub effort_scale: f64,
+    /// The terrain (its friction is the ground's, `friction` the feet's) and the payload.
+    pub world: Arc<WorldConfig>,
 }
 
 impl Default for WorldSettings {
@@ -46,6 +53,9 @@ impl Default for WorldSettings {
             solver_iterations: shipped.solver_iterations,
             stabilization_iterations: shipped.stabilization_iterations,
             start_xy: [0.0, 0.0],
+            mass_scale: 1.0,
+            effort_scale: 1.0,
+            world: Arc::new(WorldConfig::paper(shipped.friction)),
         }
     }
 }
@@ -59,6 +69,9 @@ impl WorldSettings {
             solver_iterations: config.physics.solver_iterations,
             stabilization_iterations: config.physics.stabilization_iterations,
             start_xy: [0.0, 0.0],
+            mass_scale: config.physics.mass_scale,
+            effort_scale: config.physics.effort_scale,
+            world: Arc::new(config.world.clone()),
         }
     }
 }
@@ -130,6 +143,10 @@ pub struct Simulation {
     previous_linear_velocity: Vector3<f64>,
     linear_acceleration: Vector3<f64>,
     applied_torques: [f64; JOINT_COUNT],
+    /// The simulated robot's mass (its links scaled, with the payload), kg.
+    mass: f64,
+    /// Friction by place, when the terrain's differs from the feet's or has patches.
+    friction_of_place: Option<crate::ground::FrictionOfPlace>,
 }
 
 fn to_na(v: Vector) -> Vector3<f64> {
@@ -155,8 +172,8 @@ fn pose_of(origin: &urdf_rs::Pose) -> Pose {
 
 impl Simulation {
     /// Build the world: the robot from its URDF model standing at `joint_angles` (URDF
-    /// convention, leg-major) with its body origin at `body_height` above the ground plus the
-    /// foot radius, level.
+    /// convention, leg-major; [`crate::start_pose`]'s), its body level at `body_height` above
+    /// the foot-sphere centres resting on the terrain (on flat ground: the foot radius above it).
     pub fn new(
         robot: &RobotModel,
         settings: WorldSettings,
@@ -190,10 +207,11 @@ impl Simulation {
             let inertial = &link.inertial;
             let i = &inertial.inertia;
             let frame = pose * pose_of(&inertial.origin);
-            let local = Matrix::from_cols_array(&[i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz]);
+            let local = Matrix::from_cols_array(&[i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz])
+                * settings.mass_scale;
             let r = Matrix::from_quat(frame.rotation);
-            let mp =
-                MassProperties::with_inertia_matrix(frame.translation, inertial.mass.value, r * local * r.transpose());
+            let mass = inertial.mass.value * settings.mass_scale;
+            let mp = MassProperties::with_inertia_matrix(frame.translation, mass, r * local * r.transpose());
             let entry = group_mass.entry(group.clone()).or_default();
             *entry += mp;
             // A foot frame's own geometry gives way to its contact sphere (added below): a box or a
@@ -217,9 +235,17 @@ impl Simulation {
                 joint_angle_of.insert(robot.leg(id).joint_names[k].as_str(), joint_angles[id as usize * 3 + k]);
             }
         }
-        let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
+        let payload = settings.world.payload;
+        if payload.mass > 0.0 {
+            let [x, y, z] = payload.offset;
+            let point = MassProperties::with_inertia_matrix(Vector::new(x, y, z), payload.mass, Matrix::ZERO);
+            *group_mass.entry(robot.root_link.clone()).or_default() += point;
+        }
+        let mass = group_mass.values().map(|m| m.mass()).sum();
         let [x0, y0] = settings.start_xy;
-        let base_pose = Pose::from_translation(Vector::new(x0, y0, body_height + foot_radius));
+        let start = crate::start_body(robot, body_height, &settings.world.terrain, settings.start_xy)?;
+        let q = start.body_attitude.coords;
+        let base_pose = Pose::from_parts(Vector::new(x0, y0, start.body_z), Rotation::from_xyzw(q.x, q.y, q.z, q.w));
 
         let make_body = |bodies: &mut RigidBodySet, name: &str, pose: Pose| -> RigidBodyHandle {
             let mass = group_mass.get(name).copied().unwrap_or_default();
@@ -258,7 +284,10 @@ impl Simulation {
                 if let Some(h) = handle {
                     multibody_handle.get_or_insert(h);
                 }
-                joints_by_name.insert(joint.name.clone(), (parent_handle, child, axis, joint.limit.effort));
+                joints_by_name.insert(
+                    joint.name.clone(),
+                    (parent_handle, child, axis, joint.limit.effort * settings.effort_scale),
+                );
                 false
             });
             if pending.len() == before {
@@ -324,11 +353,10 @@ impl Simulation {
                 .collision_groups(ROBOT_COLLIDERS);
             feet[leg.id as usize] = colliders.insert_with_parent(ball, handle, &mut bodies);
         }
-        colliders.insert(
-            ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))
-                .friction(settings.friction)
-                .collision_groups(GROUND_COLLIDER),
-        );
+        let terrain = &settings.world.terrain;
+        let by_place = terrain.friction != settings.friction || !terrain.patches.is_empty();
+        crate::ground::add_terrain(&mut colliders, terrain, GROUND_COLLIDER, by_place);
+        let friction_of_place = by_place.then(|| crate::ground::FrictionOfPlace { terrain: terrain.clone() });
 
         let mut joints = Vec::with_capacity(JOINT_COUNT);
         for id in LegId::ALL {
@@ -373,6 +401,8 @@ impl Simulation {
             previous_linear_velocity: Vector3::zeros(),
             linear_acceleration: Vector3::zeros(),
             applied_torques: [0.0; JOINT_COUNT],
+            mass,
+            friction_of_place,
         };
         sim.set_joint_coordinates(joint_angles);
         Ok(sim)
@@ -397,6 +427,21 @@ impl Simulation {
     /// Simulated time, s.
     pub fn time(&self) -> f64 {
         self.time
+    }
+
+    /// The simulated robot's mass, kg: its links (scaled) and the payload.
+    pub fn mass(&self) -> f64 {
+        self.mass
+    }
+
+    /// Push the robot: every link's velocity changes by `dv` ({W}, m/s), the joints' rates stay.
+    /// This is the root's free joint's linear velocity, the first three generalized velocities.
+    pub fn push(&mut self, dv: Vector3<f64>) {
+        let (mb, _) = self.multibody_joints.get_mut(self.multibody_handle).expect("the multibody exists");
+        let mut v = mb.generalized_velocity_mut();
+        for k in 0..3 {
+            v[k] += dv[k];
+        }
     }
 
     /// Apply `torques` (N·m, URDF convention, clamped to the effort limits; a non-finite value
@@ -425,7 +470,10 @@ impl Simulation {
             &mut self.multibody_joints,
             &mut self.soft_bodies,
             &mut self.ccd,
-            &(),
+            match &self.friction_of_place {
+                Some(hook) => hook as &dyn PhysicsHooks,
+                None => &(),
+            },
             &(),
         );
         self.time += self.params.dt;
@@ -474,89 +522,5 @@ impl Simulation {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use quadvtc_shared::paper::vtc::{virtual_torque, VtcGains};
-    use std::path::Path;
-
-    fn robot() -> RobotModel {
-        RobotModel::from_urdf_file(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/quadvtc.urdf")).unwrap()
-    }
-
-    fn nominal() -> [f64; JOINT_COUNT] {
-        std::array::from_fn(|i| [0.0, 30f64.to_radians(), -60f64.to_radians()][i % 3])
-    }
-
-    #[test]
-    fn built_at_the_requested_pose_with_the_urdf_mass() {
-        let robot = robot();
-        let sim = Simulation::new(&robot, WorldSettings::default(), 0.1905256, &nominal()).unwrap();
-        let truth = sim.truth();
-        for k in 0..JOINT_COUNT {
-            assert!((truth.joint_angles[k] - nominal()[k]).abs() < 1e-5, "joint {k}: {}", truth.joint_angles[k]);
-        }
-        // Feet where the leg model puts them: body height below the body, on the ground.
-        for id in LegId::ALL {
-            let expected = robot.leg(id).foot_position_in_body(&nalgebra::Vector3::new(
-                0.0,
-                30f64.to_radians(),
-                -60f64.to_radians(),
-            ));
-            let got = truth.foot_positions[id as usize] - truth.body_position;
-            assert!((got - expected).norm() < 1e-5, "{id}: {got:?} vs {expected:?}");
-            assert!((truth.foot_positions[id as usize].z - robot.leg(id).foot_radius).abs() < 1e-5);
-        }
-    }
-
-    /// The robot's own colliders do not touch one another: with its body's collision box grown to
-    /// swallow the thighs and shanks (links two joints away from it), a leg held in the air moves
-    /// exactly as with the shipped box (collision shapes carry no mass here).
-    #[test]
-    fn links_do_not_collide_with_one_another() {
-        let text =
-            std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/quadvtc.urdf")).unwrap();
-        let shipped_box = r#"<collision><origin xyz="0 0 0" rpy="0 0 0"/><geometry><box size="0.26 0.10 0.05"/>"#;
-        assert!(text.contains(shipped_box));
-        let big_box = shipped_box.replace("0.26 0.10 0.05", "0.5 0.4 0.3");
-        let swallowing =
-            RobotModel::from_urdf_str(&text.replacen(shipped_box, &big_box, 1), Path::new("big_body.urdf")).unwrap();
-        let run = |robot: &RobotModel| {
-            // High in the air, so that nothing but the links themselves could touch.
-            let mut sim = Simulation::new(robot, WorldSettings::default(), 1.0, &nominal()).unwrap();
-            let mut torques = [0.0; JOINT_COUNT];
-            torques[1] = 0.02; // lf hip, N·m
-            torques[2] = -0.01; // lf knee
-            for _ in 0..100 {
-                sim.step(&torques);
-            }
-            sim.truth().joint_angles
-        };
-        let (free, swallowed) = (run(&robot()), run(&swallowing));
-        assert!((free[1] - nominal()[1]).abs() > 0.05, "the torque moved the hip: {free:?}");
-        assert_eq!(free, swallowed);
-    }
-
-    #[test]
-    fn stands_under_pd_control_and_carries_its_weight() {
-        let robot = robot();
-        let q0 = nominal();
-        let mut sim = Simulation::new(&robot, WorldSettings::default(), 0.1905256, &q0).unwrap();
-        let gains = VtcGains::per_joint_kind([20.0; 3], [0.3; 3], [2.4; JOINT_COUNT]);
-        for _ in 0..2000 {
-            let t = sim.truth();
-            let tau =
-                virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates)
-                    .unwrap();
-            sim.step(&tau);
-        }
-        let t = sim.truth();
-        let (roll, pitch, _) = t.body_attitude.euler_angles();
-        assert!(roll.abs() < 0.5f64.to_radians() && pitch.abs() < 1.0f64.to_radians(), "roll {roll} pitch {pitch}");
-        // The stance sags under PD by a few mm at most.
-        assert!((t.body_position.z - (0.1905256 + 0.012)).abs() < 0.01, "height {}", t.body_position.z);
-        // The ground carries the weight: sum of normal forces = m·g within 3%.
-        let weight = robot.total_mass * 9.81;
-        let carried: f64 = t.foot_normal_forces.iter().sum();
-        assert!((carried - weight).abs() < 0.03 * weight, "carried {carried} N of {weight} N");
-    }
-}
+#[path = "sim_tests.rs"]
+mod tests;

@@ -79,6 +79,7 @@ impl ViewerArgs {
             frame_every: self.frame_every,
             curve_every: self.curve_every,
             segment_s: self.segment_s,
+            world: None,
         }
     }
 }
@@ -95,6 +96,16 @@ pub struct LoggerSettings {
     pub curve_every: u64,
     /// `save`: a new file every this many simulated seconds (0: one file).
     pub segment_s: f64,
+    /// The world beyond the robot: its terrain, patches and pushes are drawn.
+    pub world: Option<(quadvtc_shared::world::WorldConfig, WorldTiming)>,
+}
+
+/// What turns the world's pushes into ticks and velocities: the control period (s) and the
+/// simulated mass (kg).
+#[derive(Debug, Clone, Copy)]
+pub struct WorldTiming {
+    pub dt: f64,
+    pub mass: f64,
 }
 
 /// What the logging thread did, once its stream is closed.
@@ -137,6 +148,9 @@ impl Logger {
                     settings.frame_every.max(1),
                     settings.curve_every.max(1),
                 );
+                if let Some((world, timing)) = &settings.world {
+                    scene.set_world(crate::world_draw::WorldDrawing::new(world, timing.dt, timing.mass));
+                }
                 let (files, dropped_at_close) = draw(&mut scene, &rec, &settings, items, &closing);
                 let log_calls = scene.log_calls();
                 drop(scene);

@@ -9,6 +9,7 @@
 
 mod logger;
 mod scene;
+mod world_draw;
 
 use anyhow::Result;
 use logger::{Item, Logger, ViewerArgs};
@@ -27,7 +28,10 @@ fn main() {
 
 fn run(s: Service, a: ViewerArgs) -> Result<()> {
     let (meshes_drawn, meshes_not_drawn) = scene::mesh_census(&s.robot);
-    let logger = Logger::start(a.settings(&s.args.run_dir), &s.robot)?;
+    let mut settings = a.settings(&s.args.run_dir);
+    let mass = s.robot.total_mass * s.config.physics.mass_scale + s.config.world.payload.mass;
+    settings.world = Some((s.config.world.clone(), logger::WorldTiming { dt: s.config.dt(), mass }));
+    let logger = Logger::start(settings, &s.robot)?;
 
     // Read on a timer, not woken: a wake-up of this process (on its own core) by every sample
     // would put a cross-core wake-up on the control path each tick (docs/benchmarks.md).

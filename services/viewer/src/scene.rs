@@ -52,6 +52,7 @@ pub struct Scene {
     trail: Vec<[f32; 3]>,
     last_truth: Option<Truth>,
     last_truth_send_ns: std::collections::VecDeque<(u64, u64)>,
+    world: Option<crate::world_draw::WorldDrawing>,
 }
 
 fn quat(q: &UnitQuaternion<f64>) -> rerun::Quaternion {
@@ -81,6 +82,51 @@ impl Scene {
             trail: Vec::new(),
             last_truth: None,
             last_truth_send_ns: std::collections::VecDeque::with_capacity(64),
+            world: None,
+        }
+    }
+
+    /// Draw this world's terrain, patches and pushes too.
+    pub fn set_world(&mut self, world: crate::world_draw::WorldDrawing) {
+        self.world = Some(world);
+    }
+
+    /// The terrain (a mesh, or boxes for steps) and the friction patches, once.
+    fn log_world_static(&mut self) {
+        let Some(w) = &self.world else { return };
+        let (mesh, steps, patches) = (
+            crate::world_draw::terrain_mesh(&w.terrain),
+            crate::world_draw::step_boxes(&w.terrain),
+            crate::world_draw::patch_tiles(&w.terrain),
+        );
+        if let Some(mesh) = mesh {
+            self.log_static("world/terrain", &mesh);
+        }
+        if let Some(steps) = steps {
+            self.log_static("world/terrain", &steps);
+        }
+        if let Some(patches) = patches {
+            self.log_static("world/friction_patches", &patches);
+        }
+    }
+
+    /// A push at this tick: an arrow at the body and an event; the arrow cleared a second later.
+    fn log_pushes(&mut self, t: &Truth, attitude: &UnitQuaternion<f64>) {
+        let Some(w) = &mut self.world else { return };
+        let time = t.header.sim_time;
+        let clear = w.clear_due(time);
+        let mark = w.push_at(t.header.tick, time, t.body_position, attitude);
+        if clear {
+            self.log("world/push", &rerun::Clear::flat());
+        }
+        if let Some(m) = mark {
+            self.log(
+                "world/push",
+                &rerun::Arrows3D::from_vectors([m.vector])
+                    .with_origins([m.origin])
+                    .with_colors([rerun::Color::from_rgb(220, 30, 160)]),
+            );
+            self.event(time, &m.text, false);
         }
     }
 
@@ -160,6 +206,7 @@ impl Scene {
 
     /// Ground grid and the robot's visual geometry, once.
     pub fn log_scene_static(&mut self) -> anyhow::Result<()> {
+        self.log_world_static();
         let mut lines = Vec::new();
         for i in 0..=20 {
             let x = -0.5 + 0.1 * i as f32;
@@ -259,6 +306,7 @@ impl Scene {
         self.set_time(t.header.sim_time);
         let [x, y, z, w] = t.body_attitude_xyzw;
         let attitude = UnitQuaternion::from_quaternion(Quaternion::new(w, x, y, z));
+        self.log_pushes(t, &attitude);
         if tick.is_multiple_of(self.curve_every) {
             let (roll, pitch, yaw) = attitude.euler_angles();
             self.log("attitude/roll/truth", &rerun::Scalars::single(roll.to_degrees()));

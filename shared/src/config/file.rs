@@ -22,6 +22,15 @@ struct RawConfig {
     /// Older files have no `[command]`: the defaults below.
     #[serde(default)]
     command: RawCommand,
+    /// The world beyond the robot (`crate::world`): flat and undisturbed without them.
+    #[serde(default)]
+    terrain: Option<super::world_file::RawTerrain>,
+    #[serde(default)]
+    push: Vec<super::world_file::RawPush>,
+    #[serde(default)]
+    pushes: Option<super::world_file::RawRandomPushes>,
+    #[serde(default)]
+    payload: Option<super::world_file::RawPayload>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -159,6 +168,14 @@ struct RawPhysics {
     #[serde(default = "default_stabilization_iterations")]
     stabilization_iterations: usize,
     friction: f64,
+    #[serde(default = "default_scale")]
+    mass_scale: f64,
+    #[serde(default = "default_scale")]
+    effort_scale: f64,
+}
+
+fn default_scale() -> f64 {
+    1.0
 }
 
 fn default_stabilization_iterations() -> usize {
@@ -167,13 +184,14 @@ fn default_stabilization_iterations() -> usize {
 
 impl Default for RawPhysics {
     fn default() -> Self {
-        let PhysicsConfig { solver_iterations, stabilization_iterations, friction } = PhysicsConfig::SHIPPED;
-        RawPhysics { solver_iterations, stabilization_iterations, friction }
+        let PhysicsConfig { solver_iterations, stabilization_iterations, friction, mass_scale, effort_scale } =
+            PhysicsConfig::SHIPPED;
+        RawPhysics { solver_iterations, stabilization_iterations, friction, mass_scale, effort_scale }
     }
 }
 
-struct Checker<'a> {
-    file: &'a Path,
+pub(super) struct Checker<'a> {
+    pub(super) file: &'a Path,
 }
 
 impl Checker<'_> {
@@ -212,12 +230,12 @@ impl Checker<'_> {
         Ok(named)
     }
 
-    fn error(&self, field: &str, problem: String) -> ConfigError {
+    pub(super) fn error(&self, field: &str, problem: String) -> ConfigError {
         ConfigError { file: self.file.to_path_buf(), field: field.to_string(), problem }
     }
 
     /// `value` must be finite and within `[lo, hi]`.
-    fn range(&self, field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ConfigError> {
+    pub(super) fn range(&self, field: &str, value: f64, lo: f64, hi: f64, unit: &str) -> Result<f64, ConfigError> {
         if value.is_finite() && value >= lo && value <= hi {
             Ok(value)
         } else {
@@ -286,7 +304,7 @@ impl Config {
                 format!("with pattern '{}' and duty {duty}, only {standing} of 4 feet are on the ground at {at:.3} s into the cycle; a gait needs at least two (raise the duty or spread the phase offsets)", pattern.name()),
             ));
         }
-        let duration = c.range("gait.duration_s", raw.gait.duration_s, 0.001, 3600.0, "s")?;
+        let duration = c.range("gait.duration_s", raw.gait.duration_s, 0.001, MAX_DURATION_S, "s")?;
         let startup = c.range("gait.startup_s", raw.gait.startup_s, 0.0, 60.0, "s")?;
         if startup >= duration {
             return Err(
@@ -376,7 +394,27 @@ impl Config {
                 64,
             )?,
             friction: c.range("physics.friction", raw.physics.friction, 0.0, 10.0, "")?,
+            mass_scale: c.range("physics.mass_scale", raw.physics.mass_scale, 0.01, 100.0, "(times the URDF's)")?,
+            effort_scale: c.range(
+                "physics.effort_scale",
+                raw.physics.effort_scale,
+                0.01,
+                100.0,
+                "(times the URDF's)",
+            )?,
         };
+        let world = super::world_file::check_world(
+            super::world_file::RawWorld {
+                terrain: &raw.terrain,
+                push: &raw.push,
+                pushes: &raw.pushes,
+                payload: &raw.payload,
+            },
+            file,
+            physics.friction,
+            startup,
+            duration,
+        )?;
         let workspace = WorkspaceConfig {
             samples: c.count("workspace.samples", raw.workspace.samples, 1, 100_000_000)?,
             seed: raw.workspace.seed,
@@ -471,6 +509,7 @@ impl Config {
             sensors,
             workspace,
             physics,
+            world,
             command,
             text: text.to_string(),
         })

@@ -31,7 +31,12 @@ impl fmt::Display for ConfigError {
 impl std::error::Error for ConfigError {}
 
 mod file;
+mod world_file;
 pub use file::describe_toml_error;
+pub use world_file::read_height_map;
+
+/// The longest run a config allows (`gait.duration_s`), s.
+pub const MAX_DURATION_S: f64 = 3600.0;
 
 /// PD gains per joint kind (side swing, hip, knee).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -67,14 +72,25 @@ pub struct PhysicsConfig {
     /// Position-stabilization iterations per solver iteration (rapier's
     /// `num_internal_stabilization_iterations`).
     pub stabilization_iterations: usize,
-    /// Coulomb friction coefficient of the feet on the ground.
+    /// Coulomb friction coefficient of the feet on the ground (the terrain's, unless
+    /// `terrain.friction` says otherwise).
     pub friction: f64,
+    /// Every link's mass and inertia in the simulator, times this (the controller's model keeps
+    /// the URDF's).
+    pub mass_scale: f64,
+    /// Every joint's effort limit in the simulator, times this (weaker or stronger motors).
+    pub effort_scale: f64,
 }
 
 impl PhysicsConfig {
     /// `assets/quadvtc.toml`'s `[physics]` (and the values of a file without one).
-    pub const SHIPPED: PhysicsConfig =
-        PhysicsConfig { solver_iterations: 2, stabilization_iterations: 1, friction: 0.9 };
+    pub const SHIPPED: PhysicsConfig = PhysicsConfig {
+        solver_iterations: 2,
+        stabilization_iterations: 1,
+        friction: 0.9,
+        mass_scale: 1.0,
+        effort_scale: 1.0,
+    };
 }
 
 /// Monte Carlo workspace settings.
@@ -129,6 +145,8 @@ pub struct Config {
     pub sensors: SensorConfig,
     pub workspace: WorkspaceConfig,
     pub physics: PhysicsConfig,
+    /// The terrain, pushes and payload (the simulator's only): flat and undisturbed by default.
+    pub world: crate::world::WorldConfig,
     /// How velocity commands are followed.
     pub command: crate::control::command::CommandSettings,
     /// The text it was read from: a live parameter change edits it and checks it again

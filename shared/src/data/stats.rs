@@ -76,6 +76,9 @@ pub struct PhysicsStats {
     /// Sensors samples a `drop` fault withheld.
     pub sensors_lost_by_fault: u64,
     pub faults_applied: u64,
+    /// Pushes applied to the trunk (`pushes.csv` lists them).
+    #[serde(default)]
+    pub pushes_applied: u64,
     pub commands_received: u64,
     pub command_seq_gaps: u64,
     /// Mean rapier step per tick, µs.

@@ -37,8 +37,25 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 4] =
-    ["robot.foot_radius_mm", "robot.package_path", "robot.knee_bend", "gait.phase_offsets"];
+const OPTIONAL_FIELDS: [&str; 6] = [
+    "robot.foot_radius_mm",
+    "robot.package_path",
+    "robot.knee_bend",
+    "gait.phase_offsets",
+    "physics.mass_scale",
+    "physics.effort_scale",
+];
+
+/// The world's sections (`crate::world`): nothing in them is derived from the robot, so a
+/// user's file brings them whole.
+const WORLD_SECTIONS: [&str; 4] = ["terrain", "push", "pushes", "payload"];
+
+/// A height map's path, relative to the file that names it: made absolute like the URDF's.
+fn absolute_height_map(document: &mut DocumentMut, file: &Path) {
+    if let Some(item) = slot(document, "terrain.heightmap.file") {
+        *item = absolute_paths(item.clone(), file);
+    }
+}
 
 /// The derived trot's stance time in units of the body's pendulum time `√(h/g)`, and its step
 /// height per stance height: from a sweep over six robots (docs/robots.md), inside the range
@@ -238,7 +255,14 @@ impl DerivedConfig {
     /// `file`'s values over these: it may hold any subset of the fields; a field the defaults
     /// do not have is an error naming the file and the field.
     pub fn with_file(mut self, file: &Path) -> Result<DerivedConfig, ConfigError> {
-        let user = read_document(file)?;
+        let mut user = read_document(file)?;
+        absolute_height_map(&mut user, file);
+        for section in WORLD_SECTIONS {
+            if let Some(item) = user.remove(section) {
+                self.document.insert(section, item);
+                self.sources.insert(section.to_string(), Source::File);
+            }
+        }
         let mut values = Vec::new();
         leaves(user.as_table(), "", &mut values);
         for (path, item) in values {
@@ -271,6 +295,7 @@ impl DerivedConfig {
                 *item = absolute_paths(item.clone(), file);
             }
         }
+        absolute_height_map(&mut document, file);
         let mut all = Vec::new();
         leaves(document.as_table(), "", &mut all);
         Ok(DerivedConfig { document, sources: all.into_iter().map(|(k, _)| (k, Source::File)).collect() })

@@ -4,8 +4,10 @@
 pub mod chain_profile;
 pub mod derived;
 pub mod graph;
+pub mod ground_figures;
 pub mod metrics;
 pub mod options;
 pub mod params;
 pub mod replay;
 pub mod rerun_cli;
+pub mod robustness;

@@ -1,0 +1,107 @@
+//! The world beyond the robot through the command line: rough ground and random pushes give
+//! the same run in four processes, one process and in-process; the robustness campaign gives
+//! the same map with any `--jobs` and from merged shards; bad world input is refused by name.
+
+use quadvtc_tests::{quadvtc, repo_file, run_json, stack_slot, temp_dir};
+use std::path::Path;
+
+/// A config over the shipped one: its robot, rough ground, random pushes and one scripted push.
+fn world_config(dir: &Path) -> std::path::PathBuf {
+    let text = format!(
+        "[robot]\nurdf = \"{}\"\n\n[terrain]\nkind = \"rough\"\n[terrain.rough]\namplitude_mm = 6.0\ncorrelation_mm = 80.0\nseed = 3\nx_range_m = [-1.0, 2.0]\ny_range_m = [-1.0, 1.0]\n\n[pushes]\npush_interval_s = 0.8\nmax_dv_mps = 0.15\nseed = 11\n\n[[push]]\nat_s = 2.1\ndv_mps = [0.0, 0.2, 0.0]\n",
+        repo_file("assets/quadvtc.urdf").display()
+    );
+    let path = dir.join("world.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn run(args: &[&str], out: &Path) -> (serde_json::Value, String) {
+    let mut all = vec!["run", "--duration", "3", "--viewer", "none", "--out", out.to_str().unwrap()];
+    all.extend_from_slice(args);
+    let said = quadvtc(&all);
+    let stderr = String::from_utf8_lossy(&said.stderr).into_owned();
+    assert!(said.status.success(), "{args:?}: {stderr}");
+    (run_json(out, "summary.json", &stderr), stderr)
+}
+
+#[test]
+fn rough_ground_and_random_pushes_are_the_same_run_in_four_processes_one_and_in_process() {
+    let _slot = stack_slot();
+    let dir = temp_dir("world-runs");
+    let config = world_config(dir.path());
+    let config = config.to_str().unwrap();
+    let four = dir.path().join("four");
+    let (summary, _) = run(&["--config", config], &four);
+    // Random pushes at 1.3, 2.1 and 2.9 s (start-up 0.5 s, then every 0.8 s), the scripted one at
+    // 2.1 s: three ticks with a push.
+    assert_eq!(summary["world"]["pushes_applied"], 3, "{summary}");
+    assert_eq!(summary["world"]["terrain"], "rough", "{summary}");
+    let pushes = std::fs::read_to_string(four.join("pushes.csv")).unwrap();
+    assert_eq!(pushes.lines().count(), 4, "{pushes}");
+    assert!(pushes.lines().nth(2).unwrap().starts_with("2100,"), "{pushes}");
+    let one = dir.path().join("one");
+    run(&["--config", config, "--launch", repo_file("launch/trot-1proc.toml").to_str().unwrap()], &one);
+    let inside = dir.path().join("in-process");
+    run(&["--config", config, "--in-process"], &inside);
+    let reference = std::fs::read(four.join("truth.csv")).unwrap();
+    for other in [&one, &inside] {
+        assert!(std::fs::read(other.join("truth.csv")).unwrap() == reference, "{} differs", other.display());
+        assert_eq!(std::fs::read(other.join("pushes.csv")).unwrap(), pushes.as_bytes());
+    }
+}
+
+#[test]
+fn a_short_campaign_is_the_same_with_any_jobs_and_from_merged_shards() {
+    let dir = temp_dir("robustness");
+    let campaign = |out: &str, extra: &[&str]| {
+        let out = dir.path().join(out);
+        let mut args = vec!["robustness", "--axes", "payload_centre", "--steps", "3", "--duration", "3"];
+        args.extend_from_slice(&["--out", out.to_str().unwrap()]);
+        args.extend_from_slice(extra);
+        let said = quadvtc(&args);
+        assert!(said.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&said.stderr));
+        out
+    };
+    let two = campaign("jobs2", &["--jobs", "2"]);
+    let json = std::fs::read_to_string(two.join("robustness.json")).unwrap();
+    let parsed: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let bisections = parsed["bisections"].as_array().unwrap();
+    assert_eq!(bisections.len(), 2, "one bisection per law");
+    for b in bisections {
+        // The top of the range, then three halvings at most.
+        let trials = b["trials"].as_array().unwrap().len();
+        assert!((1..=4).contains(&trials), "{b}");
+    }
+    for file in ["robustness.md", "survived.png"] {
+        assert!(two.join(file).is_file(), "{file}");
+    }
+    let md = std::fs::read_to_string(two.join("robustness.md")).unwrap();
+    assert!(md.contains("| payload_centre | kg (× robot mass) |"), "{md}");
+    let one = campaign("jobs1", &["--jobs", "1"]);
+    assert_eq!(std::fs::read_to_string(one.join("robustness.json")).unwrap(), json, "--jobs 1 against --jobs 2");
+    let a = campaign("shard0", &["--shard", "0/2"]);
+    let b = campaign("shard1", &["--shard", "1/2"]);
+    let merged = dir.path().join("merged");
+    let said =
+        quadvtc(&["robustness", "merge", a.to_str().unwrap(), b.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(said.status.success(), "{}", String::from_utf8_lossy(&said.stderr));
+    assert_eq!(std::fs::read_to_string(merged.join("robustness.json")).unwrap(), json, "merged shards");
+    // A shard left out is named.
+    let said = quadvtc(&["robustness", "merge", a.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
+    assert!(!said.status.success() && String::from_utf8_lossy(&said.stderr).contains("shard 1/2 is missing"));
+}
+
+#[test]
+fn bad_world_input_is_refused_before_anything_starts() {
+    let dir = temp_dir("world-bad");
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "[terrain]\nkind = \"slope\"\n[terrain.slope]\nangle_deg = 90.0\n").unwrap();
+    let said = quadvtc(&["run", "--config", bad.to_str().unwrap(), "--out", dir.path().join("run").to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&said.stderr);
+    assert!(!said.status.success(), "{stderr}");
+    assert!(stderr.contains("terrain.slope.angle_deg") && stderr.contains("[-45, 45] deg"), "{stderr}");
+    assert!(!dir.path().join("run").join("truth.csv").exists(), "nothing ran");
+    let said = quadvtc(&["robustness", "--axes", "push_sideways", "--out", dir.path().join("r").to_str().unwrap()]);
+    assert!(String::from_utf8_lossy(&said.stderr).contains("the axes are push_lateral"));
+}
