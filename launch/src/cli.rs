@@ -6,7 +6,6 @@ use crate::{run, soak};
 use anyhow::Result;
 use clap::{Parser, Subcommand, ValueEnum};
 use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::run::robustness::Axis;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser)]
@@ -238,39 +237,17 @@ pub(crate) enum Command {
     #[command(args_conflicts_with_subcommands = true)]
     Robustness {
         #[command(subcommand)]
-        merge: Option<RobustnessAction>,
-        /// The control laws, comma-separated
-        #[arg(long, default_value = "vtc,olc", value_delimiter = ',', value_parser = quadvtc_ipc::args::law_parser())]
-        controller: Vec<quadvtc_ipc::ControllerKind>,
-        /// The axes, comma-separated [default: all]: push_lateral, push_forward, push_backward,
-        /// slope_up, slope_down, step_up, step_down, rough, payload_centre, payload_offset,
-        /// low_friction, mass_scale
-        #[arg(long, value_delimiter = ',', value_parser = parse_axis)]
-        axes: Vec<Axis>,
-        /// Bisection steps after the top of each range
-        #[arg(long, default_value_t = 4)]
-        steps: usize,
-        /// Threads [default: all cores]
-        #[arg(long)]
-        jobs: Option<usize>,
-        /// Run every N-th bisection from the I-th (0 ≤ I < N)
-        #[arg(long, value_name = "I/N", value_parser = crate::robustness_cmd::parse_shard)]
-        shard: Option<(usize, usize)>,
-        /// Simulated seconds per trial [default: the config's gait.duration_s]
-        #[arg(long)]
-        duration: Option<f64>,
-        /// An earlier campaign's robustness.json: each figure against it
-        #[arg(long, value_name = "FILE")]
-        against: Option<PathBuf>,
-        /// Output directory
-        #[arg(long, default_value = "runs/robustness", value_name = "DIR")]
-        out: PathBuf,
-        /// Launch file whose config is used [default: launch/trot.toml]
-        #[arg(long, value_name = "PATH")]
-        launch: Option<PathBuf>,
+        merge: Option<crate::robustness_cmd::RobustnessAction>,
+        #[command(flatten)]
+        args: crate::robustness_cmd::RobustnessArgs,
         #[command(flatten)]
         robot: RobotChoice,
     },
+    /// Push the robot of a running stack (the newest, or --run ID) once: a change of its whole
+    /// velocity, applied at the next tick physics steps and written to the run's pushes.csv.
+    ///
+    /// Example: `quadvtc push --vy-mps 0.3` (sideways, to the body's left).
+    Push(crate::push_cmd::PushArgs),
     /// Soak: the real-time stack with the viewer saving, each process on the CPUs its launch file names, for N minutes.
     ///
     /// Reports sequence gaps, deadline misses, latency, each process's RSS over time, the
@@ -539,23 +516,6 @@ impl RobotChoice {
             ..run::RunRequest::new(&launch)
         }
     }
-}
-
-#[derive(Subcommand, Debug)]
-pub(crate) enum RobustnessAction {
-    /// Join the shards of one campaign (each DIR holds a robustness.json) into one
-    Merge {
-        /// The shards' output directories
-        #[arg(required = true)]
-        dirs: Vec<PathBuf>,
-        /// Output directory
-        #[arg(long, value_name = "DIR")]
-        out: PathBuf,
-    },
-}
-
-fn parse_axis(text: &str) -> Result<Axis, String> {
-    Axis::parse(text)
 }
 
 pub(crate) fn parse_leg(text: &str) -> Result<LegId, String> {

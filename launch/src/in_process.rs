@@ -32,9 +32,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
     }
 
     let mut stack = InProcessStack::new(&robot, &config, controller)?;
-    if stack.pushes.any() {
-        stack.pushes.log_to(&dir.join("pushes.csv")).context("pushes.csv")?;
-    }
+    stack.pushes.log_to(&dir.join("pushes.csv"));
     stack.planner.set_script(
         quadvtc_shared::control::command::check_script(&launch.command)
             .map_err(|e| anyhow::anyhow!("{}: {e}", request.launch.display()))?,

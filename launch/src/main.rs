@@ -17,6 +17,7 @@ mod leg_cmd;
 mod param_cmd;
 mod plot;
 mod processes;
+mod push_cmd;
 mod remote;
 mod replay_cmd;
 mod report;
@@ -34,7 +35,7 @@ mod workspace_cmd;
 
 use anyhow::Result;
 use clap::Parser;
-use cli::{check_package_paths, load_robot, BridgeAction, Cli, Command, ParamAction, RemoteAction, RobustnessAction};
+use cli::{check_package_paths, load_robot, BridgeAction, Cli, Command, ParamAction, RemoteAction};
 use leg_cmd::Unreachable;
 use std::process::ExitCode;
 
@@ -123,22 +124,11 @@ fn run(cli: Cli) -> Result<()> {
             let plan = bench::BenchPlan { which: only, repeats, duration, realtime_duration, hop_rounds, against };
             bench::bench(&robot.request(launch), &out, &plan)
         }
-        Command::Robustness { merge, controller, axes, steps, jobs, shard, duration, against, out, launch, robot } => {
-            if let Some(RobustnessAction::Merge { dirs, out }) = merge {
-                return robustness_cmd::merge(&dirs, &out);
-            }
-            let plan = robustness_cmd::RobustnessPlan {
-                controllers: controller,
-                axes: if axes.is_empty() { quadvtc_shared::run::robustness::Axis::ALL.to_vec() } else { axes },
-                steps,
-                jobs: jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-                shard: shard.unwrap_or((0, 1)),
-                duration,
-                against,
-                out,
-            };
-            robustness_cmd::robustness(&robot.request(launch), &plan)
+        Command::Robustness { merge, args, robot } => {
+            let request = robot.request(args.launch.clone());
+            robustness_cmd::main(merge, args, &request)
         }
+        Command::Push(args) => push_cmd::push(&args),
         Command::Soak { minutes, out, viewer, launch, hog, robot } => {
             if soak::soak(&robot.request(launch), minutes, &out, &viewer, hog)? {
                 Ok(())

@@ -26,6 +26,57 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
 
+/// `quadvtc robustness`'s arguments (its help is the command's, in `cli.rs`).
+#[derive(clap::Args, Debug)]
+pub struct RobustnessArgs {
+    /// The control laws, comma-separated
+    #[arg(long, default_value = "vtc,olc", value_delimiter = ',', value_parser = quadvtc_ipc::args::law_parser())]
+    pub controller: Vec<quadvtc_ipc::ControllerKind>,
+    /// The axes, comma-separated [default: all]: push_lateral, push_forward, push_backward,
+    /// slope_up, slope_down, step_up, step_down, rough, payload_centre, payload_offset,
+    /// low_friction, mass_scale
+    #[arg(long, value_delimiter = ',', value_parser = parse_axis)]
+    pub axes: Vec<Axis>,
+    /// Bisection steps after the top of each range
+    #[arg(long, default_value_t = 4)]
+    pub steps: usize,
+    /// Threads [default: all cores]
+    #[arg(long)]
+    pub jobs: Option<usize>,
+    /// Run every N-th bisection from the I-th (0 ≤ I < N)
+    #[arg(long, value_name = "I/N", value_parser = parse_shard)]
+    pub shard: Option<(usize, usize)>,
+    /// Simulated seconds per trial [default: the config's gait.duration_s]
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// An earlier campaign's robustness.json: each figure against it
+    #[arg(long, value_name = "FILE")]
+    pub against: Option<PathBuf>,
+    /// Output directory
+    #[arg(long, default_value = "runs/robustness", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Launch file whose config is used [default: launch/trot.toml]
+    #[arg(long, value_name = "PATH")]
+    pub launch: Option<PathBuf>,
+}
+
+#[derive(clap::Subcommand, Debug)]
+pub enum RobustnessAction {
+    /// Join the shards of one campaign (each DIR holds a robustness.json) into one
+    Merge {
+        /// The shards' output directories
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output directory
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+}
+
+fn parse_axis(text: &str) -> Result<Axis, String> {
+    Axis::parse(text)
+}
+
 /// What to run.
 pub struct RobustnessPlan {
     pub controllers: Vec<ControllerKind>,
@@ -37,6 +88,25 @@ pub struct RobustnessPlan {
     pub duration: Option<f64>,
     pub against: Option<PathBuf>,
     pub out: PathBuf,
+}
+
+/// `quadvtc robustness [merge]`, for the robot `request` names.
+pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &RunRequest) -> Result<()> {
+    let RobustnessArgs { controller, axes, steps, jobs, shard, duration, against, out, launch: _ } = args;
+    if let Some(RobustnessAction::Merge { dirs, out }) = action {
+        return merge(&dirs, &out);
+    }
+    let plan = RobustnessPlan {
+        controllers: controller,
+        axes: if axes.is_empty() { Axis::ALL.to_vec() } else { axes },
+        steps,
+        jobs: jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        shard: shard.unwrap_or((0, 1)),
+        duration,
+        against,
+        out,
+    };
+    robustness(request, &plan)
 }
 
 /// `--shard I/N`.
@@ -333,7 +403,6 @@ const COLORS: [RGBColor; 4] =
 /// `survived.png` (each axis's dimensionless survived magnitude per law) and, with a push axis,
 /// `push_attitude.png` (roll and pitch around the largest survived lateral push, per law).
 fn plot_campaign(c: &Campaign, config: &Config, robot: &RobotModel, plan: &RobustnessPlan) -> Result<()> {
-    let axes: Vec<String> = c.axes.iter().enumerate().map(|(k, a)| format!("{k}: {}", a.name())).collect();
     let series: Vec<Series> = c
         .controllers
         .iter()
@@ -350,11 +419,11 @@ fn plot_campaign(c: &Campaign, config: &Config, robot: &RobotModel, plan: &Robus
                 .collect(),
         })
         .collect();
-    let caption = format!("survived (dimensionless) by axis: {}", axes.join(", "));
+    let caption = "largest survived magnitude, dimensionless, by axis (numbered as in robustness.md)";
     line_figure(
         &plan.out.join("survived.png"),
         &format!("Robustness: {}", c.robot),
-        &[(caption.as_str(), "axis", "largest survived", series)],
+        &[(caption, "axis #", "largest survived", series)],
         (1400, 700),
     )?;
     let Some(&axis) = c.axes.iter().find(|a| a.is_push()) else { return Ok(()) };

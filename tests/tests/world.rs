@@ -77,7 +77,7 @@ fn a_short_campaign_is_the_same_with_any_jobs_and_from_merged_shards() {
         assert!(two.join(file).is_file(), "{file}");
     }
     let md = std::fs::read_to_string(two.join("robustness.md")).unwrap();
-    assert!(md.contains("| payload_centre | kg (× robot mass) |"), "{md}");
+    assert!(md.contains("| 0 | payload_centre | kg (× robot mass) |"), "{md}");
     let one = campaign("jobs1", &["--jobs", "1"]);
     assert_eq!(std::fs::read_to_string(one.join("robustness.json")).unwrap(), json, "--jobs 1 against --jobs 2");
     let a = campaign("shard0", &["--shard", "0/2"]);
@@ -104,4 +104,45 @@ fn bad_world_input_is_refused_before_anything_starts() {
     assert!(!dir.path().join("run").join("truth.csv").exists(), "nothing ran");
     let said = quadvtc(&["robustness", "--axes", "push_sideways", "--out", dir.path().join("r").to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&said.stderr).contains("the axes are push_lateral"));
+}
+
+#[test]
+fn the_viewer_draws_the_terrain_the_patches_the_payload_and_the_pushes() {
+    let _slot = stack_slot();
+    let dir = temp_dir("world-viewer");
+    let config = dir.path().join("slope.toml");
+    std::fs::write(
+        &config,
+        "[terrain]\nkind = \"slope\"\n[terrain.slope]\nangle_deg = 5.0\n[[terrain.patch]]\nx_m = [0.3, 0.6]\ny_m = [-0.5, 0.5]\nfriction = 0.3\n[[push]]\nat_s = 1.5\ndv_mps = [0.0, 0.3, 0.0]\n[payload]\nmass_kg = 0.3\noffset_mm = [30.0, 0.0, 30.0]\n",
+    )
+    .unwrap();
+    let out = dir.path().join("run");
+    let said =
+        quadvtc(&["run", "--config", config.to_str().unwrap(), "--duration", "2", "--out", out.to_str().unwrap()]);
+    assert!(said.status.success(), "{}", String::from_utf8_lossy(&said.stderr));
+    let (rows, _) = quadvtc_tests::rrd::entity_rows(&out.join("run.rrd")).unwrap_or_else(|e| panic!("{e}"));
+    for entity in ["/world/terrain", "/world/friction_patches", "/world/payload", "/world/push", "/world_description"] {
+        assert!(rows.contains_key(entity), "no {entity} in {:?}", rows.keys().collect::<Vec<_>>());
+    }
+}
+
+#[test]
+fn quadvtc_push_pushes_a_running_stack_once() {
+    let _slot = quadvtc_tests::realtime_slot();
+    let dir = temp_dir("live-push");
+    let stack = quadvtc_tests::spawn_realtime_stack(dir.path(), "5", &[], std::time::Duration::from_secs(2));
+    let said = quadvtc(&["push", "--vy-mps", "0.3"]);
+    assert!(said.status.success(), "{}", String::from_utf8_lossy(&said.stderr));
+    assert!(String::from_utf8_lossy(&said.stdout).contains("Δv (0, 0.3, 0) m/s in the heading frame"));
+    let (succeeded, stderr) = quadvtc_tests::wait_for_stack(stack);
+    assert!(succeeded, "{stderr}");
+    let summary = run_json(dir.path(), "summary.json", &stderr);
+    assert_eq!(summary["world"]["pushes_applied"], 1, "{summary}");
+    let pushes = std::fs::read_to_string(dir.path().join("pushes.csv")).unwrap();
+    let line: Vec<f64> = pushes.lines().nth(1).unwrap().split(',').map(|v| v.parse().unwrap()).collect();
+    // Sideways in the heading frame: nearly all of it along {W}'s y (the robot has not turned).
+    assert!((line[3].hypot(line[2]) - 0.3).abs() < 1e-6 && line[3] > 0.29, "{pushes}");
+    // Nothing to push: named.
+    let said = quadvtc(&["push", "--vy-mps", "0.3", "--run", "no-such-run"]);
+    assert!(!said.status.success() && String::from_utf8_lossy(&said.stderr).contains("run no-such-run is not running"));
 }

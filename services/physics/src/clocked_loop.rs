@@ -21,7 +21,7 @@ use quadvtc_ipc::{
     dead_peers, monotonic_ns, stop_requested, wait_once, wait_precisely, Inbox, Outbox, PreciseTimer, ServiceWaitSet,
     TelemetryCounters, TelemetryReporter, Wake,
 };
-use quadvtc_shared::data::messages::{Command, Sensors, Truth};
+use quadvtc_shared::data::messages::{Command, PushRequest, Sensors, Truth};
 use quadvtc_shared::data::stats::PhysicsStats;
 use quadvtc_shared::nodes::{Clock, Drives, REALTIME_WARMUP_TICKS};
 use quadvtc_shared::run::chain_profile::ChainProfile;
@@ -90,6 +90,8 @@ pub struct Ports<'a> {
     pub sensors_out: Outbox<Sensors>,
     pub truth_out: Outbox<Truth>,
     pub telemetry: TelemetryReporter,
+    /// Pushes asked for on the running stack.
+    pub push_in: Inbox<PushRequest>,
 }
 
 /// How the loop is run.
@@ -114,6 +116,7 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
     let mut latencies = LatencyHistogram::new();
     let (mut chain, mut wake_late) = (ChainProfile::new(), LatencyHistogram::new());
     let mut step_ns_total = 0u64;
+    let mut live_pushes = Vec::with_capacity(4);
     let wall_start = Instant::now();
     let (mut schedule_origin, mut slipped) = (wall_start, Duration::ZERO);
     let mut last_answered: Option<u64> = None;
@@ -269,6 +272,10 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
         let (torques, event) = world.drives.torques(tick, answered, &truth.joint_rates, clock == Clock::Realtime);
         if let Some(event) = event {
             tracing::info!("{event}");
+        }
+        ports.push_in.receive_all(&mut live_pushes)?;
+        for p in live_pushes.drain(..) {
+            world.pushes.live(tick, p.push(truth.time));
         }
         if let Some(p) = world.pushes.apply(tick, &truth, world.sim.as_mut())? {
             tracing::info!("push at {:.3} s: Δv ({:.3}, {:.3}, {:.3}) m/s", p.time, p.dv.x, p.dv.y, p.dv.z);

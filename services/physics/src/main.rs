@@ -27,9 +27,7 @@ fn run(mut s: Service) -> Result<()> {
     let sim = quadvtc_physics::engine::default_engine(&s.robot, settings, config.body_height, &q0)?;
     let duration = s.args.duration.unwrap_or(config.duration);
     let mut pushes = PushDriver::new(&config.world, dt, sim.mass());
-    if pushes.any() {
-        pushes.log_to(&s.args.run_dir.join("pushes.csv")).context("pushes.csv")?;
-    }
+    pushes.log_to(&s.args.run_dir.join("pushes.csv"));
     let mut world = World {
         sim,
         sensors: SensorModel::new(config.sensors, dt),
@@ -62,6 +60,8 @@ fn run(mut s: Service) -> Result<()> {
         sensors_out: Outbox::open(&s.node)?,
         truth_out: Outbox::open(&s.node)?,
         telemetry: TelemetryReporter::open(&s.node, "physics", quadvtc_ipc::TELEMETRY_EVERY_TICKS)?,
+        // `quadvtc push` on the running stack: read each tick, never waited for.
+        push_in: Inbox::open_polled(&s.node)?,
     };
     if let Some(recorder) = s.args.recorder::<Sensors>("physics")? {
         ports.sensors_out.record_into(recorder);

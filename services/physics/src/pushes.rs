@@ -30,6 +30,8 @@ pub struct PushDriver {
     next: usize,
     /// The simulated robot's mass, kg (an impulse's Δv is impulse / mass).
     mass: f64,
+    /// Where the pushes are written, and the file once the first is.
+    log_path: Option<std::path::PathBuf>,
     log: Option<std::fs::File>,
     pub applied: Vec<AppliedPush>,
 }
@@ -39,15 +41,25 @@ impl PushDriver {
     /// up to the longest run a config allows, so that a run's pushes do not depend on its length.
     pub fn new(world: &WorldConfig, dt: f64, mass: f64) -> PushDriver {
         let horizon = quadvtc_shared::config::MAX_DURATION_S;
-        PushDriver { schedule: world.push_schedule(horizon, dt), next: 0, mass, log: None, applied: Vec::new() }
+        PushDriver {
+            schedule: world.push_schedule(horizon, dt),
+            next: 0,
+            mass,
+            log_path: None,
+            log: None,
+            applied: Vec::new(),
+        }
     }
 
-    /// Write each push to `path` (a CSV with [`PUSHES_CSV_HEADER`]) as it is applied.
-    pub fn log_to(&mut self, path: &Path) -> std::io::Result<()> {
-        let mut file = std::fs::File::create(path)?;
-        writeln!(file, "{PUSHES_CSV_HEADER}")?;
-        self.log = Some(file);
-        Ok(())
+    /// Write each push to `path` (a CSV with [`PUSHES_CSV_HEADER`], made at the first push) as
+    /// it is applied.
+    pub fn log_to(&mut self, path: &Path) {
+        self.log_path = Some(path.to_path_buf());
+    }
+
+    /// A push asked for on the running stack, applied at `tick` (the next [`apply`](Self::apply)).
+    pub fn live(&mut self, tick: u64, push: quadvtc_shared::world::pushes::Push) {
+        self.schedule.insert(self.next, ScheduledPush { tick, push });
     }
 
     /// Whether the world pushes at all.
@@ -76,6 +88,11 @@ impl PushDriver {
         }
         engine.push(total);
         let applied = AppliedPush { tick, time: truth.time, dv: total };
+        if let (None, Some(path)) = (&self.log, &self.log_path) {
+            let mut file = std::fs::File::create(path)?;
+            writeln!(file, "{PUSHES_CSV_HEADER}")?;
+            self.log = Some(file);
+        }
         if let Some(file) = &mut self.log {
             writeln!(file, "{tick},{:.6},{:.6},{:.6},{:.6}", truth.time, total.x, total.y, total.z)?;
             file.flush()?;

@@ -94,6 +94,7 @@ impl Scene {
     /// The terrain (a mesh, or boxes for steps) and the friction patches, once.
     fn log_world_static(&mut self) {
         let Some(w) = &self.world else { return };
+        let description = rerun::TextDocument::from_markdown(w.description.clone());
         let (mesh, steps, patches) = (
             crate::world_draw::terrain_mesh(&w.terrain),
             crate::world_draw::step_boxes(&w.terrain),
@@ -108,6 +109,7 @@ impl Scene {
         if let Some(patches) = patches {
             self.log_static("world/friction_patches", &patches);
         }
+        self.log_static("world_description", &description);
     }
 
     /// A push at this tick: an arrow at the body and an event; the arrow cleared a second later.
@@ -164,7 +166,8 @@ impl Scene {
     /// timing in tabs. In a comparison (prefixes `vtc`/`olc`) each view shows both runs.
     pub fn send_blueprint(&self) -> anyhow::Result<()> {
         use rerun::blueprint::{
-            Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TimePanel, TimeSeriesView, Vertical,
+            Blueprint, BlueprintActivation, Horizontal, Spatial3DView, Tabs, TextDocumentView, TimePanel,
+            TimeSeriesView, Vertical,
         };
         let prefixes: Vec<String> =
             if self.prefix.is_empty() { vec![String::new()] } else { vec!["vtc".into(), "olc".into()] };
@@ -189,6 +192,7 @@ impl Scene {
         tabs.extend(joints);
         tabs.push(torques.into());
         tabs.push(timing.into());
+        tabs.push(TextDocumentView::new("the world").with_contents(under("world_description")).into());
         let blueprint = Blueprint::new(Horizontal::new([
             world.into(),
             Vertical::new([
@@ -323,6 +327,17 @@ impl Scene {
                 self.log(
                     &format!("world/robot/{link}"),
                     &rerun::Transform3D::from_translation_rotation(v3(&pose.translation.vector), quat(&pose.rotation)),
+                );
+            }
+            if let Some((mass, offset)) = self.world.as_ref().map(|w| w.payload).filter(|(m, _)| *m > 0.0) {
+                let at = body * nalgebra::Point3::from(Vector3::from(offset));
+                // A sphere of water's density: its size says how heavy it is.
+                let radius = (3.0 * mass / (4.0 * std::f64::consts::PI * 1000.0)).cbrt() as f32;
+                self.log(
+                    "world/payload",
+                    &rerun::Points3D::new([[at.x as f32, at.y as f32, at.z as f32]])
+                        .with_radii([radius])
+                        .with_colors([rerun::Color::from_rgb(230, 170, 30)]),
                 );
             }
             let feet: Vec<[f32; 3]> =

@@ -22,6 +22,10 @@ const REGION_Y: [f64; 2] = [-1.0, 1.0];
 /// What the viewer draws of the world.
 pub struct WorldDrawing {
     pub terrain: Terrain,
+    /// The payload: mass (kg) and where it sits in the body frame (m).
+    pub payload: (f64, [f64; 3]),
+    /// What the world is, in words (terrain, friction, payload, scales, pushes).
+    pub description: String,
     pushes: Vec<ScheduledPush>,
     next: usize,
     /// The simulated mass (URDF × `physics.mass_scale` + payload), kg: an impulse's Δv.
@@ -40,8 +44,22 @@ pub struct PushMark {
 impl WorldDrawing {
     pub fn new(world: &WorldConfig, dt: f64, mass: f64) -> WorldDrawing {
         let horizon = quadvtc_shared::config::MAX_DURATION_S;
+        let pushes = world.pushes.len();
+        let random = world.random_pushes.map_or("none".to_string(), |r| {
+            format!("every {} s from {} s, up to {} m/s per axis (seed {})", r.interval, r.start, r.max_dv, r.seed)
+        });
+        let description = format!(
+            "# The world\n\n- terrain: {} (μ {})\n- friction patches: {}\n- payload: {} kg at {:?} m (body frame)\n- simulated mass: {mass:.3} kg\n- scripted pushes: {pushes}\n- random pushes: {random}\n",
+            world.terrain.kind(),
+            world.terrain.friction,
+            world.terrain.patches.len(),
+            world.payload.mass,
+            world.payload.offset,
+        );
         WorldDrawing {
             terrain: world.terrain.clone(),
+            payload: (world.payload.mass, world.payload.offset),
+            description,
             pushes: world.push_schedule(horizon, dt),
             next: 0,
             mass,

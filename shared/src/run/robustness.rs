@@ -409,18 +409,18 @@ pub fn markdown(c: &Campaign) -> String {
     for (name, b) in &c.baselines {
         out.push_str(&format!("| {name} | {:?} | {:.0} % |\n", b.verdict, b.outcome.travel_share * 100.0));
     }
-    out.push_str("\n| axis | unit |");
+    out.push_str("\n| # | axis | unit |");
     for name in &c.controllers {
         out.push_str(&format!(" {name} | {name} (dimensionless) | {name} fails by |"));
     }
-    out.push_str("\n|---|---|");
+    out.push_str("\n|---|---|---|");
     for _ in &c.controllers {
         out.push_str("---|---|---|");
     }
     out.push('\n');
-    for &axis in &c.axes {
+    for (k, &axis) in c.axes.iter().enumerate() {
         let (unit, dimensionless) = axis.units();
-        out.push_str(&format!("| {} | {unit} ({dimensionless}) |", axis.name()));
+        out.push_str(&format!("| {k} | {} | {unit} ({dimensionless}) |", axis.name()));
         for name in &c.controllers {
             match c.worst(axis, name) {
                 Some(b) => {

@@ -13,7 +13,9 @@ use iceoryx2::prelude::*;
 use nalgebra::{UnitQuaternion, Vector3};
 
 mod params;
+mod world;
 pub use params::{ParamChangeEvent, ParamOp, ParamRequest, ParamResponse};
+pub use world::PushRequest;
 
 /// Service names and their iceoryx2 settings, in one place.
 pub mod services {
@@ -25,6 +27,8 @@ pub mod services {
     pub const COMMAND: &str = "quadvtc/command";
     pub const TELEMETRY: &str = "quadvtc/telemetry";
     pub const VELOCITY_COMMAND: &str = "quadvtc/velocity_command";
+    /// Pushes asked for on a running stack (`quadvtc push`), to physics.
+    pub const PUSH: &str = "quadvtc/push";
     /// Parameter changes as the nodes applied them (for the viewer; `params.log` has them too).
     pub const PARAM_CHANGE: &str = "quadvtc/param_change";
     /// The request-response service of a node's live parameters: this and the node's name.
@@ -363,6 +367,7 @@ stamped!(
     Command => services::COMMAND,
     Telemetry => services::TELEMETRY,
     VelocityCommand => services::VELOCITY_COMMAND,
+    PushRequest => services::PUSH,
     ParamChangeEvent => services::PARAM_CHANGE,
 );
 
