@@ -7,10 +7,10 @@ use crate::launch_file::resolve_config;
 use crate::plot::{line_figure, Series};
 use crate::request::RunRequest;
 use anyhow::{bail, Context, Result};
-use nalgebra::Vector3;
 use plotters::style::RGBColor;
 use quadvtc_physics::in_process::InProcessStack;
-use quadvtc_physics::sim::{TruthState, WorldSettings};
+use quadvtc_physics::sim::WorldSettings;
+use quadvtc_physics::truth_log::truth_record;
 use quadvtc_shared::config::Config;
 use quadvtc_shared::data::logs::TruthRecord;
 use quadvtc_shared::robot::{LegId, RobotModel};
@@ -126,20 +126,6 @@ struct RunTrace {
     refused: Option<String>,
 }
 
-fn record(t: &TruthState) -> TruthRecord {
-    let (roll, pitch, yaw) = t.body_attitude.euler_angles();
-    TruthRecord {
-        tick: (t.time * 1e3).round() as u64,
-        time_s: t.time,
-        position_m: t.body_position.into(),
-        roll_deg: roll.to_degrees(),
-        pitch_deg: pitch.to_degrees(),
-        yaw_deg: yaw.to_degrees(),
-        feet_m: t.foot_positions.map(|p: Vector3<f64>| p.into()),
-        contacts: t.foot_normal_forces.map(|f| f > 1.0),
-    }
-}
-
 fn fall_criteria(config: &Config, robot: &RobotModel) -> FallCriteria {
     let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
     FallCriteria { min_height: 0.5 * (config.body_height + foot_radius), max_tilt_deg: 30.0 }
@@ -157,7 +143,7 @@ fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKind) -> RunTr
     for _ in 0..ticks {
         match stack.step() {
             Ok(t) => {
-                let r = record(&t.truth);
+                let r = truth_record(t.tick, &t.truth);
                 let [x, y, z] = r.position_m;
                 let fallen = z - terrain.height(x, y) < fall.min_height
                     || r.roll_deg.abs().max(r.pitch_deg.abs()) > fall.max_tilt_deg;
