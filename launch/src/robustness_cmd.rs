@@ -58,6 +58,10 @@ pub struct RobustnessArgs {
     /// Launch file whose config is used [default: launch/trot.toml]
     #[arg(long, value_name = "PATH")]
     pub launch: Option<PathBuf>,
+    /// Instead of the map: each axis once at the foot placement targets (docs/robustness.md),
+    /// pushes at the first phase; writes targets.json and targets.md
+    #[arg(long)]
+    pub targets: bool,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -92,7 +96,7 @@ pub struct RobustnessPlan {
 
 /// `quadvtc robustness [merge]`, for the robot `request` names.
 pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &RunRequest) -> Result<()> {
-    let RobustnessArgs { controller, axes, steps, jobs, shard, duration, against, out, launch: _ } = args;
+    let RobustnessArgs { controller, axes, steps, jobs, shard, duration, against, out, launch: _, targets } = args;
     if let Some(RobustnessAction::Merge { dirs, out }) = action {
         return merge(&dirs, &out);
     }
@@ -106,7 +110,73 @@ pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &Ru
         against,
         out,
     };
+    if targets {
+        return at_targets(request, &plan);
+    }
     robustness(request, &plan)
+}
+
+/// `--targets`: each axis with a target, once at it, per law.
+pub fn at_targets(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
+    let mut config = resolve_config(request)?;
+    if let Some(d) = plan.duration {
+        config.duration = d;
+    }
+    let robot = config.load_robot()?;
+    let scales = scales(&config, &robot);
+    std::fs::create_dir_all(&plan.out).with_context(|| format!("creating {}", plan.out.display()))?;
+    let started = std::time::Instant::now();
+    let baselines: Vec<(String, Baseline)> = parallel(plan.jobs, &plan.controllers, |&mode| {
+        let trace = run_trial(&robot, &config, mode);
+        let o = outcome(&trace, &config, &robot, None);
+        let (roll, pitch) = band(&trace, config.startup);
+        (mode.to_string(), Baseline { verdict: o.judge(None), outcome: o, roll_band_deg: roll, pitch_band_deg: pitch })
+    });
+    let mut runs = Vec::new();
+    for (k, mode) in plan.controllers.iter().enumerate() {
+        for &axis in &plan.axes {
+            if let Some(target) = robustness::target(axis) {
+                runs.push((k, *mode, axis, target));
+            }
+        }
+    }
+    let trials = parallel(plan.jobs, &runs, |&(k, mode, axis, target)| {
+        let magnitude = scales.si(axis, target);
+        let trial_config = apply(&config, &scales, axis, magnitude, 0);
+        let trace = run_trial(&robot, &trial_config, mode);
+        let band = axis.is_push().then(|| (baselines[k].1.roll_band_deg, baselines[k].1.pitch_band_deg));
+        let o = outcome(&trace, &trial_config, &robot, band);
+        let verdict = o.judge(axis.is_push().then(|| push_time(&config, 0)));
+        robustness::TargetTrial {
+            axis,
+            controller: mode.to_string(),
+            phase: 0,
+            magnitude,
+            dimensionless: target,
+            verdict,
+            outcome: o,
+        }
+    });
+    let run = robustness::TargetRun {
+        robot: format!("{} ({})", robot.name, robot.source.file_name().map_or("?".into(), |f| f.to_string_lossy())),
+        config_crc32: crc32fast::hash(config.text.as_bytes()),
+        scales,
+        baselines: baselines.into_iter().collect(),
+        trials,
+    };
+    let json = plan.out.join("targets.json");
+    std::fs::write(&json, serde_json::to_string_pretty(&run)?)
+        .with_context(|| format!("writing {}", json.display()))?;
+    std::fs::write(plan.out.join("targets.md"), run.markdown())
+        .with_context(|| format!("writing {}", plan.out.join("targets.md").display()))?;
+    let passed = run.trials.iter().filter(|t| t.verdict == robustness::Verdict::Survived).count();
+    println!(
+        "quadvtc robustness --targets: {passed} of {} runs met their target in {:.0} s; wrote {}",
+        run.trials.len(),
+        started.elapsed().as_secs_f64(),
+        json.display()
+    );
+    Ok(())
 }
 
 /// `--shard I/N`.

@@ -38,6 +38,7 @@ fn main() {
             kp: number(3, "posture_kp"),
             ki: number(4, "posture_ki"),
             max_correction: 8f64.to_radians(),
+            ..base.posture
         };
         let world = WorldSettings {
             dt: config.dt(),

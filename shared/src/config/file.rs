@@ -87,8 +87,11 @@ struct RawGait {
     /// Each leg's cycle start, fraction of the period, `[lf, rf, lh, rh]`: with `pattern = "custom"`.
     #[serde(default)]
     phase_offsets: Option<[f64; 4]>,
+    #[serde(default)]
+    placement: Option<super::placement_file::RawPlacement>,
 }
 
+/// `[gait.placement]`: every number defaults to one derived from the stance and the gait.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawStance {
@@ -127,6 +130,9 @@ struct RawPosture {
     kp: f64,
     ki: f64,
     max_correction_deg: f64,
+    /// `level` (the default) or `terrain`.
+    #[serde(default)]
+    reference: Option<String>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -339,7 +345,19 @@ impl Config {
             max_correction: c
                 .range("control.posture.max_correction_deg", rp.max_correction_deg, 0.0, 30.0, "deg")?
                 .to_radians(),
+            reference: match rp.reference.as_deref().unwrap_or("level") {
+                "level" => crate::control::planner::PostureReference::Level,
+                "terrain" => crate::control::planner::PostureReference::Terrain,
+                other => {
+                    return Err(c.error("control.posture.reference", format!("'{other}' is not one of level, terrain")))
+                }
+            },
         };
+        let placement = c.placement(
+            raw.gait.placement.as_ref(),
+            body_height,
+            &QuinticGait { step_length, step_height, period, duty },
+        )?;
         let re = &raw.estimator;
         let estimator = crate::control::estimator::EstimatorGains {
             kp: c.range("estimator.kp", re.kp, 0.0, 100.0, "rad/s")?,
@@ -494,6 +512,7 @@ impl Config {
             package_paths,
             gait: QuinticGait { step_length, step_height, period, duty },
             pattern,
+            placement,
             duration,
             startup,
             body_height,

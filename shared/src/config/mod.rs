@@ -31,6 +31,7 @@ impl fmt::Display for ConfigError {
 impl std::error::Error for ConfigError {}
 
 mod file;
+mod placement_file;
 mod world_file;
 pub use file::describe_toml_error;
 pub use world_file::read_height_map;
@@ -119,6 +120,8 @@ pub struct Config {
     pub gait: QuinticGait,
     /// Which leg swings when.
     pub pattern: GaitPattern,
+    /// Where the feet land and how they stand (`[gait.placement]`).
+    pub placement: crate::control::footholds::PlacementSettings,
     /// Length of a run, s.
     pub duration: f64,
     /// Start-up phase before walking (the paper's first 0.5 s), s.
@@ -264,6 +267,24 @@ mod tests {
         assert_eq!(e.field, "robot.urdf");
         let e = parse_modified("stabilization_iterations = 1", "stabilization_iterations = 0").unwrap_err();
         assert_eq!(e.field, "physics.stabilization_iterations");
+    }
+
+    #[test]
+    fn foot_placement_and_the_posture_reference_are_read_and_checked() {
+        let c = parse_modified("mode = \"paper\"", "mode = \"placed\"\nreach_down_limit_mm = 20.0").unwrap();
+        assert_eq!(c.placement.mode, crate::control::footholds::PlacementMode::Placed);
+        assert_eq!(c.placement.reach_down_limit, 0.020);
+        // The rest from the stance and the gait: k = 0.25·√(h/g), grace a quarter swing.
+        assert!((c.placement.feedback - 0.25 * (0.1905256f64 / 9.81).sqrt()).abs() < 1e-12);
+        assert_eq!(c.placement.touch_down_grace, 0.125);
+        let e = parse_modified("mode = \"paper\"", "mode = \"raibert\"").unwrap_err();
+        assert_eq!(e.field, "gait.placement.mode");
+        assert!(e.to_string().contains("'raibert' is not one of paper, placed"), "{e}");
+        let e = parse_modified("mode = \"paper\"", "mode = \"placed\"\nfeedback_s = -1.0").unwrap_err();
+        assert_eq!(e.field, "gait.placement.feedback_s");
+        let e = parse_modified("reference = \"level\"", "reference = \"ground\"").unwrap_err();
+        assert_eq!(e.field, "control.posture.reference");
+        assert!(e.to_string().contains("not one of level, terrain"), "{e}");
     }
 
     #[test]

@@ -9,12 +9,22 @@
 //!   `−(R·p_B)_z` (+ foot radius, the foot centres being that high above the ground), and the
 //!   body velocity the mean of `−R·(J·q̇ + ω × p_B)` (stance feet do not move), fused with the
 //!   accelerometer: it propagates the velocity between the odometry's corrections.
+//! - Ground: the plane through the feet's latest footholds. Each stance foot's foothold is the
+//!   body position (the velocity integrated; only differences over a gait cycle matter) plus
+//!   `R·p_B` down to the sphere's bottom; the plane `z = a + b·x + c·y` is the least-squares fit
+//!   through the four (each foot's last one while it swings), its normal low-passed over
+//!   [`GROUND_TIME_CONSTANT_S`]; until every foot has touched, the body's own z axis. The attitude's error enters the footholds and the attitude
+//!   alike, so the body's attitude *to the ground* is the legs' alone.
 
 use crate::robot::{LegId, RobotModel};
 use nalgebra::{UnitQuaternion, Vector3};
 
 /// Gravity, m/s² (the simulator's).
 const GRAVITY: f64 = 9.81;
+
+/// Time constant of the ground normal's low-pass, s: a foothold jumps by a step at each
+/// touch-down; the slope under the robot changes over steps, not ticks.
+pub const GROUND_TIME_CONSTANT_S: f64 = 0.1;
 
 /// Filter gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -77,6 +87,8 @@ pub struct StateEstimate {
     /// Body origin above the ground, m.
     pub height: f64,
     pub contacts: [bool; 4],
+    /// The ground's unit normal under the feet, world frame (`z` up on level ground).
+    pub ground_normal: Vector3<f64>,
 }
 
 /// The estimator's state; call [`Estimator::step`] once per sensor sample.
@@ -93,6 +105,13 @@ pub struct Estimator {
     /// Time left with the recovery gain, s.
     recovery_left: f64,
     last: Option<StateEstimate>,
+    /// Body position, world frame, m: the velocity integrated (drifts; only its differences
+    /// between footholds are used).
+    position: Vector3<f64>,
+    /// Each foot's latest foothold (sphere bottom), world frame, m.
+    footholds: [Option<Vector3<f64>>; 4],
+    ground_normal: Vector3<f64>,
+    ground_known: bool,
 }
 
 impl Estimator {
@@ -107,6 +126,10 @@ impl Estimator {
             initialised: false,
             recovery_left: 0.0,
             last: None,
+            position: Vector3::zeros(),
+            footholds: [None; 4],
+            ground_normal: Vector3::z(),
+            ground_known: false,
         }
     }
 
@@ -137,6 +160,7 @@ impl Estimator {
             velocity: self.velocity,
             height: self.height,
             contacts: [false; 4],
+            ground_normal: self.ground_normal,
         })
     }
 
@@ -200,6 +224,7 @@ impl Estimator {
             height_sum += -(r * p).z + leg.foot_radius;
             velocity_sum -= r * foot_velocity_body;
             n += 1;
+            self.footholds[id as usize] = Some(self.position + r * p - Vector3::new(0.0, 0.0, leg.foot_radius));
         }
         // Velocity, a steady-state Kalman filter: the accelerometer propagates it (world frame:
         // R·f − g, the touch-down jolts included: they are the body's), and the leg odometry
@@ -214,16 +239,55 @@ impl Estimator {
             let alpha = dt / (self.gains.velocity_time_constant + dt);
             self.velocity += alpha * (velocity_sum / n as f64 - self.velocity);
         }
+        if self.velocity.iter().all(|v| v.is_finite()) {
+            self.position += self.velocity * dt;
+        }
+        if let Some(normal) = ground_normal(&self.footholds) {
+            // The first plane is taken whole: a robot started on a slope must not be told, for
+            // the filter's first tenths of a second, that its ground is level.
+            let beta = if self.ground_known { dt / (GROUND_TIME_CONSTANT_S + dt) } else { 1.0 };
+            self.ground_normal = (self.ground_normal + beta * (normal - self.ground_normal)).normalize();
+            self.ground_known = true;
+        } else if !self.ground_known {
+            // Until every foot has touched, the ground is taken to be parallel to the body (the
+            // start pose's): a posture held to it does nothing rather than the unknown.
+            self.ground_normal = r * Vector3::z();
+        }
         let estimate = StateEstimate {
             attitude: self.attitude,
             angular_rate: omega,
             velocity: self.velocity,
             height: self.height,
             contacts: reading.contacts,
+            ground_normal: self.ground_normal,
         };
         self.last = Some(estimate);
         estimate
     }
+}
+
+/// The unit normal of the least-squares plane `z = a + b·x + c·y` through the four footholds
+/// (world frame), or `None` while a foot has none yet or they do not span a plane.
+pub fn ground_normal(footholds: &[Option<Vector3<f64>>; 4]) -> Option<Vector3<f64>> {
+    let points: Vec<Vector3<f64>> = footholds.iter().flatten().copied().collect();
+    if points.len() < 4 || points.iter().any(|p| !p.iter().all(|v| v.is_finite())) {
+        return None;
+    }
+    // About the centroid, so that the drifting position does not cost precision.
+    let centroid = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+    let (mut a, mut b) = (nalgebra::Matrix2::zeros(), nalgebra::Vector2::zeros());
+    for p in &points {
+        let d = p - centroid;
+        let xy = nalgebra::Vector2::new(d.x, d.y);
+        a += xy * xy.transpose();
+        b += xy * d.z;
+    }
+    // The feet's spread squared sets the scale of "they do not span a plane".
+    if a.determinant() <= 1e-9 * a.trace().powi(2) {
+        return None;
+    }
+    let slope = a.try_inverse()? * b;
+    Some(Vector3::new(-slope.x, -slope.y, 1.0).normalize())
 }
 
 #[cfg(test)]
@@ -246,6 +310,30 @@ mod tests {
             accel: up_body + spike,
             contacts: [false; 4],
         }
+    }
+
+    #[test]
+    fn the_ground_normal_is_the_plane_through_the_footholds() {
+        // Four feet on a plane rising 10° along x and falling 5° along y.
+        let (tx, ty) = (10f64.to_radians().tan(), -(5f64.to_radians().tan()));
+        let at = |x: f64, y: f64| Some(Vector3::new(x, y, 1.0 + tx * x + ty * y));
+        let feet = [at(0.2, 0.1), at(0.2, -0.1), at(-0.2, 0.1), at(-0.2, -0.1)];
+        let n = ground_normal(&feet).unwrap();
+        let expected = Vector3::new(-tx, -ty, 1.0).normalize();
+        assert!((n - expected).norm() < 1e-12, "{n:?}");
+        // Three feet, or four in a line, give none.
+        assert_eq!(ground_normal(&[feet[0], feet[1], feet[2], None]), None);
+        assert_eq!(ground_normal(&[at(0.0, 0.0), at(0.1, 0.0), at(0.2, 0.0), at(0.3, 0.0)]), None);
+    }
+
+    #[test]
+    fn before_the_feet_touch_the_ground_is_parallel_to_the_body() {
+        let robot = robot();
+        let mut estimator = Estimator::new(EstimatorGains::default(), 0.2);
+        let roll = 0.1;
+        let e = estimator.step(&robot, &tilted(roll, Vector3::zeros()), 1e-3);
+        let body_z = UnitQuaternion::from_euler_angles(roll, 0.0, 0.0) * Vector3::z();
+        assert!((e.ground_normal - body_z).norm() < 1e-9, "{:?}", e.ground_normal);
     }
 
     fn roll_of(e: &StateEstimate) -> f64 {

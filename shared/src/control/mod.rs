@@ -5,6 +5,7 @@
 pub mod command;
 pub mod controller;
 pub mod estimator;
+pub mod footholds;
 pub mod frozen_sensor;
 pub mod laws;
 pub mod planner;

@@ -22,12 +22,22 @@
 
 use crate::control::command::{BodyVelocity, CommandFollower};
 use crate::control::estimator::StateEstimate;
+use crate::control::footholds::{FootPlan, Footholds, LegInput, PlacementMode, PlacementSettings};
 use crate::control::stance_load::StanceLoad;
 use crate::paper::kinematics::{IkError, JointAngles};
 use crate::paper::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::paper::trajectory::{GaitSchedule, QuinticGait};
 use crate::robot::{LegId, RobotModel};
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::{Rotation3, Vector2, Vector3};
+
+/// What the posture loop holds the body to (`control.posture.reference`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PostureReference {
+    /// Level against gravity (the paper's).
+    Level,
+    /// Parallel to the ground under the feet, as the estimator fits it.
+    Terrain,
+}
 
 /// Posture PI gains.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -38,6 +48,7 @@ pub struct PostureGains {
     pub ki: f64,
     /// Largest correction, rad.
     pub max_correction: f64,
+    pub reference: PostureReference,
 }
 
 /// One tick's plan.
@@ -80,6 +91,9 @@ pub struct PlannerNeeds {
     pub posture_feedback: bool,
     /// Joint-rate set-points q̇_d = J⁻¹·ṗ_d (zero otherwise).
     pub rate_feedforward: bool,
+    /// Feet placed from the estimated velocity and contacts when `gait.placement.mode` is
+    /// `placed` ([`crate::control::footholds`]); on the gait's clock otherwise (open loop).
+    pub foot_placement: bool,
 }
 
 /// The planner's state; call [`Planner::step`] once per tick.
@@ -105,6 +119,13 @@ pub struct Planner {
     last_gait_time: Option<f64>,
     was_standing: bool,
     last_plan: Option<Plan>,
+    footholds: Footholds,
+    /// The estimated velocity in the heading frame over the last gait period (m/s), and its sum.
+    velocity_window: std::collections::VecDeque<Vector2<f64>>,
+    velocity_sum: Vector2<f64>,
+    /// Ticks on which a foot target was pulled back toward the nominal stance to what its joints
+    /// reach.
+    reach_limited_ticks: u64,
 }
 
 impl Planner {
@@ -133,7 +154,27 @@ impl Planner {
             last_gait_time: None,
             was_standing: false,
             last_plan: None,
+            footholds: Footholds::new(PlacementSettings::PAPER),
+            velocity_window: std::collections::VecDeque::new(),
+            velocity_sum: Vector2::zeros(),
+            reach_limited_ticks: 0,
         }
+    }
+
+    /// The same planner placing its feet with `settings` (the paper's eq. 23/24 by default).
+    pub fn with_placement(mut self, settings: PlacementSettings) -> Self {
+        self.footholds = Footholds::new(settings);
+        self
+    }
+
+    /// The feet's counters.
+    pub fn foothold_stats(&self) -> &crate::control::footholds::FootholdStats {
+        self.footholds.stats()
+    }
+
+    /// Ticks on which a target was pulled back to what the joints reach.
+    pub fn reach_limited_ticks(&self) -> u64 {
+        self.reach_limited_ticks
     }
 
     /// Go on with other posture gains and step (a live parameter change), and with `limits`
@@ -171,6 +212,7 @@ impl Planner {
         self.stood_for = 0.0;
         self.standing_at = None;
         self.last_gait_time = None;
+        self.footholds.reset();
     }
 
     /// Simulation time at which the current gait began, s.
@@ -223,7 +265,11 @@ impl Planner {
             true => {
                 let heading_error =
                     (yaw - heading + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-                let mut error = [roll, pitch, heading_error];
+                let (roll_ref, pitch_ref) = match self.gains.reference {
+                    PostureReference::Level => (0.0, 0.0),
+                    PostureReference::Terrain => ground_roll_pitch(&estimate.ground_normal, yaw),
+                };
+                let mut error = [roll - roll_ref, pitch - pitch_ref, heading_error];
                 // Standing on command, on its integral alone: on four feet the leg-vector loop
                 // turns the body as a whole with the correction, and the proportional path (gain
                 // kp ≈ 6 through the joints' lag) keeps a robot that a walk left moving bouncing
@@ -260,7 +306,49 @@ impl Planner {
         let mut feet = self.stance.feet;
         let mut feet_velocity = [Vector3::zeros(); 4];
         let mut swing = [false; 4];
-        if running {
+        let placed = self.needs.foot_placement && self.footholds.settings().mode == PlacementMode::Placed;
+        // The estimate is over the ground, the stance over the foot spheres' centres.
+        let radius = LegId::ALL.iter().map(|&id| robot.leg(id).foot_radius).sum::<f64>() / 4.0;
+        let height_error = estimate.height - radius - self.stance.body_height;
+        if placed {
+            let plans: [FootPlan; 4] = if !running {
+                self.footholds.stand(height_error, dt)
+            } else if standing {
+                self.footholds.holding()
+            } else {
+                let legs = LegId::ALL.map(|id| LegInput {
+                    step: self.follower.limits().step(id, &follow.velocity),
+                    contact: estimate.contacts[id as usize],
+                });
+                // The body's estimated velocity in the heading frame against the commanded one,
+                // without the trot's sway: a trot sways the body from side to side at the gait's
+                // period (±0.3 m/s on the shipped robot), and a landing point that followed the
+                // sway drove it on. So the mean over the last period, plus what changed since one
+                // period ago (a push, at once; the sway repeats and drops out).
+                let (c, s) = (yaw.cos(), yaw.sin());
+                let v = estimate.velocity;
+                let v_heading = Vector2::new(c * v.x + s * v.y, -s * v.x + c * v.y);
+                let window = ((self.schedule.gait.period / dt).round() as usize).max(1);
+                self.velocity_window.push_back(v_heading);
+                self.velocity_sum += v_heading;
+                let mut a_period_ago = None;
+                while self.velocity_window.len() > window {
+                    let old = self.velocity_window.pop_front().unwrap_or_default();
+                    self.velocity_sum -= old;
+                    a_period_ago = Some(old);
+                }
+                let mean = self.velocity_sum / self.velocity_window.len() as f64;
+                let change = a_period_ago.map_or(Vector2::zeros(), |old| v_heading - old);
+                let error = mean + change - Vector2::new(follow.velocity.vx, follow.velocity.vy);
+                self.footholds.step(&self.schedule, gait_time, &legs, error, height_error, dt)
+            };
+            for id in LegId::ALL {
+                let i = id as usize;
+                feet[i] += plans[i].offset;
+                feet_velocity[i] = plans[i].velocity;
+                swing[i] = plans[i].swing;
+            }
+        } else if running {
             let along = |length: f64| GaitSchedule {
                 gait: QuinticGait { step_length: length, ..self.schedule.gait },
                 ..self.schedule
@@ -274,19 +362,57 @@ impl Planner {
                 swing[id as usize] = sx.swing && !standing;
             }
         }
-        let targets = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &feet);
+        if !running {
+            self.velocity_window.clear();
+            self.velocity_sum = Vector2::zeros();
+        }
+        let mut targets = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &feet);
+        let mut limited = false;
         let mut q_desired = [0.0; 12];
         let mut rate_desired = [0.0; 12];
         let mut foot_targets = [Vector3::zeros(); 4];
         let mut q_paper = [JointAngles::zeros(); 4];
         for id in LegId::ALL {
             let leg = robot.leg(id);
+            let ik = |t: &Vector3<f64>| {
+                crate::paper::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, t)
+            };
+            let mut pulled_back = false;
+            let q: JointAngles = match ik(&targets[id as usize]) {
+                Ok(q) => q,
+                Err(e) => {
+                    // Pulled back toward the nominal stance's target (no correction, no step)
+                    // as far as the joints need: the posture and the placement are limited by
+                    // the legs' reach, not refused.
+                    let nominal = foot_targets_in_leg_frames(
+                        robot,
+                        self.stance.body_height,
+                        &Rotation3::identity(),
+                        &self.stance.feet,
+                    )[id as usize];
+                    let wanted = targets[id as usize];
+                    let (mut reach, mut best) = (0.0, ik(&nominal).map_err(|_| e)?);
+                    let mut span = 0.5;
+                    for _ in 0..12 {
+                        let trial = reach + span;
+                        if let Ok(q) = ik(&(nominal + (wanted - nominal) * trial)) {
+                            (reach, best) = (trial, q);
+                        }
+                        span /= 2.0;
+                    }
+                    targets[id as usize] = nominal + (wanted - nominal) * reach;
+                    pulled_back = true;
+                    limited = true;
+                    best
+                }
+            };
             let target = targets[id as usize];
-            let q: JointAngles =
-                crate::paper::kinematics::inverse_kinematics_in_leg_frame(&leg.lengths, &leg.limits, &target)?;
             let q_urdf = leg.urdf_from_paper(&q);
             // q̇_d = J⁻¹·ṗ_d: the foot's planned velocity relative to the hip, in the leg frame.
-            let rate = if self.needs.rate_feedforward {
+            // Not for a target pulled back to the joints' reach: it is not on the planned path,
+            // and at the edge of the workspace J is near singular (Solo-12's 1000-N·m drives
+            // threw the robot off a slope on such a rate).
+            let rate = if self.needs.rate_feedforward && !pulled_back {
                 let v_leg = leg.frame.vector_to_leg(&(attitude.inverse() * feet_velocity[id as usize]));
                 let j = crate::paper::kinematics::foot_jacobian_in_leg_frame(&leg.lengths, &q);
                 j.try_inverse().map(|ji| leg.urdf_from_paper(&(ji * v_leg))).unwrap_or_else(JointAngles::zeros)
@@ -300,6 +426,7 @@ impl Planner {
             foot_targets[id as usize] = leg.frame.point_to_body(&target);
             q_paper[id as usize] = q;
         }
+        self.reach_limited_ticks += limited as u64;
         let torque_ff = self.load.torques(robot, &q_paper, &foot_targets, swing.map(|s| !s), &estimate.attitude);
         let plan = Plan {
             q_desired,
@@ -326,5 +453,35 @@ impl Planner {
     /// The most recent successful plan.
     pub fn last_plan(&self) -> Option<&Plan> {
         self.last_plan.as_ref()
+    }
+}
+
+/// Roll and pitch (rad, the body's Euler convention) of a body with heading `yaw` lying parallel
+/// to the ground of unit normal `normal` (world frame): `Ry(pitch)·Rx(roll)·ẑ` is the normal in
+/// the heading frame.
+pub fn ground_roll_pitch(normal: &Vector3<f64>, yaw: f64) -> (f64, f64) {
+    let (c, s) = (yaw.cos(), yaw.sin());
+    let n = Vector3::new(c * normal.x + s * normal.y, -s * normal.x + c * normal.y, normal.z);
+    let pitch = n.x.atan2(n.z);
+    let roll = (-n.y).atan2((n.x * n.x + n.z * n.z).sqrt());
+    (roll, pitch)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ground_attitude_of_a_slope_is_the_body_lying_on_it() {
+        // Rising 10° along +x: the body lying on it is nose up (negative pitch).
+        let a = 10f64.to_radians();
+        let (roll, pitch) = ground_roll_pitch(&Vector3::new(-a.sin(), 0.0, a.cos()), 0.0);
+        assert!(roll.abs() < 1e-12 && (pitch + a).abs() < 1e-12, "{roll} {pitch}");
+        // The same slope seen with the body turned 90° left: it rises to the body's right.
+        let (roll, pitch) = ground_roll_pitch(&Vector3::new(-a.sin(), 0.0, a.cos()), std::f64::consts::FRAC_PI_2);
+        assert!(pitch.abs() < 1e-12, "{pitch}");
+        // The body's ZYX attitude (yaw, pitch 0, roll) maps its z onto the normal.
+        let r = Rotation3::from_euler_angles(roll, 0.0, std::f64::consts::FRAC_PI_2);
+        assert!((r * Vector3::z() - Vector3::new(-a.sin(), 0.0, a.cos())).norm() < 1e-12);
     }
 }

@@ -76,6 +76,12 @@ pub struct PlannerStats {
     pub gait_restarts: u64,
     /// Velocity commands followed.
     pub commands: CommandStats,
+    /// Touch-downs early and late, reaches to their limit, stance feet that lost contact.
+    #[serde(default)]
+    pub footholds: crate::control::footholds::FootholdStats,
+    /// Ticks on which a foot target was pulled back to what its joints reach.
+    #[serde(default)]
+    pub reach_limited_ticks: u64,
 }
 
 /// See the module documentation.
@@ -118,7 +124,8 @@ impl PlannerNode {
                 config.posture,
                 load,
                 follower,
-            ),
+            )
+            .with_placement(config.placement),
             supervisor: GaitSupervisor::new(),
             dt: config.dt(),
             last_answer: LastAnswer::default(),
@@ -219,6 +226,8 @@ impl PlannerNode {
             }
         };
         self.stats.commands = *self.planner.follower().stats();
+        self.stats.footholds = *self.planner.foothold_stats();
+        self.stats.reach_limited_ticks = self.planner.reach_limited_ticks();
         self.events.extend(self.planner.follower().drain_events().map(PlannerEvent::Command));
         let setpoint = Setpoint::from_plan(Default::default(), &plan);
         self.last_answer.record(tick, setpoint);
@@ -348,6 +357,59 @@ mod tests {
         let (mut n, config) = node();
         n.step(&level(0, 900, config.body_height)).unwrap().unwrap();
         assert_eq!(n.drain_events().next(), Some(PlannerEvent::JoinedMidRun { tick: 900 }));
+    }
+
+    /// A still body pitched `pitch` (rad, nose up negative) on ground of normal `normal`.
+    fn tilted(tick: u64, height: f64, pitch: f64, normal: [f64; 3]) -> Estimate {
+        let q = nalgebra::UnitQuaternion::from_euler_angles(0.0, pitch, 0.0).coords;
+        Estimate { attitude_xyzw: [q.x, q.y, q.z, q.w], ground_normal: normal, ..level(tick, tick, height) }
+    }
+
+    #[test]
+    fn on_a_slope_the_terrain_reference_holds_the_body_to_it_and_the_level_one_levels_it() {
+        let (_, mut config) = node();
+        let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+        let a = 10f64.to_radians();
+        // Rising along +x: the body lying on it is nose up 10°.
+        let slope = [-a.sin(), 0.0, a.cos()];
+        let first = |config: &Config| {
+            let mut n = PlannerNode::new(config, &robot, ControllerKind::VTC);
+            n.step(&tilted(0, config.body_height, -a, slope)).unwrap().unwrap().sample
+        };
+        config.posture.reference = crate::control::planner::PostureReference::Terrain;
+        let terrain = first(&config);
+        assert!(terrain.posture_correction.iter().all(|c| c.abs() < 1e-9), "{:?}", terrain.posture_correction);
+        config.posture.reference = crate::control::planner::PostureReference::Level;
+        let level = first(&config);
+        // kp·10° is past the 8° clamp: the whole clamp, nose down.
+        assert!(
+            (level.posture_correction[1] - config.posture.max_correction).abs() < 1e-9,
+            "{:?}",
+            level.posture_correction
+        );
+    }
+
+    #[test]
+    fn a_posture_beyond_the_joints_is_pulled_back_to_them_not_refused() {
+        let (_, mut config) = node();
+        // A 30° correction asked at the first tick: no knee reaches it.
+        config.posture.max_correction = 30f64.to_radians();
+        let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+        let mut n = PlannerNode::new(&config, &robot, ControllerKind::VTC);
+        let answer = n.step(&tilted(0, config.body_height, -30f64.to_radians(), [0.0, 0.0, 1.0])).unwrap().unwrap();
+        assert_eq!(n.stats().ik_failures, 0);
+        assert_eq!(n.stats().reach_limited_ticks, 1);
+        // Every set-point within its joint's limits (the paper's convention).
+        for (k, q) in answer.sample.q_desired.iter().enumerate() {
+            let leg = robot.leg(crate::robot::LegId::ALL[k / 3]);
+            let paper = leg.paper_from_urdf(&nalgebra::Vector3::new(
+                answer.sample.q_desired[k / 3 * 3],
+                answer.sample.q_desired[k / 3 * 3 + 1],
+                answer.sample.q_desired[k / 3 * 3 + 2],
+            ));
+            let (lo, hi) = (leg.limits.lower[k % 3], leg.limits.upper[k % 3]);
+            assert!(paper[k % 3] >= lo - 1e-9 && paper[k % 3] <= hi + 1e-9, "joint {k}: {q} outside [{lo}, {hi}]");
+        }
     }
 
     #[test]

@@ -37,14 +37,23 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 6] = [
+const OPTIONAL_FIELDS: [&str; 12] = [
     "robot.foot_radius_mm",
     "robot.package_path",
     "robot.knee_bend",
     "gait.phase_offsets",
     "physics.mass_scale",
     "physics.effort_scale",
+    "gait.placement.feedback_s",
+    "gait.placement.reach_down_speed_mps",
+    "gait.placement.reach_down_limit_mm",
+    "gait.placement.touch_down_grace_s",
+    "gait.placement.height_time_constant_s",
+    "gait.placement.max_offset_mm",
 ];
+
+/// What the derived trot sets that is the same for every robot.
+const NOT_FROM_THE_URDF: [&str; 3] = ["gait.duty", "gait.placement.mode", "control.posture.reference"];
 
 /// The world's sections (`crate::world`): nothing in them is derived from the robot, so a
 /// user's file brings them whole.
@@ -218,7 +227,7 @@ impl DerivedConfig {
         let stiffness = round3(20.0 * s_m * s_l);
         let damping = round3((0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap));
         let safe_damping = round3((0.2 * s_m * s_l * s_l.sqrt()).min(damping_cap));
-        let derived: [(&str, Item); 14] = [
+        let derived: [(&str, Item); 16] = [
             ("robot.urdf", value(urdf.display().to_string())),
             ("stance.body_height_mm", value((body_height * 1e7).round() / 1e4)),
             ("gait.step_length_mm", value(round3(step_length * 1e3))),
@@ -233,6 +242,8 @@ impl DerivedConfig {
             ("control.posture.ki", value(round3(30.0 / s_l.sqrt()))),
             ("sensors.contact_force_threshold_n", value(round3(s_m))),
             ("gait.duty", value(duty)),
+            ("gait.placement.mode", value("placed")),
+            ("control.posture.reference", value("terrain")),
         ];
         for (path, item) in derived {
             let target = slot(&mut document, path).unwrap_or_else(|| panic!("the shipped defaults have `{path}`"));
@@ -241,11 +252,11 @@ impl DerivedConfig {
             *target = item;
             if let (Some(decor), Some(v)) = (decor, target.as_value_mut()) {
                 *v.decor_mut() = decor;
-                if path != "gait.duty" {
+                if !NOT_FROM_THE_URDF.contains(&path) {
                     v.decor_mut().set_suffix(" # from the URDF");
                 }
             }
-            if path != "gait.duty" {
+            if !NOT_FROM_THE_URDF.contains(&path) {
                 sources.insert(path.to_string(), Source::Urdf);
             }
         }
@@ -355,6 +366,8 @@ mod tests {
     /// carried) instead of the paper's.
     #[test]
     fn the_shipped_robot_gets_its_shipped_configuration_but_the_gait() {
+        use crate::control::footholds::PlacementMode;
+        use crate::control::planner::PostureReference;
         let derived = DerivedConfig::for_urdf(&shipped_urdf()).unwrap();
         let dir = std::env::temp_dir().join(format!("quadvtc-derived-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
@@ -370,6 +383,22 @@ mod tests {
         expected.olc.kd = config.olc.kd;
         expected.gait = config.gait;
         expected.stance_load = config.stance_load;
+        // The derived trot places its feet and holds the body to the ground; the paper's does not.
+        assert_eq!(
+            (config.placement.mode, config.posture.reference),
+            (PlacementMode::Placed, PostureReference::Terrain)
+        );
+        assert_eq!(
+            (shipped.placement.mode, shipped.posture.reference),
+            (PlacementMode::Paper, PostureReference::Level)
+        );
+        // Its numbers from the stance and the gait: 0.25·√(h/g), 2H/T_sw, 1.5·H, T, h/2.
+        assert!((config.placement.feedback - 0.25 * (0.1905256f64 / 9.81).sqrt()).abs() < 1e-12);
+        assert!((config.placement.reach_down_speed - 2.0 * 0.0229 / 0.167).abs() < 1e-12);
+        assert!((config.placement.reach_down_limit - 1.5 * 0.0229).abs() < 1e-12);
+        assert_eq!(config.placement.height_time_constant, 0.334);
+        expected.placement = config.placement;
+        expected.posture.reference = config.posture.reference;
         assert_eq!(
             Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), text: shipped.text.clone(), ..config },
             expected

@@ -136,6 +136,105 @@ impl Scales {
     }
 }
 
+/// The foot placement issue's target on `axis`, dimensionless (`None`: no target). Pushes
+/// 0.35·√(g·h); slopes 10°; steps 0.5 step heights; rough ground 0.3 step heights; payloads
+/// 30 % of the mass at the centre, 15 % off centre; friction: flat ground at μ 0.25 of the
+/// paper's 0.9 (the issue's μ 0.35 on a 10° slope is two axes at once, not one of these).
+pub fn target(axis: Axis) -> Option<f64> {
+    match axis {
+        Axis::PushLateral | Axis::PushForward | Axis::PushBackward => Some(0.35),
+        Axis::SlopeUp | Axis::SlopeDown => Some(10f64.to_radians()),
+        Axis::StepUp | Axis::StepDown => Some(0.5),
+        Axis::Rough => Some(0.3),
+        Axis::PayloadCentre => Some(0.30),
+        Axis::PayloadOffset => Some(0.15),
+        Axis::LowFriction => Some(1.0 - 0.25 / 0.9),
+        Axis::MassScale => None,
+    }
+}
+
+impl Scales {
+    /// The SI magnitude of `dimensionless` on `axis` (the inverse of [`Scales::dimensionless`]).
+    pub fn si(&self, axis: Axis, dimensionless: f64) -> f64 {
+        match axis {
+            Axis::PushLateral | Axis::PushForward | Axis::PushBackward => {
+                dimensionless * (G * self.stance_height_m).sqrt()
+            }
+            Axis::SlopeUp | Axis::SlopeDown => dimensionless.to_degrees(),
+            Axis::StepUp | Axis::StepDown | Axis::Rough => dimensionless * self.step_height_m * 1e3,
+            Axis::PayloadCentre | Axis::PayloadOffset => dimensionless * self.mass_kg,
+            Axis::LowFriction | Axis::MassScale => dimensionless,
+        }
+    }
+}
+
+/// One run at an axis's target magnitude (`quadvtc robustness --targets`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TargetTrial {
+    pub axis: Axis,
+    pub controller: String,
+    /// The push's phase (0 for the other axes).
+    pub phase: usize,
+    /// The target, SI and dimensionless.
+    pub magnitude: f64,
+    pub dimensionless: f64,
+    pub verdict: Verdict,
+    pub outcome: TrialOutcome,
+}
+
+/// `quadvtc robustness --targets`: each axis once at its target.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TargetRun {
+    pub robot: String,
+    pub config_crc32: u32,
+    pub scales: Scales,
+    pub baselines: std::collections::BTreeMap<String, Baseline>,
+    pub trials: Vec<TargetTrial>,
+}
+
+impl TargetRun {
+    /// The table: one row per axis, one verdict per law.
+    pub fn markdown(&self) -> String {
+        let mut laws: Vec<&str> = self.trials.iter().map(|t| t.controller.as_str()).collect();
+        laws.dedup();
+        let mut out = format!(
+            "# Targets: {}
+
+| axis | target | unit |",
+            self.robot
+        );
+        for law in &laws {
+            out += &format!(" {law} |");
+        }
+        out += &format!(
+            "
+|---|---|---|{}
+",
+            "---|".repeat(laws.len())
+        );
+        for axis in Axis::ALL {
+            let row: Vec<&TargetTrial> = self.trials.iter().filter(|t| t.axis == axis).collect();
+            let Some(first) = row.first() else { continue };
+            out += &format!(
+                "| {} | {:.3} ({:.3}) | {} ({}) |",
+                axis.name(),
+                first.magnitude,
+                first.dimensionless,
+                axis.units().0,
+                axis.units().1
+            );
+            for law in &laws {
+                let verdict =
+                    row.iter().find(|t| t.controller == *law).map_or("—".to_string(), |t| format!("{:?}", t.verdict));
+                out += &format!(" {verdict} |");
+            }
+            out += "
+";
+        }
+        out
+    }
+}
+
 /// When in a run a push comes: after the start-up stand and two gait periods, at `phase` of
 /// `PUSH_PHASES` through the next one, s.
 pub fn push_time(config: &Config, phase: usize) -> f64 {

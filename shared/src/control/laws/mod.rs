@@ -72,7 +72,13 @@ mod tests {
         for (i, a) in LAWS.iter().enumerate() {
             assert!(LAWS[..i].iter().all(|b| b.name != a.name), "{} twice", a.name);
         }
-        assert_eq!(vtc::SPEC.needs, PlannerNeeds { posture_feedback: true, rate_feedforward: true });
-        assert_eq!(olc::SPEC.needs, PlannerNeeds { posture_feedback: false, rate_feedforward: false });
+        assert_eq!(
+            vtc::SPEC.needs,
+            PlannerNeeds { posture_feedback: true, rate_feedforward: true, foot_placement: true }
+        );
+        assert_eq!(
+            olc::SPEC.needs,
+            PlannerNeeds { posture_feedback: false, rate_feedforward: false, foot_placement: false }
+        );
     }
 }

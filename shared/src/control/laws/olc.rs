@@ -6,6 +6,6 @@ use super::{effort_limits, pd::PdLaw, LawSpec, PlannerNeeds};
 pub const SPEC: LawSpec = LawSpec {
     name: "olc",
     about: "open-loop control: a servo position loop on the nominal posture, no feed-forward",
-    needs: PlannerNeeds { posture_feedback: false, rate_feedforward: false },
+    needs: PlannerNeeds { posture_feedback: false, rate_feedforward: false, foot_placement: false },
     build: |config, robot| Box::new(PdLaw::new(config, effort_limits(robot), |c| c.olc)),
 };

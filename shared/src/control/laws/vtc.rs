@@ -6,6 +6,6 @@ use super::{effort_limits, pd::PdLaw, LawSpec, PlannerNeeds};
 pub const SPEC: LawSpec = LawSpec {
     name: "vtc",
     about: "virtual torque control: posture feedback, q̇_d feed-forward, the PD law of eq. 32-34",
-    needs: PlannerNeeds { posture_feedback: true, rate_feedforward: true },
+    needs: PlannerNeeds { posture_feedback: true, rate_feedforward: true, foot_placement: true },
     build: |config, robot| Box::new(PdLaw::new(config, effort_limits(robot), |c| c.vtc)),
 };

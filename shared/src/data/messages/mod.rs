@@ -164,6 +164,8 @@ pub struct Estimate {
     pub body_height: f64,
     /// Contacts the estimate used (0/1).
     pub contacts: [u8; 4],
+    /// The ground's unit normal under the feet, world frame (all zero: not known, level).
+    pub ground_normal: [f64; 3],
     /// [`Sensors::drives_damping_ticks`] of the sample this estimate answers, passed on to the
     /// planner, which holds the stand after a long outage at the drives.
     pub drives_damping_ticks: u32,
@@ -441,6 +443,7 @@ impl Estimate {
             body_velocity: s.velocity.into(),
             body_height: s.height,
             contacts: s.contacts.map(flag),
+            ground_normal: s.ground_normal.into(),
             // Passed on from the Sensors sample by the estimator service.
             drives_damping_ticks: 0,
             // Stamped by the services as the sample goes along the chain.
@@ -454,6 +457,8 @@ impl Estimate {
         finite("Estimate", "angular_rate", &self.angular_rate)?;
         finite("Estimate", "body_velocity", &self.body_velocity)?;
         finite("Estimate", "body_height", &[self.body_height])?;
+        finite("Estimate", "ground_normal", &self.ground_normal)?;
+        let normal = Vector3::from(self.ground_normal);
         let [x, y, z, w] = self.attitude_xyzw;
         // Scaled by its largest component first: a finite quaternion whose norm would overflow
         // (1e200 components) is still a rotation, and must not become NaN.
@@ -469,6 +474,7 @@ impl Estimate {
             velocity: Vector3::from(self.body_velocity),
             height: self.body_height,
             contacts: self.contacts.map(|c| c != 0),
+            ground_normal: normal.try_normalize(1e-9).unwrap_or_else(Vector3::z),
         })
     }
 }
@@ -579,6 +585,7 @@ mod tests {
             velocity: Vector3::new(0.06, 0.0, 0.0),
             height: 0.2,
             contacts: [true, false, false, true],
+            ground_normal: Vector3::new(0.1, 0.0, 1.0).normalize(),
         };
         let back = Estimate::from_state(Header::default(), &state).to_state().unwrap();
         assert!((back.attitude.angle_to(&state.attitude)) < 1e-12);

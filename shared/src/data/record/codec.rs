@@ -408,7 +408,7 @@ mod tests {
         sensors.gyro[2] = f64::MIN_POSITIVE / 2.0; // a subnormal keeps its bits
                                                    // Header 32, 30 f64, 4 u8, a u32.
         round_trip(sensors, 32 + 30 * 8 + 4 + 4);
-        round_trip(Estimate { header, body_height: 0.19, ..Default::default() }, 32 + 14 * 8 + 4 + 4 + 48);
+        round_trip(Estimate { header, body_height: 0.19, ..Default::default() }, 32 + 17 * 8 + 4 + 4 + 48);
         let mut command = Command { header, mode: 2, answers_sensors_seq: 99, ..Default::default() };
         command.torques[5] = 1.5;
         // No padding between mode (u32) and answers_sensors_seq (u64), unlike the struct in memory.

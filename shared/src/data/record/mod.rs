@@ -152,6 +152,7 @@ impl fmt::Display for RecordError {
             RecordError::NotARecording { path } => write!(f, "{}: not a quadvtc recording (the file does not begin with QVTCREC)", path.display()),
             RecordError::Version { path, found } => write!(f, "{}: format version {found}; this quadvtc reads version {FORMAT_VERSION} (replay it with the quadvtc that recorded it)", path.display()),
             RecordError::Header { path, problem } => write!(f, "{}: the stream header (offset {PREFIX_BYTES}) is unreadable: {problem}", path.display()),
+            RecordError::Type { path, found, expected } if found == expected => write!(f, "{}: holds {found} with other fields than this quadvtc's (recorded by a build before the message changed); replay it with the quadvtc that recorded it", path.display()),
             RecordError::Type { path, found, expected } => write!(f, "{}: holds {found}, not {expected} as this quadvtc encodes it", path.display()),
             RecordError::Truncated { path, offset, record_size, left } => write!(f, "{}: truncated at offset {offset}: a record is {record_size} bytes, {left} are left", path.display()),
             RecordError::Checksum { path, record, offset } => write!(f, "{}: record {record} at offset {offset} is corrupt (its checksum does not match)", path.display()),
