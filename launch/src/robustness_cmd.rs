@@ -116,6 +116,15 @@ pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &Ru
     robustness(request, &plan)
 }
 
+/// `mode`'s undisturbed run: its figures, and its roll and pitch band, against which pushes are
+/// judged.
+fn baseline(robot: &RobotModel, config: &Config, mode: ControllerKind) -> Baseline {
+    let trace = run_trial(robot, config, mode);
+    let o = outcome(&trace, config, robot, None);
+    let (roll, pitch) = band(&trace, config.startup);
+    Baseline { verdict: o.judge(None), outcome: o, roll_band_deg: roll, pitch_band_deg: pitch }
+}
+
 /// `--targets`: each axis with a target, once at it, per law.
 pub fn at_targets(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
     let mut config = resolve_config(request)?;
@@ -126,12 +135,8 @@ pub fn at_targets(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
     let scales = scales(&config, &robot);
     std::fs::create_dir_all(&plan.out).with_context(|| format!("creating {}", plan.out.display()))?;
     let started = std::time::Instant::now();
-    let baselines: Vec<(String, Baseline)> = parallel(plan.jobs, &plan.controllers, |&mode| {
-        let trace = run_trial(&robot, &config, mode);
-        let o = outcome(&trace, &config, &robot, None);
-        let (roll, pitch) = band(&trace, config.startup);
-        (mode.to_string(), Baseline { verdict: o.judge(None), outcome: o, roll_band_deg: roll, pitch_band_deg: pitch })
-    });
+    let baselines: Vec<(String, Baseline)> =
+        parallel(plan.jobs, &plan.controllers, |&mode| (mode.to_string(), baseline(&robot, &config, mode)));
     let mut runs = Vec::new();
     for (k, mode) in plan.controllers.iter().enumerate() {
         for &axis in &plan.axes {
@@ -333,12 +338,9 @@ pub fn robustness(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
 
     // The undisturbed runs first: each law's band, against which pushes are judged.
     let baselines: Vec<(String, Baseline)> = parallel(plan.jobs, &plan.controllers, |&mode| {
-        let trace = run_trial(&robot, &config, mode);
+        let b = baseline(&robot, &config, mode);
         progress.tick();
-        let o = outcome(&trace, &config, &robot, None);
-        let (roll, pitch) = band(&trace, config.startup);
-        let verdict = o.judge(None);
-        (mode.to_string(), Baseline { outcome: o, verdict, roll_band_deg: roll, pitch_band_deg: pitch })
+        (mode.to_string(), b)
     });
     let bands: Vec<([f64; 2], [f64; 2])> = baselines.iter().map(|(_, b)| (b.roll_band_deg, b.pitch_band_deg)).collect();
 

@@ -226,9 +226,7 @@ impl Footholds {
             correction *= s.max_offset / correction.norm();
         }
         // Where the ground is in {G}: the stance feet's mean height.
-        let standing: Vec<f64> =
-            (0..4).filter(|&i| self.phase[i] == LegPhase::Stance).map(|i| self.offset[i].z).collect();
-        let ground = if standing.is_empty() { 0.0 } else { standing.iter().sum::<f64>() / standing.len() as f64 };
+        let ground = self.stance_level().unwrap_or(0.0);
         let mut plans = [FootPlan::default(); 4];
         for id in LegId::ALL {
             let i = id as usize;
@@ -337,10 +335,8 @@ impl Footholds {
         // stance foot to their common level, so that the feet stay on the plane of {G}: a
         // foot kept where it met a step tilts {G} against the ground, and the posture loop's
         // correction, which turns the body in {G}, would be taken up by the feet instead.
-        let stance: Vec<usize> = (0..4).filter(|&i| self.phase[i] == LegPhase::Stance).collect();
-        if !stance.is_empty() && s.height_time_constant > 0.0 && height_error.is_finite() {
-            let level = stance.iter().map(|&i| self.offset[i].z).sum::<f64>() / stance.len() as f64;
-            for &i in &stance {
+        if let (Some(level), true) = (self.stance_level(), s.height_time_constant > 0.0 && height_error.is_finite()) {
+            for i in (0..4).filter(|&i| self.phase[i] == LegPhase::Stance) {
                 let rate =
                     height_error / s.height_time_constant + (level - self.offset[i].z) / (t_stance * LEVEL_PER_STANCE);
                 self.offset[i].z += rate * dt;
@@ -351,6 +347,16 @@ impl Footholds {
         }
         self.last_velocity = plans.map(|p| p.velocity);
         plans
+    }
+
+    /// The stance feet's mean height in {G}, m (`None` with every foot in the air).
+    fn stance_level(&self) -> Option<f64> {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for i in (0..4).filter(|&i| self.phase[i] == LegPhase::Stance) {
+            sum += self.offset[i].z;
+            n += 1;
+        }
+        (n > 0).then(|| sum / n as f64)
     }
 
     /// The start-up stand, every foot down: only the height loop acts, so that the trot's first
