@@ -34,7 +34,7 @@ pub struct RobustnessArgs {
     pub controller: Vec<quadvtc_ipc::ControllerKind>,
     /// The axes, comma-separated [default: all]: push_lateral, push_forward, push_backward,
     /// slope_up, slope_down, step_up, step_down, rough, payload_centre, payload_offset,
-    /// low_friction, mass_scale
+    /// low_friction, slippery_slope_up, slippery_slope_down, mass_scale
     #[arg(long, value_delimiter = ',', value_parser = parse_axis)]
     pub axes: Vec<Axis>,
     /// Bisection steps after the top of each range

@@ -257,6 +257,12 @@ fn figures(
         "duration_s": duration,
         "sim_ticks": sim_ticks,
         "fell": f.fell,
+        // The planner's own call, from the estimates (`quadvtc_shared::control::fall`): when, why,
+        // and the ticks the controller damped the crouched robot after it.
+        "fall": {
+            "detected": planner.node.fall,
+            "damped_ticks": controller_stats.node.fallen_damping_ticks,
+        },
         "pitch_p2p_deg": f.pitch_p2p_deg,
         "roll_p2p_deg": f.roll_p2p_deg,
         "yaw_drift_deg": f.yaw_drift_deg,

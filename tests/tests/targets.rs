@@ -47,8 +47,8 @@ fn each_robot_meets_the_targets_the_fixture_records_and_no_fewer() {
         let run: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out.join("targets.json")).unwrap()).unwrap();
         let trials = run["trials"].as_array().unwrap();
-        // Eleven axes have a target; the undisturbed walk itself must hold.
-        assert_eq!(trials.len(), 11, "{name}: {run}");
+        // Thirteen axes have a target; the undisturbed walk itself must hold.
+        assert_eq!(trials.len(), 13, "{name}: {run}");
         assert_eq!(run["baselines"]["vtc"]["verdict"], "survived", "{name}: the undisturbed walk: {run}");
         let met: Vec<String> = trials
             .iter()

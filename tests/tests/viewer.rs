@@ -68,6 +68,7 @@ fn headless_run_writes_a_recording_with_every_entity() {
     }
     assert_eq!(get("/world/feet/actual"), frames);
     assert!(get("/world/feet/target") > 0);
+    assert!(get("/world/feet/landing") > 0, "the swing feet's planned landing points");
     assert!(get("/world/body_trail") > 0);
     assert!(get("/timing/physics/compute_us") >= 1);
     assert!(get("/timing/latency_us") > 0);

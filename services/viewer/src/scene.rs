@@ -436,6 +436,18 @@ impl Scene {
                     .with_colors([rerun::Color::from_rgb(240, 200, 40)])
                     .with_radii([0.005f32]),
             );
+            // Where the swing feet are planned to land (the foot placement's choice), as rings on
+            // the ground beside the targets: a stance foot's is its target, so only swings.
+            let landings: Vec<[f32; 3]> = (0..4)
+                .filter(|&i| s.swing[i] != 0)
+                .map(|i| v3(&(body * nalgebra::Point3::from(Vector3::from(s.foot_landings[i]))).coords))
+                .collect();
+            self.log(
+                "world/feet/landing",
+                &rerun::Points3D::new(landings)
+                    .with_colors([rerun::Color::from_rgb(40, 200, 240)])
+                    .with_radii([0.012f32]),
+            );
         }
     }
 

@@ -118,6 +118,9 @@ struct RawControl {
     #[serde(default = "default_stance_load")]
     stance_load: f64,
     posture: RawPosture,
+    /// `[control.fall]`: every value has a default.
+    #[serde(default)]
+    fall: Option<super::fall_file::RawFall>,
 }
 
 fn default_stance_load() -> f64 {
@@ -358,6 +361,8 @@ impl Config {
             body_height,
             &QuinticGait { step_length, step_height, period, duty },
         )?;
+        let fall =
+            c.fall(raw.control.fall.as_ref(), body_height, &QuinticGait { step_length, step_height, period, duty })?;
         let re = &raw.estimator;
         let estimator = crate::control::estimator::EstimatorGains {
             kp: c.range("estimator.kp", re.kp, 0.0, 100.0, "rad/s")?,
@@ -524,6 +529,7 @@ impl Config {
             recovery_blend,
             stance_load,
             posture,
+            fall,
             estimator,
             sensors,
             workspace,

@@ -30,6 +30,7 @@ impl fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+mod fall_file;
 mod file;
 mod placement_file;
 mod world_file;
@@ -144,6 +145,8 @@ pub struct Config {
     pub stance_load: f64,
     /// Posture control (VTC only).
     pub posture: crate::control::planner::PostureGains,
+    /// When the robot has fallen, and the crouch it then goes to (`[control.fall]`).
+    pub fall: crate::control::fall::FallSettings,
     pub estimator: crate::control::estimator::EstimatorGains,
     pub sensors: SensorConfig,
     pub workspace: WorkspaceConfig,

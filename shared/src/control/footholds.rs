@@ -121,7 +121,8 @@ pub struct FootPlan {
     pub velocity: Vector3<f64>,
     /// In the air (the clock's swing, or reaching down for the ground).
     pub swing: bool,
-    /// Where this swing is to land (the offset), for the viewer; the current offset in stance.
+    /// Where this swing is to land (offset, from the hip where it is now: the point on the
+    /// ground), for the viewer; the current offset in stance.
     pub landing: Vector3<f64>,
 }
 
@@ -278,6 +279,9 @@ impl Footholds {
                         self.offset[i] = Vector3::new(xy.x, xy.y, z);
                         plan.velocity = Vector3::new(vxy.x, vxy.y, vz);
                         plan.swing = true;
+                        // The landing point moves against the hip at the stance's rate until the
+                        // touch-down: where it lies now.
+                        plan.landing = landing - rate * (t_swing - cycle);
                     }
                 }
                 LegPhase::Swing { .. } => {

@@ -60,6 +60,9 @@ pub struct Plan {
     pub rate_desired: [f64; 12],
     /// Foot targets in the body frame, m.
     pub foot_targets: [Vector3<f64>; 4],
+    /// Where each swing foot is to land, body frame, m (on the ground where the body is now; the
+    /// foot target in stance).
+    pub landings: [Vector3<f64>; 4],
     /// Stance-load feed-forward, URDF convention, N·m, leg-major ([`crate::control::stance_load`]).
     pub torque_ff: [f64; 12],
     /// Gait phase of the lf leg in [0, 1); 0 during start-up.
@@ -306,6 +309,7 @@ impl Planner {
         let mut feet = self.stance.feet;
         let mut feet_velocity = [Vector3::zeros(); 4];
         let mut swing = [false; 4];
+        let mut landings = self.stance.feet;
         let placed = self.needs.foot_placement && self.footholds.settings().mode == PlacementMode::Placed;
         // The estimate is over the ground, the stance over the foot spheres' centres.
         let radius = LegId::ALL.iter().map(|&id| robot.leg(id).foot_radius).sum::<f64>() / 4.0;
@@ -345,6 +349,7 @@ impl Planner {
             for id in LegId::ALL {
                 let i = id as usize;
                 feet[i] += plans[i].offset;
+                landings[i] += plans[i].landing;
                 feet_velocity[i] = plans[i].velocity;
                 swing[i] = plans[i].swing;
             }
@@ -358,6 +363,12 @@ impl Planner {
                 let step = self.follower.limits().step(id, &follow.velocity);
                 let (sx, sy) = (along(step.x).sample(id, gait_time), along(step.y).sample(id, gait_time));
                 feet[id as usize] += Vector3::new(sx.x.pos - step.x / 2.0, sy.x.pos - step.y / 2.0, sx.z.pos);
+                // Eq. 23's end: step/2 ahead of the hip (at the touch-down).
+                landings[id as usize] += if sx.swing {
+                    Vector3::new(step.x / 2.0, step.y / 2.0, 0.0)
+                } else {
+                    feet[id as usize] - landings[id as usize]
+                };
                 feet_velocity[id as usize] = Vector3::new(sx.x.vel, sy.x.vel, sx.z.vel);
                 swing[id as usize] = sx.swing && !standing;
             }
@@ -366,6 +377,10 @@ impl Planner {
             self.velocity_window.clear();
             self.velocity_sum = Vector2::zeros();
         }
+        if !running {
+            landings = feet;
+        }
+        let landings = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &landings);
         let mut targets = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &feet);
         let mut limited = false;
         let mut q_desired = [0.0; 12];
@@ -432,6 +447,7 @@ impl Planner {
             q_desired,
             rate_desired,
             foot_targets,
+            landings: LegId::ALL.map(|id| robot.leg(id).frame.point_to_body(&landings[id as usize])),
             torque_ff,
             phase: if running { self.schedule.leg_phase(LegId::Lf, gait_time) } else { 0.0 },
             swing,

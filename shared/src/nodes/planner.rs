@@ -6,11 +6,13 @@
 //! ([`GaitSupervisor`]) decides whether the stack is tracking or the gait must begin again from a
 //! stand; then the trot schedule, quintic feet, posture control and IK ([`Planner`]). A target
 //! the posture made unreachable keeps the previous plan (counted); an unreachable first plan is
-//! an error.
+//! an error. Once the estimates say the robot has fallen ([`FallDetector`]), the gait is over for
+//! the run: the set-points fold the legs into the crouch, then ask for damping only.
 
 use super::{LastAnswer, Seen};
 use crate::config::Config;
 use crate::control::command::{CommandEvent, CommandFollower, CommandStats, ScriptedCommand, StepLimits};
+use crate::control::fall::{Crouch, CrouchStage, Fall, FallDetector};
 use crate::control::planner::Planner;
 use crate::control::recovery::{GaitAction, GaitSupervisor};
 use crate::control::stance_load::StanceLoad;
@@ -41,6 +43,8 @@ pub enum PlannerEvent {
     Command(CommandEvent),
     /// A scripted parameter change its rules refused (skipped).
     ParamRefused(ParamError),
+    /// The robot has fallen: the crouch, then damping, for the rest of the run.
+    Fell(Fall),
 }
 
 impl std::fmt::Display for PlannerEvent {
@@ -59,6 +63,7 @@ impl std::fmt::Display for PlannerEvent {
             PlannerEvent::Unreachable { tick, why } => write!(f, "tick {tick}: {why}"),
             PlannerEvent::Command(e) => e.fmt(f),
             PlannerEvent::ParamRefused(e) => write!(f, "a scripted parameter change is refused: {e}"),
+            PlannerEvent::Fell(fall) => fall.fmt(f),
         }
     }
 }
@@ -82,6 +87,9 @@ pub struct PlannerStats {
     /// Ticks on which a foot target was pulled back to what its joints reach.
     #[serde(default)]
     pub reach_limited_ticks: u64,
+    /// The fall, if the robot fell ([`crate::control::fall`]).
+    #[serde(default)]
+    pub fall: Option<Fall>,
 }
 
 /// See the module documentation.
@@ -103,6 +111,11 @@ pub struct PlannerNode {
     stance: NominalStance,
     /// The step planned with (its length decides the legs' reach).
     gait: crate::paper::trajectory::QuinticGait,
+    fall: FallDetector,
+    /// The crouch's joint angles, URDF convention, rad.
+    crouch_q: [f64; 12],
+    /// Folding into it, or in it: since the fall.
+    crouch: Option<Crouch>,
 }
 
 impl PlannerNode {
@@ -113,6 +126,8 @@ impl PlannerNode {
             .map(|q| robot.urdf_angles(&q))
             .unwrap_or([0.0; 12]);
         let load = StanceLoad::new(robot, &q0, config.stance_load);
+        // Feet under the hips, the body as low as the joints allow down to the crouch's height.
+        let crouch_q = crate::control::fall::crouch_pose(robot, &stance, config.fall.crouch_height).map_or(q0, |c| c.0);
         let follower = CommandFollower::new(config.command, step_limits(config, robot, &stance), Vec::new());
         PlannerNode {
             robot: robot.clone(),
@@ -136,6 +151,9 @@ impl PlannerNode {
             params: NodeParams::new(Owner::Planner, config),
             stance,
             gait: config.gait,
+            fall: FallDetector::new(config.fall),
+            crouch_q,
+            crouch: None,
         }
     }
 
@@ -198,6 +216,25 @@ impl PlannerNode {
             self.events.push(PlannerEvent::TrackingAgain { tick });
         }
         self.stats.gait_restarts = self.supervisor.restarts;
+        let (roll, pitch, _) = state.attitude.euler_angles();
+        let tracking = !self.supervisor.holding();
+        if let Some(fall) = self.fall.check(tick, sim_time, roll, pitch, state.height, tracking) {
+            self.stats.fall = Some(fall);
+            self.events.push(PlannerEvent::Fell(fall));
+            let from = self.planner.last_plan().map_or(self.crouch_q, |p| p.q_desired);
+            self.crouch = Some(Crouch::new(from, self.crouch_q, sim_time, self.fall.settings().crouch_time));
+        }
+        if let Some(crouch) = &self.crouch {
+            let setpoint = crouched(crouch, sim_time, self.planner.last_plan());
+            self.last_answer.record(tick, setpoint);
+            return Ok(Some(PlannerAnswer {
+                sample: setpoint,
+                tick,
+                sim_time,
+                repeat: false,
+                compute_ns: start.elapsed().as_nanos() as u64,
+            }));
+        }
         let (changed, refused) = self.params.take_due(tick, sim_time);
         if let Some(config) = changed {
             // The legs' reach is worked out again only for another step (it takes milliseconds).
@@ -260,6 +297,24 @@ impl PlannerNode {
     pub fn stats(&self) -> &PlannerStats {
         &self.stats
     }
+}
+
+/// The set-point at `t` (s) after a fall: the crouch's joints, no feed-forward, no leg in the
+/// air, no posture correction; the last plan's other fields (heading, velocity) as they were.
+fn crouched(crouch: &Crouch, t: f64, last: Option<&crate::control::planner::Plan>) -> Setpoint {
+    let (q_desired, rate_desired, stage) = crouch.sample(t);
+    let mut setpoint = last.map_or_else(Setpoint::default, |p| Setpoint::from_plan(Default::default(), p));
+    setpoint.q_desired = q_desired;
+    setpoint.rate_desired = rate_desired;
+    setpoint.torque_ff = [0.0; 12];
+    setpoint.swing = [0; 4];
+    setpoint.posture_correction = [0.0; 3];
+    setpoint.mode = match stage {
+        CrouchStage::Folding => Mode::Crouch,
+        CrouchStage::Damping => Mode::Damp,
+    }
+    .wire();
+    setpoint
 }
 
 /// What the legs of `robot` allow at `stance` with `config`'s gait: steps up to
@@ -410,6 +465,100 @@ mod tests {
             let (lo, hi) = (leg.limits.lower[k % 3], leg.limits.upper[k % 3]);
             assert!(paper[k % 3] >= lo - 1e-9 && paper[k % 3] <= hi + 1e-9, "joint {k}: {q} outside [{lo}, {hi}]");
         }
+    }
+
+    /// Roll `roll` (rad) at height `height`, otherwise [`level`].
+    fn rolled(tick: u64, height: f64, roll: f64) -> Estimate {
+        let q = nalgebra::UnitQuaternion::from_euler_angles(roll, 0.0, 0.0).coords;
+        Estimate { attitude_xyzw: [q.x, q.y, q.z, q.w], ..level(tick, tick, height) }
+    }
+
+    #[test]
+    fn a_robot_on_its_side_stops_the_gait_folds_into_the_crouch_and_is_damped_for_good() {
+        let (_, config) = node();
+        let robot = RobotModel::from_urdf_file(&config.urdf).unwrap();
+        let mut n = PlannerNode::new(&config, &robot, ControllerKind::VTC);
+        let fall = config.fall;
+        let h = config.body_height;
+        // Walking, tilted below the limit: the gait goes on.
+        let walk_from = (config.startup * 1e3) as u64 + 10;
+        let mut last = None;
+        for tick in 0..walk_from {
+            n.command(&tracking(tick));
+            last = n.step(&rolled(tick, h, fall.max_tilt - 0.05)).unwrap();
+        }
+        let before = last.unwrap().sample;
+        assert_eq!(before.mode, Mode::Walk.wire());
+        assert!(before.swing.contains(&1));
+        assert_eq!(n.stats().fall, None);
+        // Rolled 80°: a fall once it has held `confirm_time`.
+        let confirm = (fall.confirm_time * 1e3).round() as u64;
+        let mut modes = Vec::new();
+        let crouch_ticks = (fall.crouch_time * 1e3).round() as u64;
+        for tick in walk_from..walk_from + confirm + crouch_ticks + 50 {
+            n.command(&tracking(tick));
+            let answer = n.step(&rolled(tick, h, 80f64.to_radians())).unwrap().unwrap().sample;
+            modes.push((tick, Mode::from_wire(answer.mode), answer));
+        }
+        let detected = n.stats().fall.expect("a fall");
+        assert_eq!((detected.tick, detected.why), (walk_from + confirm, crate::control::fall::FallReason::Tilted));
+        assert!((detected.roll_deg - 80.0).abs() < 1e-6);
+        assert!(n.drain_events().any(|e| matches!(e, PlannerEvent::Fell(f) if f == detected)));
+        let (_, first_crouch, first) = modes.iter().find(|(t, ..)| *t == detected.tick).unwrap();
+        // The crouch starts from the last plan's joints and puts no leg in the air.
+        assert_eq!(*first_crouch, Mode::Crouch);
+        assert_eq!(first.swing, [0; 4]);
+        assert_eq!(first.torque_ff, [0.0; 12]);
+        let (_, last_mode, last) = modes.last().unwrap();
+        assert_eq!(*last_mode, Mode::Damp);
+        // The crouch: each foot under its hip as in the stance, the body at least 0.15·h lower
+        // (the shipped robot's −90° knee stops it at 0.81·h), by the legs' forward kinematics.
+        let h_stance = n.stance.body_height;
+        for id in crate::robot::LegId::ALL {
+            let leg = robot.leg(id);
+            let foot = |q: &[f64; 12]| {
+                let i = id as usize * 3;
+                let paper = leg.paper_from_urdf(&nalgebra::Vector3::new(q[i], q[i + 1], q[i + 2]));
+                leg.frame.point_to_body(&crate::paper::kinematics::foot_position_in_leg_frame(&leg.lengths, &paper))
+            };
+            let crouched = foot(&last.q_desired);
+            let nominal = n.stance.feet[id as usize];
+            assert!(
+                (crouched.x - nominal.x).abs() < 1e-6 && (crouched.y - nominal.y).abs() < 1e-6,
+                "{id:?}: {crouched}"
+            );
+            assert!(crouched.z > -0.85 * h_stance && crouched.z < -0.5 * h_stance, "{id:?}: {crouched}");
+        }
+        // Crouching, then damping, never walking again: back upright is still fallen.
+        let damp_from = detected.tick + crouch_ticks;
+        for (tick, mode, _) in &modes {
+            let want = if *tick < detected.tick {
+                Mode::Walk
+            } else if *tick < damp_from {
+                Mode::Crouch
+            } else {
+                Mode::Damp
+            };
+            assert_eq!(*mode, want, "tick {tick}");
+        }
+        let upright = n.step(&level(10_000, 10_000, h)).unwrap().unwrap().sample;
+        assert_eq!(Mode::from_wire(upright.mode), Mode::Damp);
+    }
+
+    #[test]
+    fn a_body_sagging_while_the_stack_does_not_track_is_not_a_fall() {
+        let (mut n, config) = node();
+        let low = 0.5 * config.fall.min_height;
+        for tick in 0..5 {
+            n.command(&tracking(tick));
+            n.step(&level(tick, tick, config.body_height)).unwrap();
+        }
+        // No commands for 400 ticks: the stand is held, however low the body.
+        for tick in 5..405 {
+            n.step(&level(tick, tick, low)).unwrap();
+        }
+        assert_eq!(n.stats().fall, None);
+        assert!(n.stats().gait_restarts >= 1);
     }
 
     #[test]

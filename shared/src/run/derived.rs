@@ -37,7 +37,7 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 12] = [
+const OPTIONAL_FIELDS: [&str; 18] = [
     "robot.foot_radius_mm",
     "robot.package_path",
     "robot.knee_bend",
@@ -50,6 +50,12 @@ const OPTIONAL_FIELDS: [&str; 12] = [
     "gait.placement.touch_down_grace_s",
     "gait.placement.height_time_constant_s",
     "gait.placement.max_offset_mm",
+    "control.fall.enabled",
+    "control.fall.max_tilt_deg",
+    "control.fall.min_height_mm",
+    "control.fall.confirm_s",
+    "control.fall.crouch_s",
+    "control.fall.crouch_height_mm",
 ];
 
 /// What the derived trot sets that is the same for every robot.
@@ -398,6 +404,9 @@ mod tests {
         assert!((config.placement.reach_down_limit - 1.5 * 0.0229).abs() < 1e-12);
         assert_eq!(config.placement.height_time_constant, 0.334);
         expected.placement = config.placement;
+        // The crouch after a fall takes one gait period.
+        assert_eq!(config.fall.crouch_time, 0.334);
+        expected.fall = config.fall;
         expected.posture.reference = config.posture.reference;
         assert_eq!(
             Config { file: shipped.file.clone(), urdf: shipped.urdf.clone(), text: shipped.text.clone(), ..config },

@@ -32,6 +32,9 @@ pub enum Axis {
     PayloadCentre,
     PayloadOffset,
     LowFriction,
+    /// A 10° slope up (down) with a share of the friction taken away.
+    SlipperySlopeUp,
+    SlipperySlopeDown,
     MassScale,
 }
 
@@ -39,7 +42,7 @@ pub enum Axis {
 pub const PUSH_PHASES: usize = 8;
 
 impl Axis {
-    pub const ALL: [Axis; 12] = [
+    pub const ALL: [Axis; 14] = [
         Axis::PushLateral,
         Axis::PushForward,
         Axis::PushBackward,
@@ -51,6 +54,8 @@ impl Axis {
         Axis::PayloadCentre,
         Axis::PayloadOffset,
         Axis::LowFriction,
+        Axis::SlipperySlopeUp,
+        Axis::SlipperySlopeDown,
         Axis::MassScale,
     ];
 
@@ -67,6 +72,8 @@ impl Axis {
             Axis::PayloadCentre => "payload_centre",
             Axis::PayloadOffset => "payload_offset",
             Axis::LowFriction => "low_friction",
+            Axis::SlipperySlopeUp => "slippery_slope_up",
+            Axis::SlipperySlopeDown => "slippery_slope_down",
             Axis::MassScale => "mass_scale",
         }
     }
@@ -90,7 +97,7 @@ impl Axis {
             Axis::StepUp | Axis::StepDown => ("mm", "× step height"),
             Axis::Rough => ("mm p2p", "× step height"),
             Axis::PayloadCentre | Axis::PayloadOffset => ("kg", "× robot mass"),
-            Axis::LowFriction => ("of μ", "share of μ taken"),
+            Axis::LowFriction | Axis::SlipperySlopeUp | Axis::SlipperySlopeDown => ("of μ", "share of μ taken"),
             Axis::MassScale => ("× mass − 1", "× mass − 1"),
         }
     }
@@ -119,7 +126,7 @@ impl Scales {
             Axis::SlopeUp | Axis::SlopeDown => si.to_radians(),
             Axis::StepUp | Axis::StepDown | Axis::Rough => si * 1e-3 / self.step_height_m,
             Axis::PayloadCentre | Axis::PayloadOffset => si / self.mass_kg,
-            Axis::LowFriction | Axis::MassScale => si,
+            Axis::LowFriction | Axis::SlipperySlopeUp | Axis::SlipperySlopeDown | Axis::MassScale => si,
         }
     }
 
@@ -130,7 +137,7 @@ impl Scales {
             Axis::SlopeUp | Axis::SlopeDown => 30.0,
             Axis::StepUp | Axis::StepDown | Axis::Rough => 5.0 * self.step_height_m * 1e3,
             Axis::PayloadCentre | Axis::PayloadOffset => 2.0 * self.mass_kg,
-            Axis::LowFriction => 0.95,
+            Axis::LowFriction | Axis::SlipperySlopeUp | Axis::SlipperySlopeDown => 0.95,
             Axis::MassScale => 2.0,
         }
     }
@@ -139,7 +146,7 @@ impl Scales {
 /// The foot placement issue's target on `axis`, dimensionless (`None`: no target). Pushes
 /// 0.35·√(g·h); slopes 10°; steps 0.5 step heights; rough ground 0.3 step heights; payloads
 /// 30 % of the mass at the centre, 15 % off centre; friction: flat ground at μ 0.25 of the
-/// paper's 0.9 (the μ 0.35 on a 10° slope is two axes at once, not one of these).
+/// paper's 0.9, and μ 0.35 on a 10° slope up and down.
 pub fn target(axis: Axis) -> Option<f64> {
     match axis {
         Axis::PushLateral | Axis::PushForward | Axis::PushBackward => Some(0.35),
@@ -149,6 +156,7 @@ pub fn target(axis: Axis) -> Option<f64> {
         Axis::PayloadCentre => Some(0.30),
         Axis::PayloadOffset => Some(0.15),
         Axis::LowFriction => Some(1.0 - 0.25 / 0.9),
+        Axis::SlipperySlopeUp | Axis::SlipperySlopeDown => Some(1.0 - 0.35 / 0.9),
         Axis::MassScale => None,
     }
 }
@@ -163,7 +171,7 @@ impl Scales {
             Axis::SlopeUp | Axis::SlopeDown => dimensionless.to_degrees(),
             Axis::StepUp | Axis::StepDown | Axis::Rough => dimensionless * self.step_height_m * 1e3,
             Axis::PayloadCentre | Axis::PayloadOffset => dimensionless * self.mass_kg,
-            Axis::LowFriction | Axis::MassScale => dimensionless,
+            Axis::LowFriction | Axis::SlipperySlopeUp | Axis::SlipperySlopeDown | Axis::MassScale => dimensionless,
         }
     }
 }
@@ -235,6 +243,9 @@ impl TargetRun {
     }
 }
 
+/// The slippery slopes' angle, deg: the slopes' target.
+pub const SLIPPERY_SLOPE_DEG: f64 = 10.0;
+
 /// When in a run a push comes: after the start-up stand and two gait periods, at `phase` of
 /// `PUSH_PHASES` through the next one, s.
 pub fn push_time(config: &Config, phase: usize) -> f64 {
@@ -288,6 +299,11 @@ pub fn apply(config: &Config, scales: &Scales, axis: Axis, magnitude: f64, phase
             w.payload.offset = [0.5 * scales.front_hip_x_m, 0.0, 0.0];
         }
         Axis::LowFriction => {
+            w.terrain.friction = config.world.terrain.friction * (1.0 - magnitude);
+        }
+        Axis::SlipperySlopeUp | Axis::SlipperySlopeDown => {
+            let sign = if axis == Axis::SlipperySlopeUp { 1.0 } else { -1.0 };
+            w.terrain.shape = TerrainShape::Slope { angle: sign * SLIPPERY_SLOPE_DEG.to_radians(), heading: 0.0 };
             w.terrain.friction = config.world.terrain.friction * (1.0 - magnitude);
         }
         Axis::MassScale => c.physics.mass_scale = 1.0 + magnitude,
@@ -540,51 +556,5 @@ pub fn markdown(c: &Campaign) -> String {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn trial(magnitude: f64, survived: bool) -> Trial {
-        let verdict = if survived { Verdict::Survived } else { Verdict::Fell };
-        Trial { magnitude, verdict, outcome: TrialOutcome::default() }
-    }
-
-    #[test]
-    fn the_bisection_tries_the_top_then_halves_towards_the_edge() {
-        assert_eq!(next_magnitude(1.0, &[], 3), Some(1.0));
-        assert_eq!(next_magnitude(1.0, &[trial(1.0, true)], 3), None, "the whole range held");
-        let mut trials = vec![trial(1.0, false)];
-        let mut tried = Vec::new();
-        while let Some(m) = next_magnitude(1.0, &trials, 3) {
-            tried.push(m);
-            trials.push(trial(m, m <= 0.3));
-        }
-        assert_eq!(tried, vec![0.5, 0.25, 0.375]);
-        assert_eq!(bounds(1.0, &trials), (0.25, Some(0.375)));
-    }
-
-    #[test]
-    fn shards_split_the_tasks_without_overlap_and_cover_them() {
-        let axes = [Axis::PushLateral, Axis::SlopeUp];
-        let all = tasks(&axes, 2, (0, 1));
-        assert_eq!(all.len(), 2 * PUSH_PHASES + 2);
-        let mut joined: Vec<Task> = (0..3).flat_map(|i| tasks(&axes, 2, (i, 3))).collect();
-        joined.sort();
-        let mut sorted = all.clone();
-        sorted.sort();
-        assert_eq!(joined, sorted);
-    }
-
-    #[test]
-    fn the_verdict_names_the_first_criterion_that_fails() {
-        let ok = TrialOutcome { travel_share: 0.9, ..Default::default() };
-        assert_eq!(ok.judge(Some(3.0)), Verdict::Survived);
-        assert_eq!(
-            TrialOutcome { last_outside_band_s: Some(4.2), ..ok.clone() }.judge(Some(3.0)),
-            Verdict::NotRecovered
-        );
-        assert_eq!(TrialOutcome { last_outside_band_s: Some(3.9), ..ok.clone() }.judge(Some(3.0)), Verdict::Survived);
-        assert_eq!(TrialOutcome { travel_share: 0.7, ..ok.clone() }.judge(None), Verdict::ShortTravel);
-        assert_eq!(TrialOutcome { fell_at_s: Some(1.0), ..ok.clone() }.judge(None), Verdict::Fell);
-        assert!(Axis::parse("push_sideways").unwrap_err().contains("push_lateral"));
-    }
-}
+#[path = "robustness_tests.rs"]
+mod tests;

@@ -182,6 +182,10 @@ pub enum Mode {
     Walk,
     /// The controller answered with the safe damping torque.
     Safe,
+    /// Fallen: the legs fold into the crouch ([`crate::control::fall`]).
+    Crouch,
+    /// Fallen and crouched: the joints are only damped.
+    Damp,
 }
 
 impl Mode {
@@ -190,6 +194,8 @@ impl Mode {
             Mode::Stand => 0,
             Mode::Walk => 1,
             Mode::Safe => 2,
+            Mode::Crouch => 3,
+            Mode::Damp => 4,
         }
     }
 
@@ -198,6 +204,8 @@ impl Mode {
         match value {
             0 => Mode::Stand,
             1 => Mode::Walk,
+            3 => Mode::Crouch,
+            4 => Mode::Damp,
             _ => Mode::Safe,
         }
     }
@@ -239,6 +247,9 @@ pub struct Setpoint {
     pub command_source: u8,
     pub command_target: [f64; 3],
     pub commands_applied: u64,
+    /// Where each swing foot is to land, body frame, m (on the ground where the body is now; the
+    /// foot target in stance).
+    pub foot_landings: [[f64; 3]; 4],
 }
 
 /// controller → physics.
@@ -487,6 +498,7 @@ impl Setpoint {
             rate_desired: p.rate_desired,
             phase: p.phase,
             foot_targets: p.foot_targets.map(|v| v.into()),
+            foot_landings: p.landings.map(|v| v.into()),
             posture_correction: p.correction,
             mode: if p.walking { Mode::Walk } else { Mode::Stand }.wire(),
             swing: p.swing.map(u8::from),
@@ -520,75 +532,4 @@ impl Telemetry {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn a_topic_stamps_its_samples_in_sequence_and_a_lost_one_leaves_a_gap() {
-        let mut stamp = SeqStamp::default();
-        let first = stamp.stamp(Estimate::default(), 5, 0.005, 11);
-        assert_eq!(first.header, Header { seq: 0, tick: 5, sim_time: 0.005, send_time_ns: 11 });
-        stamp.skip();
-        assert_eq!(stamp.stamp(Estimate::default(), 7, 0.007, 0).header.seq, 2);
-    }
-
-    #[test]
-    fn type_names_are_explicit_and_distinct() {
-        let names = unsafe {
-            [
-                Sensors::type_name(),
-                Truth::type_name(),
-                Estimate::type_name(),
-                Setpoint::type_name(),
-                Command::type_name(),
-                Telemetry::type_name(),
-                VelocityCommand::type_name(),
-            ]
-        };
-        assert_eq!(names[0], "quadvtc::Sensors");
-        let unique: std::collections::BTreeSet<_> = names.iter().collect();
-        assert_eq!(unique.len(), names.len());
-    }
-
-    #[test]
-    fn sizes_are_fixed_and_small() {
-        // A 1 kHz topic's sample must fit comfortably in one shared-memory chunk.
-        for (name, size) in [
-            ("Sensors", std::mem::size_of::<Sensors>()),
-            ("Truth", std::mem::size_of::<Truth>()),
-            ("Estimate", std::mem::size_of::<Estimate>()),
-            ("Setpoint", std::mem::size_of::<Setpoint>()),
-            ("Command", std::mem::size_of::<Command>()),
-            ("Telemetry", std::mem::size_of::<Telemetry>()),
-        ] {
-            assert!(size <= 1024, "{name} is {size} bytes");
-        }
-        assert_eq!(std::mem::size_of::<Header>(), 32);
-    }
-
-    #[test]
-    fn non_finite_fields_are_named() {
-        let mut s = Sensors::default();
-        s.joint_rates[5] = f64::NAN;
-        let e = s.to_reading().unwrap_err();
-        assert_eq!((e.field, e.index), ("joint_rates", 5));
-        assert!(e.to_string().contains("Sensors sample: joint_rates[5] = NaN"));
-        let zero_quaternion = Estimate::default();
-        assert_eq!(zero_quaternion.to_state().unwrap_err().field, "attitude_xyzw");
-    }
-
-    #[test]
-    fn estimate_round_trips() {
-        let state = StateEstimate {
-            attitude: UnitQuaternion::from_euler_angles(0.01, -0.02, 0.3),
-            angular_rate: Vector3::new(0.1, 0.2, 0.3),
-            velocity: Vector3::new(0.06, 0.0, 0.0),
-            height: 0.2,
-            contacts: [true, false, false, true],
-            ground_normal: Vector3::new(0.1, 0.0, 1.0).normalize(),
-        };
-        let back = Estimate::from_state(Header::default(), &state).to_state().unwrap();
-        assert!((back.attitude.angle_to(&state.attitude)) < 1e-12);
-        assert_eq!(back.contacts, state.contacts);
-    }
-}
+mod tests;

@@ -72,6 +72,10 @@ pub struct ControllerStats {
     pub frozen_sensor_ticks: u64,
     /// Times the set-point was blended in after an outage.
     pub recovery_blends: u64,
+    /// Ticks damped because the planner asked it after a fall ([`Mode::Damp`]; not a fault, not
+    /// in `safe_ticks`).
+    #[serde(default)]
+    pub fallen_damping_ticks: u64,
 }
 
 /// See the module documentation.
@@ -270,6 +274,11 @@ impl ControllerNode {
             _ if self.frozen.frozen(&sensors.gyro, &sensors.accel) => {
                 self.stats.frozen_sensor_ticks += 1;
                 (self.controller.safe_torque(&sensors.joint_rates), true)
+            }
+            // Fallen and crouched: the planner asks for damping only.
+            Some(p) if Mode::from_wire(p.mode) == Mode::Damp => {
+                self.stats.fallen_damping_ticks += 1;
+                (self.controller.safe_torque(&sensors.joint_rates), false)
             }
             Some(mut p) => {
                 let blends_before = self.blend.blends;

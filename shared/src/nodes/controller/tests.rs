@@ -237,3 +237,27 @@ fn a_corrupted_set_point_is_caught_as_non_finite_and_damped() {
     assert_eq!(out[0].sample.mode, Mode::Safe.wire());
     assert_eq!((node.stats().non_finite_ticks, node.stats().safe_ticks), (1, 1));
 }
+
+#[test]
+fn after_a_fall_the_planner_asks_for_damping_and_gets_it_without_a_safe_mode() {
+    let (mut node, config) = setup(Clock::Lockstep);
+    let mut crouch = setpoint(0, Q);
+    crouch.mode = Mode::Crouch.wire();
+    node.setpoint(crouch);
+    node.sensors(sensors(0, Q));
+    let (out, _) = step(&mut node, MS);
+    // Folding is tracked: the law's torque, the mode passed on.
+    assert_eq!(out[0].sample.mode, Mode::Crouch.wire());
+    let mut damp = setpoint(1, [0.4; 12]);
+    damp.mode = Mode::Damp.wire();
+    node.setpoint(damp);
+    node.sensors(sensors(1, Q));
+    let (out, _) = step(&mut node, 2 * MS);
+    let c = out[0].sample;
+    assert_eq!(c.mode, Mode::Damp.wire());
+    // τ = −Kd·q̇ whatever the set-point's angles.
+    for i in 0..12 {
+        assert!((c.torques[i] + config.safe_kd[i % 3] * 0.1).abs() < 1e-12, "{i}: {}", c.torques[i]);
+    }
+    assert_eq!((node.stats().fallen_damping_ticks, node.stats().safe_ticks, node.stats().mode_changes), (1, 0, 0));
+}

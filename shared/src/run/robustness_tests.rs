@@ -1,0 +1,45 @@
+//! Unit tests of [`super`]: bisection, verdicts, targets, scales, the report.
+
+use super::*;
+
+fn trial(magnitude: f64, survived: bool) -> Trial {
+    let verdict = if survived { Verdict::Survived } else { Verdict::Fell };
+    Trial { magnitude, verdict, outcome: TrialOutcome::default() }
+}
+
+#[test]
+fn the_bisection_tries_the_top_then_halves_towards_the_edge() {
+    assert_eq!(next_magnitude(1.0, &[], 3), Some(1.0));
+    assert_eq!(next_magnitude(1.0, &[trial(1.0, true)], 3), None, "the whole range held");
+    let mut trials = vec![trial(1.0, false)];
+    let mut tried = Vec::new();
+    while let Some(m) = next_magnitude(1.0, &trials, 3) {
+        tried.push(m);
+        trials.push(trial(m, m <= 0.3));
+    }
+    assert_eq!(tried, vec![0.5, 0.25, 0.375]);
+    assert_eq!(bounds(1.0, &trials), (0.25, Some(0.375)));
+}
+
+#[test]
+fn shards_split_the_tasks_without_overlap_and_cover_them() {
+    let axes = [Axis::PushLateral, Axis::SlopeUp];
+    let all = tasks(&axes, 2, (0, 1));
+    assert_eq!(all.len(), 2 * PUSH_PHASES + 2);
+    let mut joined: Vec<Task> = (0..3).flat_map(|i| tasks(&axes, 2, (i, 3))).collect();
+    joined.sort();
+    let mut sorted = all.clone();
+    sorted.sort();
+    assert_eq!(joined, sorted);
+}
+
+#[test]
+fn the_verdict_names_the_first_criterion_that_fails() {
+    let ok = TrialOutcome { travel_share: 0.9, ..Default::default() };
+    assert_eq!(ok.judge(Some(3.0)), Verdict::Survived);
+    assert_eq!(TrialOutcome { last_outside_band_s: Some(4.2), ..ok.clone() }.judge(Some(3.0)), Verdict::NotRecovered);
+    assert_eq!(TrialOutcome { last_outside_band_s: Some(3.9), ..ok.clone() }.judge(Some(3.0)), Verdict::Survived);
+    assert_eq!(TrialOutcome { travel_share: 0.7, ..ok.clone() }.judge(None), Verdict::ShortTravel);
+    assert_eq!(TrialOutcome { fell_at_s: Some(1.0), ..ok.clone() }.judge(None), Verdict::Fell);
+    assert!(Axis::parse("push_sideways").unwrap_err().contains("push_lateral"));
+}
