@@ -52,6 +52,7 @@ const KEYS: [&str; 28] = [
     "duration_s",
     "sim_ticks",
     "fell",
+    "fall",
     "pitch_p2p_deg",
     "roll_p2p_deg",
     "yaw_drift_deg",
