@@ -45,7 +45,7 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// The keys every summary.json has.
-const KEYS: [&str; 28] = [
+const KEYS: [&str; 29] = [
     "world",
     "controller",
     "clock",
