@@ -75,7 +75,7 @@ pub fn ground_figures(
     let mut swing_peak: [Option<f64>; 4] = [None; 4];
     let (mut slips, mut clearances) = (Vec::new(), Vec::new());
     let mut contact = rows.first().map_or([true; 4], |r| r.contacts);
-    let mut changed_at: [Option<f64>; 4] = [None; 4];
+    let mut changed_at: [Option<(f64, [f64; 2])>; 4] = [None; 4];
     for r in rows {
         let [x, y, z] = r.position_m;
         let height = z - terrain.height(x, y);
@@ -98,12 +98,21 @@ pub fn ground_figures(
         for leg in 0..4 {
             let [fx, fy, fz] = r.feet_m[leg];
             // A change of contact counts once it has held DEBOUNCE_S: a stance foot's force
-            // flickers across the contact threshold.
+            // flickers across the contact threshold. A stance runs from where the foot was when
+            // it touched down to where it was when it lifted off, not where it had got to by the
+            // time the change was confirmed: 20 ms into a swing the foot has moved on by several
+            // mm, which counted as slip (5.7 mm per stance on the shipped robot's derived trot,
+            // where the feet in contact move 1.0 mm).
             if r.contacts[leg] != contact[leg] {
-                let since = *changed_at[leg].get_or_insert(r.time_s);
+                let (since, at) = *changed_at[leg].get_or_insert((r.time_s, [fx, fy]));
                 if r.time_s - since >= DEBOUNCE_S {
                     contact[leg] = r.contacts[leg];
                     changed_at[leg] = None;
+                    if contact[leg] {
+                        stance_start[leg] = Some(at);
+                    } else if let Some([sx, sy]) = stance_start[leg].take() {
+                        slips.push(((at[0] - sx).powi(2) + (at[1] - sy).powi(2)).sqrt() * 1e3);
+                    }
                 }
             } else {
                 changed_at[leg] = None;
@@ -114,9 +123,6 @@ pub fn ground_figures(
                 }
                 stance_start[leg].get_or_insert([fx, fy]);
             } else {
-                if let Some([sx, sy]) = stance_start[leg].take() {
-                    slips.push(((fx - sx).powi(2) + (fy - sy).powi(2)).sqrt() * 1e3);
-                }
                 let over = fz - foot_radius[leg] - terrain.height(fx, fy);
                 swing_peak[leg] = Some(swing_peak[leg].map_or(over, |p: f64| p.max(over)));
             }
@@ -170,6 +176,22 @@ mod tests {
         assert_eq!(g.slip_mm.count, 4);
         assert!((g.slip_mm.max - 4.0).abs() < 1e-9, "{:?}", g.slip_mm);
         assert!((g.clearance_mm.min - 20.0).abs() < 1e-9, "{:?}", g.clearance_mm);
+        // A stance is measured from touch-down to lift-off: the foot's travel in the air while
+        // the change is confirmed is not slip. Touch-down at x = 20 mm, lift-off at 23 mm, 50 mm
+        // by the time the lift-off is confirmed: 3 mm (the old reckoning, 21 to 50 mm, said 29).
+        let moving = |t: f64, x: f64, lifted: bool| row(t, 0.25, 0.0, x, lifted);
+        let rows = [
+            moving(0.6, 0.0, true),
+            moving(1.1, 0.020, false),
+            moving(1.11, 0.0205, false),
+            moving(1.13, 0.021, false),
+            moving(1.2, 0.022, false),
+            moving(1.21, 0.023, true),
+            moving(1.24, 0.050, true),
+        ];
+        let g = ground_figures(&rows, &Terrain::flat(0.9), [0.01; 4], 0.5, fall);
+        assert_eq!(g.slip_mm.count, 4);
+        assert!((g.slip_mm.max - 3.0).abs() < 1e-9 && (g.slip_mm.min - 3.0).abs() < 1e-9, "{:?}", g.slip_mm);
         // On flat ground the same body height is a fall once it is below 0.1 m.
         let low = [row(0.0, 0.05, 0.0, 0.0, false)];
         assert_eq!(ground_figures(&low, &Terrain::flat(0.9), [0.01; 4], 0.5, fall).fell_at_s, Some(0.0));
