@@ -81,3 +81,31 @@ impl Checker<'_> {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::config::Config;
+    use std::path::Path;
+
+    fn shipped_text() -> String {
+        std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.toml")).unwrap()
+    }
+
+    #[test]
+    fn the_fall_defaults_come_from_the_stance_and_the_gait_and_a_bad_value_is_named() {
+        let text = shipped_text();
+        let c = Config::parse(&text, Path::new("/tmp/test.toml")).unwrap();
+        let (h, f) = (c.body_height, c.fall);
+        assert!(f.enabled);
+        assert!((f.max_tilt - 40f64.to_radians()).abs() < 1e-12);
+        assert!((f.min_height - 0.4 * h).abs() < 1e-12 && (f.crouch_height - 0.6 * h).abs() < 1e-12);
+        assert!((f.confirm_time - 0.5 * (h / 9.81).sqrt()).abs() < 1e-12);
+        assert_eq!(f.crouch_time, c.gait.period);
+        let set = |line: &str| text.replacen("[control.fall]\n", &format!("[control.fall]\n{line}\n"), 1);
+        let c = Config::parse(&set("enabled = false\nmin_height_mm = 50.0"), Path::new("/tmp/test.toml")).unwrap();
+        assert!(!c.fall.enabled && (c.fall.min_height - 0.05).abs() < 1e-12);
+        let e = Config::parse(&set("confirm_s = -1.0"), Path::new("/tmp/test.toml")).unwrap_err();
+        assert_eq!(e.field, "control.fall.confirm_s");
+        assert!(e.to_string().contains("-1") && e.to_string().contains("[0, 10] s"), "{e}");
+    }
+}
