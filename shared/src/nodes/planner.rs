@@ -225,6 +225,8 @@ impl PlannerNode {
             self.crouch = Some(Crouch::new(from, self.crouch_q, sim_time, self.fall.settings().crouch_time));
         }
         if let Some(crouch) = &self.crouch {
+            // Velocity commands after a fall are not followed (nor kept).
+            self.live.clear();
             let setpoint = crouched(crouch, sim_time, self.planner.last_plan());
             self.last_answer.record(tick, setpoint);
             return Ok(Some(PlannerAnswer {
