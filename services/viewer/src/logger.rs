@@ -261,8 +261,13 @@ fn draw(
                     last_clamped = clamped;
                 }
                 if last_mode != Some(s.mode) {
-                    let text = if Mode::from_wire(s.mode) == Mode::Walk { "gait starts" } else { "standing" };
-                    scene.event(s.header.sim_time, text, false);
+                    let (text, warning) = match Mode::from_wire(s.mode) {
+                        Mode::Walk => ("gait starts", false),
+                        Mode::Stand | Mode::Safe => ("standing", false),
+                        Mode::Crouch => ("fallen: the legs fold into the crouch", true),
+                        Mode::Damp => ("fallen: crouched, the joints damped", true),
+                    };
+                    scene.event(s.header.sim_time, text, warning);
                     last_mode = Some(s.mode);
                 }
                 scene.setpoint(&s)
