@@ -503,6 +503,10 @@ pub(crate) struct RobotChoice {
     pub(crate) config: Option<PathBuf>,
     #[command(flatten)]
     pub(crate) packages: PackagePath,
+    /// Physics engine: rapier or mujoco (a build with MuJoCo: scripts/install-mujoco.sh)
+    /// [default: the config's physics.engine, rapier]
+    #[arg(long, value_name = "NAME")]
+    pub(crate) engine: Option<quadvtc_shared::config::Engine>,
 }
 
 impl RobotChoice {
@@ -513,6 +517,7 @@ impl RobotChoice {
             urdf: self.urdf,
             config: self.config,
             package_paths: self.packages.dirs,
+            engine: self.engine,
             ..run::RunRequest::new(&launch)
         }
     }

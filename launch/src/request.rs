@@ -35,6 +35,8 @@ pub struct RunRequest {
     pub insecure: bool,
     /// Record the control path (overriding the launch file's `record`).
     pub record: Option<bool>,
+    /// `--engine`: the physics engine, over the config's `physics.engine`.
+    pub engine: Option<quadvtc_shared::config::Engine>,
 }
 
 impl RunRequest {
@@ -56,6 +58,7 @@ impl RunRequest {
             bridge_config: None,
             insecure: false,
             record: None,
+            engine: None,
         }
     }
 }

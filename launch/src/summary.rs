@@ -253,6 +253,7 @@ fn figures(
     let walk_s = (sim_seconds - config.startup).max(1e-9);
     Ok(serde_json::json!({
         "controller": controller.to_string(),
+        "engine": config.physics.engine.name(),
         "clock": clock.to_string(),
         "duration_s": duration,
         "sim_ticks": sim_ticks,

@@ -45,9 +45,10 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// The keys every summary.json has.
-const KEYS: [&str; 29] = [
+const KEYS: [&str; 30] = [
     "world",
     "controller",
+    "engine",
     "clock",
     "duration_s",
     "sim_ticks",

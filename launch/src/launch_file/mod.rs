@@ -412,11 +412,23 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
         };
         Some(with_file.with_package_paths(&request.package_paths))
     };
-    let config = match (&document, &request.config) {
+    let mut config = match (&document, &request.config) {
         (Some(d), Some(file)) => d.load(file)?,
         (Some(d), None) if request.urdf.is_none() => d.load(launch_config)?,
         (Some(d), None) => d.load(&d.urdf())?,
         (None, _) => Config::load(launch_config)?,
+    };
+    // `--engine`: over whatever the file says, in the document the services read too.
+    let document = match request.engine {
+        None => document,
+        Some(engine) => {
+            config.physics.engine = engine;
+            let d = match document {
+                Some(d) => d,
+                None => DerivedConfig::from_file(launch_config)?,
+            };
+            Some(d.with_engine(engine))
+        }
     };
     check_gait_fits(&config)?;
     Ok((document, config))

@@ -73,11 +73,38 @@ pub struct EngineSpec {
     pub build: Build,
 }
 
-/// Every engine, the default first.
-pub const ENGINES: &[EngineSpec] = &[EngineSpec {
-    name: "rapier",
-    build: |robot, world, body_height, q0| Ok(Box::new(Simulation::new(robot, world, body_height, q0)?)),
-}];
+/// Every engine, the default first. MuJoCo is listed in every build; a build without the
+/// `mujoco` feature answers it with how to get one.
+pub const ENGINES: &[EngineSpec] = &[
+    EngineSpec {
+        name: "rapier",
+        build: |robot, world, body_height, q0| Ok(Box::new(Simulation::new(robot, world, body_height, q0)?)),
+    },
+    EngineSpec { name: "mujoco", build: build_mujoco },
+];
+
+#[cfg(feature = "mujoco")]
+fn build_mujoco(
+    robot: &RobotModel,
+    world: WorldSettings,
+    body_height: f64,
+    q0: &[f64; JOINT_COUNT],
+) -> Result<Box<dyn PhysicsEngine>, BuildError> {
+    Ok(Box::new(crate::mujoco_world::MujocoWorld::new(robot, world, body_height, q0)?))
+}
+
+/// What a build without MuJoCo says when asked for it.
+pub const NO_MUJOCO: &str = "physics engine 'mujoco': this build has no MuJoCo; install it with scripts/install-mujoco.sh and build with --features quadvtc/mujoco (launch/trot.sh and scripts/test.sh do both)";
+
+#[cfg(not(feature = "mujoco"))]
+fn build_mujoco(
+    _: &RobotModel,
+    _: WorldSettings,
+    _: f64,
+    _: &[f64; JOINT_COUNT],
+) -> Result<Box<dyn PhysicsEngine>, BuildError> {
+    Err(BuildError(NO_MUJOCO.into()))
+}
 
 /// The engine `name` for `robot` in `world`, standing at `body_height` with joint angles `q0`.
 pub fn build(
@@ -114,7 +141,7 @@ mod tests {
         let robot = RobotModel::from_urdf_file(&urdf).unwrap();
         let q0 = crate::nominal_joint_angles(&robot, 0.2).unwrap();
         let err = build("bullet", &robot, WorldSettings::default(), 0.2, &q0).err().unwrap();
-        assert_eq!(err.0, "physics engine 'bullet' is not one of rapier");
+        assert_eq!(err.0, "physics engine 'bullet' is not one of rapier, mujoco");
         let engine = default_engine(&robot, WorldSettings::default(), 0.2, &q0).unwrap();
         assert_eq!(engine.name(), "rapier");
         // Through the seam, the same world as rapier's own: the same truth after the same steps.

@@ -36,25 +36,9 @@ pub fn add_terrain(
         }
         TerrainShape::Steps { height, depth, distance, count } => {
             handles.push(add(ColliderBuilder::halfspace(nalgebra::Unit::new_unchecked(Vector::Z))));
-            // Boxes from z = 0 up to each tread's height, side by side along x.
-            let mut tread = |x0: f64, x1: f64, top: f64| {
-                let half = Vector::new((x1 - x0) / 2.0, STEPS_REACH, top / 2.0);
-                let centre = Vector::new((x0 + x1) / 2.0, 0.0, top / 2.0);
-                handles.push(add(ColliderBuilder::cuboid(half.x, half.y, half.z).translation(centre)));
-            };
-            let n = *count;
-            if *height > 0.0 {
-                for k in 0..n {
-                    let x0 = distance + k as f64 * depth;
-                    let x1 = if k + 1 == n { distance + STEPS_REACH } else { x0 + depth };
-                    tread(x0, x1, (k + 1) as f64 * height);
-                }
-            } else {
-                tread(distance - STEPS_REACH, *distance, n as f64 * -height);
-                for k in 1..n {
-                    let x0 = distance + (k - 1) as f64 * depth;
-                    tread(x0, x0 + depth, (n - k) as f64 * -height);
-                }
+            for (centre, half) in tread_boxes(*height, *depth, *distance, *count) {
+                handles.push(add(ColliderBuilder::cuboid(half.x, half.y, half.z)
+                    .translation(Vector::new(centre.x, centre.y, centre.z))));
             }
         }
         TerrainShape::Grid(grid) => {
@@ -63,6 +47,36 @@ pub fn add_terrain(
         }
     }
     handles
+}
+
+/// The steps' treads as boxes from z = 0 up to each tread's height, side by side along x: each
+/// one's centre and half extents, {W}, m (shared with the MuJoCo model).
+pub fn tread_boxes(
+    height: f64,
+    depth: f64,
+    distance: f64,
+    count: usize,
+) -> Vec<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)> {
+    let mut boxes = Vec::new();
+    let mut tread = |x0: f64, x1: f64, top: f64| {
+        let half = nalgebra::Vector3::new((x1 - x0) / 2.0, STEPS_REACH, top / 2.0);
+        boxes.push((nalgebra::Vector3::new((x0 + x1) / 2.0, 0.0, top / 2.0), half));
+    };
+    let n = count;
+    if height > 0.0 {
+        for k in 0..n {
+            let x0 = distance + k as f64 * depth;
+            let x1 = if k + 1 == n { distance + STEPS_REACH } else { x0 + depth };
+            tread(x0, x1, (k + 1) as f64 * height);
+        }
+    } else {
+        tread(distance - STEPS_REACH, distance, n as f64 * -height);
+        for k in 1..n {
+            let x0 = distance + (k - 1) as f64 * depth;
+            tread(x0, x0 + depth, (n - k) as f64 * -height);
+        }
+    }
+    boxes
 }
 
 /// The grid as a rapier height field, placed in {W} (see the module documentation).

@@ -90,7 +90,7 @@ impl InProcessStack {
         let dt = config.dt();
         let q0 = crate::start_pose(robot, config.body_height, &world.world.terrain, world.start_xy)?.joint_angles;
         let pushes_of = world.world.clone();
-        let sim = crate::engine::default_engine(robot, world, config.body_height, &q0)?;
+        let sim = crate::engine::build(config.physics.engine.name(), robot, world, config.body_height, &q0)?;
         Ok(InProcessStack {
             pushes: PushDriver::new(&pushes_of, dt, sim.mass()),
             sim,

@@ -8,6 +8,9 @@ pub mod clocked_loop;
 pub mod engine;
 pub mod ground;
 pub mod in_process;
+pub mod mjcf;
+#[cfg(feature = "mujoco")]
+pub mod mujoco_world;
 pub mod pushes;
 pub mod sensors;
 pub mod sim;

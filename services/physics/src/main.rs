@@ -1,4 +1,4 @@
-//! quadvtc-physics: the rapier3d robot from its URDF, and the clock of the run. Publishes Truth
+//! quadvtc-physics: the robot from its URDF in its physics engine (rapier3d, or MuJoCo), and the clock of the run. Publishes Truth
 //! and Sensors each tick, takes the Command that answers them and steps the world with it (the
 //! loop is [`clocked_loop`](quadvtc_physics::clocked_loop)).
 
@@ -24,7 +24,8 @@ fn run(mut s: Service) -> Result<()> {
     let settings = WorldSettings::of(config);
     let q0 = quadvtc_physics::start_pose(&s.robot, config.body_height, &config.world.terrain, settings.start_xy)?
         .joint_angles;
-    let sim = quadvtc_physics::engine::default_engine(&s.robot, settings, config.body_height, &q0)?;
+    let sim =
+        quadvtc_physics::engine::build(config.physics.engine.name(), &s.robot, settings, config.body_height, &q0)?;
     let duration = s.args.duration.unwrap_or(config.duration);
     let mut pushes = PushDriver::new(&config.world, dt, sim.mass());
     pushes.log_to(&s.args.run_dir.join("pushes.csv"));

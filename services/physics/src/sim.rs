@@ -40,6 +40,8 @@ pub struct WorldSettings {
     /// Every link's mass and inertia times this; every effort limit times `effort_scale`.
     pub mass_scale: f64,
     pub effort_scale: f64,
+    /// Each joint's armature (reflected rotor inertia), kg·m²: MuJoCo's; rapier has none.
+    pub armature: f64,
     /// The terrain (its friction is the ground's, `friction` the feet's) and the payload.
     pub world: Arc<WorldConfig>,
 }
@@ -55,6 +57,7 @@ impl Default for WorldSettings {
             start_xy: [0.0, 0.0],
             mass_scale: 1.0,
             effort_scale: 1.0,
+            armature: shipped.armature,
             world: Arc::new(WorldConfig::paper(shipped.friction)),
         }
     }
@@ -71,6 +74,7 @@ impl WorldSettings {
             start_xy: [0.0, 0.0],
             mass_scale: config.physics.mass_scale,
             effort_scale: config.physics.effort_scale,
+            armature: config.physics.armature,
             world: Arc::new(config.world.clone()),
         }
     }

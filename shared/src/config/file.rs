@@ -173,6 +173,8 @@ struct RawWorkspace {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawPhysics {
+    #[serde(default = "default_engine")]
+    engine: String,
     solver_iterations: usize,
     #[serde(default = "default_stabilization_iterations")]
     stabilization_iterations: usize,
@@ -181,6 +183,16 @@ struct RawPhysics {
     mass_scale: f64,
     #[serde(default = "default_scale")]
     effort_scale: f64,
+    #[serde(default = "default_armature")]
+    armature_kgm2: f64,
+}
+
+fn default_armature() -> f64 {
+    PhysicsConfig::SHIPPED.armature
+}
+
+fn default_engine() -> String {
+    PhysicsConfig::SHIPPED.engine.name().to_string()
 }
 
 fn default_scale() -> f64 {
@@ -193,9 +205,24 @@ fn default_stabilization_iterations() -> usize {
 
 impl Default for RawPhysics {
     fn default() -> Self {
-        let PhysicsConfig { solver_iterations, stabilization_iterations, friction, mass_scale, effort_scale } =
-            PhysicsConfig::SHIPPED;
-        RawPhysics { solver_iterations, stabilization_iterations, friction, mass_scale, effort_scale }
+        let PhysicsConfig {
+            engine,
+            solver_iterations,
+            stabilization_iterations,
+            friction,
+            mass_scale,
+            effort_scale,
+            armature,
+        } = PhysicsConfig::SHIPPED;
+        RawPhysics {
+            engine: engine.name().to_string(),
+            solver_iterations,
+            stabilization_iterations,
+            friction,
+            mass_scale,
+            effort_scale,
+            armature_kgm2: armature,
+        }
     }
 }
 
@@ -409,6 +436,7 @@ impl Config {
             )?,
         };
         let physics = PhysicsConfig {
+            engine: raw.physics.engine.parse().map_err(|e: String| c.error("physics.engine", e))?,
             solver_iterations: c.count("physics.solver_iterations", raw.physics.solver_iterations, 1, 64)?,
             stabilization_iterations: c.count(
                 "physics.stabilization_iterations",
@@ -425,6 +453,7 @@ impl Config {
                 100.0,
                 "(times the URDF's)",
             )?,
+            armature: c.range("physics.armature_kgm2", raw.physics.armature_kgm2, 0.0, 1.0, "kg·m²")?,
         };
         let world = super::world_file::check_world(
             super::world_file::RawWorld {

@@ -66,9 +66,45 @@ pub struct SensorConfig {
     pub contact_force_threshold: f64,
 }
 
-/// The simulated world (rapier3d), for the physics process and the in-process stack.
+/// The physics engine a run steps its world with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Engine {
+    /// rapier3d (f64), the default.
+    Rapier,
+    /// MuJoCo 3.17, in a build with the physics crate's `mujoco` feature.
+    Mujoco,
+}
+
+impl Engine {
+    pub const ALL: [Engine; 2] = [Engine::Rapier, Engine::Mujoco];
+
+    /// The name configs and the command line use.
+    pub fn name(self) -> &'static str {
+        match self {
+            Engine::Rapier => "rapier",
+            Engine::Mujoco => "mujoco",
+        }
+    }
+}
+
+impl std::fmt::Display for Engine {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Engine {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Engine::ALL.into_iter().find(|e| e.name() == s).ok_or_else(|| format!("'{s}' is not one of rapier, mujoco"))
+    }
+}
+
+/// The simulated world, for the physics process and the in-process stack.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PhysicsConfig {
+    /// Which engine steps it.
+    pub engine: Engine,
     /// Velocity-solver iterations per step (rapier's `num_solver_iterations`: its substeps).
     pub solver_iterations: usize,
     /// Position-stabilization iterations per solver iteration (rapier's
@@ -82,16 +118,20 @@ pub struct PhysicsConfig {
     pub mass_scale: f64,
     /// Every joint's effort limit in the simulator, times this (weaker or stronger motors).
     pub effort_scale: f64,
+    /// MuJoCo only: each joint's armature (reflected rotor inertia), kg·m² (docs/engines.md).
+    pub armature: f64,
 }
 
 impl PhysicsConfig {
     /// `assets/quadvtc.toml`'s `[physics]` (and the values of a file without one).
     pub const SHIPPED: PhysicsConfig = PhysicsConfig {
+        engine: Engine::Rapier,
         solver_iterations: 2,
         stabilization_iterations: 1,
         friction: 0.9,
         mass_scale: 1.0,
         effort_scale: 1.0,
+        armature: 1e-3,
     };
 }
 

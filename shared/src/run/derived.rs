@@ -336,6 +336,16 @@ impl DerivedConfig {
         self
     }
 
+    /// The physics engine the command line asked for (`--engine`), over the file's.
+    pub fn with_engine(mut self, engine: crate::config::Engine) -> DerivedConfig {
+        if self.document.get("physics").and_then(|p| p.as_table_like()).is_none() {
+            self.document["physics"] = toml_edit::table();
+        }
+        self.document["physics"]["engine"] = value(engine.name());
+        self.sources.insert("physics.engine".into(), Source::Option);
+        self
+    }
+
     /// Check the document as a config file named `name` (in messages) is checked.
     pub fn load(&self, name: &Path) -> Result<Config, ConfigError> {
         Config::parse(&self.text(), name)
