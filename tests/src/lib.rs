@@ -333,3 +333,60 @@ pub fn offset_legs_urdf(dir: &Path) -> PathBuf {
     std::fs::write(&path, text.replacen("<robot name=\"", "<robot name=\"offset_", 1)).unwrap();
     path
 }
+
+/// A robot of example-robot-data 6.0.0 (`scripts/install-robots.sh`), by its path in `robots/`.
+pub fn example_robot(path: &str) -> std::path::PathBuf {
+    let p = repo_root().join(".robots/example-robot-data-6.0.0/example-robot-data/robots").join(path);
+    assert!(p.exists(), "{} is missing: run scripts/install-robots.sh (scripts/test.sh does)", p.display());
+    p
+}
+
+pub const ROBOTS: [(&str, &str); 4] = [
+    ("Go1", "go1_description/urdf/go1.urdf"),
+    ("A1", "a1_description/urdf/a1.urdf"),
+    ("Go2", "go2_description/urdf/go2.urdf"),
+    ("Solo-12", "solo_description/robots/solo12.urdf"),
+];
+
+/// Point 7's bounds for a 10-s lockstep VTC trot from a URDF alone, from its `summary.json`:
+/// no fall, travel ≥ 80 % of the ideal `2S/T·(duration − startup)`, |pitch| ≤ 3° and |roll| ≤ 2°
+/// over the walk, every swing of every foot lifting it at least half the step height, the
+/// estimator within 0.5° RMS. Returns each leg's (smallest, largest) lift as a share of the step.
+pub fn assert_trots(name: &str, s: &serde_json::Value) -> Vec<(f64, f64)> {
+    let f = |k: &str| s[k].as_f64().unwrap_or_else(|| panic!("{name}: no {k} in {s}"));
+    let lifts: Vec<(f64, f64)> = ["lf", "rf", "lh", "rh"]
+        .iter()
+        .map(|leg| {
+            let l = &s["swing_lift"]["share_of_step_height"][leg];
+            assert!(l["swings"].as_u64().unwrap_or(0) >= 10, "{name}: {leg} swung too few times: {s}");
+            (l["min"].as_f64().unwrap(), l["max"].as_f64().unwrap())
+        })
+        .collect();
+    println!(
+        "{name}: travel {:.3} of {:.3} m, pitch {:.2}, roll {:.2}, rmse {:.2} deg, lifts {lifts:.2?} of {} mm",
+        f("travel_m"),
+        f("ideal_travel_m"),
+        f("pitch_max_abs_deg"),
+        f("roll_max_abs_deg"),
+        f("estimator_attitude_rmse_deg"),
+        s["swing_lift"]["step_height_mm"]
+    );
+    assert_eq!(s["fell"], false, "{name}: {s}");
+    assert!(
+        f("travel_m") >= 0.8 * f("ideal_travel_m"),
+        "{name}: travel {} of {} m",
+        f("travel_m"),
+        f("ideal_travel_m")
+    );
+    assert!(
+        f("pitch_max_abs_deg") <= 3.0 && f("roll_max_abs_deg") <= 2.0,
+        "{name}: pitch {}, roll {} deg",
+        f("pitch_max_abs_deg"),
+        f("roll_max_abs_deg")
+    );
+    assert!(f("estimator_attitude_rmse_deg") <= 0.5, "{name}: estimator {} deg RMS", f("estimator_attitude_rmse_deg"));
+    for (leg, (min, _)) in ["lf", "rf", "lh", "rh"].iter().zip(&lifts) {
+        assert!(*min >= 0.5, "{name}: a swing of {leg} lifted its foot {min:.2} of the step height");
+    }
+    lifts
+}

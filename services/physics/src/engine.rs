@@ -153,4 +153,15 @@ mod tests {
         }
         assert_eq!(direct.truth(), seamed.truth());
     }
+
+    #[cfg(not(feature = "mujoco"))]
+    #[test]
+    fn a_build_without_mujoco_says_how_to_get_it() {
+        let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/quadvtc.urdf");
+        let robot = RobotModel::from_urdf_file(&urdf).unwrap();
+        let q0 = crate::nominal_joint_angles(&robot, 0.2).unwrap();
+        let err = build("mujoco", &robot, WorldSettings::default(), 0.2, &q0).err().unwrap();
+        assert_eq!(err.0, NO_MUJOCO);
+        assert!(err.0.contains("scripts/install-mujoco.sh"));
+    }
 }
