@@ -23,14 +23,14 @@
 //! min / median / max over the repeats and the spread ((max − min) / median). `bench.json` holds
 //! every value and the machine (CPUs, model, kernel).
 
-use crate::bench_runs::{chain_parts, median, physics_stats, Spread};
+use crate::bench_runs::{chain_parts, in_process_run, median, physics_stats, stack_run, Spread};
 use crate::launch_file::{launcher_cpus, load_launch_file, placement};
-use crate::run::{run_once, RunRequest};
+use crate::run::RunRequest;
 use anyhow::{bail, Result};
 use quadvtc_shared::data::stats::{
     self, ControllerServiceStats, EstimatorServiceStats, Memory, PhysicsStats, PlannerServiceStats, ViewerStats,
 };
-use quadvtc_shared::run::options::{Clock, Role, ViewerMode};
+use quadvtc_shared::run::options::{Role, ViewerMode};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -68,34 +68,6 @@ fn machine() -> Machine {
         cpu_model,
         kernel,
     }
-}
-
-/// A lockstep run of the four processes: its physics stats (loop time, latency, step time).
-fn stack_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
-    let request = RunRequest {
-        clock: Some(Clock::Lockstep),
-        duration: Some(duration),
-        out: Some(out.to_path_buf()),
-        viewer: Some(viewer),
-        ..base.clone()
-    };
-    let result = run_once(&request, None, None, None)?;
-    if !result.failures.is_empty() {
-        bail!("benchmark run failed: {}", result.failures.join("; "));
-    }
-    physics_stats(out)
-}
-
-/// `quadvtc run --in-process` of the same launch file: its physics stats.
-fn in_process_run(base: &RunRequest, out: &Path, duration: f64) -> Result<PhysicsStats> {
-    let request = RunRequest {
-        duration: Some(duration),
-        out: Some(out.to_path_buf()),
-        viewer: Some(ViewerMode::None),
-        ..base.clone()
-    };
-    crate::in_process::run_in_process(&request)?;
-    physics_stats(out)
 }
 
 /// A run's wall time over the time its physics steps took (`ticks` x mean step): the run in
@@ -139,8 +111,10 @@ fn chain_cpu(launch: &crate::launch_file::LaunchFile) -> usize {
 pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
     std::fs::create_dir_all(out)?;
     let which = plan.which.as_str();
-    if !["ipc", "single", "grouping", "viewer", "record", "realtime", "bridge", "all"].contains(&which) {
-        bail!("unknown benchmark '{which}'; expected ipc, single, grouping, viewer, record, realtime, bridge or all");
+    if !["ipc", "single", "engines", "grouping", "viewer", "record", "realtime", "bridge", "all"].contains(&which) {
+        bail!(
+            "unknown benchmark '{which}'; expected ipc, single, engines, grouping, viewer, record, realtime, bridge or all"
+        );
     }
     let all = which == "all";
     let repeats = plan.repeats.max(1);
@@ -261,6 +235,13 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
             "single_vs_multi".into(),
             serde_json::json!({ "duration_s": plan.duration, "single": single, "multi": multi }),
         );
+    }
+    if which == "engines" || all {
+        let engines = crate::bench_engines::bench_engines(base, out, repeats, plan.duration)?;
+        for e in &engines.rows {
+            row(e.case.clone(), &e.layout, e.text.clone(), e.figures.clone());
+        }
+        raw.insert("engines".into(), engines.raw);
     }
     if which == "grouping" || all {
         let sizes = crate::bench_grouping::GroupingPlan {

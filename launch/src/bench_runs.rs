@@ -135,3 +135,31 @@ pub(crate) fn chain_parts(runs: &[PhysicsStats]) -> (String, serde_json::Value) 
     }
     (text.join(", "), figures.into())
 }
+
+/// A lockstep run of the four processes: its physics stats (loop time, latency, step time).
+pub(crate) fn stack_run(base: &RunRequest, out: &Path, viewer: ViewerMode, duration: f64) -> Result<PhysicsStats> {
+    let request = RunRequest {
+        clock: Some(Clock::Lockstep),
+        duration: Some(duration),
+        out: Some(out.to_path_buf()),
+        viewer: Some(viewer),
+        ..base.clone()
+    };
+    let result = run_once(&request, None, None, None)?;
+    if !result.failures.is_empty() {
+        bail!("benchmark run failed: {}", result.failures.join("; "));
+    }
+    physics_stats(out)
+}
+
+/// `quadvtc run --in-process` of the same launch file: its physics stats.
+pub(crate) fn in_process_run(base: &RunRequest, out: &Path, duration: f64) -> Result<PhysicsStats> {
+    let request = RunRequest {
+        duration: Some(duration),
+        out: Some(out.to_path_buf()),
+        viewer: Some(ViewerMode::None),
+        ..base.clone()
+    };
+    crate::in_process::run_in_process(&request)?;
+    physics_stats(out)
+}

@@ -199,7 +199,7 @@ pub(crate) enum Command {
     /// (with the machine: CPUs, model, kernel). With --against an earlier bench.json it also says
     /// which figures held on this second run.
     Bench {
-        /// Which: ipc, single, grouping, viewer, record, realtime, bridge or all
+        /// Which: ipc, single, engines, grouping, viewer, record, realtime, bridge or all
         #[arg(long, default_value = "all")]
         only: String,
         /// Simulated seconds of each real-time run

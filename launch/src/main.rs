@@ -6,6 +6,7 @@
 mod bench;
 mod bench_against;
 mod bench_bridge;
+mod bench_engines;
 mod bench_grouping;
 mod bench_record;
 mod bench_runs;

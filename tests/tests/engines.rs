@@ -91,7 +91,7 @@ fn go1_a1_go2_and_solo12_trot_on_mujoco_within_the_robots_bounds() {
 }
 
 /// A controller killed with SIGKILL in the middle of a MuJoCo run: the run fails naming the
-/// death, physics stops with its truth logged to its last step, the summary is written.
+/// death, the truth reaches the last command sent, the summary is written.
 #[test]
 fn a_killed_controller_on_mujoco_is_named_and_the_run_still_summarised() {
     let _slot = realtime_slot();
@@ -108,14 +108,15 @@ fn a_killed_controller_on_mujoco_is_named_and_the_run_still_summarised() {
         .unwrap_or_else(|| panic!("the summary names the dead controller: {summary}"));
     assert_eq!((death["signal"].as_u64(), death["pid"].as_i64()), (Some(9), Some(i64::from(pid))), "{death}");
     assert!(summary.get("figures_error").is_none(), "the logs give the figures: {summary}");
-    // In lockstep physics steps only with a command: it stops, its truth logged to its last step.
-    let physics = run_json(&dir, "physics.stats.json", &said);
-    assert_eq!(physics["terminated_early"], true, "{physics}");
-    let ticks = physics["ticks"].as_u64().unwrap();
+    // In lockstep physics steps a tick only with its command and logs its truth after the step:
+    // the truth reaches the last command the controller sent.
+    let commands: Vec<quadvtc_shared::data::messages::Command> =
+        quadvtc_shared::data::record::read(&dir).unwrap_or_else(|e| panic!("{e}"));
+    let sent = commands.last().map(|c| c.header.tick).expect("recorded commands");
     let truth = quadvtc_shared::data::logs::read_truth(&dir.join("truth.csv")).unwrap();
     let last = truth.last().unwrap().tick;
-    assert!(last + 2 >= ticks && last < ticks + 1, "truth ends at tick {last}, physics stepped {ticks}");
-    assert!(ticks > 300 && ticks < 3000, "killed in the middle: {ticks} ticks");
+    assert!(last.abs_diff(sent) <= 2, "truth ends at tick {last}, the last command was for tick {sent}");
+    assert!(last > 300 && last < 2900, "killed in the middle: truth ends at tick {last}");
 }
 
 /// Commands delayed 5 ms for 0.1 s in real time on MuJoCo: counted late, and physics damps

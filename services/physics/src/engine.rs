@@ -63,6 +63,33 @@ impl PhysicsEngine for Simulation {
     }
 }
 
+#[cfg(feature = "mujoco")]
+impl PhysicsEngine for crate::mujoco_world::MujocoWorld {
+    fn name(&self) -> &'static str {
+        "mujoco"
+    }
+
+    fn time(&self) -> f64 {
+        crate::mujoco_world::MujocoWorld::time(self)
+    }
+
+    fn step(&mut self, torques: &[f64; JOINT_COUNT]) {
+        crate::mujoco_world::MujocoWorld::step(self, torques)
+    }
+
+    fn truth(&self) -> TruthState {
+        crate::mujoco_world::MujocoWorld::truth(self)
+    }
+
+    fn push(&mut self, dv: nalgebra::Vector3<f64>) {
+        crate::mujoco_world::MujocoWorld::push(self, dv)
+    }
+
+    fn mass(&self) -> f64 {
+        crate::mujoco_world::MujocoWorld::mass(self)
+    }
+}
+
 /// How to build an engine: the robot, the world, the body's start height (m) and joint angles
 /// (URDF convention, rad).
 pub type Build = fn(&RobotModel, WorldSettings, f64, &[f64; JOINT_COUNT]) -> Result<Box<dyn PhysicsEngine>, BuildError>;
@@ -92,6 +119,9 @@ fn build_mujoco(
 ) -> Result<Box<dyn PhysicsEngine>, BuildError> {
     Ok(Box::new(crate::mujoco_world::MujocoWorld::new(robot, world, body_height, q0)?))
 }
+
+/// Whether this build has MuJoCo (the `mujoco` feature).
+pub const MUJOCO_BUILT: bool = cfg!(feature = "mujoco");
 
 /// What a build without MuJoCo says when asked for it.
 pub const NO_MUJOCO: &str = "physics engine 'mujoco': this build has no MuJoCo; install it with scripts/install-mujoco.sh and build with --features quadvtc/mujoco (launch/trot.sh and scripts/test.sh do both)";

@@ -1,12 +1,11 @@
 //! The robot in MuJoCo 3.17 (through `mujoco-rs`): the model [`crate::mjcf`] writes from the
 //! same [`RobotModel`] as rapier's, compiled by MuJoCo, stepped at the world's dt with the joint
-//! torques as applied generalized forces. The second engine behind [`crate::engine`]'s seam.
+//! torques as applied generalized forces. The second engine behind the engine seam.
 //!
 //! Frames and units as [`TruthState`]'s. MuJoCo's free joint gives the root body's origin
 //! velocity in {W} and its angular velocity in the body frame; the truth's linear velocity is
 //! the root body's centre of mass (rapier's convention), its angular velocity in {W}.
 
-use crate::engine::PhysicsEngine;
 use crate::sim::{BuildError, TruthState, WorldSettings};
 use mujoco_rs::prelude::*;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -145,16 +144,15 @@ impl MujocoWorld {
     }
 }
 
-impl PhysicsEngine for MujocoWorld {
-    fn name(&self) -> &'static str {
-        "mujoco"
-    }
-
-    fn time(&self) -> f64 {
+impl MujocoWorld {
+    /// Simulated time, s.
+    pub fn time(&self) -> f64 {
         self.data.time()
     }
 
-    fn step(&mut self, torques: &[f64; JOINT_COUNT]) {
+    /// Apply `torques` (N·m, URDF convention, clamped to the effort limits; a non-finite value
+    /// counts as 0) for one step and advance the world by dt.
+    pub fn step(&mut self, torques: &[f64; JOINT_COUNT]) {
         {
             let applied = self.data.qfrc_applied_mut();
             for k in 0..JOINT_COUNT {
@@ -178,7 +176,8 @@ impl PhysicsEngine for MujocoWorld {
         self.previous_linear_velocity = v;
     }
 
-    fn truth(&self) -> TruthState {
+    /// The current ground truth.
+    pub fn truth(&self) -> TruthState {
         let q = self.data.qpos();
         let qd = self.data.qvel();
         let (linear_velocity, angular_velocity) = self.body_velocity();
@@ -205,14 +204,17 @@ impl PhysicsEngine for MujocoWorld {
         }
     }
 
-    fn push(&mut self, dv: Vector3<f64>) {
+    /// Push the robot: every link's velocity changes by `dv` ({W}, m/s), the joints' rates stay
+    /// (the free joint's linear velocity, in {W}).
+    pub fn push(&mut self, dv: Vector3<f64>) {
         let v = self.data.qvel_mut();
         for k in 0..3 {
             v[k] += dv[k];
         }
     }
 
-    fn mass(&self) -> f64 {
+    /// The simulated robot's mass, kg: its links (scaled) and the payload.
+    pub fn mass(&self) -> f64 {
         self.mass
     }
 }

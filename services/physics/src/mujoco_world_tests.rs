@@ -1,5 +1,4 @@
 use super::*;
-use crate::engine::PhysicsEngine;
 use nalgebra::{Isometry3, Translation3};
 use std::collections::BTreeMap;
 

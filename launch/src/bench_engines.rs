@@ -1,0 +1,90 @@
+//! `quadvtc bench --only engines`: rapier and MuJoCo on the same launch file in one bench run —
+//! each engine's physics step (the in-process run's mean physics compute per tick) and its
+//! lockstep real-time factor in four processes and in one (docs/engines.md).
+
+use crate::bench_runs::{in_process_run, stack_run, Spread};
+use crate::run::RunRequest;
+use anyhow::Result;
+use quadvtc_shared::config::Engine;
+use quadvtc_shared::run::options::ViewerMode;
+use std::path::Path;
+
+/// One row of the table.
+pub struct EngineRow {
+    pub case: String,
+    pub layout: String,
+    pub text: String,
+    pub figures: serde_json::Value,
+}
+
+pub struct EngineFigures {
+    pub rows: Vec<EngineRow>,
+    pub raw: serde_json::Value,
+}
+
+/// Each engine this build has, `repeats` times, interleaved (rapier, mujoco, rapier, ...) so that
+/// a host that slows down in the middle slows both.
+pub fn bench_engines(base: &RunRequest, out: &Path, repeats: usize, duration: f64) -> Result<EngineFigures> {
+    let engines: Vec<Engine> =
+        Engine::ALL.into_iter().filter(|e| *e != Engine::Mujoco || quadvtc_physics::engine::MUJOCO_BUILT).collect();
+    let mut runs: Vec<(Vec<_>, Vec<_>)> = engines.iter().map(|_| (Vec::new(), Vec::new())).collect();
+    for r in 0..repeats {
+        for (k, engine) in engines.iter().enumerate() {
+            let request = RunRequest { engine: Some(*engine), record: Some(false), ..base.clone() };
+            runs[k].0.push(in_process_run(&request, &out.join(format!("engine-{engine}-single-{r}")), duration)?);
+            runs[k].1.push(stack_run(
+                &request,
+                &out.join(format!("engine-{engine}-multi-{r}")),
+                ViewerMode::None,
+                duration,
+            )?);
+        }
+    }
+    let (mut rows, mut raw) = (Vec::new(), serde_json::Map::new());
+    let one = "one process, the launcher's CPUs".to_string();
+    let mut steps = Vec::new();
+    for (engine, (single, multi)) in engines.iter().zip(&runs) {
+        let step = Spread::of(&single.iter().map(|s| s.mean_compute_us).collect::<Vec<_>>());
+        let rtf = |v: &[quadvtc_shared::data::stats::PhysicsStats]| {
+            Spread::of(&v.iter().map(|s| duration / s.wall_s).collect::<Vec<_>>())
+        };
+        let (rtf_one, rtf_four) = (rtf(single), rtf(multi));
+        rows.push(EngineRow {
+            case: format!("{engine}: physics step alone, mean"),
+            layout: one.clone(),
+            text: step.text(1, "µs"),
+            figures: serde_json::json!({ "step_us": step }),
+        });
+        rows.push(EngineRow {
+            case: format!("{engine}: lockstep {duration} s trot, real-time factor, one process"),
+            layout: one.clone(),
+            text: rtf_one.text(1, "x"),
+            figures: serde_json::json!({ "realtime_factor": rtf_one }),
+        });
+        rows.push(EngineRow {
+            case: format!("{engine}: lockstep {duration} s trot, real-time factor, four processes"),
+            layout: "the launch file's placement".into(),
+            text: rtf_four.text(1, "x"),
+            figures: serde_json::json!({ "realtime_factor": rtf_four }),
+        });
+        steps.push(step.median);
+        raw.insert(engine.name().into(), serde_json::json!({ "single": single, "multi": multi }));
+    }
+    if steps.len() == 2 {
+        let ratio = steps[1] / steps[0];
+        rows.push(EngineRow {
+            case: "mujoco / rapier physics step, medians".into(),
+            layout: one,
+            text: format!("{ratio:.2}"),
+            figures: serde_json::json!({ "ratio": ratio }),
+        });
+    } else {
+        rows.push(EngineRow {
+            case: "mujoco: not in this build (scripts/install-mujoco.sh, --features quadvtc/mujoco)".into(),
+            layout: one,
+            text: "-".into(),
+            figures: serde_json::Value::Null,
+        });
+    }
+    Ok(EngineFigures { rows, raw: serde_json::Value::Object(raw) })
+}
