@@ -79,7 +79,19 @@ fn report_writes_every_figure_and_its_data_agrees_with_the_runs() {
 fn every_benchmark_prints_its_rows_and_writes_bench_json() {
     let _slot = quadvtc_tests::realtime_slot();
     let dir = temp_dir("bench");
-    let cases: [(&str, &[&str], &[&str]); 6] = [
+    // The engines case lists MuJoCo's rows only in a build that has it (scripts/features).
+    let mujoco_rows: &[&str] = if cfg!(feature = "mujoco") {
+        &["mujoco: physics step alone, mean", "mujoco: lockstep 0.5 s trot", "mujoco / rapier physics step"]
+    } else {
+        &["mujoco: not in this build"]
+    };
+    let engines_rows = [
+        &["rapier: physics step alone, mean", "rapier: lockstep 0.5 s trot, real-time factor, four processes"][..],
+        mujoco_rows,
+    ]
+    .concat();
+    let cases: [(&str, &[&str], &[&str]); 7] = [
+        ("engines", &["--duration", "0.5"], &engines_rows),
         ("ipc", &["--hop-rounds", "200"], &["hop    64 B, iceoryx2", "same core (CPU", "iceoryx2 / socket p50"]),
         (
             "single",
