@@ -8,6 +8,7 @@ pub mod clocked_loop;
 pub mod engine;
 pub mod ground;
 pub mod in_process;
+pub mod link_groups;
 pub mod mjcf;
 #[cfg(feature = "mujoco")]
 pub mod mujoco_world;

@@ -95,19 +95,12 @@ pub fn model_xml(robot: &RobotModel, world: &WorldSettings) -> Result<String, Bu
         )));
     }
     let urdf = &robot.urdf;
-    let by_child: BTreeMap<&str, &urdf_rs::Joint> = urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
-    // The group (the link below the nearest movable joint, or the root) and the link's pose in it.
+    // The groups rapier's world is built from (`crate::link_groups`), and a link's pose in its group.
+    let link_groups = crate::link_groups::LinkGroups::new(urdf);
     let group_of = |link: &str| -> (String, Isometry3<f64>) {
-        let mut pose = Isometry3::identity();
-        let mut current = link;
-        while let Some(joint) = by_child.get(current) {
-            if joint.joint_type != urdf_rs::JointType::Fixed {
-                break;
-            }
-            pose = isometry_of(&joint.origin) * pose;
-            current = joint.parent.link.as_str();
-        }
-        (current.to_string(), pose)
+        let (group, origins) = link_groups.group_of(link);
+        let pose = origins.iter().fold(Isometry3::identity(), |pose, origin| isometry_of(origin) * pose);
+        (group.to_string(), pose)
     };
     let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     let new_group = |pose, joint| Group { pose, joint, mass: BodyMass::ZERO, geoms: Vec::new(), children: Vec::new() };
@@ -130,8 +123,7 @@ pub fn model_xml(robot: &RobotModel, world: &WorldSettings) -> Result<String, Bu
         let local = Matrix3::new(i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz) * world.mass_scale;
         let r = frame.rotation.to_rotation_matrix();
         entry.mass.add(inertial.mass.value * world.mass_scale, frame.translation.vector, r * local * r.transpose());
-        // As in rapier: a foot link's own geometry gives way to the contact sphere added below.
-        if robot.legs.iter().any(|l| !l.foot_is_sphere && l.foot_link == link.name) {
+        if !crate::link_groups::keeps_own_geometry(robot, &link.name) {
             continue;
         }
         for collision in &link.collision {

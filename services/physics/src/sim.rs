@@ -190,19 +190,11 @@ impl Simulation {
         let mut multibody_joints = MultibodyJointSet::new();
 
         // Group links: each movable joint's child (and the root) starts a rigid body.
-        let by_child: BTreeMap<&str, &urdf_rs::Joint> =
-            urdf.joints.iter().map(|j| (j.child.link.as_str(), j)).collect();
+        let groups = crate::link_groups::LinkGroups::new(urdf);
         let group_of = |link: &str| -> (String, Pose) {
-            let mut pose = Pose::IDENTITY;
-            let mut current = link;
-            while let Some(joint) = by_child.get(current) {
-                if joint.joint_type != urdf_rs::JointType::Fixed {
-                    break;
-                }
-                pose = pose_of(&joint.origin) * pose;
-                current = joint.parent.link.as_str();
-            }
-            (current.to_string(), pose)
+            let (group, origins) = groups.group_of(link);
+            let pose = origins.iter().fold(Pose::IDENTITY, |pose, origin| pose_of(origin) * pose);
+            (group.to_string(), pose)
         };
         let mut group_mass: BTreeMap<String, MassProperties> = BTreeMap::new();
         let mut group_colliders: BTreeMap<String, Vec<(Pose, &urdf_rs::Geometry)>> = BTreeMap::new();
@@ -218,10 +210,7 @@ impl Simulation {
             let mp = MassProperties::with_inertia_matrix(frame.translation, mass, r * local * r.transpose());
             let entry = group_mass.entry(group.clone()).or_default();
             *entry += mp;
-            // A foot frame's own geometry gives way to its contact sphere (added below): a box or a
-            // mesh corner would otherwise touch the ground first, beside the sphere that measures
-            // the foot's contact.
-            if robot.legs.iter().any(|l| !l.foot_is_sphere && l.foot_link == link.name) {
+            if !crate::link_groups::keeps_own_geometry(robot, &link.name) {
                 continue;
             }
             for collision in &link.collision {
