@@ -38,3 +38,21 @@ impl<'a> LinkGroups<'a> {
 pub fn keeps_own_geometry(robot: &quadvtc_shared::robot::RobotModel, link: &str) -> bool {
     !robot.legs.iter().any(|l| !l.foot_is_sphere && l.foot_link == link)
 }
+
+/// The radius of the contact sphere an engine adds at `leg`'s foot point (a foot without a sphere
+/// of its own), m: the loader's, sized from the foot's geometry, or the config's
+/// `robot.foot_radius_mm`; an error naming the leg when there is neither.
+pub fn foot_sphere_radius(
+    robot: &quadvtc_shared::robot::RobotModel,
+    leg: &quadvtc_shared::robot::LegModel,
+) -> Result<f64, String> {
+    if leg.foot_radius.is_nan() || leg.foot_radius <= 0.0 {
+        return Err(format!(
+            "{}: leg {}: the foot below joint '{}' has no collision geometry the physics can size a contact sphere from (a sphere, box, cylinder, capsule or STL mesh); set robot.foot_radius_mm in the config",
+            robot.source.display(),
+            leg.id,
+            leg.joint_names[2]
+        ));
+    }
+    Ok(leg.foot_radius)
+}

@@ -150,18 +150,11 @@ pub fn model_xml(robot: &RobotModel, world: &WorldSettings) -> Result<String, Bu
             g.2 = Some(leg.id as usize);
             continue;
         }
-        if leg.foot_radius.is_nan() || leg.foot_radius <= 0.0 {
-            return Err(BuildError(format!(
-                "{}: leg {}: the foot below joint '{}' has no collision geometry the physics can size a contact sphere from (a sphere, box, cylinder, capsule or STL mesh); set robot.foot_radius_mm in the config",
-                robot.source.display(),
-                leg.id,
-                leg.joint_names[2]
-            )));
-        }
+        let radius = crate::link_groups::foot_sphere_radius(robot, leg).map_err(BuildError)?;
         let (_, offset) = group_of(&leg.link_names[2]);
         let at = offset * Translation3::from(leg.foot_in_shank);
         let shank = groups.get_mut(&leg.link_names[2]).expect("looked up above");
-        shank.geoms.push((at, urdf_rs::Geometry::Sphere { radius: leg.foot_radius }, Some(leg.id as usize)));
+        shank.geoms.push((at, urdf_rs::Geometry::Sphere { radius }, Some(leg.id as usize)));
     }
 
     let mut xml = String::new();

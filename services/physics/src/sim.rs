@@ -327,19 +327,12 @@ impl Simulation {
             if feet[leg.id as usize] != ColliderHandle::invalid() {
                 continue;
             }
-            if leg.foot_radius.is_nan() || leg.foot_radius <= 0.0 {
-                return Err(BuildError(format!(
-                    "{}: leg {}: the foot below joint '{}' has no collision geometry the physics can size a contact sphere from (a sphere, box, cylinder, capsule or STL mesh); set robot.foot_radius_mm in the config",
-                    robot.source.display(),
-                    leg.id,
-                    leg.joint_names[2]
-                )));
-            }
+            let radius = crate::link_groups::foot_sphere_radius(robot, leg).map_err(BuildError)?;
             let (group, offset) = group_of(&leg.link_names[2]);
             let Some(&(handle, _)) = handles.get(&group) else { continue };
             let at = offset
                 * Pose::from_translation(Vector::new(leg.foot_in_shank.x, leg.foot_in_shank.y, leg.foot_in_shank.z));
-            let ball = ColliderBuilder::ball(leg.foot_radius)
+            let ball = ColliderBuilder::ball(radius)
                 .position(at)
                 .density(0.0)
                 .friction(settings.friction)
