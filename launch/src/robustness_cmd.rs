@@ -199,6 +199,7 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize), String> {
 struct RunTrace {
     rows: Vec<TruthRecord>,
     refused: Option<String>,
+    diverged_at_s: Option<f64>,
 }
 
 fn fall_criteria(config: &Config, robot: &RobotModel) -> FallCriteria {
@@ -209,7 +210,7 @@ fn fall_criteria(config: &Config, robot: &RobotModel) -> FallCriteria {
 fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKind) -> RunTrace {
     let mut stack = match InProcessStack::with_world(robot, config, mode, WorldSettings::of(config)) {
         Ok(s) => s,
-        Err(e) => return RunTrace { rows: Vec::new(), refused: Some(e.to_string()) },
+        Err(e) => return RunTrace { rows: Vec::new(), refused: Some(e.to_string()), diverged_at_s: None },
     };
     let fall = fall_criteria(config, robot);
     let terrain = &config.world.terrain;
@@ -223,14 +224,17 @@ fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKind) -> RunTr
                 let fallen = z - terrain.height(x, y) < fall.min_height
                     || r.roll_deg.abs().max(r.pitch_deg.abs()) > fall.max_tilt_deg;
                 rows.push(r);
+                if let Some(at) = stack.engine_health().diverged_at_s {
+                    return RunTrace { rows, refused: None, diverged_at_s: Some(at) };
+                }
                 if fallen {
                     break;
                 }
             }
-            Err(e) => return RunTrace { rows, refused: Some(e.to_string()) },
+            Err(e) => return RunTrace { rows, refused: Some(e.to_string()), diverged_at_s: None },
         }
     }
-    RunTrace { rows, refused: None }
+    RunTrace { rows, refused: None, diverged_at_s: None }
 }
 
 /// The outcome of `trace`, the band (roll, pitch, deg) being the undisturbed run's.
@@ -264,6 +268,7 @@ fn outcome(trace: &RunTrace, config: &Config, robot: &RobotModel, band: Option<(
         travel_share: travel / (config.gait.ideal_speed() * walk),
         last_outside_band_s,
         refused: trace.refused.clone(),
+        diverged_at_s: trace.diverged_at_s,
     }
 }
 

@@ -12,7 +12,7 @@ pub fn run_command(request: &run::RunRequest, compare: bool, in_process: bool) -
         let result = crate::in_process::run_in_process(request)?;
         print_summary(&result.summary);
         eprintln!("quadvtc run: wrote {}", result.dir.join("summary.json").display());
-        return Ok(());
+        return check_physics(&result.summary, "");
     }
     run_stack(request, compare)
 }
@@ -29,7 +29,7 @@ pub fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
         if !result.failures.is_empty() {
             anyhow::bail!("the run failed: {}", result.failures.join("; "));
         }
-        return Ok(());
+        return check_physics(&result.summary, "");
     }
     let dir =
         request.out.clone().unwrap_or_else(|| PathBuf::from("runs").join(format!("compare-{}", std::process::id())));
@@ -85,7 +85,30 @@ pub fn run_stack(request: &run::RunRequest, compare: bool) -> Result<()> {
     }
     print_summary(&comparison);
     eprintln!("quadvtc run: wrote {}", dir.join("comparison.json").display());
-    Ok(())
+    check_physics(&summaries[0], "the vtc run: ")?;
+    check_physics(&summaries[1], "the olc run: ")
+}
+
+/// An error, after the summary is written, when the engine's world stopped being physical
+/// before the robot fell: the figures after that moment are the solver's, not the robot's. After
+/// a fall (the run goes on, crouched) it is a warning: the fall is already the run's result.
+fn check_physics(summary: &serde_json::Value, which: &str) -> Result<()> {
+    let health = &summary["physics_health"];
+    let Some(at) = health["diverged_at_s"].as_f64() else { return Ok(()) };
+    let what = format!(
+        "{which}the simulation ({}) diverged at {at:.3} s: {}",
+        summary["engine"].as_str().unwrap_or("?"),
+        health["diverged_because"].as_str().unwrap_or("")
+    );
+    match summary["world"]["ground"]["fell_at_s"].as_f64() {
+        Some(fell) if fell <= at => {
+            eprintln!("quadvtc run: warning: {what}, after the robot fell at {fell:.3} s");
+            Ok(())
+        }
+        _ => anyhow::bail!(
+            "{what}. The figures after it are not physical; a different physics.solver_iterations or physics.engine may hold (docs/engines.md, \"When a simulation diverges\")"
+        ),
+    }
 }
 
 /// A recording and the segments the viewer wrote after it (`run.rrd`, `run-2.rrd`, ...), in order.

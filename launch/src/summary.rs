@@ -254,6 +254,9 @@ fn figures(
     Ok(serde_json::json!({
         "controller": controller.to_string(),
         "engine": config.physics.engine.name(),
+        // Whether the engine's world stayed physical (`quadvtc_physics::momentum`): figures after a
+        // divergence are not the robot's.
+        "physics_health": physics.engine_health,
         "clock": clock.to_string(),
         "duration_s": duration,
         "sim_ticks": sim_ticks,

@@ -372,6 +372,7 @@ pub fn assert_trots(name: &str, s: &serde_json::Value) -> Vec<(f64, f64)> {
         s["swing_lift"]["step_height_mm"]
     );
     assert_eq!(s["fell"], false, "{name}: {s}");
+    assert!(s["physics_health"]["diverged_at_s"].is_null(), "{name}: the simulation diverged: {s}");
     assert!(
         f("travel_m") >= 0.8 * f("ideal_travel_m"),
         "{name}: travel {} of {} m",

@@ -238,6 +238,45 @@ fn go1_a1_go2_and_solo12_trot_from_their_urdf_alone() {
     );
 }
 
+/// A simulation that blows up is named, not taken for the robot's figures. Solo-12's derived trot
+/// at 8 rapier solver iterations diverges at 8.131 s: airborne, the body accelerates upwards
+/// (docs/engines.md). The momentum balance catches it; the run writes its summary and says so.
+#[test]
+fn a_diverging_simulation_is_named_and_its_summary_kept() {
+    let dir = temp_dir("robots-diverge");
+    let config = dir.join("solver.toml");
+    std::fs::write(&config, "[physics]\nsolver_iterations = 8\n").unwrap();
+    let run_dir = dir.join("run");
+    let out = quadvtc(&[
+        "run",
+        "--in-process",
+        "--viewer",
+        "none",
+        "--no-record",
+        "--duration",
+        "9",
+        "--urdf",
+        example_robot(ROBOTS[3].1).to_str().unwrap(),
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(err.contains("the simulation (rapier) diverged at 8.131 s"), "{err}");
+    assert!(err.contains("physics.solver_iterations"), "{err}");
+    let s = summary(&run_dir);
+    let health = &s["physics_health"];
+    assert!((health["diverged_at_s"].as_f64().unwrap() - 8.131).abs() < 1e-6, "{s}");
+    assert!(health["max_unexplained_momentum"].as_f64().unwrap() > 5.0, "{s}");
+    // Up to the divergence the trot was healthy: the body was still in its stance, level.
+    let truth = std::fs::read_to_string(run_dir.join("truth.csv")).unwrap();
+    let at = truth.lines().find(|l| l.starts_with("8130,")).expect("tick 8130 in truth.csv");
+    let fields: Vec<f64> = at.split(',').map(|v| v.parse().unwrap()).collect();
+    assert!(fields[4] < 0.30 && fields[5].abs() < 5.0, "z {} m, roll {}° at 8.130 s", fields[4], fields[5]);
+}
+
 /// The shipped robot's derived trot (`quadvtc report --urdf assets/quadvtc.urdf`, VTC and OLC
 /// in four processes): point 7's bounds, the paper's figures (VTC pitch within 3°, roll within
 /// 1°, VTC/OLC peak to peak ≤ 0.7 in both), and every swing of every foot, hind feet included,

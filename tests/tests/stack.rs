@@ -45,10 +45,11 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// The keys every summary.json has.
-const KEYS: [&str; 30] = [
+const KEYS: [&str; 31] = [
     "world",
     "controller",
     "engine",
+    "physics_health",
     "clock",
     "duration_s",
     "sim_ticks",
@@ -95,6 +96,10 @@ fn four_processes_lockstep_deterministic_and_clean() {
     }
     assert_eq!(object.len(), KEYS.len(), "summary.json has exactly the documented keys: {s}");
     assert_eq!(s["sim_ticks"], 2000);
+    // The world stayed physical: its momentum balanced within a few weights × dt.
+    assert!(s["physics_health"]["diverged_at_s"].is_null(), "{s}");
+    let unexplained = s["physics_health"]["max_unexplained_momentum"].as_f64().unwrap();
+    assert!(unexplained > 0.0 && unexplained < 2.0, "{s}");
     assert_eq!(s["seq_gaps"], 0);
     assert_eq!(s["missed_ticks"], 0);
     assert_eq!(s["safe_mode"]["controller_ticks"], 0, "lockstep never goes stale: {s}");

@@ -9,6 +9,7 @@
 //! [`ENGINES`].
 
 use crate::sim::{BuildError, Simulation, TruthState, WorldSettings};
+use quadvtc_shared::data::stats::EngineHealth;
 use quadvtc_shared::paper::vtc::JOINT_COUNT;
 use quadvtc_shared::robot::RobotModel;
 
@@ -35,6 +36,9 @@ pub trait PhysicsEngine {
 
     /// The simulated robot's mass, kg (with any payload and mass scale).
     fn mass(&self) -> f64;
+
+    /// Whether the world has stayed physical, or when it stopped (an engine's own check).
+    fn health(&self) -> EngineHealth;
 }
 
 impl PhysicsEngine for Simulation {
@@ -60,6 +64,10 @@ impl PhysicsEngine for Simulation {
 
     fn mass(&self) -> f64 {
         Simulation::mass(self)
+    }
+
+    fn health(&self) -> EngineHealth {
+        Simulation::health(self).clone()
     }
 }
 
@@ -87,6 +95,10 @@ impl PhysicsEngine for crate::mujoco_world::MujocoWorld {
 
     fn mass(&self) -> f64 {
         crate::mujoco_world::MujocoWorld::mass(self)
+    }
+
+    fn health(&self) -> EngineHealth {
+        crate::mujoco_world::MujocoWorld::health(self).clone()
     }
 }
 

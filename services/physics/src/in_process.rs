@@ -118,6 +118,11 @@ impl InProcessStack {
         self.recorder.as_mut().map_or(Ok(()), |r| r.finish())
     }
 
+    /// Whether the engine's world has stayed physical so far.
+    pub fn engine_health(&self) -> quadvtc_shared::data::stats::EngineHealth {
+        self.sim.health()
+    }
+
     /// The mean wall time of one physics (rapier) step so far, µs.
     pub fn mean_physics_step_us(&self) -> f64 {
         if self.tick == 0 {

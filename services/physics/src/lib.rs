@@ -10,6 +10,7 @@ pub mod ground;
 pub mod in_process;
 pub mod link_groups;
 pub mod mjcf;
+pub mod momentum;
 #[cfg(feature = "mujoco")]
 pub mod mujoco_world;
 pub mod pushes;

@@ -30,6 +30,8 @@ pub struct MujocoWorld {
     linear_acceleration: Vector3<f64>,
     /// MuJoCo's count of unstable steps (it resets the state after one), to report them.
     unstable_steps: i32,
+    /// MuJoCo's own instability warning, as the engine seam reports it.
+    health: quadvtc_shared::data::stats::EngineHealth,
 }
 
 fn error(what: &str, e: impl std::fmt::Display) -> BuildError {
@@ -104,6 +106,7 @@ impl MujocoWorld {
             previous_linear_velocity: Vector3::zeros(),
             linear_acceleration: Vector3::zeros(),
             unstable_steps: 0,
+            health: Default::default(),
         })
     }
 
@@ -138,6 +141,12 @@ impl MujocoWorld {
         }
     }
 
+    /// Whether the world has stayed physical: MuJoCo's own warning (its momentum is not balanced
+    /// here; its dynamics are not the ones in question).
+    pub fn health(&self) -> &quadvtc_shared::data::stats::EngineHealth {
+        &self.health
+    }
+
     /// Steps MuJoCo found unstable (it warns and resets the state after each).
     pub fn unstable_steps(&self) -> i32 {
         self.unstable_steps
@@ -167,6 +176,11 @@ impl MujocoWorld {
         if unstable != self.unstable_steps {
             self.unstable_steps = unstable;
             tracing::error!(time = self.data.time(), "mujoco: the simulation went unstable and MuJoCo reset its state");
+            if self.health.diverged_at_s.is_none() {
+                self.health.diverged_at_s = Some(self.data.time());
+                self.health.diverged_because =
+                    "MuJoCo found the accelerations unstable (mjWARN_BADQACC) and reset its state".into();
+            }
         }
         // The contacts and their forces are the step's; the positions are brought to the new state.
         self.measure_foot_forces();

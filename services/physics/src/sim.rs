@@ -151,6 +151,8 @@ pub struct Simulation {
     mass: f64,
     /// Friction by place, when the terrain's differs from the feet's or has patches.
     friction_of_place: Option<crate::ground::FrictionOfPlace>,
+    /// Whether the world stays physical (momentum against gravity, contacts and pushes).
+    balance: crate::momentum::MomentumBalance,
 }
 
 fn to_na(v: Vector) -> Vector3<f64> {
@@ -366,10 +368,12 @@ impl Simulation {
             ..IntegrationParameters::default()
         };
 
+        let gravity = Vector::new(0.0, 0.0, -9.81);
         let mut sim = Simulation {
+            balance: crate::momentum::MomentumBalance::new(mass, to_na(gravity), settings.dt),
             pipeline: PhysicsPipeline::new(),
             params,
-            gravity: Vector::new(0.0, 0.0, -9.81),
+            gravity,
             islands: IslandManager::new(),
             broad_phase: DefaultBroadPhase::new(),
             narrow_phase: NarrowPhase::new(),
@@ -428,6 +432,7 @@ impl Simulation {
         for k in 0..3 {
             v[k] += dv[k];
         }
+        self.balance.pushed(dv * self.mass);
     }
 
     /// Apply `torques` (N·m, URDF convention, clamped to the effort limits; a non-finite value
@@ -463,9 +468,61 @@ impl Simulation {
             &(),
         );
         self.time += self.params.dt;
+        let (momentum, contact_impulse) = self.momentum_and_contact_impulse();
+        let was_healthy = self.balance.health().diverged_at_s.is_none();
+        self.balance.record(self.time, momentum, contact_impulse);
+        if was_healthy {
+            if let Some(at) = self.balance.health().diverged_at_s {
+                tracing::error!(
+                    time = at,
+                    "rapier: the simulation diverged: {}",
+                    self.balance.health().diverged_because
+                );
+            }
+        }
         let v = to_na(self.bodies[self.body].linvel());
         self.linear_acceleration = (v - self.previous_linear_velocity) / self.params.dt;
         self.previous_linear_velocity = v;
+    }
+
+    /// The robot's linear momentum ({W}, N·s: its links are the world's only dynamic bodies) and
+    /// the impulse the contacts gave it over the last step, normal and friction. rapier keeps a
+    /// contact's normal impulse and its two friction impulses on the first collider's body along
+    /// −n and the tangent basis its solver derives from −n (`OrthonormalBasis`); the second
+    /// collider's body takes the opposite.
+    fn momentum_and_contact_impulse(&self) -> (Vector3<f64>, Vector3<f64>) {
+        use rapier3d::utils::OrthonormalBasis;
+        let mut momentum = Vector3::zeros();
+        for (_, body) in self.bodies.iter().filter(|(_, b)| b.is_dynamic()) {
+            momentum += to_na(body.linvel()) * body.mass();
+        }
+        let is_robot = |c: ColliderHandle| {
+            self.colliders.get(c).and_then(|c| c.parent()).is_some_and(|b| self.bodies[b].is_dynamic())
+        };
+        let mut contact = Vector3::zeros();
+        for pair in self.narrow_phase.contact_pairs() {
+            let sign = match (is_robot(pair.collider1), is_robot(pair.collider2)) {
+                (true, false) => 1.0,
+                (false, true) => -1.0,
+                _ => continue, // internal to the robot, or between fixed bodies
+            };
+            for manifold in pair.solver_manifolds() {
+                let dir1 = -manifold.data.normal;
+                let tangent1 = dir1.orthonormal_vector();
+                let tangent2 = dir1.cross(tangent1);
+                for point in &manifold.points {
+                    let d = &point.data;
+                    let on_first = dir1 * d.impulse + tangent1 * d.tangent_impulse.x + tangent2 * d.tangent_impulse.y;
+                    contact += to_na(on_first) * sign;
+                }
+            }
+        }
+        (momentum, contact)
+    }
+
+    /// Whether the world has stayed physical ([`crate::momentum`]).
+    pub fn health(&self) -> &quadvtc_shared::data::stats::EngineHealth {
+        self.balance.health()
     }
 
     /// The current ground truth.

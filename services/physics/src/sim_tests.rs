@@ -80,4 +80,17 @@ fn stands_under_pd_control_and_carries_its_weight() {
     let weight = robot.total_mass * 9.81;
     let carried: f64 = t.foot_normal_forces.iter().sum();
     assert!((carried - weight).abs() < 0.03 * weight, "carried {carried} N of {weight} N");
+    // The momentum balances (crate::momentum): the contacts' normal and friction impulses, as
+    // read from rapier, and gravity explain its change to within a weight × dt.
+    assert!(sim.health().diverged_at_s.is_none() && sim.health().max_unexplained_momentum < 1.0, "{:?}", sim.health());
+    // Still balanced, standing, once a sideways push (Δv 0.2 m/s) has gone through the contacts.
+    sim.push(nalgebra::Vector3::new(0.0, 0.2, 0.0));
+    for _ in 0..200 {
+        let t = sim.truth();
+        let tau =
+            virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates)
+                .unwrap();
+        sim.step(&tau);
+    }
+    assert!(sim.health().diverged_at_s.is_none() && sim.health().max_unexplained_momentum < 1.0, "{:?}", sim.health());
 }

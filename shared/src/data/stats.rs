@@ -49,6 +49,19 @@ pub struct SlowTick {
     pub stages_us: [f64; 7],
 }
 
+/// Whether the engine's world stayed physical (docs/engines.md, "When a simulation diverges").
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct EngineHealth {
+    /// The largest change of the robot's linear momentum that gravity, the contacts and the
+    /// pushes do not explain, averaged over 10 steps, in units of the robot's weight times the
+    /// step (rapier; 0 where the engine does not measure it).
+    pub max_unexplained_momentum: f64,
+    /// When the world stopped being physical, s (`None`: it did not).
+    pub diverged_at_s: Option<f64>,
+    /// Why, in words (empty when it did not).
+    pub diverged_because: String,
+}
+
 /// `physics.stats.json`.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct PhysicsStats {
@@ -92,6 +105,9 @@ pub struct PhysicsStats {
     pub wake_late_us: LatencyUs,
     #[serde(flatten)]
     pub drives: DrivesStats,
+    /// The engine's world stayed physical, or when it stopped.
+    #[serde(default)]
+    pub engine_health: EngineHealth,
     #[serde(flatten)]
     pub memory: Memory,
 }

@@ -323,6 +323,10 @@ pub struct TrialOutcome {
     /// The run could not start or went on (a set-point out of reach, …): why.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refused: Option<String>,
+    /// When the engine's world stopped being physical, s (the trial ends there): the
+    /// simulator's failure, not the robot's.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub diverged_at_s: Option<f64>,
 }
 
 /// How a trial counts.
@@ -336,6 +340,8 @@ pub enum Verdict {
     /// Less than 80 % of the ideal travel.
     ShortTravel,
     Refused,
+    /// The physics engine's world stopped being physical before the trial could tell.
+    Diverged,
 }
 
 /// Roll and pitch back within this of the undisturbed band…, deg
@@ -350,6 +356,9 @@ impl TrialOutcome {
     pub fn judge(&self, push_at: Option<f64>) -> Verdict {
         if self.refused.is_some() {
             return Verdict::Refused;
+        }
+        if self.diverged_at_s.is_some() {
+            return Verdict::Diverged;
         }
         if self.fell_at_s.is_some() {
             return Verdict::Fell;
@@ -514,7 +523,8 @@ impl Campaign {
 }
 
 /// The table, axis × controller: the worst phase's largest survived magnitude, SI and
-/// dimensionless, and how the first failure above it failed; a `≥` where the whole range held.
+/// dimensionless, and how and at what (dimensionless) magnitude the first failure above it
+/// failed; a `≥` where the whole range held.
 pub fn markdown(c: &Campaign) -> String {
     let mut out = format!(
         "# Robustness: {}\n\nLargest magnitude survived (worst of {PUSH_PHASES} gait phases for pushes), {} bisection steps, {} s runs. Survived: no fall, roll and pitch back within {BAND_MARGIN_DEG}° of the undisturbed band within {RECOVERY_S} s of a push, ≥ {:.0} % of the ideal travel.\n\n",
@@ -526,7 +536,7 @@ pub fn markdown(c: &Campaign) -> String {
     }
     out.push_str("\n| # | axis | unit |");
     for name in &c.controllers {
-        out.push_str(&format!(" {name} | {name} (dimensionless) | {name} fails by |"));
+        out.push_str(&format!(" {name} | {name} (dimensionless) | {name} fails by (at) |"));
     }
     out.push_str("\n|---|---|---|");
     for _ in &c.controllers {
@@ -540,7 +550,13 @@ pub fn markdown(c: &Campaign) -> String {
             match c.worst(axis, name) {
                 Some(b) => {
                     let ge = if b.failed.is_none() { "≥ " } else { "" };
-                    let by = b.failed_by.map_or("—".to_string(), |v| format!("{v:?}"));
+                    // The failed magnitude beside the survived one: their gap is the map's
+                    // resolution on this axis, which two engines' figures are compared within.
+                    let by = match (b.failed_by, b.failed) {
+                        (Some(v), Some(m)) => format!("{v:?} at {:.3}", c.scales.dimensionless(axis, m)),
+                        (Some(v), None) => format!("{v:?}"),
+                        (None, _) => "—".to_string(),
+                    };
                     out.push_str(&format!(
                         " {ge}{:.3} | {ge}{:.3} | {by} |",
                         b.survived,

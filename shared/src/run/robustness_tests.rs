@@ -41,5 +41,39 @@ fn the_verdict_names_the_first_criterion_that_fails() {
     assert_eq!(TrialOutcome { last_outside_band_s: Some(3.9), ..ok.clone() }.judge(Some(3.0)), Verdict::Survived);
     assert_eq!(TrialOutcome { travel_share: 0.7, ..ok.clone() }.judge(None), Verdict::ShortTravel);
     assert_eq!(TrialOutcome { fell_at_s: Some(1.0), ..ok.clone() }.judge(None), Verdict::Fell);
+    // A world that blew up says nothing of the robot: a fall it caused is not the robot's.
+    let diverged = TrialOutcome { diverged_at_s: Some(0.9), fell_at_s: Some(1.0), ..ok.clone() };
+    assert_eq!(diverged.judge(None), Verdict::Diverged);
     assert!(Axis::parse("push_sideways").unwrap_err().contains("push_lateral"));
+}
+
+#[test]
+fn the_table_shows_the_bracket_the_worst_phase_was_bisected_to() {
+    let scales =
+        Scales { stance_height_m: 0.2, step_height_m: 0.02, mass_kg: 2.0, front_hip_x_m: 0.1, feet_span_x_m: 0.2 };
+    let bisection = |axis, phase, survived: f64, failed: Option<f64>| Bisection {
+        axis,
+        controller: "vtc".into(),
+        phase,
+        survived,
+        failed,
+        failed_by: failed.map(|_| Verdict::ShortTravel),
+        trials: Vec::new(),
+    };
+    let campaign = Campaign {
+        robot: "r".into(),
+        config_crc32: 0,
+        controllers: vec!["vtc".into()],
+        axes: vec![Axis::StepUp, Axis::PayloadCentre],
+        steps: 4,
+        duration_s: 10.0,
+        scales,
+        shard: [0, 1],
+        baselines: BTreeMap::new(),
+        bisections: vec![bisection(Axis::StepUp, 0, 25.0, Some(27.5)), bisection(Axis::PayloadCentre, 0, 4.0, None)],
+    };
+    let table = markdown(&campaign);
+    // A step's magnitude is in mm: 25 survived, 27.5 failed: 1.250 and 1.375 step heights.
+    assert!(table.contains("| 0 | step_up | mm (× step height) | 25.000 | 1.250 | ShortTravel at 1.375 |"), "{table}");
+    assert!(table.contains("| ≥ 4.000 | ≥ 2.000 | — |"), "{table}");
 }
