@@ -76,7 +76,7 @@ pub fn run_in_process(request: &RunRequest) -> Result<RunResult> {
             mean_compute_us: stack.mean_physics_step_us(),
             pushes_applied: stack.pushes.applied.len() as u64,
             drives: *stack.drives.stats(),
-            engine_health: stack.engine_health(),
+            engine_health: stack.engine_health().clone(),
             ..Default::default()
         },
     )?;

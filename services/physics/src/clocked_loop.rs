@@ -316,6 +316,6 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
     stats.chain_us = chain.summary();
     stats.wake_late_us = wake_late.summary_us();
     stats.drives = *world.drives.stats();
-    stats.engine_health = world.sim.health();
+    stats.engine_health = world.sim.health().clone();
     Ok(stats)
 }

@@ -38,7 +38,7 @@ pub trait PhysicsEngine {
     fn mass(&self) -> f64;
 
     /// Whether the world has stayed physical, or when it stopped (an engine's own check).
-    fn health(&self) -> EngineHealth;
+    fn health(&self) -> &EngineHealth;
 }
 
 impl PhysicsEngine for Simulation {
@@ -66,8 +66,8 @@ impl PhysicsEngine for Simulation {
         Simulation::mass(self)
     }
 
-    fn health(&self) -> EngineHealth {
-        Simulation::health(self).clone()
+    fn health(&self) -> &EngineHealth {
+        Simulation::health(self)
     }
 }
 
@@ -97,8 +97,8 @@ impl PhysicsEngine for crate::mujoco_world::MujocoWorld {
         crate::mujoco_world::MujocoWorld::mass(self)
     }
 
-    fn health(&self) -> EngineHealth {
-        crate::mujoco_world::MujocoWorld::health(self).clone()
+    fn health(&self) -> &EngineHealth {
+        crate::mujoco_world::MujocoWorld::health(self)
     }
 }
 

@@ -119,7 +119,7 @@ impl InProcessStack {
     }
 
     /// Whether the engine's world has stayed physical so far.
-    pub fn engine_health(&self) -> quadvtc_shared::data::stats::EngineHealth {
+    pub fn engine_health(&self) -> &quadvtc_shared::data::stats::EngineHealth {
         self.sim.health()
     }
 

@@ -64,13 +64,16 @@ fn stands_under_pd_control_and_carries_its_weight() {
     let q0 = nominal();
     let mut sim = Simulation::new(&robot, WorldSettings::default(), 0.1905256, &q0).unwrap();
     let gains = VtcGains::per_joint_kind([20.0; 3], [0.3; 3], [2.4; JOINT_COUNT]);
-    for _ in 0..2000 {
-        let t = sim.truth();
-        let tau =
-            virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates)
-                .unwrap();
-        sim.step(&tau);
-    }
+    let stand = |sim: &mut Simulation, ticks: usize| {
+        for _ in 0..ticks {
+            let t = sim.truth();
+            let tau =
+                virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates)
+                    .unwrap();
+            sim.step(&tau);
+        }
+    };
+    stand(&mut sim, 2000);
     let t = sim.truth();
     let (roll, pitch, _) = t.body_attitude.euler_angles();
     assert!(roll.abs() < 0.5f64.to_radians() && pitch.abs() < 1.0f64.to_radians(), "roll {roll} pitch {pitch}");
@@ -85,12 +88,6 @@ fn stands_under_pd_control_and_carries_its_weight() {
     assert!(sim.health().diverged_at_s.is_none() && sim.health().max_unexplained_momentum < 1.0, "{:?}", sim.health());
     // Still balanced, standing, once a sideways push (Δv 0.2 m/s) has gone through the contacts.
     sim.push(nalgebra::Vector3::new(0.0, 0.2, 0.0));
-    for _ in 0..200 {
-        let t = sim.truth();
-        let tau =
-            virtual_torque(&gains, &q0, &[0.0; JOINT_COUNT], &[0.0; JOINT_COUNT], &t.joint_angles, &t.joint_rates)
-                .unwrap();
-        sim.step(&tau);
-    }
+    stand(&mut sim, 200);
     assert!(sim.health().diverged_at_s.is_none() && sim.health().max_unexplained_momentum < 1.0, "{:?}", sim.health());
 }
