@@ -15,8 +15,9 @@ use quadvtc_shared::data::stats::EngineHealth;
 pub const WINDOW: usize = 10;
 
 /// The average over [`WINDOW`] steps, in weights × dt, past which the world has diverged. A
-/// healthy trot stays below 0.9 at rapier's 2 and 8 solver iterations (Solo-12, the worst of
-/// the robots); the divergence of Solo-12 at 8 iterations passes 5 at its 5th ms.
+/// healthy 10-s trot stays within 0.37–1.27 on the five robots at rapier's 2 and 8 solver
+/// iterations, the paper's run at 1.95 (its start-up); Solo-12's divergence at 8 iterations
+/// passes 5 at its 5th ms (docs/engines.md).
 pub const DIVERGED: f64 = 5.0;
 
 /// The running balance of one robot's momentum.
