@@ -42,6 +42,12 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Fk { .. } | Command::Ik { .. } | Command::Robot { .. }) {
+        // Commands that only print: `quadvtc robot | head` ends quietly, as `cat` would, instead of
+        // panicking on the closed pipe. The others keep Rust's default, a write error.
+        // SAFETY: restoring the default disposition of one signal, before any thread starts.
+        unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+    }
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -2,7 +2,7 @@
 //! `quadvtc init` (the configuration derived from it, to edit).
 
 use anyhow::{Context, Result};
-use quadvtc_shared::robot::RobotModel;
+use quadvtc_shared::robot::{RangeSource, RobotModel};
 use quadvtc_shared::run::derived::{DerivedConfig, Source};
 use std::path::{Path, PathBuf};
 
@@ -31,6 +31,21 @@ pub fn describe(robot: &RobotModel) -> Result<()> {
             "         paper = sign x urdf angle, signs {:?}; limits (paper) side [{:.1}, {:.1}], hip [{:.1}, {:.1}], knee [{:.1}, {:.1}] deg; effort {:?} N·m; foot radius {:.1} mm",
             leg.joint_sign, lo.x, hi.x, lo.y, hi.y, lo.z, hi.z, leg.effort_limit, leg.foot_radius * 1e3
         );
+        let roles = ["side-swing", "hip", "knee"];
+        for (k, lo, hi) in leg.unlimited_joints() {
+            let from = match leg.range_source[k] {
+                RangeSource::RoleDefault => "the default for its role (docs/robots.md, \"Continuous joints\")",
+                RangeSource::Config => "robot.joint_limits_deg",
+                RangeSource::Urdf => "the URDF",
+            };
+            println!(
+                "         {} joint {} is continuous (no position limits in the URDF, none in the physics): feasibility checks assume [{:.1}, {:.1}] deg (URDF angle) from {from}",
+                roles[k],
+                leg.joint_names[k],
+                lo.to_degrees(),
+                hi.to_degrees()
+            );
+        }
         let l = &leg.lengths;
         if l.knee == quadvtc_shared::paper::kinematics::KneeBend::Positive {
             println!("         knee bends to positive angles (its whole range is there): inverse kinematics takes that solution");
@@ -57,7 +72,8 @@ pub fn init(urdf: &Path, out: &Path, package_paths: &[PathBuf]) -> Result<()> {
         "# quadvtc configuration for {}, written by `quadvtc init`.\n# Values marked \"from the URDF\" were derived from the robot (docs: shared/src/run/derived.rs); edit any\n# of them. A config file may also hold only what it changes.\n\n",
         urdf.display()
     );
-    let text = header + &derived.text();
+    let mut text = header + &derived.text();
+    text += &continuous_joint_ranges(&RobotModel::from_urdf_file_with_packages(urdf, package_paths)?);
     // Checked before it is written: what init writes, run loads.
     derived.load(out)?;
     std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
@@ -68,4 +84,22 @@ pub fn init(urdf: &Path, out: &Path, package_paths: &[PathBuf]) -> Result<()> {
         from_urdf.iter().map(|k| k.as_str()).collect::<Vec<_>>().join(", ")
     );
     Ok(())
+}
+
+/// A commented `[robot.joint_limits_deg]` with the ranges assumed for the robot's continuous
+/// joints, to edit (empty when it has none).
+fn continuous_joint_ranges(robot: &RobotModel) -> String {
+    let mut lines = Vec::new();
+    for leg in &robot.legs {
+        for (k, lo, hi) in leg.unlimited_joints() {
+            lines.push(format!("# {} = [{:.1}, {:.1}]\n", leg.joint_names[k], lo.to_degrees(), hi.to_degrees()));
+        }
+    }
+    if lines.is_empty() {
+        return String::new();
+    }
+    format!(
+        "\n# The URDF's continuous joints have no position limits; the feasibility checks assume these\n# ranges (URDF angle, deg; docs/robots.md, \"Continuous joints\"). Uncomment to change them.\n# [robot.joint_limits_deg]\n{}",
+        lines.concat()
+    )
 }

@@ -334,6 +334,45 @@ pub fn offset_legs_urdf(dir: &Path) -> PathBuf {
     path
 }
 
+/// The shipped URDF with every leg joint `continuous`: no `lower`/`upper` in its `<limit>`, whose
+/// effort and velocity stay. Many exported URDFs mark actuated leg joints so.
+pub fn continuous_joints_urdf(dir: &Path) -> PathBuf {
+    let mut text = std::fs::read_to_string(repo_file("assets/quadvtc.urdf")).unwrap();
+    assert_eq!(text.matches(r#"type="revolute""#).count(), 12);
+    text = text.replace(r#"type="revolute""#, r#"type="continuous""#);
+    for range in [
+        r#"lower="-0.785398" upper="1.570796" "#,
+        r#"lower="-1.047198" upper="2.094395" "#,
+        r#"lower="-1.570796" upper="1.221730" "#,
+    ] {
+        text = text.replace(range, "");
+    }
+    assert!(!text.contains("lower="), "a leg joint's range is left in the continuous fixture");
+    let path = dir.join("continuous_joints.urdf");
+    std::fs::write(&path, text.replacen("<robot name=\"", "<robot name=\"continuous_", 1)).unwrap();
+    path
+}
+
+/// The shipped URDF with every hip axis reversed (`0 -1 0`) and its range mirrored to match: the
+/// same robot, its hip angles of the other sign.
+pub fn reversed_hip_axes_urdf(dir: &Path) -> PathBuf {
+    let mut text = std::fs::read_to_string(repo_file("assets/quadvtc.urdf")).unwrap();
+    for leg in ["lf", "rf", "lh", "rh"] {
+        let start = text.find(&format!("<joint name=\"{leg}_hip\"")).unwrap_or_else(|| panic!("no joint {leg}_hip"));
+        let end = start + text[start..].find("</joint>").unwrap();
+        let joint = text[start..end].replacen(r#"<axis xyz="0 1 0"/>"#, r#"<axis xyz="0 -1 0"/>"#, 1).replacen(
+            r#"lower="-1.047198" upper="2.094395""#,
+            r#"lower="-2.094395" upper="1.047198""#,
+            1,
+        );
+        assert_ne!(joint, text[start..end], "{leg}_hip is not the shipped hip");
+        text.replace_range(start..end, &joint);
+    }
+    let path = dir.join("reversed_hips.urdf");
+    std::fs::write(&path, text.replacen("<robot name=\"", "<robot name=\"reversed_hips_", 1)).unwrap();
+    path
+}
+
 /// A robot of example-robot-data 6.0.0 (`scripts/install-robots.sh`), by its path in `robots/`.
 pub fn example_robot(path: &str) -> std::path::PathBuf {
     let p = repo_root().join(".robots/example-robot-data-6.0.0/example-robot-data/robots").join(path);

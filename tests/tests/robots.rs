@@ -519,3 +519,154 @@ fn a_config_chooses_which_way_the_knees_bend() {
         );
     }
 }
+
+/// Every leg joint `continuous` (the shipped URDF without ranges): the loader takes them as
+/// revolute joints without limits and assumes its role's range (docs/robots.md, "Continuous
+/// joints"); `quadvtc robot` and `quadvtc init` say which and what; the robot trots from its URDF
+/// alone within point 7's bounds; `robot.joint_limits_deg` sets a range, and a joint it names
+/// that the robot lacks, or a range the gait cannot live in, is refused by file and field.
+#[test]
+fn a_robot_with_continuous_joints_trots_from_its_urdf_alone() {
+    use quadvtc_shared::robot::{LegId, RangeSource, RobotModel};
+    let dir = temp_dir("robots-continuous");
+    let urdf = quadvtc_tests::continuous_joints_urdf(dir.path());
+    let robot = RobotModel::from_urdf_file(&urdf).unwrap_or_else(|e| panic!("{e}"));
+    let deg = |a: f64, b: f64, c: f64| nalgebra::Vector3::new(a, b, c).map(f64::to_radians);
+    for leg in &robot.legs {
+        assert_eq!((leg.continuous, leg.range_source), ([true; 3], [RangeSource::RoleDefault; 3]), "{}", leg.id);
+        assert!((leg.limits.lower - deg(-45.0, -60.0, -160.0)).norm() < 1e-12, "{}: {:?}", leg.id, leg.limits);
+        assert!((leg.limits.upper - deg(90.0, 120.0, 0.0)).norm() < 1e-12, "{}: {:?}", leg.id, leg.limits);
+        // The URDF's own chain, composed joint by joint, puts the foot where the D-H fit does.
+        let q = deg(20.0, 50.0, -100.0);
+        let by_chain = robot.foot_position_by_urdf_chain(leg.id, &leg.urdf_from_paper(&q));
+        assert!((by_chain - leg.foot_position_in_body(&q)).norm() < 1e-12, "{}", leg.id);
+    }
+    let described = String::from_utf8_lossy(&quadvtc(&["robot", "--urdf", urdf.to_str().unwrap()]).stdout).to_string();
+    assert_eq!(described.matches("is continuous").count(), 12, "{described}");
+    assert!(described.contains("rh_knee is continuous") && described.contains("[-160.0, 0.0] deg"), "{described}");
+    let init = dir.join("init.toml");
+    let out = quadvtc(&["init", "--urdf", urdf.to_str().unwrap(), "--out", init.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let written = std::fs::read_to_string(&init).unwrap();
+    assert!(written.contains("# [robot.joint_limits_deg]\n# lf_side_swing = [-45.0, 90.0]\n"), "{written}");
+
+    assert_trots("continuous joints", &trot_from_urdf(&urdf, &dir.join("run")));
+    // Nothing in the trot reaches a range, so it is the revolute robot's, byte for byte.
+    trot_from_urdf(&repo_file("assets/quadvtc.urdf"), &dir.join("revolute"));
+    assert!(
+        std::fs::read(dir.join("run").join("truth.csv")).unwrap()
+            == std::fs::read(dir.join("revolute").join("truth.csv")).unwrap(),
+        "the continuous robot's truth.csv differs from the revolute one's"
+    );
+
+    let config = dir.join("limits.toml");
+    let run = |text: &str, out: &str| {
+        std::fs::write(&config, text).unwrap();
+        quadvtc(&[
+            "run",
+            "--in-process",
+            "--viewer",
+            "none",
+            "--duration",
+            "1",
+            "--urdf",
+            urdf.to_str().unwrap(),
+            "--config",
+            config.to_str().unwrap(),
+            "--out",
+            dir.join(out).to_str().unwrap(),
+        ])
+    };
+    // The stance needs the knees bent by about 60°: a range of 100–160° has no stance in it.
+    let out = run("[robot.joint_limits_deg]\nlh_knee = [-160.0, -100.0]\n", "knee-range");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains("limits.toml")
+            && err.contains("leg lh")
+            && err.contains("robot.joint_limits_deg"),
+        "{err}"
+    );
+    let out = run("[robot.joint_limits_deg]\nlh_ankle = [-10.0, 10.0]\n", "no-joint");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success()
+            && err.contains("limits.toml")
+            && err.contains("robot.joint_limits_deg.lh_ankle")
+            && err.contains("lh_knee"),
+        "{err}"
+    );
+    let out = run("[robot.joint_limits_deg]\nlh_knee = [10.0, -10.0]\n", "reversed");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("robot.joint_limits_deg.lh_knee") && err.contains("less than"),
+        "{err}"
+    );
+    for out_dir in ["knee-range", "no-joint", "reversed"] {
+        assert!(!dir.join(out_dir).join("truth.csv").exists(), "{out_dir}: nothing ran");
+    }
+    // A range the stance lives in is taken, and shown for what it is.
+    std::fs::write(&config, "[robot.joint_limits_deg]\nlh_knee = [-150.0, -20.0]\n").unwrap();
+    let config = quadvtc_shared::run::derived::DerivedConfig::for_urdf(&urdf)
+        .and_then(|d| d.with_file(&config))
+        .and_then(|d| d.load(&config))
+        .unwrap_or_else(|e| panic!("{e}"));
+    let lh = config.load_robot().unwrap().leg(LegId::Lh).clone();
+    assert_eq!(lh.range_source, [RangeSource::RoleDefault, RangeSource::RoleDefault, RangeSource::Config]);
+    assert!(
+        (lh.limits.lower.z + 150f64.to_radians()).abs() < 1e-12
+            && (lh.limits.upper.z + 20f64.to_radians()).abs() < 1e-12
+    );
+}
+
+/// Hip axes reversed (`0 -1 0`, ranges mirrored): the loader finds the sign, the URDF's chain
+/// agrees with the fit, and the robot trots as the shipped one does. Encoder noise is drawn on
+/// the URDF's angle, so it is off in both runs here: the two are then the same simulation up to
+/// rounding, which the trot's contacts amplify only after about a second (docs/robots.md).
+#[test]
+fn a_robot_with_reversed_hip_axes_trots_as_the_shipped_one() {
+    use quadvtc_shared::robot::RobotModel;
+    let dir = temp_dir("robots-reversed-hips");
+    let urdf = quadvtc_tests::reversed_hip_axes_urdf(dir.path());
+    let robot = RobotModel::from_urdf_file(&urdf).unwrap_or_else(|e| panic!("{e}"));
+    let shipped_urdf = repo_file("assets/quadvtc.urdf");
+    let shipped = RobotModel::from_urdf_file(&shipped_urdf).unwrap();
+    for (leg, same) in robot.legs.iter().zip(&shipped.legs) {
+        assert_eq!(leg.joint_sign[1], -same.joint_sign[1], "{}", leg.id);
+        assert_eq!((leg.lengths, leg.limits), (same.lengths, same.limits), "{}", leg.id);
+        let q = nalgebra::Vector3::new(0.2, 0.7, -1.2);
+        let by_chain = robot.foot_position_by_urdf_chain(leg.id, &leg.urdf_from_paper(&q));
+        assert!((by_chain - same.foot_position_in_body(&q)).norm() < 1e-12, "{}", leg.id);
+    }
+    let config = dir.join("no-encoder-noise.toml");
+    std::fs::write(&config, "[sensors]\nencoder_noise_deg = 0.0\n").unwrap();
+    let trot = |urdf: &Path, out: &str| {
+        let out_dir = dir.join(out);
+        let out = quadvtc(&[
+            "run",
+            "--in-process",
+            "--viewer",
+            "none",
+            "--duration",
+            "10",
+            "--config",
+            config.to_str().unwrap(),
+            "--urdf",
+            urdf.to_str().unwrap(),
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        out_dir
+    };
+    let (reversed, same) = (trot(&urdf, "reversed"), trot(&shipped_urdf, "shipped"));
+    assert_trots("reversed hip axes", &summary(&reversed));
+    let rows = |d: &Path| -> Vec<Vec<f64>> {
+        let text = std::fs::read_to_string(d.join("truth.csv")).unwrap();
+        text.lines().skip(1).take(501).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
+    };
+    let (a, b) = (rows(&reversed), rows(&same));
+    assert_eq!(a.len(), 501);
+    let worst = a.iter().flatten().zip(b.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+    assert!(worst <= 1e-8, "the first 0.5 s differ by {worst:e} (m, deg) between the reversed and shipped hips");
+}

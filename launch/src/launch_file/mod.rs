@@ -453,7 +453,12 @@ fn check_gait_fits(config: &Config) -> Result<()> {
             config.gait.step_height * 1e3,
             config.body_height * 1e3,
             config.gait.period,
-            if config.knee_bend.is_some() { ", or check robot.knee_bend" } else { "" }
+            match (config.knee_bend.is_some(), !config.joint_limits.is_empty()) {
+                (true, true) => ", or check robot.knee_bend and robot.joint_limits_deg",
+                (true, false) => ", or check robot.knee_bend",
+                (false, true) => ", or check robot.joint_limits_deg",
+                (false, false) => "",
+            }
         );
     }
     Ok(())

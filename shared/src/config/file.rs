@@ -63,6 +63,10 @@ struct RawRobot {
     /// rf, lh, rh; default: from the knee's range in the URDF).
     #[serde(default)]
     knee_bend: Option<KneeBendSetting>,
+    /// Ranges for leg joints by URDF joint name, `[lower, upper]` in degrees of the URDF's
+    /// angle; overrides the URDF's `<limit>` and a continuous joint's default for its role.
+    #[serde(default)]
+    joint_limits_deg: std::collections::BTreeMap<String, Vec<f64>>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -521,6 +525,19 @@ impl Config {
                 ))
             }
         };
+        let mut joint_limits = Vec::new();
+        for (name, range) in &raw.robot.joint_limits_deg {
+            let field = format!("robot.joint_limits_deg.{name}");
+            let [lower, upper] = range.as_slice() else {
+                return Err(c.error(&field, format!("has {} values: give [lower, upper] in degrees", range.len())));
+            };
+            let lower = c.range(&format!("{field}[0]"), *lower, -360.0, 360.0, "deg")?;
+            let upper = c.range(&format!("{field}[1]"), *upper, -360.0, 360.0, "deg")?;
+            if lower >= upper {
+                return Err(c.error(&field, format!("lower {lower} must be less than upper {upper} (deg)")));
+            }
+            joint_limits.push((name.clone(), lower.to_radians(), upper.to_radians()));
+        }
         let mut package_paths = Vec::new();
         for (k, dir) in raw.robot.package_path.iter().flatten().enumerate() {
             if dir.trim().is_empty() {
@@ -543,6 +560,7 @@ impl Config {
             urdf,
             foot_radius,
             knee_bend,
+            joint_limits,
             package_paths,
             gait: QuinticGait { step_length, step_height, period, duty },
             pattern,

@@ -158,6 +158,8 @@ pub struct Config {
     pub package_paths: Vec<PathBuf>,
     /// Which way each leg's knee bends (lf, rf, lh, rh; `None`: the loader's, from the URDF).
     pub knee_bend: Option<[KneeBend; 4]>,
+    /// `robot.joint_limits_deg`: URDF joint name and its range in the URDF's angle, rad.
+    pub joint_limits: Vec<(String, f64, f64)>,
     pub gait: QuinticGait,
     /// Which leg swings when.
     pub pattern: GaitPattern,
@@ -207,15 +209,36 @@ impl Config {
     }
 
     /// The robot this configuration names, with its settings applied (`robot.foot_radius_mm`,
-    /// `robot.package_path`).
+    /// `robot.package_path`, `robot.joint_limits_deg`, `robot.knee_bend`).
     pub fn load_robot(&self) -> Result<crate::robot::RobotModel, crate::robot::RobotError> {
         let mut robot = crate::robot::RobotModel::from_urdf_file_with_packages(&self.urdf, &self.package_paths)?;
         if let Some(r) = self.foot_radius {
             robot.set_contact_radius(r);
         }
+        for (name, lower, upper) in &self.joint_limits {
+            let found = robot
+                .legs
+                .iter()
+                .enumerate()
+                .find_map(|(i, leg)| leg.joint_names.iter().position(|n| n == name).map(|k| (i, k)));
+            let Some((i, k)) = found else {
+                let names: Vec<&str> =
+                    robot.legs.iter().flat_map(|l| l.joint_names.iter().map(String::as_str)).collect();
+                return Err(crate::robot::RobotError {
+                    file: self.file.clone(),
+                    element: format!("robot.joint_limits_deg.{name}"),
+                    problem: format!(
+                        "{} has no leg joint of that name; its leg joints are {}",
+                        self.urdf.display(),
+                        names.join(", ")
+                    ),
+                });
+            };
+            robot.legs[i].set_urdf_range(k, *lower, *upper, crate::robot::RangeSource::Config);
+        }
         if let Some(bends) = self.knee_bend {
             for (leg, bend) in robot.legs.iter_mut().zip(bends) {
-                leg.lengths.knee = bend;
+                leg.set_knee_bend(bend);
             }
         }
         Ok(robot)

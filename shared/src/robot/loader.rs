@@ -4,7 +4,7 @@
 
 use super::poses::{pose_to_isometry, ros_package_path, MeshFinder};
 use super::urdf_lint::check_numeric_attributes;
-use super::{LegFrame, LegId, LegModel, RobotError, RobotModel};
+use super::{LegFrame, LegId, LegModel, RangeSource, RobotError, RobotModel};
 use crate::paper::kinematics::{wrap_angle, JointLimits, KneeBend, LegLengths};
 use nalgebra::{Isometry3, Matrix3, Vector3};
 use std::collections::{BTreeMap, BTreeSet};
@@ -67,6 +67,8 @@ struct LegChain<'a> {
     foot_radius: f64,
     foot_is_sphere: bool,
     foot_link: String,
+    /// Whether each joint is `continuous` (no position limits).
+    continuous: [bool; 3],
     /// The same foot point in the shank link's frame, m.
     foot_in_shank: Vector3<f64>,
 }
@@ -238,12 +240,12 @@ impl RobotModel {
         loop {
             let element = format!("joint '{}'", joint.name);
             match joint.joint_type {
-                urdf_rs::JointType::Revolute => {}
+                urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => {}
                 ref other => {
                     return Err(err(
                         element,
                         format!(
-                            "is {other:?}, but as the {} joint of the leg starting at joint '{}' it must be revolute",
+                            "is {other:?}, but as the {} joint of the leg starting at joint '{}' it must be revolute or continuous",
                             roles.get(joints.len()).copied().unwrap_or("next"),
                             first.name
                         )
@@ -256,7 +258,8 @@ impl RobotModel {
                 return Err(err(element, format!("axis {:?} has zero length", *joint.axis.xyz)));
             }
             let limit = &joint.limit;
-            if limit.lower.partial_cmp(&limit.upper) != Some(std::cmp::Ordering::Less) {
+            let continuous = joint.joint_type == urdf_rs::JointType::Continuous;
+            if !continuous && limit.lower.partial_cmp(&limit.upper) != Some(std::cmp::Ordering::Less) {
                 return Err(err(
                     format!("{element} <limit>"),
                     format!("lower {} must be less than upper {} (rad)", limit.lower, limit.upper),
@@ -298,6 +301,7 @@ impl RobotModel {
                     foot_radius,
                     foot_is_sphere,
                     foot_link,
+                    continuous: joints.map(|j| j.joint_type == urdf_rs::JointType::Continuous),
                     foot_in_shank: joint_pose.inverse_transform_point(&foot.into()).coords,
                 });
             }
@@ -456,7 +460,7 @@ impl RobotModel {
         let thigh_angle = (-thigh_z).atan2(thigh_x);
         let shank_angle = (-shank_z).atan2(shank_x);
         let small = |a: f64| if a.abs() <= FIT_TOLERANCE { 0.0 } else { a };
-        let mut lengths = LegLengths {
+        let lengths = LegLengths {
             l1,
             l2,
             l3,
@@ -480,18 +484,6 @@ impl RobotModel {
             }
             *sign = d.signum();
         }
-        let mut limits = JointLimits { lower: Vector3::zeros(), upper: Vector3::zeros() };
-        for (k, (joint, sign)) in chain.joints.iter().zip(joint_sign).enumerate() {
-            let (lo, hi) = (joint.limit.lower, joint.limit.upper);
-            let (lo, hi) = if sign > 0.0 { (lo, hi) } else { (-hi, -lo) };
-            limits.lower[k] = lo;
-            limits.upper[k] = hi;
-        }
-        // A knee whose whole range bends the shank to the positive side (HyQ's hind legs) takes
-        // that solution of the IK; a range on both sides keeps the paper's.
-        if limits.lower[2] + lengths.offset3 > 0.0 {
-            lengths.knee = KneeBend::Positive;
-        }
         let hip_in_body = origin;
         let id = match (hip_in_body.x > 0.0, hip_in_body.y > 0.0) {
             (true, true) => LegId::Lf,
@@ -508,14 +500,16 @@ impl RobotModel {
             ),
             ));
         }
-        Ok(LegModel {
+        let mut leg = LegModel {
             id,
             joint_names: chain.joints.map(|j| j.name.clone()),
             link_names: chain.joints.map(|j| j.child.link.clone()),
             lengths,
             frame: LegFrame { origin, axes },
             joint_sign,
-            limits,
+            limits: JointLimits { lower: Vector3::zeros(), upper: Vector3::zeros() },
+            continuous: chain.continuous,
+            range_source: chain.continuous.map(|c| if c { RangeSource::RoleDefault } else { RangeSource::Urdf }),
             effort_limit: chain.joints.map(|j| j.limit.effort),
             velocity_limit: chain.joints.map(|j| j.limit.velocity),
             foot_radius: chain.foot_radius,
@@ -523,7 +517,14 @@ impl RobotModel {
             foot_link: chain.foot_link.clone(),
             link_masses: chain.joints.map(|j| tree.group_mass(j.child.link.as_str())),
             foot_in_shank: chain.foot_in_shank,
-        })
+        };
+        for (k, joint) in chain.joints.iter().enumerate() {
+            if !chain.continuous[k] {
+                leg.set_urdf_range(k, joint.limit.lower, joint.limit.upper, RangeSource::Urdf);
+            }
+        }
+        leg.apply_role_defaults();
+        Ok(leg)
     }
 
     fn mesh_warnings(urdf: &urdf_rs::Robot, source: &Path, meshes: &MeshFinder<'_>) -> Vec<String> {

@@ -2,7 +2,7 @@
 //!
 //! The loader does not know our link or joint names. It finds the **root link** (the body; its
 //! frame is the body frame {B}: x forward, y left, z up), then every chain of movable joints
-//! that starts at the root: a leg is a chain of exactly three revolute joints (side swing, hip,
+//! that starts at the root: a leg is a chain of exactly three revolute (or continuous) joints (side swing, hip,
 //! knee, in that order from the body), fixed joints anywhere in between. The foot is the farthest
 //! point below the knee: a link attached by fixed joints (a foot frame) or the centre of a sphere
 //! collision. Legs are named by where their hips are: x > 0 front, y > 0 left.
@@ -17,11 +17,13 @@
 //! numbers first), [`poses`] composes the URDF's own chain (link poses for the viewer, a
 //! cross-check of the D-H fit) and finds mesh files.
 
+pub mod joint_ranges;
 mod loader;
 pub mod mesh_bounds;
 pub mod poses;
 mod urdf_lint;
 
+pub use joint_ranges::RangeSource;
 pub use poses::{origin_pose, resolve_mesh_path_in, ros_package_path, MeshFormat, VisualMesh};
 
 use crate::paper::kinematics::{
@@ -121,8 +123,14 @@ pub struct LegModel {
     pub frame: LegFrame,
     /// `θ_paper = sign · q_urdf` for each joint (±1).
     pub joint_sign: [f64; 3],
-    /// Joint limits in the paper's convention, rad.
+    /// Joint limits in the paper's convention, rad: the range feasibility checks use
+    /// ([`joint_ranges`]).
     pub limits: JointLimits,
+    /// Whether each joint is `continuous` in the URDF: no position limits there, none in the
+    /// physics.
+    pub continuous: [bool; 3],
+    /// Where each joint's range in `limits` comes from.
+    pub range_source: [RangeSource; 3],
     /// Effort (torque) limit of each joint from the URDF, N·m.
     pub effort_limit: [f64; 3],
     /// Velocity limit of each joint from the URDF, rad/s.

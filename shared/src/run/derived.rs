@@ -280,6 +280,15 @@ impl DerivedConfig {
                 self.sources.insert(section.to_string(), Source::File);
             }
         }
+        // Keyed by the robot's joint names, so it too comes whole.
+        let limits =
+            user.get_mut("robot").and_then(|r| r.as_table_like_mut()).and_then(|r| r.remove("joint_limits_deg"));
+        if let Some(item) = limits {
+            if let Some(robot) = self.document.get_mut("robot").and_then(|r| r.as_table_like_mut()) {
+                robot.insert("joint_limits_deg", item);
+                self.sources.insert("robot.joint_limits_deg".to_string(), Source::File);
+            }
+        }
         let mut values = Vec::new();
         leaves(user.as_table(), "", &mut values);
         for (path, item) in values {
