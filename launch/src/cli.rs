@@ -397,6 +397,33 @@ pub(crate) enum Command {
         out: PathBuf,
         #[command(flatten)]
         packages: PackagePath,
+        /// Write what `quadvtc tune` finds instead of the derivation (the same file as its tune.toml)
+        #[arg(long)]
+        tune: bool,
+        #[command(flatten)]
+        search: crate::tune_cmd::TuneArgs,
+    },
+    /// Search the robot-dependent settings (stance time, step height, stance height, kp, kd,
+    /// stance load) for the widest margin on the bounds of docs/robots.md.
+    ///
+    /// Each candidate is one 10-s VTC trot of the in-process stack on flat ground, on `--jobs`
+    /// threads; the search is coordinate-wise from the derivation (docs/robots.md, "quadvtc
+    /// tune") and does not depend on `--jobs`. Prints the table of what it tried; writes
+    /// DIR/tune.toml (a commented config: `quadvtc run --config DIR/tune.toml`), tune.md, tune.json.
+    Tune {
+        /// The robot [default: the shipped URDF]
+        #[arg(long, value_name = "PATH")]
+        urdf: Option<PathBuf>,
+        #[command(flatten)]
+        packages: PackagePath,
+        /// Physics engine: rapier or mujoco [default: rapier]
+        #[arg(long, value_name = "NAME")]
+        engine: Option<quadvtc_shared::config::Engine>,
+        #[command(flatten)]
+        search: crate::tune_cmd::TuneArgs,
+        /// Output directory
+        #[arg(long, default_value = "runs/tune", value_name = "DIR")]
+        out: PathBuf,
     },
 }
 

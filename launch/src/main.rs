@@ -32,6 +32,7 @@ mod soak;
 mod steer;
 mod summary;
 mod timer_floor;
+mod tune_cmd;
 mod workspace_cmd;
 
 use anyhow::Result;
@@ -147,9 +148,19 @@ fn run(cli: Cli) -> Result<()> {
             let socket = if socket.is_empty() { ipc_bench::default_socket().display().to_string() } else { socket };
             ipc_bench::peer(&transport, size, count, &run_id, &socket, cpu)
         }
-        Command::Init { urdf, out, packages } => {
+        Command::Init { urdf, out, packages, tune: false, .. } => {
             check_package_paths(&packages.dirs)?;
             robot_cmd::init(&urdf, &out, &packages.dirs)
+        }
+        Command::Init { urdf, out, packages, tune: true, search } => {
+            check_package_paths(&packages.dirs)?;
+            tune_cmd::init(&urdf, &out, &packages.dirs, &search)
+        }
+        Command::Tune { urdf, packages, engine, search, out } => {
+            check_package_paths(&packages.dirs)?;
+            let urdf = urdf.unwrap_or_else(|| cli::default_asset("assets/quadvtc.urdf"));
+            let target = tune_cmd::TuneTarget { urdf: &urdf, package_paths: &packages.dirs, engine };
+            tune_cmd::main(&target, &search, &out)
         }
         Command::Run {
             launch,

@@ -62,11 +62,16 @@ pub fn describe(robot: &RobotModel) -> Result<()> {
     Ok(())
 }
 
-/// `quadvtc init`: the derived configuration of `urdf`, written to `out`, and what was derived.
-pub fn init(urdf: &Path, out: &Path, package_paths: &[PathBuf]) -> Result<()> {
+pub(crate) fn refuse_existing(out: &Path) -> Result<()> {
     if out.exists() {
         anyhow::bail!("{}: exists; init does not overwrite a config (remove it or pick another --out)", out.display());
     }
+    Ok(())
+}
+
+/// `quadvtc init`: the derived configuration of `urdf`, written to `out`, and what was derived.
+pub fn init(urdf: &Path, out: &Path, package_paths: &[PathBuf]) -> Result<()> {
+    refuse_existing(out)?;
     let derived = DerivedConfig::for_urdf(urdf)?.with_package_paths(package_paths);
     let header = format!(
         "# quadvtc configuration for {}, written by `quadvtc init`.\n# Values marked \"from the URDF\" were derived from the robot (docs: shared/src/run/derived.rs); edit any\n# of them. A config file may also hold only what it changes.\n\n",
@@ -88,7 +93,7 @@ pub fn init(urdf: &Path, out: &Path, package_paths: &[PathBuf]) -> Result<()> {
 
 /// A commented `[robot.joint_limits_deg]` with the ranges assumed for the robot's continuous
 /// joints, to edit (empty when it has none).
-fn continuous_joint_ranges(robot: &RobotModel) -> String {
+pub(crate) fn continuous_joint_ranges(robot: &RobotModel) -> String {
     let mut lines = Vec::new();
     for leg in &robot.legs {
         for (k, lo, hi) in leg.unlimited_joints() {

@@ -196,45 +196,58 @@ pub fn parse_shard(text: &str) -> Result<(usize, usize), String> {
 }
 
 /// One trial's run: the world `config` describes, `mode`'s law, ended once fallen.
-struct RunTrace {
-    rows: Vec<TruthRecord>,
-    refused: Option<String>,
-    diverged_at_s: Option<f64>,
+pub(crate) struct RunTrace {
+    pub rows: Vec<TruthRecord>,
+    /// The estimator's answer each tick, beside `rows`.
+    pub estimates: Vec<quadvtc_shared::data::logs::EstimateRecord>,
+    pub refused: Option<String>,
+    pub diverged_at_s: Option<f64>,
 }
 
-fn fall_criteria(config: &Config, robot: &RobotModel) -> FallCriteria {
+pub(crate) fn fall_criteria(config: &Config, robot: &RobotModel) -> FallCriteria {
     let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);
     FallCriteria { min_height: 0.5 * (config.body_height + foot_radius), max_tilt_deg: 30.0 }
 }
 
-fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKind) -> RunTrace {
+/// One run of the in-process stack for `config.duration`, ended early once the robot has fallen
+/// or the simulation diverged.
+pub(crate) fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKind) -> RunTrace {
     let mut stack = match InProcessStack::with_world(robot, config, mode, WorldSettings::of(config)) {
         Ok(s) => s,
-        Err(e) => return RunTrace { rows: Vec::new(), refused: Some(e.to_string()), diverged_at_s: None },
+        Err(e) => {
+            return RunTrace {
+                rows: Vec::new(),
+                estimates: Vec::new(),
+                refused: Some(e.to_string()),
+                diverged_at_s: None,
+            }
+        }
     };
     let fall = fall_criteria(config, robot);
     let terrain = &config.world.terrain;
     let ticks = (config.duration / config.dt()).round() as usize;
     let mut rows = Vec::with_capacity(ticks);
+    let mut estimates = Vec::with_capacity(ticks);
     for _ in 0..ticks {
         match stack.step() {
             Ok(t) => {
                 let r = truth_record(t.tick, &t.truth);
+                estimates.push(t.estimate.record());
                 let [x, y, z] = r.position_m;
                 let fallen = z - terrain.height(x, y) < fall.min_height
                     || r.roll_deg.abs().max(r.pitch_deg.abs()) > fall.max_tilt_deg;
                 rows.push(r);
                 if let Some(at) = stack.engine_health().diverged_at_s {
-                    return RunTrace { rows, refused: None, diverged_at_s: Some(at) };
+                    return RunTrace { rows, estimates, refused: None, diverged_at_s: Some(at) };
                 }
                 if fallen {
                     break;
                 }
             }
-            Err(e) => return RunTrace { rows, refused: Some(e.to_string()), diverged_at_s: None },
+            Err(e) => return RunTrace { rows, estimates, refused: Some(e.to_string()), diverged_at_s: None },
         }
     }
-    RunTrace { rows, refused: None, diverged_at_s: None }
+    RunTrace { rows, estimates, refused: None, diverged_at_s: None }
 }
 
 /// The outcome of `trace`, the band (roll, pitch, deg) being the undisturbed run's.
@@ -294,21 +307,27 @@ fn scales(config: &Config, robot: &RobotModel) -> Scales {
 }
 
 /// A progress line on stderr: a bar on a terminal, a line every tenth elsewhere.
-struct Progress {
-    done: AtomicUsize,
-    expected: usize,
-    bar: bool,
+pub(crate) struct Progress {
+    /// The command, first on the line.
+    pub label: &'static str,
+    pub done: AtomicUsize,
+    pub expected: usize,
+    pub bar: bool,
 }
 
 impl Progress {
-    fn tick(&self) {
+    pub fn new(label: &'static str, expected: usize) -> Progress {
+        Progress { label, done: AtomicUsize::new(0), expected, bar: std::io::stderr().is_terminal() }
+    }
+
+    pub fn tick(&self) {
         let done = self.done.fetch_add(1, Ordering::Relaxed) + 1;
         let expected = self.expected.max(done);
         if self.bar {
             let filled = 30 * done / expected;
-            eprint!("\rrobustness: [{}{}] {done}/≤{expected} trials", "#".repeat(filled), "-".repeat(30 - filled));
+            eprint!("\r{}: [{}{}] {done}/≤{expected} trials", self.label, "#".repeat(filled), "-".repeat(30 - filled));
         } else if done.is_multiple_of((expected / 10).max(1)) {
-            eprintln!("robustness: {done} of at most {expected} trials");
+            eprintln!("{}: {done} of at most {expected} trials", self.label);
         }
     }
 }
@@ -334,11 +353,7 @@ pub fn robustness(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
     let names: Vec<String> = plan.controllers.iter().map(|c| c.to_string()).collect();
     let tasks = robustness::tasks(&plan.axes, plan.controllers.len(), plan.shard);
     std::fs::create_dir_all(&plan.out).with_context(|| format!("creating {}", plan.out.display()))?;
-    let progress = Progress {
-        done: AtomicUsize::new(0),
-        expected: plan.controllers.len() + tasks.len() * (plan.steps + 1),
-        bar: std::io::stderr().is_terminal(),
-    };
+    let progress = Progress::new("robustness", plan.controllers.len() + tasks.len() * (plan.steps + 1));
     let started = std::time::Instant::now();
 
     // The undisturbed runs first: each law's band, against which pushes are judged.
@@ -398,7 +413,7 @@ pub fn robustness(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
 }
 
 /// `f` over `items` on `jobs` threads, the results in the items' order.
-fn parallel<T: Sync, R: Send>(jobs: usize, items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+pub(crate) fn parallel<T: Sync, R: Send>(jobs: usize, items: &[T], f: impl Fn(&T) -> R + Sync) -> Vec<R> {
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
     std::thread::scope(|scope| {

@@ -373,6 +373,42 @@ pub fn reversed_hip_axes_urdf(dir: &Path) -> PathBuf {
     path
 }
 
+/// The shipped URDF with another zero pose: every thigh hangs straight back at zero angles (the
+/// hip's origin turned +90° about its axis) and every shank is bent `knee_fold_deg` from the
+/// thigh's line, the way the knee bends (0: the whole leg points straight back, level with the
+/// hip; 150: folded), the joints' ranges moved to match. The same robot in every pose it can take.
+pub fn backward_legs_urdf(dir: &Path, knee_fold_deg: f64) -> PathBuf {
+    let mut text = std::fs::read_to_string(repo_file("assets/quadvtc.urdf")).unwrap();
+    let quarter = std::f64::consts::FRAC_PI_2;
+    let fold = knee_fold_deg.to_radians();
+    for (leg, side) in [("lf", 1.0), ("rf", -1.0), ("lh", 1.0), ("rh", -1.0)] {
+        for (joint, origin, turn, range, shift) in [
+            ("hip", format!("0 {:.4} 0", 0.0439 * side), quarter, ("-1.047198", "2.094395"), -quarter),
+            ("knee", "0 0 -0.110".to_string(), -fold, ("-1.570796", "1.221730"), fold),
+        ] {
+            let start = text
+                .find(&format!("<joint name=\"{leg}_{joint}\""))
+                .unwrap_or_else(|| panic!("no joint {leg}_{joint}"));
+            let end = start + text[start..].find("</joint>").unwrap();
+            let old_origin = format!(r#"<origin xyz="{origin}" rpy="0 0 0"/>"#);
+            let old_range = format!(r#"lower="{}" upper="{}""#, range.0, range.1);
+            let range: (f64, f64) = (range.0.parse().unwrap(), range.1.parse().unwrap());
+            assert!(text[start..end].contains(&old_origin) && text[start..end].contains(&old_range), "{leg}_{joint}");
+            let joint_text = text[start..end]
+                .replacen(&old_origin, &format!(r#"<origin xyz="{origin}" rpy="0 {turn:.16} 0"/>"#), 1)
+                .replacen(
+                    &old_range,
+                    &format!(r#"lower="{:.16}" upper="{:.16}""#, range.0 + shift, range.1 + shift),
+                    1,
+                );
+            text.replace_range(start..end, &joint_text);
+        }
+    }
+    let path = dir.join(format!("backward_legs_{knee_fold_deg}.urdf"));
+    std::fs::write(&path, text.replacen("<robot name=\"", "<robot name=\"backward_legs_", 1)).unwrap();
+    path
+}
+
 /// A robot of example-robot-data 6.0.0 (`scripts/install-robots.sh`), by its path in `robots/`.
 pub fn example_robot(path: &str) -> std::path::PathBuf {
     let p = repo_root().join(".robots/example-robot-data-6.0.0/example-robot-data/robots").join(path);

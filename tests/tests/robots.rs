@@ -670,3 +670,53 @@ fn a_robot_with_reversed_hip_axes_trots_as_the_shipped_one() {
     let worst = a.iter().flatten().zip(b.iter().flatten()).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
     assert!(worst <= 1e-8, "the first 0.5 s differ by {worst:e} (m, deg) between the reversed and shipped hips");
 }
+
+/// Another zero pose: the thighs straight back at zero angles, the shanks straight on (the leg
+/// level with the hip) or folded 135° onto the thigh, the ranges moved to match. The loader takes
+/// the leg's direction from the body's down, not from the zero pose, so the fit is the shipped
+/// robot's with the thigh and shank angles as offsets; the URDF's own chain agrees, and the robot
+/// trots as the shipped one: its first 0.5 s the same to 1e-8. (The encoders count from the
+/// joint's zero, 4096 a turn: 90° and 135° are whole counts, so they read the same; 150° is not,
+/// and the two runs part at the second tick.)
+#[test]
+fn a_robot_whose_legs_point_back_at_zero_trots_as_the_shipped_one() {
+    use quadvtc_shared::robot::RobotModel;
+    let dir = temp_dir("robots-backward-legs");
+    let shipped_urdf = repo_file("assets/quadvtc.urdf");
+    let shipped = RobotModel::from_urdf_file(&shipped_urdf).unwrap();
+    trot_from_urdf(&shipped_urdf, &dir.join("shipped"));
+    let rows = |d: &Path| -> Vec<Vec<f64>> {
+        let text = std::fs::read_to_string(d.join("truth.csv")).unwrap();
+        text.lines().skip(1).take(501).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect()
+    };
+    let mut rng = quadvtc_shared::paper::rng::SplitMix64::new(7);
+    for fold_deg in [0.0, 135.0] {
+        let urdf = quadvtc_tests::backward_legs_urdf(dir.path(), fold_deg);
+        let robot = RobotModel::from_urdf_file(&urdf).unwrap_or_else(|e| panic!("{fold_deg}°: {e}"));
+        for (leg, ours) in robot.legs.iter().zip(&shipped.legs) {
+            let l = &leg.lengths;
+            let name = format!("fold {fold_deg}°, leg {}", leg.id);
+            assert!((l.offset2 - 90f64.to_radians()).abs() < 1e-9, "{name}: {l:?}");
+            assert!((l.offset3 + fold_deg.to_radians()).abs() < 1e-9, "{name}: {l:?}");
+            assert_eq!((l.knee, leg.frame.axes, leg.joint_sign), (ours.lengths.knee, ours.frame.axes, ours.joint_sign));
+            for _ in 0..200 {
+                let q = nalgebra::Vector3::from_fn(|k, _| rng.uniform(leg.limits.lower[k], leg.limits.upper[k]));
+                let by_chain = robot.foot_position_by_urdf_chain(leg.id, &leg.urdf_from_paper(&q));
+                // 1e-6 mm.
+                assert!((by_chain - leg.foot_position_in_body(&q)).norm() < 1e-9, "{name}: q {q:?}");
+            }
+        }
+        let out = dir.join(format!("fold-{fold_deg}"));
+        assert_trots(&format!("legs back at zero, knees folded {fold_deg}°"), &trot_from_urdf(&urdf, &out));
+        let worst = rows(&out)
+            .iter()
+            .flatten()
+            .zip(rows(&dir.join("shipped")).iter().flatten())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst <= 1e-8,
+            "fold {fold_deg}°: the first 0.5 s differ by {worst:e} (m, deg) from the shipped robot's"
+        );
+    }
+}

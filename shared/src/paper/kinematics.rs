@@ -351,7 +351,18 @@ pub fn inverse_kinematics_in_leg_frame(
     limits: &JointLimits,
     target: &Vector3<f64>,
 ) -> Result<JointAngles, IkError> {
-    let q = inverse_kinematics_unlimited(lengths, target)?;
+    let mut q = inverse_kinematics_unlimited(lengths, target)?;
+    // The angles come in (−π, π]; a range past ±π (Go1's thigh: −40° to 258°) holds the same pose
+    // a turn away.
+    for i in 0..3 {
+        for turn in [-std::f64::consts::TAU, std::f64::consts::TAU] {
+            if !(limits.lower[i]..=limits.upper[i]).contains(&q[i])
+                && (limits.lower[i]..=limits.upper[i]).contains(&(q[i] + turn))
+            {
+                q[i] += turn;
+            }
+        }
+    }
     if let Some(joint) = limits.violation(&q) {
         let i = joint as usize;
         return Err(IkError::JointLimit {
@@ -400,6 +411,21 @@ mod tests {
         let (s23, c23) = (q[1] + q[2]).sin_cos();
         let eq7 = Matrix3::new(c23 * c1, -s23 * c1, -s1, c23 * s1, -s23 * s1, c1, -s23, -c23, 0.0);
         assert!((r.fixed_view::<3, 3>(0, 0) - eq7).abs().max() < 1e-12);
+    }
+
+    #[test]
+    fn a_range_past_half_a_turn_takes_the_angle_a_turn_away() {
+        let target = foot_position_in_leg_frame(&LegLengths::PAPER, &deg(10.0, 30.0, -60.0));
+        let mut limits = JointLimits::paper();
+        limits.lower.y = 200f64.to_radians();
+        limits.upper.y = 400f64.to_radians();
+        let q = inverse_kinematics_in_leg_frame(&LegLengths::PAPER, &limits, &target).unwrap();
+        assert!((q - deg(10.0, 390.0, -60.0)).norm() < 1e-12, "{:?}", q.map(f64::to_degrees));
+        limits.upper.y = 380f64.to_radians();
+        assert!(matches!(
+            inverse_kinematics_in_leg_frame(&LegLengths::PAPER, &limits, &target),
+            Err(IkError::JointLimit { joint: LegJoint::Hip, .. })
+        ));
     }
 
     #[test]

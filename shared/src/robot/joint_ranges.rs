@@ -23,14 +23,15 @@ pub enum RangeSource {
 pub const KNEE_FOLD: f64 = 160.0 * std::f64::consts::PI / 180.0;
 
 /// The range of joint `k` (0 side swing, 1 hip, 2 knee) of a continuous joint, in the paper's
-/// convention, rad. Side swing and hip take the paper's ranges (section 3.3: [−45°, 90°],
-/// [−60°, 120°], from the leg pointing at its foot at zero angles). The knee bends to one side
+/// convention, rad. Side swing and hip take the paper's ranges (section 3.3: [−45°, 90°], and
+/// [−60°, 120°] of the thigh from the leg frame's x0, down in the body). The knee bends to one side
 /// only, from straight to [`KNEE_FOLD`], to the side of `lengths.knee`: a range on both sides
 /// would let the inverse kinematics' other solution pass as reachable.
 pub fn role_default(k: usize, lengths: &LegLengths) -> (f64, f64) {
     let paper = JointLimits::paper();
     match k {
-        0 | 1 => (paper.lower[k], paper.upper[k]),
+        0 => (paper.lower[0], paper.upper[0]),
+        1 => (paper.lower[1] - lengths.offset2, paper.upper[1] - lengths.offset2),
         _ => match lengths.knee {
             // `0.0 - offset3`, not `-offset3`: a straight knee is 0°, not −0°, where it is printed.
             KneeBend::Negative => (-KNEE_FOLD - lengths.offset3, 0.0 - lengths.offset3),

@@ -426,19 +426,23 @@ impl RobotModel {
         let l1 = (foot - origin).dot(&y0);
         // z0: the side-swing axis, pointing forward (+x of the body) by convention.
         let z0 = a_side * if a_side.x < 0.0 { -1.0 } else { 1.0 };
-        // x0 ⟂ both axes, towards the foot (down along the leg when standing); for the paper's
-        // chain the straight leg itself.
+        // x0 ⟂ both axes, down in the body: where the leg points when it stands, whatever its
+        // zero pose (legs horizontal or folded at zero angles; the thigh's and shank's angles
+        // below absorb it). Only an `across` without a vertical part leaves it to the foot's
+        // side at zero angles. For the paper's chain x0 is the straight leg itself.
         let across = y0.cross(&z0).normalize();
-        let shank = foot - o_knee;
-        let towards_foot = if (foot - origin).dot(&across).abs() > FIT_TOLERANCE {
+        let towards_foot = if across.z.abs() > FIT_TOLERANCE {
+            -across.z
+        } else if (foot - origin).dot(&across).abs() > FIT_TOLERANCE {
             (foot - origin).dot(&across)
         } else {
-            shank.dot(&across)
+            (foot - o_knee).dot(&across)
         };
         if towards_foot.abs() <= FIT_TOLERANCE {
-            return Err(err(knee, "at zero angles the foot lies in the plane of the hip and side-swing axes, level with both: the leg's direction is undefined".into()));
+            return Err(err(knee, "the leg swings in a horizontal plane and, at zero angles, its foot lies in the plane of the hip and side-swing axes, level with both: the leg's direction is undefined".into()));
         }
         let x0 = across * towards_foot.signum();
+        let shank = foot - o_knee;
         let axes = Matrix3::from_columns(&[x0, y0, z0]);
         let handedness = axes.determinant().signum();
 

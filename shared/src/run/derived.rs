@@ -72,11 +72,39 @@ fn absolute_height_map(document: &mut DocumentMut, file: &Path) {
     }
 }
 
-/// The derived trot's stance time in units of the body's pendulum time `√(h/g)`, and its step
-/// height per stance height: from a sweep over six robots (docs/robots.md), inside the range
-/// that walked every one.
-const STANCE_PER_PENDULUM_TIME: f64 = 1.2;
-const STEP_HEIGHT_PER_STANCE_HEIGHT: f64 = 0.12;
+/// The derivation's constants, the same for every robot: the settings `quadvtc tune` searches
+/// over (`crate::run::tune`), as factors of what they scale.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Rules {
+    /// The stance time in units of the body's pendulum time `√(h/g)`.
+    pub stance_per_pendulum_time: f64,
+    /// The step height per stance height.
+    pub step_height_per_stance_height: f64,
+    /// The stance height per leg length `L2 + L3` (plus the hip axis's drop).
+    pub stance_height_per_leg: f64,
+    /// A factor on the joint stiffness rule.
+    pub stiffness_factor: f64,
+    /// A factor on the joint damping rule, after its cap (`I/dt`).
+    pub damping_factor: f64,
+    /// `control.stance_load`: the share of the weight carried by feed-forward.
+    pub stance_load: f64,
+}
+
+impl Default for Rules {
+    /// Stance time and step height from a sweep over six robots (docs/robots.md), inside the
+    /// range that walked every one; the stance height of the paper's check pose (hip 30°, knee
+    /// −60°: `L·cos 30°`).
+    fn default() -> Self {
+        Rules {
+            stance_per_pendulum_time: 1.2,
+            step_height_per_stance_height: 0.12,
+            stance_height_per_leg: 30f64.to_radians().cos(),
+            stiffness_factor: 1.0,
+            damping_factor: 1.0,
+            stance_load: 1.0,
+        }
+    }
+}
 
 /// The shipped robot the rules scale from.
 const REFERENCE_LEG_M: f64 = 0.22;
@@ -187,6 +215,11 @@ impl DerivedConfig {
 
     /// The defaults for `robot`, loaded from `urdf`.
     pub fn for_robot(robot: &RobotModel, urdf: &Path) -> Result<DerivedConfig, ConfigError> {
+        Self::for_robot_with(robot, urdf, &Rules::default())
+    }
+
+    /// The configuration `rules` derive for `robot`, loaded from `urdf`.
+    pub fn for_robot_with(robot: &RobotModel, urdf: &Path, rules: &Rules) -> Result<DerivedConfig, ConfigError> {
         let mut document: DocumentMut = DEFAULTS.parse().expect("the shipped defaults are valid TOML");
         let mut all = Vec::new();
         leaves(document.as_table(), "", &mut all);
@@ -195,11 +228,11 @@ impl DerivedConfig {
         let (s_l, s_m) = (leg / REFERENCE_LEG_M, robot.total_mass / REFERENCE_MASS_KG);
         // A hip axis below the side-swing axis (a1 > 0) stands the body higher by as much.
         let hip_drop = robot.legs.iter().map(|l| l.lengths.a1).fold(f64::INFINITY, f64::min);
-        let body_height = hip_drop + leg * 30f64.to_radians().cos();
+        let body_height = hip_drop + leg * rules.stance_height_per_leg;
         let duty = 0.5;
-        let (mut step_length, mut step_height) = (0.030 * s_l, STEP_HEIGHT_PER_STANCE_HEIGHT * body_height);
+        let (mut step_length, mut step_height) = (0.030 * s_l, rules.step_height_per_stance_height * body_height);
         let period =
-            round3(STANCE_PER_PENDULUM_TIME * (body_height / crate::control::stance_load::GRAVITY).sqrt() / duty);
+            round3(rules.stance_per_pendulum_time * (body_height / crate::control::stance_load::GRAVITY).sqrt() / duty);
         // The planned gait must stay inside the joint limits: shrink the step until it does.
         let stance = NominalStance::below_hips(robot, body_height);
         let mut fits = false;
@@ -230,8 +263,8 @@ impl DerivedConfig {
             .map(|j| robot.inertia_about_joint(j, &q0))
             .fold(f64::INFINITY, f64::min);
         let damping_cap = if lightest > 0.0 && lightest.is_finite() { lightest / dt } else { f64::INFINITY };
-        let stiffness = round3(20.0 * s_m * s_l);
-        let damping = round3((0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap));
+        let stiffness = round3(20.0 * s_m * s_l * rules.stiffness_factor);
+        let damping = round3((0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap) * rules.damping_factor);
         let safe_damping = round3((0.2 * s_m * s_l * s_l.sqrt()).min(damping_cap));
         let derived: [(&str, Item); 16] = [
             ("robot.urdf", value(urdf.display().to_string())),
@@ -239,7 +272,7 @@ impl DerivedConfig {
             ("gait.step_length_mm", value(round3(step_length * 1e3))),
             ("gait.step_height_mm", value(round3(step_height * 1e3))),
             ("gait.period_s", value(period)),
-            ("control.stance_load", value(1.0)),
+            ("control.stance_load", value(rules.stance_load)),
             ("control.vtc.kp", triple(stiffness)),
             ("control.vtc.kd", triple(damping)),
             ("control.olc.kp", triple(stiffness)),

@@ -11,3 +11,4 @@ pub mod params;
 pub mod replay;
 pub mod rerun_cli;
 pub mod robustness;
+pub mod tune;

@@ -1,0 +1,66 @@
+//! `quadvtc tune`: the search over the derivation's settings (docs/robots.md, "quadvtc tune").
+//! Deterministic with any `--jobs`; `init --tune` writes the same file; the file it writes runs,
+//! and runs the trot the search measured.
+
+use quadvtc_tests::{quadvtc, temp_dir};
+
+fn ok(args: &[&str]) -> String {
+    let out = quadvtc(args);
+    assert!(out.status.success(), "quadvtc {}: {}", args.join(" "), String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).to_string()
+}
+
+#[test]
+fn tune_is_deterministic_and_its_config_runs_the_trot_it_measured() {
+    let dir = temp_dir("tune");
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let search = ["--duration", "3", "--passes", "1"];
+    for (jobs, out) in [("1", "one"), ("2", "two")] {
+        ok(&[&["tune", "--jobs", jobs, "--out", &path(out)][..], &search].concat());
+    }
+    let read = |p: &str| std::fs::read_to_string(dir.join(p)).unwrap();
+    assert_eq!(read("one/tune.json"), read("two/tune.json"), "tune.json depends on --jobs");
+    assert_eq!(read("one/tune.toml"), read("two/tune.toml"), "tune.toml depends on --jobs");
+    ok(&[
+        &["init", "--urdf", "assets/quadvtc.urdf", "--tune", "--jobs", "2", "--out", &path("init.toml")][..],
+        &search,
+    ]
+    .concat());
+    assert_eq!(read("init.toml"), read("one/tune.toml"), "init --tune wrote another file than tune");
+
+    let tuned: serde_json::Value = serde_json::from_str(&read("one/tune.json")).unwrap();
+    let tried = tuned["tried"].as_array().unwrap();
+    // The start, then every other value of every setting once (pass 1).
+    assert_eq!(tried.len(), 1 + 3 + 2 + 2 + 2 + 2 + 2);
+    assert!(tuned["best_margin"].as_f64().unwrap() >= tuned["start_margin"].as_f64().unwrap());
+    assert_eq!(read("one/tune.md").lines().filter(|l| l.starts_with("| 0 ") || l.starts_with("| 1 ")).count(), 14);
+    let best = tried.iter().find(|t| t["rules"] == tuned["best"]).expect("the best is among the tried");
+
+    // What the file runs is what the search measured.
+    let config = path("one/tune.toml");
+    ok(&["run", "--in-process", "--viewer", "none", "--duration", "3", "--config", &config, "--out", &path("run")]);
+    let summary: serde_json::Value = serde_json::from_str(&read("run/summary.json")).unwrap();
+    let f = |k: &str| summary[k].as_f64().unwrap();
+    let figures = &best["figures"];
+    for (ours, theirs) in [
+        (f("travel_m") / f("ideal_travel_m"), "travel_share"),
+        (f("pitch_max_abs_deg"), "pitch_max_abs_deg"),
+        (f("roll_max_abs_deg"), "roll_max_abs_deg"),
+        (f("estimator_attitude_rmse_deg"), "estimator_rmse_deg"),
+    ] {
+        let measured = figures[theirs].as_f64().unwrap();
+        assert!((ours - measured).abs() <= 1e-6 * measured.abs().max(1.0), "{theirs}: run {ours}, tune {measured}");
+    }
+}
+
+#[test]
+fn tune_refuses_what_it_cannot_run_by_name() {
+    let dir = temp_dir("tune-refused");
+    let out = quadvtc(&["tune", "--duration", "0", "--out", dir.join("zero").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("--duration 0"), "{err}");
+    let out = quadvtc(&["tune", "--urdf", "no/such.urdf", "--out", dir.join("none").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("no/such.urdf"), "{err}");
+    assert!(!dir.join("zero").exists() && !dir.join("none").exists(), "nothing written");
+}
