@@ -202,6 +202,8 @@ pub(crate) struct RunTrace {
     pub estimates: Vec<quadvtc_shared::data::logs::EstimateRecord>,
     pub refused: Option<String>,
     pub diverged_at_s: Option<f64>,
+    /// The drives' share of joint-steps at the effort limit, by role.
+    pub saturation: [f64; 3],
 }
 
 pub(crate) fn fall_criteria(config: &Config, robot: &RobotModel) -> FallCriteria {
@@ -220,6 +222,7 @@ pub(crate) fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKin
                 estimates: Vec::new(),
                 refused: Some(e.to_string()),
                 diverged_at_s: None,
+                saturation: [0.0; 3],
             }
         }
     };
@@ -238,16 +241,21 @@ pub(crate) fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKin
                     || r.roll_deg.abs().max(r.pitch_deg.abs()) > fall.max_tilt_deg;
                 rows.push(r);
                 if let Some(at) = stack.engine_health().diverged_at_s {
-                    return RunTrace { rows, estimates, refused: None, diverged_at_s: Some(at) };
+                    let saturation = stack.drives.stats().saturation_share();
+                    return RunTrace { rows, estimates, refused: None, diverged_at_s: Some(at), saturation };
                 }
                 if fallen {
                     break;
                 }
             }
-            Err(e) => return RunTrace { rows, estimates, refused: Some(e.to_string()), diverged_at_s: None },
+            Err(e) => {
+                let saturation = stack.drives.stats().saturation_share();
+                return RunTrace { rows, estimates, refused: Some(e.to_string()), diverged_at_s: None, saturation };
+            }
         }
     }
-    RunTrace { rows, estimates, refused: None, diverged_at_s: None }
+    let saturation = stack.drives.stats().saturation_share();
+    RunTrace { rows, estimates, refused: None, diverged_at_s: None, saturation }
 }
 
 /// The outcome of `trace`, the band (roll, pitch, deg) being the undisturbed run's.

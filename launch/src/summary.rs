@@ -275,6 +275,12 @@ fn figures(
         "travel_m": f.travel_m,
         "ideal_travel_m": f.ideal_travel_m,
         "swing_lift": swing_lift,
+        // The share of joint-steps whose torque was at the effort limit, by role (the drives').
+        "effort_saturation": {
+            "side_swing": physics.drives.saturation_share()[0],
+            "hip": physics.drives.saturation_share()[1],
+            "knee": physics.drives.saturation_share()[2],
+        },
         // The world beyond the robot and what it did there (`quadvtc_shared::run::ground_figures`).
         "world": {
             "terrain": config.world.terrain.kind(),

@@ -104,6 +104,7 @@ fn evaluate(robot: &RobotModel, target: &TuneTarget<'_>, rules: &Rules, duration
         roll_max_abs_deg: f.roll_max_abs_deg,
         estimator_rmse_deg: f.estimator_attitude_rmse_deg,
         min_swing_lift_share: if min_lift.is_finite() { min_lift } else { 0.0 },
+        saturation_share: trace.saturation,
     }
 }
 

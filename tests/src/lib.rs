@@ -409,6 +409,26 @@ pub fn backward_legs_urdf(dir: &Path, knee_fold_deg: f64) -> PathBuf {
     path
 }
 
+/// The shipped URDF with a trunk `factor` times as heavy (mass and inertia), on the same 2.4-N·m
+/// motors: at 8, 8.9 kg on joints sized for 1.9 kg, the knees hold the stance at their limit.
+pub fn heavy_trunk_urdf(dir: &Path, factor: f64) -> PathBuf {
+    let text = std::fs::read_to_string(repo_file("assets/quadvtc.urdf")).unwrap();
+    let trunk = r#"      <mass value="1.0"/>
+      <inertia ixx="1.0400e-03" ixy="0" ixz="0" iyy="5.8400e-03" iyz="0" izz="6.4700e-03"/>"#;
+    assert!(text.contains(trunk), "the shipped trunk's inertial changed");
+    let heavy = format!(
+        r#"      <mass value="{factor}"/>
+      <inertia ixx="{:.4e}" ixy="0" ixz="0" iyy="{:.4e}" iyz="0" izz="{:.4e}"/>"#,
+        1.04e-3 * factor,
+        5.84e-3 * factor,
+        6.47e-3 * factor
+    );
+    let path = dir.join(format!("heavy_trunk_{factor}.urdf"));
+    std::fs::write(&path, text.replacen(trunk, &heavy, 1).replacen("<robot name=\"", "<robot name=\"heavy_trunk_", 1))
+        .unwrap();
+    path
+}
+
 /// A robot of example-robot-data 6.0.0 (`scripts/install-robots.sh`), by its path in `robots/`.
 pub fn example_robot(path: &str) -> std::path::PathBuf {
     let p = repo_root().join(".robots/example-robot-data-6.0.0/example-robot-data/robots").join(path);
@@ -421,6 +441,12 @@ pub const ROBOTS: [(&str, &str); 4] = [
     ("A1", "a1_description/urdf/a1.urdf"),
     ("Go2", "go2_description/urdf/go2.urdf"),
     ("Solo-12", "solo_description/robots/solo12.urdf"),
+];
+
+/// The big robots the derivation's rules once failed (docs/robots.md): 52 and 87 kg.
+pub const BIG_ROBOTS: [(&str, &str); 2] = [
+    ("ANYmal C", "anymal_c_simple_description/urdf/anymal.urdf"),
+    ("HyQ", "hyq_description/robots/hyq_no_sensors.urdf"),
 ];
 
 /// Point 7's bounds for a 10-s lockstep VTC trot from a URDF alone, from its `summary.json`:

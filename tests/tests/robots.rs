@@ -88,9 +88,9 @@ fn a_partial_config_changes_only_what_it_holds() {
         (s["config_sources"]["gait.step_length_mm"].as_str(), s["config_sources"]["gait.step_height_mm"].as_str()),
         (Some("file"), Some("urdf"))
     );
-    // The ideal travel follows the shorter step: S/(duty·T) with the derived T = 0.334 s, over the
+    // The ideal travel follows the shorter step: S/(duty·T) with the derived T = 0.279 s, over the
     // 0.499 s from the start of walking to the last tick.
-    assert!((s["ideal_travel_m"].as_f64().unwrap() - 0.020 / (0.5 * 0.334) * 0.499).abs() < 1e-9, "{s}");
+    assert!((s["ideal_travel_m"].as_f64().unwrap() - 0.020 / (0.5 * 0.279) * 0.499).abs() < 1e-9, "{s}");
     std::fs::write(&partial, "[gait]\nstep_lenght_mm = 20.0\n").unwrap();
     let out = quadvtc(&[
         "run",
@@ -238,14 +238,26 @@ fn go1_a1_go2_and_solo12_trot_from_their_urdf_alone() {
     );
 }
 
+/// ANYmal C (52 kg, 80-N·m joints) and HyQ (87 kg, hind knees bent the other way) trot 10 s with
+/// nothing but `--urdf` within point 7's bounds. Under the rule of a stance of 1.2·√(h/g) they did
+/// not: ANYmal C travelled 74–80 %, HyQ rolled 12–14° (docs/robots.md, "The stance time rule").
+#[test]
+fn anymal_c_and_hyq_trot_from_their_urdf_alone() {
+    let dir = temp_dir("robots-big");
+    for (name, path) in quadvtc_tests::BIG_ROBOTS {
+        assert_trots(name, &trot_from_urdf(&example_robot(path), &dir.join(name)));
+    }
+}
+
 /// A simulation that blows up is named, not taken for the robot's figures. Solo-12's derived trot
-/// at 8 rapier solver iterations diverges at 8.131 s: airborne, the body accelerates upwards
-/// (docs/engines.md). The momentum balance catches it; the run writes its summary and says so.
+/// at 8 rapier solver iterations and its former derived period (0.403 s, a stance of 1.2·√(h/g))
+/// diverges at 8.131 s: airborne, the body accelerates upwards (docs/engines.md). The momentum
+/// balance catches it; the run writes its summary and says so.
 #[test]
 fn a_diverging_simulation_is_named_and_its_summary_kept() {
     let dir = temp_dir("robots-diverge");
     let config = dir.join("solver.toml");
-    std::fs::write(&config, "[physics]\nsolver_iterations = 8\n").unwrap();
+    std::fs::write(&config, "[physics]\nsolver_iterations = 8\n[gait]\nperiod_s = 0.403\n").unwrap();
     let run_dir = dir.join("run");
     let out = quadvtc(&[
         "run",

@@ -45,7 +45,7 @@ fn process_alive(pid: u64) -> bool {
 }
 
 /// The keys every summary.json has.
-const KEYS: [&str; 31] = [
+const KEYS: [&str; 32] = [
     "world",
     "controller",
     "engine",
@@ -63,6 +63,7 @@ const KEYS: [&str; 31] = [
     "travel_m",
     "ideal_travel_m",
     "swing_lift",
+    "effort_saturation",
     "estimator_attitude_rmse_deg",
     "estimator_velocity_rmse_mps",
     "latency_us",

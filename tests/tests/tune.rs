@@ -64,3 +64,25 @@ fn tune_refuses_what_it_cannot_run_by_name() {
     assert!(!out.status.success() && err.contains("no/such.urdf"), "{err}");
     assert!(!dir.join("zero").exists() && !dir.join("none").exists(), "nothing written");
 }
+
+/// A trunk heavy for its motors (the shipped robot's, 8 times as heavy: 8.9 kg on 2.4-N·m joints):
+/// the derivation, which scales the gains by the mass and knows nothing of the effort limits,
+/// walks 67 % of the ideal with its knees at their limit half the time. `quadvtc tune` finds a
+/// trot within every bound of docs/robots.md, and the file it writes runs it.
+#[test]
+fn tune_walks_a_robot_whose_trunk_is_heavy_for_its_motors() {
+    let dir = temp_dir("tune-heavy");
+    let urdf = quadvtc_tests::heavy_trunk_urdf(dir.path(), 8.0);
+    let urdf = urdf.to_str().unwrap();
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    ok(&["tune", "--urdf", urdf, "--out", &path("tune")]);
+    let tuned: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("tune/tune.json")).unwrap()).unwrap();
+    let start = &tuned["tried"][0];
+    assert!(start["margin"].as_f64().unwrap() < 0.0 && start["worst_bound"] == "travel", "{start}");
+    assert!(start["figures"]["saturation_share"][2].as_f64().unwrap() > 0.3, "{start}");
+    ok(&["run", "--in-process", "--viewer", "none", "--config", &path("tune/tune.toml"), "--out", &path("run")]);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("run/summary.json")).unwrap()).unwrap();
+    quadvtc_tests::assert_trots("heavy trunk, tuned", &summary);
+}

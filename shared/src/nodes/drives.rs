@@ -44,6 +44,26 @@ pub struct DrivesStats {
     pub safe_reaction_ticks: Option<u64>,
     /// Steps damped because the Command said `SAFE`.
     pub drive_damping_ticks: u64,
+    /// Joint-steps whose torque was at the joint's effort limit (the simulator's: the URDF's
+    /// times `physics.effort_scale`), by role over the four legs: side swing, hip, knee.
+    #[serde(default)]
+    pub saturated_joint_ticks: [u64; 3],
+    /// Steps the drives gave torques for.
+    #[serde(default)]
+    pub drive_ticks: u64,
+}
+
+impl DrivesStats {
+    /// The share of joint-steps at the effort limit, by role (side swing, hip, knee), 0–1.
+    pub fn saturation_share(&self) -> [f64; 3] {
+        self.saturated_joint_ticks.map(|n| {
+            if self.drive_ticks == 0 {
+                0.0
+            } else {
+                n as f64 / (4 * self.drive_ticks) as f64
+            }
+        })
+    }
 }
 
 /// See the module documentation.
@@ -52,6 +72,8 @@ pub struct Drives {
     /// N·m·s/rad and N·m per joint.
     safe_kd: [f64; JOINT_COUNT],
     effort: [f64; JOINT_COUNT],
+    /// The simulator's effort limits (N·m): a torque at one is saturated.
+    simulated_effort: [f64; JOINT_COUNT],
     watchdog_ticks: u64,
     /// Torques held from the newest command (N·m), and its mode.
     torques: [f64; JOINT_COUNT],
@@ -67,6 +89,9 @@ impl Drives {
         Drives {
             safe_kd: std::array::from_fn(|i| config.safe_kd[i % 3]),
             effort: std::array::from_fn(|i| robot.legs[i / 3].effort_limit[i % 3]),
+            simulated_effort: std::array::from_fn(|i| {
+                robot.legs[i / 3].effort_limit[i % 3] * config.physics.effort_scale
+            }),
             watchdog_ticks: u64::from(config.watchdog_ticks),
             torques: [0.0; JOINT_COUNT],
             applied_mode: Mode::Stand,
@@ -121,6 +146,12 @@ impl Drives {
         } else {
             self.damped_in_a_row = 0;
         }
+        self.stats.drive_ticks += 1;
+        for (k, (tau, limit)) in self.torques.iter().zip(&self.simulated_effort).enumerate() {
+            if tau.abs() >= *limit {
+                self.stats.saturated_joint_ticks[k % 3] += 1;
+            }
+        }
         (self.torques, event)
     }
 
@@ -172,6 +203,21 @@ mod tests {
         d.command(&bad);
         assert_eq!(d.torques(1, true, &STILL, true).0, [2.0; 12]);
         assert_eq!(d.torques(2, false, &STILL, true).0, [2.0; 12], "one step without a command holds the last");
+    }
+
+    #[test]
+    fn torques_at_the_effort_limit_are_counted_by_role() {
+        let (mut d, _) = drives();
+        let limit = d.simulated_effort;
+        let mut c = command(0.0, Mode::Walk.wire());
+        c.torques[2] = limit[2]; // lf knee, at its limit
+        c.torques[4] = -2.0 * limit[4]; // rf hip, past it (the simulator clamps)
+        c.torques[6] = 0.999 * limit[6]; // lh side swing, inside
+        d.command(&c);
+        d.torques(0, true, &STILL, true);
+        d.torques(1, true, &STILL, true);
+        assert_eq!((d.stats().saturated_joint_ticks, d.stats().drive_ticks), ([0, 2, 2], 2));
+        assert_eq!(d.stats().saturation_share(), [0.0, 0.25, 0.25]);
     }
 
     #[test]

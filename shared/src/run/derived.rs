@@ -12,7 +12,7 @@
 //!   axis's drop below the side-swing axis);
 //! - step length: 30 mm × `L / 0.22 m`; step height: `0.12·h`; both shrunk until the planned
 //!   gait keeps inside the joint limits (the Monte Carlo feasibility check);
-//! - gait period: a stance of `1.2·√(h/g)`, i.e. `T = 1.2·√(h/g) / duty`. On two feet the body
+//! - gait period: a stance of `1.0·√(h/g)`, i.e. `T = √(h/g) / duty`. On two feet the body
 //!   is an inverted pendulum about the stance diagonal with time constant `√(h/g)`: the longer
 //!   the stance against it, the more the body turns toward a swing foot before it lands (the
 //!   paper's 1-s period is 3.6 of them on its robot, 0.5 s of stance);
@@ -91,12 +91,14 @@ pub struct Rules {
 }
 
 impl Default for Rules {
-    /// Stance time and step height from a sweep over six robots (docs/robots.md), inside the
-    /// range that walked every one; the stance height of the paper's check pose (hip 30°, knee
-    /// −60°: `L·cos 30°`).
+    /// Step height from a sweep over six robots (docs/robots.md), inside the range that walked
+    /// every one; the stance time from `quadvtc tune`'s on eight, which found 1.0 no worse than
+    /// 1.2 on any and better on six, and the robustness maps of five better on 48 of 70 axes
+    /// and worse on 6 (docs/robots.md, "The stance time rule"); the stance height of the
+    /// paper's check pose (hip 30°, knee −60°: `L·cos 30°`).
     fn default() -> Self {
         Rules {
-            stance_per_pendulum_time: 1.2,
+            stance_per_pendulum_time: 1.0,
             step_height_per_stance_height: 0.12,
             stance_height_per_leg: 30f64.to_radians().cos(),
             stiffness_factor: 1.0,
@@ -433,8 +435,8 @@ mod tests {
         let shipped = Config::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../assets/quadvtc.toml")).unwrap();
         assert_eq!(config.vtc.kd, [0.243; 3]);
         assert_eq!(config.olc.kd, [0.243; 3]);
-        // h = 190.5256 mm: T = 1.2·√(h/g)/0.5 = 0.3345 s, H = 0.12·h = 22.86 mm.
-        assert_eq!((config.gait.period, config.gait.step_height, config.stance_load), (0.334, 0.0229, 1.0));
+        // h = 190.5256 mm: T = √(h/g)/0.5 = 0.2787 s, H = 0.12·h = 22.86 mm.
+        assert_eq!((config.gait.period, config.gait.step_height, config.stance_load), (0.279, 0.0229, 1.0));
         assert_eq!((shipped.gait.period, shipped.gait.step_height, shipped.stance_load), (1.0, 0.010, 0.0));
         let mut expected = shipped.clone();
         expected.vtc.kd = config.vtc.kd;
@@ -452,12 +454,12 @@ mod tests {
         );
         // Its numbers from the stance and the gait: 0.25·√(h/g), 2H/T_sw, 1.5·H, T, h/2.
         assert!((config.placement.feedback - 0.25 * (0.1905256f64 / 9.81).sqrt()).abs() < 1e-12);
-        assert!((config.placement.reach_down_speed - 2.0 * 0.0229 / 0.167).abs() < 1e-12);
+        assert!((config.placement.reach_down_speed - 2.0 * 0.0229 / 0.1395).abs() < 1e-12);
         assert!((config.placement.reach_down_limit - 1.5 * 0.0229).abs() < 1e-12);
-        assert_eq!(config.placement.height_time_constant, 0.334);
+        assert_eq!(config.placement.height_time_constant, 0.279);
         expected.placement = config.placement;
         // The crouch after a fall takes one gait period.
-        assert_eq!(config.fall.crouch_time, 0.334);
+        assert_eq!(config.fall.crouch_time, 0.279);
         expected.fall = config.fall;
         expected.posture.reference = config.posture.reference;
         assert_eq!(

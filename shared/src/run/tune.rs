@@ -104,6 +104,9 @@ pub struct Figures {
     pub estimator_rmse_deg: f64,
     /// The smallest swing lift over every leg's swings, as a share of the step height.
     pub min_swing_lift_share: f64,
+    /// The share of joint-steps at the effort limit, by role (side swing, hip, knee): shown, not
+    /// scored.
+    pub saturation_share: [f64; 3],
 }
 
 impl Figures {
@@ -220,14 +223,14 @@ pub fn search(start: Rules, passes: usize, mut evaluate: impl FnMut(&[Rules]) ->
 pub fn markdown(s: &Search) -> String {
     let mut out = String::from("| pass | changed | ");
     out += &Setting::ALL.map(|x| x.name()).join(" | ");
-    out += " | travel | pitch max | roll max | min lift | est. RMS | margin | mean | worst |\n|---|---|";
-    out += &"---|".repeat(Setting::ALL.len() + 8);
+    out += " | travel | pitch max | roll max | min lift | est. RMS | at effort (hip, knee) | margin | mean | worst |\n|---|---|";
+    out += &"---|".repeat(Setting::ALL.len() + 9);
     out += "\n";
     for t in &s.tried {
         let values = Setting::ALL.map(|x| format!("{:.3}", x.get(&t.rules)));
         let f = &t.figures;
         out += &format!(
-            "| {} | {} | {} | {:.0} % | {:.2}° | {:.2}° | {:.2} | {:.2}° | {:+.3} | {:+.3} | {} |\n",
+            "| {} | {} | {} | {:.0} % | {:.2}° | {:.2}° | {:.2} | {:.2}° | {:.0} %, {:.0} % | {:+.3} | {:+.3} | {} |\n",
             t.pass,
             t.changed.map_or("(start)", Setting::name),
             values.join(" | "),
@@ -236,6 +239,8 @@ pub fn markdown(s: &Search) -> String {
             f.roll_max_abs_deg,
             f.min_swing_lift_share,
             f.estimator_rmse_deg,
+            f.saturation_share[1] * 100.0,
+            f.saturation_share[2] * 100.0,
             t.margin,
             t.mean_margin,
             t.worst_bound
