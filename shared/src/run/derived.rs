@@ -93,7 +93,7 @@ pub struct Rules {
 impl Default for Rules {
     /// Step height from a sweep over six robots (docs/robots.md), inside the range that walked
     /// every one; the stance time from `quadvtc tune`'s on eight, which found 1.0 no worse than
-    /// 1.2 on any and better on six, and the robustness maps of five better on 48 of 70 axes
+    /// 1.2 on any and better on six, and the robustness maps of five better on 44 of 70 axes
     /// and worse on 6 (docs/robots.md, "The stance time rule"); the stance height of the
     /// paper's check pose (hip 30°, knee −60°: `L·cos 30°`).
     fn default() -> Self {
