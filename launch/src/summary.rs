@@ -200,28 +200,10 @@ fn figures(
     if truth_rows.is_empty() {
         anyhow::bail!("{}: no rows (physics never stepped)", dir.join("truth.csv").display());
     }
-    let truth: Vec<TruthRow> = truth_rows
-        .iter()
-        .map(|r| TruthRow {
-            time: r.time_s,
-            position: r.position_m,
-            roll_deg: r.roll_deg,
-            pitch_deg: r.pitch_deg,
-            yaw_deg: r.yaw_deg,
-        })
-        .collect();
+    let truth: Vec<TruthRow> = truth_rows.iter().map(TruthRow::from).collect();
     // A malformed estimate.csv is an error like a malformed truth.csv.
     let estimate: Vec<EstimateRow> = match estimate {
-        Some(read) => read?
-            .rows
-            .iter()
-            .map(|r| EstimateRow {
-                time: r.time_s,
-                roll_deg: r.roll_deg,
-                pitch_deg: r.pitch_deg,
-                velocity_xy: [r.velocity_mps[0], r.velocity_mps[1]],
-            })
-            .collect(),
+        Some(read) => read?.rows.iter().map(EstimateRow::from).collect(),
         None => Vec::new(),
     };
     let foot_radius = robot.legs.iter().map(|l| l.foot_radius).fold(0.0, f64::max);

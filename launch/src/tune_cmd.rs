@@ -63,27 +63,8 @@ fn evaluate(robot: &RobotModel, target: &TuneTarget<'_>, rules: &Rules, duration
     if let Some(why) = trace.refused {
         return Figures { refused: Some(why), ..Figures::default() };
     }
-    let truth: Vec<TruthRow> = trace
-        .rows
-        .iter()
-        .map(|r| TruthRow {
-            time: r.time_s,
-            position: r.position_m,
-            roll_deg: r.roll_deg,
-            pitch_deg: r.pitch_deg,
-            yaw_deg: r.yaw_deg,
-        })
-        .collect();
-    let estimate: Vec<EstimateRow> = trace
-        .estimates
-        .iter()
-        .map(|r| EstimateRow {
-            time: r.time_s,
-            roll_deg: r.roll_deg,
-            pitch_deg: r.pitch_deg,
-            velocity_xy: [r.velocity_mps[0], r.velocity_mps[1]],
-        })
-        .collect();
+    let truth: Vec<TruthRow> = trace.rows.iter().map(TruthRow::from).collect();
+    let estimate: Vec<EstimateRow> = trace.estimates.iter().map(EstimateRow::from).collect();
     let fall = fall_criteria(&config, robot);
     let f = run_figures(&truth, &estimate, config.startup, config.gait.ideal_speed(), fall);
     let ticks = (config.duration / config.dt()).round() as usize;

@@ -25,6 +25,29 @@ pub struct EstimateRow {
     pub velocity_xy: [f64; 2],
 }
 
+impl From<&crate::data::logs::TruthRecord> for TruthRow {
+    fn from(r: &crate::data::logs::TruthRecord) -> Self {
+        TruthRow {
+            time: r.time_s,
+            position: r.position_m,
+            roll_deg: r.roll_deg,
+            pitch_deg: r.pitch_deg,
+            yaw_deg: r.yaw_deg,
+        }
+    }
+}
+
+impl From<&crate::data::logs::EstimateRecord> for EstimateRow {
+    fn from(r: &crate::data::logs::EstimateRecord) -> Self {
+        EstimateRow {
+            time: r.time_s,
+            roll_deg: r.roll_deg,
+            pitch_deg: r.pitch_deg,
+            velocity_xy: [r.velocity_mps[0], r.velocity_mps[1]],
+        }
+    }
+}
+
 /// Half the window of the central difference that gives the true velocity from positions, ticks
 /// (±10 at 1 kHz: 20 ms, over which a stance foot's impact has passed).
 pub const VELOCITY_HALF_WINDOW: usize = 10;
