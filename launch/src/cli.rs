@@ -404,12 +404,15 @@ pub(crate) enum Command {
         search: crate::tune_cmd::TuneArgs,
     },
     /// Search the robot-dependent settings (stance time, step height, stance height, kp, kd,
-    /// stance load) for the widest margin on the bounds of docs/robots.md.
+    /// stance load) for a trot within the bounds of docs/robots.md that meets the most
+    /// robustness targets, then for the widest margin.
     ///
-    /// Each candidate is one 10-s VTC trot of the in-process stack on flat ground, on `--jobs`
-    /// threads; the search is coordinate-wise from the derivation (docs/robots.md, "quadvtc
-    /// tune") and does not depend on `--jobs`. Prints the table of what it tried; writes
-    /// DIR/tune.toml (a commented config: `quadvtc run --config DIR/tune.toml`), tune.md, tune.json.
+    /// Each candidate is a 10-s VTC trot of the in-process stack on flat ground (per sensor seed;
+    /// it scores its worst), then each robustness axis once at its target as `quadvtc robustness
+    /// --targets` runs it (`--flat`: none). The runs go on `--jobs` threads; the search is
+    /// coordinate-wise from the derivation (docs/robots.md, "quadvtc tune") and does not depend
+    /// on `--jobs`. Prints the table of what it tried; writes DIR/tune.toml (a commented config:
+    /// `quadvtc run --config DIR/tune.toml`), tune.md, tune.json.
     Tune {
         /// The robot [default: the shipped URDF]
         #[arg(long, value_name = "PATH")]

@@ -77,7 +77,7 @@ pub enum RobustnessAction {
     },
 }
 
-fn parse_axis(text: &str) -> Result<Axis, String> {
+pub(crate) fn parse_axis(text: &str) -> Result<Axis, String> {
     Axis::parse(text)
 }
 
@@ -146,21 +146,8 @@ pub fn at_targets(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
         }
     }
     let trials = parallel(plan.jobs, &runs, |&(k, mode, axis, target)| {
-        let magnitude = scales.si(axis, target);
-        let trial_config = apply(&config, &scales, axis, magnitude, 0);
-        let trace = run_trial(&robot, &trial_config, mode);
-        let band = axis.is_push().then(|| (baselines[k].1.roll_band_deg, baselines[k].1.pitch_band_deg));
-        let o = outcome(&trace, &trial_config, &robot, band);
-        let verdict = o.judge(axis.is_push().then(|| push_time(&config, 0)));
-        robustness::TargetTrial {
-            axis,
-            controller: mode.to_string(),
-            phase: 0,
-            magnitude,
-            dimensionless: target,
-            verdict,
-            outcome: o,
-        }
+        let band = (baselines[k].1.roll_band_deg, baselines[k].1.pitch_band_deg);
+        target_trial(&robot, &config, &scales, mode, axis, target, band)
     });
     let run = robustness::TargetRun {
         robot: format!("{} ({})", robot.name, robot.source.file_name().map_or("?".into(), |f| f.to_string_lossy())),
@@ -182,6 +169,33 @@ pub fn at_targets(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
         json.display()
     );
     Ok(())
+}
+
+/// `axis` once at `target` (dimensionless) under `mode`, a push at the first phase; `band` is the
+/// undisturbed run's (roll, pitch) band, deg, against which a push is judged.
+pub(crate) fn target_trial(
+    robot: &RobotModel,
+    config: &Config,
+    scales: &Scales,
+    mode: ControllerKind,
+    axis: Axis,
+    target: f64,
+    band: ([f64; 2], [f64; 2]),
+) -> robustness::TargetTrial {
+    let magnitude = scales.si(axis, target);
+    let trial_config = apply(config, scales, axis, magnitude, 0);
+    let trace = run_trial(robot, &trial_config, mode);
+    let o = outcome(&trace, &trial_config, robot, axis.is_push().then_some(band));
+    let verdict = o.judge(axis.is_push().then(|| push_time(config, 0)));
+    robustness::TargetTrial {
+        axis,
+        controller: mode.to_string(),
+        phase: 0,
+        magnitude,
+        dimensionless: target,
+        verdict,
+        outcome: o,
+    }
 }
 
 /// `--shard I/N`.
@@ -293,7 +307,8 @@ fn outcome(trace: &RunTrace, config: &Config, robot: &RobotModel, band: Option<(
     }
 }
 
-fn band(trace: &RunTrace, startup: f64) -> ([f64; 2], [f64; 2]) {
+/// The walk's roll and pitch bands ([min, max], deg).
+pub(crate) fn band(trace: &RunTrace, startup: f64) -> ([f64; 2], [f64; 2]) {
     let walking = trace.rows.iter().filter(|r| r.time_s >= startup);
     let fold = |f: fn(&TruthRecord) -> f64| {
         walking.clone().map(f).fold([f64::INFINITY, f64::NEG_INFINITY], |[lo, hi], v| [lo.min(v), hi.max(v)])
@@ -302,7 +317,7 @@ fn band(trace: &RunTrace, startup: f64) -> ([f64; 2], [f64; 2]) {
 }
 
 /// The robot's scales for the table.
-fn scales(config: &Config, robot: &RobotModel) -> Scales {
+pub(crate) fn scales(config: &Config, robot: &RobotModel) -> Scales {
     let foot_x: Vec<f64> = robot.legs.iter().map(|l| l.frame.origin.x).collect();
     let (lo, hi) = foot_x.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| (lo.min(x), hi.max(x)));
     Scales {

@@ -1,6 +1,6 @@
 //! `quadvtc tune`: the search over the derivation's settings (docs/robots.md, "quadvtc tune").
 //! Deterministic with any `--jobs`; `init --tune` writes the same file; the file it writes runs,
-//! and runs the trot the search measured.
+//! and runs the trot the search measured and the robustness verdicts it counted.
 
 use quadvtc_tests::{quadvtc, temp_dir};
 
@@ -14,7 +14,7 @@ fn ok(args: &[&str]) -> String {
 fn tune_is_deterministic_and_its_config_runs_the_trot_it_measured() {
     let dir = temp_dir("tune");
     let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
-    let search = ["--duration", "3", "--passes", "1"];
+    let search = ["--duration", "3", "--passes", "1", "--axes", "push_lateral,payload_centre,step_up"];
     for (jobs, out) in [("1", "one"), ("2", "two")] {
         ok(&[&["tune", "--jobs", jobs, "--out", &path(out)][..], &search].concat());
     }
@@ -51,6 +51,60 @@ fn tune_is_deterministic_and_its_config_runs_the_trot_it_measured() {
         let measured = figures[theirs].as_f64().unwrap();
         assert!((ours - measured).abs() <= 1e-6 * measured.abs().max(1.0), "{theirs}: run {ours}, tune {measured}");
     }
+
+    // Every candidate that walked ran the three targets; `quadvtc robustness --targets` on the
+    // file gives the best's verdicts.
+    assert_eq!(tuned["targets_run"], 3);
+    for t in tried.iter().filter(|t| t["margin"].as_f64().unwrap() > -1.0) {
+        assert_eq!(t["figures"]["targets"].as_array().unwrap().len(), 3, "{t}");
+    }
+    let axes = "push_lateral,payload_centre,step_up";
+    ok(&[
+        "robustness",
+        "--targets",
+        "--controller",
+        "vtc",
+        "--axes",
+        axes,
+        "--duration",
+        "3",
+        "--config",
+        &config,
+        "--out",
+        &path("targets"),
+    ]);
+    let targets: serde_json::Value = serde_json::from_str(&read("targets/targets.json")).unwrap();
+    let verdicts = |v: &serde_json::Value, key: &str| -> Vec<(String, String)> {
+        v[key].as_array().unwrap().iter().map(|t| (t["axis"].to_string(), t["verdict"].to_string())).collect()
+    };
+    assert_eq!(verdicts(&targets, "trials"), verdicts(&best["figures"], "targets"));
+    let met = best["figures"]["targets"].as_array().unwrap().iter().filter(|t| t["verdict"] == "survived").count();
+    assert_eq!(tuned["best_targets_met"], met);
+    assert!(read("one/tune.toml").contains(&format!("{met} of 3 met")), "{}", read("one/tune.toml"));
+}
+
+/// More seeds run more flat trots, and a candidate is its worst: the start's margin over seeds
+/// 1 and 2 is at most its margin on seed 1.
+#[test]
+fn tune_scores_a_candidate_by_its_worst_seed() {
+    let dir = temp_dir("tune-seeds");
+    let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
+    let search = ["--duration", "3", "--passes", "1", "--flat"];
+    ok(&[&["tune", "--out", &path("one")][..], &search].concat());
+    ok(&[&["tune", "--seeds", "2", "--out", &path("two")][..], &search].concat());
+    let start = |d: &str| -> serde_json::Value {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(d).join("tune.json")).unwrap()).unwrap();
+        v["tried"][0].clone()
+    };
+    let (one, two) = (start("one"), start("two"));
+    assert!(two["margin"].as_f64().unwrap() <= one["margin"].as_f64().unwrap(), "{one}\n{two}");
+    let f = |v: &serde_json::Value, k: &str| v["figures"][k].as_f64().unwrap();
+    assert!(f(&two, "pitch_max_abs_deg") >= f(&one, "pitch_max_abs_deg"));
+    assert!(f(&two, "travel_share") <= f(&one, "travel_share"));
+    // The second seed is another trot: its figures are not the first's.
+    assert_ne!(one["figures"], two["figures"]);
+    assert_eq!(two["figures"]["targets"].as_array().unwrap().len(), 0, "--flat runs no target");
 }
 
 #[test]
@@ -62,7 +116,14 @@ fn tune_refuses_what_it_cannot_run_by_name() {
     let out = quadvtc(&["tune", "--urdf", "no/such.urdf", "--out", dir.join("none").to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("no/such.urdf"), "{err}");
-    assert!(!dir.join("zero").exists() && !dir.join("none").exists(), "nothing written");
+    let out = quadvtc(&["tune", "--axes", "push_sideways", "--out", dir.join("axis").to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("push_sideways") && err.contains("push_lateral"), "{err}");
+    let out = quadvtc(&["tune", "--seeds", "0", "--out", dir.join("seeds").to_str().unwrap()]);
+    assert!(!out.status.success() && String::from_utf8_lossy(&out.stderr).contains("--seeds"));
+    for d in ["zero", "none", "axis", "seeds"] {
+        assert!(!dir.join(d).exists(), "{d}: nothing written");
+    }
 }
 
 /// A trunk heavy for its motors (the shipped robot's, 8 times as heavy: 8.9 kg on 2.4-N·m joints):
@@ -75,7 +136,7 @@ fn tune_walks_a_robot_whose_trunk_is_heavy_for_its_motors() {
     let urdf = quadvtc_tests::heavy_trunk_urdf(dir.path(), 8.0);
     let urdf = urdf.to_str().unwrap();
     let path = |name: &str| dir.join(name).to_str().unwrap().to_string();
-    ok(&["tune", "--urdf", urdf, "--out", &path("tune")]);
+    ok(&["tune", "--urdf", urdf, "--flat", "--out", &path("tune")]);
     let tuned: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("tune/tune.json")).unwrap()).unwrap();
     let start = &tuned["tried"][0];

@@ -2,6 +2,10 @@
 //! of docs/robots.md, and the search. Running a candidate is the caller's (the launcher runs the
 //! in-process stack), so the search is tested here without a simulator.
 //!
+//! A candidate is ranked first by whether its flat trot meets every bound, then by how many of
+//! the robustness targets it meets (docs/robustness.md; each axis once at its target, as
+//! `quadvtc robustness --targets` runs it), then by its margin on the bounds.
+//!
 //! The search is coordinate-wise: from the derivation's own rules, each setting in turn tries
 //! its other values with the rest held, and keeps one only if it widens the margin. A pass
 //! visits every setting once. The order, the values and the tie rule (keep what is held unless
@@ -9,6 +13,7 @@
 //! with any number of threads.
 
 use super::derived::Rules;
+use super::robustness::{Axis, Verdict};
 use serde::Serialize;
 
 /// The bounds of docs/robots.md ("What the table says"), each robot at its derived gait.
@@ -107,6 +112,35 @@ pub struct Figures {
     /// The share of joint-steps at the effort limit, by role (side swing, hip, knee): shown, not
     /// scored.
     pub saturation_share: [f64; 3],
+    /// Each robustness axis run at its target, and its verdict (empty: none were run).
+    pub targets: Vec<TargetVerdict>,
+}
+
+/// One robustness axis at its target.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TargetVerdict {
+    pub axis: Axis,
+    pub verdict: Verdict,
+}
+
+/// How candidates rank, field by field: `within_bounds` (the margin, but every candidate inside
+/// all the bounds has 0), then the robustness targets met, then the margin, then the mean of the
+/// five bounds' margins (every travel past the ideal has the same margin).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Score {
+    pub within_bounds: f64,
+    pub targets_met: usize,
+    pub margin: f64,
+    pub mean: f64,
+}
+
+impl Score {
+    /// Whether `self` ranks strictly above `other`.
+    pub fn better_than(&self, other: &Score) -> bool {
+        let key = |s: &Score| (s.within_bounds, s.targets_met as f64, s.margin, s.mean);
+        let (a, b) = (key(self), key(other));
+        a.partial_cmp(&b) == Some(std::cmp::Ordering::Greater)
+    }
 }
 
 impl Figures {
@@ -139,18 +173,45 @@ impl Figures {
         self.margins().into_iter().fold((f64::INFINITY, ""), |worst, m| if m.0 < worst.0 { m } else { worst })
     }
 
-    /// What ranks candidates: the margin, then (among equal margins: every travel past the
-    /// ideal has the same) the mean of the five bounds' margins.
-    pub fn score(&self) -> (f64, f64) {
-        let (worst, _) = self.margin();
-        let mean = if worst > -1.0 { self.margins().iter().map(|m| m.0).sum::<f64>() / 5.0 } else { worst };
-        (worst, mean)
+    /// The robustness targets met.
+    pub fn targets_met(&self) -> usize {
+        self.targets.iter().filter(|t| t.verdict == Verdict::Survived).count()
     }
-}
 
-/// Whether score `a` is strictly better than `b`.
-fn better(a: (f64, f64), b: (f64, f64)) -> bool {
-    a.0 > b.0 || (a.0 == b.0 && a.1 > b.1)
+    /// What ranks candidates ([`Score`]).
+    pub fn score(&self) -> Score {
+        let (margin, _) = self.margin();
+        let mean = if margin > -1.0 { self.margins().iter().map(|m| m.0).sum::<f64>() / 5.0 } else { margin };
+        Score { within_bounds: margin.min(0.0), targets_met: self.targets_met(), margin, mean }
+    }
+
+    /// The worst of each figure over several runs of one candidate (sensor seeds): a candidate
+    /// is as good as its worst run. The targets are the first run's.
+    pub fn worst_of(runs: &[Figures]) -> Figures {
+        let Some(first) = runs.first() else { return Figures::default() };
+        let mut w = first.clone();
+        for f in &runs[1..] {
+            if w.refused.is_none() {
+                w.refused.clone_from(&f.refused);
+            }
+            w.fell |= f.fell;
+            w.diverged |= f.diverged;
+            // Written so that a NaN wins: it is no margin.
+            let (lo, hi) = (
+                |a: f64, b: f64| if b < a || b.is_nan() { b } else { a },
+                |a: f64, b: f64| if b > a || b.is_nan() { b } else { a },
+            );
+            w.travel_share = lo(w.travel_share, f.travel_share);
+            w.pitch_max_abs_deg = hi(w.pitch_max_abs_deg, f.pitch_max_abs_deg);
+            w.roll_max_abs_deg = hi(w.roll_max_abs_deg, f.roll_max_abs_deg);
+            w.estimator_rmse_deg = hi(w.estimator_rmse_deg, f.estimator_rmse_deg);
+            w.min_swing_lift_share = lo(w.min_swing_lift_share, f.min_swing_lift_share);
+            for (a, b) in w.saturation_share.iter_mut().zip(f.saturation_share) {
+                *a = hi(*a, b);
+            }
+        }
+        w
+    }
 }
 
 /// One candidate tried.
@@ -165,6 +226,7 @@ pub struct Tried {
     /// The mean of the five bounds' margins (ranks equal margins).
     pub mean_margin: f64,
     pub worst_bound: &'static str,
+    pub targets_met: usize,
 }
 
 /// The search's result: every candidate in the order tried, and the best.
@@ -174,6 +236,10 @@ pub struct Search {
     pub best: Rules,
     pub best_margin: f64,
     pub start_margin: f64,
+    pub best_targets_met: usize,
+    pub start_targets_met: usize,
+    /// The robustness targets each candidate ran.
+    pub targets_run: usize,
 }
 
 /// How many candidates a search of `passes` passes runs at most.
@@ -188,7 +254,8 @@ pub fn search(start: Rules, passes: usize, mut evaluate: impl FnMut(&[Rules]) ->
     let mut record = |pass, changed, rules: Rules, figures: Figures| {
         let (margin, worst_bound) = figures.margin();
         let score = figures.score();
-        tried.push(Tried { pass, changed, rules, figures, margin, mean_margin: score.1, worst_bound });
+        let targets_met = score.targets_met;
+        tried.push(Tried { pass, changed, rules, figures, margin, mean_margin: score.mean, worst_bound, targets_met });
         score
     };
     let first = evaluate(&[start]).into_iter().next().unwrap_or_default();
@@ -201,10 +268,10 @@ pub fn search(start: Rules, passes: usize, mut evaluate: impl FnMut(&[Rules]) ->
             let batch: Vec<Rules> =
                 setting.values().iter().filter(|&&v| v != held).map(|&v| setting.with(&best, v)).collect();
             let figures = evaluate(&batch);
-            let mut winner: Option<(Rules, (f64, f64))> = None;
+            let mut winner: Option<(Rules, Score)> = None;
             for (rules, f) in batch.into_iter().zip(figures) {
                 let score = record(pass, Some(setting), rules, f);
-                if better(score, winner.map_or(best_score, |w| w.1)) {
+                if score.better_than(&winner.map_or(best_score, |w| w.1)) {
                     winner = Some((rules, score));
                 }
             }
@@ -216,21 +283,30 @@ pub fn search(start: Rules, passes: usize, mut evaluate: impl FnMut(&[Rules]) ->
             break;
         }
     }
-    Search { tried, best, best_margin: best_score.0, start_margin: start_score.0 }
+    let targets_run = tried.iter().map(|t| t.figures.targets.len()).max().unwrap_or(0);
+    Search {
+        tried,
+        best,
+        best_margin: best_score.margin,
+        start_margin: start_score.margin,
+        best_targets_met: best_score.targets_met,
+        start_targets_met: start_score.targets_met,
+        targets_run,
+    }
 }
 
 /// The table of what was tried, best last among equals, as markdown.
 pub fn markdown(s: &Search) -> String {
     let mut out = String::from("| pass | changed | ");
     out += &Setting::ALL.map(|x| x.name()).join(" | ");
-    out += " | travel | pitch max | roll max | min lift | est. RMS | at effort (hip, knee) | margin | mean | worst |\n|---|---|";
-    out += &"---|".repeat(Setting::ALL.len() + 9);
+    out += " | travel | pitch max | roll max | min lift | est. RMS | at effort (hip, knee) | margin | mean | worst | targets met | targets missed |\n|---|---|";
+    out += &"---|".repeat(Setting::ALL.len() + 11);
     out += "\n";
     for t in &s.tried {
         let values = Setting::ALL.map(|x| format!("{:.3}", x.get(&t.rules)));
         let f = &t.figures;
         out += &format!(
-            "| {} | {} | {} | {:.0} % | {:.2}° | {:.2}° | {:.2} | {:.2}° | {:.0} %, {:.0} % | {:+.3} | {:+.3} | {} |\n",
+            "| {} | {} | {} | {:.0} % | {:.2}° | {:.2}° | {:.2} | {:.2}° | {:.0} %, {:.0} % | {:+.3} | {:+.3} | {} | {} | {} |\n",
             t.pass,
             t.changed.map_or("(start)", Setting::name),
             values.join(" | "),
@@ -243,10 +319,22 @@ pub fn markdown(s: &Search) -> String {
             f.saturation_share[2] * 100.0,
             t.margin,
             t.mean_margin,
-            t.worst_bound
+            t.worst_bound,
+            if s.targets_run == 0 { "–".to_string() } else { format!("{}/{}", t.targets_met, f.targets.len()) },
+            missed(f)
         );
     }
     out
+}
+
+/// The axes a candidate missed, by name ("–" if none).
+fn missed(f: &Figures) -> String {
+    let names: Vec<&str> = f.targets.iter().filter(|t| t.verdict != Verdict::Survived).map(|t| t.axis.name()).collect();
+    if names.is_empty() {
+        "–".into()
+    } else {
+        names.join(", ")
+    }
 }
 
 #[cfg(test)]
@@ -272,7 +360,7 @@ mod tests {
         // Skidding past the ideal is no better than the ideal: the mean decides between them.
         let (fast, exact) = (Figures { pitch_max_abs_deg: 2.0, ..walking(1.2) }, walking(1.0));
         assert_eq!(fast.margin(), (0.25, "travel"));
-        assert!(better(exact.score(), fast.score()) && !better(fast.score(), exact.score()));
+        assert!(exact.score().better_than(&fast.score()) && !fast.score().better_than(&exact.score()));
         assert_eq!(Figures { fell: true, ..f.clone() }.margin(), (-1.0, "fell"));
         assert_eq!(Figures { refused: Some("no".into()), ..f.clone() }.margin(), (-2.0, "refused"));
         assert_eq!(Figures { travel_share: f64::NAN, ..f }.margin().0, -1.0);
@@ -306,6 +394,43 @@ mod tests {
         assert_eq!(s.tried.last().unwrap().pass, 2);
         assert_eq!(s.tried.len(), candidates(2));
         assert_eq!(batches[0], 1);
+    }
+
+    fn with_targets(f: Figures, met: usize) -> Figures {
+        let targets = Axis::ALL[..4]
+            .iter()
+            .enumerate()
+            .map(|(k, &axis)| TargetVerdict { axis, verdict: if k < met { Verdict::Survived } else { Verdict::Fell } })
+            .collect();
+        Figures { targets, ..f }
+    }
+
+    #[test]
+    fn inside_the_bounds_the_targets_met_rank_before_the_margin() {
+        let wide = with_targets(walking(1.0), 1);
+        let (narrow, outside) =
+            (Figures { pitch_max_abs_deg: 2.9, ..with_targets(walking(1.0), 3) }, with_targets(walking(0.7), 4));
+        assert!(narrow.margin().0 < wide.margin().0 && narrow.margin().0 > 0.0);
+        assert!(narrow.score().better_than(&wide.score()), "more targets met, inside the bounds");
+        assert!(wide.score().better_than(&outside.score()), "outside a bound loses, whatever it meets");
+        // Outside the bounds, the nearer wins.
+        let (near, far) = (with_targets(walking(0.75), 0), with_targets(walking(0.6), 4));
+        assert!(near.score().better_than(&far.score()));
+        assert_eq!(missed(&narrow), "slope_up");
+        assert_eq!(narrow.targets_met(), 3);
+    }
+
+    #[test]
+    fn a_candidate_is_its_worst_seed() {
+        let a = Figures { pitch_max_abs_deg: 2.0, saturation_share: [0.0, 0.1, 0.3], ..with_targets(walking(1.1), 2) };
+        let b = Figures { travel_share: 0.9, roll_max_abs_deg: 1.5, saturation_share: [0.0, 0.2, 0.1], ..walking(1.0) };
+        let w = Figures::worst_of(&[a.clone(), b]);
+        assert_eq!((w.travel_share, w.pitch_max_abs_deg, w.roll_max_abs_deg), (0.9, 2.0, 1.5));
+        assert_eq!(w.saturation_share, [0.0, 0.2, 0.3]);
+        assert_eq!(w.targets, a.targets, "the targets are the first run's");
+        let nan = Figures { travel_share: f64::NAN, ..walking(1.0) };
+        assert_eq!(Figures::worst_of(&[a, nan]).margin().0, -1.0);
+        assert_eq!(Figures::worst_of(&[walking(1.0), Figures { fell: true, ..walking(1.0) }]).margin(), (-1.0, "fell"));
     }
 
     #[test]
