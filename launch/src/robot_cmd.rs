@@ -59,6 +59,27 @@ pub fn describe(robot: &RobotModel) -> Result<()> {
             );
         }
     }
+    let rules = quadvtc_shared::run::derived::Rules::default();
+    let stance = rules.stance(robot);
+    if let Some(share) = stance.effort_share {
+        println!(
+            "  trot stance at the derived height {:.1} mm ({:.3} of the leg{}), a diagonal pair carrying the weight: side swing {:.0} %, hip {:.0} %, knee {:.0} % of the effort limit",
+            stance.body_height * 1e3,
+            stance.per_leg,
+            if stance.raised {
+                format!(
+                    ", raised from {:.3} so that no hip or knee takes more than {:.0} %",
+                    rules.stance_height_per_leg,
+                    rules.max_stance_effort_share * 100.0
+                )
+            } else {
+                String::new()
+            },
+            share[0] * 100.0,
+            share[1] * 100.0,
+            share[2] * 100.0
+        );
+    }
     Ok(())
 }
 

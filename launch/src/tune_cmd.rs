@@ -39,7 +39,7 @@ pub struct TuneArgs {
     pub flat: bool,
     /// Sensor seeds per candidate's flat trot (from the config's sensors.seed on); a candidate
     /// scores its worst
-    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=16))]
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u64).range(1..=16))]
     pub seeds: u64,
 }
 
@@ -240,13 +240,14 @@ pub fn main(target: &TuneTarget<'_>, args: &TuneArgs, out: &Path) -> Result<()> 
     let config = out.join("tune.toml");
     std::fs::write(&config, &tuned.config_text).with_context(|| format!("cannot write {}", config.display()))?;
     let md = format!(
-        "# quadvtc tune: {}\n\nMargin {:+.3} (derived {:+.3}). {}\n{} candidates in {:.0} s. The config: tune.toml.\n\n{}",
+        "# quadvtc tune: {}\n\nMargin {:+.3} (derived {:+.3}). {}\n{} candidates in {:.0} s. The config: tune.toml. Each figure is the worst of {} sensor seed(s) (`quadvtc run --config tune.toml` runs the first).\n\n{}",
         target.urdf.display(),
         tuned.search.best_margin,
         tuned.search.start_margin,
         targets_line(&tuned.search),
         tuned.search.tried.len(),
         started.elapsed().as_secs_f64(),
+        args.seeds,
         tune::markdown(&tuned.search)
     );
     std::fs::write(out.join("tune.md"), &md)?;

@@ -249,6 +249,49 @@ fn anymal_c_and_hyq_trot_from_their_urdf_alone() {
     }
 }
 
+/// A trunk heavy for its motors (the shipped robot's, 8 times as heavy: 8.9 kg on 2.4-N·m
+/// joints): at the paper's stance pose a diagonal pair's knees would carry 105 % of their effort
+/// limit, and there the trot walks 74 % of the ideal with its knees at their limit in 43 % of
+/// their steps. The derivation straightens the stance until no hip or knee takes more than 80 %
+/// (here `L·cos 20°`, 72 %), and `quadvtc robot` says so; the robot then trots within point 7's
+/// bounds from its URDF alone (docs/robots.md, "The effort rule").
+#[test]
+fn a_trunk_heavy_for_its_motors_stands_straighter_and_trots() {
+    let dir = temp_dir("robots-heavy");
+    let urdf = quadvtc_tests::heavy_trunk_urdf(dir.path(), 8.0);
+    let out = quadvtc(&["robot", "--urdf", urdf.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("206.7 mm (0.940 of the leg, raised from 0.866"), "{text}");
+    let s = trot_from_urdf(&urdf, &dir.join("derived"));
+    assert_trots("heavy trunk", &s);
+    assert!((s["effort_saturation"]["knee"].as_f64().unwrap()) < 0.4, "{s}");
+
+    // At the paper's pose, the rest of the derivation unchanged, it does not.
+    let config = dir.join("paper_pose.toml");
+    std::fs::write(&config, "[stance]\nbody_height_mm = 190.5256\n[gait]\nstep_height_mm = 22.9\nperiod_s = 0.279\n")
+        .unwrap();
+    let run_dir = dir.join("paper_pose");
+    let out = quadvtc(&[
+        "run",
+        "--in-process",
+        "--viewer",
+        "none",
+        "--duration",
+        "10",
+        "--urdf",
+        urdf.to_str().unwrap(),
+        "--config",
+        config.to_str().unwrap(),
+        "--out",
+        run_dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let low = summary(&run_dir);
+    let f = |k: &str| low[k].as_f64().unwrap();
+    assert!(f("travel_m") < 0.8 * f("ideal_travel_m"), "{low}");
+    assert!(low["effort_saturation"]["knee"].as_f64().unwrap() > 0.4, "{low}");
+}
+
 /// A simulation that blows up is named, not taken for the robot's figures. Solo-12's derived trot
 /// at 8 rapier solver iterations and its former derived period (0.403 s, a stance of 1.2·√(h/g))
 /// diverges at 8.131 s: airborne, the body accelerates upwards (docs/engines.md). The momentum

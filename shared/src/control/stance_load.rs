@@ -102,6 +102,29 @@ impl StanceLoad {
     }
 }
 
+/// How much of each joint's effort limit the stance load takes in the trot, by role (side swing,
+/// hip, knee): the largest `|τ| / effort` over the legs when a diagonal pair carries the whole
+/// weight, the feet below the hips at `body_height` (m), the body level. `None` if the stance
+/// is out of the legs' reach.
+pub fn trot_stance_effort_share(robot: &RobotModel, body_height: f64) -> Option<[f64; 3]> {
+    use crate::paper::posture::{joint_targets, NominalStance};
+    let stance = NominalStance::below_hips(robot, body_height);
+    let q = joint_targets(robot, body_height, &nalgebra::Rotation3::identity(), &stance.feet).ok()?;
+    let load = StanceLoad::new(robot, &robot.urdf_angles(&q), 1.0);
+    let feet: [Vector3<f64>; 4] = std::array::from_fn(|i| robot.legs[i].foot_position_in_body(&q[i]));
+    let mut share = [0.0f64; 3];
+    // Legs in LegId order (lf, rf, lh, rh): the trot's pairs are lf+rh and rf+lh.
+    for pair in [[true, false, false, true], [false, true, true, false]] {
+        let tau = load.torques(robot, &q, &feet, pair, &UnitQuaternion::identity());
+        for (i, leg) in robot.legs.iter().enumerate() {
+            for role in 0..3 {
+                share[role] = share[role].max(tau[i * 3 + role].abs() / leg.effort_limit[role]);
+            }
+        }
+    }
+    Some(share)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
