@@ -11,10 +11,11 @@ use crate::robustness_cmd::{
 use anyhow::{Context, Result};
 use quadvtc_shared::config::{Config, Engine};
 use quadvtc_shared::robot::{LegId, RobotModel};
-use quadvtc_shared::run::derived::{DerivedConfig, Rules};
+use quadvtc_shared::run::derived::DerivedConfig;
 use quadvtc_shared::run::metrics::{run_figures, swing_lifts, EstimateRow, TruthRow};
 use quadvtc_shared::run::options::ControllerKind;
 use quadvtc_shared::run::robustness::{self, Axis};
+use quadvtc_shared::run::rules::Rules;
 use quadvtc_shared::run::tune::{self, Figures, Search, Setting, TargetVerdict};
 use std::path::{Path, PathBuf};
 

@@ -292,15 +292,24 @@ fn a_trunk_heavy_for_its_motors_stands_straighter_and_trots() {
     assert!(low["effort_saturation"]["knee"].as_f64().unwrap() > 0.4, "{low}");
 }
 
-/// A simulation that blows up is named, not taken for the robot's figures. Solo-12's derived trot
-/// at 8 rapier solver iterations and its former derived period (0.403 s, a stance of 1.2·√(h/g))
+/// A simulation that blows up is named, not taken for the robot's figures. Solo-12's trot at 8
+/// rapier solver iterations, its former derived period (0.403 s, a stance of 1.2·√(h/g)) and its
+/// former derived damping (0.543, at the `I/dt` cap; its 1000-N·m limits now halve the cap)
 /// diverges at 8.131 s: airborne, the body accelerates upwards (docs/engines.md). The momentum
 /// balance catches it; the run writes its summary and says so.
 #[test]
 fn a_diverging_simulation_is_named_and_its_summary_kept() {
     let dir = temp_dir("robots-diverge");
+    let solo = example_robot(ROBOTS[3].1);
+    let out = quadvtc(&["robot", "--urdf", solo.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("127.42 times the weight's torque m·g·L: damping derived at most 0.5 of"), "{text}");
     let config = dir.join("solver.toml");
-    std::fs::write(&config, "[physics]\nsolver_iterations = 8\n[gait]\nperiod_s = 0.403\n").unwrap();
+    std::fs::write(
+        &config,
+        "[physics]\nsolver_iterations = 8\n[gait]\nperiod_s = 0.403\n[control]\nsafe_kd = [0.465, 0.465, 0.465]\n[control.vtc]\nkd = [0.543, 0.543, 0.543]\n",
+    )
+    .unwrap();
     let run_dir = dir.join("run");
     let out = quadvtc(&[
         "run",
@@ -311,7 +320,7 @@ fn a_diverging_simulation_is_named_and_its_summary_kept() {
         "--duration",
         "9",
         "--urdf",
-        example_robot(ROBOTS[3].1).to_str().unwrap(),
+        solo.to_str().unwrap(),
         "--config",
         config.to_str().unwrap(),
         "--out",
@@ -657,7 +666,15 @@ fn a_robot_with_continuous_joints_trots_from_its_urdf_alone() {
         !out.status.success() && err.contains("robot.joint_limits_deg.lh_knee") && err.contains("less than"),
         "{err}"
     );
-    for out_dir in ["knee-range", "no-joint", "reversed"] {
+    // A value of the wrong type is placed at its line of the file written, not of the
+    // configuration merged from it.
+    let out = run("[robot.joint_limits_deg]\nlh_knee = \"wide\"\n", "type");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("limits.toml: line 2, column 11: invalid type: string \"wide\""),
+        "{err}"
+    );
+    for out_dir in ["knee-range", "no-joint", "reversed", "type"] {
         assert!(!dir.join(out_dir).join("truth.csv").exists(), "{out_dir}: nothing ran");
     }
     // A range the stance lives in is taken, and shown for what it is.

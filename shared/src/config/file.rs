@@ -306,29 +306,19 @@ impl Checker<'_> {
     }
 }
 
-/// One line: where (line, column, the line's text) and what toml found wrong (which names the
-/// unknown or missing key, or the type it expected).
-pub fn describe_toml_error(text: &str, e: &toml::de::Error) -> String {
-    let message = e.message().trim_end().replace('\n', " ");
-    match e.span() {
-        Some(span) => {
-            let start = span.start.min(text.len());
-            let line_number = text[..start].matches('\n').count() + 1;
-            let line_start = text[..start].rfind('\n').map_or(0, |p| p + 1);
-            let line_text = text[line_start..].lines().next().unwrap_or("").trim();
-            format!("line {line_number}, column {}: {message} (at `{line_text}`)", start - line_start + 1)
-        }
-        None => message,
-    }
-}
-
 impl Config {
     /// Parse and validate configuration text; `file` names it in errors and anchors relative paths.
     pub fn parse(text: &str, file: &Path) -> Result<Config, ConfigError> {
+        Config::parse_merged(text, file, None)
+    }
+
+    /// As [`Config::parse`], for `text` merged from `written`, the text of `file`: a syntax or
+    /// type error is placed in `written`.
+    pub fn parse_merged(text: &str, file: &Path, written: Option<&str>) -> Result<Config, ConfigError> {
         let raw: RawConfig = toml::from_str(text).map_err(|e| ConfigError {
             file: file.to_path_buf(),
             field: String::new(),
-            problem: describe_toml_error(text, &e),
+            problem: describe_toml_error_in(text, &e, written),
         })?;
         let c = Checker { file };
         let step_length = c.range("gait.step_length_mm", raw.gait.step_length_mm, 0.0, 500.0, "mm")? * 1e-3;

@@ -33,8 +33,9 @@ impl std::error::Error for ConfigError {}
 mod fall_file;
 mod file;
 mod placement_file;
+mod toml_error;
 mod world_file;
-pub use file::describe_toml_error;
+pub use toml_error::{describe_toml_error, describe_toml_error_in};
 pub use world_file::read_height_map;
 
 /// The longest run a config allows (`gait.duration_s`), s.

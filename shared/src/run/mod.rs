@@ -11,4 +11,5 @@ pub mod params;
 pub mod replay;
 pub mod rerun_cli;
 pub mod robustness;
+pub mod rules;
 pub mod tune;

@@ -12,8 +12,8 @@
 //! strictly better) are fixed, so the result depends only on the scores: the same twice, and
 //! with any number of threads.
 
-use super::derived::Rules;
 use super::robustness::{Axis, Verdict};
+use super::rules::Rules;
 use serde::Serialize;
 
 /// The bounds of docs/robots.md ("What the table says"), each robot at its derived gait.
