@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # Installs the third-party robots the tests walk: the URDFs (and foot meshes) of Go1, A1, Go2,
-# Solo-12, ANYmal C and HyQ from example-robot-data 6.0.0 (PyPI, BSD-3), into .robots/ (not
-# tracked).
+# Solo-12, ANYmal C, HyQ, Laikago, B1 and ANYmal B from example-robot-data 6.0.0 (PyPI, BSD-3),
+# into .robots/ (not tracked).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 want="6.0.0"
 dest=".robots/example-robot-data-$want"
 # The marker names the robots it holds: an install of fewer is done again.
-robots="go1 a1 go2 solo anymal_c_simple hyq"
+robots="go1 a1 go2 solo anymal_c_simple hyq laikago b1 anymal_b_simple"
 if [ -f "$dest/.complete" ] && [ "$(cat "$dest/.complete")" = "$robots" ]; then
   echo "example-robot-data $want already in $dest"
   exit 0

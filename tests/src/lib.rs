@@ -449,6 +449,13 @@ pub const BIG_ROBOTS: [(&str, &str); 2] = [
     ("HyQ", "hyq_description/robots/hyq_no_sensors.urdf"),
 ];
 
+/// The rest of the wheel's quadrupeds docs/robots.md lists, by their paths in `robots/`.
+pub const MORE_ROBOTS: [(&str, &str); 3] = [
+    ("Laikago", "laikago_description/urdf/laikago.urdf"),
+    ("B1", "b1_description/urdf/b1.urdf"),
+    ("ANYmal B", "anymal_b_simple_description/robots/anymal.urdf"),
+];
+
 /// Point 7's bounds for a 10-s lockstep VTC trot from a URDF alone, from its `summary.json`:
 /// no fall, travel ≥ 80 % of the ideal `2S/T·(duration − startup)`, |pitch| ≤ 3° and |roll| ≤ 2°
 /// over the walk, every swing of every foot lifting it at least half the step height, the

@@ -249,6 +249,16 @@ fn anymal_c_and_hyq_trot_from_their_urdf_alone() {
     }
 }
 
+/// Laikago, B1 (its motor rotors kept from touching its own links) and ANYmal B trot 10 s from
+/// their URDFs alone within point 7's bounds, as the table of docs/robots.md shows them.
+#[test]
+fn laikago_b1_and_anymal_b_trot_from_their_urdf_alone() {
+    let dir = temp_dir("robots-more");
+    for (name, path) in quadvtc_tests::MORE_ROBOTS {
+        assert_trots(name, &trot_from_urdf(&example_robot(path), &dir.join(name)));
+    }
+}
+
 /// A trunk heavy for its motors (the shipped robot's, 8 times as heavy: 8.9 kg on 2.4-N·m
 /// joints): at the paper's stance pose a diagonal pair's knees would carry 105 % of their effort
 /// limit, and there the trot walks 74 % of the ideal with its knees at their limit in 43 % of
