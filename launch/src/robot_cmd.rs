@@ -62,9 +62,9 @@ pub fn describe(robot: &RobotModel) -> Result<()> {
     let per_weight = quadvtc_shared::run::rules::effort_per_weight_torque(robot);
     let share = quadvtc_shared::run::rules::damping_cap_share(robot);
     println!(
-        "  smallest effort limit {:.2} times the weight's torque m·g·L: damping derived at most {} the lightest joint's I/dt{}",
+        "  smallest effort limit {:.2} times the weight's torque m·g·L: damping derived at most {}the lightest joint's I/dt{}",
         per_weight,
-        if share == 1.0 { "at".to_string() } else { format!("{share} of") },
+        if share == 1.0 { String::new() } else { format!("{share} of ") },
         if share == 1.0 { "" } else { " (limits no motor has do not bound the law at its stability limit)" }
     );
     let rules = quadvtc_shared::run::rules::Rules::default();

@@ -136,7 +136,7 @@ fn evaluate(
     let flat = parallel(jobs, &flat_runs, |&(c, seed)| {
         let result = configs[c].as_ref().map(|config| {
             let mut config = config.clone();
-            config.sensors.seed += seed;
+            config.sensors.seed = config.sensors.seed.wrapping_add(seed);
             let trace = run_trial(robot, &config, ControllerKind::VTC);
             (flat_figures(robot, &config, &trace), band(&trace, config.startup))
         });
@@ -187,7 +187,7 @@ fn evaluate(
 /// What the search says of the robustness targets, in one line.
 fn targets_line(search: &Search) -> String {
     if search.targets_run == 0 {
-        return "Robustness targets: not run (--flat).".into();
+        return "Robustness targets: none run (--flat, or no axis with a target).".into();
     }
     format!(
         "Robustness targets (docs/robustness.md, each once at its target, pushes at the first phase): {} of {} met (derived: {}).",
