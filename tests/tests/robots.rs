@@ -194,18 +194,18 @@ fn leg_foot_in_link(urdf: &urdf_rs::Robot, leg: &quadvtc_shared::robot::LegModel
 }
 
 fn trot_from_urdf(urdf: &Path, out_dir: &Path) -> serde_json::Value {
-    let out = quadvtc(&[
-        "run",
-        "--in-process",
-        "--viewer",
-        "none",
-        "--duration",
-        "10",
-        "--urdf",
-        urdf.to_str().unwrap(),
-        "--out",
-        out_dir.to_str().unwrap(),
-    ]);
+    trot(urdf, None, out_dir)
+}
+
+/// A 10-s in-process trot of `urdf`, with `config` over its derivation if given; its summary.
+fn trot(urdf: &Path, config: Option<&Path>, out_dir: &Path) -> serde_json::Value {
+    let mut args =
+        vec!["run", "--in-process", "--viewer", "none", "--duration", "10", "--urdf", urdf.to_str().unwrap()];
+    if let Some(config) = config {
+        args.extend(["--config", config.to_str().unwrap()]);
+    }
+    args.extend(["--out", out_dir.to_str().unwrap()]);
+    let out = quadvtc(&args);
     assert!(out.status.success(), "{}: {}", urdf.display(), String::from_utf8_lossy(&out.stderr));
     summary(out_dir)
 }
@@ -280,23 +280,7 @@ fn a_trunk_heavy_for_its_motors_stands_straighter_and_trots() {
     let config = dir.join("paper_pose.toml");
     std::fs::write(&config, "[stance]\nbody_height_mm = 190.5256\n[gait]\nstep_height_mm = 22.9\nperiod_s = 0.279\n")
         .unwrap();
-    let run_dir = dir.join("paper_pose");
-    let out = quadvtc(&[
-        "run",
-        "--in-process",
-        "--viewer",
-        "none",
-        "--duration",
-        "10",
-        "--urdf",
-        urdf.to_str().unwrap(),
-        "--config",
-        config.to_str().unwrap(),
-        "--out",
-        run_dir.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let low = summary(&run_dir);
+    let low = trot(&urdf, Some(&config), &dir.join("paper_pose"));
     let f = |k: &str| low[k].as_f64().unwrap();
     assert!(f("travel_m") < 0.8 * f("ideal_travel_m"), "{low}");
     assert!(low["effort_saturation"]["knee"].as_f64().unwrap() > 0.4, "{low}");
