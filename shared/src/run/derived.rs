@@ -22,11 +22,14 @@
 //!   that holds the weight grows with both), damping and the safe damping likewise times
 //!   `√(L / 0.22 m)` (the leg's time constant), at most `I/dt` (`I` the lightest joint's
 //!   inertia about its axis, `dt` the control period: what the discrete law holds);
+//! - MuJoCo's joint armature (a URDF has no rotors): `2·dt` times that damping, before any tuned
+//!   factor on it, which keeps the delayed damping at half its stability limit on any link
+//!   (`rules::armature_for_damping`);
 //! - the posture loop's integral gain: 30/s ÷ `√(L / 0.22 m)` (one gait period's worth);
 //! - the contact threshold of the sensor model: 1 N × `m / 1.885 kg`.
 
-use super::rules::damping_cap_share;
 use super::rules::Rules;
+use super::rules::{armature_for_damping, damping_cap_share};
 use crate::config::{Config, ConfigError};
 use crate::paper::posture::{joint_targets, NominalStance};
 use crate::paper::trajectory::{GaitSchedule, QuinticGait};
@@ -234,9 +237,13 @@ impl DerivedConfig {
         let damping_cap = if lightest > 0.0 && lightest.is_finite() { lightest / dt } else { f64::INFINITY };
         let damping_cap = damping_cap * damping_cap_share(robot);
         let stiffness = round3(20.0 * s_m * s_l * rules.stiffness_factor);
-        let damping = round3((0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap) * rules.damping_factor);
+        let rule_damping = (0.3 * s_m * s_l * s_l.sqrt()).min(damping_cap);
+        let damping = round3(rule_damping * rules.damping_factor);
+        // The plant's rotors, from the damping the robot's rules give (not a tuned factor on it:
+        // a candidate's gain must not change the robot it runs on).
+        let armature = round3(armature_for_damping(rule_damping, dt));
         let safe_damping = round3((0.2 * s_m * s_l * s_l.sqrt()).min(damping_cap));
-        let derived: [(&str, Item); 16] = [
+        let derived: [(&str, Item); 17] = [
             ("robot.urdf", value(urdf.display().to_string())),
             ("stance.body_height_mm", value((body_height * 1e7).round() / 1e4)),
             ("gait.step_length_mm", value(round3(step_length * 1e3))),
@@ -248,6 +255,7 @@ impl DerivedConfig {
             ("control.olc.kp", triple(stiffness)),
             ("control.olc.kd", triple(damping)),
             ("control.safe_kd", triple(safe_damping)),
+            ("physics.armature_kgm2", value(armature)),
             ("control.posture.ki", value(round3(30.0 / s_l.sqrt()))),
             ("sensors.contact_force_threshold_n", value(round3(s_m))),
             ("gait.duty", value(duty)),
@@ -416,6 +424,9 @@ mod tests {
         expected.olc.kd = config.olc.kd;
         expected.gait = config.gait;
         expected.stance_load = config.stance_load;
+        // MuJoCo's armature, 2·dt·0.243: the paper's run keeps its measured 1e-3 (docs/engines.md).
+        assert_eq!((config.physics.armature, shipped.physics.armature), (0.000486, 0.001));
+        expected.physics.armature = config.physics.armature;
         // The derived trot places its feet and holds the body to the ground; the paper's does not.
         assert_eq!(
             (config.placement.mode, config.posture.reference),

@@ -73,6 +73,16 @@ pub fn damping_cap_share(robot: &RobotModel) -> f64 {
     }
 }
 
+/// MuJoCo's armature (each joint's reflected rotor inertia, kg·m²) for joints damped at `damping`
+/// (N·m·s/rad) by a law one control period `dt` late: the inertia that keeps that law at half
+/// its stability limit, `damping·dt / (I + a) ≤ 1/2`, whatever the link's own `I`. A URDF
+/// carries no rotor; without one MuJoCo's feet chatter under the delayed damping
+/// (docs/engines.md, "Armature"). On Go1 it gives 0.0112, beside the 0.01 of MuJoCo Menagerie's
+/// hand-made Go1 model.
+pub fn armature_for_damping(damping: f64, dt: f64) -> f64 {
+    2.0 * damping * dt
+}
+
 /// How far a stance is straightened at a time, and the straightest it is made (the thigh's angle
 /// from the vertical in the paper's pose `h = L·cos θ`).
 const STANCE_RAISE_STEP_DEG: f64 = 5.0;
@@ -176,5 +186,29 @@ mod tests {
             // Both are rounded to three significant digits.
             assert!((h - 0.5 * c).abs() <= 5e-3 * c, "{halved:?} against {at_cap:?}");
         }
+    }
+
+    /// The armature holds the derived damping at half the delayed law's limit, `kd·dt/a = 1/2`,
+    /// so below it on the lightest link too; a tuned factor on the damping leaves the robot's
+    /// rotors as they are.
+    #[test]
+    fn the_armature_holds_the_derived_damping_at_half_its_limit_and_ignores_a_tuned_factor() {
+        let robot = RobotModel::from_urdf_file(&shipped_urdf()).unwrap();
+        let config = |rules: &Rules| {
+            let d = DerivedConfig::for_robot_with(&robot, &shipped_urdf(), rules).unwrap();
+            d.load(Path::new("(test)")).unwrap()
+        };
+        let derived = config(&Rules::default());
+        let (kd, dt, a) = (derived.vtc.kd[0], 1e-3, derived.physics.armature);
+        assert!((kd * dt / a - 0.5).abs() < 1e-3, "kd {kd}, armature {a}");
+        let lightest = robot
+            .legs
+            .iter()
+            .flat_map(|l| l.joint_names.iter())
+            .map(|j| robot.inertia_about_joint(j, &[0.0; 12]))
+            .fold(f64::INFINITY, f64::min);
+        assert!(lightest > 0.0 && kd * dt / (lightest + a) < 0.5, "I {lightest}");
+        let tuned = config(&Rules { damping_factor: 0.5, ..Rules::default() });
+        assert_eq!((tuned.physics.armature, tuned.vtc.kd[0]), (a, (0.5 * kd * 1e3).round() / 1e3));
     }
 }
