@@ -141,14 +141,17 @@ pub fn bench(base: &RunRequest, out: &Path, plan: &BenchPlan) -> Result<()> {
                 serde_json::json!({ "p50_us": p50, "p99_us": p99, "rounds": case.rounds }),
             );
         }
-        for pair in cases.chunks(2) {
-            let ratio = median(pair[0].p50_us.clone()) / median(pair[1].p50_us.clone());
-            row(
-                format!("hop {:>5} B, iceoryx2 / socket p50", pair[0].bytes),
-                &pair[0].layout,
-                format!("{ratio:.2}"),
-                serde_json::json!({ "ratio": ratio }),
-            );
+        // Each size's cases in ipc_bench::TRANSPORTS order: iceoryx2, its doorbell, the socket.
+        for three in cases.chunks(crate::ipc_bench::TRANSPORTS.len()) {
+            let p50 = |k: usize| median(three[k].p50_us.clone());
+            for (name, ratio) in [("iceoryx2 / socket", p50(0) / p50(2)), ("doorbell / iceoryx2", p50(1) / p50(0))] {
+                row(
+                    format!("hop {:>5} B, {name} p50", three[0].bytes),
+                    &three[0].layout,
+                    format!("{ratio:.2}"),
+                    serde_json::json!({ "ratio": ratio }),
+                );
+            }
         }
         raw.insert("ipc_hop".into(), serde_json::to_value(&cases)?);
     }

@@ -1,12 +1,13 @@
 //! `quadvtc bench --only engines`: rapier and MuJoCo on the same launch file in one bench run —
 //! each engine's physics step (the in-process run's mean physics compute per tick) and its
-//! lockstep real-time factor in four processes and in one (docs/engines.md).
+//! lockstep real-time factor in four processes and in one, and in four processes handing on
+//! through WaitSets instead of doorbells (docs/engines.md).
 
 use crate::bench_runs::{in_process_run, stack_run, Spread};
 use crate::run::RunRequest;
 use anyhow::Result;
 use quadvtc_shared::config::Engine;
-use quadvtc_shared::run::options::ViewerMode;
+use quadvtc_shared::run::options::{Handoff, ViewerMode};
 use std::path::Path;
 
 /// One row of the table.
@@ -27,7 +28,8 @@ pub struct EngineFigures {
 pub fn bench_engines(base: &RunRequest, out: &Path, repeats: usize, duration: f64) -> Result<EngineFigures> {
     let engines: Vec<Engine> =
         Engine::ALL.into_iter().filter(|e| *e != Engine::Mujoco || quadvtc_physics::engine::MUJOCO_BUILT).collect();
-    let mut runs: Vec<(Vec<_>, Vec<_>)> = engines.iter().map(|_| (Vec::new(), Vec::new())).collect();
+    let mut runs: Vec<(Vec<_>, Vec<_>, Vec<_>)> =
+        engines.iter().map(|_| (Vec::new(), Vec::new(), Vec::new())).collect();
     for r in 0..repeats {
         for (k, engine) in engines.iter().enumerate() {
             let request = RunRequest { engine: Some(*engine), record: Some(false), ..base.clone() };
@@ -38,17 +40,25 @@ pub fn bench_engines(base: &RunRequest, out: &Path, repeats: usize, duration: f6
                 ViewerMode::None,
                 duration,
             )?);
+            // The same four processes handing on through WaitSets: what the doorbells take off.
+            let waitsets = RunRequest { handoff: Some(Handoff::WaitSet), ..request.clone() };
+            runs[k].2.push(stack_run(
+                &waitsets,
+                &out.join(format!("engine-{engine}-multi-waitset-{r}")),
+                ViewerMode::None,
+                duration,
+            )?);
         }
     }
     let (mut rows, mut raw) = (Vec::new(), serde_json::Map::new());
     let one = "one process, the launcher's CPUs".to_string();
     let mut steps = Vec::new();
-    for (engine, (single, multi)) in engines.iter().zip(&runs) {
+    for (engine, (single, multi, waitsets)) in engines.iter().zip(&runs) {
         let step = Spread::of(&single.iter().map(|s| s.mean_compute_us).collect::<Vec<_>>());
         let rtf = |v: &[quadvtc_shared::data::stats::PhysicsStats]| {
             Spread::of(&v.iter().map(|s| duration / s.wall_s).collect::<Vec<_>>())
         };
-        let (rtf_one, rtf_four) = (rtf(single), rtf(multi));
+        let (rtf_one, rtf_four, rtf_waitsets) = (rtf(single), rtf(multi), rtf(waitsets));
         rows.push(EngineRow {
             case: format!("{engine}: physics step alone, mean"),
             layout: one.clone(),
@@ -67,8 +77,24 @@ pub fn bench_engines(base: &RunRequest, out: &Path, repeats: usize, duration: f6
             text: rtf_four.text(1, "x"),
             figures: serde_json::json!({ "realtime_factor": rtf_four }),
         });
+        rows.push(EngineRow {
+            case: format!("{engine}: lockstep {duration} s trot, real-time factor, four processes, WaitSet hand-offs"),
+            layout: "the launch file's placement".into(),
+            text: rtf_waitsets.text(1, "x"),
+            figures: serde_json::json!({ "realtime_factor": rtf_waitsets }),
+        });
+        let gain = rtf_four.median / rtf_waitsets.median;
+        rows.push(EngineRow {
+            case: format!("{engine}: four processes, doorbell / WaitSet real-time factor, medians"),
+            layout: "the launch file's placement".into(),
+            text: format!("{gain:.2}"),
+            figures: serde_json::json!({ "ratio": gain }),
+        });
         steps.push(step.median);
-        raw.insert(engine.name().into(), serde_json::json!({ "single": single, "multi": multi }));
+        raw.insert(
+            engine.name().into(),
+            serde_json::json!({ "single": single, "multi": multi, "multi_waitset": waitsets }),
+        );
     }
     if steps.len() == 2 {
         let ratio = steps[1] / steps[0];

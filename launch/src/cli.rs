@@ -177,6 +177,11 @@ pub(crate) enum Command {
         /// on by default, ~1.3 MB per simulated second, for `quadvtc replay`)
         #[arg(long)]
         no_record: bool,
+        /// How a lockstep chain hands each tick to the next process: doorbell (a semaphore
+        /// event) or waitset (the topic's socket event on a WaitSet, as real time) [default:
+        /// doorbell]
+        #[arg(long, value_name = "HOW", conflicts_with = "in_process")]
+        handoff: Option<quadvtc_shared::run::options::Handoff>,
     },
     /// Reproduce the paper's figures (Fig. 11–15, 18–21) with their CSVs and a claims table (report.md).
     ///

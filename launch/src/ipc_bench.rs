@@ -1,4 +1,5 @@
-//! IPC hop latency: iceoryx2 zero-copy publish-subscribe, woken by an event through a WaitSet,
+//! IPC hop latency: iceoryx2 zero-copy publish-subscribe, woken by an event through a WaitSet (as
+//! the services wait) or by the lockstep doorbell's semaphore event (as the lockstep chain waits),
 //! against a Unix domain socket carrying the same bytes, between two processes.
 //!
 //! Ping-pong: this process sends a payload, the peer (`quadvtc ipc-peer`, another OS process)
@@ -13,6 +14,8 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetGuard;
+use quadvtc_ipc::doorbell::DoorbellIpc;
 use quadvtc_ipc::{iceoryx_config, monotonic_ns, Ipc};
 use std::io::{Read, Write};
 use std::os::unix::net::{UnixListener, UnixStream};
@@ -30,14 +33,50 @@ pub struct Blob<const N: usize> {
 
 pub const SIZES: [usize; 4] = [64, 512, 4096, 65536];
 
-struct IoxEnd<const N: usize> {
-    publisher: Publisher<Ipc, Blob<N>, ()>,
-    notifier: Notifier<Ipc>,
-    subscriber: Subscriber<Ipc, Blob<N>, ()>,
-    listener: Listener<Ipc>,
+struct IoxEnd<S: Service, const N: usize> {
+    publisher: Publisher<S, Blob<N>, ()>,
+    notifier: Notifier<S>,
+    subscriber: Subscriber<S, Blob<N>, ()>,
+    listener: Listener<S>,
 }
 
-fn iox_end<const N: usize>(node: &Node<Ipc>, out_topic: &str, in_topic: &str) -> Result<IoxEnd<N>> {
+/// How a receiver waits for the next notification.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Waiting {
+    /// A WaitSet (epoll) on the listener's socket: how the services wait.
+    WaitSet,
+    /// On the listener alone: a semaphore event's `sem_timedwait` (the lockstep doorbell).
+    Listener,
+}
+
+/// A service type the bench measures, and how its receiver waits.
+trait BenchService: Service {
+    const WAITING: Waiting;
+    /// The listener on `waitset`, where the receiver waits on a WaitSet.
+    fn attach<'w, 'a>(
+        waitset: &'w WaitSet<Self>,
+        listener: &'a Listener<Self>,
+    ) -> Result<Option<WaitSetGuard<'w, 'a, Self>>>;
+}
+
+impl BenchService for Ipc {
+    const WAITING: Waiting = Waiting::WaitSet;
+    fn attach<'w, 'a>(
+        waitset: &'w WaitSet<Self>,
+        listener: &'a Listener<Self>,
+    ) -> Result<Option<WaitSetGuard<'w, 'a, Self>>> {
+        Ok(Some(waitset.attach_notification(listener).map_err(|e| anyhow!("{e:?}"))?))
+    }
+}
+
+impl BenchService for DoorbellIpc {
+    const WAITING: Waiting = Waiting::Listener;
+    fn attach<'w, 'a>(_: &'w WaitSet<Self>, _: &'a Listener<Self>) -> Result<Option<WaitSetGuard<'w, 'a, Self>>> {
+        Ok(None)
+    }
+}
+
+fn iox_end<S: Service, const N: usize>(node: &Node<S>, out_topic: &str, in_topic: &str) -> Result<IoxEnd<S, N>> {
     let name = |t: &str| ServiceName::new(t).map_err(|e| anyhow!("{t}: {e:?}"));
     let pubsub = |t: &str| {
         node.service_builder(&name(t)?)
@@ -55,7 +94,7 @@ fn iox_end<const N: usize>(node: &Node<Ipc>, out_topic: &str, in_topic: &str) ->
     Ok(IoxEnd { publisher, notifier, subscriber, listener })
 }
 
-impl<const N: usize> IoxEnd<N> {
+impl<S: Service, const N: usize> IoxEnd<S, N> {
     /// Write `bytes` straight into a loaned shared-memory sample (one copy, as a producer
     /// writing its data in place would) and publish it.
     fn send(&self, bytes: &[u8; N]) -> Result<()> {
@@ -71,31 +110,41 @@ impl<const N: usize> IoxEnd<N> {
         Ok(())
     }
 
-    /// Wait (WaitSet on the listener, never spinning) for the next sample, at most `timeout`;
-    /// the payload is read in place (its first byte), not copied out.
-    fn receive(&self, waitset: &WaitSet<Ipc>, timeout: Duration) -> Result<Option<u8>> {
+    /// Wait (never spinning: on `waitset` when given, else on the listener alone) for the next
+    /// sample, at most `timeout`; the payload is read in place (its first byte), not copied out.
+    fn receive(&self, waitset: Option<&WaitSet<S>>, timeout: Duration) -> Result<Option<u8>> {
         let start = std::time::Instant::now();
         loop {
-            self.listener.try_wait(|_| {}).map_err(|e| anyhow!("{e:?}"))?;
+            if waitset.is_some() {
+                self.listener.try_wait(|_| {}).map_err(|e| anyhow!("{e:?}"))?;
+            }
             if let Some(sample) = self.subscriber.receive().map_err(|e| anyhow!("{e:?}"))? {
                 return Ok(Some(sample.payload().data[0]));
             }
-            if start.elapsed() > timeout {
+            let left = timeout.saturating_sub(start.elapsed());
+            if left.is_zero() {
                 return Ok(None);
             }
-            waitset
-                .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, timeout)
-                .map_err(|e| anyhow!("{e:?}"))?;
+            match waitset {
+                Some(waitset) => {
+                    waitset
+                        .wait_and_process_once_with_timeout(|_| CallbackProgression::Continue, left)
+                        .map_err(|e| anyhow!("{e:?}"))?;
+                }
+                None => {
+                    self.listener.timed_wait(|_| {}, left).map_err(|e| anyhow!("{e:?}"))?;
+                }
+            }
         }
     }
 }
 
-fn iox_node(run_id: &str, name: &str) -> Result<Node<Ipc>> {
+fn iox_node<S: Service>(run_id: &str, name: &str) -> Result<Node<S>> {
     let config = iceoryx_config(run_id)?;
     NodeBuilder::new()
         .name(&NodeName::new(name).map_err(|e| anyhow!("{e:?}"))?)
         .config(&config)
-        .create::<Ipc>()
+        .create::<S>()
         .map_err(|e| anyhow!("{e:?}"))
 }
 
@@ -106,10 +155,14 @@ pub fn peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &s
         crate::launch_file::pin_current_thread(&[cpu])?;
     }
     match (transport, size) {
-        ("iox", 64) => iox_peer::<64>(count, run_id),
-        ("iox", 512) => iox_peer::<512>(count, run_id),
-        ("iox", 4096) => iox_peer::<4096>(count, run_id),
-        ("iox", 65536) => iox_peer::<65536>(count, run_id),
+        ("iox", 64) => iox_peer::<Ipc, 64>(count, run_id),
+        ("iox", 512) => iox_peer::<Ipc, 512>(count, run_id),
+        ("iox", 4096) => iox_peer::<Ipc, 4096>(count, run_id),
+        ("iox", 65536) => iox_peer::<Ipc, 65536>(count, run_id),
+        ("iox-sem", 64) => iox_peer::<DoorbellIpc, 64>(count, run_id),
+        ("iox-sem", 512) => iox_peer::<DoorbellIpc, 512>(count, run_id),
+        ("iox-sem", 4096) => iox_peer::<DoorbellIpc, 4096>(count, run_id),
+        ("iox-sem", 65536) => iox_peer::<DoorbellIpc, 65536>(count, run_id),
         ("uds", _) => {
             let mut stream = UnixStream::connect(socket).with_context(|| format!("connect {socket}"))?;
             let mut buf = vec![0u8; size];
@@ -123,14 +176,15 @@ pub fn peer(transport: &str, size: usize, count: usize, run_id: &str, socket: &s
     }
 }
 
-fn iox_peer<const N: usize>(count: usize, run_id: &str) -> Result<()> {
-    let node = iox_node(run_id, "bench-peer")?;
-    let end = iox_end::<N>(&node, &format!("bench/pong/{N}"), &format!("bench/ping/{N}"))?;
-    let waitset = WaitSetBuilder::new().create::<Ipc>().map_err(|e| anyhow!("{e:?}"))?;
-    let _guard = waitset.attach_notification(&end.listener).map_err(|e| anyhow!("{e:?}"))?;
+fn iox_peer<S: BenchService, const N: usize>(count: usize, run_id: &str) -> Result<()> {
+    let node = iox_node::<S>(run_id, "bench-peer")?;
+    let end = iox_end::<S, N>(&node, &format!("bench/pong/{N}"), &format!("bench/ping/{N}"))?;
+    let waitset = WaitSetBuilder::new().create::<S>().map_err(|e| anyhow!("{e:?}"))?;
+    let _guard = S::attach(&waitset, &end.listener)?;
+    let waitset = (S::WAITING == Waiting::WaitSet).then_some(&waitset);
     let reply = Box::new([5u8; N]);
     for _ in 0..count {
-        end.receive(&waitset, Duration::from_secs(10))?.ok_or_else(|| anyhow!("no ping within 10 s"))?;
+        end.receive(waitset, Duration::from_secs(10))?.ok_or_else(|| anyhow!("no ping within 10 s"))?;
         end.send(&reply)?;
     }
     Ok(())
@@ -186,10 +240,17 @@ fn measure(transport: &str, size: usize, rounds: usize, run_id: &str, pong_cpu: 
             let _ = std::fs::remove_file(&socket);
         }
         "iox" => match size {
-            64 => iox_measure::<64>(&mut hops, warmup, total, run_id, pong_cpu)?,
-            512 => iox_measure::<512>(&mut hops, warmup, total, run_id, pong_cpu)?,
-            4096 => iox_measure::<4096>(&mut hops, warmup, total, run_id, pong_cpu)?,
-            65536 => iox_measure::<65536>(&mut hops, warmup, total, run_id, pong_cpu)?,
+            64 => iox_measure::<Ipc, 64>(&mut hops, warmup, total, run_id, pong_cpu, transport)?,
+            512 => iox_measure::<Ipc, 512>(&mut hops, warmup, total, run_id, pong_cpu, transport)?,
+            4096 => iox_measure::<Ipc, 4096>(&mut hops, warmup, total, run_id, pong_cpu, transport)?,
+            65536 => iox_measure::<Ipc, 65536>(&mut hops, warmup, total, run_id, pong_cpu, transport)?,
+            _ => bail!("unsupported size {size}"),
+        },
+        "iox-sem" => match size {
+            64 => iox_measure::<DoorbellIpc, 64>(&mut hops, warmup, total, run_id, pong_cpu, transport)?,
+            512 => iox_measure::<DoorbellIpc, 512>(&mut hops, warmup, total, run_id, pong_cpu, transport)?,
+            4096 => iox_measure::<DoorbellIpc, 4096>(&mut hops, warmup, total, run_id, pong_cpu, transport)?,
+            65536 => iox_measure::<DoorbellIpc, 65536>(&mut hops, warmup, total, run_id, pong_cpu, transport)?,
             _ => bail!("unsupported size {size}"),
         },
         _ => bail!("unknown transport {transport}"),
@@ -197,18 +258,20 @@ fn measure(transport: &str, size: usize, rounds: usize, run_id: &str, pong_cpu: 
     Ok(hops)
 }
 
-fn iox_measure<const N: usize>(
+fn iox_measure<S: BenchService, const N: usize>(
     hops: &mut Vec<f64>,
     warmup: usize,
     total: usize,
     run_id: &str,
     pong_cpu: usize,
+    transport: &str,
 ) -> Result<()> {
-    let node = iox_node(run_id, "bench")?;
-    let end = iox_end::<N>(&node, &format!("bench/ping/{N}"), &format!("bench/pong/{N}"))?;
-    let waitset = WaitSetBuilder::new().create::<Ipc>().map_err(|e| anyhow!("{e:?}"))?;
-    let _guard = waitset.attach_notification(&end.listener).map_err(|e| anyhow!("{e:?}"))?;
-    let mut child = spawn_peer("iox", N, total, run_id, "", pong_cpu)?;
+    let node = iox_node::<S>(run_id, "bench")?;
+    let end = iox_end::<S, N>(&node, &format!("bench/ping/{N}"), &format!("bench/pong/{N}"))?;
+    let waitset = WaitSetBuilder::new().create::<S>().map_err(|e| anyhow!("{e:?}"))?;
+    let _guard = S::attach(&waitset, &end.listener)?;
+    let waitset = (S::WAITING == Waiting::WaitSet).then_some(&waitset);
+    let mut child = spawn_peer(transport, N, total, run_id, "", pong_cpu)?;
     // Wait until the peer has subscribed to ping (a sample sent before would be lost).
     let start = std::time::Instant::now();
     let ping_service = node
@@ -228,7 +291,7 @@ fn iox_measure<const N: usize>(
     while i < total {
         let t0 = monotonic_ns();
         end.send(&bytes)?;
-        match end.receive(&waitset, Duration::from_millis(200))? {
+        match end.receive(waitset, Duration::from_millis(200))? {
             Some(_) => {
                 if i >= warmup {
                     hops.push((monotonic_ns() - t0) as f64 / 2.0);
@@ -242,6 +305,19 @@ fn iox_measure<const N: usize>(
     }
     child.wait()?;
     Ok(())
+}
+
+/// The hops measured: iceoryx2 as the services wait (a WaitSet on the event's socket), iceoryx2
+/// as the lockstep chain waits (its doorbell: a semaphore event, waited on alone), and a Unix
+/// socket carrying the bytes.
+pub const TRANSPORTS: [&str; 3] = ["iox", "iox-sem", "uds"];
+
+fn transport_name(transport: &str) -> &'static str {
+    match transport {
+        "iox" => "iceoryx2",
+        "iox-sem" => "iceoryx2, doorbell",
+        _ => "Unix socket",
+    }
 }
 
 /// Round trips before the measured ones (connection set-up, page faults, caches).
@@ -286,11 +362,11 @@ pub fn bench_ipc(rounds: usize, repeats: usize, layouts: &[HopLayout]) -> Result
         for layout in layouts {
             crate::launch_file::pin_current_thread(&[layout.ping_cpu])?;
             for size in SIZES {
-                for transport in ["iox", "uds"] {
+                for transport in TRANSPORTS {
                     cases.push(HopCase {
                         layout: layout.name(),
                         bytes: size,
-                        transport: if transport == "iox" { "iceoryx2" } else { "Unix socket" },
+                        transport: transport_name(transport),
                         rounds,
                         p50_us: vec![],
                         p99_us: vec![],
@@ -298,9 +374,11 @@ pub fn bench_ipc(rounds: usize, repeats: usize, layouts: &[HopLayout]) -> Result
                     });
                 }
             }
-            let first = cases.len() - SIZES.len() * 2;
+            let first = cases.len() - SIZES.len() * TRANSPORTS.len();
             for _ in 0..repeats {
-                for (k, (size, transport)) in SIZES.iter().flat_map(|&s| [(s, "iox"), (s, "uds")]).enumerate() {
+                for (k, (size, transport)) in
+                    SIZES.iter().flat_map(|&s| TRANSPORTS.iter().map(move |&t| (s, t))).enumerate()
+                {
                     let mut hops = measure(transport, size, rounds, &run_id, layout.pong_cpu)?;
                     hops.sort_by(|a, b| a.total_cmp(b));
                     let p = |q: f64| quadvtc_shared::run::metrics::percentile(&hops, q) / 1e3;

@@ -176,9 +176,11 @@ fn run(cli: Cli) -> Result<()> {
             bridge_config,
             insecure,
             no_record,
+            handoff,
         } => {
             let record = no_record.then_some(false);
             let request = run::RunRequest {
+                handoff,
                 controller,
                 clock,
                 duration,

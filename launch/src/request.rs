@@ -37,6 +37,8 @@ pub struct RunRequest {
     pub record: Option<bool>,
     /// `--engine`: the physics engine, over the config's `physics.engine`.
     pub engine: Option<quadvtc_shared::config::Engine>,
+    /// `--handoff`: how a lockstep chain hands each tick on [default: doorbell].
+    pub handoff: Option<quadvtc_shared::run::options::Handoff>,
 }
 
 impl RunRequest {
@@ -59,6 +61,7 @@ impl RunRequest {
             insecure: false,
             record: None,
             engine: None,
+            handoff: None,
         }
     }
 }

@@ -147,6 +147,9 @@ pub fn run_once(
     if request.record.unwrap_or(launch.record) {
         common.push("--record".into());
     }
+    if let Some(handoff) = request.handoff {
+        common.extend(["--handoff".to_string(), handoff.to_string()]);
+    }
     let wall_start = Instant::now();
     let spawn = |spec: &ProcessSpec, append_log: bool| -> Result<Running> {
         let log_path = dir.join(format!("{}.log", spec.name));

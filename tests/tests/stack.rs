@@ -87,8 +87,12 @@ fn four_processes_lockstep_deterministic_and_clean() {
     let out_a = run(&["--duration", "2", "--out", a.to_str().unwrap()]);
     let err_a = String::from_utf8_lossy(&out_a.stderr).into_owned();
     assert!(out_a.status.success(), "{err_a}");
-    let out_b = run(&["--duration", "2", "--out", b.to_str().unwrap()]);
+    // The second hands each tick on through WaitSets instead of doorbells: the same run.
+    let out_b = run(&["--duration", "2", "--handoff", "waitset", "--out", b.to_str().unwrap()]);
     assert!(out_b.status.success(), "{}", String::from_utf8_lossy(&out_b.stderr));
+    let log = |d: &Path| std::fs::read_to_string(d.join("physics.log")).unwrap();
+    assert!(log(&a).contains("lockstep clock (doorbell hand-offs)"), "{}", log(&a));
+    assert!(log(&b).contains("lockstep clock (WaitSet hand-offs)"), "{}", log(&b));
 
     let s = summary(&a);
     let object = s.as_object().unwrap();
@@ -132,7 +136,7 @@ fn four_processes_lockstep_deterministic_and_clean() {
     // Determinism: byte-identical ground truth.
     let truth_a = std::fs::read(a.join("truth.csv")).unwrap();
     assert_eq!(truth_a.iter().filter(|&&c| c == b'\n').count(), 2001);
-    assert!(truth_a == std::fs::read(b.join("truth.csv")).unwrap(), "two lockstep runs differ");
+    assert!(truth_a == std::fs::read(b.join("truth.csv")).unwrap(), "two lockstep runs differ (doorbells, WaitSets)");
     // Nothing of either run is left in iceoryx2's directories.
     assert_eq!(iceoryx_files_of(&run_id(&err_a)), Vec::<String>::new());
     assert_eq!(iceoryx_files_of(&run_id(&String::from_utf8_lossy(&out_b.stderr))), Vec::<String>::new());

@@ -12,8 +12,9 @@ use crate::planner::PlannerPort;
 use anyhow::{anyhow, Result};
 use iceoryx2::node::Node;
 use iceoryx2::port::listener::Listener;
+use quadvtc_ipc::doorbell::{open_doorbell_node, DoorbellNode};
 use quadvtc_ipc::service::{waitset_on, Service};
-use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, physics_running, Ended, Handled, Inbox, Ipc};
+use quadvtc_ipc::{monotonic_ns, new_waitset, open_node, physics_running, Ended, Handled, Inbox, Ipc, Waiting, Wake};
 use quadvtc_shared::data::messages::{Command, Estimate, Sensors, Setpoint, VelocityCommand};
 use quadvtc_shared::run::graph::{Grouping, Topic};
 use quadvtc_shared::run::options::Role;
@@ -38,47 +39,89 @@ impl Inboxes {
     /// Open the inboxes of what `nodes` take from other processes. Returns the listeners that
     /// wake the process: the first node's input on the chain (Sensors for the estimator, Estimate
     /// for the planner, Setpoint for the controller). Other inputs are read on those wake-ups.
-    pub fn open(grouping: &Grouping, nodes: &[Role], ipc: &[(Role, &Node<Ipc>)]) -> Result<Inboxes> {
+    ///
+    /// With a `doorbell` (a lockstep run), the waking input comes on its doorbell instead
+    /// ([`Inbox::open_on_doorbell`]), and the process waits on it alone ([`Inboxes::doorbell`]).
+    pub fn open(
+        grouping: &Grouping,
+        nodes: &[Role],
+        ipc: &[(Role, &Node<Ipc>)],
+        doorbell: Option<&DoorbellNode>,
+    ) -> Result<Inboxes> {
         let mut inboxes = Inboxes::default();
         let node_of = |role: Role| ipc.iter().find(|(r, _)| *r == role).map(|(_, n)| *n).expect("a hosted node");
         let first = nodes[0];
         let reader = |topic| grouping.remote_reader(nodes, topic);
         // Sensors wake the process when its first node is the estimator.
         let woken_by_sensors = first == Role::Estimator;
+        fn waking<T: quadvtc_shared::data::messages::Stamped>(
+            node: &Node<Ipc>,
+            doorbell: Option<&DoorbellNode>,
+        ) -> Result<Inbox<T>> {
+            match doorbell {
+                Some(d) => Inbox::open_on_doorbell(node, d),
+                None => Inbox::open(node),
+            }
+        }
         // Opened in the loop's reverse order: a node subscribes once what it feeds listens.
         if let Some(r) = reader(Topic::Setpoint) {
-            inboxes.setpoint = Some(Inbox::open(node_of(r))?);
+            inboxes.setpoint = Some(match first == Role::Controller {
+                true => waking(node_of(r), doorbell)?,
+                false => Inbox::open(node_of(r))?,
+            });
         }
         if let Some(r) = reader(Topic::Command) {
-            inboxes.command = Some(Inbox::open(node_of(r))?);
+            // Read with every estimate, never waited for: a listener would cost the controller a
+            // notification it sends each tick to nobody who waits.
+            inboxes.command = Some(Inbox::open_polled(node_of(r))?);
         }
         if let Some(r) = reader(Topic::VelocityCommand) {
             // Read with every estimate: a velocity command takes effect at the next tick.
             inboxes.velocity = Some(Inbox::open_polled(node_of(r))?);
         }
         if let Some(r) = reader(Topic::Estimate) {
-            inboxes.estimate = Some(Inbox::open(node_of(r))?);
+            inboxes.estimate = Some(match first == Role::Planner {
+                true => waking(node_of(r), doorbell)?,
+                false => Inbox::open(node_of(r))?,
+            });
         }
         if let Some(r) = reader(Topic::Sensors) {
             // A controller alone reads Sensors when a set-point wakes it, or by its deadline: a
             // wake-up on Sensors too would come before the estimator's and cost a switch.
             inboxes.sensors = Some(match woken_by_sensors {
-                true => Inbox::open(node_of(r))?,
+                true => waking(node_of(r), doorbell)?,
                 false => Inbox::open_polled(node_of(r))?,
             });
         }
         Ok(inboxes)
     }
 
-    /// The listeners that wake this process (see [`Inboxes::open`]).
+    /// The listeners that wake this process (see [`Inboxes::open`]); none when its waking input
+    /// comes on a doorbell.
     pub fn wake_listeners(&self, first: Role) -> Vec<&Listener<Ipc>> {
         let listener = match first {
-            Role::Estimator => self.sensors.as_ref().map(Inbox::listener),
-            Role::Planner => self.estimate.as_ref().map(Inbox::listener),
-            Role::Controller => self.setpoint.as_ref().map(Inbox::listener),
+            Role::Estimator => self.sensors.as_ref().filter(|i| !i.on_doorbell()).map(Inbox::listener),
+            Role::Planner => self.estimate.as_ref().filter(|i| !i.on_doorbell()).map(Inbox::listener),
+            Role::Controller => self.setpoint.as_ref().filter(|i| !i.on_doorbell()).map(Inbox::listener),
             _ => None,
         };
         listener.into_iter().collect()
+    }
+
+    /// The wait on this process's waking input, when it comes on a doorbell.
+    pub fn doorbell(&self, first: Role) -> Option<Box<dyn Fn(Duration) -> Result<Wake> + '_>> {
+        fn on<T: quadvtc_shared::data::messages::Stamped>(
+            inbox: &Option<Inbox<T>>,
+        ) -> Option<Box<dyn Fn(Duration) -> Result<Wake> + '_>> {
+            let inbox = inbox.as_ref().filter(|i| i.on_doorbell())?;
+            Some(Box::new(move |timeout| inbox.wait(timeout)))
+        }
+        match first {
+            Role::Estimator => on(&self.sensors),
+            Role::Planner => on(&self.estimate),
+            Role::Controller => on(&self.setpoint),
+            _ => None,
+        }
     }
 
     /// Whether the process's upstream is still there: the run is over when it is not. A
@@ -144,6 +187,20 @@ impl Chain {
             p.setpoint_out.hold_until_flushed();
         }
         Ok(chain)
+    }
+
+    /// Ring each output's doorbell from now on, for the next node of a lockstep chain.
+    pub fn ring_doorbells(&mut self, doorbell: &DoorbellNode) -> Result<()> {
+        if let Some(p) = &mut self.estimator {
+            p.estimate_out.ring_doorbell(doorbell)?;
+        }
+        if let Some(p) = &mut self.planner {
+            p.setpoint_out.ring_doorbell(doorbell)?;
+        }
+        if let Some(p) = &mut self.controller {
+            p.command_out.ring_doorbell(doorbell)?;
+        }
+        Ok(())
     }
 
     /// Whether `reader` (a node of another process) has subscribed to this process's `topic`.
@@ -277,10 +334,24 @@ pub fn host(s: Service, nodes: Vec<Role>) -> Result<()> {
         let what = format!("the {reader} to subscribe to {topic:?}");
         s.wait_for(&what, || chain.subscribed_by(&s.args.run_id, topic, reader))?;
     }
-    let inboxes = Inboxes::open(&grouping, &nodes, &ipc)?;
+    // A lockstep chain hands each tick on by doorbells: a futex wake instead of a socket and
+    // epoll (docs/engines.md, "The doorbell").
+    let doorbell = match s.args.rings_doorbells() {
+        true => Some(open_doorbell_node(&s.args.run_id, nodes[0].name())?),
+        false => None,
+    };
+    if let Some(d) = &doorbell {
+        chain.ring_doorbells(d)?;
+    }
+    let inboxes = Inboxes::open(&grouping, &nodes, &ipc, doorbell.as_ref())?;
     let waitset = new_waitset()?;
     let _guards = waitset_on(&waitset, &inboxes.wake_listeners(nodes[0]))?;
     let run_id = &s.args.run_id;
-    let ended = s.serve(&waitset, || inboxes.upstream_connected(run_id), || chain.wake(&inboxes, None))?;
+    let waiting = inboxes.doorbell(nodes[0]);
+    let waiting = match &waiting {
+        Some(wait) => Waiting::Doorbell(wait.as_ref()),
+        None => Waiting::WaitSet(&waitset),
+    };
+    let ended = s.serve_on(waiting, || inboxes.upstream_connected(run_id), || chain.wake(&inboxes, None))?;
     chain.finish(&s, ended, &inboxes)
 }

@@ -4,7 +4,7 @@ use crate::faults;
 use anyhow::Result;
 use clap::builder::TypedValueParser as _;
 use quadvtc_shared::run::graph::Grouping;
-use quadvtc_shared::run::options::{Clock, ControllerKind, Role};
+use quadvtc_shared::run::options::{Clock, ControllerKind, Handoff, Role};
 use std::path::PathBuf;
 
 /// The command line every service takes from the launcher.
@@ -22,6 +22,9 @@ pub struct ServiceArgs {
     /// lockstep or realtime
     #[arg(long, default_value_t = Clock::Lockstep)]
     pub clock: Clock,
+    /// How a lockstep chain hands a tick on: doorbell or waitset
+    #[arg(long, default_value_t = Handoff::Doorbell)]
+    pub handoff: Handoff,
     /// The control law
     #[arg(long, default_value_t = ControllerKind::VTC, value_parser = law_parser())]
     pub controller: ControllerKind,
@@ -66,6 +69,11 @@ pub struct ServiceArgs {
 impl ServiceArgs {
     /// The nodes this process runs (`--nodes`, else `default`), checked to be one process of
     /// the grouping.
+    /// Whether this process hands the lockstep chain's ticks on by doorbells.
+    pub fn rings_doorbells(&self) -> bool {
+        self.clock == Clock::Lockstep && self.handoff == Handoff::Doorbell
+    }
+
     pub fn hosted_nodes(&self, default: &[Role]) -> Result<Vec<Role>> {
         let nodes = if self.nodes.is_empty() { default.to_vec() } else { self.nodes.clone() };
         let Some(&first) = nodes.first() else { anyhow::bail!("--nodes: no nodes") };

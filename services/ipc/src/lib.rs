@@ -8,6 +8,7 @@
 //! what arrived to its node (`quadvtc_shared::nodes`), send what the node answered.
 
 pub mod args;
+pub mod doorbell;
 pub mod faults;
 pub mod isolation;
 pub mod params;
@@ -33,7 +34,7 @@ pub use peers::{
     alive_node_names, dead_peers, physics_running, remove_dead_nodes, wait_for_optional_peers, wait_until,
 };
 pub use quadvtc_shared::nodes::{Clock, ControllerKind, LastAnswer, Seen};
-pub use serve::{serve, Ended, Handled};
+pub use serve::{serve, Ended, Handled, Waiting};
 pub use service::{memory, Service};
 pub use stop_signals::{stop_requested, watch_stop_signals};
 pub use telemetry::{TelemetryCounters, TelemetryReporter, TELEMETRY_EVERY_TICKS};

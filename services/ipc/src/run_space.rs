@@ -32,3 +32,17 @@ pub fn iceoryx_config(run_id: &str) -> Result<Config> {
     config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("iceoryx2 prefix {prefix}: {e:?}"))?;
     Ok(config)
 }
+
+/// The iceoryx2 configuration of a run's lockstep doorbells ([`crate::doorbell`]): a folder and
+/// a file prefix of their own inside the run's (another service kind's files beside the run's
+/// nodes would read as nodes of it), removed with the run's.
+pub fn doorbell_config(run_id: &str) -> Result<Config> {
+    let mut config = iceoryx_config(run_id)?;
+    let root_text = format!("{}/doorbell/", run_root(run_id).display());
+    config
+        .global
+        .set_root_path(&Path::new(root_text.as_bytes()).map_err(|e| anyhow!("iceoryx2 root path {root_text}: {e:?}"))?);
+    let prefix = format!("{}d", run_prefix(run_id));
+    config.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| anyhow!("iceoryx2 prefix {prefix}: {e:?}"))?;
+    Ok(config)
+}

@@ -1,5 +1,6 @@
-//! A downstream service's loop: wait on a WaitSet (never busy), handle what arrived, end when the
-//! upstream has gone, on a stop request, or with an error when a peer died or went silent.
+//! A downstream service's loop: wait on a WaitSet or a lockstep doorbell (never busy), handle what
+//! arrived, end when the upstream has gone, on a stop request, or with an error when a peer died
+//! or went silent.
 
 use crate::timer::{wait_precisely, PreciseTimer};
 use crate::wait::{wait_once, Wake};
@@ -31,33 +32,52 @@ impl From<bool> for Handled {
     }
 }
 
-/// The loop of a downstream service: wait on `waitset` (never busy), call `on_wake` after each
-/// wake-up (it takes what arrived and says whether it got anything, and by when it must be woken
-/// again: to the µs, see [`timer`]), and end when the upstream publisher has gone after sending
+/// What a service's loop waits on.
+#[derive(Clone, Copy)]
+pub enum Waiting<'a> {
+    /// A WaitSet with its inputs' listeners (a timer is attached for the instants asked for).
+    WaitSet(&'a WaitSet<Ipc>),
+    /// One input's doorbell ([`crate::doorbell`]): the lockstep chain's next input, waited for
+    /// at most the given time.
+    Doorbell(&'a dyn Fn(Duration) -> Result<Wake>),
+}
+
+/// The loop of a downstream service: wait (never busy), call `on_wake` after each wake-up (it
+/// takes what arrived and says whether it got anything, and by when it must be woken again: to
+/// the µs, see [`timer`]), and end when the upstream publisher has gone after sending
 /// (`upstream_connected` false), on a termination request, or with an error when a peer died or
 /// nothing came for `peer_timeout`.
 pub fn serve<H: Into<Handled>>(
     run_id: &str,
-    waitset: &WaitSet<Ipc>,
+    waiting: Waiting,
     poll: Duration,
     peer_timeout: Duration,
     upstream_connected: impl Fn() -> bool,
     mut on_wake: impl FnMut() -> Result<H>,
 ) -> Result<Ended> {
     let timer = PreciseTimer::new()?;
-    let _timer_guard = waitset.attach_notification(&timer).map_err(|e| anyhow!("waitset: {e:?}"))?;
+    let _timer_guard = match waiting {
+        Waiting::WaitSet(waitset) => Some(waitset.attach_notification(&timer).map_err(|e| anyhow!("waitset: {e:?}"))?),
+        Waiting::Doorbell(_) => None,
+    };
     let mut seen_input = false;
     let mut last_input = std::time::Instant::now();
     let mut wake_by: Option<std::time::Instant> = None;
     loop {
-        let poll_until = std::time::Instant::now() + poll;
-        let wake = match wake_by {
-            Some(at) if at < poll_until => match wait_precisely(waitset, &timer, at)? {
+        let now = std::time::Instant::now();
+        let poll_until = now + poll;
+        let wake = match (wake_by, waiting) {
+            (Some(at), Waiting::WaitSet(waitset)) if at < poll_until => match wait_precisely(waitset, &timer, at)? {
                 // The instant asked for, not the poll: no sign of a silent peer.
                 Wake::Timeout => Wake::Notified,
                 wake => wake,
             },
-            _ => wait_once(waitset, poll)?,
+            (Some(at), Waiting::Doorbell(wait)) if at < poll_until => match wait(at.saturating_duration_since(now))? {
+                Wake::Timeout => Wake::Notified,
+                wake => wake,
+            },
+            (_, Waiting::WaitSet(waitset)) => wait_once(waitset, poll)?,
+            (_, Waiting::Doorbell(wait)) => wait(poll)?,
         };
         if wake == Wake::Terminate {
             return Ok(Ended::Terminated);

@@ -8,7 +8,7 @@
 
 use crate::args::ServiceArgs;
 use crate::faults::Faults;
-use crate::serve::{serve, Ended, Handled};
+use crate::serve::{serve, Ended, Handled, Waiting};
 use crate::{open_node, peers, Ipc};
 use anyhow::{anyhow, Result};
 use clap::{Args, FromArgMatches};
@@ -170,7 +170,17 @@ impl Service {
         upstream_connected: impl Fn() -> bool,
         on_wake: impl FnMut() -> Result<H>,
     ) -> Result<Ended> {
-        serve(&self.args.run_id, waitset, POLL, self.peer_timeout, upstream_connected, on_wake)
+        self.serve_on(Waiting::WaitSet(waitset), upstream_connected, on_wake)
+    }
+
+    /// [`Service::serve`], waiting as `waiting` says.
+    pub fn serve_on<H: Into<Handled>>(
+        &self,
+        waiting: Waiting,
+        upstream_connected: impl Fn() -> bool,
+        on_wake: impl FnMut() -> Result<H>,
+    ) -> Result<Ended> {
+        serve(&self.args.run_id, waiting, POLL, self.peer_timeout, upstream_connected, on_wake)
     }
 
     /// Write the service's stats file into the run directory.

@@ -1,6 +1,8 @@
 //! Topics: a publish-subscribe service plus an event service of the same name that wakes the
 //! subscribers. [`Outbox`] stamps and sends, [`Inbox`] receives and counts the gaps.
 
+use crate::doorbell::{self, DoorbellIpc, DoorbellNode};
+use crate::wait::Wake;
 use crate::{faults, monotonic_ns, Ipc};
 use anyhow::{anyhow, Result};
 use iceoryx2::port::listener::Listener;
@@ -10,6 +12,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use quadvtc_shared::data::messages::{services, SeqStamp, Stamped};
 use std::cell::Cell;
+use std::time::Duration;
 
 fn service_name(topic: &str) -> Result<ServiceName> {
     ServiceName::new(topic).map_err(|e| anyhow!("service name {topic}: {e:?}"))
@@ -57,6 +60,8 @@ pub struct Outbox<T: Stamped> {
     recorder: Option<Box<dyn SampleSink<T>>>,
     /// Samples stamped and held for [`Outbox::flush`] ([`Outbox::hold_until_flushed`]).
     held: Option<Vec<T>>,
+    /// The topic's lockstep doorbell, rung after the notification ([`Outbox::ring_doorbell`]).
+    doorbell: Option<Notifier<DoorbellIpc>>,
 }
 
 /// A recording of what an [`Outbox`] sends.
@@ -82,7 +87,15 @@ impl<T: Stamped> Outbox<T> {
             .notifier_builder()
             .create()
             .map_err(|e| anyhow!("notifier on {}: {e:?}", T::TOPIC))?;
-        Ok(Outbox { publisher, notifier, pubsub, stamp: SeqStamp::default(), recorder: None, held: None })
+        Ok(Outbox {
+            publisher,
+            notifier,
+            pubsub,
+            stamp: SeqStamp::default(),
+            recorder: None,
+            held: None,
+            doorbell: None,
+        })
     }
 
     /// Stamp `value` (sequence number, tick, sim time, send time), publish it and wake the
@@ -107,6 +120,16 @@ impl<T: Stamped> Outbox<T> {
         let sample = self.publisher.loan_uninit().map_err(|e| anyhow!("loan on {}: {e:?}", T::TOPIC))?;
         sample.write_payload(*value).send().map_err(|e| anyhow!("send on {}: {e:?}", T::TOPIC))?;
         self.notifier.notify().map_err(|e| anyhow!("notify on {}: {e:?}", T::TOPIC))?;
+        if let Some(doorbell) = &self.doorbell {
+            doorbell.notify().map_err(|e| anyhow!("doorbell on {}: {e:?}", T::TOPIC))?;
+        }
+        Ok(())
+    }
+
+    /// From now on, ring the topic's doorbell too ([`crate::doorbell`]): the next node of a
+    /// lockstep chain waits on it. A doorbell nobody listens to costs next to nothing.
+    pub fn ring_doorbell(&mut self, node: &DoorbellNode) -> Result<()> {
+        self.doorbell = Some(doorbell::bell(node, T::TOPIC)?);
         Ok(())
     }
 
@@ -185,8 +208,11 @@ impl<T: Stamped> Outbox<T> {
 pub struct Inbox<T: Stamped> {
     // The listener is created before the subscriber: once a publisher sees the subscriber,
     // its notifications reach the listener too.
-    /// `None` for an inbox read on a timer ([`Inbox::open_polled`]): nobody is woken.
+    /// `None` for an inbox read on a timer ([`Inbox::open_polled`]) or woken by its doorbell
+    /// ([`Inbox::open_on_doorbell`]).
     listener: Option<Listener<Ipc>>,
+    /// The topic's lockstep doorbell, for an inbox its process waits on alone.
+    doorbell: Option<Listener<DoorbellIpc>>,
     subscriber: Subscriber<Ipc, T, ()>,
     pubsub: iceoryx2::service::port_factory::publish_subscribe::PortFactory<Ipc, T, ()>,
     // Cells: a WaitSet guard holds `&self.listener` for the whole loop, so receiving works on `&self`.
@@ -202,7 +228,14 @@ impl<T: Stamped> Inbox<T> {
             .listener_builder()
             .create()
             .map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
-        Self::with(Some(listener), node, services::SUBSCRIBER_BUFFER_SIZE)
+        Self::with(Some(listener), None, node, services::SUBSCRIBER_BUFFER_SIZE)
+    }
+
+    /// An inbox its process waits on alone, through the topic's doorbell ([`Inbox::wait`]):
+    /// the lockstep chain's next input. It has no WaitSet listener.
+    pub fn open_on_doorbell(node: &Node<Ipc>, doorbell: &DoorbellNode) -> Result<Self> {
+        let door = doorbell::door(doorbell, T::TOPIC)?;
+        Self::with(None, Some(door), node, services::SUBSCRIBER_BUFFER_SIZE)
     }
 
     /// An inbox its owner reads on a timer, without a listener: the publisher's notification
@@ -210,10 +243,15 @@ impl<T: Stamped> Inbox<T> {
     /// that path tens of µs; the controller's Sensors: a wake-up before the estimator's costs the
     /// chain a switch; docs/benchmarks.md).
     pub fn open_polled(node: &Node<Ipc>) -> Result<Self> {
-        Self::with(None, node, services::SUBSCRIBER_MAX_BUFFER_SIZE)
+        Self::with(None, None, node, services::SUBSCRIBER_MAX_BUFFER_SIZE)
     }
 
-    fn with(listener: Option<Listener<Ipc>>, node: &Node<Ipc>, buffer: usize) -> Result<Self> {
+    fn with(
+        listener: Option<Listener<Ipc>>,
+        doorbell: Option<Listener<DoorbellIpc>>,
+        node: &Node<Ipc>,
+        buffer: usize,
+    ) -> Result<Self> {
         let pubsub = pubsub_service::<T>(node)?;
         let subscriber = pubsub
             .subscriber_builder()
@@ -222,6 +260,7 @@ impl<T: Stamped> Inbox<T> {
             .map_err(|e| anyhow!("subscriber on {}: {e:?}", T::TOPIC))?;
         Ok(Inbox {
             listener,
+            doorbell,
             subscriber,
             pubsub,
             last_seq: Cell::new(None),
@@ -232,15 +271,35 @@ impl<T: Stamped> Inbox<T> {
     }
 
     /// The listener to attach to a WaitSet. Panics for an inbox opened with
-    /// [`Inbox::open_polled`], which has none (a programming error, not an input).
+    /// [`Inbox::open_polled`] or [`Inbox::open_on_doorbell`], which have none (a programming
+    /// error, not an input).
     pub fn listener(&self) -> &Listener<Ipc> {
-        self.listener.as_ref().expect("a polled inbox has no listener")
+        self.listener.as_ref().expect("a polled or doorbell inbox has no WaitSet listener")
+    }
+
+    /// Whether this inbox is woken by its doorbell ([`Inbox::open_on_doorbell`]).
+    pub fn on_doorbell(&self) -> bool {
+        self.doorbell.is_some()
+    }
+
+    /// Wait for the doorbell at most `timeout`. An inbox without one waits out the timeout.
+    pub fn wait(&self, timeout: Duration) -> Result<Wake> {
+        match &self.doorbell {
+            Some(door) => doorbell::wait_at(door, T::TOPIC, timeout),
+            None => {
+                std::thread::sleep(timeout);
+                Ok(Wake::Timeout)
+            }
+        }
     }
 
     /// Consume the wake-ups and every waiting sample; return them in order.
     pub fn receive_all(&self, out: &mut Vec<T>) -> Result<()> {
         if let Some(listener) = &self.listener {
             listener.try_wait(|_| {}).map_err(|e| anyhow!("listener on {}: {e:?}", T::TOPIC))?;
+        }
+        if let Some(door) = &self.doorbell {
+            door.try_wait(|_| {}).map_err(|e| anyhow!("doorbell on {}: {e:?}", T::TOPIC))?;
         }
         while let Some(sample) = self.subscriber.receive().map_err(|e| anyhow!("receive on {}: {e:?}", T::TOPIC))? {
             let value = *sample;

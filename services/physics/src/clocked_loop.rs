@@ -210,8 +210,8 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
             if answered || last_look {
                 break;
             }
-            let (waitset, timer) = match &ports.control {
-                Control::Remote { waitset, timer, .. } => (*waitset, *timer),
+            let (command_in, waitset, timer) = match &ports.control {
+                Control::Remote { command_in, waitset, timer } => (*command_in, *waitset, *timer),
                 Control::Local { .. } => {
                     // A call that did not answer: its Sensors lost to a fault. Real time: the
                     // tick is missed. Lockstep: it is handed again, as a silent wait re-sends it;
@@ -228,9 +228,11 @@ pub fn run(world: &mut World, ports: &mut Ports<'_>, schedule: &Schedule, faults
                     continue;
                 }
             };
-            let wake = match waits_as_lockstep {
-                true => wait_once(waitset, Duration::from_millis(200))?,
-                false => wait_precisely(waitset, timer, answer_by)?,
+            let wake = match (waits_as_lockstep, command_in.on_doorbell()) {
+                (true, true) => command_in.wait(Duration::from_millis(200))?,
+                (true, false) => wait_once(waitset, Duration::from_millis(200))?,
+                // Real time: the deadline; a doorbell inbox (lockstep only) would not wake it.
+                (false, _) => wait_precisely(waitset, timer, answer_by)?,
             };
             match wake {
                 Wake::Terminate => {

@@ -4,6 +4,7 @@
 
 use anyhow::{anyhow, Context, Result};
 use quadvtc_control::Inboxes;
+use quadvtc_ipc::doorbell::open_doorbell_node;
 use quadvtc_ipc::service::{self, memory, waitset_on, Service};
 use quadvtc_ipc::{new_waitset, wait_for_optional_peers, Inbox, Outbox, PreciseTimer, TelemetryReporter};
 use quadvtc_physics::clocked_loop::{self, Control, Ports, Schedule, World};
@@ -41,24 +42,41 @@ fn run(mut s: Service) -> Result<()> {
     let nodes = s.args.hosted_nodes(&[Role::Physics])?;
     let control_nodes = quadvtc_control::host::open_nodes(&s, &nodes)?;
     let ipc: Vec<_> = control_nodes.iter().map(|(r, n)| (*r, n)).collect();
-    let mut local = match nodes.len() > 1 {
-        true => Some((quadvtc_control::Chain::open(&s, &nodes, &ipc)?, Inboxes::open(&s.args.grouping, &nodes, &ipc)?)),
+    // Lockstep hands each tick on by doorbells (docs/engines.md, "The doorbell").
+    let doorbell = match s.args.rings_doorbells() {
+        true => Some(open_doorbell_node(&s.args.run_id, "physics")?),
         false => None,
     };
-    let (command_in, waitset, timer) = match local {
-        None => (Some(Inbox::open(&s.node)?), new_waitset()?, PreciseTimer::new()?),
-        Some(_) => (None, new_waitset()?, PreciseTimer::new()?),
+    let mut local = match nodes.len() > 1 {
+        true => {
+            let mut chain = quadvtc_control::Chain::open(&s, &nodes, &ipc)?;
+            if let Some(d) = &doorbell {
+                chain.ring_doorbells(d)?;
+            }
+            Some((chain, Inboxes::open(&s.args.grouping, &nodes, &ipc, None)?))
+        }
+        false => None,
     };
-    let _guards = waitset_on(&waitset, &command_in.iter().map(Inbox::listener).collect::<Vec<_>>())?;
+    let (command_in, waitset, timer) = match (&local, &doorbell) {
+        (None, Some(d)) => (Some(Inbox::open_on_doorbell(&s.node, d)?), new_waitset()?, PreciseTimer::new()?),
+        (None, None) => (Some(Inbox::open(&s.node)?), new_waitset()?, PreciseTimer::new()?),
+        (Some(_), _) => (None, new_waitset()?, PreciseTimer::new()?),
+    };
+    let listeners: Vec<_> = command_in.iter().filter(|i| !i.on_doorbell()).map(Inbox::listener).collect();
+    let _guards = waitset_on(&waitset, &listeners)?;
     let _timer_guard = waitset.attach_notification(&timer).map_err(|e| anyhow!("waitset: {e:?}"))?;
     let control = match (&command_in, &mut local) {
         (Some(command_in), _) => Control::Remote { command_in, waitset: &waitset, timer: &timer },
         (None, Some((chain, inboxes))) => Control::Local { chain, inboxes, received: 0 },
         (None, None) => unreachable!("a Command inbox unless the control nodes are in this process"),
     };
+    let mut sensors_out = Outbox::open(&s.node)?;
+    if let Some(d) = &doorbell {
+        sensors_out.ring_doorbell(d)?;
+    }
     let mut ports = Ports {
         control,
-        sensors_out: Outbox::open(&s.node)?,
+        sensors_out,
         truth_out: Outbox::open(&s.node)?,
         telemetry: TelemetryReporter::open(&s.node, "physics", quadvtc_ipc::TELEMETRY_EVERY_TICKS)?,
         // `quadvtc push` on the running stack: read each tick, never waited for.
@@ -85,7 +103,12 @@ fn run(mut s: Service) -> Result<()> {
     )? {
         tracing::warn!("the viewer or the bridge did not subscribe to Truth (died or timed out); running without it");
     }
-    tracing::info!("ready, {} clock, {duration} s", s.args.clock);
+    let handoff = match (doorbell.is_some(), s.args.clock) {
+        (true, _) => " (doorbell hand-offs)",
+        (false, quadvtc_shared::run::options::Clock::Lockstep) => " (WaitSet hand-offs)",
+        (false, _) => "",
+    };
+    tracing::info!("ready, {} clock{handoff}, {duration} s", s.args.clock);
 
     let schedule = Schedule {
         clock: s.args.clock,

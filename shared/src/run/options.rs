@@ -54,6 +54,38 @@ impl fmt::Display for Clock {
 
 deserialize_from_str!(Clock);
 
+/// How a lockstep chain hands each tick from one process to the next (docs/engines.md, "The
+/// doorbell"). Real time always waits on WaitSets (its deadlines need their timer).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Handoff {
+    /// A semaphore event, waited on alone: a futex wake per hand-off.
+    #[default]
+    Doorbell,
+    /// The topic's own event on a WaitSet (a Unix datagram socket and epoll), as real time.
+    WaitSet,
+}
+
+impl FromStr for Handoff {
+    type Err = String;
+
+    fn from_str(text: &str) -> Result<Self, String> {
+        match text {
+            "doorbell" => Ok(Handoff::Doorbell),
+            "waitset" => Ok(Handoff::WaitSet),
+            other => Err(format!("'{other}' is not one of doorbell, waitset")),
+        }
+    }
+}
+
+impl fmt::Display for Handoff {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Handoff::Doorbell => "doorbell",
+            Handoff::WaitSet => "waitset",
+        })
+    }
+}
+
 /// Which control law a run uses: one of [`crate::control::laws::LAWS`], by name.
 #[derive(Clone, Copy)]
 pub struct ControllerKind(&'static crate::control::laws::LawSpec);
