@@ -30,6 +30,8 @@ pub struct MujocoWorld {
     linear_acceleration: Vector3<f64>,
     /// MuJoCo's count of unstable steps (it resets the state after one), to report them.
     unstable_steps: i32,
+    /// A push changed the velocities since `mj_step1` looked at them.
+    velocity_changed: bool,
     /// MuJoCo's own instability warning, as the engine seam reports it.
     health: quadvtc_shared::data::stats::EngineHealth,
 }
@@ -106,6 +108,7 @@ impl MujocoWorld {
             previous_linear_velocity: Vector3::zeros(),
             linear_acceleration: Vector3::zeros(),
             unstable_steps: 0,
+            velocity_changed: false,
             health: Default::default(),
         })
     }
@@ -171,7 +174,13 @@ impl MujocoWorld {
                 applied[self.joint_dof[k]] = tau;
             }
         }
-        self.data.step();
+        // mj_step as its two halves: the position and velocity stages (mj_step1) ran at the end of
+        // the last step, for the state it left, so its positions are the truth without a
+        // kinematics pass of their own; a push since then changed the velocities they saw.
+        if std::mem::take(&mut self.velocity_changed) {
+            self.data.step1();
+        }
+        self.data.step2();
         let unstable = self.data.warning()[MjtWarning::mjWARN_BADQACC as usize].number;
         if unstable != self.unstable_steps {
             self.unstable_steps = unstable;
@@ -182,9 +191,10 @@ impl MujocoWorld {
                     "MuJoCo found the accelerations unstable (mjWARN_BADQACC) and reset its state".into();
             }
         }
-        // The contacts and their forces are the step's; the positions are brought to the new state.
+        // The contacts and their forces are the step's; then the new state's positions, contacts
+        // and velocity terms, for the truth and the next step.
         self.measure_foot_forces();
-        self.data.forward_kinematics();
+        self.data.step1();
         let (v, _) = self.body_velocity();
         self.linear_acceleration = (v - self.previous_linear_velocity) / self.dt;
         self.previous_linear_velocity = v;
@@ -225,6 +235,7 @@ impl MujocoWorld {
         for k in 0..3 {
             v[k] += dv[k];
         }
+        self.velocity_changed = true;
     }
 
     /// The simulated robot's mass, kg: its links (scaled) and the payload.
