@@ -96,7 +96,8 @@ fn go1_a1_go2_and_solo12_trot_on_mujoco_within_the_robots_bounds() {
 fn a_killed_controller_on_mujoco_is_named_and_the_run_still_summarised() {
     let _slot = realtime_slot();
     let dir = temp_dir("engines-kill");
-    let child = start_run(&dir, &["--engine", "mujoco", "--clock", "lockstep", "--duration", "3"]);
+    // Long enough that the kill, 0.3 s of wall time in, lands mid-run at MuJoCo's 8–10× real time.
+    let child = start_run(&dir, &["--engine", "mujoco", "--clock", "lockstep", "--duration", "10"]);
     let pid = sigkill_when_running("quadvtc-controller", &dir, std::time::Duration::from_millis(300));
     let (succeeded, said) = wait_for_stack(child);
     assert!(!succeeded, "a dead control process fails the run: {said}");
@@ -116,7 +117,7 @@ fn a_killed_controller_on_mujoco_is_named_and_the_run_still_summarised() {
     let truth = quadvtc_shared::data::logs::read_truth(&dir.join("truth.csv")).unwrap();
     let last = truth.last().unwrap().tick;
     assert!(last.abs_diff(sent) <= 2, "truth ends at tick {last}, the last command was for tick {sent}");
-    assert!(last > 300 && last < 2900, "killed in the middle: truth ends at tick {last}");
+    assert!(last > 300 && last < 9900, "killed in the middle: truth ends at tick {last}");
 }
 
 /// Commands delayed 5 ms for 0.1 s in real time on MuJoCo: counted late, and physics damps
