@@ -9,6 +9,7 @@ pub mod fall;
 pub mod footholds;
 pub mod frozen_sensor;
 pub mod laws;
+pub mod lean;
 pub mod planner;
 pub mod recovery;
 pub mod stance_load;

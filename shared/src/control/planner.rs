@@ -23,6 +23,7 @@
 use crate::control::command::{BodyVelocity, CommandFollower};
 use crate::control::estimator::StateEstimate;
 use crate::control::footholds::{FootPlan, Footholds, LegInput, PlacementMode, PlacementSettings};
+use crate::control::lean::SlopeLean;
 use crate::control::stance_load::StanceLoad;
 use crate::paper::kinematics::{IkError, JointAngles};
 use crate::paper::posture::{foot_targets_in_leg_frames, NominalStance};
@@ -129,6 +130,7 @@ pub struct Planner {
     /// Ticks on which a foot target was pulled back toward the nominal stance to what its joints
     /// reach.
     reach_limited_ticks: u64,
+    lean: SlopeLean,
 }
 
 impl Planner {
@@ -161,6 +163,8 @@ impl Planner {
             velocity_window: std::collections::VecDeque::new(),
             velocity_sum: Vector2::zeros(),
             reach_limited_ticks: 0,
+            // The slope under the robot changes over strides, not ticks.
+            lean: SlopeLean::new(schedule.gait.period),
         }
     }
 
@@ -379,6 +383,15 @@ impl Planner {
         }
         if !running {
             landings = feet;
+        }
+        if self.needs.posture_feedback && self.gains.reference == PostureReference::Terrain {
+            // Lean into the slope (crate::control::lean).
+            let com_height = self.stance.body_height + self.load.com_in_body.z;
+            let shift = self.lean.offset(ground_roll_pitch(&estimate.ground_normal, yaw), com_height, dt);
+            for point in feet.iter_mut().chain(landings.iter_mut()) {
+                point.x += shift.x;
+                point.y += shift.y;
+            }
         }
         let landings = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &landings);
         let mut targets = foot_targets_in_leg_frames(robot, self.stance.body_height, &attitude, &feet);

@@ -36,24 +36,33 @@ impl StanceLoad {
     }
 
     /// The vertical force each foot carries, N, for the feet at `feet_in_body` ({B}, m) of
-    /// which `stance` are on the ground. Swing feet carry nothing; no foot pulls.
-    pub fn shares(&self, feet_in_body: &[Vector3<f64>; 4], stance: [bool; 4]) -> [f64; 4] {
+    /// which `stance` are on the ground, with `up_in_body` the world's vertical in {B} (unit).
+    /// Swing feet carry nothing; no foot pulls.
+    ///
+    /// The moment is taken about the line of gravity through the centre of mass, not about the
+    /// body's z: on a slope, with the body held parallel to the ground, the centre of mass lies
+    /// `h·tan(slope)` downhill of its foot in {B}, and balancing in {B} loads the uphill feet with
+    /// weight the downhill ones carry (the difference a pitching moment the posture loop fights).
+    pub fn shares(&self, feet_in_body: &[Vector3<f64>; 4], stance: [bool; 4], up_in_body: &Vector3<f64>) -> [f64; 4] {
         let n = stance.iter().filter(|&&s| s).count();
         if n == 0 || self.weight == 0.0 {
             return [0.0; 4];
         }
-        // Rows: the force sum, the moments about x and y (scaled by the feet's spread, so that the
-        // three conditions weigh alike). Unknowns: the four shares; a swing foot's column is zero
-        // and its share pinned to zero by the regularisation.
-        let spread = feet_in_body.iter().map(|p| (p - self.com_in_body).xy().norm()).fold(1e-3, f64::max);
-        let mut a = SMatrix::<f64, 3, 4>::zeros();
+        // Rows: the force sum, the moment of each foot's force `up·f_i` about the centre of mass
+        // (scaled by the feet's spread, so that the conditions weigh alike; its component along
+        // `up` is zero). Unknowns: the four shares; a swing foot's column is zero and its share
+        // pinned to zero by the regularisation.
+        let up = up_in_body.normalize();
+        let spread = feet_in_body.iter().map(|p| (p - self.com_in_body).cross(&up).norm()).fold(1e-3, f64::max);
+        let mut a = SMatrix::<f64, 4, 4>::zeros();
         for (i, p) in feet_in_body.iter().enumerate().filter(|(i, _)| stance[*i]) {
-            let lever = (p - self.com_in_body) / spread;
+            let moment = (p - self.com_in_body).cross(&up) / spread;
             a[(0, i)] = 1.0;
-            a[(1, i)] = lever.y;
-            a[(2, i)] = -lever.x;
+            a[(1, i)] = moment.x;
+            a[(2, i)] = moment.y;
+            a[(3, i)] = moment.z;
         }
-        let b = SVector::<f64, 3>::new(self.weight, 0.0, 0.0);
+        let b = SVector::<f64, 4>::new(self.weight, 0.0, 0.0, 0.0);
         // min |A·f − b|² + ε·|f − f_equal|², f_equal the equal split among the stance feet.
         let epsilon = 1e-3;
         let equal = SVector::<f64, 4>::from_fn(|i, _| if stance[i] { self.weight / n as f64 } else { 0.0 });
@@ -86,8 +95,8 @@ impl StanceLoad {
         stance: [bool; 4],
         attitude: &UnitQuaternion<f64>,
     ) -> [f64; 12] {
-        let shares = self.shares(feet_in_body, stance);
         let up_in_body = attitude.inverse() * Vector3::z();
+        let shares = self.shares(feet_in_body, stance, &up_in_body);
         let mut tau = [0.0; 12];
         for (i, leg) in robot.legs.iter().enumerate() {
             if shares[i] == 0.0 {
@@ -151,7 +160,7 @@ mod tests {
         let (robot, _, q, q_urdf) = shipped();
         let load = StanceLoad::new(&robot, &q_urdf, 1.0);
         let feet = feet_in_body(&robot, &q);
-        let f = load.shares(&feet, [true; 4]);
+        let f = load.shares(&feet, [true; 4], &Vector3::z());
         assert!((f.iter().sum::<f64>() - robot.total_mass * GRAVITY).abs() < 1e-9 * load.weight);
         let moment: Vector3<f64> = (0..4).map(|i| (feet[i] - load.com_in_body).cross(&(Vector3::z() * f[i]))).sum();
         assert!(moment.xy().norm() < 1e-3 * load.weight * 0.1, "moment about the CoM {moment:?} for shares {f:?}");
@@ -164,16 +173,42 @@ mod tests {
         );
     }
 
+    /// Uphill, with the body parallel to a 10° slope: the weight's line through the centre of
+    /// mass meets the ground behind the centre of mass's foot in {B}, so the hind feet carry more
+    /// than on the level, and the vertical forces have no moment about the centre of mass.
+    #[test]
+    fn on_a_slope_the_shares_balance_about_the_line_of_gravity() {
+        let (robot, _, q, q_urdf) = shipped();
+        let load = StanceLoad::new(&robot, &q_urdf, 1.0);
+        let feet = feet_in_body(&robot, &q);
+        // Nose up by 10°: body → world is a rotation of −10° about y (x forward, z up).
+        let attitude = UnitQuaternion::from_euler_angles(0.0, -10f64.to_radians(), 0.0);
+        let up = attitude.inverse() * Vector3::z();
+        let level = load.shares(&feet, [true; 4], &Vector3::z());
+        let uphill = load.shares(&feet, [true; 4], &up);
+        let moment: Vector3<f64> = (0..4).map(|i| (feet[i] - load.com_in_body).cross(&(up * uphill[i]))).sum();
+        assert!(moment.norm() < 1e-3 * load.weight * 0.1, "moment about the CoM {moment:?} for shares {uphill:?}");
+        assert!((uphill.iter().sum::<f64>() - load.weight).abs() < 1e-9 * load.weight);
+        // The hind pair's share grows by about h·tan(10°) over the hips' spacing.
+        let hind = |f: &[f64; 4]| f[LegId::Lh as usize] + f[LegId::Rh as usize];
+        let spacing = feet[LegId::Lf as usize].x - feet[LegId::Lh as usize].x;
+        let shift = (load.com_in_body.z - feet[0].z) * 10f64.to_radians().tan() / spacing;
+        assert!(
+            ((hind(&uphill) - hind(&level)) / load.weight - shift).abs() < 0.02,
+            "{level:?} -> {uphill:?}, shift {shift}"
+        );
+    }
+
     #[test]
     fn a_diagonal_pair_carries_everything_and_a_swing_foot_nothing() {
         let (robot, _, q, q_urdf) = shipped();
         let load = StanceLoad::new(&robot, &q_urdf, 1.0);
         let feet = feet_in_body(&robot, &q);
-        let f = load.shares(&feet, [true, false, false, true]);
+        let f = load.shares(&feet, [true, false, false, true], &Vector3::z());
         assert_eq!((f[1], f[2]), (0.0, 0.0));
         assert!((f[0] + f[3] - load.weight).abs() < 1e-9 * load.weight && f[0] > 0.0 && f[3] > 0.0, "{f:?}");
-        assert_eq!(load.shares(&feet, [false; 4]), [0.0; 4]);
-        assert_eq!(StanceLoad::new(&robot, &q_urdf, 0.0).shares(&feet, [true; 4]), [0.0; 4]);
+        assert_eq!(load.shares(&feet, [false; 4], &Vector3::z()), [0.0; 4]);
+        assert_eq!(StanceLoad::new(&robot, &q_urdf, 0.0).shares(&feet, [true; 4], &Vector3::z()), [0.0; 4]);
     }
 
     /// The torques are those of the stance legs pushing their shares: checked by virtual work
@@ -186,8 +221,8 @@ mod tests {
         let stance = [true, false, true, true];
         let attitude = UnitQuaternion::from_euler_angles(0.05, -0.08, 0.3);
         let tau = load.torques(&robot, &q, &feet, stance, &attitude);
-        let shares = load.shares(&feet, stance);
         let up = attitude.inverse() * Vector3::z();
+        let shares = load.shares(&feet, stance, &up);
         for leg in LegId::ALL {
             let i = leg as usize;
             let q_leg = JointAngles::new(q_urdf[i * 3], q_urdf[i * 3 + 1], q_urdf[i * 3 + 2]);
