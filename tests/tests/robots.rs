@@ -289,8 +289,7 @@ fn a_trunk_heavy_for_its_motors_stands_straighter_and_trots() {
 /// A simulation that blows up is named, not taken for the robot's figures. Solo-12's trot at 8
 /// rapier solver iterations, its former derived period (0.403 s, a stance of 1.2·√(h/g)) and its
 /// former derived damping (0.543, at the `I/dt` cap; its 1000-N·m limits now halve the cap)
-/// diverges at 2.678 s (at 8.131 s until the stance load balanced about gravity, 2026-12-24):
-/// airborne, the body accelerates upwards (docs/engines.md). The momentum
+/// diverges at 2.678 s: airborne, the body accelerates upwards (docs/engines.md). The momentum
 /// balance catches it; the run writes its summary and says so.
 #[test]
 fn a_diverging_simulation_is_named_and_its_summary_kept() {

@@ -4,19 +4,16 @@
 //! With the posture held parallel to the ground (`control.posture.reference = "terrain"`) and the
 //! feet below the hips, the centre of mass, `h_c` above the feet's plane, lies `h_c·tan(slope)`
 //! downhill of the feet's middle. On a trot's diagonal pair that puts the weight's line off the
-//! support line: gravity turns the body about it, and the stance feet push sideways to catch it
-//! (measured on the shipped robot 10° uphill: the hind feet's sideways force 0.26 of their load
-//! against 0.08 on flat ground, the feet at the friction cone at μ 0.35 most of each stance).
-//! Moving every foot `h_c·tan(slope)` downhill, in the ground frame, takes that away.
+//! support line: gravity turns the body about it, and the stance feet push sideways to catch it,
+//! which a slippery slope does not allow (docs/control.md, "Leaning into the slope"). Moving
+//! every foot `h_c·tan(slope)` downhill, in the ground frame, takes that away.
 
 use nalgebra::{Rotation3, Vector2, Vector3};
 
 /// Below this tilt of the (low-passed) estimated ground there is no lean, and it comes in fully
-/// at twice it, rad. The estimator's plane through the footholds is not level on level ground:
-/// on the five robots of docs/robustness.md it tilts up to 0.51° in undisturbed trots and 1.46°
-/// after sideways and forward pushes of 0.71 m/s (Go1, Go2). A lean that followed that moved the
-/// feet a few mm sideways in a push's recovery, and near the map's thresholds that was enough to
-/// turn a recovery into a failure (Go2's sideways push at phase 1, 0.71 m/s).
+/// at twice it, rad. The estimator's plane through the footholds is not level on level ground
+/// (up to about 1.5° after a push): that tilt is its error, not a slope, and a lean that followed
+/// it would move the feet sideways while the robot recovers.
 pub const DEAD_BAND_RAD: f64 = 2.0 * std::f64::consts::PI / 180.0;
 
 /// How the lean follows the estimated ground.
@@ -40,8 +37,7 @@ impl SlopeLean {
     /// [`crate::control::planner::ground_roll_pitch`] gives them) and the centre of mass
     /// `com_height` (m) above the feet's plane; `dt` the tick, s. It starts from no lean: a
     /// robot started on a slope leans in over the time constant, not in its first tick, when its
-    /// feet may not have touched yet (Solo-12, dropped onto a 19° slope with its whole lean at
-    /// once, went over backwards in the start-up stand).
+    /// feet may not have touched yet and a whole lean can tip it over.
     pub fn offset(&mut self, ground_roll_pitch: (f64, f64), com_height: f64, dt: f64) -> Vector2<f64> {
         let (roll, pitch) = ground_roll_pitch;
         let up = Rotation3::from_euler_angles(roll, pitch, 0.0).inverse() * Vector3::z();
