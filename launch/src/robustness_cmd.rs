@@ -12,6 +12,7 @@ use quadvtc_physics::in_process::InProcessStack;
 use quadvtc_physics::sim::WorldSettings;
 use quadvtc_physics::truth_log::truth_record;
 use quadvtc_shared::config::Config;
+use quadvtc_shared::control::planner::PostureReference;
 use quadvtc_shared::data::logs::TruthRecord;
 use quadvtc_shared::robot::{LegId, RobotModel};
 use quadvtc_shared::run::ground_figures::ground_figures;
@@ -120,7 +121,7 @@ pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &Ru
 /// judged.
 fn baseline(robot: &RobotModel, config: &Config, mode: ControllerKind) -> Baseline {
     let trace = run_trial(robot, config, mode);
-    let o = outcome(&trace, config, robot, None);
+    let o = outcome(&trace, config, robot, None, None);
     let (roll, pitch) = band(&trace, config.startup);
     Baseline { verdict: o.judge(None), outcome: o, roll_band_deg: roll, pitch_band_deg: pitch }
 }
@@ -185,7 +186,7 @@ pub(crate) fn target_trial(
     let magnitude = scales.si(axis, target);
     let trial_config = apply(config, scales, axis, magnitude, 0);
     let trace = run_trial(robot, &trial_config, mode);
-    let o = outcome(&trace, &trial_config, robot, axis.is_push().then_some(band));
+    let o = outcome(&trace, &trial_config, robot, Some(axis), axis.is_push().then_some(band));
     let verdict = o.judge(axis.is_push().then(|| push_time(config, 0)));
     robustness::TargetTrial {
         axis,
@@ -272,8 +273,15 @@ pub(crate) fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKin
     RunTrace { rows, estimates, refused: None, diverged_at_s: None, saturation }
 }
 
-/// The outcome of `trace`, the band (roll, pitch, deg) being the undisturbed run's.
-fn outcome(trace: &RunTrace, config: &Config, robot: &RobotModel, band: Option<([f64; 2], [f64; 2])>) -> TrialOutcome {
+/// The outcome of `trace` on `axis` (`None`: undisturbed), the band (roll, pitch, deg) being the
+/// undisturbed run's.
+fn outcome(
+    trace: &RunTrace,
+    config: &Config,
+    robot: &RobotModel,
+    axis: Option<Axis>,
+    band: Option<([f64; 2], [f64; 2])>,
+) -> TrialOutcome {
     let radii = LegId::ALL.map(|id| robot.leg(id).foot_radius);
     let g = ground_figures(&trace.rows, &config.world.terrain, radii, config.startup, fall_criteria(config, robot));
     let walk = config.duration - config.startup;
@@ -298,10 +306,16 @@ fn outcome(trace: &RunTrace, config: &Config, robot: &RobotModel, band: Option<(
             .map(|r| r.time_s)
             .next()
     });
+    let walking = trace.rows.iter().filter(|r| r.time_s >= config.startup);
+    let off_reference_max_deg = axis.filter(|a| a.is_slope()).map(|_| match config.posture.reference {
+        PostureReference::Terrain => g.roll_to_terrain_max_deg.max(g.pitch_to_terrain_max_deg),
+        PostureReference::Level => walking.map(|r| r.roll_deg.abs().max(r.pitch_deg.abs())).fold(0.0, f64::max),
+    });
     TrialOutcome {
         fell_at_s: g.fell_at_s,
         travel_share: travel / (config.gait.ideal_speed() * walk),
         last_outside_band_s,
+        off_reference_max_deg,
         refused: trace.refused.clone(),
         diverged_at_s: trace.diverged_at_s,
     }
@@ -397,7 +411,7 @@ pub fn robustness(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
             let trace = run_trial(&robot, &trial_config, mode);
             progress.tick();
             let band = axis.is_push().then_some(bands[controller]);
-            let o = outcome(&trace, &trial_config, &robot, band);
+            let o = outcome(&trace, &trial_config, &robot, Some(axis), band);
             let verdict = o.judge(axis.is_push().then(|| push_time(&config, phase)));
             trials.push(Trial { magnitude: m, verdict, outcome: o });
         }

@@ -50,6 +50,12 @@ fn each_robot_meets_the_targets_the_fixture_records_and_no_fewer() {
         // Thirteen axes have a target; the undisturbed walk itself must hold.
         assert_eq!(trials.len(), 13, "{name}: {run}");
         assert_eq!(run["baselines"]["vtc"]["verdict"], "survived", "{name}: the undisturbed walk: {run}");
+        // A slope is judged by its attitude too: the figure must be there, and within 3°.
+        for t in trials.iter().filter(|t| t["axis"].as_str().unwrap().contains("slope")) {
+            let off = t["outcome"]["off_reference_max_deg"].as_f64();
+            assert!(off.is_some(), "{name}: a slope trial without its attitude: {t}");
+            assert!(t["verdict"] != "survived" || off < Some(3.0), "{name}: survived 3° off the reference: {t}");
+        }
         let met: Vec<String> = trials
             .iter()
             .filter(|t| t["verdict"] == "survived")

@@ -89,6 +89,11 @@ impl Axis {
         matches!(self, Axis::PushLateral | Axis::PushForward | Axis::PushBackward)
     }
 
+    /// A walk on a slope, judged also by its attitude against the posture reference.
+    pub fn is_slope(self) -> bool {
+        matches!(self, Axis::SlopeUp | Axis::SlopeDown | Axis::SlipperySlopeUp | Axis::SlipperySlopeDown)
+    }
+
     /// The SI unit of a magnitude, and of its dimensionless form.
     pub fn units(self) -> (&'static str, &'static str) {
         match self {
@@ -320,6 +325,10 @@ pub struct TrialOutcome {
     pub travel_share: f64,
     /// The latest time roll or pitch was outside the undisturbed band widened by 3°, s.
     pub last_outside_band_s: Option<f64>,
+    /// On a slope: the largest |roll| or |pitch| against the posture reference (the terrain's
+    /// surface under the body, or level) while walking, deg.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub off_reference_max_deg: Option<f64>,
     /// The run could not start or went on (a set-point out of reach, …): why.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refused: Option<String>,
@@ -337,6 +346,8 @@ pub enum Verdict {
     Fell,
     /// Roll or pitch not back within 3° of the undisturbed band within 1 s of the push.
     NotRecovered,
+    /// On a slope, roll or pitch more than 3° off the posture reference while walking.
+    OffReference,
     /// Less than 80 % of the ideal travel.
     ShortTravel,
     Refused,
@@ -350,6 +361,8 @@ pub const BAND_MARGIN_DEG: f64 = 3.0;
 pub const RECOVERY_S: f64 = 1.0;
 /// The least travel, share of the ideal.
 pub const MIN_TRAVEL_SHARE: f64 = 0.8;
+/// On a slope, the most roll or pitch off the posture reference, deg.
+pub const MAX_OFF_REFERENCE_DEG: f64 = 3.0;
 
 impl TrialOutcome {
     /// The verdict, for a push at `push_at` s (if any).
@@ -367,6 +380,9 @@ impl TrialOutcome {
             if last > at + RECOVERY_S {
                 return Verdict::NotRecovered;
             }
+        }
+        if self.off_reference_max_deg.is_some_and(|d| d > MAX_OFF_REFERENCE_DEG) {
+            return Verdict::OffReference;
         }
         if self.travel_share < MIN_TRAVEL_SHARE {
             return Verdict::ShortTravel;
@@ -527,7 +543,7 @@ impl Campaign {
 /// failed; a `≥` where the whole range held.
 pub fn markdown(c: &Campaign) -> String {
     let mut out = format!(
-        "# Robustness: {}\n\nLargest magnitude survived (worst of {PUSH_PHASES} gait phases for pushes), {} bisection steps, {} s runs. Survived: no fall, roll and pitch back within {BAND_MARGIN_DEG}° of the undisturbed band within {RECOVERY_S} s of a push, ≥ {:.0} % of the ideal travel.\n\n",
+        "# Robustness: {}\n\nLargest magnitude survived (worst of {PUSH_PHASES} gait phases for pushes), {} bisection steps, {} s runs. Survived: no fall, roll and pitch back within {BAND_MARGIN_DEG}° of the undisturbed band within {RECOVERY_S} s of a push, on slopes roll and pitch within {MAX_OFF_REFERENCE_DEG}° of the posture reference, ≥ {:.0} % of the ideal travel.\n\n",
         c.robot, c.steps, c.duration_s, MIN_TRAVEL_SHARE * 100.0
     );
     out.push_str("| controller | undisturbed | travel |\n|---|---|---|\n");

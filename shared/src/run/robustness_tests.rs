@@ -41,6 +41,10 @@ fn the_verdict_names_the_first_criterion_that_fails() {
     assert_eq!(TrialOutcome { last_outside_band_s: Some(3.9), ..ok.clone() }.judge(Some(3.0)), Verdict::Survived);
     assert_eq!(TrialOutcome { travel_share: 0.7, ..ok.clone() }.judge(None), Verdict::ShortTravel);
     assert_eq!(TrialOutcome { fell_at_s: Some(1.0), ..ok.clone() }.judge(None), Verdict::Fell);
+    // On a slope, 3° off the posture reference is the limit; tilting past it outranks travel.
+    let tilted = TrialOutcome { off_reference_max_deg: Some(3.01), travel_share: 0.7, ..ok.clone() };
+    assert_eq!(tilted.judge(None), Verdict::OffReference);
+    assert_eq!(TrialOutcome { off_reference_max_deg: Some(2.99), ..ok.clone() }.judge(None), Verdict::Survived);
     // A world that blew up says nothing of the robot: a fall it caused is not the robot's.
     let diverged = TrialOutcome { diverged_at_s: Some(0.9), fell_at_s: Some(1.0), ..ok.clone() };
     assert_eq!(diverged.judge(None), Verdict::Diverged);
