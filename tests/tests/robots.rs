@@ -289,7 +289,7 @@ fn a_trunk_heavy_for_its_motors_stands_straighter_and_trots() {
 /// A simulation that blows up is named, not taken for the robot's figures. Solo-12's trot at 8
 /// rapier solver iterations, its former derived period (0.403 s, a stance of 1.2·√(h/g)) and its
 /// former derived damping (0.543, at the `I/dt` cap; its 1000-N·m limits now halve the cap)
-/// diverges at 2.678 s: airborne, the body accelerates upwards (docs/engines.md). The momentum
+/// diverges at 2.690 s: airborne, the body accelerates upwards (docs/engines.md). The momentum
 /// balance catches it; the run writes its summary and says so.
 #[test]
 fn a_diverging_simulation_is_named_and_its_summary_kept() {
@@ -322,17 +322,17 @@ fn a_diverging_simulation_is_named_and_its_summary_kept() {
     ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
-    assert!(err.contains("the simulation (rapier) diverged at 2.678 s"), "{err}");
+    assert!(err.contains("the simulation (rapier) diverged at 2.690 s"), "{err}");
     assert!(err.contains("physics.solver_iterations"), "{err}");
     let s = summary(&run_dir);
     let health = &s["physics_health"];
-    assert!((health["diverged_at_s"].as_f64().unwrap() - 2.678).abs() < 1e-6, "{s}");
+    assert!((health["diverged_at_s"].as_f64().unwrap() - 2.690).abs() < 1e-6, "{s}");
     assert!(health["max_unexplained_momentum"].as_f64().unwrap() > 5.0, "{s}");
     // Up to the divergence the trot was healthy: the body was still in its stance, level.
     let truth = std::fs::read_to_string(run_dir.join("truth.csv")).unwrap();
-    let at = truth.lines().find(|l| l.starts_with("2677,")).expect("tick 2677 in truth.csv");
+    let at = truth.lines().find(|l| l.starts_with("2689,")).expect("tick 2689 in truth.csv");
     let fields: Vec<f64> = at.split(',').map(|v| v.parse().unwrap()).collect();
-    assert!(fields[4] < 0.30 && fields[5].abs() < 5.0, "z {} m, roll {}° at 2.677 s", fields[4], fields[5]);
+    assert!(fields[4] < 0.30 && fields[5].abs() < 5.0, "z {} m, roll {}° at 2.689 s", fields[4], fields[5]);
 }
 
 /// The shipped robot's derived trot (`quadvtc report --urdf assets/quadvtc.urdf`, VTC and OLC

@@ -344,6 +344,10 @@ mod tests {
         // The rest from the stance and the gait: k = 0.25·√(h/g), grace a quarter swing.
         assert!((c.placement.feedback - 0.25 * (0.1905256f64 / 9.81).sqrt()).abs() < 1e-12);
         assert_eq!(c.placement.touch_down_grace, 0.125);
+        // The landing point's rate along the heading, 2h/T_sw (the paper's swing is 0.5 s).
+        assert!((c.placement.landing_rate - 2.0 * 0.1905256 / 0.5).abs() < 1e-12);
+        let e = parse_modified("mode = \"paper\"", "mode = \"placed\"\nlanding_rate_mps = -0.1").unwrap_err();
+        assert_eq!(e.field, "gait.placement.landing_rate_mps");
         let e = parse_modified("mode = \"paper\"", "mode = \"raibert\"").unwrap_err();
         assert_eq!(e.field, "gait.placement.mode");
         assert!(e.to_string().contains("'raibert' is not one of paper, placed"), "{e}");

@@ -11,6 +11,11 @@ use serde::Deserialize;
 /// point's lead) walked 7.5°, with the same push figures (docs/control.md, "Foot placement").
 const FEEDBACK_PER_PENDULUM_TIME: f64 = 0.25;
 
+/// A swing's landing point moves along the heading at most `2h/T_sw`, the default landing offset
+/// (h/2) in a quarter swing: of 2, 4 and 8 times h/(2·T_sw) (and no limit), 4 is the one with no
+/// push target lost on the five robots and the most forward pushes gained (docs/control.md).
+const LANDING_RATE_PER_STANCE_HEIGHT: f64 = 2.0;
+
 #[derive(Debug, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawPlacement {
@@ -21,12 +26,14 @@ pub(super) struct RawPlacement {
     touch_down_grace_s: Option<f64>,
     height_time_constant_s: Option<f64>,
     max_offset_mm: Option<f64>,
+    landing_rate_mps: Option<f64>,
 }
 
 impl Checker<'_> {
     /// `[gait.placement]`, its defaults from the stance height `h` and the gait: Raibert's gain
     /// `0.25·√(h/g)`, reaching down at the swing's mean descent rate `2H/T_sw` to `1.5·H` after a
-    /// quarter of the swing time, the height back over one period, landing offsets up to `h/2`.
+    /// quarter of the swing time, the height back over one period, landing offsets up to `h/2`,
+    /// moving along the heading during a swing at up to `2h/T_sw`.
     pub(super) fn placement(
         &self,
         raw: Option<&RawPlacement>,
@@ -87,6 +94,13 @@ impl Checker<'_> {
                 2000.0,
                 "mm",
             )? * 1e-3,
+            landing_rate: self.range(
+                "gait.placement.landing_rate_mps",
+                or(raw.landing_rate_mps, LANDING_RATE_PER_STANCE_HEIGHT * h / gait.swing_time()),
+                0.0,
+                100.0,
+                "m/s",
+            )?,
         })
     }
 }

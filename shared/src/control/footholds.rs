@@ -17,7 +17,9 @@
 //!   the commanded step, `step/2`, plus `(T_st/2 + k)·(v − v_cmd)`: the neutral point of the
 //!   body's estimated velocity `v` and Raibert's feedback `k·(v − v_cmd)`, `k` a fraction of the
 //!   body's pendulum time `√(h/g)`. It is worked out again every tick, so a push moves it while
-//!   the foot is in the air (the planner hands in `v` without the trot's sway);
+//!   the foot is in the air (the planner hands in `v` without the trot's sway). Once the swing
+//!   is under way its landing point moves along the heading at most at `landing_rate`; sideways
+//!   at once;
 //! - **early touch-down**: a swing foot in contact in its falling half is a stance foot from
 //!   then on, where it is;
 //! - **reaching down**: a swing that reaches its end without contact is given
@@ -75,6 +77,9 @@ pub struct PlacementSettings {
     /// Largest horizontal landing offset from the nominal foot point, m (the inverse kinematics
     /// still shortens a target the joints do not reach).
     pub max_offset: f64,
+    /// How fast a swing's landing point may move along the heading once the swing is under way,
+    /// m/s (a swing takes the correction of its lift-off whole; sideways it follows at once).
+    pub landing_rate: f64,
 }
 
 impl PlacementSettings {
@@ -87,6 +92,7 @@ impl PlacementSettings {
         touch_down_grace: 0.0,
         height_time_constant: 1.0,
         max_offset: 0.0,
+        landing_rate: 0.0,
     };
 }
 
@@ -170,6 +176,8 @@ pub struct Footholds {
     last_velocity: [Vector3<f64>; 4],
     /// Time walked since the last stand, s.
     walked: f64,
+    /// Each leg's landing correction as its swing has it so far, m in {G}.
+    landing_correction: [Vector2<f64>; 4],
 }
 
 impl Footholds {
@@ -184,6 +192,7 @@ impl Footholds {
             give: [0.0; 4],
             last_velocity: [Vector3::zeros(); 4],
             walked: 0.0,
+            landing_correction: [Vector2::zeros(); 4],
         }
     }
 
@@ -203,6 +212,7 @@ impl Footholds {
         self.lost = [false; 4];
         self.last_velocity = [Vector3::zeros(); 4];
         self.walked = 0.0;
+        self.landing_correction = [Vector2::zeros(); 4];
     }
 
     /// One tick of `schedule` at gait time `gait_time` (s), `dt` after the last, with the body's
@@ -237,9 +247,22 @@ impl Footholds {
             // From a stand the stance feet take up the body's speed over the first stance: at
             // once, the stance pair's jolt threw the first swing 40 % higher than the rest.
             let stance_rate = -input.step / t_stance * (self.walked / t_stance).min(1.0);
-            let landing = Vector3::new(input.step.x / 2.0 + correction.x, input.step.y / 2.0 + correction.y, ground);
+            let lifting = clock_swing && !matches!(self.phase[i], LegPhase::Swing { .. }) && cycle < t_swing / 2.0;
+            // A swing's target moves with its landing point, by nearly the whole of a change late
+            // in the swing: a forward push then put the target a landing offset ahead of the foot
+            // in one tick, the foot met the ground behind it and stood pressing on to it, and the
+            // body was thrown up off all four feet (docs/control.md, "Foot placement"). Sideways
+            // that same jump is what catches the roll.
+            let c = &mut self.landing_correction[i];
+            if lifting {
+                *c = correction;
+            } else {
+                let most = s.landing_rate * dt;
+                *c = Vector2::new(c.x + (correction.x - c.x).clamp(-most, most), correction.y);
+            }
+            let landing = Vector3::new(input.step.x / 2.0 + c.x, input.step.y / 2.0 + c.y, ground);
             // The clock's swing began: lift off from wherever the foot is.
-            if clock_swing && !matches!(self.phase[i], LegPhase::Swing { .. }) && cycle < t_swing / 2.0 {
+            if lifting {
                 if matches!(self.phase[i], LegPhase::Reaching { .. }) {
                     self.stats.reach_limits += 1;
                 }

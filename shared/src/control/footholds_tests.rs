@@ -15,6 +15,7 @@ fn settings() -> PlacementSettings {
         touch_down_grace: 0.01,
         height_time_constant: 0.4,
         max_offset: 0.2,
+        landing_rate: 0.5,
     }
 }
 
@@ -90,6 +91,43 @@ fn from_a_stand_the_stance_feet_take_up_the_body_speed_over_the_first_stance() {
     f.holding();
     let after = f.step(&schedule(), 0.25, &legs([true; 4]), Vector2::zeros(), 0.0, 1e-3);
     assert!((after[0].velocity.x + 0.2 * 1e-3 / 0.2).abs() < 1e-9, "{:?}", after[0].velocity);
+}
+
+/// lf's plans over 600 ticks of level ground, the velocity error `error` from tick 150 (three
+/// quarters into its first swing) on.
+fn with_error_from_mid_swing(error: Vector2<f64>) -> Vec<FootPlan> {
+    let (mut f, sched) = (Footholds::new(settings()), schedule());
+    let contact = ground_at(0.0);
+    let mut last = [FootPlan::default(); 4];
+    let mut out = Vec::new();
+    for k in 0..600 {
+        let t = k as f64 * 1e-3;
+        let c = [0, 1, 2, 3].map(|i| contact(i, t, &last[i]));
+        let e = if k >= 150 { error } else { Vector2::zeros() };
+        last = f.step(&sched, t, &legs(c), e, 0.0, 1e-3);
+        out.push(last[0]);
+    }
+    out
+}
+
+#[test]
+fn late_in_a_swing_its_landing_point_moves_along_the_heading_at_the_landing_rate_and_sideways_at_once() {
+    // 0.5 m/s of error each way, a lead of 0.2 s: a correction of 100 mm each way.
+    let sideways = with_error_from_mid_swing(Vector2::new(0.0, 0.5));
+    let both = with_error_from_mid_swing(Vector2::new(0.5, 0.5));
+    for k in [150usize, 160, 190] {
+        // Sideways the whole correction at once; along the heading 0.5 m/s · the time since.
+        assert!((both[k].landing.y - 0.1).abs() < 1e-9, "{k}: {:?}", both[k].landing);
+        let along = both[k].landing.x - sideways[k].landing.x;
+        assert!((along - 0.5e-3 * (k - 149) as f64).abs() < 1e-9, "{k}: {along}");
+    }
+    // The next swing (lf's from 0.4 s) takes the whole correction from its lift-off.
+    let along = both[410].landing.x - sideways[410].landing.x;
+    assert!((along - 0.1).abs() < 1e-9, "{along}");
+    // So the swing's target moves no more than its landing point did in that tick (without the
+    // limit it jumped 0.9 of the 100 mm).
+    let jump = both[150].offset.x - sideways[150].offset.x;
+    assert!(jump > 0.0 && jump <= 0.5e-3, "the swing's target moved {jump} m in one tick");
 }
 
 #[test]

@@ -42,7 +42,7 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 18] = [
+const OPTIONAL_FIELDS: [&str; 19] = [
     "robot.foot_radius_mm",
     "robot.package_path",
     "robot.knee_bend",
@@ -55,6 +55,7 @@ const OPTIONAL_FIELDS: [&str; 18] = [
     "gait.placement.touch_down_grace_s",
     "gait.placement.height_time_constant_s",
     "gait.placement.max_offset_mm",
+    "gait.placement.landing_rate_mps",
     "control.fall.enabled",
     "control.fall.max_tilt_deg",
     "control.fall.min_height_mm",
@@ -436,11 +437,12 @@ mod tests {
             (shipped.placement.mode, shipped.posture.reference),
             (PlacementMode::Paper, PostureReference::Level)
         );
-        // Its numbers from the stance and the gait: 0.25·√(h/g), 2H/T_sw, 1.5·H, T, h/2.
+        // Its numbers from the stance and the gait: 0.25·√(h/g), 2H/T_sw, 1.5·H, T, 2h/T_sw.
         assert!((config.placement.feedback - 0.25 * (0.1905256f64 / 9.81).sqrt()).abs() < 1e-12);
         assert!((config.placement.reach_down_speed - 2.0 * 0.0229 / 0.1395).abs() < 1e-12);
         assert!((config.placement.reach_down_limit - 1.5 * 0.0229).abs() < 1e-12);
         assert_eq!(config.placement.height_time_constant, 0.279);
+        assert!((config.placement.landing_rate - 2.0 * 0.1905256 / 0.1395).abs() < 1e-12);
         expected.placement = config.placement;
         // The crouch after a fall takes one gait period.
         assert_eq!(config.fall.crouch_time, 0.279);
