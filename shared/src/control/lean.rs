@@ -23,13 +23,13 @@ pub struct SlopeLean {
     /// tilts the estimator's fitted plane for a few ticks; a lean that followed it would move
     /// every foot sideways while the robot recovers.
     pub time_constant: f64,
-    /// The world's up in the ground frame, low-passed; `None` (level) before the first tick.
-    up_in_ground: Option<Vector3<f64>>,
+    /// The world's up in the ground frame, low-passed; level (ẑ) before the first tick.
+    up_in_ground: Vector3<f64>,
 }
 
 impl SlopeLean {
     pub fn new(time_constant: f64) -> Self {
-        SlopeLean { time_constant, up_in_ground: None }
+        SlopeLean { time_constant, up_in_ground: Vector3::z() }
     }
 
     /// The offset to add to every foot point of the stance in the ground frame {G} (x along the
@@ -41,14 +41,15 @@ impl SlopeLean {
     pub fn offset(&mut self, ground_roll_pitch: (f64, f64), com_height: f64, dt: f64) -> Vector2<f64> {
         let (roll, pitch) = ground_roll_pitch;
         let up = Rotation3::from_euler_angles(roll, pitch, 0.0).inverse() * Vector3::z();
-        let old = self.up_in_ground.unwrap_or_else(Vector3::z);
+        let old = self.up_in_ground;
         let beta = dt / (self.time_constant + dt);
         let filtered = (old + beta * (up - old)).normalize();
-        self.up_in_ground = Some(filtered);
+        self.up_in_ground = filtered;
         if filtered.z <= 0.0 {
             return Vector2::zeros();
         }
-        let tilt = filtered.z.clamp(-1.0, 1.0).acos();
+        // Rounding can put a unit vector's z a hair above 1, where acos is NaN.
+        let tilt = filtered.z.min(1.0).acos();
         let share = ((tilt - DEAD_BAND_RAD) / DEAD_BAND_RAD).clamp(0.0, 1.0);
         -filtered.xy() * (share * com_height / filtered.z)
     }
