@@ -249,10 +249,10 @@ impl Footholds {
             let stance_rate = -input.step / t_stance * (self.walked / t_stance).min(1.0);
             let lifting = clock_swing && !matches!(self.phase[i], LegPhase::Swing { .. }) && cycle < t_swing / 2.0;
             // A swing's target moves with its landing point, by nearly the whole of a change late
-            // in the swing: a forward push then put the target a landing offset ahead of the foot
-            // in one tick, the foot met the ground behind it and stood pressing on to it, and the
-            // body was thrown up off all four feet (docs/control.md, "Foot placement"). Sideways
-            // that same jump is what catches the roll.
+            // in the swing. Along the heading an unlimited change puts the target a landing offset
+            // ahead of the foot in one tick after a push; the foot meets the ground behind it and
+            // stands pressing on to it, which throws the body off all four feet (docs/control.md,
+            // "Foot placement"). Sideways that same jump is what catches the roll.
             let c = &mut self.landing_correction[i];
             if lifting {
                 *c = correction;
