@@ -306,10 +306,11 @@ fn outcome(
             .map(|r| r.time_s)
             .next()
     });
-    let walking = trace.rows.iter().filter(|r| r.time_s >= config.startup);
     let off_reference_max_deg = axis.filter(|a| a.is_slope()).map(|_| match config.posture.reference {
         PostureReference::Terrain => g.roll_to_terrain_max_deg.max(g.pitch_to_terrain_max_deg),
-        PostureReference::Level => walking.map(|r| r.roll_deg.abs().max(r.pitch_deg.abs())).fold(0.0, f64::max),
+        PostureReference::Level => (trace.rows.iter().filter(|r| r.time_s >= config.startup))
+            .map(|r| r.roll_deg.abs().max(r.pitch_deg.abs()))
+            .fold(0.0, f64::max),
     });
     TrialOutcome {
         fell_at_s: g.fell_at_s,

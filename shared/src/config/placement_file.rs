@@ -11,9 +11,9 @@ use serde::Deserialize;
 /// point's lead) walked 7.5°, with the same push figures (docs/control.md, "Foot placement").
 const FEEDBACK_PER_PENDULUM_TIME: f64 = 0.25;
 
-/// A swing's landing point moves along the heading at most `2h/T_sw`, the default landing offset
-/// (h/2) in a quarter swing: of 2, 4 and 8 times h/(2·T_sw) (and no limit), 4 is the one with no
-/// push target lost on the five robots and the most forward pushes gained (docs/control.md).
+/// A swing's landing point moves along the heading at most `2h/T_sw`: the default landing offset
+/// (h/2) in a quarter swing, the best of the rates measured on the five robots' push maps
+/// (docs/control.md, "Foot placement").
 const LANDING_RATE_PER_STANCE_HEIGHT: f64 = 2.0;
 
 #[derive(Debug, Deserialize, Default)]
