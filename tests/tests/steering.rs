@@ -78,13 +78,13 @@ fn the_scripted_turn_turns_the_robot_90_degrees_and_stops_it() {
 
 /// A live command from another process (`quadvtc send`, a node of its own joining the run's
 /// iceoryx2) turns a real-time stack; when it stops sending, the planner's timeout (0.5 s)
-/// stands the robot, which then stays put.
+/// stands the robot, which comes to rest and then stays put.
 #[test]
 fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
     let _slot = quadvtc_tests::realtime_slot();
     let dir = temp_dir("live-command");
     // Once the stack runs (and 2 s have passed), turn in place for 2 s.
-    let stack = quadvtc_tests::spawn_realtime_stack(&dir, "9", &[], Duration::from_secs(2));
+    let stack = quadvtc_tests::spawn_realtime_stack(&dir, "11", &[], Duration::from_secs(2));
     let sent = quadvtc(&["send", "--yaw-rate-dps", "20", "--for-s", "2"]);
     assert!(sent.status.success(), "{}", String::from_utf8_lossy(&sent.stderr));
     let (succeeded, said) = quadvtc_tests::wait_for_stack(stack);
@@ -96,8 +96,12 @@ fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
     let turned = s["command"]["heading_change_deg"]["achieved"].as_f64().unwrap();
     let asked = s["command"]["heading_change_deg"]["commanded"].as_f64().unwrap();
     assert!(asked > 30.0 && (turned - asked).abs() <= 0.25 * asked, "asked {asked:.1}°, turned {turned:.1}°");
-    // The log says when the timeout came; 1.5 s later (a 1-s ramp down, then the next moment no
-    // foot is up) the robot stands, and stays within 10 mm from then on.
+    // The log says when the timeout came. At most 1.5 s later (a 1-s ramp down, then the next
+    // moment no foot is up) the gait stops; the body then comes to rest within 1.6 s, and stays
+    // within 10 mm from then on. How long it rocks depends on the tick the stand begins at, which
+    // in real time is the wall clock's: over 51 stand moments 2 ms apart (lockstep, the same
+    // ticks), the body strayed up to 36 mm in the first second, never more than 0.3 mm from 3.5 s
+    // after the timeout (docs/control.md, "Zero and stand").
     let log = std::fs::read_to_string(dir.join("planner.log")).unwrap();
     let timed_out: f64 = log
         .lines()
@@ -106,8 +110,8 @@ fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
         .unwrap_or_else(|| panic!("no timeout in the planner's log:\n{log}"));
     let rows = truth(&dir);
     let end = rows.last().unwrap().time_s;
-    assert!(timed_out + 2.0 < end, "timeout at {timed_out} s of {end} s");
-    let stray = stray_after(&rows, timed_out + 2.0);
+    assert!(timed_out + 4.5 < end, "timeout at {timed_out} s of {end} s");
+    let stray = stray_after(&rows, timed_out + 3.5);
     assert!(stray <= 0.010, "standing after the timeout, the body strayed {:.1} mm", stray * 1e3);
 }
 
