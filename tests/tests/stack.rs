@@ -397,10 +397,16 @@ fn run_at(rate_hz: u32, clock: &str) -> (serde_json::Value, serde_json::Value) {
 fn the_same_nodes_in_one_process_write_the_same_truth_byte_for_byte() {
     let _slot = quadvtc_tests::stack_slot();
     let (four, one) = (temp_dir("stack-four"), temp_dir("stack-one"));
-    let out = run(&["--duration", "10", "--viewer", "none", "--out", four.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let out = run(&["--in-process", "--duration", "10", "--viewer", "none", "--out", one.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // Either way the run names the paper config's knee damping, past the shipped knee's I/dt
+    // (docs/robots.md, "The damping cap"), once.
+    let warned = |out: &std::process::Output| {
+        let said = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{said}");
+        let warning = "control.vtc.kd[2] = 0.3 N·m·s/rad (knee) is above 0.243";
+        assert_eq!(said.matches(warning).count(), 1, "{said}");
+    };
+    warned(&run(&["--duration", "10", "--viewer", "none", "--out", four.to_str().unwrap()]));
+    warned(&run(&["--in-process", "--duration", "10", "--viewer", "none", "--out", one.to_str().unwrap()]));
     for log in ["truth.csv", "estimate.csv"] {
         let (a, b) = (std::fs::read(four.join(log)).unwrap(), std::fs::read(one.join(log)).unwrap());
         assert_eq!(a.len(), b.len(), "{log}: {} bytes in four processes, {} in one", a.len(), b.len());

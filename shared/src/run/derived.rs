@@ -29,9 +29,9 @@
 //! - the contact threshold of the sensor model: 1 N × `m / 1.885 kg`.
 
 use super::rules::Rules;
-use super::rules::{armature_for_damping, damping_cap_share};
+use super::rules::{armature_for_damping, damping_cap_share, lightest_joint_inertia};
 use crate::config::{Config, ConfigError};
-use crate::paper::posture::{joint_targets, NominalStance};
+use crate::paper::posture::NominalStance;
 use crate::paper::trajectory::{GaitSchedule, QuinticGait};
 use crate::robot::RobotModel;
 use std::collections::BTreeMap;
@@ -226,15 +226,7 @@ impl DerivedConfig {
         // holds once the torque does not saturate (Solo-12, 1000 N·m in its URDF, shook itself
         // off the ground within 20 ms at 1.3 I/dt and trotted at 0.65).
         let dt = 1.0 / 1000.0;
-        let q0 = joint_targets(robot, body_height, &nalgebra::Rotation3::identity(), &stance.feet)
-            .map(|q| robot.urdf_angles(&q))
-            .unwrap_or([0.0; 12]);
-        let lightest = robot
-            .legs
-            .iter()
-            .flat_map(|l| l.joint_names.iter())
-            .map(|j| robot.inertia_about_joint(j, &q0))
-            .fold(f64::INFINITY, f64::min);
+        let lightest = lightest_joint_inertia(robot, body_height).into_iter().fold(f64::INFINITY, f64::min);
         let damping_cap = if lightest > 0.0 && lightest.is_finite() { lightest / dt } else { f64::INFINITY };
         let damping_cap = damping_cap * damping_cap_share(robot);
         let stiffness = round3(20.0 * s_m * s_l * rules.stiffness_factor);

@@ -2,7 +2,10 @@
 //! look at the robot's effort limits: how high it stands, and how close to the damping's
 //! stability limit it is damped (docs/robots.md, "The effort rules").
 
+use crate::config::{Config, Engine};
+use crate::paper::posture::{joint_targets, NominalStance};
 use crate::robot::RobotModel;
+use nalgebra::Rotation3;
 
 /// The derivation's constants, the same for every robot: the settings `quadvtc tune` searches
 /// over (`crate::run::tune`), as factors of what they scale.
@@ -81,6 +84,50 @@ pub fn damping_cap_share(robot: &RobotModel) -> f64 {
 /// hand-made Go1 model.
 pub fn armature_for_damping(damping: f64, dt: f64) -> f64 {
     2.0 * damping * dt
+}
+
+/// The moment of inertia about its axis of each joint role's lightest joint over the four legs
+/// (side swing, hip, knee: everything the joint moves), in the nominal stance `body_height` (m)
+/// below the hips, kg·m². A joint the URDF gives no inertia reads 0.
+pub fn lightest_joint_inertia(robot: &RobotModel, body_height: f64) -> [f64; 3] {
+    let stance = NominalStance::below_hips(robot, body_height);
+    let q0 = joint_targets(robot, body_height, &Rotation3::identity(), &stance.feet)
+        .map(|q| robot.urdf_angles(&q))
+        .unwrap_or([0.0; 12]);
+    let mut lightest = [f64::INFINITY; 3];
+    for leg in &robot.legs {
+        for (role, joint) in leg.joint_names.iter().enumerate() {
+            lightest[role] = lightest[role].min(robot.inertia_about_joint(joint, &q0));
+        }
+    }
+    lightest
+}
+
+/// The damping gains `kd` (N·m·s/rad, per role: side swing, hip, knee) of the law that `field`
+/// names (`control.vtc.kd`) that are past the stability limit of a damping law one control
+/// period late on `config`'s robot: `kd < (I + a)/dt`, `I` the role's lightest joint
+/// ([`lightest_joint_inertia`]), `a` MuJoCo's armature (rapier has none), `dt` the control
+/// period. Past it a leg with its foot off the ground is no longer damped: the paper's 0.3
+/// against the shipped robot's 0.243 makes a stand rock for up to 1.6 s (docs/control.md, "How
+/// soon a stand is at rest"). One line for each gain past it, naming the field, the value and
+/// the limit.
+pub fn damping_past_its_limit(robot: &RobotModel, config: &Config, field: &str, kd: &[f64; 3]) -> Vec<String> {
+    let armature = if config.physics.engine == Engine::Mujoco { config.physics.armature } else { 0.0 };
+    let lightest = lightest_joint_inertia(robot, config.body_height);
+    let mut lines = Vec::new();
+    for (role, name) in ["side swing", "hip", "knee"].into_iter().enumerate() {
+        if !(lightest[role] > 0.0 && lightest[role].is_finite()) {
+            continue;
+        }
+        let limit = (lightest[role] + armature) / config.dt();
+        if kd[role] > limit {
+            lines.push(format!(
+                "{field}[{role}] = {} N·m·s/rad ({name}) is above {limit:.3}, the lightest {name} joint's (I + armature)/dt: the damping, one control period late, no longer damps a leg with its foot off the ground (docs/robots.md, \"The damping cap\")",
+                kd[role]
+            ));
+        }
+    }
+    lines
 }
 
 /// How far a stance is straightened at a time, and the straightest it is made (the thigh's angle
@@ -210,5 +257,28 @@ mod tests {
         assert!(lightest > 0.0 && kd * dt / (lightest + a) < 0.5, "I {lightest}");
         let tuned = config(&Rules { damping_factor: 0.5, ..Rules::default() });
         assert_eq!((tuned.physics.armature, tuned.vtc.kd[0]), (a, (0.5 * kd * 1e3).round() / 1e3));
+    }
+
+    /// The paper's config damps the shipped robot's knees at 0.3, past their `I/dt` (the cap the
+    /// derivation gives that robot, 0.243): one warning, naming the field, the value and the
+    /// limit. Below it, or with MuJoCo's armature adding to `I`, none.
+    #[test]
+    fn damping_past_the_delayed_laws_limit_is_named() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut config = Config::load(&root.join("assets/quadvtc.toml")).unwrap();
+        let robot = config.load_robot().unwrap();
+        let derived = DerivedConfig::for_robot(&robot, &shipped_urdf()).unwrap().load(Path::new("(test)")).unwrap();
+        let cap = derived.vtc.kd[2];
+        assert!((cap - 0.243).abs() < 1e-9, "the derived knee damping is the cap: {cap}");
+        let lightest = lightest_joint_inertia(&robot, config.body_height);
+        assert!(lightest[2] < lightest[0] && lightest[2] < lightest[1], "the knee is the lightest: {lightest:?}");
+        let lines = damping_past_its_limit(&robot, &config, "control.vtc.kd", &config.vtc.kd);
+        assert_eq!(lines.len(), 1, "{lines:?}");
+        assert!(lines[0].starts_with("control.vtc.kd[2] = 0.3 N·m·s/rad (knee) is above 0.243"), "{lines:?}");
+        assert!(damping_past_its_limit(&robot, &config, "control.vtc.kd", &[0.24; 3]).is_empty());
+        config.physics.engine = Engine::Mujoco;
+        assert_eq!(config.physics.armature, 0.001);
+        assert!(damping_past_its_limit(&robot, &config, "control.vtc.kd", &config.vtc.kd).is_empty());
+        assert_eq!(damping_past_its_limit(&robot, &config, "control.vtc.kd", &[1.3; 3]).len(), 1);
     }
 }
