@@ -98,10 +98,11 @@ fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
     assert!(asked > 30.0 && (turned - asked).abs() <= 0.25 * asked, "asked {asked:.1}°, turned {turned:.1}°");
     // The log says when the timeout came. At most 1.5 s later (a 1-s ramp down, then the next
     // moment no foot is up) the gait stops; the body then comes to rest within 1.6 s, and stays
-    // within 10 mm from then on. How long it rocks depends on the tick the stand begins at, which
-    // in real time is the wall clock's: over 51 stand moments 2 ms apart (lockstep, the same
-    // ticks), the body strayed up to 36 mm in the first second, never more than 0.3 mm from 3.5 s
-    // after the timeout (docs/control.md, "Zero and stand").
+    // within 10 mm from then on. How long it rocks (the paper config's knee damping is past the
+    // knee's I/dt) depends on the tick the stand begins at, which in real time is the wall
+    // clock's: over 51 stand moments 2 ms apart (lockstep, the same ticks), the body strayed up
+    // to 36 mm in the first second, never more than 0.3 mm from 3.5 s after the timeout
+    // (docs/control.md, "How soon a stand is at rest").
     let log = std::fs::read_to_string(dir.join("planner.log")).unwrap();
     let timed_out: f64 = log
         .lines()
