@@ -329,17 +329,11 @@ pub fn resolve(
             (d.write_and_load(&config_path)?, d.sources)
         }
     };
-    let kd = match controller.name() {
-        "vtc" => Some(config.vtc.kd),
-        "olc" => Some(config.olc.kd),
-        _ => None,
-    };
-    if let Some(kd) = kd {
-        let field = format!("control.{}.kd", controller.name());
-        for warning in quadvtc_shared::run::rules::damping_past_its_limit(&robot, &config, &field, &kd) {
-            let file = request.config.as_deref().unwrap_or(&launch_config);
-            eprintln!("quadvtc run: warning: {}: {warning}", file.display());
-        }
+    let law = controller.law();
+    let (field, kd) = (format!("{}.kd", law.gains_table), (law.gains)(&config).kd);
+    for warning in quadvtc_shared::run::rules::damping_past_its_limit(&robot, &config, &field, &kd) {
+        let file = request.config.as_deref().unwrap_or(&launch_config);
+        eprintln!("quadvtc run: warning: {}: {warning}", file.display());
     }
     Ok(ResolvedRun { launch, config_path, sources, config, robot, clock, controller, duration, viewer, dir, params })
 }

@@ -45,6 +45,10 @@ pub struct LawSpec {
     pub about: &'static str,
     pub needs: PlannerNeeds,
     pub build: fn(&Config, &RobotModel) -> Box<dyn ControlLaw>,
+    /// Its joint gains in a configuration, and the table they are read from (`control.vtc`):
+    /// what a run checks against the robot before it starts.
+    pub gains: fn(&Config) -> crate::config::JointGains,
+    pub gains_table: &'static str,
 }
 
 /// Declares each law's module (a file here with its `SPEC`) and lists it in [`LAWS`]: adding a

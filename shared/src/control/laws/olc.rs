@@ -8,4 +8,6 @@ pub const SPEC: LawSpec = LawSpec {
     about: "open-loop control: a servo position loop on the nominal posture, no feed-forward",
     needs: PlannerNeeds { posture_feedback: false, rate_feedforward: false, foot_placement: false },
     build: |config, robot| Box::new(PdLaw::new(config, effort_limits(robot), |c| c.olc)),
+    gains: |c| c.olc,
+    gains_table: "control.olc",
 };

@@ -8,4 +8,6 @@ pub const SPEC: LawSpec = LawSpec {
     about: "virtual torque control: posture feedback, q̇_d feed-forward, the PD law of eq. 32-34",
     needs: PlannerNeeds { posture_feedback: true, rate_feedforward: true, foot_placement: true },
     build: |config, robot| Box::new(PdLaw::new(config, effort_limits(robot), |c| c.vtc)),
+    gains: |c| c.vtc,
+    gains_table: "control.vtc",
 };
