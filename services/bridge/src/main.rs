@@ -58,18 +58,26 @@ struct BridgeArgs {
 fn main() {
     let denials = Denials::default();
     let layer: service::ExtraLayer = Box::new(denials.layer());
-    service::run_with_layer(
+    // The zenoh session opens before the service's node: a port that is taken fails the process
+    // before the stack counts it as up.
+    service::run_with_setup(
         Role::Bridge,
         "quadvtc's network bridge over zenoh (started by `quadvtc run --bridge ENDPOINT`)",
         Some(layer),
-        |s, a| run(s, a, denials),
+        |_, a| connect(a),
+        |s, a, network| run(s, a, network, denials),
     );
 }
 
-fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
-    if !(a.rate_hz.is_finite() && a.rate_hz > 0.0 && a.rate_hz <= s.config.control_rate) {
-        bail!("--rate-hz {}: outside the allowed range (0, {}] (the control rate)", a.rate_hz, s.config.control_rate);
-    }
+/// The bridge's side of the network: its zenoh session and the security it was opened with.
+struct Network {
+    session: zenoh::Session,
+    security: Option<BridgeSecurity>,
+    /// How peers authenticate, for the log.
+    described: String,
+}
+
+fn connect(a: &BridgeArgs) -> Result<Network> {
     if a.listen.is_empty() && a.connect.is_empty() {
         bail!("no endpoint: give --listen tcp/HOST:PORT (or --connect)");
     }
@@ -93,6 +101,14 @@ fn run(s: Service, a: BridgeArgs, denials: Denials) -> Result<()> {
         bridge_config(&a.listen, &a.connect, security.as_ref())?,
         &format!("listen {:?}, connect {:?}", a.listen, a.connect),
     )?;
+    Ok(Network { session, security, described })
+}
+
+fn run(s: Service, a: BridgeArgs, network: Network, denials: Denials) -> Result<()> {
+    let Network { session, security, described } = network;
+    if !(a.rate_hz.is_finite() && a.rate_hz > 0.0 && a.rate_hz <= s.config.control_rate) {
+        bail!("--rate-hz {}: outside the allowed range (0, {}] (the control rate)", a.rate_hz, s.config.control_rate);
+    }
     let run_id = s.args.run_id.clone();
     let peers: Vec<String> = security
         .iter()

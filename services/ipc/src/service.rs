@@ -66,10 +66,25 @@ pub fn run_with_layer<E: Args + FromArgMatches>(
     layer: Option<ExtraLayer>,
     body: impl FnOnce(Service, E) -> Result<()>,
 ) {
+    run_with_setup(role, about, layer, |_, _| Ok(()), |service, extra, ()| body(service, extra))
+}
+
+/// [`run_with_layer`], with `setup` run on the arguments before the service's node opens: what
+/// can fail there (a network port that is taken) fails before the launcher and the loop count
+/// the process as up, so that it is named as a process that died before the stack was ready, and
+/// nobody waits on it.
+pub fn run_with_setup<E: Args + FromArgMatches, T>(
+    role: Role,
+    about: &'static str,
+    layer: Option<ExtraLayer>,
+    setup: impl FnOnce(&ServiceArgs, &E) -> Result<T>,
+    body: impl FnOnce(Service, E, T) -> Result<()>,
+) {
     let (args, extra) = parse_args::<E>(binary_name(role), about);
     init_logging(layer);
     let _entered = span_of(role, false).entered();
-    if let Err(e) = Service::start(role, args).and_then(|service| body(service, extra)) {
+    let started = setup(&args, &extra).and_then(|ready| Ok((Service::start(role, args)?, ready)));
+    if let Err(e) = started.and_then(|(service, ready)| body(service, extra, ready)) {
         tracing::error!("{e:#}");
         std::process::exit(1);
     }
