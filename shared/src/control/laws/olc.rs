@@ -7,7 +7,7 @@ pub const SPEC: LawSpec = LawSpec {
     name: "olc",
     about: "open-loop control: a servo position loop on the nominal posture, no feed-forward",
     needs: PlannerNeeds { posture_feedback: false, rate_feedforward: false, foot_placement: false },
-    build: |config, robot| Box::new(PdLaw::new(config, effort_limits(robot), |c| c.olc)),
+    build: |config, robot| Box::new(PdLaw::new(config, effort_limits(robot), SPEC.gains)),
     gains: |c| c.olc,
     gains_table: "control.olc",
 };

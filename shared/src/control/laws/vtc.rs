@@ -7,7 +7,7 @@ pub const SPEC: LawSpec = LawSpec {
     name: "vtc",
     about: "virtual torque control: posture feedback, q̇_d feed-forward, the PD law of eq. 32-34",
     needs: PlannerNeeds { posture_feedback: true, rate_feedforward: true, foot_placement: true },
-    build: |config, robot| Box::new(PdLaw::new(config, effort_limits(robot), |c| c.vtc)),
+    build: |config, robot| Box::new(PdLaw::new(config, effort_limits(robot), SPEC.gains)),
     gains: |c| c.vtc,
     gains_table: "control.vtc",
 };
