@@ -13,3 +13,4 @@ pub mod lean;
 pub mod planner;
 pub mod recovery;
 pub mod stance_load;
+pub mod sway;

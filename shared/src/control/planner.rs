@@ -25,6 +25,7 @@ use crate::control::estimator::StateEstimate;
 use crate::control::footholds::{FootPlan, Footholds, LegInput, PlacementMode, PlacementSettings};
 use crate::control::lean::SlopeLean;
 use crate::control::stance_load::StanceLoad;
+use crate::control::sway::SwayFilter;
 use crate::paper::kinematics::{IkError, JointAngles};
 use crate::paper::posture::{foot_targets_in_leg_frames, NominalStance};
 use crate::paper::trajectory::{GaitSchedule, QuinticGait};
@@ -124,9 +125,8 @@ pub struct Planner {
     was_standing: bool,
     last_plan: Option<Plan>,
     footholds: Footholds,
-    /// The estimated velocity in the heading frame over the last gait period (m/s), and its sum.
-    velocity_window: std::collections::VecDeque<Vector2<f64>>,
-    velocity_sum: Vector2<f64>,
+    /// The estimated velocity over the last gait period, for the landing points.
+    sway: SwayFilter,
     /// Ticks on which a foot target was pulled back toward the nominal stance to what its joints
     /// reach.
     reach_limited_ticks: u64,
@@ -160,8 +160,7 @@ impl Planner {
             was_standing: false,
             last_plan: None,
             footholds: Footholds::new(PlacementSettings::PAPER),
-            velocity_window: std::collections::VecDeque::new(),
-            velocity_sum: Vector2::zeros(),
+            sway: SwayFilter::default(),
             reach_limited_ticks: 0,
             // The slope under the robot changes over strides, not ticks.
             lean: SlopeLean::new(schedule.gait.period),
@@ -329,25 +328,13 @@ impl Planner {
                     contact: estimate.contacts[id as usize],
                 });
                 // The body's estimated velocity in the heading frame against the commanded one,
-                // without the trot's sway: a trot sways the body from side to side at the gait's
-                // period (±0.3 m/s on the shipped robot), and a landing point that followed the
-                // sway drove it on. So the mean over the last period, plus what changed since one
-                // period ago (a push, at once; the sway repeats and drops out).
+                // without the trot's sway (`sway.rs`).
                 let (c, s) = (yaw.cos(), yaw.sin());
                 let v = estimate.velocity;
                 let v_heading = Vector2::new(c * v.x + s * v.y, -s * v.x + c * v.y);
-                let window = ((self.schedule.gait.period / dt).round() as usize).max(1);
-                self.velocity_window.push_back(v_heading);
-                self.velocity_sum += v_heading;
-                let mut a_period_ago = None;
-                while self.velocity_window.len() > window {
-                    let old = self.velocity_window.pop_front().unwrap_or_default();
-                    self.velocity_sum -= old;
-                    a_period_ago = Some(old);
-                }
-                let mean = self.velocity_sum / self.velocity_window.len() as f64;
-                let change = a_period_ago.map_or(Vector2::zeros(), |old| v_heading - old);
-                let error = mean + change - Vector2::new(follow.velocity.vx, follow.velocity.vy);
+                let period_ticks = (self.schedule.gait.period / dt).round() as usize;
+                let error =
+                    self.sway.update(v_heading, period_ticks) - Vector2::new(follow.velocity.vx, follow.velocity.vy);
                 self.footholds.step(&self.schedule, gait_time, &legs, error, height_error, dt)
             };
             for id in LegId::ALL {
@@ -378,10 +365,7 @@ impl Planner {
             }
         }
         if !running {
-            self.velocity_window.clear();
-            self.velocity_sum = Vector2::zeros();
-        }
-        if !running {
+            self.sway = SwayFilter::default();
             landings = feet;
         }
         if self.needs.posture_feedback && self.gains.reference == PostureReference::Terrain {
