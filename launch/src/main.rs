@@ -31,6 +31,7 @@ mod sim_clock;
 mod soak;
 mod steer;
 mod summary;
+mod targets_cmd;
 mod timer_floor;
 mod tune_cmd;
 mod workspace_cmd;
@@ -131,6 +132,11 @@ fn run(cli: Cli) -> Result<()> {
             let against = against.as_deref().map(bench_against::Earlier::read).transpose()?;
             let plan = bench::BenchPlan { which: only, repeats, duration, realtime_duration, hop_rounds, against };
             bench::bench(&robot.request(launch), &out, &plan)
+        }
+        Command::Robustness { merge: None, args, robot } if args.targets => {
+            let request = robot.request(args.launch.clone());
+            let phases = if args.all_phases { quadvtc_shared::run::robustness::PUSH_PHASES } else { 1 };
+            targets_cmd::at_targets(&request, &robustness_cmd::plan(args), phases)
         }
         Command::Robustness { merge, args, robot } => {
             let request = robot.request(args.launch.clone());

@@ -63,6 +63,10 @@ pub struct RobustnessArgs {
     /// pushes at the first phase; writes targets.json and targets.md
     #[arg(long)]
     pub targets: bool,
+    /// With --targets: each push at every one of the 8 gait phases, as the targets ask (8 runs
+    /// a push axis instead of 1)
+    #[arg(long, requires = "targets")]
+    pub all_phases: bool,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -95,13 +99,30 @@ pub struct RobustnessPlan {
     pub out: PathBuf,
 }
 
-/// `quadvtc robustness [merge]`, for the robot `request` names.
+/// `quadvtc robustness [merge]`, for the robot `request` names (`--targets` is `targets_cmd`'s).
 pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &RunRequest) -> Result<()> {
-    let RobustnessArgs { controller, axes, steps, jobs, shard, duration, against, out, launch: _, targets } = args;
     if let Some(RobustnessAction::Merge { dirs, out }) = action {
         return merge(&dirs, &out);
     }
-    let plan = RobustnessPlan {
+    robustness(request, &plan(args))
+}
+
+/// What `args` asks to run.
+pub fn plan(args: RobustnessArgs) -> RobustnessPlan {
+    let RobustnessArgs {
+        controller,
+        axes,
+        steps,
+        jobs,
+        shard,
+        duration,
+        against,
+        out,
+        launch: _,
+        targets: _,
+        all_phases: _,
+    } = args;
+    RobustnessPlan {
         controllers: controller,
         axes: if axes.is_empty() { Axis::ALL.to_vec() } else { axes },
         steps,
@@ -110,93 +131,16 @@ pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &Ru
         duration,
         against,
         out,
-    };
-    if targets {
-        return at_targets(request, &plan);
     }
-    robustness(request, &plan)
 }
 
 /// `mode`'s undisturbed run: its figures, and its roll and pitch band, against which pushes are
 /// judged.
-fn baseline(robot: &RobotModel, config: &Config, mode: ControllerKind) -> Baseline {
+pub(crate) fn baseline(robot: &RobotModel, config: &Config, mode: ControllerKind) -> Baseline {
     let trace = run_trial(robot, config, mode);
     let o = outcome(&trace, config, robot, None, None);
     let (roll, pitch) = band(&trace, config.startup);
     Baseline { verdict: o.judge(None), outcome: o, roll_band_deg: roll, pitch_band_deg: pitch }
-}
-
-/// `--targets`: each axis with a target, once at it, per law.
-pub fn at_targets(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
-    let mut config = resolve_config(request)?;
-    if let Some(d) = plan.duration {
-        config.duration = d;
-    }
-    let robot = config.load_robot()?;
-    let scales = scales(&config, &robot);
-    std::fs::create_dir_all(&plan.out).with_context(|| format!("creating {}", plan.out.display()))?;
-    let started = std::time::Instant::now();
-    let baselines: Vec<(String, Baseline)> =
-        parallel(plan.jobs, &plan.controllers, |&mode| (mode.to_string(), baseline(&robot, &config, mode)));
-    let mut runs = Vec::new();
-    for (k, mode) in plan.controllers.iter().enumerate() {
-        for &axis in &plan.axes {
-            if let Some(target) = robustness::target(axis) {
-                runs.push((k, *mode, axis, target));
-            }
-        }
-    }
-    let trials = parallel(plan.jobs, &runs, |&(k, mode, axis, target)| {
-        let band = (baselines[k].1.roll_band_deg, baselines[k].1.pitch_band_deg);
-        target_trial(&robot, &config, &scales, mode, axis, target, band)
-    });
-    let run = robustness::TargetRun {
-        robot: format!("{} ({})", robot.name, robot.source.file_name().map_or("?".into(), |f| f.to_string_lossy())),
-        config_crc32: crc32fast::hash(config.text.as_bytes()),
-        scales,
-        baselines: baselines.into_iter().collect(),
-        trials,
-    };
-    let json = plan.out.join("targets.json");
-    std::fs::write(&json, serde_json::to_string_pretty(&run)?)
-        .with_context(|| format!("writing {}", json.display()))?;
-    std::fs::write(plan.out.join("targets.md"), run.markdown())
-        .with_context(|| format!("writing {}", plan.out.join("targets.md").display()))?;
-    let passed = run.trials.iter().filter(|t| t.verdict == robustness::Verdict::Survived).count();
-    println!(
-        "quadvtc robustness --targets: {passed} of {} runs met their target in {:.0} s; wrote {}",
-        run.trials.len(),
-        started.elapsed().as_secs_f64(),
-        json.display()
-    );
-    Ok(())
-}
-
-/// `axis` once at `target` (dimensionless) under `mode`, a push at the first phase; `band` is the
-/// undisturbed run's (roll, pitch) band, deg, against which a push is judged.
-pub(crate) fn target_trial(
-    robot: &RobotModel,
-    config: &Config,
-    scales: &Scales,
-    mode: ControllerKind,
-    axis: Axis,
-    target: f64,
-    band: ([f64; 2], [f64; 2]),
-) -> robustness::TargetTrial {
-    let magnitude = scales.si(axis, target);
-    let trial_config = apply(config, scales, axis, magnitude, 0);
-    let trace = run_trial(robot, &trial_config, mode);
-    let o = outcome(&trace, &trial_config, robot, Some(axis), axis.is_push().then_some(band));
-    let verdict = o.judge(axis.is_push().then(|| push_time(config, 0)));
-    robustness::TargetTrial {
-        axis,
-        controller: mode.to_string(),
-        phase: 0,
-        magnitude,
-        dimensionless: target,
-        verdict,
-        outcome: o,
-    }
 }
 
 /// `--shard I/N`.
@@ -275,7 +219,7 @@ pub(crate) fn run_trial(robot: &RobotModel, config: &Config, mode: ControllerKin
 
 /// The outcome of `trace` on `axis` (`None`: undisturbed), the band (roll, pitch, deg) being the
 /// undisturbed run's.
-fn outcome(
+pub(crate) fn outcome(
     trace: &RunTrace,
     config: &Config,
     robot: &RobotModel,

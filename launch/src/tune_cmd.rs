@@ -5,9 +5,8 @@
 //! `--jobs` threads, and what is kept depends only on their figures, so the result does not
 //! depend on `--jobs`.
 
-use crate::robustness_cmd::{
-    band, fall_criteria, parallel, parse_axis, run_trial, scales, target_trial, Progress, RunTrace,
-};
+use crate::robustness_cmd::{band, fall_criteria, parallel, parse_axis, run_trial, scales, Progress, RunTrace};
+use crate::targets_cmd::target_trial;
 use anyhow::{Context, Result};
 use quadvtc_shared::config::{Config, Engine};
 use quadvtc_shared::robot::{LegId, RobotModel};
@@ -174,7 +173,7 @@ fn evaluate(
     let verdicts = parallel(jobs, &trials, |&(c, axis, t)| {
         let config = configs[c].as_ref().expect("only candidates that walked");
         let band = bands[c].expect("only candidates that walked");
-        let trial = target_trial(robot, config, &scales(config, robot), ControllerKind::VTC, axis, t, band);
+        let trial = target_trial(robot, config, &scales(config, robot), ControllerKind::VTC, axis, t, 0, band);
         progress.tick();
         (c, TargetVerdict { axis, verdict: trial.verdict })
     });

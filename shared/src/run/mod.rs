@@ -12,4 +12,5 @@ pub mod replay;
 pub mod rerun_cli;
 pub mod robustness;
 pub mod rules;
+pub mod targets;
 pub mod tune;
