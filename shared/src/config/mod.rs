@@ -348,6 +348,12 @@ mod tests {
         assert!((c.placement.landing_rate - 2.0 * 0.1905256 / 0.5).abs() < 1e-12);
         let e = parse_modified("mode = \"paper\"", "mode = \"placed\"\nlanding_rate_mps = -0.1").unwrap_err();
         assert_eq!(e.field, "gait.placement.landing_rate_mps");
+        // The stance at the commanded speed unless a share is given way to; a share is 0–1.
+        assert_eq!(c.placement.stance_follow, 0.0);
+        let c = parse_modified("mode = \"paper\"", "mode = \"placed\"\nstance_follow = 0.25").unwrap();
+        assert_eq!(c.placement.stance_follow, 0.25);
+        let e = parse_modified("mode = \"paper\"", "mode = \"placed\"\nstance_follow = 1.5").unwrap_err();
+        assert_eq!(e.field, "gait.placement.stance_follow");
         let e = parse_modified("mode = \"paper\"", "mode = \"raibert\"").unwrap_err();
         assert_eq!(e.field, "gait.placement.mode");
         assert!(e.to_string().contains("'raibert' is not one of paper, placed"), "{e}");

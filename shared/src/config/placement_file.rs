@@ -16,6 +16,12 @@ const FEEDBACK_PER_PENDULUM_TIME: f64 = 0.25;
 /// (docs/control.md, "Foot placement").
 const LANDING_RATE_PER_STANCE_HEIGHT: f64 = 2.0;
 
+/// The share of the velocity error the stance feet follow: off by default. A quarter met every
+/// push target at every phase in both engines, but it also gives way to a steady lag, which cost
+/// ANYmal C its flat-ground travel (75 % of the ideal) and the loaded robots theirs
+/// (docs/control.md, "Foot placement").
+const STANCE_FOLLOW: f64 = 0.0;
+
 #[derive(Debug, Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 pub(super) struct RawPlacement {
@@ -27,13 +33,15 @@ pub(super) struct RawPlacement {
     height_time_constant_s: Option<f64>,
     max_offset_mm: Option<f64>,
     landing_rate_mps: Option<f64>,
+    stance_follow: Option<f64>,
 }
 
 impl Checker<'_> {
     /// `[gait.placement]`, its defaults from the stance height `h` and the gait: Raibert's gain
     /// `0.25·√(h/g)`, reaching down at the swing's mean descent rate `2H/T_sw` to `1.5·H` after a
     /// quarter of the swing time, the height back over one period, landing offsets up to `h/2`,
-    /// moving along the heading during a swing at up to `2h/T_sw`.
+    /// moving along the heading during a swing at up to `2h/T_sw`, the stance feet at the
+    /// commanded speed (`stance_follow` 0).
     pub(super) fn placement(
         &self,
         raw: Option<&RawPlacement>,
@@ -100,6 +108,13 @@ impl Checker<'_> {
                 0.0,
                 100.0,
                 "m/s",
+            )?,
+            stance_follow: self.range(
+                "gait.placement.stance_follow",
+                or(raw.stance_follow, STANCE_FOLLOW),
+                0.0,
+                1.0,
+                "",
             )?,
         })
     }

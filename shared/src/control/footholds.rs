@@ -25,8 +25,9 @@
 //! - **reaching down**: a swing that reaches its end without contact is given
 //!   `touch_down_grace` (the joints' lag), then goes on down at `reach_down_speed` to
 //!   `reach_down_limit` below its landing point, and stands once in contact;
-//! - **stance**: the foot moves at the commanded body velocity's step rate, `−step/T_st`, from
-//!   wherever it touched down (no zero-speed ends: the body does not stop every half period),
+//! - **stance**: the foot moves at the commanded body velocity's step rate, `−step/T_st`, less
+//!   `stance_follow` times the velocity error, from wherever it touched down (no zero-speed
+//!   ends: the body does not stop every half period),
 //!   taken up over the first stance after a stand; a swing leaves at the speed its foot had;
 //! - **height and level**: the stance feet move together along the ground's normal at
 //!   `(h_est − h)/height_time_constant`, so that the body stands at its nominal height `h` over
@@ -80,6 +81,10 @@ pub struct PlacementSettings {
     /// How fast a swing's landing point may move along the heading once the swing is under way,
     /// m/s (a swing takes the correction of its lift-off whole; sideways it follows at once).
     pub landing_rate: f64,
+    /// The share of the velocity error `v − v_cmd` the stance feet follow, 0–1: they move at
+    /// `−(v_cmd + stance_follow·(v − v_cmd))` relative to the hip instead of holding the
+    /// commanded speed against a push.
+    pub stance_follow: f64,
 }
 
 impl PlacementSettings {
@@ -93,6 +98,7 @@ impl PlacementSettings {
         height_time_constant: 1.0,
         max_offset: 0.0,
         landing_rate: 0.0,
+        stance_follow: 0.0,
     };
 }
 
@@ -246,7 +252,10 @@ impl Footholds {
             let clock_swing = cycle < t_swing;
             // From a stand the stance feet take up the body's speed over the first stance: at
             // once, the stance pair's jolt threw the first swing 40 % higher than the rest.
-            let stance_rate = -input.step / t_stance * (self.walked / t_stance).min(1.0);
+            // The stance legs held at the commanded speed brake the body against a push as hard
+            // as their joints can; a share of the body's velocity error may be given way to.
+            let stance_rate =
+                -input.step / t_stance * (self.walked / t_stance).min(1.0) - velocity_error * s.stance_follow;
             let lifting = clock_swing && !matches!(self.phase[i], LegPhase::Swing { .. }) && cycle < t_swing / 2.0;
             // A swing's target moves with its landing point, by nearly the whole of a change late
             // in the swing. Along the heading an unlimited change puts the target a landing offset

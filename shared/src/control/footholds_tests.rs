@@ -16,6 +16,7 @@ fn settings() -> PlacementSettings {
         height_time_constant: 0.4,
         max_offset: 0.2,
         landing_rate: 0.5,
+        stance_follow: 0.0,
     }
 }
 
@@ -76,6 +77,22 @@ fn on_level_ground_at_the_commanded_speed_a_foot_lands_on_the_neutral_point_and_
     }
     assert!((plans[399][0].offset.x + 0.02).abs() < 1e-3, "{:?}", plans[399][0].offset);
     assert_eq!(f.stats().late_touch_downs, 0);
+}
+
+#[test]
+fn the_stance_feet_give_way_to_their_share_of_the_velocity_error() {
+    // The body 0.1 m/s faster forward and 0.04 m/s to the left than commanded.
+    let error = Vector2::new(0.1, 0.04);
+    for share in [0.0, 0.25, 1.0] {
+        let mut f = Footholds::new(PlacementSettings { stance_follow: share, ..settings() });
+        let plans = run(&mut f, 0.0, 400, error, ground_at(0.0));
+        // lf stands over [0.2, 0.4): −step/T_st less the share of the error.
+        for k in [250, 399] {
+            let v = plans[k][0].velocity;
+            assert!((v.x - (-0.2 - share * 0.1)).abs() < 1e-9, "share {share}, {k}: {v:?}");
+            assert!((v.y - (-share * 0.04)).abs() < 1e-9, "share {share}, {k}: {v:?}");
+        }
+    }
 }
 
 #[test]

@@ -42,7 +42,7 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 19] = [
+const OPTIONAL_FIELDS: [&str; 20] = [
     "robot.foot_radius_mm",
     "robot.package_path",
     "robot.knee_bend",
@@ -56,6 +56,7 @@ const OPTIONAL_FIELDS: [&str; 19] = [
     "gait.placement.height_time_constant_s",
     "gait.placement.max_offset_mm",
     "gait.placement.landing_rate_mps",
+    "gait.placement.stance_follow",
     "control.fall.enabled",
     "control.fall.max_tilt_deg",
     "control.fall.min_height_mm",
