@@ -16,9 +16,8 @@ const FEEDBACK_PER_PENDULUM_TIME: f64 = 0.25;
 /// (docs/control.md, "Foot placement").
 const LANDING_RATE_PER_STANCE_HEIGHT: f64 = 2.0;
 
-/// The share of the velocity error the stance feet follow: off by default. A quarter met every
-/// push target at every phase in both engines, but it also gives way to a steady lag, which cost
-/// ANYmal C its flat-ground travel (75 % of the ideal) and the loaded robots theirs
+/// The share of the velocity error the stance feet follow: off by default, because giving way to
+/// a push also gives way to a steady lag, which shortens the travel of big and loaded robots
 /// (docs/control.md, "Foot placement").
 const STANCE_FOLLOW: f64 = 0.0;
 

@@ -365,7 +365,7 @@ impl Planner {
             }
         }
         if !running {
-            self.sway = SwayFilter::default();
+            self.sway.reset();
             landings = feet;
         }
         if self.needs.posture_feedback && self.gains.reference == PostureReference::Terrain {

@@ -18,6 +18,12 @@ pub struct SwayFilter {
 }
 
 impl SwayFilter {
+    /// Forget the samples (the gait stopped), keeping the window's memory for the next walk.
+    pub fn reset(&mut self) {
+        self.window.clear();
+        self.sum = Vector2::zeros();
+    }
+
     /// Take the tick's velocity `v` (m/s, heading frame) into a window of `period_ticks` samples
     /// and return the velocity without the sway.
     pub fn update(&mut self, v: Vector2<f64>, period_ticks: usize) -> Vector2<f64> {
