@@ -167,9 +167,11 @@ pub fn model_xml(robot: &RobotModel, world: &WorldSettings) -> Result<String, Bu
         w,
         "  <compiler angle=\"radian\" inertiafromgeom=\"false\" balanceinertia=\"true\" boundmass=\"1e-9\" boundinertia=\"1e-12\" autolimits=\"true\"/>"
     );
+    // jacobian sparse: the Newton solver's cone Hessian then follows the legs' tree instead of a
+    // dense 18×18 matrix, which takes a third off the step with torsional friction (docs/engines.md).
     let _ = writeln!(
         w,
-        "  <option timestep=\"{:e}\" gravity=\"0 0 -9.81\" integrator=\"implicitfast\" cone=\"elliptic\" impratio=\"{IMPRATIO}\"/>",
+        "  <option timestep=\"{:e}\" gravity=\"0 0 -9.81\" integrator=\"implicitfast\" cone=\"elliptic\" impratio=\"{IMPRATIO}\" jacobian=\"sparse\"/>",
         world.dt
     );
     // Robot geoms touch the ground only: contype 1 against the ground's conaffinity 1; their own
