@@ -19,11 +19,10 @@ fn f(s: &serde_json::Value, key: &str) -> f64 {
 }
 
 /// The paper's trot, VTC against OLC, in four processes on MuJoCo: Fig. 19–21's bounds (VTC
-/// pitch within 3°, roll within 1°, its peak to peak at most 0.7 of OLC's in both), and the
-/// lockstep deterministic: the same truth.csv in one process, twice.
-///
-/// Not asserted: travel. Under MuJoCo the paper's gait (eq. 24's stance, which skids) makes 78 %
-/// of the ideal against rapier's 113 %, below the 80 % target: docs/engines.md.
+/// pitch within 3°, roll within 1°, its peak to peak at most 0.7 of OLC's in both), at least 80 %
+/// of the ideal travel, and the lockstep deterministic: the same truth.csv in one process, twice.
+/// (The travel needs the ground's torsional friction, the default: with point contacts the
+/// paper's skidding stance, eq. 24, makes 78 %; docs/engines.md.)
 #[test]
 fn the_paper_trot_keeps_its_figures_on_mujoco_and_its_lockstep_is_deterministic() {
     let _slot = stack_slot();
@@ -40,6 +39,7 @@ fn the_paper_trot_keeps_its_figures_on_mujoco_and_its_lockstep_is_deterministic(
     assert!(f(&vtc, "pitch_p2p_deg") <= 0.7 * f(&olc, "pitch_p2p_deg"), "{report}");
     assert!(f(&vtc, "roll_p2p_deg") <= 0.7 * f(&olc, "roll_p2p_deg"), "{report}");
     assert!(f(&vtc, "estimator_attitude_rmse_deg") <= 0.5, "{report}");
+    assert!(f(&vtc, "travel_m") >= 0.8 * f(&vtc, "ideal_travel_m"), "travel ≥ 80 %: {report}");
     assert_eq!(vtc["sim_ticks"], 10000);
     assert_eq!(vtc["seq_gaps"], 0);
 
@@ -62,46 +62,12 @@ fn the_paper_trot_keeps_its_figures_on_mujoco_and_its_lockstep_is_deterministic(
     }
 }
 
-/// With the ground's torsional friction (`physics.torsional_friction_per_mu_m = 0.005`, MuJoCo's
-/// default ratio; off by default: docs/engines.md, "Torsional friction"), the paper's trot on
-/// MuJoCo travels the 80 % of the ideal it misses without (78 %) and keeps Fig. 19–21's bounds,
-/// and Go1's sideways push target holds at all 8 phases (without it, not at phases 0 and 4).
+/// Go1's sideways push target (0.35·√(g·h)) holds on MuJoCo at all 8 gait phases. It needs the
+/// ground's torsional friction, the default: with point contacts Go1 stands on one foot after
+/// the push at phases 0 and 4 and yaws until it is not recovered within 1 s (docs/engines.md).
 #[test]
-fn with_torsional_friction_the_paper_trot_travels_and_go1_takes_its_sideways_push_at_every_phase_on_mujoco() {
-    let _slot = stack_slot();
-    let dir = temp_dir("engines-torsion");
-    let paper = std::fs::read_to_string(repo_root().join("assets/quadvtc.toml")).unwrap();
-    let urdf = repo_root().join("assets/quadvtc.urdf");
-    let paper = paper
-        .replace("urdf = \"quadvtc.urdf\"", &format!("urdf = {:?}", urdf.to_str().unwrap()))
-        .replace("torsional_friction_per_mu_m = 0.0", "torsional_friction_per_mu_m = 0.005");
-    assert!(paper.contains("torsional_friction_per_mu_m = 0.005"));
-    let config = dir.join("paper-torsion.toml");
-    std::fs::write(&config, paper).unwrap();
-    let out = quadvtc(&[
-        "run",
-        "--config",
-        config.to_str().unwrap(),
-        "--engine",
-        "mujoco",
-        "--compare",
-        "--viewer",
-        "none",
-        "--no-record",
-        "--out",
-        dir.join("paper").to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let (vtc, olc) = (summary(&dir.join("paper/vtc")), summary(&dir.join("paper/olc")));
-    let report = format!("vtc {vtc}\nolc {olc}");
-    assert_eq!(vtc["fell"], false, "{report}");
-    assert!(f(&vtc, "travel_m") >= 0.8 * f(&vtc, "ideal_travel_m"), "travel ≥ 80 %: {report}");
-    assert!(f(&vtc, "pitch_max_abs_deg") <= 3.0 && f(&vtc, "roll_max_abs_deg") <= 1.0, "{report}");
-    assert!(f(&vtc, "pitch_p2p_deg") <= 0.7 * f(&olc, "pitch_p2p_deg"), "{report}");
-    assert!(f(&vtc, "roll_p2p_deg") <= 0.7 * f(&olc, "roll_p2p_deg"), "{report}");
-
-    let go1 = dir.join("go1-torsion.toml");
-    std::fs::write(&go1, "[physics]\ntorsional_friction_per_mu_m = 0.005\n").unwrap();
+fn go1_takes_its_sideways_push_at_every_phase_on_mujoco() {
+    let dir = temp_dir("engines-go1-pushes");
     let out = quadvtc(&[
         "robustness",
         "--targets",
@@ -114,13 +80,11 @@ fn with_torsional_friction_the_paper_trot_travels_and_go1_takes_its_sideways_pus
         "mujoco",
         "--urdf",
         example_robot(ROBOTS[0].1).to_str().unwrap(),
-        "--config",
-        go1.to_str().unwrap(),
         "--out",
-        dir.join("go1").to_str().unwrap(),
+        dir.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    let table = std::fs::read_to_string(dir.join("go1/targets.md")).unwrap();
+    let table = std::fs::read_to_string(dir.join("targets.md")).unwrap();
     assert!(table.contains("| push_lateral |") && table.contains("Survived (8 phases)"), "{table}");
 }
 

@@ -369,22 +369,36 @@ mod tests {
         assert_eq!(xml.matches("<body ").count(), xml.matches("</body>").count());
     }
 
-    /// The ground's contact: sliding friction only by default (rapier's); with a torsional
-    /// friction, condim 4 and that friction times the ground's μ.
+    /// The ground's contact: by default condim 4, MuJoCo's torsional friction of 0.005 m times
+    /// the ground's μ; that friction in proportion to μ; at 0, sliding friction only (rapier's).
     #[test]
-    fn the_ground_has_torsional_friction_only_when_asked_in_proportion_to_its_friction() {
+    fn the_ground_has_torsional_friction_in_proportion_to_its_friction_unless_set_to_none() {
         let urdf = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../assets/quadvtc.urdf");
         let robot = RobotModel::from_urdf_file(&urdf).unwrap();
-        let ground = |xml: &str| xml.lines().find(|l| l.contains("name=\"ground\"")).unwrap().to_string();
-        let plain = ground(&model_xml(&robot, &WorldSettings::default()).unwrap());
-        assert!(plain.contains("condim=\"3\"") && plain.contains("friction=\"9e-1 0 0\""), "{plain}");
-        let world = WorldSettings {
-            torsional_friction_per_mu: 0.005,
+        // The ground line's condim and its friction triple.
+        let ground = |world: &WorldSettings| {
+            let xml = model_xml(&robot, world).unwrap();
+            let line = xml.lines().find(|l| l.contains("name=\"ground\"")).unwrap().to_string();
+            let attribute = |name: &str| {
+                let start =
+                    line.find(&format!(" {name}=\"")).unwrap_or_else(|| panic!("{name} in {line}")) + name.len() + 3;
+                line[start..start + line[start..].find('"').unwrap()].to_string()
+            };
+            let friction: Vec<f64> = attribute("friction").split(' ').map(|v| v.parse().unwrap()).collect();
+            (attribute("condim"), friction, line)
+        };
+        let near = |a: &[f64], b: &[f64]| a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-12);
+        let (condim, friction, line) = ground(&WorldSettings::default());
+        assert!(condim == "4" && near(&friction, &[0.9, 0.9 * 0.005, 0.0]), "{line}");
+        let slippery = WorldSettings {
             world: std::sync::Arc::new(quadvtc_shared::world::WorldConfig::paper(0.5)),
             ..WorldSettings::default()
         };
-        let twisting = ground(&model_xml(&robot, &world).unwrap());
-        assert!(twisting.contains("condim=\"4\"") && twisting.contains("friction=\"5e-1 2.5e-3 0\""), "{twisting}");
+        let (condim, friction, line) = ground(&slippery);
+        assert!(condim == "4" && near(&friction, &[0.5, 0.5 * 0.005, 0.0]), "{line}");
+        let point = WorldSettings { torsional_friction_per_mu: 0.0, ..WorldSettings::default() };
+        let (condim, friction, line) = ground(&point);
+        assert!(condim == "3" && near(&friction, &[0.9, 0.0, 0.0]), "{line}");
     }
 
     #[test]

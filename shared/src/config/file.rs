@@ -189,8 +189,12 @@ struct RawPhysics {
     effort_scale: f64,
     #[serde(default = "default_armature")]
     armature_kgm2: f64,
-    #[serde(default)]
+    #[serde(default = "default_torsional_friction")]
     torsional_friction_per_mu_m: f64,
+}
+
+fn default_torsional_friction() -> f64 {
+    PhysicsConfig::SHIPPED.torsional_friction_per_mu
 }
 
 fn default_armature() -> f64 {

@@ -122,8 +122,8 @@ pub struct PhysicsConfig {
     /// MuJoCo only: each joint's armature (reflected rotor inertia), kg·m² (docs/engines.md).
     pub armature: f64,
     /// MuJoCo only: the ground's torsional friction per unit of its sliding friction, m (a foot's
-    /// resistance to spinning about the contact normal); 0, the default: none, as in rapier
-    /// (docs/engines.md, "Torsional friction").
+    /// resistance to spinning about the contact normal). The default, 0.005, is MuJoCo's own; 0:
+    /// none, as in rapier (docs/engines.md, "Torsional friction").
     pub torsional_friction_per_mu: f64,
 }
 
@@ -137,7 +137,7 @@ impl PhysicsConfig {
         mass_scale: 1.0,
         effort_scale: 1.0,
         armature: 1e-3,
-        torsional_friction_per_mu: 0.0,
+        torsional_friction_per_mu: 0.005,
     };
 }
 
