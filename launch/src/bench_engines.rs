@@ -1,7 +1,8 @@
 //! `quadvtc bench --only engines`: rapier and MuJoCo on the same launch file in one bench run —
 //! each engine's physics step (the in-process run's mean physics compute per tick) and its
 //! lockstep real-time factor in four processes and in one, and in four processes handing on
-//! through WaitSets instead of doorbells (docs/engines.md).
+//! through WaitSets instead of doorbells; and MuJoCo's step with point contacts beside its
+//! ground's torsional friction, interleaved, when the config has one (docs/engines.md).
 
 use crate::bench_runs::{in_process_run, stack_run, Spread};
 use crate::run::RunRequest;
@@ -30,10 +31,19 @@ pub fn bench_engines(base: &RunRequest, out: &Path, repeats: usize, duration: f6
         Engine::ALL.into_iter().filter(|e| *e != Engine::Mujoco || quadvtc_physics::engine::MUJOCO_BUILT).collect();
     let mut runs: Vec<(Vec<_>, Vec<_>, Vec<_>)> =
         engines.iter().map(|_| (Vec::new(), Vec::new(), Vec::new())).collect();
+    // The torsional friction's cost, as a ratio in the same run: MuJoCo's step again with point
+    // contacts, right after the torsional one.
+    let torsional = crate::launch_file::resolve_config(base)?.physics.torsional_friction_per_mu;
+    let compare_point_contacts = engines.contains(&Engine::Mujoco) && torsional > 0.0;
+    let mut point_contacts = Vec::new();
     for r in 0..repeats {
         for (k, engine) in engines.iter().enumerate() {
             let request = RunRequest { engine: Some(*engine), record: Some(false), ..base.clone() };
             runs[k].0.push(in_process_run(&request, &out.join(format!("engine-{engine}-single-{r}")), duration)?);
+            if *engine == Engine::Mujoco && compare_point_contacts {
+                let point = RunRequest { torsional_friction_per_mu_m: Some(0.0), ..request.clone() };
+                point_contacts.push(in_process_run(&point, &out.join(format!("engine-mujoco-point-{r}")), duration)?);
+            }
             runs[k].1.push(stack_run(
                 &request,
                 &out.join(format!("engine-{engine}-multi-{r}")),
@@ -91,6 +101,25 @@ pub fn bench_engines(base: &RunRequest, out: &Path, repeats: usize, duration: f6
             figures: serde_json::json!({ "ratio": gain }),
         });
         steps.push(step.median);
+        if *engine == Engine::Mujoco && compare_point_contacts {
+            let point = Spread::of(&point_contacts.iter().map(|s| s.mean_compute_us).collect::<Vec<_>>());
+            rows.push(EngineRow {
+                case: "mujoco, point contacts (torsional friction 0): physics step alone, mean".into(),
+                layout: one.clone(),
+                text: point.text(1, "µs"),
+                figures: serde_json::json!({ "step_us": point }),
+            });
+            let ratio = step.median / point.median;
+            rows.push(EngineRow {
+                case: format!(
+                    "mujoco: torsional friction ({torsional} m per μ) / point contacts physics step, medians"
+                ),
+                layout: one.clone(),
+                text: format!("{ratio:.2}"),
+                figures: serde_json::json!({ "ratio": ratio }),
+            });
+            raw.insert("mujoco_point_contacts".into(), serde_json::json!({ "single": point_contacts }));
+        }
         raw.insert(
             engine.name().into(),
             serde_json::json!({ "single": single, "multi": multi, "multi_waitset": waitsets }),

@@ -39,6 +39,9 @@ pub struct RunRequest {
     pub engine: Option<quadvtc_shared::config::Engine>,
     /// `--handoff`: how a lockstep chain hands each tick on [default: doorbell].
     pub handoff: Option<quadvtc_shared::run::options::Handoff>,
+    /// The ground's torsional friction per unit of μ, m, over the config's (MuJoCo only): the
+    /// bench's point-contact runs set 0.
+    pub torsional_friction_per_mu_m: Option<f64>,
 }
 
 impl RunRequest {
@@ -62,6 +65,7 @@ impl RunRequest {
             record: None,
             engine: None,
             handoff: None,
+            torsional_friction_per_mu_m: None,
         }
     }
 }

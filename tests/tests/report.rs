@@ -81,7 +81,13 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
     let dir = temp_dir("bench");
     // The engines case lists MuJoCo's rows only in a build that has it (scripts/features).
     let mujoco_rows: &[&str] = if cfg!(feature = "mujoco") {
-        &["mujoco: physics step alone, mean", "mujoco: lockstep 0.5 s trot", "mujoco / rapier physics step"]
+        &[
+            "mujoco: physics step alone, mean",
+            "mujoco, point contacts (torsional friction 0): physics step alone, mean",
+            "mujoco: torsional friction (0.005 m per μ) / point contacts physics step, medians",
+            "mujoco: lockstep 0.5 s trot",
+            "mujoco / rapier physics step",
+        ]
     } else {
         &["mujoco: not in this build"]
     };
@@ -158,6 +164,16 @@ fn every_benchmark_prints_its_rows_and_writes_bench_json() {
         assert!(
             !rows.is_empty() && rows.iter().all(|r| !r["layout"].as_str().unwrap().is_empty()),
             "{only}: every row names its placement"
+        );
+    }
+    // MuJoCo's point-contact runs are the config's with the torsional friction at 0, and only that.
+    if cfg!(feature = "mujoco") {
+        let config = |run: &str| std::fs::read_to_string(dir.join("engines").join(run).join("config.toml")).unwrap();
+        let (torsional, point) = (config("engine-mujoco-single-0"), config("engine-mujoco-point-0"));
+        assert!(torsional.contains("torsional_friction_per_mu_m = 0.005"), "{torsional}");
+        assert_eq!(
+            point,
+            torsional.replace("torsional_friction_per_mu_m = 0.005", "torsional_friction_per_mu_m = 0.0")
         );
     }
     let bad = quadvtc(&["bench", "--only", "nonsense", "--out", dir.join("bad").to_str().unwrap()]);

@@ -436,6 +436,17 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
             Some(d.with_engine(engine))
         }
     };
+    let document = match request.torsional_friction_per_mu_m {
+        None => document,
+        Some(t) => {
+            config.physics.torsional_friction_per_mu = t;
+            let d = match document {
+                Some(d) => d,
+                None => DerivedConfig::from_file(launch_config)?,
+            };
+            Some(d.with_torsional_friction(t))
+        }
+    };
     check_gait_fits(&config)?;
     Ok((document, config))
 }

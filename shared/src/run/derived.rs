@@ -365,6 +365,17 @@ impl DerivedConfig {
         self
     }
 
+    /// The ground's torsional friction per unit of μ (m) a caller asked for, over the file's
+    /// (`quadvtc bench --only engines` runs MuJoCo with point contacts too).
+    pub fn with_torsional_friction(mut self, per_mu_m: f64) -> DerivedConfig {
+        if self.document.get("physics").and_then(|p| p.as_table_like()).is_none() {
+            self.document["physics"] = toml_edit::table();
+        }
+        self.document["physics"]["torsional_friction_per_mu_m"] = value(per_mu_m);
+        self.sources.insert("physics.torsional_friction_per_mu_m".into(), Source::Option);
+        self
+    }
+
     /// Check the document as a config file named `name` (in messages) is checked.
     pub fn load(&self, name: &Path) -> Result<Config, ConfigError> {
         Config::parse_merged(&self.text(), name, self.written.as_deref())
