@@ -424,28 +424,24 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
         (Some(d), None) => d.load(&d.urdf())?,
         (None, _) => Config::load(launch_config)?,
     };
-    // `--engine`: over whatever the file says, in the document the services read too.
-    let document = match request.engine {
-        None => document,
-        Some(engine) => {
+    // `--engine` (and the bench's point contacts): over whatever the file says, in the document
+    // the services read too.
+    let document = if request.engine.is_none() && request.torsional_friction_per_mu_m.is_none() {
+        document
+    } else {
+        let mut d = match document {
+            Some(d) => d,
+            None => DerivedConfig::from_file(launch_config)?,
+        };
+        if let Some(engine) = request.engine {
             config.physics.engine = engine;
-            let d = match document {
-                Some(d) => d,
-                None => DerivedConfig::from_file(launch_config)?,
-            };
-            Some(d.with_engine(engine))
+            d = d.with_engine(engine);
         }
-    };
-    let document = match request.torsional_friction_per_mu_m {
-        None => document,
-        Some(t) => {
+        if let Some(t) = request.torsional_friction_per_mu_m {
             config.physics.torsional_friction_per_mu = t;
-            let d = match document {
-                Some(d) => d,
-                None => DerivedConfig::from_file(launch_config)?,
-            };
-            Some(d.with_torsional_friction(t))
+            d = d.with_torsional_friction(t);
         }
+        Some(d)
     };
     check_gait_fits(&config)?;
     Ok((document, config))

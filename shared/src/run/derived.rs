@@ -356,23 +356,23 @@ impl DerivedConfig {
     }
 
     /// The physics engine the command line asked for (`--engine`), over the file's.
-    pub fn with_engine(mut self, engine: crate::config::Engine) -> DerivedConfig {
-        if self.document.get("physics").and_then(|p| p.as_table_like()).is_none() {
-            self.document["physics"] = toml_edit::table();
-        }
-        self.document["physics"]["engine"] = value(engine.name());
-        self.sources.insert("physics.engine".into(), Source::Option);
-        self
+    pub fn with_engine(self, engine: crate::config::Engine) -> DerivedConfig {
+        self.with_physics_option("engine", value(engine.name()))
     }
 
     /// The ground's torsional friction per unit of μ (m) a caller asked for, over the file's
     /// (`quadvtc bench --only engines` runs MuJoCo with point contacts too).
-    pub fn with_torsional_friction(mut self, per_mu_m: f64) -> DerivedConfig {
+    pub fn with_torsional_friction(self, per_mu_m: f64) -> DerivedConfig {
+        self.with_physics_option("torsional_friction_per_mu_m", value(per_mu_m))
+    }
+
+    /// `[physics] key = item`, set by an option over the file.
+    fn with_physics_option(mut self, key: &str, item: toml_edit::Item) -> DerivedConfig {
         if self.document.get("physics").and_then(|p| p.as_table_like()).is_none() {
             self.document["physics"] = toml_edit::table();
         }
-        self.document["physics"]["torsional_friction_per_mu_m"] = value(per_mu_m);
-        self.sources.insert("physics.torsional_friction_per_mu_m".into(), Source::Option);
+        self.document["physics"][key] = item;
+        self.sources.insert(format!("physics.{key}"), Source::Option);
         self
     }
 
