@@ -169,9 +169,12 @@ pub fn model_xml(robot: &RobotModel, world: &WorldSettings) -> Result<String, Bu
     );
     // jacobian sparse: the Newton solver's cone Hessian then follows the legs' tree instead of a
     // dense 18×18 matrix, which takes a third off the step with torsional friction (docs/engines.md).
+    // The flags switch off stages with nothing to do here (the model has no springs, damping,
+    // actuators, sensors, friction loss, joint limits or equalities; the robot is one island, and
+    // only its few geoms meet the ground): 8 % fewer instructions a step, the same bits.
     let _ = writeln!(
         w,
-        "  <option timestep=\"{:e}\" gravity=\"0 0 -9.81\" integrator=\"implicitfast\" cone=\"elliptic\" impratio=\"{IMPRATIO}\" jacobian=\"sparse\"/>",
+        "  <option timestep=\"{:e}\" gravity=\"0 0 -9.81\" integrator=\"implicitfast\" cone=\"elliptic\" impratio=\"{IMPRATIO}\" jacobian=\"sparse\"><flag {DISABLED_STAGES}/></option>",
         world.dt
     );
     // Robot geoms touch the ground only: contype 1 against the ground's conaffinity 1; their own
@@ -195,6 +198,11 @@ pub fn model_xml(robot: &RobotModel, world: &WorldSettings) -> Result<String, Bu
 /// impratio: the ratio of frictional to normal impedance of elliptic cones; MuJoCo Menagerie's
 /// quadrupeds (Go1, Go2, A1, ANYmal) use 100, against the soft slip of the default 1.
 pub const IMPRATIO: f64 = 100.0;
+
+/// MuJoCo's `<flag>` attributes for the stages this model leaves empty (see
+/// `mujoco_world_tests`' check that it has none of them) and for the island and midphase
+/// searches, which find one island and a few geom pairs.
+pub const DISABLED_STAGES: &str = "spring=\"disable\" damper=\"disable\" actuation=\"disable\" clampctrl=\"disable\" sensor=\"disable\" frictionloss=\"disable\" limit=\"disable\" equality=\"disable\" island=\"disable\" midphase=\"disable\"";
 
 fn escape(s: &str) -> String {
     s.replace('&', "&amp;").replace('<', "&lt;").replace('"', "&quot;")

@@ -247,3 +247,39 @@ fn both_engines_sole_travel_is_the_material_points_at_the_sole_by_the_urdf_chain
     check(&mut crate::sim::Simulation::new(&robot, WorldSettings::default(), 0.2, &q0).unwrap());
     check(&mut MujocoWorld::new(&robot, WorldSettings::default(), 0.2, &q0).unwrap());
 }
+
+/// The stages the MJCF's `<flag>` switches off have nothing to do in the model it writes, so
+/// switching them off changes no result: no actuators, sensors, equalities, joint limits,
+/// springs, damping or friction loss. Contacts, gravity and warm starts stay on.
+#[test]
+fn the_stages_switched_off_are_empty_in_the_model() {
+    use mujoco_rs::mujoco_c::mjtDisableBit::{self, *};
+    let robot = shipped();
+    let q0 = crate::nominal_joint_angles(&robot, 0.2).unwrap();
+    let world = MujocoWorld::new(&robot, WorldSettings::default(), 0.2, &q0).unwrap();
+    let model = world.data.model();
+    let m = model.ffi();
+    assert_eq!((m.nu, m.nsensor, m.neq), (0, 0, 0));
+    assert!(model.jnt_limited().iter().all(|&limited| !limited));
+    assert!(model.jnt_stiffness().iter().all(|&k| k == 0.0));
+    assert!(model.dof_damping().iter().all(|&d| d == 0.0));
+    assert!(model.dof_frictionloss().iter().all(|&f| f == 0.0));
+    let off = |bit: mjtDisableBit| m.opt.disableflags & bit as i32 != 0;
+    for bit in [
+        mjDSBL_SPRING,
+        mjDSBL_DAMPER,
+        mjDSBL_ACTUATION,
+        mjDSBL_CLAMPCTRL,
+        mjDSBL_SENSOR,
+        mjDSBL_FRICTIONLOSS,
+        mjDSBL_LIMIT,
+        mjDSBL_EQUALITY,
+        mjDSBL_ISLAND,
+        mjDSBL_MIDPHASE,
+    ] {
+        assert!(off(bit), "{bit:?} is on");
+    }
+    for bit in [mjDSBL_CONTACT, mjDSBL_GRAVITY, mjDSBL_WARMSTART, mjDSBL_CONSTRAINT] {
+        assert!(!off(bit), "{bit:?} is off");
+    }
+}
