@@ -42,6 +42,8 @@ pub struct RunRequest {
     /// The ground's torsional friction per unit of μ, m, over the config's (MuJoCo only): the
     /// bench's point-contact runs set 0.
     pub torsional_friction_per_mu_m: Option<f64>,
+    /// The sensors' noise seed, over the config's `sensors.seed`: `quadvtc robustness --seeds`.
+    pub sensor_seed: Option<u64>,
 }
 
 impl RunRequest {
@@ -66,6 +68,7 @@ impl RunRequest {
             engine: None,
             handoff: None,
             torsional_friction_per_mu_m: None,
+            sensor_seed: None,
         }
     }
 }

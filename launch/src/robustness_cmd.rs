@@ -67,6 +67,12 @@ pub struct RobustnessArgs {
     /// a push axis instead of 1)
     #[arg(long, requires = "targets")]
     pub all_phases: bool,
+    /// The whole map once per sensor noise seed, comma-separated (e.g. 1,2,3,4,5), each into
+    /// DIR/seed-S/, and DIR/seeds.md: each cell at each seed, its median and spread, and at how
+    /// many seeds the first law survives at least as much as the second. A cell that moves with
+    /// the seed is on an edge of the map
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["targets", "shard", "against"])]
+    pub seeds: Vec<u64>,
 }
 
 #[derive(clap::Subcommand, Debug)]
@@ -87,6 +93,7 @@ pub(crate) fn parse_axis(text: &str) -> Result<Axis, String> {
 }
 
 /// What to run.
+#[derive(Clone)]
 pub struct RobustnessPlan {
     pub controllers: Vec<ControllerKind>,
     pub axes: Vec<Axis>,
@@ -104,7 +111,30 @@ pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &Ru
     if let Some(RobustnessAction::Merge { dirs, out }) = action {
         return merge(&dirs, &out);
     }
-    robustness(request, &plan(args))
+    let seeds = args.seeds.clone();
+    let plan = plan(args);
+    if seeds.is_empty() {
+        return robustness(request, &plan);
+    }
+    at_seeds(request, &plan, &seeds)
+}
+
+/// The campaign of `plan` once per sensor seed, into `plan.out`/seed-S/, and the cells side by
+/// side in `plan.out`/seeds.md.
+fn at_seeds(request: &RunRequest, plan: &RobustnessPlan, seeds: &[u64]) -> Result<()> {
+    let mut campaigns = Vec::new();
+    for &seed in seeds {
+        let out = plan.out.join(format!("seed-{seed}"));
+        let seeded = RunRequest { sensor_seed: Some(seed), ..request.clone() };
+        robustness(&seeded, &RobustnessPlan { out: out.clone(), against: None, ..plan.clone() })?;
+        campaigns.push(read_campaign(&out.join("robustness.json"))?);
+    }
+    let md = robustness::seeds_markdown(seeds, &campaigns);
+    std::fs::write(plan.out.join("seeds.md"), &md)
+        .with_context(|| format!("writing {}", plan.out.join("seeds.md").display()))?;
+    print!("{md}");
+    println!("quadvtc robustness: {} seeds; wrote {}", seeds.len(), plan.out.join("seeds.md").display());
+    Ok(())
 }
 
 /// What `args` asks to run.
@@ -121,6 +151,7 @@ pub fn plan(args: RobustnessArgs) -> RobustnessPlan {
         launch: _,
         targets: _,
         all_phases: _,
+        seeds: _,
     } = args;
     RobustnessPlan {
         controllers: controller,

@@ -90,6 +90,27 @@ fn a_short_campaign_is_the_same_with_any_jobs_and_from_merged_shards() {
     // A shard left out is named.
     let said = quadvtc(&["robustness", "merge", a.to_str().unwrap(), "--out", merged.to_str().unwrap()]);
     assert!(!said.status.success() && String::from_utf8_lossy(&said.stderr).contains("shard 1/2 is missing"));
+
+    // At two sensor seeds, over a file that sets a third: each seed's campaign is the one a
+    // file with that seed gives, and seeds.md sets the cells side by side.
+    let seed_file = |seed: u64| {
+        let path = dir.path().join(format!("seed{seed}.toml"));
+        std::fs::write(&path, format!("[sensors]\nseed = {seed}\n")).unwrap();
+        path
+    };
+    let seeds = campaign("seeds", &["--seeds", "1,7", "--config", seed_file(3).to_str().unwrap()]);
+    let bisections = |dir: &std::path::Path| {
+        let json: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join("robustness.json")).unwrap()).unwrap();
+        json["bisections"].clone()
+    };
+    for seed in [1, 7] {
+        let by_file = campaign(&format!("seed{seed}-file"), &["--config", seed_file(seed).to_str().unwrap()]);
+        assert_eq!(bisections(&seeds.join(format!("seed-{seed}"))), bisections(&by_file), "seed {seed}");
+    }
+    let md = std::fs::read_to_string(seeds.join("seeds.md")).unwrap();
+    assert!(md.contains("at seeds 1, 7") && md.contains("| payload_centre | vtc | "), "{md}");
+    assert!(md.lines().any(|l| l.starts_with("| payload_centre | vtc |") && l.ends_with(" of 2 |")), "{md}");
 }
 
 #[test]

@@ -424,25 +424,30 @@ fn configuration(request: &RunRequest, launch_config: &Path) -> Result<(Option<D
         (Some(d), None) => d.load(&d.urdf())?,
         (None, _) => Config::load(launch_config)?,
     };
-    // `--engine` (and the bench's point contacts): over whatever the file says, in the document
-    // the services read too.
-    let document = if request.engine.is_none() && request.torsional_friction_per_mu_m.is_none() {
-        document
-    } else {
-        let mut d = match document {
-            Some(d) => d,
-            None => DerivedConfig::from_file(launch_config)?,
+    // `--engine`, the bench's point contacts and `robustness --seeds`: over whatever the file
+    // says, in the document the services read too.
+    let document =
+        if request.engine.is_none() && request.torsional_friction_per_mu_m.is_none() && request.sensor_seed.is_none() {
+            document
+        } else {
+            let mut d = match document {
+                Some(d) => d,
+                None => DerivedConfig::from_file(launch_config)?,
+            };
+            if let Some(engine) = request.engine {
+                config.physics.engine = engine;
+                d = d.with_engine(engine);
+            }
+            if let Some(t) = request.torsional_friction_per_mu_m {
+                config.physics.torsional_friction_per_mu = t;
+                d = d.with_torsional_friction(t);
+            }
+            if let Some(seed) = request.sensor_seed {
+                config.sensors.seed = seed;
+                d = d.with_sensor_seed(seed);
+            }
+            Some(d)
         };
-        if let Some(engine) = request.engine {
-            config.physics.engine = engine;
-            d = d.with_engine(engine);
-        }
-        if let Some(t) = request.torsional_friction_per_mu_m {
-            config.physics.torsional_friction_per_mu = t;
-            d = d.with_torsional_friction(t);
-        }
-        Some(d)
-    };
     check_gait_fits(&config)?;
     Ok((document, config))
 }

@@ -366,13 +366,24 @@ impl DerivedConfig {
         self.with_physics_option("torsional_friction_per_mu_m", value(per_mu_m))
     }
 
+    /// The sensors' noise seed a caller asked for, over the file's (`quadvtc robustness
+    /// --seeds` maps the same campaign at several).
+    pub fn with_sensor_seed(self, seed: u64) -> DerivedConfig {
+        self.with_option("sensors", "seed", value(seed as i64))
+    }
+
     /// `[physics] key = item`, set by an option over the file.
-    fn with_physics_option(mut self, key: &str, item: toml_edit::Item) -> DerivedConfig {
-        if self.document.get("physics").and_then(|p| p.as_table_like()).is_none() {
-            self.document["physics"] = toml_edit::table();
+    fn with_physics_option(self, key: &str, item: toml_edit::Item) -> DerivedConfig {
+        self.with_option("physics", key, item)
+    }
+
+    /// `[section] key = item`, set by an option over the file.
+    fn with_option(mut self, section: &str, key: &str, item: toml_edit::Item) -> DerivedConfig {
+        if self.document.get(section).and_then(|p| p.as_table_like()).is_none() {
+            self.document[section] = toml_edit::table();
         }
-        self.document["physics"][key] = item;
-        self.sources.insert(format!("physics.{key}"), Source::Option);
+        self.document[section][key] = item;
+        self.sources.insert(format!("{section}.{key}"), Source::Option);
         self
     }
 

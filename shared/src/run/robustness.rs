@@ -520,6 +520,74 @@ pub fn markdown(c: &Campaign) -> String {
     out
 }
 
+/// The same campaign at several sensor seeds (`quadvtc robustness --seeds`): a cell that moves
+/// by a bisection step with the noise's draw is on an edge, one that does not is the robot's.
+/// Each axis and law: the worst phase's survived magnitude (dimensionless) at each seed, their
+/// median and their spread in bisection steps; with two laws, at how many seeds the first
+/// survives at least as much as the second. `campaigns[k]` ran at `seeds[k]`; all share the
+/// axes, laws, steps and scales of the first.
+pub fn seeds_markdown(seeds: &[u64], campaigns: &[Campaign]) -> String {
+    let Some(first) = campaigns.first() else { return String::new() };
+    let list: Vec<String> = seeds.iter().map(|s| s.to_string()).collect();
+    let mut out = format!(
+        "# Robustness at {} sensor seeds: {}\n\nEach cell: the worst phase's survived magnitude (dimensionless; ≥: the whole range held) at seeds {}, the median, and the spread (max − min) in bisection steps of the range. Each seed's whole campaign is in seed-S/.\n\n",
+        seeds.len(),
+        first.robot,
+        list.join(", ")
+    );
+    let pair = (first.controllers.len() == 2).then(|| (&first.controllers[0], &first.controllers[1]));
+    out.push_str("| axis | controller | at each seed | median | spread (steps) |");
+    if let Some((a, b)) = pair {
+        out.push_str(&format!(" {a} ≥ {b} |"));
+    }
+    out.push_str("\n|---|---|---|---|---|");
+    if pair.is_some() {
+        out.push_str("---|");
+    }
+    out.push('\n');
+    for &axis in &first.axes {
+        let resolution = first.scales.range(axis) / 2f64.powi(first.steps as i32);
+        let worst = |c: &Campaign, name: &str| c.worst(axis, name).map(|b| (b.survived, b.failed.is_none()));
+        for (k, name) in first.controllers.iter().enumerate() {
+            let cells: Vec<(f64, bool)> = campaigns.iter().filter_map(|c| worst(c, name)).collect();
+            if cells.len() != campaigns.len() {
+                continue;
+            }
+            let shown: Vec<String> = cells
+                .iter()
+                .map(|&(v, held)| format!("{}{:.3}", if held { "≥" } else { "" }, first.scales.dimensionless(axis, v)))
+                .collect();
+            let mut values: Vec<f64> = cells.iter().map(|c| c.0).collect();
+            values.sort_by(f64::total_cmp);
+            let n = values.len();
+            let median = if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) };
+            let spread = (values[n - 1] - values[0]) / resolution;
+            out.push_str(&format!(
+                "| {} | {name} | {} | {:.3} | {spread:.0} |",
+                axis.name(),
+                shown.join(", "),
+                first.scales.dimensionless(axis, median)
+            ));
+            if let Some((a, b)) = pair {
+                if k == 0 {
+                    let ahead = campaigns
+                        .iter()
+                        .filter(|c| match (worst(c, a), worst(c, b)) {
+                            (Some((x, x_held)), Some((y, _))) => x_held || x >= y,
+                            _ => false,
+                        })
+                        .count();
+                    out.push_str(&format!(" {ahead} of {} |", campaigns.len()));
+                } else {
+                    out.push_str(" |");
+                }
+            }
+            out.push('\n');
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 #[path = "robustness_tests.rs"]
 mod tests;

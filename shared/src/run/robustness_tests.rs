@@ -81,3 +81,42 @@ fn the_table_shows_the_bracket_the_worst_phase_was_bisected_to() {
     assert!(table.contains("| 0 | step_up | mm (× step height) | 25.000 | 1.250 | ShortTravel at 1.375 |"), "{table}");
     assert!(table.contains("| ≥ 4.000 | ≥ 2.000 | — |"), "{table}");
 }
+
+#[test]
+fn the_seeds_table_gives_each_cell_at_each_seed_its_median_spread_and_which_law_is_ahead() {
+    let scales =
+        Scales { stance_height_m: 0.2, step_height_m: 0.02, mass_kg: 2.0, front_hip_x_m: 0.1, feet_span_x_m: 0.2 };
+    // Step up: vtc at 25, 30, 30 mm; olc at 27.5 each time; the range is 80 mm, 4 steps: 5 mm a step.
+    let campaign = |vtc: f64, olc: f64| {
+        let bisection = |controller: &str, survived: f64| Bisection {
+            axis: Axis::StepUp,
+            controller: controller.into(),
+            phase: 0,
+            survived,
+            failed: Some(survived + 2.5),
+            failed_by: Some(Verdict::Fell),
+            trials: Vec::new(),
+        };
+        Campaign {
+            robot: "r".into(),
+            config_crc32: 0,
+            controllers: vec!["vtc".into(), "olc".into()],
+            axes: vec![Axis::StepUp],
+            steps: 4,
+            duration_s: 10.0,
+            scales,
+            shard: [0, 1],
+            baselines: BTreeMap::new(),
+            bisections: vec![bisection("vtc", vtc), bisection("olc", olc)],
+        }
+    };
+    let campaigns = [campaign(25.0, 27.5), campaign(30.0, 27.5), campaign(30.0, 27.5)];
+    let table = seeds_markdown(&[1, 2, 3], &campaigns);
+    let step = scales.range(Axis::StepUp) / 16.0;
+    let spread = (5.0 / step).round();
+    assert!(
+        table.contains(&format!("| step_up | vtc | 1.250, 1.500, 1.500 | 1.500 | {spread:.0} | 2 of 3 |")),
+        "{table}"
+    );
+    assert!(table.contains("| step_up | olc | 1.375, 1.375, 1.375 | 1.375 | 0 | |"), "{table}");
+}
