@@ -71,7 +71,12 @@ pub struct RobustnessArgs {
     /// DIR/seed-S/, and DIR/seeds.md: each cell at each seed, its median and spread, and at how
     /// many seeds the first law survives at least as much as the second. A cell that moves with
     /// the seed is on an edge of the map
-    #[arg(long, value_delimiter = ',', conflicts_with_all = ["targets", "shard", "against"])]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64),
+        conflicts_with_all = ["targets", "shard", "against"]
+    )]
     pub seeds: Vec<u64>,
 }
 
