@@ -8,18 +8,7 @@ use quadvtc_shared::run::options::{Clock, ViewerMode};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
-pub(crate) fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(|a, b| a.total_cmp(b));
-    if v.is_empty() {
-        return f64::NAN;
-    }
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
+pub(crate) use quadvtc_shared::run::metrics::median;
 
 /// One figure over the repeats of a case.
 #[derive(Debug, Clone, Serialize)]

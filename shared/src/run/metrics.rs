@@ -202,6 +202,17 @@ pub fn swing_lifts(times: &[f64], foot_heights: &[[f64; 4]], schedule: &GaitSche
     lifts
 }
 
+/// The median of `values` (the mean of the middle two for an even count); NaN for none.
+pub fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    match n {
+        0 => f64::NAN,
+        _ if n % 2 == 1 => values[n / 2],
+        _ => 0.5 * (values[n / 2 - 1] + values[n / 2]),
+    }
+}
+
 /// Percentile `p` in [0, 1] of sorted values (nearest rank); 0 for none.
 pub fn percentile(sorted: &[f64], p: f64) -> f64 {
     if sorted.is_empty() {

@@ -557,11 +557,10 @@ pub fn seeds_markdown(seeds: &[u64], campaigns: &[Campaign]) -> String {
                 .iter()
                 .map(|&(v, held)| format!("{}{:.3}", if held { "≥" } else { "" }, first.scales.dimensionless(axis, v)))
                 .collect();
-            let mut values: Vec<f64> = cells.iter().map(|c| c.0).collect();
-            values.sort_by(f64::total_cmp);
-            let n = values.len();
-            let median = if n % 2 == 1 { values[n / 2] } else { 0.5 * (values[n / 2 - 1] + values[n / 2]) };
-            let spread = (values[n - 1] - values[0]) / resolution;
+            let values: Vec<f64> = cells.iter().map(|c| c.0).collect();
+            let median = crate::run::metrics::median(values.clone());
+            let (low, high) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| (l.min(v), h.max(v)));
+            let spread = (high - low) / resolution;
             out.push_str(&format!(
                 "| {} | {name} | {} | {:.3} | {spread:.0} |",
                 axis.name(),
