@@ -104,7 +104,7 @@ impl MujocoWorld {
             effort_limits,
             root_centre,
             foot_geoms,
-            sole_travel: crate::sole::SoleTravel::new([crate::sole::FootPose::default(); 4], foot_radii),
+            sole_travel: crate::sole::SoleTravel::new(foot_radii),
             mass,
             applied_torques: [0.0; JOINT_COUNT],
             foot_normal_forces: [0.0; 4],
@@ -114,7 +114,8 @@ impl MujocoWorld {
             velocity_changed: false,
             health: Default::default(),
         };
-        world.sole_travel = crate::sole::SoleTravel::new(world.foot_poses(), foot_radii);
+        let start = world.foot_poses();
+        world.sole_travel.start_at(start);
         Ok(world)
     }
 

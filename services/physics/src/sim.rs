@@ -397,7 +397,7 @@ impl Simulation {
             multibody_handle,
             joints,
             feet,
-            sole_travel: crate::sole::SoleTravel::new([crate::sole::FootPose::default(); 4], foot_radii),
+            sole_travel: crate::sole::SoleTravel::new(foot_radii),
             time: 0.0,
             previous_linear_velocity: Vector3::zeros(),
             linear_acceleration: Vector3::zeros(),
@@ -406,7 +406,8 @@ impl Simulation {
             friction_of_place,
         };
         sim.set_joint_coordinates(joint_angles);
-        sim.sole_travel = crate::sole::SoleTravel::new(sim.foot_poses(), foot_radii);
+        let start = sim.foot_poses();
+        sim.sole_travel.start_at(start);
         Ok(sim)
     }
 

@@ -41,9 +41,16 @@ pub struct SoleTravel {
 }
 
 impl SoleTravel {
-    /// From the feet's poses at the start, for spheres of `radii` m.
-    pub fn new(poses: [FootPose; 4], radii: [f64; 4]) -> Self {
-        SoleTravel { travel: [Vector3::zeros(); 4], last: poses, radii }
+    /// For spheres of `radii` m; it counts from the poses given to [`SoleTravel::start_at`].
+    pub fn new(radii: [f64; 4]) -> Self {
+        SoleTravel { travel: [Vector3::zeros(); 4], last: [FootPose::default(); 4], radii }
+    }
+
+    /// Count from the feet's poses `start` (once the engine has put the robot in its start pose),
+    /// with nothing travelled yet.
+    pub fn start_at(&mut self, start: [FootPose; 4]) {
+        self.travel = [Vector3::zeros(); 4];
+        self.last = start;
     }
 
     /// Add the step to the feet's poses `now`.
@@ -81,7 +88,8 @@ mod tests {
         let step = sole_step(&a, &pose(0.001, -0.002, Vector3::z(), 0.5), 0.02);
         assert!((step - Vector3::new(0.001, -0.002, 0.0)).norm() < 1e-15, "{step}");
         // Turning by φ about y with the centre still: the sole moves back by r·sin φ.
-        let mut travel = SoleTravel::new([a; 4], [0.02; 4]);
+        let mut travel = SoleTravel::new([0.02; 4]);
+        travel.start_at([a; 4]);
         travel.advance([pose(0.0, 0.0, Vector3::y(), 0.01); 4]);
         assert!((travel.travel[3].x + 0.02 * 0.01f64.sin()).abs() < 1e-15, "{}", travel.travel[3]);
     }
