@@ -117,6 +117,14 @@ pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &Ru
         return merge(&dirs, &out);
     }
     let seeds = args.seeds.clone();
+    if let Some((k, &seed)) = seeds.iter().enumerate().find(|&(k, seed)| seeds[..k].contains(seed)) {
+        bail!(
+            "robustness --seeds: seed {seed} is given twice (at places {} and {}); each seed's campaign \
+             is written to DIR/seed-{seed}/",
+            seeds.iter().position(|s| *s == seed).unwrap_or(0) + 1,
+            k + 1
+        );
+    }
     let plan = plan(args);
     if seeds.is_empty() {
         return robustness(request, &plan);

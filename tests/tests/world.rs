@@ -125,7 +125,11 @@ fn bad_world_input_is_refused_before_anything_starts() {
     assert!(!dir.path().join("run").join("truth.csv").exists(), "nothing ran");
     let said = quadvtc(&["robustness", "--axes", "push_sideways", "--out", dir.path().join("r").to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&said.stderr).contains("the axes are push_lateral"));
-    for (seeds, says) in [("1,x", "invalid digit"), ("18446744073709551615", "is not in 0..=9223372036854775807")] {
+    for (seeds, says) in [
+        ("1,x", "invalid digit"),
+        ("18446744073709551615", "is not in 0..=9223372036854775807"),
+        ("1,2,1", "seed 1 is given twice"),
+    ] {
         let said = quadvtc(&["robustness", "--seeds", seeds, "--out", dir.path().join("r").to_str().unwrap()]);
         let stderr = String::from_utf8_lossy(&said.stderr);
         assert!(!said.status.success() && stderr.contains("--seeds") && stderr.contains(says), "{seeds}: {stderr}");
