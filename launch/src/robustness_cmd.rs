@@ -42,7 +42,7 @@ pub struct RobustnessArgs {
     #[arg(long, default_value_t = 4)]
     pub steps: usize,
     /// Threads [default: all cores]
-    #[arg(long)]
+    #[arg(long, value_parser = parse_jobs)]
     pub jobs: Option<usize>,
     /// Run every N-th bisection from the I-th (0 ≤ I < N)
     #[arg(long, value_name = "I/N", value_parser = parse_shard)]
@@ -91,6 +91,15 @@ pub enum RobustnessAction {
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
     },
+}
+
+/// `--jobs`: a thread count of at least 1.
+pub(crate) fn parse_jobs(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("0 threads would run nothing; give at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{e}")),
+    }
 }
 
 pub(crate) fn parse_axis(text: &str) -> Result<Axis, String> {

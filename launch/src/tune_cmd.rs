@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args, Debug, Clone)]
 pub struct TuneArgs {
     /// Threads [default: all cores]
-    #[arg(long)]
+    #[arg(long, value_parser = crate::robustness_cmd::parse_jobs)]
     pub jobs: Option<usize>,
     /// Passes over the six settings (a pass that changes nothing ends the search)
     #[arg(long, default_value_t = 2)]

@@ -134,6 +134,9 @@ fn bad_world_input_is_refused_before_anything_starts() {
         let stderr = String::from_utf8_lossy(&said.stderr);
         assert!(!said.status.success() && stderr.contains("--seeds") && stderr.contains(says), "{seeds}: {stderr}");
     }
+    let said = quadvtc(&["robustness", "--jobs", "0", "--out", dir.path().join("r").to_str().unwrap()]);
+    let stderr = String::from_utf8_lossy(&said.stderr);
+    assert!(!said.status.success() && stderr.contains("'0' for '--jobs"), "{stderr}");
     assert!(!dir.path().join("r").exists(), "nothing ran");
 }
 
