@@ -73,6 +73,16 @@ fn bad_urdf_path_is_a_clear_error() {
     let out = quadvtc(&["fk", "--deg", "0", "0", "0", "--urdf", "/nonexistent/robot.urdf"]);
     assert_eq!(out.status.code(), Some(1));
     assert!(stderr(&out).contains("/nonexistent/robot.urdf: cannot read the URDF"), "{}", stderr(&out));
+    // Through the derived config of `run`, the file is named once.
+    let out = quadvtc(&["run", "--in-process", "--urdf", "/nonexistent/robot.urdf"]);
+    assert_eq!(stderr(&out).matches("/nonexistent/robot.urdf").count(), 1, "{}", stderr(&out));
+    // A URDF with a body and nothing hanging from it.
+    let dir = temp_dir("legless");
+    let path = dir.join("legless.urdf");
+    std::fs::write(&path, r#"<robot name="legless"><link name="trunk"/></robot>"#).unwrap();
+    let out = quadvtc(&["run", "--in-process", "--urdf", path.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("link 'trunk': found no legs"), "{}", stderr(&out));
 }
 
 #[test]

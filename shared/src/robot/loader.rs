@@ -181,11 +181,18 @@ impl RobotModel {
             let names: Vec<String> = chains.iter().map(|c| format!("'{}'", c.joints[0].name)).collect();
             return Err(err(
                 format!("link '{root}'"),
-                format!(
-                    "found {} legs (chains of movable joints starting at {}); a quadruped needs 4, each of 3 revolute joints",
-                    chains.len(),
-                    if names.is_empty() { "none".to_string() } else { names.join(", ") }
-                ),
+                if names.is_empty() {
+                    "found no legs: no movable joint hangs from this link (directly or through fixed joints); a \
+                     quadruped needs 4 legs, each of 3 revolute joints"
+                        .to_string()
+                } else {
+                    format!(
+                        "found {} legs (chains of movable joints starting at {}); a quadruped needs 4, each of 3 \
+                         revolute joints",
+                        chains.len(),
+                        names.join(", ")
+                    )
+                },
             ));
         }
 
