@@ -368,6 +368,8 @@ impl Progress {
 }
 
 pub fn robustness(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
+    // Read before the trials: a bad file found after minutes of them would leave no table.
+    let earlier = plan.against.as_deref().map(read_campaign).transpose()?;
     let mut config = resolve_config(request)?;
     if let Some(d) = plan.duration {
         if !(d > config.startup && d <= quadvtc_shared::config::MAX_DURATION_S) {
@@ -433,7 +435,7 @@ pub fn robustness(request: &RunRequest, plan: &RobustnessPlan) -> Result<()> {
         bisections,
     };
     campaign.sort();
-    write_campaign(&campaign, &plan.out, plan.against.as_deref())?;
+    write_campaign(&campaign, &plan.out, earlier.as_ref())?;
     if plan.shard.1 == 1 {
         plot_campaign(&campaign, &config, &robot, plan)?;
     }
@@ -464,12 +466,12 @@ pub(crate) fn parallel<T: Sync, R: Send>(jobs: usize, items: &[T], f: impl Fn(&T
     results.into_inner().expect("a trial thread panicked").into_iter().map(|r| r.expect("every item ran")).collect()
 }
 
-fn write_campaign(campaign: &Campaign, out: &Path, against: Option<&Path>) -> Result<()> {
+fn write_campaign(campaign: &Campaign, out: &Path, earlier: Option<&Campaign>) -> Result<()> {
     let json = serde_json::to_string_pretty(campaign)?;
     std::fs::write(out.join("robustness.json"), json + "\n")?;
     let mut md = robustness::markdown(campaign);
-    if let Some(path) = against {
-        md.push_str(&against_table(campaign, &read_campaign(path)?));
+    if let Some(earlier) = earlier {
+        md.push_str(&against_table(campaign, earlier));
     }
     std::fs::write(out.join("robustness.md"), &md)?;
     print!("{md}");

@@ -134,6 +134,17 @@ fn bad_world_input_is_refused_before_anything_starts() {
         let stderr = String::from_utf8_lossy(&said.stderr);
         assert!(!said.status.success() && stderr.contains("--seeds") && stderr.contains(says), "{seeds}: {stderr}");
     }
+    let truncated = dir.path().join("truncated.json");
+    std::fs::write(&truncated, "{\"robot\": ").unwrap();
+    let said = quadvtc(&[
+        "robustness",
+        "--against",
+        truncated.to_str().unwrap(),
+        "--out",
+        dir.path().join("r").to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&said.stderr);
+    assert!(!said.status.success() && stderr.contains("truncated.json: not a robustness.json"), "{stderr}");
     let said = quadvtc(&["robustness", "--jobs", "0", "--out", dir.path().join("r").to_str().unwrap()]);
     let stderr = String::from_utf8_lossy(&said.stderr);
     assert!(!said.status.success() && stderr.contains("'0' for '--jobs"), "{stderr}");
