@@ -126,12 +126,14 @@ pub fn main(action: Option<RobustnessAction>, args: RobustnessArgs, request: &Ru
         return merge(&dirs, &out);
     }
     let seeds = args.seeds.clone();
-    if let Some((k, &seed)) = seeds.iter().enumerate().find(|&(k, seed)| seeds[..k].contains(seed)) {
+    let repeated = seeds.iter().enumerate().find_map(|(k, s)| seeds[..k].iter().position(|t| t == s).map(|j| (j, k)));
+    if let Some((first, again)) = repeated {
+        let seed = seeds[again];
         bail!(
             "robustness --seeds: seed {seed} is given twice (at places {} and {}); each seed's campaign \
              is written to DIR/seed-{seed}/",
-            seeds.iter().position(|s| *s == seed).unwrap_or(0) + 1,
-            k + 1
+            first + 1,
+            again + 1
         );
     }
     let plan = plan(args);
