@@ -208,13 +208,20 @@ pub struct RobotError {
     pub problem: String,
 }
 
+impl RobotError {
+    /// The message without the file: the element (if any) and the problem.
+    pub fn what(&self) -> String {
+        if self.element.is_empty() {
+            self.problem.clone()
+        } else {
+            format!("{}: {}", self.element, self.problem)
+        }
+    }
+}
+
 impl fmt::Display for RobotError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        if self.element.is_empty() {
-            write!(f, "{}: {}", self.file.display(), self.problem)
-        } else {
-            write!(f, "{}: {}: {}", self.file.display(), self.element, self.problem)
-        }
+        write!(f, "{}: {}", self.file.display(), self.what())
     }
 }
 

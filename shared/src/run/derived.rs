@@ -184,11 +184,7 @@ fn triple(x: f64) -> Item {
 impl DerivedConfig {
     /// The defaults for the robot in `urdf` (loaded and checked here).
     pub fn for_urdf(urdf: &Path) -> Result<DerivedConfig, ConfigError> {
-        // The URDF's own error names its file (and element) already.
-        let robot = RobotModel::from_urdf_file(urdf).map_err(|e| {
-            let problem = if e.element.is_empty() { e.problem } else { format!("{}: {}", e.element, e.problem) };
-            error(&e.file, "", problem)
-        })?;
+        let robot = RobotModel::from_urdf_file(urdf).map_err(|e| error(&e.file, "", e.what()))?;
         let absolute = std::path::absolute(urdf).unwrap_or_else(|_| urdf.to_path_buf());
         Self::for_robot(&robot, &absolute)
     }
