@@ -97,12 +97,11 @@ fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
     let asked = s["command"]["heading_change_deg"]["commanded"].as_f64().unwrap();
     assert!(asked > 30.0 && (turned - asked).abs() <= 0.25 * asked, "asked {asked:.1}°, turned {turned:.1}°");
     // The log says when the timeout came. At most 1.5 s later (a 1-s ramp down, then the next
-    // moment no foot is up) the gait stops; the body then comes to rest within 1.6 s, and stays
-    // within 10 mm from then on. How long it rocks (the paper config's knee damping is past the
-    // knee's I/dt) depends on the tick the stand begins at, which in real time is the wall
-    // clock's: over 51 stand moments 2 ms apart (lockstep, the same ticks), the body strayed up
-    // to 36 mm in the first second, never more than 0.3 mm from 3.5 s after the timeout
-    // (docs/control.md, "How soon a stand is at rest").
+    // moment no foot is up) the gait stops; the body then comes to rest, and stays within 10 mm
+    // from 3.5 s after the timeout. When the stand begins is the wall clock's tick: over 51
+    // stand moments 2 ms apart (lockstep, the same ticks) the body was at rest within 1.9 s of
+    // the command, and turned at most 3° while standing (docs/control.md, "How soon a stand is at
+    // rest"; before a stand damped at the knees' limit, it rocked, and this test once saw 14°).
     let log = std::fs::read_to_string(dir.join("planner.log")).unwrap();
     let timed_out: f64 = log
         .lines()
@@ -114,6 +113,50 @@ fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
     assert!(timed_out + 4.5 < end, "timeout at {timed_out} s of {end} s");
     let stray = stray_after(&rows, timed_out + 3.5);
     assert!(stray <= 0.010, "standing after the timeout, the body strayed {:.1} mm", stray * 1e3);
+}
+
+/// The paper's config damps its knees past their stability limit (0.3 against 0.243 N·m·s/rad),
+/// and a stand that began in the wrong part of a hop used to rock on its diagonals, turning and
+/// shuffling the body. A stand on command now damps at most at that limit
+/// (`control.stand_kd_max`). Four stand moments of the 51 in docs/control.md ("How soon a stand is
+/// at rest"), lockstep in one process: before, the body turned 6.7–10.2° while standing and strayed
+/// 5.3–35.7 mm from 2 s after the command; now at most 0.5° and 0.3 mm (over all 51: 3.0°, 0.3 mm).
+#[test]
+fn a_stand_after_a_turn_holds_its_heading_and_its_place_whenever_it_begins() {
+    let dir = temp_dir("stand-moments");
+    let turn = std::fs::read_to_string(repo_file("launch/turn.toml")).unwrap();
+    let head = &turn[..turn.find("[[command]]").unwrap()];
+    let head = head.replace(
+        "config = \"../assets/quadvtc.toml\"",
+        &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()),
+    );
+    for stand_at in [4.506, 4.518, 4.532, 4.588] {
+        let launch = dir.join(format!("stand-{stand_at}.toml"));
+        let commands =
+            format!("[[command]]\nat_s = 2.122\nyaw_rate_dps = 20.0\n\n[[command]]\nat_s = {stand_at}\nstand = true\n");
+        std::fs::write(&launch, format!("{}{commands}", head.replace("duration_s = 15.0", "duration_s = 9.0")))
+            .unwrap();
+        let run = dir.join(format!("run-{stand_at}"));
+        let out = quadvtc(&[
+            "run",
+            "--launch",
+            launch.to_str().unwrap(),
+            "--in-process",
+            "--viewer",
+            "none",
+            "--out",
+            run.to_str().unwrap(),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let rows = truth(&run);
+        // The velocity is down to zero 1 s after the command (the ramp); the gait stops at the
+        // next moment no foot is up.
+        let yaw_at = |t: f64| rows.iter().find(|r| r.time_s >= t).unwrap().yaw_deg;
+        let turned = rows.last().unwrap().yaw_deg - yaw_at(stand_at + 1.0);
+        assert!(turned.abs() <= 2.0, "stand at {stand_at} s: the body turned {turned:.1}° while standing");
+        let stray = stray_after(&rows, stand_at + 2.0);
+        assert!(stray <= 0.001, "stand at {stand_at} s: the body strayed {:.1} mm", stray * 1e3);
+    }
 }
 
 #[test]

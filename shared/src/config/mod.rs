@@ -191,6 +191,9 @@ pub struct Config {
     /// Share of the robot's weight the stance legs' joints carry by feed-forward (`τ = −Jᵀ·F`),
     /// added to the PD law of both controllers; 0: eq. 34 alone.
     pub stance_load: f64,
+    /// The most a stand on command damps each joint kind (side swing, hip, knee) at, N·m·s/rad;
+    /// `None`: each kind's stability limit on the robot ([`crate::run::rules::damping_limit`]).
+    pub stand_kd_max: Option<[f64; 3]>,
     /// Posture control (VTC only).
     pub posture: crate::control::planner::PostureGains,
     /// When the robot has fallen, and the crouch it then goes to (`[control.fall]`).
@@ -327,6 +330,9 @@ mod tests {
         let e = parse_modified("recovery_blend_s = 0.5", "recovery_blend_s = 0.6").unwrap_err();
         assert_eq!(e.field, "control.recovery_blend_s");
         assert!(e.to_string().contains("gait.startup_s = 0.5"), "{e}");
+        let e = parse_modified("stance_load = 0.0", "stance_load = 0.0\nstand_kd_max = [0.2, -0.1, 0.2]").unwrap_err();
+        assert_eq!(e.field, "control.stand_kd_max[1]");
+        assert!(e.to_string().contains("-0.1") && e.to_string().contains("N·m·s/rad"), "{e}");
         let e = parse_modified("recovery_kp = 5.0", "recovery_kp = -1.0").unwrap_err();
         assert_eq!(e.field, "estimator.recovery_kp");
         let e = parse_modified("recovery_time_s = 0.5", "recovery_time_s = inf").unwrap_err();

@@ -181,17 +181,31 @@ mod tests {
         )
         .unwrap();
         config.vtc = gains;
-        let law = crate::control::laws::pd::PdLaw::new(&config, [2.4; 12], |c| c.vtc);
+        let law = crate::control::laws::pd::PdLaw::new(&config, &config.load_robot().unwrap(), |c| c.vtc);
         let mut c = Controller::new(Box::new(law), [2.4; 12], [0.2; 12]);
         let mut q = [0.0; 12];
         q[2] = f64::NAN;
         let (rate, zeros, q_d) = ([1.0; 12], [0.0; 12], [0.1; 12]);
-        let nan_in = JointInputs { q_desired: &q_d, rate_desired: &zeros, torque_ff: &zeros, q: &q, rate: &rate };
+        let nan_in = JointInputs {
+            q_desired: &q_d,
+            rate_desired: &zeros,
+            torque_ff: &zeros,
+            q: &q,
+            rate: &rate,
+            standing_on_command: false,
+        };
         let (tau, safe) = c.step(&nan_in);
         assert!(safe);
         assert!(tau.iter().all(|t| (*t + 0.2).abs() < 1e-12));
         assert_eq!(c.non_finite_ticks, 1);
-        let fine = JointInputs { q_desired: &q_d, rate_desired: &zeros, torque_ff: &zeros, q: &zeros, rate: &zeros };
+        let fine = JointInputs {
+            q_desired: &q_d,
+            rate_desired: &zeros,
+            torque_ff: &zeros,
+            q: &zeros,
+            rate: &zeros,
+            standing_on_command: false,
+        };
         let (tau, safe) = c.step(&fine);
         assert!(!safe);
         assert!((tau[0] - 1.0).abs() < 1e-12);

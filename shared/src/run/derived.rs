@@ -42,7 +42,7 @@ use toml_edit::{value, Array, DocumentMut, Item, TableLike};
 const DEFAULTS: &str = include_str!("../../../assets/quadvtc.toml");
 
 /// Fields a file may set that the defaults leave out (they have no default value).
-const OPTIONAL_FIELDS: [&str; 20] = [
+const OPTIONAL_FIELDS: [&str; 21] = [
     "robot.foot_radius_mm",
     "robot.package_path",
     "robot.knee_bend",
@@ -57,6 +57,7 @@ const OPTIONAL_FIELDS: [&str; 20] = [
     "gait.placement.max_offset_mm",
     "gait.placement.landing_rate_mps",
     "gait.placement.stance_follow",
+    "control.stand_kd_max",
     "control.fall.enabled",
     "control.fall.max_tilt_deg",
     "control.fall.min_height_mm",
@@ -486,6 +487,11 @@ mod tests {
             (derived.sources["gait.period_s"], derived.sources["gait.step_length_mm"]),
             (Source::File, Source::Urdf)
         );
+        // A field the defaults leave out (no value of its own) is still the file's to set.
+        std::fs::write(&file, "[control]\nstand_kd_max = [0.2, 0.2, 0.1]\n").unwrap();
+        let derived = DerivedConfig::for_urdf(&shipped_urdf()).unwrap().with_file(&file).unwrap();
+        let config = derived.write_and_load(&dir.join("config.toml")).unwrap();
+        assert_eq!(config.stand_kd_max, Some([0.2, 0.2, 0.1]));
         std::fs::write(&file, "[gait]\nperiod = 0.8\n").unwrap();
         let e = DerivedConfig::for_urdf(&shipped_urdf()).unwrap().with_file(&file).unwrap_err();
         assert_eq!(e.field, "gait.period");

@@ -103,27 +103,35 @@ pub fn lightest_joint_inertia(robot: &RobotModel, body_height: f64) -> [f64; 3] 
     lightest
 }
 
-/// The damping gains `kd` (N·m·s/rad, per role: side swing, hip, knee) of the law that `field`
-/// names (`control.vtc.kd`) that are past the stability limit of a damping law one control
-/// period late on `config`'s robot: `kd < (I + a)/dt`, `I` the role's lightest joint
-/// ([`lightest_joint_inertia`]), `a` MuJoCo's armature (rapier has none), `dt` the control
-/// period. Past it a leg with its foot off the ground is no longer damped: the paper's 0.3
-/// against the shipped robot's 0.243 makes a stand rock for up to 1.6 s (docs/control.md, "How
-/// soon a stand is at rest"). One line for each gain past it, naming the field, the value and
-/// the limit.
-pub fn damping_past_its_limit(robot: &RobotModel, config: &Config, field: &str, kd: &[f64; 3]) -> Vec<String> {
+/// The stability limit of a damping law one control period late on `config`'s robot, per role
+/// (side swing, hip, knee), N·m·s/rad: `(I + a)/dt`, `I` the role's lightest joint
+/// ([`lightest_joint_inertia`]), `a` MuJoCo's armature (rapier has none), `dt` the control period.
+/// Past it a leg with its foot off the ground is no longer damped. Infinite for a role whose
+/// joints the URDF gives no inertia.
+pub fn damping_limit(robot: &RobotModel, config: &Config) -> [f64; 3] {
     let armature = if config.physics.engine == Engine::Mujoco { config.physics.armature } else { 0.0 };
-    let lightest = lightest_joint_inertia(robot, config.body_height);
+    lightest_joint_inertia(robot, config.body_height).map(|i| {
+        if i > 0.0 && i.is_finite() {
+            (i + armature) / config.dt()
+        } else {
+            f64::INFINITY
+        }
+    })
+}
+
+/// The damping gains `kd` (N·m·s/rad, per role: side swing, hip, knee) of the law that `field`
+/// names (`control.vtc.kd`) that are past [`damping_limit`]. The paper's 0.3 against the shipped
+/// robot's 0.243 rocked its stands for up to 1.6 s, until a stand on command damped at most at
+/// the limit (`control.stand_kd_max`; docs/control.md, "How soon a stand is at rest"). One line for each gain past it,
+/// naming the field, the value and the limit.
+pub fn damping_past_its_limit(robot: &RobotModel, config: &Config, field: &str, kd: &[f64; 3]) -> Vec<String> {
+    let limit = damping_limit(robot, config);
     let mut lines = Vec::new();
     for (role, name) in ["side swing", "hip", "knee"].into_iter().enumerate() {
-        if !(lightest[role] > 0.0 && lightest[role].is_finite()) {
-            continue;
-        }
-        let limit = (lightest[role] + armature) / config.dt();
-        if kd[role] > limit {
+        if kd[role] > limit[role] {
             lines.push(format!(
-                "{field}[{role}] = {} N·m·s/rad ({name}) is above {limit:.3}, the lightest {name} joint's (I + armature)/dt: the damping, one control period late, no longer damps a leg with its foot off the ground (docs/robots.md, \"The damping cap\")",
-                kd[role]
+                "{field}[{role}] = {} N·m·s/rad ({name}) is above {:.3}, the lightest {name} joint's (I + armature)/dt: the damping, one control period late, no longer damps a leg with its foot off the ground (docs/robots.md, \"The damping cap\")",
+                kd[role], limit[role]
             ));
         }
     }

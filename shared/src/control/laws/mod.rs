@@ -24,6 +24,8 @@ pub struct JointInputs<'a> {
     pub torque_ff: &'a [f64; JOINT_COUNT],
     pub q: &'a [f64; JOINT_COUNT],
     pub rate: &'a [f64; JOINT_COUNT],
+    /// The planner stands on a stand command (the gait's clock stopped with every foot down).
+    pub standing_on_command: bool,
 }
 
 /// A control law, built for one robot and configuration.

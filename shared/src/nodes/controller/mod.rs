@@ -302,6 +302,7 @@ impl ControllerNode {
                     torque_ff: &p.torque_ff,
                     q: &sensors.joint_angles,
                     rate: &sensors.joint_rates,
+                    standing_on_command: Mode::from_wire(p.mode) == Mode::Stand && p.command_stand == 1,
                 })
             }
             None => {

@@ -75,7 +75,14 @@ fn a_tick_is_answered_by_the_vtc_law_and_a_repeat_from_the_cache() {
     assert_eq!(c.mode, Mode::Walk.wire());
     // kp·Δq − kd·q̇ on the hip-pitch joint (eq. 32–34), same as the law stepped alone.
     let (zeros, rate) = ([0.0; 12], [0.1; 12]);
-    let inputs = JointInputs { q_desired: &q_d, rate_desired: &zeros, torque_ff: &zeros, q: &Q, rate: &rate };
+    let inputs = JointInputs {
+        q_desired: &q_d,
+        rate_desired: &zeros,
+        torque_ff: &zeros,
+        q: &Q,
+        rate: &rate,
+        standing_on_command: false,
+    };
     let (expected, _) = node.controller.step(&inputs);
     assert_eq!(c.torques, expected);
     assert!(c.torques[1] > 0.0);
@@ -218,7 +225,14 @@ fn a_controller_joining_a_run_blends_its_set_point_in_from_the_joints() {
     let (out, _) = step(&mut node, 500 * MS);
     // At the blend's start the set-point is where the joints are: no pull towards `far`.
     let (zeros, rate) = ([0.0; 12], [0.1; 12]);
-    let inputs = JointInputs { q_desired: &Q, rate_desired: &zeros, torque_ff: &zeros, q: &Q, rate: &rate };
+    let inputs = JointInputs {
+        q_desired: &Q,
+        rate_desired: &zeros,
+        torque_ff: &zeros,
+        q: &Q,
+        rate: &rate,
+        standing_on_command: false,
+    };
     let (at_the_joints, _) = node.controller.step(&inputs);
     for (got, want) in out[0].sample.torques.iter().zip(&at_the_joints) {
         assert!((got - want).abs() < 1e-6, "{:?} against {at_the_joints:?}", out[0].sample.torques);
