@@ -122,7 +122,6 @@ struct RawControl {
     #[serde(default = "default_stance_load")]
     stance_load: f64,
     /// The most a stand on command damps each joint kind at; default each one's stability limit.
-    #[serde(default)]
     stand_kd_max: Option<[f64; 3]>,
     posture: RawPosture,
     /// `[control.fall]`: every value has a default.
@@ -367,10 +366,8 @@ impl Config {
         let recovery_blend = c.range("control.recovery_blend_s", raw.control.recovery_blend_s, 0.0, 60.0, "s")?;
         let stance_load =
             c.range("control.stance_load", raw.control.stance_load, 0.0, 1.5, "(share of the robot's weight)")?;
-        let stand_kd_max = match raw.control.stand_kd_max {
-            Some(kd) => Some(c.range3("control.stand_kd_max", kd, 0.0, 1000.0, "N·m·s/rad")?),
-            None => None,
-        };
+        let stand_kd = |kd| c.range3("control.stand_kd_max", kd, 0.0, 1000.0, "N·m·s/rad");
+        let stand_kd_max = raw.control.stand_kd_max.map(stand_kd).transpose()?;
         if recovery_blend > startup {
             return Err(c.error(
                 "control.recovery_blend_s",

@@ -5,9 +5,9 @@
 //! A stand on command damps at most at `control.stand_kd_max`, by default each joint kind's
 //! stability limit on the robot ([`crate::run::rules::damping_limit`]). Past that limit the
 //! damping, one tick late, no longer damps a leg whose foot is off the ground, and a stand that
-//! began in a hop rocked on its diagonals for up to 1.6 s, turning the body by up to 14°
-//! (docs/control.md, "How soon a stand is at rest"). The gains a run walks with are the
-//! configuration's, past the limit or not: the paper's figures are measured at them.
+//! begins in a hop rocks on its diagonals, shuffling and turning the body (docs/control.md, "How
+//! soon a stand is at rest"). The gains a run walks with are the configuration's, past the limit
+//! or not: the paper's figures are measured at them.
 
 use super::{ControlLaw, JointInputs};
 use crate::config::{Config, JointGains};
