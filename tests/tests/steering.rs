@@ -19,6 +19,14 @@ fn stray_after(rows: &[TruthRecord], from_s: f64) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// `launch/turn.toml` with its config's path made absolute, to be written anywhere.
+fn turn_launch_text() -> String {
+    std::fs::read_to_string(repo_file("launch/turn.toml")).unwrap().replace(
+        "config = \"../assets/quadvtc.toml\"",
+        &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()),
+    )
+}
+
 fn position_at(rows: &[TruthRecord], t: f64) -> [f64; 3] {
     rows.iter().find(|r| r.time_s >= t).expect("the run reaches t").position_m
 }
@@ -124,12 +132,8 @@ fn a_live_command_turns_a_realtime_stack_and_its_timeout_stands_the_robot() {
 #[test]
 fn a_stand_after_a_turn_holds_its_heading_and_its_place_whenever_it_begins() {
     let dir = temp_dir("stand-moments");
-    let turn = std::fs::read_to_string(repo_file("launch/turn.toml")).unwrap();
+    let turn = turn_launch_text();
     let head = &turn[..turn.find("[[command]]").unwrap()];
-    let head = head.replace(
-        "config = \"../assets/quadvtc.toml\"",
-        &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()),
-    );
     for stand_at in [4.506, 4.518, 4.532, 4.588] {
         let launch = dir.join(format!("stand-{stand_at}.toml"));
         let commands =
@@ -162,10 +166,7 @@ fn a_stand_after_a_turn_holds_its_heading_and_its_place_whenever_it_begins() {
 #[test]
 fn a_bad_script_is_refused_naming_the_file_and_the_command() {
     let dir = temp_dir("bad-script");
-    let text = std::fs::read_to_string(repo_file("launch/turn.toml")).unwrap().replace(
-        "config = \"../assets/quadvtc.toml\"",
-        &format!("config = \"{}\"", repo_file("assets/quadvtc.toml").display()),
-    );
+    let text = turn_launch_text();
     for (from, to, expected) in [
         ("at_s = 8.5", "at_s = 1.5", "command[2]: at_s = 1.5 comes before the previous command's 2.5 s"),
         (

@@ -130,7 +130,7 @@ pub fn damping_past_its_limit(robot: &RobotModel, config: &Config, field: &str, 
     for (role, name) in ["side swing", "hip", "knee"].into_iter().enumerate() {
         if kd[role] > limit[role] {
             lines.push(format!(
-                "{field}[{role}] = {} N·m·s/rad ({name}) is above {:.3}, the lightest {name} joint's (I + armature)/dt: the damping, one control period late, no longer damps a leg with its foot off the ground (docs/robots.md, \"The damping cap\")",
+                "{field}[{role}] = {} N·m·s/rad ({name}) is above {:.3}, the lightest {name} joint's (I + armature)/dt: the damping, one control period late, no longer damps a leg with its foot off the ground; a stand on command damps at the limit (docs/robots.md, \"The damping cap\")",
                 kd[role], limit[role]
             ));
         }
